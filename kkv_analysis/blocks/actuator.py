@@ -1,0 +1,102 @@
+"""Non-affine actuator maps g(u) of (2), (6) and Section 4.
+
+The paper sets ``g[u] = diag(tanh u1, tanh u2, tanh u3) u``, i.e.
+``g_i(u_i) = u_i tanh(u_i)``, acting at acceleration level in (6)/(8) (the
+torque is ``J g(u)``). That map is even and non-negative, with
+``dg/du = tanh u + u sech^2 u`` vanishing at ``u = 0``: it can produce no
+negative acceleration and the law (61), which divides by ``dg/du``, is
+singular at ``u = 0``. The toolkit reproduces it as printed (``"u_tanh_u"``)
+and offers maps that satisfy the standard non-affine controllability
+assumption ``0 < g_min <= dg/du <= g_max``:
+
+* ``"linear_plus_tanh"``: ``g(u) = u + a tanh(u)``, slope
+  ``1 + a sech^2 u`` in ``[min(1, 1+a), max(1, 1+a)]``, needs ``a > -1``;
+* ``"linear"``: ``g(u) = b u`` (for linear analysis), ``b > 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..parameters import Validated, param
+
+__all__ = ["ActuatorParams", "actuator_map", "actuator_slope", "actuator_inverse", "slope_bounds"]
+
+KINDS = ("u_tanh_u", "linear_plus_tanh", "linear")
+
+
+@dataclass(frozen=True)
+class ActuatorParams(Validated):
+    """Actuator map g(u), the same on the three axes."""
+
+    section = "actuator"
+    kind: str = param(
+        "linear_plus_tanh",
+        domain="choice",
+        choices=KINDS,
+        doc="map: 'u_tanh_u' (paper, Sec. 4), 'linear_plus_tanh' (u + a tanh u), 'linear' (b u)",
+    )
+    a: float = param(0.5, domain="open_range", lo=-1.0, doc="tanh weight of 'linear_plus_tanh'")
+    b: float = param(1.0, domain="positive", doc="slope of 'linear'")
+
+
+def actuator_map(u: np.ndarray, p: ActuatorParams) -> np.ndarray:
+    """g(u) elementwise [rad/s^2] for commands ``u``."""
+    if p.kind == "u_tanh_u":
+        return u * np.tanh(u)
+    if p.kind == "linear_plus_tanh":
+        return u + p.a * np.tanh(u)
+    return p.b * u
+
+
+def actuator_slope(u: np.ndarray, p: ActuatorParams) -> np.ndarray:
+    """dg/du elementwise (the diagonal of the Jacobian used in (60), (61))."""
+    if p.kind == "u_tanh_u":
+        t = np.tanh(u)
+        return t + u * (1.0 - t * t)
+    if p.kind == "linear_plus_tanh":
+        t = np.tanh(u)
+        return 1.0 + p.a * (1.0 - t * t)
+    return p.b * np.ones_like(u)
+
+
+def slope_bounds(p: ActuatorParams) -> tuple[float, float]:
+    """(inf, sup) of dg/du over the real line (analytic, per kind).
+
+    ``u tanh u``: slope 0 at u = 0, tending to +-1 at +-infinity, with an
+    interior maximum of about 1.1997 (where ``tanh u + u sech^2 u`` peaks)
+    and minimum -1.1997; the infimum is therefore negative: not monotone.
+    """
+    if p.kind == "u_tanh_u":
+        # extremum of s(u) = tanh u + u sech^2 u: s'(u) = 2 sech^2 u (1 - u tanh u) = 0
+        # at u tanh u = 1, u* = 1.19967864..., s(u*) = tanh u* + u* (1 - tanh^2 u*)
+        u_star = 1.1996786402577337
+        t = np.tanh(u_star)
+        peak = float(t + u_star * (1 - t * t))
+        return (-peak, peak)
+    if p.kind == "linear_plus_tanh":
+        return (min(1.0, 1.0 + p.a), max(1.0, 1.0 + p.a))
+    return (p.b, p.b)
+
+
+def actuator_inverse(target: np.ndarray, p: ActuatorParams) -> np.ndarray:
+    """u with g(u) = target, for the invertible maps (Newton, monotone g).
+
+    For ``"u_tanh_u"`` the non-negative branch is returned where
+    ``target >= 0``; a negative target has no preimage and gives NaN.
+    """
+    target = np.asarray(target, dtype=float)
+    if p.kind == "linear":
+        return target / p.b
+    if p.kind == "u_tanh_u":
+        u = np.where(target >= 0, np.sqrt(np.maximum(target, 0.0)) + 0.5, np.nan)
+    else:
+        u = target / (1.0 + max(p.a, 0.0))
+    for _ in range(60):
+        step = (actuator_map(u, p) - target) / np.maximum(actuator_slope(u, p), 1e-12)
+        u = u - step
+        if np.all(~np.isfinite(step) | (np.abs(step) < 1e-14 * (1 + np.abs(u)))):
+            break
+    return u

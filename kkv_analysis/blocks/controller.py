@@ -1,0 +1,309 @@
+"""The proposed controller, eqs (20)-(62): constraint mapping, backstepping,
+Delta G adaptation, RBF network, dynamic signal r, and the integral control.
+
+Inputs ``xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low`` (3 each). Output
+``u`` (the physical command F of the paper; the integrator u' = v of (8),
+(62) is a state of this block) and diagnostic outputs ``e1, e2, e3, v``
+(3 each), ``dG_norm``, ``theta_norm``, ``r``.
+
+States, in order: ``e0`` (3, the integral of e1), ``dG`` (9, Delta G-hat
+row-major), ``theta`` (3 m, Theta-hat row-major, m x 3), ``r`` (1),
+``beta1_f`` and ``beta2_f`` (3 each, the first-order filters), ``u`` (3).
+
+The law, as printed (with the choices the paper leaves open marked):
+
+* (20)-(23) ``e1 = Xi(y) - Xi(y_d)``, ``Xi_y`` the diagonal Jacobian at y.
+* (25) ``beta1 = Xi_y^-1 (-k_xi e1 - k_xi0 e0 - dG_hat omega) + y_d'``.
+* (32) ``dG_hat' = eta_G (e1 omega^T - sigma_G dG_hat)``; (27) ``e0' = e1``.
+* filters (Sec. 4, formula lost; reconstructed as the standard first-order
+  filter) ``tau beta_f' = beta - beta_f``, derivative estimate
+  ``beta' ~ (beta - beta_f) / tau``.
+* ``e2 = G omega - beta1`` (nominal G of (4); Delta G is unknown).
+* (36) ``r' = -gamma_0 r + rho``, ``rho = xi^T xi + omega^T omega`` (37).
+* (51) ``phi_rho = 16 e2 rho / (Gamma_r e2^T e2) Tanh^T(e2/eps) Tanh(e2/eps)``,
+  evaluated through ``tanh(x)/x`` so that it is exact and smooth at e2 = 0,
+  where its limit is 0 (see :func:`phi_rho`).
+* (45) ``beta2 = G^-1 [-k_w e2 - Xi_y^T e1 - 3/4 e2 + beta1' - phi_rho]
+  - h - Theta_hat^T Phi(xi, omega, r) - d_hat``.
+* (56) ``Theta_hat' = eta_Theta (Phi e2^T - sigma_Theta Theta_hat)``.
+* ``e3 = g(u) - beta2``; (61) ``v = (dg/du)^-1 [-k_3 e3 - G^T e2 + beta2']``;
+  (62) ``u' = v``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import NamedTuple
+
+import control as ct
+import numpy as np
+
+from ..parameters import Validated, param
+from .actuator import ActuatorParams, actuator_map, actuator_slope
+from .constraint import xi_map, xi_map_jacobian
+from .kinematics import gyroscopic, kinematic_matrix, kinematic_matrix_inverse
+from .rbf import RBFParams, rbf_layer
+
+__all__ = [
+    "ControllerParams",
+    "ControllerLaw",
+    "controller_law",
+    "controller_states",
+    "phi_rho",
+    "tanh_ratio",
+    "make_controller",
+    "CONTROLLER_INPUTS",
+    "CONTROLLER_OUTPUTS",
+]
+
+
+@dataclass(frozen=True)
+class ControllerParams(Validated):
+    """Gains and design constants of the proposed controller (Sec. 3, Sec. 4)."""
+
+    section = "controller"
+    k_xi: float = param(5.0, domain="positive", doc="k_xi of (25), Sec. 4")
+    k_xi0: float = param(1.0, domain="nonneg", doc="k_xi,0 of (25), Sec. 4")
+    k_omega: float = param(20.0, domain="positive", doc="k_omega of (45), Sec. 4")
+    k_3: float = param(30.0, domain="positive", doc="k_3 of (61), Sec. 4")
+    eta_G: float = param(5.0, domain="nonneg", doc="adaptive gain eta_G of (32), Sec. 4 (0 = no adaptation)")
+    sigma_G: float = param(0.1, domain="nonneg", doc="sigma-modification sigma_G of (32), Sec. 4")
+    eta_Theta: float = param(5.0, domain="nonneg", doc="adaptive gain eta_Theta of (56), Sec. 4 (0 = no adaptation)")
+    sigma_Theta: float = param(0.9, domain="nonneg", doc="sigma-modification sigma_Theta of (56), Sec. 4")
+    gamma_0: float = param(5.0, domain="positive", unit="1/s", doc="gamma_0 of (36); Sec. 4: r' = -5 r + ...")
+    Gamma_r: float = param(1.0, domain="positive", doc="Gamma_r of (48), (51), Sec. 4")
+    eps_rho: float = param(1.0, domain="positive", doc="eps_rho of (51), Sec. 4")
+    filter_tau: float = param(
+        0.01, domain="positive", unit="s", doc="time constant of the beta1', beta2' filters (Sec. 4; value ours)"
+    )
+    model: str = param(
+        "paper", domain="choice", choices=("paper", "euler"),
+        doc="nominal h used in (45): f as printed in (5), or the Euler form (1)",
+    )
+    inertia: tuple[float, float, float] = param(
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia in h = J^-1 f (5)"
+    )
+    rbf: RBFParams = param(RBFParams(), doc="RBF network (17)-(18)")
+
+    @cached_property
+    def J(self) -> np.ndarray:
+        return np.asarray(self.inertia)
+
+    @property
+    def n_theta(self) -> int:
+        return 3 * self.rbf.n_nodes
+
+    @property
+    def nstates(self) -> int:
+        return 3 + 9 + self.n_theta + 1 + 3 + 3 + 3
+
+    @cached_property
+    def slices(self) -> dict[str, slice]:
+        """State-vector slices by name, in the order documented above."""
+        sizes = [("e0", 3), ("dG", 9), ("theta", self.n_theta), ("r", 1), ("beta1_f", 3), ("beta2_f", 3), ("u", 3)]
+        out, k = {}, 0
+        for name, n in sizes:
+            out[name] = slice(k, k + n)
+            k += n
+        return out
+
+
+CONTROLLER_INPUTS = [
+    f"{name}[{i}]" for name in ("xi", "omega", "d_hat", "xi_d", "xi_d_dot", "y_up", "y_low") for i in range(3)
+]
+CONTROLLER_OUTPUTS = (
+    [f"u[{i}]" for i in range(3)]
+    + [f"{name}[{i}]" for name in ("e1", "e2", "e3", "v") for i in range(3)]
+    + ["dG_norm", "theta_norm", "r"]
+)
+
+
+def controller_states(p: ControllerParams) -> list[str]:
+    """State names in order (e0, dG, theta, r, beta1_f, beta2_f, u)."""
+    m = p.rbf.n_nodes
+    return (
+        [f"e0[{i}]" for i in range(3)]
+        + [f"dG[{i},{j}]" for i in range(3) for j in range(3)]
+        + [f"theta[{i},{j}]" for i in range(m) for j in range(3)]
+        + ["r"]
+        + [f"beta1_f[{i}]" for i in range(3)]
+        + [f"beta2_f[{i}]" for i in range(3)]
+        + [f"u[{i}]" for i in range(3)]
+    )
+
+
+_SMALL = 1e-4
+
+
+def tanh_ratio(x: np.ndarray) -> np.ndarray:
+    """tanh(x)/x, with its series 1 - x^2/3 + 2 x^4/15 for |x| < 1e-4 (exact limit 1 at 0)."""
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < _SMALL
+    safe = np.where(small, 1.0, x)
+    x2 = x * x
+    return np.where(small, 1.0 - x2 / 3.0 + 2.0 * x2 * x2 / 15.0, np.tanh(safe) / safe)
+
+
+def phi_rho(e2: np.ndarray, rho: float, Gamma_r: float, eps_rho: float) -> np.ndarray:
+    """phi_rho of (51), guarded at e2 = 0.
+
+    With ``w_i = tanh(x_i)/x_i``, ``x_i = e2_i/eps``:
+    ``Tanh^T Tanh / e2^T e2 = sum(w_i^2 e2_i^2) / (eps^2 sum(e2_i^2))``, a
+    ratio in ``(0, 1/eps^2]`` that tends to ``1/eps^2`` as e2 -> 0. Hence
+    ``phi_rho -> 16 rho e2 / (Gamma_r eps^2) -> 0``; at exactly e2 = 0 the
+    function returns 0 (its limit), never NaN.
+    """
+    n2 = float(e2 @ e2)
+    if n2 == 0.0:
+        return np.zeros_like(e2)
+    w = tanh_ratio(e2 / eps_rho)
+    ratio = float((w * w) @ (e2 * e2)) / (eps_rho * eps_rho * n2)
+    return 16.0 * rho / Gamma_r * ratio * e2
+
+
+class ControllerLaw(NamedTuple):
+    """Everything the law computes at one instant (for diagnosis and audit)."""
+
+    dx: np.ndarray
+    u: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    e3: np.ndarray
+    v: np.ndarray
+    beta1: np.ndarray
+    beta2: np.ndarray
+    beta1_dot: np.ndarray
+    beta2_dot: np.ndarray
+    xi_y: np.ndarray
+    phi: np.ndarray
+    phi_rho: np.ndarray
+    rho: float
+    dg_du: np.ndarray
+    dG_hat: np.ndarray
+    theta_hat: np.ndarray
+    r: float
+
+
+def controller_law(x: np.ndarray, inp: np.ndarray, p: ControllerParams, act: ActuatorParams) -> ControllerLaw:
+    """Evaluate the control law (20)-(62) at state ``x`` with inputs ``inp``.
+
+    Parameters
+    ----------
+    x : ndarray
+        Controller state (see module docstring for the layout).
+    inp : ndarray, shape (21,)
+        ``[xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low]``.
+    p, act : ControllerParams, ActuatorParams
+        Gains and the (assumed known) actuator map.
+    """
+    s = p.slices
+    m = p.rbf.n_nodes
+    xi, omega, d_hat = inp[0:3], inp[3:6], inp[6:9]
+    xi_d, xi_d_dot, y_up, y_low = inp[9:12], inp[12:15], inp[15:18], inp[18:21]
+    e0 = x[s["e0"]]
+    dG_hat = x[s["dG"]].reshape(3, 3)
+    theta_hat = x[s["theta"]].reshape(m, 3)
+    r = float(x[s["r"]][0])
+    beta1_f, beta2_f, u = x[s["beta1_f"]], x[s["beta2_f"]], x[s["u"]]
+
+    G = kinematic_matrix(xi)
+    # (20)-(23)
+    xi_y = xi_map_jacobian(xi, y_up, y_low)
+    e1 = xi_map(xi, y_up, y_low) - xi_map(xi_d, y_up, y_low)
+    # (25)
+    beta1 = (-p.k_xi * e1 - p.k_xi0 * e0 - dG_hat @ omega) / xi_y + xi_d_dot
+    beta1_dot = (beta1 - beta1_f) / p.filter_tau
+    e2 = G @ omega - beta1
+    # (36), (37), (51)
+    rho = float(xi @ xi + omega @ omega)
+    phr = phi_rho(e2, rho, p.Gamma_r, p.eps_rho)
+    # (17), (18)
+    phi = rbf_layer(np.concatenate([xi, omega, [r]]), p.rbf.centers, p.rbf.width)
+    h = gyroscopic(omega, p.J, p.model) / p.J
+    # (45)
+    inner = -p.k_omega * e2 - xi_y * e1 - 0.75 * e2 + beta1_dot - phr
+    beta2 = kinematic_matrix_inverse(xi) @ inner - h - theta_hat.T @ phi - d_hat
+    beta2_dot = (beta2 - beta2_f) / p.filter_tau
+    # (60)-(62)
+    e3 = actuator_map(u, act) - beta2
+    dg = actuator_slope(u, act)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = (-p.k_3 * e3 - G.T @ e2 + beta2_dot) / dg
+
+    dx = np.empty(p.nstates)
+    dx[s["e0"]] = e1
+    dx[s["dG"]] = (p.eta_G * (np.outer(e1, omega) - p.sigma_G * dG_hat)).ravel()  # (32)
+    dx[s["theta"]] = (p.eta_Theta * (np.outer(phi, e2) - p.sigma_Theta * theta_hat)).ravel()  # (56)
+    dx[s["r"]] = -p.gamma_0 * r + rho  # (36)
+    dx[s["beta1_f"]] = beta1_dot
+    dx[s["beta2_f"]] = beta2_dot
+    dx[s["u"]] = v  # (62)
+    return ControllerLaw(
+        dx, u.copy(), e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, xi_y, phi, phr, rho, dg,
+        dG_hat, theta_hat, r,
+    )
+
+
+def controller_output_vector(law: ControllerLaw) -> np.ndarray:
+    """Block outputs in the order of CONTROLLER_OUTPUTS."""
+    return np.concatenate(
+        [
+            law.u, law.e1, law.e2, law.e3, law.v,
+            [np.linalg.norm(law.dG_hat), np.linalg.norm(law.theta_hat), law.r],
+        ]
+    )
+
+
+class _LawCache:
+    """One-entry memo of :func:`controller_law` keyed on (x, inputs, params).
+
+    python-control evaluates a block's output function several times per
+    right-hand-side call (to settle the interconnect) and its update function
+    once more with the same arguments; the law is the expensive part, so it is
+    computed once per distinct argument set. The cached function stays pure.
+    """
+
+    __slots__ = ("key", "p", "act", "value")
+
+    def __init__(self):
+        self.key = self.p = self.act = self.value = None
+
+    def __call__(self, x, inp, p, act) -> ControllerLaw:
+        key = (x.tobytes(), inp.tobytes())
+        if key != self.key or p is not self.p or act is not self.act:
+            self.value = controller_law(x, inp, p, act)
+            self.key, self.p, self.act = key, p, act
+        return self.value
+
+
+def make_controller(p: ControllerParams, act: ActuatorParams, name: str = "controller") -> ct.NonlinearIOSystem:
+    """The proposed controller as a ``control.NonlinearIOSystem``."""
+    cache = _LawCache()
+
+    def update(t, x, u, params):
+        return cache(x, u, params.get("controller", p), params.get("actuator", act)).dx
+
+    n_diag = len(CONTROLLER_OUTPUTS) - 3
+
+    def output(t, x, u, params):
+        # python-control settles the interconnect by fixed-point iteration that
+        # starts from all-zero internal signals, i.e. an empty band
+        # (y_up = y_low = 0) where the law is undefined (0/0). Its NaN would
+        # poison every signal through the connection matrix (0 * NaN = NaN), so
+        # for an empty band the block reports u (a state, always valid) and zero
+        # diagnostics. A real run never has an empty band (the reference block
+        # guarantees b > 0), so no recorded sample is affected.
+        if not np.all(u[15:18] > u[18:21]):
+            return np.concatenate([x[p.slices["u"]], np.zeros(n_diag)])
+        return controller_output_vector(cache(x, u, params.get("controller", p), params.get("actuator", act)))
+
+    return ct.nlsys(
+        update,
+        output,
+        inputs=CONTROLLER_INPUTS,
+        outputs=CONTROLLER_OUTPUTS,
+        states=controller_states(p),
+        name=name,
+        params={"controller": p, "actuator": act},
+    )

@@ -1,0 +1,101 @@
+"""Attitude kinematics and rigid-body terms of the KKV, eqs (1), (3)-(5).
+
+Vector ordering follows the paper: ``xi = [theta (pitch), psi (yaw), gamma
+(roll)]``, ``omega = [omega_z, omega_y, omega_x]``, ``J = diag(Jz, Jy, Jx)``.
+
+Two versions of the gyroscopic term are provided because the paper's two
+statements of it disagree:
+
+* :func:`gyroscopic_euler` integrates the Euler equations of (1), e.g.
+  ``Jx wx' + (Jz - Jy) wy wz = Mx``, i.e. ``J w' = f_euler(w) + M`` with
+  ``f_euler = [(Jx - Jy) wx wy, (Jz - Jx) wz wx, (Jy - Jz) wy wz]``
+  (this is also ``-w x (J w)``, the physical rigid body);
+* :func:`gyroscopic_paper` is ``f`` exactly as printed in (5),
+  ``[(Jy - Jx) wx wy, (Jx - Jz) wz wx, (Jz - Jy) wy wz]``, which is the
+  negative of the above.
+
+The plant always uses the physical form; the controller and observer use the
+model selected by their ``model`` parameter (default: as printed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "kinematic_matrix",
+    "kinematic_matrix_inverse",
+    "kinematic_determinant",
+    "gyroscopic_euler",
+    "gyroscopic_paper",
+    "gyroscopic",
+]
+
+
+def kinematic_matrix(xi: np.ndarray) -> np.ndarray:
+    """G(xi) of (4), mapping body rates [wz, wy, wx] to [theta', psi', gamma'].
+
+    Parameters
+    ----------
+    xi : ndarray, shape (3,)
+        [theta, psi, gamma] in rad.
+    """
+    th, gm = xi[0], xi[2]
+    c, s = np.cos(gm), np.sin(gm)
+    ct, tt = np.cos(th), np.tan(th)
+    return np.array(
+        [
+            [c, s, 0.0],
+            [-s / ct, c / ct, 0.0],
+            [tt * s, -tt * c, 1.0],
+        ]
+    )
+
+
+def kinematic_matrix_inverse(xi: np.ndarray) -> np.ndarray:
+    """Closed-form inverse of G(xi) (4); defined for cos(theta) != 0.
+
+    Derivation: the first two rows of G act on [wz, wy] only and form
+    ``[[c, s], [-s/ct, c/ct]]`` with inverse ``[[c, -s ct], [s, c ct]]``; the
+    third row then gives ``wx = gamma' - tt (s wz - c wy)``. Composing,
+    ``G^-1 = [[c, -s ct, 0], [s, c ct, 0], [0, st, 1]]`` with ``st =
+    sin(theta)`` (check: row 3 of G times G^-1 column 2 is
+    ``tt s (-s ct) - tt c (c ct) + st = -st + st = 0``).
+    """
+    th, gm = xi[0], xi[2]
+    c, s = np.cos(gm), np.sin(gm)
+    ct, st = np.cos(th), np.sin(th)
+    return np.array(
+        [
+            [c, -s * ct, 0.0],
+            [s, c * ct, 0.0],
+            [0.0, st, 1.0],
+        ]
+    )
+
+
+def kinematic_determinant(xi: np.ndarray) -> float:
+    """det G(xi) = +1 / cos(theta) (expansion along the third column of (4)).
+
+    The paper's (12) prints ``-1/cos(theta)``; the sign is audited elsewhere.
+    """
+    return 1.0 / np.cos(xi[0])
+
+
+def gyroscopic_euler(omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """Physical gyroscopic torque of (1), ordered [z, y, x]; ``J w' = f + M``."""
+    wz, wy, wx = omega[0], omega[1], omega[2]
+    jz, jy, jx = inertia[0], inertia[1], inertia[2]
+    return np.array([(jx - jy) * wx * wy, (jz - jx) * wz * wx, (jy - jz) * wy * wz])
+
+
+def gyroscopic_paper(omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """The term f(xi, omega) exactly as printed in (5) (the negative of (1))."""
+    return -gyroscopic_euler(omega, inertia)
+
+
+def gyroscopic(omega: np.ndarray, inertia: np.ndarray, model: str) -> np.ndarray:
+    """f for ``model`` = ``"paper"`` (5) or ``"euler"`` (1)."""
+    if model == "paper":
+        return gyroscopic_paper(omega, inertia)
+    return gyroscopic_euler(omega, inertia)

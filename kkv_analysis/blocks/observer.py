@@ -1,0 +1,110 @@
+"""Super-twisting disturbance observer (STDO), the lost eq. (46), reconstructed.
+
+The paper gives only the gains (k_d, k_p1, k_p2) and the internal states
+(p1, p2, omega_hat) of (46); the equation itself was an image and is lost.
+Following ``DESIGN.md``, the reconstruction is::
+
+    e          = omega - omega_hat
+    omega_hat' = h(omega) + g(u) + k_d e + p1
+    p1         = k_p1 |e|^(1/2) sign(e) + p2          (algebraic)
+    p2'        = k_p2 sign(e)
+    d_hat      = k_d e + p1
+
+so that the estimation error obeys ``e' = d - d_hat``, a super-twisting
+algorithm with an extra linear term, and ``p2`` integrates towards the lumped
+disturbance (everything in omega' not explained by ``h + g``: d, Delta h,
+chi and any model error). ``sign`` is smoothed as ``tanh(e / eps_s)`` when
+``sign_smoothing = eps_s > 0`` (a named approximation; ``0`` uses the
+discontinuous sign, which makes adaptive integration chatter).
+
+Block: inputs ``omega[0..2]``, ``u[0..2]``; output ``d_hat[0..2]``; states
+``omega_hat[0..2]``, ``p2[0..2]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import control as ct
+import numpy as np
+
+from ..parameters import Validated, param
+from .actuator import ActuatorParams, actuator_map
+from .kinematics import gyroscopic
+
+__all__ = ["ObserverParams", "observer_update", "observer_output", "smooth_sign", "make_observer"]
+
+
+@dataclass(frozen=True)
+class ObserverParams(Validated):
+    """Gains of the reconstructed STDO (46); Sec. 4 sets all three to 0.1."""
+
+    section = "observer"
+    k_d: float = param(0.1, domain="nonneg", unit="1/s", doc="linear gain k_d (46), Sec. 4")
+    k_p1: float = param(0.1, domain="nonneg", doc="square-root gain k_p1 (46), Sec. 4")
+    k_p2: float = param(0.1, domain="nonneg", unit="rad/s^3", doc="integral (twisting) gain k_p2 (46), Sec. 4")
+    sign_smoothing: float = param(
+        1e-3, domain="nonneg", unit="rad/s", doc="eps_s of sign(e) ~ tanh(e/eps_s); 0 = exact sign"
+    )
+    model: str = param(
+        "paper", domain="choice", choices=("paper", "euler"),
+        doc="nominal h used by the observer: f as printed in (5), or the Euler form (1)",
+    )
+    inertia: tuple[float, float, float] = param(
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia used in h = J^-1 f"
+    )
+
+    @cached_property
+    def J(self) -> np.ndarray:
+        return np.asarray(self.inertia)
+
+
+def smooth_sign(e: np.ndarray, eps: float) -> np.ndarray:
+    """sign(e), or tanh(e/eps) when eps > 0."""
+    if eps > 0.0:
+        return np.tanh(e / eps)
+    return np.sign(e)
+
+
+def _p1(e: np.ndarray, p2: np.ndarray, p: ObserverParams) -> np.ndarray:
+    return p.k_p1 * np.sqrt(np.abs(e)) * smooth_sign(e, p.sign_smoothing) + p2
+
+
+def observer_output(x: np.ndarray, omega: np.ndarray, p: ObserverParams) -> np.ndarray:
+    """d_hat = k_d e + p1 (46, reconstructed) [rad/s^2]."""
+    e = omega - x[0:3]
+    return p.k_d * e + _p1(e, x[3:6], p)
+
+
+def observer_update(
+    x: np.ndarray, omega: np.ndarray, u: np.ndarray, p: ObserverParams, act: ActuatorParams
+) -> np.ndarray:
+    """[omega_hat', p2'] of the reconstructed STDO."""
+    e = omega - x[0:3]
+    d_hat = p.k_d * e + _p1(e, x[3:6], p)
+    h = gyroscopic(omega, p.J, p.model) / p.J
+    out = np.empty(6)
+    out[0:3] = h + actuator_map(u, act) + d_hat
+    out[3:6] = p.k_p2 * smooth_sign(e, p.sign_smoothing)
+    return out
+
+
+def make_observer(p: ObserverParams, act: ActuatorParams, name: str = "observer") -> ct.NonlinearIOSystem:
+    """The STDO as a ``control.NonlinearIOSystem`` (inputs omega, u; output d_hat)."""
+
+    def update(t, x, u, params):
+        return observer_update(x, u[0:3], u[3:6], params.get("observer", p), params.get("actuator", act))
+
+    def output(t, x, u, params):
+        return observer_output(x, u[0:3], params.get("observer", p))
+
+    return ct.nlsys(
+        update,
+        output,
+        inputs=[f"omega[{i}]" for i in range(3)] + [f"u[{i}]" for i in range(3)],
+        outputs=[f"d_hat[{i}]" for i in range(3)],
+        states=[f"omega_hat[{i}]" for i in range(3)] + [f"p2[{i}]" for i in range(3)],
+        name=name,
+        params={"observer": p, "actuator": act},
+    )

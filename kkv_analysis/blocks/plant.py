@@ -1,0 +1,169 @@
+"""Plant block: KKV attitude dynamics with uncertainty, eqs (1), (2), (8).
+
+State ``[xi (3), omega (3), eta]``, input ``u`` (3), outputs ``xi``, ``omega``.
+
+Implemented equations (acceleration level, as in (8)):
+
+* ``xi' = (G(xi) + Delta G) omega`` -- (4), (8); Delta G constant
+  (Assumption 2).
+* ``omega' = J_true^-1 (f_euler(omega; J_true) + J g(u) + d0(t))
+  + Delta h(xi, omega) + chi(xi, omega, eta)`` -- (1), (6), (8). ``J`` is the
+  nominal inertia; the actuator map g of Section 4 is at acceleration level
+  (``g = J^-1 g_bar`` in (6)), so the physical torque is ``J g(u)``. With
+  ``inertia_scale = 1`` this is exactly ``h + g(u) + d + Delta h + chi``.
+  The gyroscopic term is the physical one of (1) (see ``kinematics``).
+* ``eta' = -a_eta eta + b_xi theta psi gamma + b_w wx wy wz`` -- the
+  unmeasured dynamics of Section 4 (a_eta = 3, b = 1 there).
+* ``chi = c_xi xi sin(w_chi t) + c_eta eta (xi + omega)`` -- Section 4
+  (c_xi = 0.5, w_chi = 1 rad/s, c_eta = 1 there).
+* ``d0(t) = s_d (bias + amplitude sin(w_d t + phase))`` [N m], ordered
+  [z, y, x] like omega -- Section 4: bias (0.02, 0.03, 0.04), amplitude
+  (0.04, 0.03, 0.02), w_d = 6.28/5 rad/s.
+* ``Delta h = A_h omega + B_h sin(xi)`` -- our parameterisation of the
+  unmodelled part of h (Table 1, which held its values, is lost).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import control as ct
+import numpy as np
+
+from ..parameters import Validated, param
+from .actuator import ActuatorParams, actuator_map
+from .kinematics import gyroscopic_euler, kinematic_matrix
+
+__all__ = [
+    "PlantParams",
+    "plant_update",
+    "plant_output",
+    "disturbance_torque",
+    "coupled_uncertainty",
+    "make_plant",
+    "PLANT_STATES",
+    "PLANT_OUTPUTS",
+]
+
+_ZERO3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+PLANT_STATES = [f"xi[{i}]" for i in range(3)] + [f"omega[{i}]" for i in range(3)] + ["eta"]
+PLANT_OUTPUTS = [f"xi[{i}]" for i in range(3)] + [f"omega[{i}]" for i in range(3)]
+
+
+@dataclass(frozen=True)
+class PlantParams(Validated):
+    """The true vehicle: inertia, uncertainty, disturbance, unmodelled dynamics."""
+
+    section = "plant"
+    inertia: tuple[float, float, float] = param(
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2",
+        doc="nominal inertia diag(Jz, Jy, Jx) (5), Sec. 4",
+    )
+    inertia_scale: tuple[float, float, float] = param(
+        (1.0, 1.0, 1.0), shape=(3,), domain="positive",
+        doc="true inertia = inertia * inertia_scale (mass-property error)",
+    )
+    delta_G: tuple[tuple[float, float, float], ...] = param(
+        _ZERO3, shape=(3, 3), unit="-", doc="constant kinematic uncertainty Delta G (8), Assumption 2"
+    )
+    delta_h_omega: tuple[tuple[float, float, float], ...] = param(
+        _ZERO3, shape=(3, 3), unit="1/s", doc="A_h in Delta h = A_h omega + B_h sin(xi) (8)"
+    )
+    delta_h_xi: tuple[tuple[float, float, float], ...] = param(
+        _ZERO3, shape=(3, 3), unit="rad/s^2", doc="B_h in Delta h = A_h omega + B_h sin(xi) (8)"
+    )
+    chi_xi_gain: float = param(0.5, unit="1/s^2", doc="c_xi in chi = c_xi xi sin(w t) + c_eta eta (xi + omega), Sec. 4")
+    chi_frequency: float = param(1.0, domain="nonneg", unit="rad/s", doc="w_chi, Sec. 4")
+    chi_eta_gain: float = param(1.0, unit="1/s", doc="c_eta, Sec. 4")
+    eta_decay: float = param(3.0, domain="positive", unit="1/s", doc="a_eta in eta' = -a_eta eta + ..., Sec. 4")
+    eta_xi_gain: float = param(1.0, doc="b_xi (theta psi gamma term), Sec. 4")
+    eta_omega_gain: float = param(1.0, doc="b_w (wx wy wz term), Sec. 4")
+    disturbance_bias: tuple[float, float, float] = param(
+        (0.02, 0.03, 0.04), shape=(3,), unit="N m", doc="bias of d0 [z, y, x], Sec. 4"
+    )
+    disturbance_amplitude: tuple[float, float, float] = param(
+        (0.04, 0.03, 0.02), shape=(3,), unit="N m", doc="sine amplitude of d0, Sec. 4"
+    )
+    disturbance_frequency: float = param(6.28 / 5.0, domain="nonneg", unit="rad/s", doc="w_d of d0, Sec. 4")
+    disturbance_phase: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), shape=(3,), unit="rad", doc="phase of each sine of d0"
+    )
+    disturbance_scale: float = param(1.0, domain="nonneg", doc="multiplies d0")
+
+    @cached_property
+    def arrays(self) -> "PlantArrays":
+        return PlantArrays(self)
+
+
+class PlantArrays:
+    """Numpy views of :class:`PlantParams`, computed once per parameter set."""
+
+    def __init__(self, p: PlantParams):
+        self.J = np.asarray(p.inertia)
+        self.J_true = self.J * np.asarray(p.inertia_scale)
+        self.dG = np.asarray(p.delta_G)
+        self.A_h = np.asarray(p.delta_h_omega)
+        self.B_h = np.asarray(p.delta_h_xi)
+        self.d_bias = np.asarray(p.disturbance_bias)
+        self.d_amp = np.asarray(p.disturbance_amplitude)
+        self.d_phase = np.asarray(p.disturbance_phase)
+        self.p = p
+
+
+def disturbance_torque(t: float, p: PlantParams) -> np.ndarray:
+    """d0(t) [N m] of Section 4, ordered [z, y, x]."""
+    a = p.arrays
+    return p.disturbance_scale * (a.d_bias + a.d_amp * np.sin(p.disturbance_frequency * t + a.d_phase))
+
+
+def coupled_uncertainty(t: float, xi: np.ndarray, omega: np.ndarray, eta: float, p: PlantParams) -> np.ndarray:
+    """chi(xi, omega, eta) of Section 4 [rad/s^2]."""
+    return p.chi_xi_gain * xi * np.sin(p.chi_frequency * t) + p.chi_eta_gain * eta * (xi + omega)
+
+
+def plant_update(t: float, x: np.ndarray, u: np.ndarray, p: PlantParams, act: ActuatorParams) -> np.ndarray:
+    """Right-hand side of the plant (8) with the physical Euler equations (1)."""
+    a = p.arrays
+    xi, omega, eta = x[0:3], x[3:6], x[6]
+    xi_dot = (kinematic_matrix(xi) + a.dG) @ omega
+    torque = gyroscopic_euler(omega, a.J_true) + a.J * actuator_map(u, act) + disturbance_torque(t, p)
+    delta_h = a.A_h @ omega + a.B_h @ np.sin(xi)
+    omega_dot = torque / a.J_true + delta_h + coupled_uncertainty(t, xi, omega, eta, p)
+    eta_dot = (
+        -p.eta_decay * eta
+        + p.eta_xi_gain * xi[0] * xi[1] * xi[2]
+        + p.eta_omega_gain * omega[0] * omega[1] * omega[2]
+    )
+    out = np.empty(7)
+    out[0:3] = xi_dot
+    out[3:6] = omega_dot
+    out[6] = eta_dot
+    return out
+
+
+def plant_output(t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Measured outputs [xi, omega] (y = xi in (8); omega is measured too)."""
+    return x[0:6]
+
+
+def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.NonlinearIOSystem:
+    """The plant as a ``control.NonlinearIOSystem`` (input u, outputs xi, omega).
+
+    ``params['plant']`` / ``params['plant_actuator']`` override the values at
+    run time, so one built loop serves a sweep.
+    """
+
+    def update(t, x, u, params):
+        return plant_update(t, x, u, params.get("plant", p), params.get("plant_actuator", act))
+
+    return ct.nlsys(
+        update,
+        lambda t, x, u, params: plant_output(t, x, u),
+        inputs=[f"u[{i}]" for i in range(3)],
+        outputs=PLANT_OUTPUTS,
+        states=PLANT_STATES,
+        name=name,
+        params={"plant": p, "plant_actuator": act},
+    )

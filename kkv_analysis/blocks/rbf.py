@@ -1,0 +1,48 @@
+"""Gaussian radial-basis-function layer of (17)-(18).
+
+The paper does not give the centres or widths. Our choice (a named,
+documented parameter): ``n_nodes`` centres on the diagonal of the input
+space, ``mu_i = c_i [1, ..., 1]`` with ``c_i`` equally spaced on
+``[center_min, center_max]``, all with the same width ``width``. The input is
+``z = [xi, omega, r]`` (7 entries), as in (45) and (56).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..parameters import Validated, param
+
+__all__ = ["RBFParams", "rbf_layer"]
+
+INPUT_SIZE = 7
+
+
+@dataclass(frozen=True)
+class RBFParams(Validated):
+    """Centres and widths of the RBF network (18); our reconstruction."""
+
+    section = "controller.rbf"
+    n_nodes: int = param(7, domain="int", lo=1, doc="number of Gaussian nodes m (17)")
+    center_min: float = param(-1.0, doc="first centre coordinate c_1 (18)")
+    center_max: float = param(1.0, doc="last centre coordinate c_m (18)")
+    width: float = param(1.5, domain="positive", doc="Gaussian width sigma_i (18)")
+
+    def _check(self) -> None:
+        if self.center_max < self.center_min:
+            self._fail("center_max", f"must be >= center_min = {self.center_min:g}; got {self.center_max:g}")
+
+    @cached_property
+    def centers(self) -> np.ndarray:
+        """Centre matrix mu, shape (n_nodes, 7)."""
+        c = np.linspace(self.center_min, self.center_max, self.n_nodes)
+        return np.repeat(c[:, None], INPUT_SIZE, axis=1)
+
+
+def rbf_layer(z: np.ndarray, centers: np.ndarray, width: float) -> np.ndarray:
+    """Phi(z) of (18): ``exp(-|z - mu_i|^2 / sigma^2)`` for each centre row."""
+    d = z[None, :] - centers
+    return np.exp(-np.sum(d * d, axis=1) / (width * width))

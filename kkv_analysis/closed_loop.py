@@ -1,0 +1,168 @@
+"""The closed loop: plant, observer, controller and reference, connected by name.
+
+``control.interconnect`` joins the four blocks by signal name (``u[i]``,
+``xi[i]``, ``omega[i]``, ``d_hat[i]``, ``xi_d[i]``, ...); every block output
+is also a closed-loop output, so no signal is left unused. The loop's
+structure depends only on the reference form (prefiltered or raw) and the RBF
+node count; every numerical value is a run-time parameter (``params``), so
+one built loop serves a whole sweep (:meth:`ClosedLoop.params_for`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+
+import control as ct
+import numpy as np
+
+from .blocks.actuator import actuator_inverse
+from .blocks.controller import CONTROLLER_OUTPUTS, controller_law, make_controller
+from .blocks.observer import make_observer
+from .blocks.plant import PLANT_OUTPUTS, make_plant
+from .blocks.reference import REFERENCE_OUTPUTS, make_reference, reference_initial_state, reference_output
+from .errors import ParameterError
+from .scenario import Scenario
+
+__all__ = ["ClosedLoop", "build_closed_loop", "initial_state"]
+
+BLOCK_ORDER = ("plant", "observer", "controller", "reference")
+
+
+@dataclass
+class ClosedLoop:
+    """A built closed loop and the index maps needed to read its state."""
+
+    system: ct.InterconnectedSystem
+    structure: tuple
+    scenario: Scenario
+
+    @cached_property
+    def state_names(self) -> list[str]:
+        return list(self.system.state_labels)
+
+    @cached_property
+    def output_names(self) -> list[str]:
+        return list(self.system.output_labels)
+
+    @cached_property
+    def block_slices(self) -> dict[str, slice]:
+        """Slice of the closed-loop state vector owned by each block."""
+        out, k = {}, 0
+        for sub in self.system.syslist:
+            out[sub.name] = slice(k, k + sub.nstates)
+            k += sub.nstates
+        return out
+
+    def state_index(self, name: str) -> int:
+        """Index of a closed-loop state, e.g. ``'plant_xi[0]'``."""
+        try:
+            return self.state_names.index(name)
+        except ValueError:
+            raise KeyError(f"no state named {name!r}; states are e.g. {self.state_names[:4]}") from None
+
+    def params_for(self, scenario: Scenario) -> dict:
+        """Run-time parameter dict for ``scenario`` (checked against the structure)."""
+        if structure_of(scenario) != self.structure:
+            raise ParameterError(
+                f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
+                f"(reference.prefilter, controller.rbf.n_nodes) but this loop was built for {self.structure}"
+            )
+        return {
+            "plant": scenario.plant,
+            "plant_actuator": scenario.actuator,
+            "actuator": scenario.actuator,
+            "observer": scenario.observer,
+            "controller": scenario.controller,
+            "reference": scenario.reference,
+        }
+
+    def reference_signals(self, t: float, x: np.ndarray, scenario: Scenario) -> np.ndarray:
+        """[xi_d, xi_d_dot, y_up, y_low] at (t, x), from the reference block's function."""
+        return reference_output(t, x[self.block_slices["reference"]], scenario.reference)
+
+
+def structure_of(scenario: Scenario) -> tuple:
+    """What fixes the loop's shape: reference form and RBF node count."""
+    return (scenario.reference.prefilter, scenario.controller.rbf.n_nodes)
+
+
+def build_closed_loop(scenario: Scenario) -> ClosedLoop:
+    """Interconnect the four blocks of ``scenario`` by signal name.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the structure and the default parameter values.
+
+    Returns
+    -------
+    ClosedLoop
+        ``.system`` is the ``control.InterconnectedSystem`` (no inputs; all
+        block outputs as outputs).
+    """
+    blocks = [
+        make_plant(scenario.plant, scenario.actuator),
+        make_observer(scenario.observer, scenario.actuator),
+        make_controller(scenario.controller, scenario.actuator),
+        make_reference(scenario.reference),
+    ]
+    outlist = (
+        PLANT_OUTPUTS
+        + [f"d_hat[{i}]" for i in range(3)]
+        + CONTROLLER_OUTPUTS
+        + REFERENCE_OUTPUTS
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an unused or unconnected signal is a wiring bug
+        system = ct.interconnect(blocks, inplist=[], outlist=outlist, outputs=outlist, name="closed_loop")
+    return ClosedLoop(system=system, structure=structure_of(scenario), scenario=scenario)
+
+
+def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
+    """Consistent initial state of the closed loop for ``scenario``.
+
+    * plant: ``[xi0, omega0, eta0]`` of the scenario;
+    * observer: ``omega_hat(0) = omega(0)``, ``p2(0) = 0`` (so d_hat(0) = 0);
+    * reference: prefilter at rest on the initial command;
+    * controller: ``e0 = 0``, ``Delta G-hat = 0``, ``Theta-hat = 0``,
+      ``r = r0``; filters started on their inputs (``beta_f(0) = beta(0)``,
+      so the derivative estimates start at 0 instead of a spurious
+      ``beta(0)/tau`` spike); ``u(0) = g^-1(beta2(0))`` (e3(0) = 0) when
+      ``initial.u_mode = 'consistent'``, else the given value.
+
+    Raises
+    ------
+    ParameterError
+        ``u_mode = 'consistent'`` with an actuator map that cannot produce
+        beta2(0) (e.g. ``u tanh u`` and a negative demand).
+    """
+    ic = scenario.initial
+    x = np.zeros(loop.system.nstates)
+    sl = loop.block_slices
+    x[sl["plant"]] = np.concatenate([ic.xi, ic.omega, [ic.eta]])
+    x[sl["observer"]] = np.concatenate([ic.omega, np.zeros(3)])
+    x[sl["reference"]] = reference_initial_state(scenario.reference)
+    ref = reference_output(0.0, x[sl["reference"]], scenario.reference)
+    cp = scenario.controller
+    cs = cp.slices
+    xc = np.zeros(cp.nstates)
+    xc[cs["r"]] = ic.r
+    xc[cs["u"]] = ic.u
+    inp = np.concatenate([ic.xi, ic.omega, np.zeros(3), ref])
+    law = controller_law(xc, inp, cp, scenario.actuator)
+    xc[cs["beta1_f"]] = law.beta1
+    law = controller_law(xc, inp, cp, scenario.actuator)
+    xc[cs["beta2_f"]] = law.beta2
+    if ic.u_mode == "consistent":
+        u0 = actuator_inverse(law.beta2, scenario.actuator)
+        if not np.all(np.isfinite(u0)):
+            bad = int(np.flatnonzero(~np.isfinite(u0))[0])
+            raise ParameterError(
+                f"initial.u_mode = 'consistent' needs u(0) = g^-1(beta2(0)), but actuator '{scenario.actuator.kind}' "
+                f"cannot produce beta2(0)[{bad}] = {law.beta2[bad]:.6g} rad/s^2; use initial.u_mode = 'given'"
+            )
+        xc[cs["u"]] = u0
+    x[sl["controller"]] = xc
+    return x

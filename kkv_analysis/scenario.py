@@ -1,0 +1,127 @@
+"""A scenario: everything one closed-loop run needs, as one validated object.
+
+A scenario holds the parameters of the four blocks, the initial condition,
+the horizon and the integrator settings. Study files (TOML) build scenarios
+with :func:`scenario_from_mapping`; working conditions are dotted-key
+overrides of a base scenario (:func:`apply_overrides`).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, Mapping
+
+import numpy as np
+
+from .blocks.actuator import ActuatorParams
+from .blocks.controller import ControllerParams
+from .blocks.observer import ObserverParams
+from .blocks.plant import PlantParams
+from .blocks.reference import DEG, ReferenceParams, command
+from .errors import ConfigError
+from .parameters import Validated, from_mapping, param
+
+__all__ = ["InitialCondition", "SolverParams", "Scenario", "scenario_from_mapping", "apply_overrides", "deep_merge"]
+
+METHODS = ("RK45", "DOP853", "RK23", "LSODA", "Radau", "BDF")
+
+
+@dataclass(frozen=True)
+class InitialCondition(Validated):
+    """Initial state of the plant and of the control integrator (Sec. 4)."""
+
+    section = "initial"
+    xi_deg: tuple[float, float, float] = param(
+        (10.0, 10.0, 1.0), shape=(3,), unit="deg", doc="[theta, psi, gamma](0); Sec. 4: [10, 10, 1]/57.3 rad"
+    )
+    omega: tuple[float, float, float] = param(
+        (0.5, 0.5, 0.5), shape=(3,), unit="rad/s", doc="[wz, wy, wx](0), Sec. 4"
+    )
+    eta: float = param(0.0, doc="unmeasured state eta(0), Sec. 4")
+    r: float = param(0.0, domain="nonneg", doc="dynamic signal r(0) (36), Sec. 4")
+    u_mode: str = param(
+        "consistent", domain="choice", choices=("consistent", "given"),
+        doc="u(0) of (62), not given in the paper: g^-1(beta2(0)) so e3(0)=0, or the value 'u'",
+    )
+    u: tuple[float, float, float] = param((0.0, 0.0, 0.0), shape=(3,), doc="u(0) when u_mode = 'given'")
+
+    @cached_property
+    def xi(self) -> np.ndarray:
+        return np.asarray(self.xi_deg) * DEG
+
+
+@dataclass(frozen=True)
+class SolverParams(Validated):
+    """Integrator and run-time guards (every run ends, with a diagnosis if need be)."""
+
+    section = "solver"
+    method: str = param("RK45", domain="choice", choices=METHODS, doc="scipy.integrate solver")
+    rtol: float = param(1e-6, domain="open_range", lo=0.0, hi=1.0, doc="relative tolerance")
+    atol: float = param(1e-8, domain="positive", doc="absolute tolerance")
+    max_step: float = param(0.05, domain="positive", unit="s", doc="largest step the integrator may take")
+    output_dt: float = param(0.01, domain="positive", unit="s", doc="sampling interval of the returned signals")
+    wall_clock_s: float = param(600.0, domain="positive", unit="s", doc="wall-clock budget of one run")
+    max_steps: int = param(2_000_000, domain="int", lo=1, doc="step budget of one run")
+    singularity_margin_deg: float = param(
+        1.0, domain="open_range", lo=0.0, hi=90.0, unit="deg", doc="stop when |theta| > 90 deg - margin (G singular)"
+    )
+    actuator_slope_min: float = param(
+        1e-6, domain="positive", doc="stop when |dg/du| < this on any axis (g not invertible)"
+    )
+
+
+@dataclass(frozen=True)
+class Scenario(Validated):
+    """One closed-loop run: blocks, initial condition, horizon, solver."""
+
+    section = ""
+    name: str = param("scenario", domain="text", doc="label of the run")
+    t_final: float = param(30.0, domain="positive", unit="s", doc="horizon (Sec. 4: 30 s)")
+    plant: PlantParams = param(PlantParams(), doc="true vehicle")
+    actuator: ActuatorParams = param(ActuatorParams(), doc="actuator map g (plant, observer and controller)")
+    observer: ObserverParams = param(ObserverParams(), doc="STDO (46)")
+    controller: ControllerParams = param(ControllerParams(), doc="proposed controller")
+    reference: ReferenceParams = param(ReferenceParams(), doc="commands and band")
+    initial: InitialCondition = param(InitialCondition(), doc="initial condition")
+    solver: SolverParams = param(SolverParams(), doc="integrator")
+
+    def _check(self) -> None:
+        xd0 = command(0.0, self.reference)
+        off = np.abs(self.initial.xi - xd0)
+        band = self.reference.band
+        for i in range(3):
+            if not off[i] < band[i]:
+                self._fail(
+                    f"initial.xi_deg[{i}]",
+                    f"must lie inside the initial band xi_d(0) +- b = "
+                    f"{np.degrees(xd0[i]):g} +- {np.degrees(band[i]):g} deg; got {self.initial.xi_deg[i]:g} deg",
+                )
+        if abs(self.initial.xi[0]) >= np.pi / 2:
+            self._fail("initial.xi_deg[0]", f"(pitch) must satisfy |theta| < 90 deg; got {self.initial.xi_deg[0]:g}")
+        if self.solver.output_dt > self.t_final:
+            self._fail("solver.output_dt", f"must be <= t_final = {self.t_final:g} s; got {self.solver.output_dt:g}")
+
+
+def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """Recursive merge of TOML tables; ``override`` wins, tables merge."""
+    out = copy.deepcopy(dict(base))
+    for k, v in override.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def scenario_from_mapping(mapping: Mapping[str, Any], *, source: str = "<dict>", prefix: str = "") -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML table (strict keys)."""
+    return from_mapping(Scenario, mapping, source=source, prefix=prefix)
+
+
+def apply_overrides(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge a working condition's overrides into a base scenario table."""
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"overrides must be a table; got {overrides!r}")
+    return deep_merge(base, overrides)

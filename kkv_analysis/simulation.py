@@ -1,0 +1,380 @@
+"""Run a scenario on the closed loop; end with success or a named diagnosis.
+
+The driver steps a ``scipy.integrate`` solver (``RK45`` by default) on the
+right-hand side of the python-control interconnect, one accepted step at a
+time, so that after every step it can check what makes a run meaningless and
+stop with a diagnosis and the time it happened:
+
+=========================  =====================================================
+code                       meaning
+=========================  =====================================================
+``band_left``              an output reached the band edge: Xi of (20) is
+                           undefined and the constraint is violated
+``kinematic_singularity``  ``|theta|`` within ``solver.singularity_margin_deg``
+                           of 90 deg: G of (4) is singular (Lemma 2)
+``actuator_not_invertible``  ``|dg/du|`` below ``solver.actuator_slope_min`` on
+                           an axis (or changed sign): (61) divides by it
+``non_finite_state``       a state became NaN or infinite
+``integrator_failure``     the solver gave up (step size underflow) or the step
+                           budget ``solver.max_steps`` ran out
+``wall_clock_budget``      the run exceeded ``solver.wall_clock_s``
+=========================  =====================================================
+
+Crossings of the band edge, of the singularity margin and of the actuator
+slope threshold are located within the step by bisection on the solver's
+dense output. The square-wave breakpoints of the reference are integration
+boundaries (the solver restarts there), and after a raw jump the band is
+checked at once: a band that jumps away from a continuous output is
+diagnosed at the jump.
+
+Why a hand-written loop rather than ``control.input_output_response``: the
+latter calls ``solve_ivp`` to completion, so a run that grinds (the paper's
+``u tanh u`` map near ``u = 0``) cannot be stopped on a wall-clock budget,
+and a failed run returns no diagnosis. The loop here uses the same solvers
+and the interconnect's own right-hand side.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.integrate as si
+
+from .blocks.actuator import actuator_slope
+from .blocks.constraint import normalised_position
+from .closed_loop import ClosedLoop, build_closed_loop, initial_state
+from .scenario import Scenario
+
+__all__ = ["Diagnosis", "SimulationResult", "simulate", "DIAGNOSES"]
+
+DIAGNOSES = (
+    "band_left",
+    "kinematic_singularity",
+    "actuator_not_invertible",
+    "non_finite_state",
+    "integrator_failure",
+    "wall_clock_budget",
+)
+
+_SOLVERS = {
+    "RK45": si.RK45,
+    "DOP853": si.DOP853,
+    "RK23": si.RK23,
+    "LSODA": si.LSODA,
+    "Radau": si.Radau,
+    "BDF": si.BDF,
+}
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Why a run stopped early: a code of :data:`DIAGNOSES`, the time, details."""
+
+    code: str
+    time: float
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.code} at t = {self.time:.6g} s: {self.message}"
+
+
+@dataclass
+class SimulationResult:
+    """Sampled trajectory of one run with named access to every signal.
+
+    ``result.signal("xi")`` returns an (N, 3) array, ``result.signal("xi[0]")``
+    an (N,) array; ``result.state("controller_u[0]")`` reads a state.
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    states: np.ndarray
+    outputs: np.ndarray
+    state_names: list[str]
+    output_names: list[str]
+    diagnosis: Diagnosis | None
+    n_rhs: int
+    n_steps: int
+    wall_s: float
+    t_end: float = field(default=0.0)
+
+    @property
+    def success(self) -> bool:
+        return self.diagnosis is None
+
+    def signal(self, name: str) -> np.ndarray:
+        """A closed-loop output by name (``"xi[1]"``) or vector base name (``"xi"``)."""
+        if name in self.output_names:
+            return self.outputs[:, self.output_names.index(name)]
+        idx = [i for i, n in enumerate(self.output_names) if n.startswith(name + "[")]
+        if not idx:
+            raise KeyError(f"no signal named {name!r}; signals: {sorted({n.split('[')[0] for n in self.output_names})}")
+        return self.outputs[:, idx]
+
+    def state(self, name: str) -> np.ndarray:
+        """A closed-loop state by name (``"plant_eta"``) or base name (``"plant_xi"``)."""
+        if name in self.state_names:
+            return self.states[:, self.state_names.index(name)]
+        idx = [i for i, n in enumerate(self.state_names) if n.startswith(name + "[")]
+        if not idx:
+            raise KeyError(f"no state named {name!r}")
+        return self.states[:, idx]
+
+    @property
+    def outcome(self) -> str:
+        """One line: 'completed 30 s' or the diagnosis."""
+        if self.success:
+            return f"completed {self.scenario.t_final:g} s"
+        return str(self.diagnosis)
+
+
+class _Stop(Exception):
+    def __init__(self, diagnosis: Diagnosis):
+        super().__init__(str(diagnosis))
+        self.diagnosis = diagnosis
+
+
+class _Monitor:
+    """Evaluates the stop conditions on a closed-loop state (cheap, no outputs)."""
+
+    def __init__(self, loop: ClosedLoop, scenario: Scenario):
+        self.loop = loop
+        self.scenario = scenario
+        sl = loop.block_slices
+        self.i_xi = np.arange(sl["plant"].start, sl["plant"].start + 3)
+        cu = scenario.controller.slices["u"]
+        self.i_u = np.arange(sl["controller"].start + cu.start, sl["controller"].start + cu.stop)
+        self.theta_max = np.pi / 2 - np.radians(scenario.solver.singularity_margin_deg)
+        self.slope_min = scenario.solver.actuator_slope_min
+
+    def band_margin(self, t: float, x: np.ndarray) -> float:
+        """1 - max|s|: > 0 strictly inside the band, <= 0 outside."""
+        ref = self.loop.reference_signals(t, x, self.scenario)
+        s = normalised_position(x[self.i_xi], ref[6:9], ref[9:12])
+        return float(1.0 - np.max(np.abs(s)))
+
+    def singular_margin(self, x: np.ndarray) -> float:
+        return float(self.theta_max - abs(x[self.i_xi[0]]))
+
+    def slope(self, x: np.ndarray) -> np.ndarray:
+        return actuator_slope(x[self.i_u], self.scenario.actuator)
+
+    def check(self, t: float, x: np.ndarray, prev_slope: np.ndarray | None) -> tuple[str, str] | None:
+        """First violated condition at (t, x) as (code, message), or None."""
+        if not np.all(np.isfinite(x)):
+            bad = [self.loop.state_names[i] for i in np.flatnonzero(~np.isfinite(x))[:3]]
+            return "non_finite_state", f"non-finite state {', '.join(bad)}"
+        if self.band_margin(t, x) <= 0.0:
+            ref = self.loop.reference_signals(t, x, self.scenario)
+            xi = x[self.i_xi]
+            ax = int(np.argmax(np.abs(normalised_position(xi, ref[6:9], ref[9:12]))))
+            return "band_left", (
+                f"output xi[{ax}] = {np.degrees(xi[ax]):.4g} deg left the band "
+                f"[{np.degrees(ref[9 + ax]):.4g}, {np.degrees(ref[6 + ax]):.4g}] deg; Xi (20) is undefined"
+            )
+        if self.singular_margin(x) <= 0.0:
+            return "kinematic_singularity", (
+                f"|theta| = {np.degrees(abs(x[self.i_xi[0]])):.4g} deg is within "
+                f"{self.scenario.solver.singularity_margin_deg:g} deg of 90 deg: G (4) is singular (Lemma 2)"
+            )
+        sl = self.slope(x)
+        low = np.abs(sl) < self.slope_min
+        flipped = np.zeros(3, bool) if prev_slope is None else (np.sign(sl) != np.sign(prev_slope))
+        if np.any(low | flipped):
+            ax = int(np.flatnonzero(low | flipped)[0])
+            return "actuator_not_invertible", (
+                f"dg/du[{ax}] = {sl[ax]:.3g} at u[{ax}] = {x[self.i_u[ax]]:.4g} "
+                f"({'crossed zero' if flipped[ax] else f'below {self.slope_min:g}'}): "
+                f"the law (61) divides by dg/du; actuator map '{self.scenario.actuator.kind}'"
+            )
+        return None
+
+    def scalar(self, code: str, t: float, x: np.ndarray, ref_sign: np.ndarray | None) -> float:
+        """A continuous function that is > 0 before the event ``code`` and <= 0 at it."""
+        if code == "band_left":
+            return self.band_margin(t, x)
+        if code == "kinematic_singularity":
+            return self.singular_margin(x)
+        if code == "actuator_not_invertible":
+            sl = self.slope(x)
+            signed = sl * (ref_sign if ref_sign is not None else np.sign(sl))
+            return float(np.min(signed) - self.slope_min)
+        return 1.0 if np.all(np.isfinite(x)) else -1.0
+
+
+def _locate(fun: Callable[[float], float], t0: float, t1: float, iters: int = 60) -> float:
+    """Bisection for the first time in (t0, t1] where fun <= 0 (fun(t0) > 0)."""
+    a, b = t0, t1
+    for _ in range(iters):
+        m = 0.5 * (a + b)
+        if fun(m) > 0:
+            a = m
+        else:
+            b = m
+        if b - a <= 1e-12 * max(1.0, abs(b)):
+            break
+    return b
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    loop: ClosedLoop | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` on the interconnected closed loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        What to run (blocks, initial condition, horizon, solver).
+    loop : ClosedLoop, optional
+        A loop built earlier with the same structure; built when omitted.
+    progress : callable, optional
+        ``progress(t, t_final)``, called about 200 times over the horizon.
+
+    Returns
+    -------
+    SimulationResult
+        The samples up to the end (or the stop), and ``diagnosis`` = None on
+        success. A run never ends silently wrong: every early stop carries a
+        :class:`Diagnosis`.
+    """
+    loop = loop or build_closed_loop(scenario)
+    sysm = loop.system
+    sysm._update_params(loop.params_for(scenario))
+    sv = scenario.solver
+    mon = _Monitor(loop, scenario)
+    x0 = initial_state(loop, scenario)
+    t_final = scenario.t_final
+    t_out = np.arange(0.0, t_final + 0.5 * sv.output_dt, sv.output_dt)
+    t_out[-1] = min(t_out[-1], t_final)
+    samples_t: list[float] = []
+    samples_x: list[np.ndarray] = []
+    n_rhs = 0
+    n_steps = 0
+    wall0 = time.perf_counter()
+    deadline = wall0 + sv.wall_clock_s
+    no_input = np.zeros(0)
+    current_t = [0.0]
+
+    def rhs(t, x):
+        nonlocal n_rhs
+        n_rhs += 1
+        if (n_rhs & 63) == 0 and time.perf_counter() > deadline:
+            raise _Stop(Diagnosis("wall_clock_budget", current_t[0], f"run exceeded the wall-clock budget of {sv.wall_clock_s:g} s"))
+        return sysm._rhs(t, x, no_input)
+
+    diagnosis: Diagnosis | None = None
+    k_out = 0
+    x = x0.copy()
+    t = 0.0
+    prev_slope = mon.slope(x)
+    first = mon.check(0.0, x, None)
+    if first is not None:
+        diagnosis = Diagnosis(first[0], 0.0, first[1])
+    bounds = [0.0] + [b for b in scenario.reference.breakpoints(t_final)] + [t_final]
+    next_report = 0.0
+    try:
+        for seg in range(len(bounds) - 1):
+            if diagnosis is not None:
+                break
+            t_a, t_b = bounds[seg], bounds[seg + 1]
+            if t_b <= t_a:
+                continue
+            solver = _SOLVERS[sv.method](rhs, t_a, x, t_b, rtol=sv.rtol, atol=sv.atol, max_step=sv.max_step)
+            while solver.status == "running":
+                msg = solver.step()
+                n_steps += 1
+                current_t[0] = solver.t
+                if solver.status == "failed":
+                    diagnosis = _post_mortem(mon, solver.t, solver.y, msg, prev_slope)
+                    break
+                t_new, x_new = solver.t, solver.y
+                found = mon.check(t_new, x_new, prev_slope)
+                dense = solver.dense_output() if (found is not None or k_out < len(t_out)) else None
+                t_stop = t_new
+                if found is not None:
+                    code, _ = found
+                    if code in ("band_left", "kinematic_singularity", "actuator_not_invertible") and solver.t_old is not None:
+                        ref_sign = np.sign(prev_slope)
+                        t_stop = _locate(lambda s: mon.scalar(code, s, dense(s), ref_sign), solver.t_old, t_new)
+                        x_at = dense(t_stop)
+                        detail = mon.check(t_stop, x_at, prev_slope) or found
+                        diagnosis = Diagnosis(code, t_stop, detail[1])
+                    else:
+                        diagnosis = Diagnosis(code, t_new, found[1])
+                while k_out < len(t_out) and t_out[k_out] <= t_stop + 1e-12:
+                    tk = t_out[k_out]
+                    if tk >= (solver.t_old if solver.t_old is not None else t_a):
+                        samples_t.append(tk)
+                        samples_x.append(dense(tk) if tk < t_new else x_new.copy())
+                    k_out += 1
+                if diagnosis is not None:
+                    break
+                prev_slope = mon.slope(x_new)
+                if n_steps >= sv.max_steps:
+                    diagnosis = Diagnosis("integrator_failure", t_new, f"step budget of {sv.max_steps} steps exhausted")
+                    break
+                if time.perf_counter() > deadline:
+                    diagnosis = Diagnosis("wall_clock_budget", t_new, f"run exceeded the wall-clock budget of {sv.wall_clock_s:g} s")
+                    break
+                if progress is not None and t_new >= next_report:
+                    progress(t_new, t_final)
+                    next_report = t_new + t_final / 200.0
+            if diagnosis is not None:
+                break
+            x = solver.y.copy()
+            t = solver.t
+            # a raw reference jumps at t_b: check the band as it is just after the jump
+            found = mon.check(t, x, prev_slope)
+            if found is not None and t < t_final:
+                diagnosis = Diagnosis(found[0], t, found[1] + " (the band jumped with the reference)")
+    except _Stop as stop:
+        diagnosis = stop.diagnosis
+    if progress is not None:
+        progress(samples_t[-1] if samples_t else 0.0, t_final)
+    ts = np.asarray(samples_t)
+    xs = np.asarray(samples_x).reshape(len(samples_t), sysm.nstates)
+    ys = np.array([sysm._out(tk, xk, no_input) for tk, xk in zip(ts, xs)]).reshape(len(ts), sysm.noutputs)
+    return SimulationResult(
+        scenario=scenario,
+        t=ts,
+        states=xs,
+        outputs=ys,
+        state_names=loop.state_names,
+        output_names=loop.output_names,
+        diagnosis=diagnosis,
+        n_rhs=n_rhs,
+        n_steps=n_steps,
+        wall_s=time.perf_counter() - wall0,
+        t_end=float(diagnosis.time) if diagnosis is not None else t_final,
+    )
+
+
+def _post_mortem(mon: _Monitor, t: float, x: np.ndarray, msg: str | None, prev_slope: np.ndarray) -> Diagnosis:
+    """Name the cause of a solver failure from the state where it gave up.
+
+    The solver fails (step size underflow) when the right-hand side blows up;
+    the usual causes are checked with looser thresholds than the in-run ones,
+    because the solver stops short of the exact singular point.
+    """
+    found = mon.check(t, x, prev_slope)
+    if found is not None:
+        return Diagnosis(found[0], t, found[1] + f" (integrator: {msg})")
+    sl = mon.slope(x)
+    if np.min(np.abs(sl)) < 1e-2:
+        ax = int(np.argmin(np.abs(sl)))
+        return Diagnosis(
+            "actuator_not_invertible", t,
+            f"integrator gave up ({msg}) with dg/du[{ax}] = {sl[ax]:.3g} near zero at u[{ax}] = {x[mon.i_u[ax]]:.4g}: "
+            f"(61) divides by dg/du; actuator map '{mon.scenario.actuator.kind}'",
+        )
+    if mon.band_margin(t, x) < 1e-3:
+        return Diagnosis("band_left", t, f"integrator gave up ({msg}) at the band edge (1 - |s| = {mon.band_margin(t, x):.2e})")
+    if mon.singular_margin(x) < np.radians(1.0):
+        return Diagnosis("kinematic_singularity", t, f"integrator gave up ({msg}) near |theta| = 90 deg")
+    return Diagnosis("integrator_failure", t, f"integrator gave up: {msg}")
