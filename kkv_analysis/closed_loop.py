@@ -78,6 +78,48 @@ class ClosedLoop:
             "reference": scenario.reference,
         }
 
+    @cached_property
+    def _gather(self) -> tuple[np.ndarray, np.ndarray]:
+        """(source of each block input, source of each closed-loop output).
+
+        Both python-control maps are selection matrices here (one 1 per row):
+        wiring by name connects each input to exactly one output.
+        """
+        maps = []
+        for m in (self.system.connect_map, self.system.output_map):
+            m = np.asarray(m)
+            if not (np.all((m != 0).sum(axis=1) == 1) and np.all(m[m != 0] == 1)):
+                raise RuntimeError("closed-loop wiring is not a one-to-one selection by name")
+            maps.append(np.argmax(m, axis=1))
+        return maps[0], maps[1]
+
+    def outputs(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Closed-loop outputs at (t, x), robust to NaN in a block's outputs.
+
+        The same fixed-point settling as python-control's interconnect, but
+        each signal is *gathered* from the one block output that drives it
+        instead of multiplying the whole output vector by the connection
+        matrix, where 0 * NaN = NaN would turn one undefined diagnostic (v at
+        dg/du = 0) into NaN in every signal. Parameters must already be set
+        on the system (``system._update_params``), as they are during a run.
+        """
+        sysm = self.system
+        src, out_src = self._gather
+        ulist = np.zeros(len(src))
+        ylist = np.zeros(np.asarray(sysm.connect_map).shape[1])
+        for _ in range(len(sysm.syslist) + 1):
+            xs = ii = oi = 0
+            for sub in sysm.syslist:
+                ylist[oi:oi + sub.noutputs] = sub._out(t, x[xs:xs + sub.nstates], ulist[ii:ii + sub.ninputs])
+                xs += sub.nstates
+                ii += sub.ninputs
+                oi += sub.noutputs
+            new = ylist[src]
+            if np.array_equal(new, ulist, equal_nan=True):
+                break
+            ulist = new
+        return ylist[out_src].copy()
+
     def reference_signals(self, t: float, x: np.ndarray, scenario: Scenario) -> np.ndarray:
         """[xi_d, xi_d_dot, y_up, y_low] at (t, x), from the reference block's function."""
         return reference_output(t, x[self.block_slices["reference"]], scenario.reference)

@@ -266,7 +266,15 @@ def simulate(
         n_rhs += 1
         if (n_rhs & 63) == 0 and time.perf_counter() > deadline:
             raise _Stop(Diagnosis("wall_clock_budget", current_t[0], f"run exceeded the wall-clock budget of {sv.wall_clock_s:g} s"))
-        return sysm._rhs(t, x, no_input)
+        try:
+            return sysm._rhs(t, x, no_input)
+        except RuntimeError as exc:
+            # python-control cannot settle the interconnect when a block output is
+            # NaN (the law outside the band). Returning NaN makes the solver
+            # reject the trial step; a real violation is then diagnosed.
+            if "algebraic loop" in str(exc):
+                return np.full(sysm.nstates, np.nan)
+            raise
 
     diagnosis: Diagnosis | None = None
     k_out = 0
@@ -276,6 +284,9 @@ def simulate(
     first = mon.check(0.0, x, None)
     if first is not None:
         diagnosis = Diagnosis(first[0], 0.0, first[1])
+    samples_t.append(0.0)
+    samples_x.append(x0.copy())
+    k_out = 1
     bounds = [0.0] + [b for b in scenario.reference.breakpoints(t_final)] + [t_final]
     next_report = 0.0
     try:
@@ -285,7 +296,10 @@ def simulate(
             t_a, t_b = bounds[seg], bounds[seg + 1]
             if t_b <= t_a:
                 continue
-            solver = _SOLVERS[sv.method](rhs, t_a, x, t_b, rtol=sv.rtol, atol=sv.atol, max_step=sv.max_step)
+            # end each segment one ulp before the jump: the raw reference takes its
+            # new value at exactly t_b, which belongs to the next segment
+            t_end = t_b if seg == len(bounds) - 2 else float(np.nextafter(t_b, t_a))
+            solver = _SOLVERS[sv.method](rhs, t_a, x, t_end, rtol=sv.rtol, atol=sv.atol, max_step=sv.max_step)
             while solver.status == "running":
                 msg = solver.step()
                 n_steps += 1
@@ -307,7 +321,7 @@ def simulate(
                         diagnosis = Diagnosis(code, t_stop, detail[1])
                     else:
                         diagnosis = Diagnosis(code, t_new, found[1])
-                while k_out < len(t_out) and t_out[k_out] <= t_stop + 1e-12:
+                while k_out < len(t_out) and t_out[k_out] <= t_stop:
                     tk = t_out[k_out]
                     if tk >= (solver.t_old if solver.t_old is not None else t_a):
                         samples_t.append(tk)
@@ -328,7 +342,7 @@ def simulate(
             if diagnosis is not None:
                 break
             x = solver.y.copy()
-            t = solver.t
+            t = t_b
             # a raw reference jumps at t_b: check the band as it is just after the jump
             found = mon.check(t, x, prev_slope)
             if found is not None and t < t_final:
@@ -339,7 +353,7 @@ def simulate(
         progress(samples_t[-1] if samples_t else 0.0, t_final)
     ts = np.asarray(samples_t)
     xs = np.asarray(samples_x).reshape(len(samples_t), sysm.nstates)
-    ys = np.array([sysm._out(tk, xk, no_input) for tk, xk in zip(ts, xs)]).reshape(len(ts), sysm.noutputs)
+    ys = np.array([loop.outputs(tk, xk) for tk, xk in zip(ts, xs)]).reshape(len(ts), sysm.noutputs)
     return SimulationResult(
         scenario=scenario,
         t=ts,

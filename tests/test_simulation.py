@@ -1,0 +1,153 @@
+"""Closed-loop runs: tracking, and every diagnosis triggered on purpose."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import kkv_analysis.simulation as simmod
+from kkv_analysis.blocks.actuator import ActuatorParams
+from kkv_analysis.blocks.reference import ReferenceParams
+from kkv_analysis.metrics import tracking_metrics
+from kkv_analysis.scenario import InitialCondition, Scenario
+from kkv_analysis.simulation import DIAGNOSES, simulate
+
+
+def _with_solver(s: Scenario, **kw) -> Scenario:
+    return dataclasses.replace(s, solver=dataclasses.replace(s.solver, **kw))
+
+
+def test_short_run_tracks(short_scenario):
+    res = simulate(short_scenario)
+    assert res.success, res.outcome
+    assert res.t[0] == 0.0 and res.t[-1] == pytest.approx(0.5)
+    e = np.degrees(res.signal("xi") - res.signal("xi_d"))
+    # the initial rates (0.5 rad/s on each axis) push the attitude towards the
+    # band edge; the law must keep it inside the +-2 deg band ...
+    assert np.max(np.abs(e)) < 2.0
+    # ... and bring it back near the reference: after 0.4 s the error is small
+    late = res.t >= 0.4
+    assert np.max(np.abs(e[late])) < 0.2
+    m = tracking_metrics(res)
+    assert not m["band_left"] and min(m["band_distance_deg"]) > 0
+    assert res.n_rhs > 0 and res.n_steps > 0
+
+
+def test_signals_have_names(short_scenario):
+    res = simulate(short_scenario)
+    assert res.signal("xi").shape == (len(res.t), 3)
+    np.testing.assert_array_equal(res.signal("xi[1]"), res.signal("xi")[:, 1])
+    np.testing.assert_array_equal(res.signal("xi"), res.state("plant_xi"))
+    with pytest.raises(KeyError, match="no signal named 'nope'"):
+        res.signal("nope")
+
+
+def test_band_left_when_raw_reference_jumps():
+    # Sec. 4 as printed: theta_d jumps from +10 to -10 deg at t = 5 s while the
+    # band is theta_d +- 2 deg; theta is continuous, so at t = 5 s it sits 20 deg
+    # from the new reference, far outside the band.
+    s = Scenario(t_final=5.5, reference=ReferenceParams(prefilter="none"))
+    res = simulate(s)
+    assert res.diagnosis is not None and res.diagnosis.code == "band_left"
+    assert res.diagnosis.time == pytest.approx(5.0)
+    assert "left the band" in res.diagnosis.message and "jumped" in res.diagnosis.message
+    assert res.t[-1] < 5.0
+
+
+def test_actuator_not_invertible_with_paper_map():
+    # g(u) = u tanh u is never negative; the law drives u through 0, where dg/du = 0.
+    s = Scenario(
+        t_final=1.0,
+        actuator=ActuatorParams(kind="u_tanh_u"),
+        initial=InitialCondition(u_mode="given", u=(1.0, 1.0, 1.0)),
+    )
+    res = simulate(s)
+    assert res.diagnosis is not None and res.diagnosis.code == "actuator_not_invertible"
+    assert 0.0 < res.diagnosis.time < 0.01
+    assert "dg/du" in res.diagnosis.message and "u_tanh_u" in res.diagnosis.message
+    assert res.wall_s < 30.0
+
+
+def test_actuator_not_invertible_at_start():
+    s = Scenario(t_final=1.0, actuator=ActuatorParams(kind="u_tanh_u"), initial=InitialCondition(u_mode="given"))
+    res = simulate(s)
+    assert res.diagnosis.code == "actuator_not_invertible" and res.diagnosis.time == 0.0
+    assert res.n_steps == 0
+
+
+def test_kinematic_singularity():
+    # theta(0) = 85 deg with theta' = wz = 0.5 rad/s upward; with a 4.8 deg margin
+    # the run must stop once |theta| exceeds 85.2 deg, during the first overshoot.
+    s = Scenario(
+        t_final=1.0,
+        reference=ReferenceParams(offset_deg=(85.0, 0.0, 0.0), amplitude_deg=(0.0, 0.0, 0.0), band_deg=(10.0, 10.0, 10.0)),
+        initial=InitialCondition(xi_deg=(85.0, 0.0, 0.0), omega=(0.5, 0.0, 0.0)),
+    )
+    res = simulate(_with_solver(s, singularity_margin_deg=4.8))
+    assert res.diagnosis.code == "kinematic_singularity"
+    assert 0.0 < res.diagnosis.time < 0.1
+    assert "85.2 deg" in res.diagnosis.message
+
+
+def test_non_finite_state(monkeypatch, short_scenario):
+    real = simmod.initial_state
+
+    def poisoned(loop, scenario):
+        x = real(loop, scenario)
+        x[loop.state_index("plant_eta")] = np.nan
+        return x
+
+    monkeypatch.setattr(simmod, "initial_state", poisoned)
+    res = simulate(short_scenario)
+    assert res.diagnosis.code == "non_finite_state"
+    assert "plant_eta" in res.diagnosis.message
+
+
+def test_step_budget(short_scenario):
+    res = simulate(_with_solver(short_scenario, max_steps=5))
+    assert res.diagnosis.code == "integrator_failure"
+    assert "step budget of 5 steps" in res.diagnosis.message
+    assert res.n_steps == 5
+
+
+def test_integrator_failure_is_named(monkeypatch, short_scenario):
+    # a right-hand side that turns NaN after t = 0.1 s: the solver rejects every
+    # step and gives up; the run ends with a named diagnosis, not an exception.
+    res0 = simulate(short_scenario)
+    from kkv_analysis.closed_loop import build_closed_loop
+
+    loop = build_closed_loop(short_scenario)
+    real = loop.system._rhs
+
+    def broken(t, x, u):
+        return real(t, x, u) if t < 0.1 else np.full(len(x), np.nan)
+
+    monkeypatch.setattr(loop.system, "_rhs", broken)
+    res = simulate(short_scenario, loop=loop)
+    assert res.diagnosis.code == "integrator_failure"
+    assert "integrator gave up" in res.diagnosis.message
+    assert 0.05 < res.diagnosis.time <= 0.1
+    assert res0.success
+
+
+def test_wall_clock_budget(short_scenario):
+    res = simulate(_with_solver(short_scenario, wall_clock_s=1e-4))
+    assert res.diagnosis.code == "wall_clock_budget"
+    assert res.diagnosis.time < short_scenario.t_final
+
+
+def test_every_diagnosis_code_is_tested():
+    # the tests above trigger each code of DIAGNOSES once
+    assert set(DIAGNOSES) == {
+        "band_left", "kinematic_singularity", "actuator_not_invertible",
+        "non_finite_state", "integrator_failure", "wall_clock_budget",
+    }
+
+
+def test_progress_reported(short_scenario):
+    seen = []
+    simulate(short_scenario, progress=lambda t, tf: seen.append((t, tf)))
+    assert seen and seen[-1][0] == pytest.approx(0.5) and all(tf == 0.5 for _, tf in seen)
+    assert all(b >= a for (a, _), (b, _) in zip(seen, seen[1:]))
