@@ -239,7 +239,9 @@ def simulate(
     Returns
     -------
     SimulationResult
-        The samples up to the end (or the stop), and ``diagnosis`` = None on
+        Samples every ``solver.output_dt`` up to the end or the stop (a run
+        stopped at a located event also keeps the state at the stop time as
+        a last, off-grid sample), and ``diagnosis`` = None on
         success. A run never ends silently wrong: every early stop carries a
         :class:`Diagnosis`.
     """
@@ -311,6 +313,7 @@ def simulate(
                 found = mon.check(t_new, x_new, prev_slope)
                 dense = solver.dense_output() if (found is not None or k_out < len(t_out)) else None
                 t_stop = t_new
+                stop_sample = None
                 if found is not None:
                     code, _ = found
                     if code in ("band_left", "kinematic_singularity", "actuator_not_invertible") and solver.t_old is not None:
@@ -319,6 +322,7 @@ def simulate(
                         x_at = dense(t_stop)
                         detail = mon.check(t_stop, x_at, prev_slope) or found
                         diagnosis = Diagnosis(code, t_stop, detail[1])
+                        stop_sample = (t_stop, x_at)
                     else:
                         diagnosis = Diagnosis(code, t_new, found[1])
                 while k_out < len(t_out) and t_out[k_out] <= t_stop:
@@ -328,6 +332,10 @@ def simulate(
                         samples_x.append(dense(tk) if tk < t_new else x_new.copy())
                     k_out += 1
                 if diagnosis is not None:
+                    # keep the state where the run stopped as a last (off-grid) sample
+                    if stop_sample is not None and stop_sample[0] > samples_t[-1]:
+                        samples_t.append(stop_sample[0])
+                        samples_x.append(stop_sample[1])
                     break
                 prev_slope = mon.slope(x_new)
                 if n_steps >= sv.max_steps:

@@ -1,0 +1,103 @@
+"""The paper study end to end through the CLI (--quick), and its report."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pypdf
+import pytest
+
+from kkv_analysis.cli import main
+
+STUDY = "studies/paper_reproduction.toml"
+
+
+@pytest.fixture(scope="module")
+def quick_reports(tmp_path_factory):
+    """Run the quick study twice into two directories (for determinism)."""
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    dirs = []
+    for k in range(2):
+        out = tmp_path_factory.mktemp(f"run{k}")
+        assert main(["run", str(repo / STUDY), "--quick", "--output", str(out)]) == 0
+        dirs.append(out)
+    return dirs
+
+
+def test_cli_writes_pdf_json_and_signals(quick_reports):
+    out = quick_reports[0]
+    assert (out / "paper_reproduction.pdf").stat().st_size > 10_000
+    data = json.loads((out / "paper_reproduction.json").read_text())
+    assert data["study"]["quick"] is True
+    names = [r["name"] for r in data["runs"]]
+    assert len(names) == 6 and names[0] == "C1 nominal"
+    for r in data["runs"]:
+        assert r["outcome"]
+        assert r["group"] in ("condition", "variant")
+        assert len(r["metrics"]["max_error_deg"]) == 3
+    conds = [r for r in data["runs"] if r["group"] == "condition"]
+    assert all(r["success"] for r in conds)
+    v1 = next(r for r in data["runs"] if r["name"].startswith("V1"))
+    assert v1["diagnosis"]["code"] == "actuator_not_invertible"
+    assert {v["id"] for v in data["verdicts"]} >= {"constraint", "error_2deg", "disturbance", "tracking", "as_printed"}
+    csvs = sorted((out / "paper_reproduction-signals").glob("*.csv"))
+    assert len(csvs) == 6
+    header = csvs[0].read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "xi_deg[0]", "xi_deg[1]", "xi_deg[2]"]
+
+
+def test_report_text_and_pages(quick_reports):
+    reader = pypdf.PdfReader(quick_reports[0] / "paper_reproduction.pdf")
+    text = "\n".join(p.extract_text() for p in reader.pages)
+    flat = " ".join(text.split())
+    for needle in (
+        "Reproduction of the simulation study",
+        "Verdict on the claims",
+        "Reconstructions and deviations from the paper",
+        "Provenance",
+        "config sha256",
+        "C3 strong disturbance",
+        "actuator_not_invertible",
+        "cf. Fig. 2",
+        "cf. Fig. 7",
+    ):
+        assert needle in flat, needle
+    # summary, verdict, metrics, 7 figures, variants, configuration, reconstructions, provenance
+    assert len(reader.pages) >= 10
+
+
+def test_report_is_byte_deterministic(quick_reports):
+    a, b = quick_reports
+    assert (a / "paper_reproduction.pdf").read_bytes() == (b / "paper_reproduction.pdf").read_bytes()
+    assert (a / "paper_reproduction.json").read_bytes() == (b / "paper_reproduction.json").read_bytes()
+
+
+def test_cli_bad_input(tmp_path, capsys, repo):
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "study file not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    text = (repo / STUDY).read_text().replace("natural_frequency = 3.0", "natural_frequency = -3.0")
+    bad.write_text(text)
+    assert main(["run", str(bad), "--quick", "--output", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml: base.reference.natural_frequency must be finite and > 0 [rad/s]; got -3.0" in err
+    assert not (tmp_path / "out").exists()  # nothing half-written
+
+
+def test_cli_help(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "run" in out
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = capsys.readouterr().out
+    assert "--quick" in out and "--output" in out
+
+
+def test_console_script_installed():
+    assert shutil.which("kkv") is not None
