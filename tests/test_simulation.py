@@ -151,3 +151,16 @@ def test_progress_reported(short_scenario):
     simulate(short_scenario, progress=lambda t, tf: seen.append((t, tf)))
     assert seen and seen[-1][0] == pytest.approx(0.5) and all(tf == 0.5 for _, tf in seen)
     assert all(b >= a for (a, _), (b, _) in zip(seen, seen[1:]))
+
+
+def test_controller_model_choice_changes_the_law(short_scenario):
+    # Eq. (5) prints f with the sign opposite to (1); both models must run, and
+    # they must differ (the gyroscopic term is non-zero at the initial rates).
+    euler = dataclasses.replace(
+        short_scenario,
+        controller=dataclasses.replace(short_scenario.controller, model="euler"),
+        observer=dataclasses.replace(short_scenario.observer, model="euler"),
+    )
+    a, b = simulate(short_scenario), simulate(euler)
+    assert a.success and b.success
+    assert np.max(np.abs(a.signal("u") - b.signal("u"))) > 1e-3
