@@ -22,6 +22,7 @@ dozen lines and produce the error wording the project has fixed
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from dataclasses import dataclass, field
@@ -180,11 +181,14 @@ class Validated:
         for f in dataclasses.fields(self):
             meta = f.metadata
             value = getattr(self, f.name)
-            if isinstance(value, Validated):
+            path = f"{self.section}.{f.name}" if self.section else f.name
+            nested = _nested_type(type(self), f.name)
+            if nested is not None:
+                if not isinstance(value, nested):
+                    raise ParameterError(f"{path} must be a {nested.__name__}; got {value!r}")
                 continue
             if not meta:
                 continue
-            path = f"{self.section}.{f.name}" if self.section else f.name
             object.__setattr__(self, f.name, _convert(path, value, meta))
         self._check()
 
@@ -209,9 +213,13 @@ class Validated:
         return out
 
 
+@functools.lru_cache(maxsize=None)
+def _type_hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def _nested_type(cls: type, name: str) -> type | None:
-    hints = typing.get_type_hints(cls)
-    t = hints.get(name)
+    t = _type_hints(cls).get(name)
     if isinstance(t, type) and issubclass(t, Validated):
         return t
     return None
@@ -305,15 +313,20 @@ def _format_nested(v: Any) -> str:
     return f"{v:.6g}"
 
 
-def replace_path(obj: Validated, path: str, value: Any) -> Any:
+def replace_path(obj: Validated, path: str, value: Any, *, _full: str | None = None) -> Any:
     """Return a copy of ``obj`` with the dotted field ``path`` set to ``value``.
 
     Used by sweeps and by working-condition overrides; the copy is validated.
+
+    Raises
+    ------
+    ConfigError
+        ``path`` does not name a field (the message gives the whole path).
     """
+    full = _full or path
     head, _, rest = path.partition(".")
-    names = {f.name for f in dataclasses.fields(obj)}
-    if head not in names:
-        raise ConfigError(f"unknown parameter '{path}' in {type(obj).__name__}")
+    if not isinstance(obj, Validated) or head not in {f.name for f in dataclasses.fields(obj)}:
+        raise ConfigError(f"unknown parameter '{full}'")
     if rest:
-        return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
+        return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value, _full=full)})
     return dataclasses.replace(obj, **{head: value})

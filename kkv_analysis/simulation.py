@@ -279,9 +279,7 @@ def simulate(
             raise
 
     diagnosis: Diagnosis | None = None
-    k_out = 0
     x = x0.copy()
-    t = 0.0
     prev_slope = mon.slope(x)
     first = mon.check(0.0, x, None)
     if first is not None:
@@ -311,7 +309,7 @@ def simulate(
                     break
                 t_new, x_new = solver.t, solver.y
                 found = mon.check(t_new, x_new, prev_slope)
-                dense = solver.dense_output() if (found is not None or k_out < len(t_out)) else None
+                dense = solver.dense_output()
                 t_stop = t_new
                 stop_sample = None
                 if found is not None:

@@ -109,7 +109,7 @@ class ReferenceParams(Validated):
                 continue
             k = 1
             while k * per / 2.0 < t_final:
-                times.add(round(float(k * per / 2.0), 12))
+                times.add(_switch_time(k, float(per)))
                 k += 1
         return sorted(times)
 
@@ -118,6 +118,24 @@ def square_wave(t: float, period: np.ndarray) -> np.ndarray:
     """+1 on the first half of each period, -1 on the second."""
     frac = np.mod(t / period, 1.0)
     return np.where(frac < 0.5, 1.0, -1.0)
+
+
+def _switch_time(k: int, period: float) -> float:
+    """The first float t at which ``square_wave`` has its k-th new value.
+
+    ``k T / 2`` is not always where the floating-point wave switches (for
+    T = 1.1, 1.65 / 1.1 = 1.4999999999999998, so the wave is still +1 at
+    1.65); step by ulps to the exact switching float so that integration
+    segments end exactly where the wave changes.
+    """
+    target = 1.0 if k % 2 == 0 else -1.0
+    per = np.asarray([period])
+    t = float(k * period / 2.0)
+    while square_wave(t, per)[0] != target:
+        t = float(np.nextafter(t, np.inf))
+    while square_wave(float(np.nextafter(t, -np.inf)), per)[0] == target:
+        t = float(np.nextafter(t, -np.inf))
+    return t
 
 
 def command(t: float, p: ReferenceParams) -> np.ndarray:
