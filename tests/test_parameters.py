@@ -284,7 +284,7 @@ def test_replace_path_validates_the_copy():
 def test_replace_path_unknown_name():
     with pytest.raises(ConfigError) as ei:
         replace_path(Scenario(), "plant.inertiaa", (1.0, 1.0, 1.0))
-    assert "'inertiaa'" in _message(ei)
+    assert _message(ei) == "unknown parameter 'plant.inertiaa'"
     with pytest.raises(ConfigError) as ei:
         replace_path(Scenario(), "bogus", 1)
     assert _message(ei) == "unknown parameter 'bogus' in Scenario"
