@@ -287,7 +287,7 @@ def test_replace_path_unknown_name():
     assert _message(ei) == "unknown parameter 'plant.inertiaa'"
     with pytest.raises(ConfigError) as ei:
         replace_path(Scenario(), "bogus", 1)
-    assert _message(ei) == "unknown parameter 'bogus' in Scenario"
+    assert _message(ei) == "unknown parameter 'bogus'"
 
 
 def test_describe_rows_have_units():
