@@ -43,10 +43,6 @@ class _Progress:
             self.stream.flush()
 
 
-def _stem(path: Path) -> str:
-    return path.stem
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     from .report import write_json
     from .report.jsonio import to_jsonable
@@ -58,7 +54,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     print(f"kkv: running {study_path} ({'quick' if args.quick else 'full'}) -> {out_dir}/", file=sys.stderr)
     result = module.run(config, quick=args.quick, progress=_Progress())
-    stem = _stem(study_path)
+    stem = study_path.stem
     pdf = out_dir / f"{stem}.pdf"
     json_path = out_dir / f"{stem}.json"
     public = {k: v for k, v in result.items() if not k.startswith("_")}

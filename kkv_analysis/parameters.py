@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import ConfigError, ParameterError
 
-__all__ = ["Validated", "param", "from_mapping", "describe", "replace_path"]
+__all__ = ["Validated", "param", "check_value", "from_mapping", "describe", "replace_path"]
 
 _MISSING = dataclasses.MISSING
 
@@ -165,6 +165,16 @@ def _convert(path: str, value: Any, meta: Mapping[str, Any]) -> Any:
     if len(shape) == 1:
         return tuple(float(v) for v in out)
     return tuple(tuple(float(v) for v in row) for row in out)
+
+
+def check_value(path: str, value: Any, **spec: Any) -> Any:
+    """Validate one loose value (not a dataclass field) with the rules of :func:`param`.
+
+    ``spec`` takes the keywords of :func:`param` except ``default`` and ``doc``.
+    """
+    meta = dict(shape=(), domain="finite", lo=None, hi=None, choices=None, unit="")
+    meta.update(spec)
+    return _convert(path, value, meta)
 
 
 @dataclass(frozen=True)

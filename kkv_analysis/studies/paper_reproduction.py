@@ -30,7 +30,7 @@ import numpy as np
 from ..closed_loop import build_closed_loop, structure_of
 from ..errors import ConfigError, ParameterError
 from ..metrics import AXES, tracking_metrics
-from ..parameters import describe
+from ..parameters import check_value, describe
 from ..report import Document, figure_svg, fmt, provenance
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import SimulationResult, simulate
@@ -76,9 +76,10 @@ def _check_keys(table: Any, allowed: set[str], where: str, source: str) -> None:
 
 
 def _positive(value: Any, path: str, source: str, unit: str = "s") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-        raise ParameterError(f"{source}: {path} must be finite and > 0 [{unit}]; got {value!r}")
-    return float(value)
+    try:
+        return check_value(path, value, domain="positive", unit=unit)
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: {exc}") from None
 
 
 def build_scenarios(mapping: Mapping[str, Any], source: str) -> tuple[Scenario, tuple[RunSpec, ...]]:
@@ -490,7 +491,7 @@ def render(result: dict, path: str | Path) -> Path:
     doc.heading("Configuration")
     base = result["runs"][0]["scenario"]
     doc.paragraph("Every parameter of the first run, with its unit and the paper's equation; the other runs differ only by the overrides listed after the table.")
-    rows = [list(r) for r in describe(_scenario_from_dict(base))]
+    rows = [list(r) for r in describe(scenario_from_mapping(base, source='result'))]
     doc.table(["key", "value", "unit", "meaning"], rows, caption=f"Scenario of {result['runs'][0]['name']}", align=["left", "left", "left", "left"])
     for r in result["runs"]:
         ov = _flatten(r["overrides"])
@@ -518,7 +519,3 @@ def _flatten(m: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
         else:
             out.append((key, v))
     return out
-
-
-def _scenario_from_dict(d: Mapping[str, Any]) -> Scenario:
-    return scenario_from_mapping(d, source="result")
