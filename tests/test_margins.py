@@ -436,6 +436,31 @@ def test_simultaneous_mimo_is_a_labelled_bound_and_destabilises():
     assert abs(np.linalg.det(np.eye(2) + Kj @ Fo @ Pj @ Fi)) < 1e-6
 
 
+def test_pruned_mu_grid_has_the_same_sup_as_tightening_every_point():
+    # _mu_upper_grid tightens (BFGS) only the points whose cheap Osborne bound
+    # exceeds the best tightened value. Reference: tighten every point of the
+    # same grid independently, from the same Osborne start, and take the sup.
+    rng = np.random.default_rng(3)
+    n, N = 6, 60
+    A = rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))
+    B = rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))
+    t = np.linspace(0, 1, N)[:, None, None]
+    Mg = A[None] * np.exp(-((t - 0.4) ** 2) / 0.02) + 0.3 * B[None] * t  # a peak at t = 0.4
+    vals, _ = mg._mu_upper_grid(Mg)
+    full = []
+    for Mk in Mg:
+        start = mg._osborne_log_scaling(Mk[None])[0]
+        cheap = float(min(mg._scaled_sigma(Mk[None], start[None])[0], np.linalg.norm(Mk, 2)))
+        full.append(min(cheap, mg._mu_upper_scaled(Mk, start)[0]))
+    assert vals.max() == pytest.approx(max(full), rel=1e-12)
+    # every reported value is a valid upper bound: not below the mu lower bound at its point
+    for Mk, v in zip(Mg[::7], vals[::7]):
+        assert mg._mu_lower(Mk) <= v * (1 + 1e-9)
+    # with the aligned start the lower bound meets the upper one at the peak (a simple top singular value)
+    k = int(np.argmax(vals))
+    assert mg._mu_lower(Mg[k], n_starts=1) == pytest.approx(vals[k], rel=1e-6)
+
+
 # ---------------------------------------------------------------------------
 # report data
 # ---------------------------------------------------------------------------
