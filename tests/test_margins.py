@@ -262,9 +262,14 @@ def test_refinement_beyond_a_coarse_grid():
     d = mg.disk_margin(L25, omega=coarse)
     d_noref = mg.disk_margin(L25, omega=coarse, refine=False)
     exact = mg.disk_margin(L25).alpha
-    assert d_noref.alpha > exact + 1e-4  # the grid misses the peak
     assert d.alpha == pytest.approx(exact, rel=1e-8)
+    assert d_noref.alpha >= exact * (1 - 1e-12)  # a grid maximum of |S| can only under-estimate the peak
     assert d.grid_alpha == pytest.approx(d_noref.alpha)
+    # the refinement itself: a peak of known location between two grid points (log-Lorentzian at 10^0.123)
+    f = lambda w: 1.0 / (1.0 + (np.log10(w) - 0.123) ** 2)  # noqa: E731
+    best, w_best, grid_best, _ = mg._worst_frequency(f, coarse, f(coarse), True)
+    assert grid_best < 0.99
+    assert best == pytest.approx(1.0, rel=1e-12) and w_best == pytest.approx(10**0.123, rel=1e-6)
 
 
 # ---------------------------------------------------------------------------

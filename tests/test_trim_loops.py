@@ -148,13 +148,16 @@ def test_linearisation_matches_central_difference_jacobian(trimmed):
         np.testing.assert_allclose(lin.A[:, j], col, rtol=1e-4, atol=1e-4 * max(1.0, np.abs(col).max()), err_msg=name)
 
 
-def test_observer_linearisation_bias_is_as_documented(trimmed):
+def test_observer_linearisation_is_exact_despite_the_sqrt_term(trimmed):
     ts, loop, tr = trimmed
     lin = linearize_closed_loop(ts, tr, loop=loop)
     i = loop.state_index("observer_omega_hat[0]")
     # omega_hat' = ... + k_d e + k_p1 |e|^(1/2) tanh(e/eps_s) + p2, e = omega - omega_hat: exact d/d omega_hat = -k_d
-    expected = -(ts.observer.k_d + observer_fd_bias(ts, LINEARIZE_EPS))
-    assert lin.A[i, i] == pytest.approx(expected, rel=1e-4)
+    assert lin.A[i, i] == pytest.approx(-ts.observer.k_d, abs=1e-8)
+    # one plain forward difference carries the documented bias k_p1 sqrt(eps) tanh(eps/eps_s)/eps
+    with np.errstate(all="ignore"):
+        plain = ct.linearize(loop.system, tr.state, [], params=loop.params_for(ts), eps=LINEARIZE_EPS)
+    assert plain.A[i, i] == pytest.approx(-(ts.observer.k_d + observer_fd_bias(ts, LINEARIZE_EPS)), rel=1e-4)
     assert observer_fd_bias(ts, 1e-6) == pytest.approx(0.1, rel=1e-3)
 
 

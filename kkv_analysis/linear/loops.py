@@ -57,7 +57,7 @@ from scipy.optimize import linear_sum_assignment
 from ..closed_loop import ClosedLoop, build_closed_loop
 from ..errors import ParameterError
 from ..scenario import Scenario
-from .trim import LINEARIZE_EPS, Trim, linearize_closed_loop
+from .trim import LINEARIZE_EPS, Trim, linearize, linearize_closed_loop
 
 __all__ = [
     "U_NAMES",
@@ -95,7 +95,7 @@ def controller_side_system(loop: ClosedLoop) -> ct.InterconnectedSystem:
 def plant_and_controller(
     scenario: Scenario, trim: Trim, *, eps: float = LINEARIZE_EPS, loop: ClosedLoop | None = None
 ) -> tuple[ct.StateSpace, ct.StateSpace]:
-    """(P, K) linearised at ``trim`` (``control.linearize``, forward step ``eps``).
+    """(P, K) linearised at ``trim`` (:func:`~.trim.linearize`: ``control.linearize``, steps ``eps`` and ``4 eps``, extrapolated).
 
     ``P``: u -> [xi, omega] (3 in, 6 out, 7 states); ``K``: [xi, omega] -> u
     (6 in, 3 out; observer, controller and reference states), each at the
@@ -108,13 +108,13 @@ def plant_and_controller(
     names = loop.state_names
     plant = _block(loop, "plant")
     xp = trim.block_state("plant")
-    P = ct.linearize(
+    P = linearize(
         plant, xp, trim.u, params=prm, eps=eps, name="P", inputs=U_NAMES, outputs=Y_NAMES,
         states=[names[i] for i in range(*loop.block_slices["plant"].indices(len(names)))],
     )
     ksys = controller_side_system(loop)
     idx = [names.index(n) for n in ksys.state_labels]
-    K = ct.linearize(
+    K = linearize(
         ksys, trim.state[idx], trim.measured, params=prm, eps=eps, name="K", inputs=Y_NAMES, outputs=U_NAMES,
         states=list(ksys.state_labels),
     )

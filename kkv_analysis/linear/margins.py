@@ -380,11 +380,34 @@ def _default_grid(*systems: control.StateSpace, points_per_decade: int = _GRID_P
     else:
         lo, hi = -3, 3
     n = int((hi - lo) * points_per_decade) + 1
-    grid = [np.logspace(lo, hi, n)]
-    if f.size:
-        rel = np.array([0.9, 0.97, 0.99, 0.997, 1.0, 1.003, 1.01, 1.03, 1.1])
-        grid.append((f[:, None] * rel[None, :]).ravel())
-    return np.unique(np.concatenate(grid))
+    return _with_resonances(np.logspace(lo, hi, n), f)
+
+
+_RESONANCE_NEIGHBOURS = np.array([0.9, 0.97, 0.99, 0.997, 1.0, 1.003, 1.01, 1.03, 1.1])
+
+
+def _with_resonances(w: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """``w`` plus close neighbours of every characteristic frequency in ``f``."""
+    if not f.size:
+        return np.unique(w)
+    return np.unique(np.concatenate([w, (f[:, None] * _RESONANCE_NEIGHBOURS[None, :]).ravel()]))
+
+
+def _grid(omega: Any, *systems: control.StateSpace) -> np.ndarray:
+    """The search grid: the default one, or the caller's ``omega`` augmented with the resonances of ``systems``.
+
+    A caller's grid is always augmented with close neighbours of every
+    pole/zero frequency (as the default grid is): a lightly damped pole pair
+    has a resonance narrower than the spacing of any practical log grid (the
+    KKV loop's observer pair, about -0.05 +- 10j, peaks over about 0.1 rad/s
+    where a 61-point grid over six decades steps by 26 %), and a crossover or
+    a disk-margin peak stepped over is a margin silently missed.
+    """
+    if omega is None:
+        return _default_grid(*systems)
+    w = _check_grid(omega)
+    f = _characteristic_frequencies(*systems)
+    return _with_resonances(w, f[(f >= w.min()) & (f <= w.max())] if w.max() > 0 else f)
 
 
 def _check_grid(omega: Any) -> np.ndarray:
@@ -509,7 +532,8 @@ def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
     omega : array_like, optional
         Search grid [rad/s]; default a dense log grid (100 points/decade,
         3 decades beyond the pole/zero frequencies, extra points at every
-        pole/zero frequency). Crossovers are sign changes on the grid,
+        pole/zero frequency); a given grid is augmented with points next
+        to every pole/zero frequency inside it (:func:`_grid`). Crossovers are sign changes on the grid,
         refined by Brent's method; two crossovers closer than one grid step
         that cancel in sign are missed by the grid, but recovered if
         ``control.stability_margins(L, returnall=True)`` (polynomial
@@ -527,7 +551,7 @@ def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
     if not stable:
         return ClassicalMargins(status="unstable", max_real_pole=_max_real(poles))
 
-    w = _default_grid(L) if omega is None else _check_grid(omega)
+    w = _grid(omega, L)
     w = w[w > 0]
     H = _siso_resp(L, w)
 
@@ -788,7 +812,7 @@ def _mu_upper_scaled(M: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarra
 
     x0 = np.asarray(start, dtype=float)[1:]
     f0 = f(x0)[0]
-    res = optimize.minimize(f, x0, jac=True, method="BFGS", options={"gtol": 1e-9, "maxiter": 200})
+    res = optimize.minimize(f, x0, jac=True, method="BFGS", options={"gtol": 1e-6, "maxiter": 60})
     if res.fun < f0:
         return float(res.fun), np.concatenate([[0.0], res.x])
     return float(f0), np.concatenate([[0.0], x0])
@@ -925,7 +949,7 @@ def _worst_frequency(
             lambda t: -mu_of_w(10.0**t),
             bounds=(math.log10(lo), math.log10(hi)),
             method="bounded",
-            options={"xatol": 1e-10},
+            options={"xatol": 1e-8},
         )
         if -res.fun > best_mu:
             best_mu, best_w = float(-res.fun), float(10.0**res.x)
@@ -1016,8 +1040,9 @@ def disk_margin(
         Skew: 0 balanced, +1 S-based, -1 T-based.
     omega : array_like, optional
         Frequency grid [rad/s]; default a dense log grid around the
-        closed-loop pole frequencies. ``w = 0`` and ``w = inf`` are always
-        checked.
+        closed-loop pole frequencies; a given grid is augmented with points
+        next to every closed-loop pole frequency inside it (:func:`_grid`).
+        ``w = 0`` and ``w = inf`` are always checked.
     refine : bool
         Refine the worst frequency between grid points (bounded
         :func:`scipy.optimize.minimize_scalar` in ``log10 w`` around the
@@ -1058,7 +1083,7 @@ def disk_margin(
         return dataclasses.replace(worst, per_channel=per)
 
     S = _sensitivity(L)
-    w = _default_grid(S) if omega is None else _check_grid(omega)
+    w = _grid(omega, S)
     shift = (sigma - 1.0) / 2.0 * np.eye(m)
 
     def M_of_w(x: np.ndarray) -> np.ndarray:
@@ -1158,7 +1183,7 @@ def simultaneous_disk_margin(
         np.hstack([Si_inf + c * np.eye(nu), -Dk @ So_inf]),
         np.hstack([So_inf @ Dp, So_inf + c * np.eye(ny)]),
     ])
-    w = _default_grid(Si, So) if omega is None else _check_grid(omega)
+    w = _grid(omega, Si, So)
     n = nu + ny
     method = (
         "input-output: 1 / sup_w mu_upper(M), M as documented, mu upper bound by "

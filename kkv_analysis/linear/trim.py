@@ -39,17 +39,20 @@ side. A trim whose final residual ``||f(x_eq)||_inf`` is not below ``tol``
 is an error (:class:`TrimError`, naming the residual, the tolerance and
 every method tried), never a result.
 
-:func:`linearize_closed_loop` is ``control.linearize`` at the trim. Its
-forward difference (step ``eps``) is exact to O(eps) for every block except
-the STDO term ``k_p1 |e|^(1/2) sign(e)``, which is C^1 but not C^2 at the
-equilibrium ``e = 0``: its exact derivative there is 0, the forward
-difference gives ``k_p1 sqrt(eps) tanh(eps/eps_s)/eps ~ k_p1 sqrt(eps) /
-eps_s`` (:func:`observer_fd_bias`): 0.1 at python-control's default
-``eps = 1e-6`` (doubling the observer's linear gain ``k_d = 0.1``), 3.2e-3 at
-our default ``eps = 1e-9``. The observer's lightly damped pole pair
+:func:`linearize_closed_loop` is ``control.linearize`` at the trim, made
+exact for the one non-smooth term (:func:`linearize`). A single forward
+difference (step ``eps``) is exact to O(eps) for every block except the STDO
+term ``k_p1 |e|^(1/2) sign(e)``, which is C^1 but not C^2 at the equilibrium
+``e = 0``: its exact derivative there is 0, the forward difference gives
+``k_p1 sqrt(eps) tanh(eps/eps_s)/eps ~ k_p1 sqrt(eps) / eps_s``
+(:func:`observer_fd_bias`): 0.1 at python-control's default ``eps = 1e-6``
+(doubling the observer's linear gain ``k_d = 0.1``), 3.2e-3 at ``eps =
+1e-9``. That bias is no detail here: the observer's lightly damped pole pair
 (``s^2 + k_d s + k_p2/eps_s``, about ``-0.05 +- 10j`` with the Sec. 4 gains)
-moves accordingly; the other poles agree to about 1e-8 between ``eps =
-1e-7`` and ``1e-10``.
+sets the margins, and a 3 % error in its damping is a 3 % error in them.
+:func:`linearize` therefore extrapolates in ``sqrt(eps)`` (Richardson):
+``J = 2 J(eps) - J(4 eps)`` cancels the ``sqrt(eps)`` term exactly and
+leaves O(eps) for the smooth terms.
 """
 
 from __future__ import annotations
@@ -81,6 +84,7 @@ __all__ = [
     "linearize_closed_loop",
     "closed_loop_residual",
     "observer_fd_bias",
+    "linearize",
 ]
 
 DISTURBANCE_MODES = ("none", "constant")
@@ -613,25 +617,39 @@ def observer_fd_bias(scenario: Scenario, eps: float = LINEARIZE_EPS) -> float:
     return float(o.k_p1 * np.sqrt(eps) * np.tanh(eps / o.sign_smoothing) / eps)
 
 
+def linearize(sys, x, u, *, params: dict, eps: float = LINEARIZE_EPS, **kwargs) -> ct.StateSpace:
+    """``control.linearize`` with the ``sqrt(eps)`` bias of a non-smooth term extrapolated away.
+
+    A Jacobian entry that a forward difference of step ``h`` gets as ``J0 +
+    c sqrt(h) + O(h)`` (the observer's ``|e|^(1/2)`` term at ``e = 0``, see
+    the module docstring; ``c = 0`` for smooth terms) is recovered as ``2
+    J(eps) - J(4 eps) = J0 + O(eps)``: one Richardson step in ``sqrt(h)``.
+    Every matrix (A, B, C, D) is combined the same way. ``kwargs`` go to
+    ``control.linearize`` (names). The cost is two linearisations.
+    """
+    with np.errstate(all="ignore"):
+        one = ct.linearize(sys, x, u, params=params, eps=eps, **kwargs)
+        four = ct.linearize(sys, x, u, params=params, eps=4.0 * eps, **kwargs)
+    mats = [2.0 * np.asarray(a) - np.asarray(b) for a, b in zip((one.A, one.B, one.C, one.D), (four.A, four.B, four.C, four.D))]
+    return ct.ss(*mats, name=one.name, inputs=one.input_labels, outputs=one.output_labels, states=one.state_labels)
+
+
 def linearize_closed_loop(
     scenario: Scenario, trim: Trim, *, eps: float = LINEARIZE_EPS, loop: ClosedLoop | None = None
 ) -> ct.StateSpace:
-    """``control.linearize`` of the closed loop at ``trim``: all states, no inputs, all outputs.
+    """The closed loop linearised at ``trim`` (:func:`linearize`): all states, no inputs, all outputs.
 
     The A matrix is the Jacobian of the interconnect's right-hand side
-    (forward difference, step ``eps``; see the module docstring for the
-    observer's non-smooth term); C holds every closed-loop output. States
-    and outputs keep the interconnect's names.
+    (forward differences of step ``eps`` and ``4 eps``, extrapolated; see
+    the module docstring for the observer's non-smooth term); C holds every
+    closed-loop output. States and outputs keep the interconnect's names.
     """
     loop = loop or build_closed_loop(scenario)
     if list(trim.state_names) != loop.state_names:
         raise ParameterError("linearize_closed_loop: the trim's states do not match this loop's states")
     prm = _params(loop, scenario)
-    with np.errstate(all="ignore"):
-        lin = ct.linearize(
-            loop.system, trim.state, [], params=prm, eps=eps, name="closed_loop_lin",
-            states=loop.state_names, outputs=loop.output_names,
-        )
+    lin = linearize(loop.system, trim.state, [], params=prm, eps=eps, name="closed_loop_lin",
+                    states=loop.state_names, outputs=loop.output_names)
     if not np.all(np.isfinite(lin.A)):
         bad = sorted({loop.state_names[j] for j in np.flatnonzero(~np.all(np.isfinite(lin.A), axis=0))})
         raise SimulationError(f"linearize_closed_loop: non-finite Jacobian in the columns of {bad[:4]}")

@@ -1,0 +1,329 @@
+"""The whole margin set of the closed loop at one operating point: trim, linearise, break, measure.
+
+:func:`analyse_operating_point` chains the groundwork of this package for
+one constant reference attitude:
+
+1. :func:`~.trim.trim_scenario` freezes the time-varying terms and
+   :func:`~.trim.trim_closed_loop` finds the operating point (residual
+   below ``trim_tol`` or a :class:`~.trim.TrimError`, recorded as the
+   point's diagnosis, never as numbers);
+2. :func:`~.trim.linearize_closed_loop` and
+   :func:`~.loops.plant_and_controller` linearise the whole loop and its
+   two sides; the eigenvalues of the former are matched to the poles
+   rebuilt from ``L_i = -K P`` and ``L_o = -P K``
+   (:func:`~.loops.compare_poles`);
+3. nominal stability first (:func:`~.margins.nominally_stable`): an
+   unstable loop is recorded as ``"unstable"`` and no margin is computed;
+4. at the plant input (3 channels) and the plant output (6 channels):
+   loop-at-a-time classical margins (gain, phase, delay with their
+   frequencies), loop-at-a-time and multi-loop disk margins for every skew
+   in ``sigmas``, and the peaks of the singular values of S and T; and the
+   simultaneous input-and-output disk margin for every skew.
+
+:func:`worst_margins` reduces a result to the handful of numbers a sweep
+plots and an envelope tests. Its definitions (the study's thresholds refer
+to them):
+
+* ``gain_margin_db``: the least gain change, up or down, in dB, that
+  destabilises one loop with the others closed: ``min over channels of
+  min(20 log10 k_upper, -20 log10 k_lower)``;
+* ``phase_margin_deg``: the least phase change of either sign: ``min over
+  channels and gain crossovers of |PM_k|`` (a stable loop may have a
+  crossover with negative ``PM_k``; turning the phase by ``PM_k`` either way
+  destabilises it all the same);
+* ``delay_margin_s``: ``min over channels`` of the delay margin;
+* ``disk_alpha_*``: the disk margin at the balanced skew ``sigma = 0``,
+  loop-at-a-time (worst channel), multi-loop, and simultaneous.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from ..closed_loop import ClosedLoop, build_closed_loop
+from ..errors import ParameterError
+from ..report.jsonio import to_jsonable
+from ..scenario import Scenario
+from . import margins as mg
+from .loops import U_NAMES, Y_NAMES, compare_poles, closed_loop_poles_from_loop, input_loop, output_loop, plant_and_controller
+from .trim import LINEARIZE_EPS, DISTURBANCE_MODES, TrimError, linearize_closed_loop, trim_closed_loop, trim_scenario
+
+__all__ = [
+    "MarginSettings",
+    "OperatingPoint",
+    "analyse_operating_point",
+    "worst_margins",
+    "WORST_KEYS",
+    "INPUT_CHANNELS",
+    "OUTPUT_CHANNELS",
+]
+
+#: Channel labels at the plant input u (torque command on each body axis) and output y = [xi, omega].
+INPUT_CHANNELS = tuple(f"{n} (u on the {a} axis)" for n, a in zip(U_NAMES, ("pitch", "yaw", "roll")))
+OUTPUT_CHANNELS = (
+    "xi[0] (theta, pitch)", "xi[1] (psi, yaw)", "xi[2] (gamma, roll)",
+    "omega[0] (wz)", "omega[1] (wy)", "omega[2] (wx)",
+)
+assert len(OUTPUT_CHANNELS) == len(Y_NAMES)
+
+#: The reduced margins of :func:`worst_margins`, in the order the study tabulates them.
+WORST_KEYS = (
+    "gain_margin_db_input", "gain_margin_db_output",
+    "phase_margin_deg_input", "phase_margin_deg_output",
+    "delay_margin_s_input", "delay_margin_s_output",
+    "disk_alpha_lat_input", "disk_alpha_lat_output",
+    "disk_alpha_multi_input", "disk_alpha_multi_output",
+    "disk_alpha_input_output",
+)
+
+
+@dataclass(frozen=True)
+class MarginSettings:
+    """How one operating point is analysed (validated).
+
+    Attributes
+    ----------
+    omega : ndarray
+        Frequency grid [rad/s] of every margin, singular-value and loop
+        response (at least 3 finite frequencies > 0; ``w = 0`` and ``w =
+        inf`` are always added by the disk margins).
+    sigmas : tuple of float
+        Disk-margin skews; 0 (balanced) is always included, first.
+    disturbance : {"none", "constant"}
+        How the disturbance is frozen at trim (:func:`~.trim.trim_scenario`).
+    trim_tol : float
+        Largest accepted trim residual ``||f(x)||_inf``.
+    refine : bool
+        Refine each disk margin's worst frequency beyond the grid.
+    eps : float
+        Forward-difference step of the linearisations.
+    """
+
+    omega: np.ndarray
+    sigmas: tuple[float, ...] = (0.0,)
+    disturbance: str = "constant"
+    trim_tol: float = 1e-9
+    refine: bool = True
+    eps: float = LINEARIZE_EPS
+
+    def __post_init__(self) -> None:
+        w = np.unique(np.asarray(self.omega, dtype=float).ravel())
+        if w.size < 3 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise ParameterError(
+                f"omega: need at least 3 finite frequencies > 0 [rad/s]; got {np.asarray(self.omega).size} values "
+                f"in [{np.min(self.omega) if np.size(self.omega) else 'none'}, "
+                f"{np.max(self.omega) if np.size(self.omega) else 'none'}]"
+            )
+        object.__setattr__(self, "omega", w)
+        sig = []
+        for s in (0.0, *tuple(self.sigmas)):
+            s = float(s)
+            if not (math.isfinite(s) and -2.0 <= s <= 2.0):
+                raise ParameterError(f"sigmas: each skew must be finite in [-2, 2] (Seiler et al. 2020); got {s!r}")
+            if s not in sig:
+                sig.append(s)
+        object.__setattr__(self, "sigmas", tuple(sig))
+        if self.disturbance not in DISTURBANCE_MODES:
+            raise ParameterError(f"disturbance: must be one of {DISTURBANCE_MODES}; got {self.disturbance!r}")
+        if not (isinstance(self.trim_tol, (int, float)) and 0 < self.trim_tol < 1):
+            raise ParameterError(f"trim_tol: must be in (0, 1); got {self.trim_tol!r}")
+        if not (isinstance(self.eps, (int, float)) and 0 < self.eps < 1e-3):
+            raise ParameterError(f"eps: must be in (0, 1e-3); got {self.eps!r}")
+
+
+@dataclass
+class OperatingPoint:
+    """Everything measured at one operating point.
+
+    ``status`` is ``"stable"``, ``"unstable"`` (nominal closed loop; no
+    margins) or ``"trim_failed"`` (``diagnosis`` says why; nothing else).
+    ``P``, ``K``, ``L_i``, ``L_o`` are kept for figures and are not in
+    :meth:`to_dict`.
+    """
+
+    reference_deg: tuple[float, float, float]
+    status: str
+    diagnosis: str = ""
+    trim: dict = field(default_factory=dict)
+    max_real_pole: float | None = None
+    poles: np.ndarray | None = None
+    pole_check: dict = field(default_factory=dict)
+    input: dict = field(default_factory=dict)
+    output: dict = field(default_factory=dict)
+    input_output: dict = field(default_factory=dict)
+    elapsed_s: float = 0.0
+    timings_s: dict = field(default_factory=dict)
+    P: Any = None
+    K: Any = None
+    L_i: Any = None
+    L_o: Any = None
+
+    @property
+    def stable(self) -> bool:
+        return self.status == "stable"
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able record (the study's JSON holds one per operating point)."""
+        out = {
+            "reference_deg": list(self.reference_deg),
+            "status": self.status,
+            "diagnosis": self.diagnosis,
+            "trim": self.trim,
+            "max_real_pole": self.max_real_pole,
+            "n_poles": None if self.poles is None else int(self.poles.size),
+            "pole_check": self.pole_check,
+            "input": self.input,
+            "output": self.output,
+            "input_output": self.input_output,
+            "worst": worst_margins(self),
+            "elapsed_s": self.elapsed_s,
+            "timings_s": self.timings_s,
+        }
+        return to_jsonable(out)
+
+
+def _sigma_key(sigma: float) -> str:
+    return f"sigma={sigma:g}"
+
+
+def _disk_record(d: mg.DiskMargin) -> dict:
+    rec = d.to_dict()
+    rec.pop("per_channel", None)
+    return rec
+
+
+def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSettings) -> dict:
+    """Margins at one loop-breaking point (the nominal loop is known to be stable)."""
+    w = settings.omega
+    classical = mg.loop_at_a_time_margins(L, omega=w)
+    disk: dict[str, dict] = {}
+    for sigma in settings.sigmas:
+        lat = [mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="siso", channel=i)
+               for i in range(L.ninputs)]
+        multi = mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="mimo")
+        disk[_sigma_key(sigma)] = {
+            "loop_at_a_time": [_disk_record(d) for d in lat],
+            "multi_loop": _disk_record(multi),
+        }
+    sv = mg.sigma_plot_data(L, w)
+    return {
+        "channels": list(channels),
+        "classical": [c.to_dict() for c in classical],
+        "disk": disk,
+        "peak_sigma_S": sv.peak_S, "peak_sigma_S_frequency": sv.peak_S_frequency,
+        "peak_sigma_T": sv.peak_T, "peak_sigma_T_frequency": sv.peak_T_frequency,
+    }
+
+
+def analyse_operating_point(
+    scenario: Scenario,
+    *,
+    reference_deg,
+    settings: MarginSettings,
+    loop: ClosedLoop | None = None,
+) -> OperatingPoint:
+    """Trim, linearise and measure every margin at one constant reference attitude.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Vehicle, gains, actuator, band and solver; its time-varying terms
+        are frozen by :func:`~.trim.trim_scenario` (``settings.disturbance``).
+    reference_deg : sequence of 3 floats
+        ``[pitch, yaw, roll]`` [deg].
+    settings : MarginSettings
+    loop : ClosedLoop, optional
+        A python-control loop of the same structure, to reuse.
+
+    Returns
+    -------
+    OperatingPoint
+        ``status = "trim_failed"`` with the :class:`~.trim.TrimError` text
+        when no operating point reaches ``settings.trim_tol``.
+    """
+    t0 = time.perf_counter()
+    ref = tuple(float(v) for v in np.asarray(reference_deg, dtype=float).reshape(-1))
+    s = trim_scenario(scenario, reference_deg=ref, disturbance=settings.disturbance)
+    loop = loop or build_closed_loop(s)
+    timings: dict[str, float] = {}
+    try:
+        trim = trim_closed_loop(s, tol=settings.trim_tol, loop=loop)
+    except TrimError as exc:
+        return OperatingPoint(reference_deg=ref, status="trim_failed", diagnosis=str(exc),
+                              elapsed_s=time.perf_counter() - t0)
+    timings["trim"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    lin = linearize_closed_loop(s, trim, eps=settings.eps, loop=loop)
+    P, K = plant_and_controller(s, trim, eps=settings.eps, loop=loop)
+    Li, Lo = input_loop(P, K), output_loop(P, K)
+    eig = np.linalg.eigvals(lin.A)
+    pole_check = {
+        "input": compare_poles(eig, closed_loop_poles_from_loop(Li)).summary(),
+        "output": compare_poles(eig, closed_loop_poles_from_loop(Lo)).summary(),
+    }
+    timings["linearise"] = time.perf_counter() - t1
+    stable_i, _ = mg.nominally_stable(Li)
+    stable_o, _ = mg.nominally_stable(Lo)
+    point = OperatingPoint(
+        reference_deg=ref, status="stable" if (stable_i and stable_o) else "unstable", trim=trim.summary(),
+        max_real_pole=float(np.max(eig.real)), poles=eig, pole_check=pole_check, P=P, K=K, L_i=Li, L_o=Lo,
+    )
+    if not point.stable:
+        point.diagnosis = (
+            f"the linearised closed loop is not stable: largest real part of its poles {point.max_real_pole:.4g} 1/s "
+            f"(stability needs every pole left of -{mg.STABILITY_RTOL:g} ||A_cl||); margins are not defined"
+        )
+    else:
+        t2 = time.perf_counter()
+        point.input = _loop_point(Li, INPUT_CHANNELS, settings)
+        timings["input"] = time.perf_counter() - t2
+        t3 = time.perf_counter()
+        point.output = _loop_point(Lo, OUTPUT_CHANNELS, settings)
+        timings["output"] = time.perf_counter() - t3
+        t4 = time.perf_counter()
+        point.input_output = {
+            _sigma_key(sigma): _disk_record(
+                mg.simultaneous_disk_margin(P, -K, sigma=sigma, omega=settings.omega, refine=settings.refine))
+            for sigma in settings.sigmas
+        }
+        timings["input_output"] = time.perf_counter() - t4
+    point.timings_s = timings
+    point.elapsed_s = time.perf_counter() - t0
+    return point
+
+
+def _classical_worst(records: list[dict]) -> tuple[float, float, float]:
+    """(gain margin dB, |phase margin| deg, delay margin s), worst over channels (module docstring)."""
+    gm, pm, dm = math.inf, math.inf, math.inf
+    for c in records:
+        up, low = float(c["gain_margin_upper"]), float(c["gain_margin_lower"])
+        up_db = math.inf if not math.isfinite(up) else 20.0 * math.log10(up)
+        low_db = math.inf if low <= 0.0 else -20.0 * math.log10(low)
+        gm = min(gm, up_db, low_db)
+        pms = [abs(float(p)) for p in c["phase_margins_deg"]]
+        pm = min([pm, *pms])
+        dm = min(dm, float(c["delay_margin_s"]))
+    return gm, pm, dm
+
+
+def worst_margins(point: OperatingPoint) -> dict[str, float | None]:
+    """The reduced margins of a point (module docstring); all None unless the point is stable."""
+    if not point.stable:
+        return {k: None for k in WORST_KEYS}
+    out: dict[str, float | None] = {}
+    for side, rec in (("input", point.input), ("output", point.output)):
+        gm, pm, dm = _classical_worst(rec["classical"])
+        out[f"gain_margin_db_{side}"] = gm
+        out[f"phase_margin_deg_{side}"] = pm
+        out[f"delay_margin_s_{side}"] = dm
+        balanced = rec["disk"][_sigma_key(0.0)]
+        out[f"disk_alpha_lat_{side}"] = min(float(d["alpha"]) for d in balanced["loop_at_a_time"])
+        out[f"disk_alpha_multi_{side}"] = float(balanced["multi_loop"]["alpha"])
+    out["disk_alpha_input_output"] = float(point.input_output[_sigma_key(0.0)]["alpha"])
+    return {k: out[k] for k in WORST_KEYS}
