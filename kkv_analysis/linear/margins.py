@@ -105,6 +105,7 @@ __all__ = [
     "simultaneous_disk_margin",
     "sigma_plot_data",
     "loop_response",
+    "frequency_grid",
     "STABILITY_RTOL",
 ]
 
@@ -393,7 +394,7 @@ def _with_resonances(w: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate([w, (f[:, None] * _RESONANCE_NEIGHBOURS[None, :]).ravel()]))
 
 
-def _grid(omega: Any, *systems: control.StateSpace) -> np.ndarray:
+def frequency_grid(omega: Any, *systems: control.StateSpace) -> np.ndarray:
     """The search grid: the default one, or the caller's ``omega`` augmented with the resonances of ``systems``.
 
     A caller's grid is always augmented with close neighbours of every
@@ -533,7 +534,7 @@ def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
         Search grid [rad/s]; default a dense log grid (100 points/decade,
         3 decades beyond the pole/zero frequencies, extra points at every
         pole/zero frequency); a given grid is augmented with points next
-        to every pole/zero frequency inside it (:func:`_grid`). Crossovers are sign changes on the grid,
+        to every pole/zero frequency inside it (:func:`frequency_grid`). Crossovers are sign changes on the grid,
         refined by Brent's method; two crossovers closer than one grid step
         that cancel in sign are missed by the grid, but recovered if
         ``control.stability_margins(L, returnall=True)`` (polynomial
@@ -551,7 +552,7 @@ def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
     if not stable:
         return ClassicalMargins(status="unstable", max_real_pole=_max_real(poles))
 
-    w = _grid(omega, L)
+    w = frequency_grid(omega, L)
     w = w[w > 0]
     H = _siso_resp(L, w)
 
@@ -1041,7 +1042,7 @@ def disk_margin(
     omega : array_like, optional
         Frequency grid [rad/s]; default a dense log grid around the
         closed-loop pole frequencies; a given grid is augmented with points
-        next to every closed-loop pole frequency inside it (:func:`_grid`).
+        next to every closed-loop pole frequency inside it (:func:`frequency_grid`).
         ``w = 0`` and ``w = inf`` are always checked.
     refine : bool
         Refine the worst frequency between grid points (bounded
@@ -1083,7 +1084,7 @@ def disk_margin(
         return dataclasses.replace(worst, per_channel=per)
 
     S = _sensitivity(L)
-    w = _grid(omega, S)
+    w = frequency_grid(omega, S)
     shift = (sigma - 1.0) / 2.0 * np.eye(m)
 
     def M_of_w(x: np.ndarray) -> np.ndarray:
@@ -1183,7 +1184,7 @@ def simultaneous_disk_margin(
         np.hstack([Si_inf + c * np.eye(nu), -Dk @ So_inf]),
         np.hstack([So_inf @ Dp, So_inf + c * np.eye(ny)]),
     ])
-    w = _grid(omega, Si, So)
+    w = frequency_grid(omega, Si, So)
     n = nu + ny
     method = (
         "input-output: 1 / sup_w mu_upper(M), M as documented, mu upper bound by "

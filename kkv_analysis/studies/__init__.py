@@ -31,6 +31,7 @@ STUDY_KINDS = {
     "monte_carlo": "kkv_analysis.studies.monte_carlo",
     "method_comparison": "kkv_analysis.studies.method_comparison",
     "proof_audit": "kkv_analysis.studies.proof_audit",
+    "margins": "kkv_analysis.studies.margins",
 }
 
 

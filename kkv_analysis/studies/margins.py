@@ -1,0 +1,760 @@
+"""Study: trim, linearisation and stability margins of the closed loop, at a nominal point and across sweeps.
+
+At every operating point :func:`kkv_analysis.linear.operating_point.analyse_operating_point`
+trims the loop (constant reference attitude, disturbance frozen), linearises
+it, checks the poles rebuilt from the broken loops against the closed loop's
+eigenvalues, checks nominal stability and then measures, at the plant input
+(u, 3 channels) and the plant output (y = [xi, omega], 6 channels): the
+loop-at-a-time gain, phase and delay margins with their frequencies, the
+loop-at-a-time and multi-loop disk margins for each skew, the singular values
+of S and T; and the disk margin for simultaneous input-and-output
+perturbations. The report shows the nominal point in full (Bode, Nyquist,
+sigma plots, tables), then each sweep (margins against the swept parameter,
+with the thresholds), and the envelope where every margin meets its
+threshold. The JSON holds one record per operating point.
+
+Study file keys (``studies/margins.toml``):
+
+* ``[study]``: ``kind = "margins"``, ``title``, ``disturbance`` (``"none"``
+  or ``"constant"``: how d0 is frozen at trim), ``trim_tol`` (largest
+  accepted trim residual), ``sigmas`` (disk-margin skews; 0 is always
+  included), ``refine`` (refine each worst frequency beyond the grid),
+  ``nominal_deg`` (the nominal ``[pitch, yaw, roll]`` reference attitude,
+  deg);
+* ``[study.frequency]``: ``min``, ``max`` [rad/s] and ``points`` of the log
+  grid; ``quick_points`` for ``--quick``;
+* ``[study.thresholds]``: ``gain_margin_db``, ``phase_margin_deg``,
+  ``disk_alpha`` and, optionally, ``delay_margin_s``: a point is in the
+  envelope when it trims, is nominally stable and every reduced margin
+  (:data:`~kkv_analysis.linear.operating_point.WORST_KEYS`) meets its
+  threshold;
+* ``[base]``: the scenario (vehicle, gains, actuator, band);
+* ``[[sweeps]]``: ``name``, ``description``, ``parameter`` and ``values``
+  (a list, or a table ``{start, stop, num}``); ``parameter`` is either
+  ``"reference.pitch_deg"``/``"reference.yaw_deg"``/``"reference.roll_deg"``
+  (one component of the trim attitude, the others nominal) or a dotted
+  scenario key (``"controller.k_xi"``, ``"observer.k_d"``, ``"actuator.a"``,
+  ...), validated like any scenario value; ``abscissa = "dg_du"`` plots the
+  sweep against the actuator slope measured at each trim (least over the
+  axes) instead of the parameter; ``quick_values`` (default 2) is how many
+  values ``--quick`` keeps (first and last, evenly in between);
+* ``[study].workers``: processes the operating points are spread over
+  (default 2, this project's CI machine; 1 runs them in this process).
+
+``--quick`` keeps the balanced skew only, ``frequency.quick_points``
+frequencies and ``quick_values`` values per sweep.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..closed_loop import build_closed_loop, structure_of
+from ..errors import ConfigError, ParameterError
+from ..linear.operating_point import (
+    INPUT_CHANNELS, OUTPUT_CHANNELS, WORST_KEYS, MarginSettings, OperatingPoint, analyse_operating_point,
+)
+from ..linear.trim import DISTURBANCE_MODES, trim_scenario
+from ..report import Document, figure_svg, fmt, provenance
+from ..scenario import Scenario, deep_merge, scenario_from_mapping
+from . import margins_figures as figs
+from .common import check_keys, choice, positive
+
+__all__ = ["MarginsConfig", "Sweep", "load", "run", "render", "write_tables", "summary_lines", "criteria_of",
+           "envelope_intervals"]
+
+_TOP_KEYS = {"study", "base", "sweeps"}
+_STUDY_KEYS = {
+    "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
+}
+_FREQ_KEYS = {"min", "max", "points", "quick_points"}
+_THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
+_SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
+ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "reference.roll_deg": 2}
+ABSCISSAE = ("value", "dg_du")
+
+#: Which reduced margin each threshold tests (the envelope's criteria).
+THRESHOLD_OF = {
+    "gain_margin_db_input": "gain_margin_db", "gain_margin_db_output": "gain_margin_db",
+    "phase_margin_deg_input": "phase_margin_deg", "phase_margin_deg_output": "phase_margin_deg",
+    "delay_margin_s_input": "delay_margin_s", "delay_margin_s_output": "delay_margin_s",
+    "disk_alpha_lat_input": "disk_alpha", "disk_alpha_lat_output": "disk_alpha",
+    "disk_alpha_multi_input": "disk_alpha", "disk_alpha_multi_output": "disk_alpha",
+    "disk_alpha_input_output": "disk_alpha",
+}
+assert set(THRESHOLD_OF) == set(WORST_KEYS)
+
+LABELS = {
+    "gain_margin_db_input": "GM input [dB]", "gain_margin_db_output": "GM output [dB]",
+    "phase_margin_deg_input": "PM input [deg]", "phase_margin_deg_output": "PM output [deg]",
+    "delay_margin_s_input": "DM input [ms]", "delay_margin_s_output": "DM output [ms]",
+    "disk_alpha_lat_input": "disk LAT input", "disk_alpha_lat_output": "disk LAT output",
+    "disk_alpha_multi_input": "disk multi input", "disk_alpha_multi_output": "disk multi output",
+    "disk_alpha_input_output": "disk in+out",
+}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One swept parameter: the scenario and trim attitude at each value."""
+
+    name: str
+    description: str
+    parameter: str
+    values: tuple[float, ...]
+    abscissa: str
+    quick_values: int
+    points: tuple[tuple[Scenario, tuple[float, float, float]], ...]
+
+    def selected(self, quick: bool) -> list[int]:
+        """Indices of the values run (all; or ``quick_values`` of them with ``--quick``)."""
+        n = len(self.values)
+        if not quick or n <= self.quick_values:
+            return list(range(n))
+        return sorted({int(round(k)) for k in np.linspace(0, n - 1, self.quick_values)})
+
+
+@dataclass(frozen=True)
+class MarginsConfig:
+    """Validated content of a margins study file."""
+
+    title: str
+    base: Scenario
+    nominal_deg: tuple[float, float, float]
+    disturbance: str
+    trim_tol: float
+    sigmas: tuple[float, ...]
+    refine: bool
+    frequency: tuple[float, float, int, int]
+    thresholds: dict[str, float]
+    sweeps: tuple[Sweep, ...]
+    workers: int
+    source: str
+    raw: bytes = b""
+
+    def settings(self, quick: bool) -> MarginSettings:
+        """The analysis settings; ``--quick`` keeps the balanced skew only and ``quick_points`` frequencies."""
+        lo, hi, n, nq = self.frequency
+        return MarginSettings(omega=np.logspace(math.log10(lo), math.log10(hi), nq if quick else n),
+                              sigmas=(0.0,) if quick else self.sigmas, disturbance=self.disturbance,
+                              trim_tol=self.trim_tol, refine=self.refine)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def _angles(value: Any, path: str, source: str) -> tuple[float, float, float]:
+    try:
+        a = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        a = ()
+    if len(a) != 3 or not all(math.isfinite(v) and -90.0 < v < 90.0 for v in a[:1]) or not all(map(math.isfinite, a)):
+        raise ParameterError(
+            f"{source}: {path} must be 3 finite angles [pitch, yaw, roll] deg with |pitch| < 90; got {value!r}")
+    return a  # type: ignore[return-value]
+
+
+def _integer(value: Any, path: str, source: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ParameterError(f"{source}: {path} must be an integer in [{lo}, {hi}]; got {value!r}")
+    return value
+
+
+def _values(value: Any, path: str, source: str) -> tuple[float, ...]:
+    if isinstance(value, Mapping):
+        check_keys(value, {"start", "stop", "num"}, path, source)
+        missing = sorted({"start", "stop", "num"} - set(value))
+        if missing:
+            raise ConfigError(f"{source}: missing key '{path}.{missing[0]}'")
+        num = _integer(value["num"], f"{path}.num", source, 1, 1000)
+        try:
+            vals = np.linspace(float(value["start"]), float(value["stop"]), num)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{source}: {path}.start/stop must be numbers; got {value!r}") from None
+    elif isinstance(value, (list, tuple)) and value:
+        try:
+            vals = np.array([float(v) for v in value])
+        except (TypeError, ValueError):
+            raise ParameterError(f"{source}: {path} must be a list of numbers; got {value!r}") from None
+    else:
+        raise ParameterError(f"{source}: {path} must be a non-empty list of numbers or a table {{start, stop, num}}; "
+                             f"got {value!r}")
+    if not np.all(np.isfinite(vals)):
+        raise ParameterError(f"{source}: {path} must be finite; got {value!r}")
+    return tuple(float(v) for v in vals)
+
+
+def _nested(path: str, value: float) -> dict:
+    out: dict = {}
+    node = out
+    parts = path.split(".")
+    for p in parts[:-1]:
+        node[p] = {}
+        node = node[p]
+    node[parts[-1]] = value
+    return out
+
+
+def _sweep(entry: Mapping[str, Any], k: int, base_map: Mapping[str, Any], nominal: tuple[float, float, float],
+           source: str) -> Sweep:
+    where = f"sweeps[{k}]"
+    check_keys(entry, _SWEEP_KEYS, where, source)
+    for key in ("name", "parameter", "values"):
+        if key not in entry:
+            raise ConfigError(f"{source}: missing key '{where}.{key}'")
+    name, parameter = str(entry["name"]), str(entry["parameter"])
+    values = _values(entry["values"], f"{where}.values", source)
+    abscissa = choice(entry.get("abscissa", "value"), f"{where}.abscissa", source, ABSCISSAE)
+    quick_values = _integer(entry.get("quick_values", 2), f"{where}.quick_values", source, 1, 1000)
+    points = []
+    if parameter in ATTITUDE_PARAMETERS:
+        base = scenario_from_mapping(base_map, source=source, prefix="base")
+        for v in values:
+            ref = list(nominal)
+            ref[ATTITUDE_PARAMETERS[parameter]] = v
+            points.append((base, _angles(ref, f"{where}.values ({parameter} = {v:g})", source)))
+    else:
+        if parameter.startswith("reference."):
+            raise ParameterError(
+                f"{source}: {where}.parameter = {parameter!r}: the trim reference is constant; sweep one of "
+                f"{sorted(ATTITUDE_PARAMETERS)} or a plant, actuator, observer or controller parameter")
+        for v in values:
+            try:
+                s = scenario_from_mapping(deep_merge(base_map, _nested(parameter, v)), source=source, prefix="base")
+            except (ConfigError, ParameterError) as exc:
+                raise type(exc)(f"{where} ({parameter} = {v:g}): {exc}") from None
+            points.append((s, nominal))
+    return Sweep(name=name, description=str(entry.get("description", "")), parameter=parameter, values=values,
+                 abscissa=abscissa, quick_values=quick_values, points=tuple(points))
+
+
+def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsConfig:
+    """Validate a parsed margins study file (every swept scenario is built and checked here)."""
+    check_keys(mapping, _TOP_KEYS, "<top level>", source)
+    study = mapping["study"]
+    check_keys(study, _STUDY_KEYS, "study", source)
+    base_map = copy.deepcopy(dict(mapping.get("base", {})))
+    base = scenario_from_mapping(base_map, source=source, prefix="base")
+    nominal = _angles(study.get("nominal_deg", [10.0, 10.0, 0.0]), "study.nominal_deg", source)
+    disturbance = choice(study.get("disturbance", "constant"), "study.disturbance", source, DISTURBANCE_MODES)
+    trim_tol = positive(study.get("trim_tol", 1e-9), "study.trim_tol", source, unit="")
+    sig = study.get("sigmas", [0.0])
+    if not isinstance(sig, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in sig):
+        raise ParameterError(f"{source}: study.sigmas must be a list of numbers (skews in [-2, 2]); got {sig!r}")
+    refine = study.get("refine", True)
+    if not isinstance(refine, bool):
+        raise ParameterError(f"{source}: study.refine must be true or false; got {refine!r}")
+    freq = study.get("frequency", {})
+    check_keys(freq, _FREQ_KEYS, "study.frequency", source)
+    lo = positive(freq.get("min", 1e-3), "study.frequency.min", source, unit="rad/s")
+    hi = positive(freq.get("max", 1e3), "study.frequency.max", source, unit="rad/s")
+    if not hi > lo:
+        raise ParameterError(f"{source}: study.frequency.max must exceed study.frequency.min; got {hi!r} <= {lo!r}")
+    n = _integer(freq.get("points", 241), "study.frequency.points", source, 3, 100_000)
+    nq = _integer(freq.get("quick_points", 61), "study.frequency.quick_points", source, 3, 100_000)
+    th = study.get("thresholds", {})
+    check_keys(th, _THRESHOLD_KEYS, "study.thresholds", source)
+    thresholds = {}
+    for key in sorted(_THRESHOLD_KEYS):
+        if key in th:
+            thresholds[key] = positive(th[key], f"study.thresholds.{key}", source, unit="")
+    try:
+        MarginSettings(omega=np.logspace(math.log10(lo), math.log10(hi), n), sigmas=tuple(sig),
+                       disturbance=disturbance, trim_tol=trim_tol, refine=refine)
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: study: {exc}") from None
+    entries = mapping.get("sweeps", [])
+    if not isinstance(entries, list):
+        raise ConfigError(f"{source}: 'sweeps' must be an array of tables ([[sweeps]]); got {entries!r}")
+    sweeps = tuple(_sweep(e, k, base_map, nominal, source) for k, e in enumerate(entries))
+    names = [s.name for s in sweeps]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{source}: sweep names must be unique; got {names}")
+    return MarginsConfig(
+        title=str(study.get("title", "Stability margins")), base=base, nominal_deg=nominal, disturbance=disturbance,
+        trim_tol=trim_tol, sigmas=tuple(float(x) for x in sig), refine=refine, frequency=(lo, hi, n, nq),
+        thresholds=thresholds, sweeps=sweeps, source=source, raw=raw,
+        workers=_integer(study.get("workers", 2), "study.workers", source, 1, 256),
+    )
+
+
+# --------------------------------------------------------------------------- envelope
+
+
+def criteria_of(worst: Mapping[str, float | None], thresholds: Mapping[str, float]) -> dict[str, bool] | None:
+    """Pass/fail of every thresholded reduced margin (None when the point has no margins)."""
+    if any(worst.get(k) is None for k in WORST_KEYS):
+        return None
+    out = {}
+    for key in WORST_KEYS:
+        th = thresholds.get(THRESHOLD_OF[key])
+        if th is None:
+            continue
+        v = float(worst[key])
+        out[key] = bool(v >= th)
+    return out
+
+
+def envelope_intervals(x: list[float], inside: list[bool]) -> list[tuple[float, float]]:
+    """Maximal runs of consecutive sweep values inside the envelope, as (first, last) pairs."""
+    runs, start, prev = [], None, None
+    for xi, ok in zip(x, inside):
+        if ok and start is None:
+            start = xi
+        if not ok and start is not None:
+            runs.append((start, prev))
+            start = None
+        prev = xi
+    if start is not None:
+        runs.append((start, prev))
+    return runs
+
+
+def _record(point: OperatingPoint, thresholds: Mapping[str, float], **extra) -> dict:
+    rec = point.to_dict()
+    crit = criteria_of(rec["worst"], thresholds)
+    rec["criteria"] = crit
+    rec["in_envelope"] = bool(crit is not None and all(crit.values()))
+    rec["failing"] = [] if crit is None else [k for k, ok in crit.items() if not ok]
+    rec.update(extra)
+    return rec
+
+
+def _dg_du_min(point: OperatingPoint) -> float | None:
+    g = point.trim.get("dg_du") if point.trim else None
+    return None if g is None else float(min(g))
+
+
+# --------------------------------------------------------------------------- run
+
+
+_LOOPS: dict[tuple, Any] = {}  # per process: one python-control loop per structure
+
+
+def _analyse(job: tuple[Scenario, tuple[float, float, float], MarginSettings]) -> OperatingPoint:
+    """One operating point (top level, so a worker process can run it); loops are reused per structure."""
+    scenario, ref, settings = job
+    ts = trim_scenario(scenario, reference_deg=ref, disturbance=settings.disturbance)
+    key = structure_of(ts)
+    if key not in _LOOPS:
+        _LOOPS[key] = build_closed_loop(ts)
+    return analyse_operating_point(scenario, reference_deg=ref, settings=settings, loop=_LOOPS[key])
+
+
+def _analyse_remote(job: tuple[Scenario, tuple[float, float, float], MarginSettings]) -> OperatingPoint:
+    """:func:`_analyse` without the LTI models (python-control's StateSpace does not pickle; only the
+    nominal point's models are drawn, and the nominal point runs in this process)."""
+    point = _analyse(job)
+    point.P = point.K = point.L_i = point.L_o = None
+    return point
+
+
+def _analyse_all(jobs: list, labels: list[str], workers: int, progress) -> list[OperatingPoint]:
+    """Every job, in order: in this process (``workers = 1``) or on a pool of ``workers`` processes.
+
+    The pool uses the ``spawn`` start method (no fork of a process that may
+    hold threads); each worker builds its own loops. On an interrupt or an
+    error the pending points are cancelled before the exception propagates.
+    """
+    n = len(jobs)
+    if workers <= 1 or n <= 1:
+        out = []
+        for k, job in enumerate(jobs):
+            if progress is not None:
+                progress(labels[k], k, n, 0.0, 1.0)
+            out.append(_analyse(job))
+            if progress is not None:
+                progress(labels[k], k, n, 1.0, 1.0)
+        return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from concurrent.futures.process import BrokenProcessPool
+
+    results: list[OperatingPoint | None] = [None] * n
+    pool = ProcessPoolExecutor(max_workers=min(workers, n), mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = {pool.submit(_analyse_remote, job): k for k, job in enumerate(jobs)}
+        for done, fut in enumerate(as_completed(futures)):
+            k = futures[fut]
+            results[k] = fut.result()
+            if progress is not None:
+                progress(labels[k], done, n, 1.0, 1.0)
+    except BrokenProcessPool as exc:
+        # e.g. a script without an `if __name__ == "__main__":` guard (spawn re-imports it), or a killed worker
+        import sys
+
+        todo = [k for k in range(n) if results[k] is None]
+        print(f"kkv: the worker pool failed ({exc}); analysing the {len(todo)} remaining points in this process",
+              file=sys.stderr)
+        for k in todo:
+            results[k] = _analyse(jobs[k])
+            if progress is not None:
+                progress(labels[k], k, n, 1.0, 1.0)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return results  # type: ignore[return-value]
+
+
+def run(config: MarginsConfig, *, quick: bool = False,
+        progress: Callable[[str, int, int, float, float], None] | None = None) -> dict:
+    """The nominal point and every sweep; plain data (``_nominal`` keeps the LTI models for the figures)."""
+    t0 = time.perf_counter()
+    settings = config.settings(quick)
+    jobs = [(config.base, config.nominal_deg, settings)]
+    labels = ["nominal"]
+    for sweep in config.sweeps:
+        for i in sweep.selected(quick):
+            scenario, ref = sweep.points[i]
+            jobs.append((scenario, ref, settings))
+            labels.append(f"{sweep.name} = {sweep.values[i]:g}")
+    if progress is not None:
+        progress(labels[0], 0, len(jobs), 0.0, 1.0)
+    nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
+    if progress is not None:
+        progress(labels[0], 0, len(jobs), 1.0, 1.0)
+    shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
+    done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift)
+    sweeps_out, pos = [], 1
+    for sweep in config.sweeps:
+        idx = sweep.selected(quick)
+        pts = done[pos:pos + len(idx)]
+        pos += len(idx)
+        records = []
+        for i, p in zip(idx, pts):
+            x = sweep.values[i] if sweep.abscissa == "value" else _dg_du_min(p)
+            records.append(_record(p, config.thresholds, value=sweep.values[i], x=x))
+        xs = [r["x"] for r in records]
+        inside = [r["in_envelope"] for r in records]
+        sweeps_out.append({
+            "name": sweep.name, "description": sweep.description, "parameter": sweep.parameter,
+            "abscissa": sweep.abscissa, "values": [sweep.values[i] for i in idx], "points": records,
+            "envelope": [list(iv) for iv in envelope_intervals(
+                [x if x is not None else math.nan for x in xs], inside)],
+        })
+    point_times = [p.elapsed_s for p in done]
+    return {
+        "study": {
+            "kind": "margins", "title": config.title, "source": config.source, "quick": quick,
+            "wall_s": time.perf_counter() - t0, "n_points": len(done),
+            "point_s_mean": float(np.mean(point_times)), "point_s_max": float(np.max(point_times)),
+        },
+        "settings": {
+            "disturbance": settings.disturbance, "trim_tol": settings.trim_tol, "sigmas": list(settings.sigmas),
+            "refine": settings.refine, "eps": settings.eps,
+            "frequency": {"min": float(settings.omega[0]), "max": float(settings.omega[-1]),
+                          "points": int(settings.omega.size)},
+            "nominal_deg": list(config.nominal_deg),
+        },
+        "thresholds": dict(config.thresholds),
+        "nominal": _record(nominal, config.thresholds),
+        "sweeps": sweeps_out,
+        "provenance": provenance(config.raw),
+        "_nominal": nominal,
+        "_omega": settings.omega,
+    }
+
+
+# --------------------------------------------------------------------------- tables and summary
+
+
+def _table_rows(result: dict) -> list[dict]:
+    rows = []
+    items = [("nominal", "", None, None, result["nominal"])]
+    for sw in result["sweeps"]:
+        items += [(sw["name"], sw["parameter"], r["value"], r["x"], r) for r in sw["points"]]
+    for name, parameter, value, x, r in items:
+        row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
+               "pitch_deg": r["reference_deg"][0], "yaw_deg": r["reference_deg"][1], "roll_deg": r["reference_deg"][2],
+               "status": r["status"], "trim_residual": (r["trim"] or {}).get("residual_inf"),
+               "in_envelope": r["in_envelope"]}
+        row.update({k: r["worst"][k] for k in WORST_KEYS})
+        rows.append(row)
+    return rows
+
+
+def write_tables(result: dict, out_dir: Path, stem: str) -> list[Path]:
+    """``<stem>-points.csv``: one row per operating point (status, trim residual, reduced margins, envelope)."""
+    from ..report import atomic_write_text
+
+    rows = _table_rows(result)
+    cols = list(rows[0])
+
+    def cell(v: Any) -> str:
+        if v is None:
+            return ""
+        if isinstance(v, bool):
+            return "1" if v else "0"
+        if isinstance(v, float):
+            return f"{v:.9g}"
+        text = str(v)
+        return '"' + text.replace('"', '""') + '"' if ("," in text or '"' in text) else text
+
+    lines = [",".join(cols)] + [",".join(cell(r[c]) for c in cols) for r in rows]
+    path = Path(out_dir) / f"{stem}-points.csv"
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return [path]
+
+
+def summary_lines(result: dict) -> list[str]:
+    nom = result["nominal"]
+    lines = [f"  nominal {nom['reference_deg']} deg: {nom['status']}"
+             + ("" if nom["status"] != "stable" else
+                ", " + ", ".join(f"{LABELS[k]} {fmt(_display(k, nom['worst'][k]), 3)}" for k in
+                                 ("gain_margin_db_input", "phase_margin_deg_input", "disk_alpha_multi_input",
+                                  "disk_alpha_input_output")))]
+    for sw in result["sweeps"]:
+        env = sw["envelope"]
+        lines.append(f"  sweep {sw['name']}: {len(sw['points'])} points, "
+                     + (f"envelope {', '.join(f'[{fmt(a, 3)}, {fmt(b, 3)}]' for a, b in env)}" if env else
+                        "no point meets every threshold"))
+    s = result["study"]
+    lines.append(f"  {s['n_points']} operating points, {fmt(s['point_s_mean'], 3)} s each on average")
+    return lines
+
+
+def _display(key: str, v: float | None) -> float | None:
+    """Delay margins are shown in ms."""
+    if v is None:
+        return None
+    return 1e3 * v if key.startswith("delay") else v
+
+
+# --------------------------------------------------------------------------- report
+
+
+def _classical_rows(rec: dict) -> list[list[Any]]:
+    rows = []
+    for ch, c in zip(rec["channels"], rec["classical"]):
+        rows.append([
+            ch, _db_text(c["gain_margin_upper"]), c["gain_margin_upper_frequency"], _db_text(c["gain_margin_lower"]),
+            c["gain_margin_lower_frequency"], c["phase_margin_deg"], c["phase_margin_frequency"],
+            _ms(c["delay_margin_s"]), c["delay_margin_frequency"], len(c["gain_crossovers"]),
+        ])
+    return rows
+
+
+def _db_text(k: Any) -> Any:
+    k = float(k)
+    if k <= 0.0:
+        return "-inf"
+    if math.isinf(k):
+        return "inf"
+    return 20.0 * math.log10(k)
+
+
+def _ms(v: Any) -> Any:
+    v = float(v)
+    return v * 1e3 if math.isfinite(v) else "inf"
+
+
+def _disk_rows(rec: dict, sigmas: list[float]) -> list[list[Any]]:
+    rows = []
+    for sigma in sigmas:
+        d = rec["disk"][f"sigma={sigma:g}"]
+        for ch, m in zip(rec["channels"], d["loop_at_a_time"]):
+            rows.append([f"{sigma:g}", ch, m["alpha"], m["gain_margin_min_db"], m["gain_margin_max_db"],
+                         m["phase_margin_deg"], m["frequency"]])
+        m = d["multi_loop"]
+        rows.append([f"{sigma:g}", "all channels at once (multi-loop)", m["alpha"], m["gain_margin_min_db"],
+                     m["gain_margin_max_db"], m["phase_margin_deg"], m["frequency"]])
+    return rows
+
+
+def _findings(result: dict) -> list[str]:
+    """Plain statements from the measured numbers (no number here is typed in by hand)."""
+    th = result["thresholds"]
+    nom = result["nominal"]
+    out = []
+    if nom["status"] != "stable":
+        out.append(f"Nominal point {nom['reference_deg']} deg: {nom['status']}: {nom['diagnosis']}")
+        return out
+    w = nom["worst"]
+    failing = nom["failing"]
+    out.append(
+        f"Nominal point (reference {nom['reference_deg']} deg, disturbance '{result['settings']['disturbance']}'): "
+        f"trim residual {fmt(nom['trim']['residual_inf'], 3)} by {nom['trim']['method']}; nominally stable, largest "
+        f"pole real part {fmt(nom['max_real_pole'], 4)} 1/s; poles from the broken loops match the closed loop's "
+        f"eigenvalues to {fmt(max(nom['pole_check']['input']['max_error'], nom['pole_check']['output']['max_error']), 2)} "
+        f"(relative; {'passed' if nom['pole_check']['input']['passed'] and nom['pole_check']['output']['passed'] else 'FAILED'})."
+    )
+    out.append(
+        "Loop at a time, plant input: the least destabilising gain change is "
+        f"{fmt(w['gain_margin_db_input'], 3)} dB, the least phase change {fmt(w['phase_margin_deg_input'], 3)} deg, "
+        f"the least delay {fmt(1e3 * w['delay_margin_s_input'], 3)} ms; at the plant output "
+        f"{fmt(w['gain_margin_db_output'], 3)} dB, {fmt(w['phase_margin_deg_output'], 3)} deg, "
+        f"{fmt(1e3 * w['delay_margin_s_output'], 3)} ms."
+    )
+    out.append(
+        f"Balanced disk margins: loop at a time {fmt(w['disk_alpha_lat_input'], 3)} (input) and "
+        f"{fmt(w['disk_alpha_lat_output'], 3)} (output); multi-loop {fmt(w['disk_alpha_multi_input'], 3)} and "
+        f"{fmt(w['disk_alpha_multi_output'], 3)}; input and output at once {fmt(w['disk_alpha_input_output'], 3)}."
+    )
+    if failing:
+        out.append(
+            "Against the thresholds (" + ", ".join(f"{k} >= {fmt(v, 3)}" for k, v in sorted(th.items()))
+            + f"), the nominal point fails {len(failing)} of {len(nom['criteria'])} criteria: "
+            + ", ".join(LABELS[k] for k in failing) + "."
+        )
+    else:
+        out.append("The nominal point meets every threshold.")
+    io = nom["output"]["disk"]["sigma=0"]["multi_loop"]
+    out.append(f"The worst balanced multi-loop disk at the output is at {fmt(io['frequency'], 4)} rad/s.")
+    for sw in result["sweeps"]:
+        pts = sw["points"]
+        stable = [p for p in pts if p["status"] == "stable"]
+        bad = [p for p in pts if p["status"] != "stable"]
+        text = f"Sweep '{sw['name']}' ({sw['parameter']}, {len(pts)} points): "
+        if stable:
+            a = [p["worst"]["disk_alpha_multi_input"] for p in stable]
+            b = [p["worst"]["disk_alpha_input_output"] for p in stable]
+            text += (f"multi-loop input disk margin {fmt(min(a), 3)} to {fmt(max(a), 3)}, "
+                     f"input-output {fmt(min(b), 3)} to {fmt(max(b), 3)}; ")
+        if bad:
+            text += f"{len(bad)} point(s) without margins ({', '.join(sorted({p['status'] for p in bad}))}); "
+        if sw["envelope"]:
+            text += "envelope " + ", ".join(f"[{fmt(a, 4)}, {fmt(b, 4)}]" for a, b in sw["envelope"]) + "."
+        else:
+            text += "no point meets every threshold."
+        out.append(text)
+    return out
+
+
+def render(result: dict, path: str | Path) -> Path:
+    """Write the margins report (PDF) to ``path``."""
+    study, settings, th = result["study"], result["settings"], result["thresholds"]
+    nominal: OperatingPoint | None = result.get("_nominal")
+    omega = result.get("_omega")
+    doc = Document(study["title"], subtitle="kkv-analysis margins study" + (" (quick smoke run)" if study["quick"] else ""))
+    doc.heading("Findings")
+    doc.bullets(_findings(result))
+    doc.heading("Method")
+    doc.paragraph(
+        "Each operating point is a constant reference attitude with the time-varying terms frozen (reference "
+        "amplitude 0, disturbance '" + settings["disturbance"] + "', c_xi = 0): the trim solves f(x) = 0 for the whole "
+        "interconnect with control.find_operating_point (fallback: simulate to steady state, then refine), and a "
+        f"residual not below {fmt(settings['trim_tol'], 2)} is an error, not a result. control.linearize (forward steps "
+        f"{fmt(settings['eps'], 2)} and four times that, extrapolated in sqrt(step) so that the observer's |e|^(1/2) "
+        "term, not differentiable twice at e = 0, gets its exact derivative 0) gives the closed loop and its two sides: the plant P (u -> [xi, omega]) and the "
+        "controller side K (observer, controller and reference; [xi, omega] -> u, u = +K y). The loop transfers, in "
+        "negative feedback, are L_i = -K P at the plant input and L_o = -P K at the plant output; the closed loop's "
+        "eigenvalues are checked against the poles of feedback(L_i, I) and of feedback(L_o, I)."
+    )
+    doc.paragraph(
+        "Margins are computed only for a nominally stable loop. Loop at a time: one channel broken, the others "
+        "closed. Gain margin: the least gain change up or down, in dB; phase margin: the least |PM| over every gain "
+        "crossover; delay margin: min over crossovers of PM/w. Disk margins (Seiler, Packard and Gahinet 2020): alpha "
+        "for skews " + ", ".join(f"{s:g}" for s in settings["sigmas"]) + "; loop at a time, multi-loop (an "
+        "independent disk factor in every channel, alpha = 1/sup mu, a lower bound above three channels, with the "
+        "upper bound beside it in the JSON), and input and output at once (3 + 6 factors). Frequency grid: "
+        f"{settings['frequency']['points']} points from {fmt(settings['frequency']['min'], 2)} to "
+        f"{fmt(settings['frequency']['max'], 2)} rad/s, plus w = 0 and w = inf; each worst frequency is refined "
+        "beyond the grid."
+    )
+    if nominal is not None and nominal.stable and omega is not None:
+        _render_nominal(doc, result, nominal, omega)
+    elif nominal is not None:
+        doc.heading("Nominal operating point")
+        doc.paragraph(f"{nominal.status}: {nominal.diagnosis}")
+    _render_sweeps(doc, result)
+    doc.heading("Envelope")
+    doc.paragraph("A point is in the envelope when it trims, is nominally stable and meets every threshold: "
+                  + ", ".join(f"{k} >= {fmt(v, 3)}" for k, v in sorted(th.items())) + ".")
+    rows = []
+    for sw in result["sweeps"]:
+        pts = sw["points"]
+        fails: dict[str, int] = {}
+        for p in pts:
+            for k in p["failing"]:
+                fails[k] = fails.get(k, 0) + 1
+        binding = ", ".join(f"{LABELS[k]} ({n})" for k, n in sorted(fails.items(), key=lambda kv: -kv[1])[:3])
+        env = "; ".join(f"[{fmt(a, 4)}, {fmt(b, 4)}]" for a, b in sw["envelope"]) or "none"
+        rows.append([sw["name"], len(pts), sum(p["in_envelope"] for p in pts), env, binding or "-"])
+    doc.table(["sweep", "points", "inside", "envelope", "most often failing (points)"], rows,
+              caption="The envelope per sweep", align=["left", "right", "right", "left", "left"])
+    doc.heading("Provenance")
+    prov = result["provenance"]
+    pairs = [("project version", prov["project_version"]), ("git commit", prov["git_commit"]), ("python", prov["python"]),
+             ("study file", study["source"]), ("config sha256", prov["config_sha256"]),
+             ("operating points", study["n_points"]), ("mean time per point [s]", fmt(study["point_s_mean"], 3)),
+             ("study wall time [s]", fmt(study["wall_s"], 3))]
+    pairs += [(k, v) for k, v in sorted(prov["packages"].items())]
+    doc.key_values(pairs, caption="Provenance")
+    return doc.write_pdf(path)
+
+
+def _render_nominal(doc: Document, result: dict, point: OperatingPoint, omega: np.ndarray) -> None:
+    nom = result["nominal"]
+    sigmas = result["settings"]["sigmas"]
+    doc.heading("Nominal operating point")
+    t = nom["trim"]
+    doc.key_values([
+        ("reference [pitch, yaw, roll] [deg]", str(nom["reference_deg"])),
+        ("trim method", t["method"]), ("trim residual ||f||_inf", t["residual_inf"]), ("tolerance", t["tol"]),
+        ("u at trim", "[" + ", ".join(fmt(v, 5) for v in t["u"]) + "]"),
+        ("dg/du at trim", "[" + ", ".join(fmt(v, 5) for v in t["dg_du"]) + "]"),
+        ("closed-loop poles", nom["n_poles"]), ("largest real part [1/s]", nom["max_real_pole"]),
+        ("pole check input (max rel. error, clustered)",
+         f"{fmt(nom['pole_check']['input']['max_error'], 2)}, {fmt(nom['pole_check']['input']['max_cluster_error'], 2)}"),
+        ("pole check output (max rel. error, clustered)",
+         f"{fmt(nom['pole_check']['output']['max_error'], 2)}, {fmt(nom['pole_check']['output']['max_cluster_error'], 2)}"),
+        ("time for this point [s]", point.elapsed_s),
+    ], caption="Trim and linearisation at the nominal point")
+    doc.figure(figure_svg(figs.pole_map(point)), "Closed-loop poles at the nominal point (right: near the imaginary axis).")
+    heads = ["channel", "GM up [dB]", "at [rad/s]", "GM down [dB]", "at [rad/s]", "PM [deg]", "at [rad/s]",
+             "DM [ms]", "at [rad/s]", "crossovers"]
+    doc.table(heads, _classical_rows(nom["input"]), caption="Loop-at-a-time classical margins at the plant input")
+    doc.table(heads, _classical_rows(nom["output"]), caption="Loop-at-a-time classical margins at the plant output")
+    dheads = ["sigma", "loop", "alpha", "gain min [dB]", "gain max [dB]", "phase [deg]", "at [rad/s]"]
+    doc.table(dheads, _disk_rows(nom["input"], sigmas), caption="Disk margins at the plant input")
+    doc.table(dheads, _disk_rows(nom["output"], sigmas), caption="Disk margins at the plant output")
+    rows = []
+    for sigma in sigmas:
+        m = nom["input_output"][f"sigma={sigma:g}"]
+        rows.append([f"{sigma:g}", m["alpha"], m["alpha_upper"], m["gain_margin_min_db"], m["gain_margin_max_db"],
+                     m["phase_margin_deg"], m["frequency"]])
+    doc.table(["sigma", "alpha (lower bound)", "alpha upper bound", "gain min [dB]", "gain max [dB]", "phase [deg]",
+               "at [rad/s]"], rows, caption="Disk margins for simultaneous perturbations at plant input and output")
+    doc.figure(figure_svg(figs.bode(point.L_i, INPUT_CHANNELS, omega, "plant input")),
+               "Bode plots of the loop-at-a-time loops at the plant input (others closed).")
+    doc.figure(figure_svg(figs.bode(point.L_o, OUTPUT_CHANNELS, omega, "plant output")),
+               "Bode plots of the loop-at-a-time loops at the plant output (others closed).")
+    alpha_th = result["thresholds"].get("disk_alpha")
+    doc.figure(figure_svg(figs.nyquist(point.L_i, point.L_o, omega, alpha_th)),
+               "Nyquist plots of the loop-at-a-time loops near -1. The shaded disk is the region a loop must avoid "
+               "for a balanced disk margin of the threshold alpha" + (f" = {alpha_th:g}" if alpha_th else "") + ".")
+    doc.figure(figure_svg(figs.sigma_plots(point.L_i, point.L_o, omega)),
+               "Singular values of S and T at the plant input and output.")
+
+
+def _render_sweeps(doc: Document, result: dict) -> None:
+    th = result["thresholds"]
+    for sw in result["sweeps"]:
+        doc.heading(f"Sweep: {sw['name']}")
+        if sw["description"]:
+            doc.paragraph(sw["description"])
+        xlabel = sw["parameter"] if sw["abscissa"] == "value" else "dg/du at trim (least over the axes)"
+        doc.figure(figure_svg(figs.sweep_margins(sw, th, xlabel)),
+                   f"Margins against {xlabel}; dashed: thresholds; shaded: inside the envelope; x: no margins "
+                   "(trim failed or unstable).")
+        slope = sw["abscissa"] != "value"
+        keys = ("gain_margin_db_input", "gain_margin_db_output", "phase_margin_deg_input", "delay_margin_s_input",
+                "disk_alpha_multi_input", "disk_alpha_multi_output", "disk_alpha_input_output")
+        rows = []
+        for p in sw["points"]:
+            w = p["worst"]
+            rows.append([fmt(p["value"], 4)] + ([fmt(p["x"], 4)] if slope else []) + [p["status"]]
+                        + [_display(k, w[k]) for k in keys] + ["yes" if p["in_envelope"] else "no"])
+        doc.table([sw["parameter"]] + (["dg/du at trim"] if slope else []) + ["status"] + [LABELS[k] for k in keys]
+                  + ["envelope"], rows, caption=f"Sweep {sw['name']}: reduced margins (the JSON holds every channel)")
+        bad = [p for p in sw["points"] if p["status"] != "stable"]
+        for p in bad[:3]:
+            doc.paragraph(f"{sw['parameter']} = {fmt(p['value'], 4)}: {p['status']}: {p['diagnosis']}")

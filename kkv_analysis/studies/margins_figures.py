@@ -1,0 +1,201 @@
+"""Figures of the margins study: poles, Bode, Nyquist, singular values, margins against a swept parameter.
+
+Every function returns a matplotlib Figure (the report turns it into SVG with
+:func:`kkv_analysis.report.figure_svg`). The frequency data come from the
+same helpers as the margins (:func:`kkv_analysis.linear.margins.loop_response`,
+:func:`~kkv_analysis.linear.margins.sigma_plot_data`), so a plot and a number
+in the report cannot disagree.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..linear import margins as mg
+from ..linear.operating_point import OperatingPoint, WORST_KEYS
+
+__all__ = ["pole_map", "bode", "nyquist", "sigma_plots", "sweep_margins", "disk_region", "plot_grid"]
+
+PLOT_POINTS = 600
+
+
+def plot_grid(omega: np.ndarray, *systems) -> np.ndarray:
+    """A smooth plotting grid over the range of ``omega``: PLOT_POINTS log-spaced points plus the
+    neighbours of every pole/zero frequency of ``systems`` (:func:`~kkv_analysis.linear.margins.frequency_grid`),
+    so a resonance is drawn, not cut."""
+    w = np.asarray(omega, dtype=float)
+    w = w[w > 0]
+    return mg.frequency_grid(np.logspace(math.log10(w.min()), math.log10(w.max()), PLOT_POINTS), *systems)
+
+
+def pole_map(point: OperatingPoint) -> Figure:
+    """Closed-loop poles: all of them, and a zoom on the ones nearest the imaginary axis."""
+    p = np.asarray(point.poles)
+    fig = Figure(figsize=(7.0, 3.0), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    for ax in (ax1, ax2):
+        ax.axvline(0.0, color="0.6", lw=0.8)
+        ax.plot(p.real, p.imag, "x", color="C0", ms=5)
+        ax.set_xlabel("Re [1/s]")
+        ax.grid(alpha=0.3)
+    ax1.set_ylabel("Im [rad/s]")
+    ax1.set_title("all closed-loop poles", fontsize=9)
+    near = p[p.real > -2.0]
+    if near.size:
+        span = max(1.0, float(np.max(np.abs(near.imag))) * 1.1)
+        ax2.set_xlim(-2.0, 0.2)
+        ax2.set_ylim(-span, span)
+    ax2.set_title("Re > -2 1/s", fontsize=9)
+    return fig
+
+
+def bode(L, channels: Sequence[str], omega: np.ndarray, where: str) -> Figure:
+    """Magnitude and phase of every loop-at-a-time loop of ``L`` (the other channels closed)."""
+    fig = Figure(figsize=(7.0, 5.2), layout="constrained")
+    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    omega = plot_grid(omega, L)
+    for i, ch in enumerate(channels):
+        r = mg.loop_response(mg.loop_at_a_time(L, i), omega)
+        ax_m.semilogx(r.omega, r.magnitude_db, lw=1.0, label=ch)
+        ax_p.semilogx(r.omega, r.phase_deg, lw=1.0)
+    ax_m.axhline(0.0, color="k", lw=0.7)
+    for k in range(-5, 6):
+        ax_p.axhline(-180.0 + 360.0 * k, color="k", lw=0.5, ls=":")
+    lo, hi = ax_p.get_ylim()
+    ax_p.set_ylim(max(lo, -900.0), min(hi, 900.0))
+    ax_m.set_ylabel("|L| [dB]")
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_xlabel("frequency [rad/s]")
+    ax_m.set_title(f"loop at a time, {where}", fontsize=9)
+    ax_m.legend(fontsize=7, ncol=2)
+    for ax in (ax_m, ax_p):
+        ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def disk_region(alpha: float, sigma: float = 0.0) -> tuple[float, float] | None:
+    """Centre and radius of the set ``{-1/f : f in D(alpha, sigma)}`` a SISO loop must avoid (real-axis disk).
+
+    The boundary of ``D`` meets the real axis at ``gmin`` and ``gmax``
+    (:func:`kkv_analysis.linear.margins.disk_gain_phase`); a Moebius map
+    keeps circles symmetric about the real axis, so the excluded set is the
+    disk through ``-1/gmin`` and ``-1/gmax``. None when it is unbounded.
+    """
+    gmin, gmax, _ = mg.disk_gain_phase(alpha, sigma)
+    if gmin <= 0.0 or math.isinf(gmax):
+        return None
+    a, b = -1.0 / gmin, -1.0 / gmax
+    return 0.5 * (a + b), 0.5 * abs(a - b)
+
+
+def nyquist(L_i, L_o, omega: np.ndarray, alpha: float | None) -> Figure:
+    """Nyquist plots (positive and negative frequencies) of each loop-at-a-time loop, near -1."""
+    fig = Figure(figsize=(7.0, 3.6), layout="constrained")
+    axes = fig.subplots(1, 2)
+    t = np.linspace(0.0, 2.0 * np.pi, 361)
+    for ax, L, title in ((axes[0], L_i, "plant input"), (axes[1], L_o, "plant output")):
+        w_plot = plot_grid(omega, L)
+        if alpha is not None and (reg := disk_region(alpha)) is not None:
+            c, r = reg
+            ax.fill(c + r * np.cos(t), r * np.sin(t), color="C3", alpha=0.15, lw=0)
+        ax.plot(np.cos(t), np.sin(t), color="0.6", lw=0.6, ls="--")
+        for i in range(L.ninputs):
+            r = mg.loop_response(mg.loop_at_a_time(L, i), w_plot)
+            line, = ax.plot(r.real, r.imag, lw=0.9, label=f"{i}")
+            ax.plot(r.real, -r.imag, lw=0.6, ls=":", color=line.get_color())
+        ax.plot([-1.0], [0.0], "k+", ms=9)
+        ax.set_xlim(-3.0, 1.5)
+        ax.set_ylim(-2.25, 2.25)
+        ax.set_aspect("equal")
+        ax.set_title(f"loop at a time, {title}", fontsize=9)
+        ax.set_xlabel("Re L")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, title="channel", title_fontsize=6, loc="upper right")
+    axes[0].set_ylabel("Im L")
+    return fig
+
+
+def sigma_plots(L_i, L_o, omega: np.ndarray) -> Figure:
+    """Singular values of S and T at the plant input and output."""
+    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True)
+    for col, (L, where) in enumerate(((L_i, "input"), (L_o, "output"))):
+        d = mg.sigma_plot_data(L, plot_grid(omega, L))
+        for row, (sv, name) in enumerate(((d.sigma_S, "S"), (d.sigma_T, "T"))):
+            ax = axes[row, col]
+            with np.errstate(divide="ignore"):
+                ax.semilogx(d.omega, 20.0 * np.log10(sv), lw=0.9)
+            ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_title(f"singular values of {name}, plant {where}", fontsize=9)
+            ax.grid(alpha=0.3, which="both")
+            ax.set_ylim(max(ax.get_ylim()[0], -80.0), ax.get_ylim()[1])
+            if col == 0:
+                ax.set_ylabel("[dB]")
+            if row == 1:
+                ax.set_xlabel("frequency [rad/s]")
+    return fig
+
+
+_PANELS = (
+    ("gain margin [dB]", ("gain_margin_db_input", "gain_margin_db_output"), "gain_margin_db", 1.0),
+    ("|phase margin| [deg]", ("phase_margin_deg_input", "phase_margin_deg_output"), "phase_margin_deg", 1.0),
+    ("delay margin [ms]", ("delay_margin_s_input", "delay_margin_s_output"), "delay_margin_s", 1e3),
+    ("balanced disk margin alpha", ("disk_alpha_lat_input", "disk_alpha_lat_output", "disk_alpha_multi_input",
+                                    "disk_alpha_multi_output", "disk_alpha_input_output"), "disk_alpha", 1.0),
+)
+assert {k for _, keys, _, _ in _PANELS for k in keys} == set(WORST_KEYS)
+
+_NAMES = {
+    "gain_margin_db_input": "input", "gain_margin_db_output": "output",
+    "phase_margin_deg_input": "input", "phase_margin_deg_output": "output",
+    "delay_margin_s_input": "input", "delay_margin_s_output": "output",
+    "disk_alpha_lat_input": "loop at a time, input", "disk_alpha_lat_output": "loop at a time, output",
+    "disk_alpha_multi_input": "multi-loop, input", "disk_alpha_multi_output": "multi-loop, output",
+    "disk_alpha_input_output": "input and output at once",
+}
+
+
+def _inside_spans(x: np.ndarray, inside: np.ndarray) -> list[tuple[float, float]]:
+    """Each in-envelope point's share of the axis: from the midpoint to its left neighbour to the one on its right."""
+    ok = np.isfinite(x)
+    xs, ins = x[ok], inside[ok]
+    order = np.argsort(xs)
+    xs, ins = xs[order], ins[order]
+    if xs.size == 0:
+        return []
+    half = 0.5 * (np.diff(xs).min() if xs.size > 1 else 1.0)
+    mids = np.concatenate([[xs[0] - half], 0.5 * (xs[1:] + xs[:-1]), [xs[-1] + half]])
+    return [(float(mids[k]), float(mids[k + 1])) for k in range(xs.size) if ins[k]]
+
+
+def sweep_margins(sweep: Mapping, thresholds: Mapping[str, float], xlabel: str) -> Figure:
+    """The reduced margins of one sweep against its abscissa, with thresholds and the envelope shaded."""
+    pts = sweep["points"]
+    x = np.array([math.nan if p["x"] is None else float(p["x"]) for p in pts])
+    order = np.argsort(x)
+    fig = Figure(figsize=(7.0, 5.4), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    inside = np.array([p["in_envelope"] for p in pts])
+    for ax, (title, keys, th_key, scale) in zip(axes, _PANELS):
+        for k in keys:
+            y = np.array([math.nan if p["worst"][k] is None else scale * float(p["worst"][k]) for p in pts])
+            ax.plot(x[order], y[order], "o-", ms=3, lw=1.0, label=_NAMES[k])
+        th = thresholds.get(th_key)
+        if th is not None:
+            ax.axhline(scale * th, color="C3", ls="--", lw=1.0)
+        bad = np.array([p["status"] != "stable" for p in pts])
+        if bad.any():
+            lo = ax.get_ylim()[0]
+            ax.plot(x[bad], np.full(int(bad.sum()), lo), "x", color="C3", ms=7)
+        for a, b in _inside_spans(x, inside):
+            ax.axvspan(a, b, color="C2", alpha=0.15, lw=0)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes[2:]:
+        ax.set_xlabel(xlabel)
+    return fig

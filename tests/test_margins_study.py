@@ -1,0 +1,174 @@
+"""The margins study: loading, the envelope logic, the CLI smoke run (PDF + JSON + CSV)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import pypdf
+import pytest
+
+from kkv_analysis.cli import main
+from kkv_analysis.errors import ConfigError, ParameterError
+from kkv_analysis.linear.operating_point import WORST_KEYS
+from kkv_analysis.studies import load_study
+from kkv_analysis.studies import margins as study
+
+REPO = Path(__file__).resolve().parents[1]
+
+SMALL = """
+[study]
+kind = "margins"
+title = "small margins study"
+sigmas = [0.0, 1.0]
+workers = {workers}
+nominal_deg = [10.0, 10.0, 0.0]
+[study.frequency]
+min = 1e-3
+max = 1e3
+points = 81
+quick_points = 41
+[study.thresholds]
+disk_alpha = 0.2
+gain_margin_db = 2.0
+
+[[sweeps]]
+name = "observer k_d"
+parameter = "observer.k_d"
+values = [0.1, 1.0, 3.0]
+quick_values = 3
+
+[[sweeps]]
+name = "pitch"
+parameter = "reference.pitch_deg"
+values = {{start = 0.0, stop = 80.0, num = 2}}
+
+[[sweeps]]
+name = "slope"
+parameter = "actuator.a"
+abscissa = "dg_du"
+values = [0.0, 2.0]
+"""
+
+
+def _load(text: str, name: str = "m.toml"):
+    return study.load(tomllib.loads(text), name)
+
+
+def test_repository_study_file_loads():
+    module, cfg, _ = load_study(REPO / "studies" / "margins.toml")
+    assert module is study
+    assert cfg.frequency[2] >= 121 and 0.0 in cfg.sigmas
+    names = {s.name for s in cfg.sweeps}
+    assert {"pitch", "yaw", "roll", "k_xi", "k_omega", "k_3", "actuator slope"} <= names
+    pitch = next(s for s in cfg.sweeps if s.parameter == "reference.pitch_deg")
+    assert max(pitch.values) >= 85.0 and min(pitch.values) == 0.0
+    assert cfg.thresholds == {"gain_margin_db": 6.0, "phase_margin_deg": 45.0, "disk_alpha": 0.5,
+                              "delay_margin_s": 0.005}
+
+
+@pytest.mark.parametrize("edit, error, match", [
+    (lambda t: t.replace('title = "small margins study"', 'title = "x"\ncolour = 1'), ConfigError, "study.colour"),
+    (lambda t: t.replace("values = [0.1, 1.0, 3.0]", "values = [0.1, -1.0]"), ParameterError,
+     r"sweeps\[0\] \(observer.k_d = -1\).*k_d"),
+    (lambda t: t.replace('parameter = "observer.k_d"', 'parameter = "reference.offset_deg"'), ParameterError,
+     "trim reference is constant"),
+    (lambda t: t.replace('parameter = "observer.k_d"', 'parameter = "observer.nonsense"'), ConfigError, "nonsense"),
+    (lambda t: t.replace("values = [0.1, 1.0, 3.0]", 'values = "many"'), ParameterError, "non-empty list"),
+    (lambda t: t.replace("values = {start = 0.0, stop = 80.0, num = 2}", "values = {start = 0.0, stop = 95.0, num = 2}"),
+     ParameterError, r"\|pitch\| < 90"),
+    (lambda t: t.replace('name = "pitch"', 'name = "observer k_d"'), ConfigError, "unique"),
+    (lambda t: t.replace("disk_alpha = 0.2", "disk_alpha = -0.2"), ParameterError, "study.thresholds.disk_alpha"),
+    (lambda t: t.replace("sigmas = [0.0, 1.0]", "sigmas = [0.0, 7.0]"), ParameterError, r"sigmas.*\[-2, 2\]"),
+    (lambda t: t.replace("workers = 1", "workers = 0"), ParameterError, "study.workers"),
+    (lambda t: t.replace("points = 81", "points = 2"), ParameterError, "study.frequency.points"),
+    (lambda t: t.replace('abscissa = "dg_du"', 'abscissa = "slope"'), ParameterError, "abscissa"),
+])
+def test_bad_study_files_name_key_value_and_domain(edit, error, match):
+    with pytest.raises(error, match=match):
+        _load(edit(SMALL.format(workers=1)))
+
+
+def test_envelope_logic_on_constructed_values():
+    worst = {k: 1.0 for k in WORST_KEYS}
+    th = {"disk_alpha": 0.5, "gain_margin_db": 6.0}
+    crit = study.criteria_of(worst, th)
+    # gain margins (1 dB) fail 6 dB, disk margins (1.0) pass 0.5, phase and delay are not thresholded
+    assert {k for k, ok in crit.items() if not ok} == {"gain_margin_db_input", "gain_margin_db_output"}
+    assert not any(k.startswith(("phase", "delay")) for k in crit)
+    assert study.criteria_of({**worst, "disk_alpha_input_output": None}, th) is None
+    assert study.envelope_intervals([0, 1, 2, 3, 4, 5], [False, True, True, False, True, False]) == [(1, 2), (4, 4)]
+    assert study.envelope_intervals([0, 1], [True, True]) == [(0, 1)]
+    assert study.envelope_intervals([0, 1], [False, False]) == []
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("margins")
+    path = out / "small.toml"
+    path.write_text(SMALL.format(workers=2))  # the pool path
+    assert main(["run", str(path), "--quick", "--output", str(out)]) == 0
+    return out
+
+
+def test_quick_run_writes_pdf_json_and_csv(small_run):
+    out = small_run
+    pdf = pypdf.PdfReader(out / "small.pdf")
+    text = "".join(p.extract_text() for p in pdf.pages)
+    assert "Findings" in text and "Envelope" in text and "Sweep: observer k_d" in text
+    res = json.loads((out / "small.json").read_text())
+    assert res["study"]["quick"] and res["settings"]["sigmas"] == [0.0]  # --quick: balanced skew only
+    assert res["settings"]["frequency"]["points"] == 41
+    sweeps = {s["name"]: s for s in res["sweeps"]}
+    assert [p["value"] for p in sweeps["observer k_d"]["points"]] == [0.1, 1.0, 3.0]
+    for rec in [res["nominal"]] + [p for s in res["sweeps"] for p in s["points"]]:
+        # per operating point: trim residual, nominal stability, every margin with its frequency
+        assert rec["status"] == "stable" and rec["trim"]["residual_inf"] < 1e-9
+        assert rec["max_real_pole"] < 0
+        for c in rec["input"]["classical"] + rec["output"]["classical"]:
+            for key, freq in (("gain_margin_upper", "gain_margin_upper_frequency"),
+                              ("gain_margin_lower", "gain_margin_lower_frequency"),
+                              ("phase_margin_deg", "phase_margin_frequency"),
+                              ("delay_margin_s", "delay_margin_frequency")):
+                assert c[key] is not None and freq in c
+        for d in rec["input"]["disk"]["sigma=0"]["loop_at_a_time"] + [rec["output"]["disk"]["sigma=0"]["multi_loop"]]:
+            assert d["alpha"] > 0 and d["frequency"] is not None
+        assert rec["input_output"]["sigma=0"]["alpha"] > 0
+        # the envelope flag is exactly "every thresholded criterion holds"
+        crit = study.criteria_of(rec["worst"], res["thresholds"])
+        assert rec["in_envelope"] == all(crit.values())
+        assert rec["failing"] == [k for k, ok in crit.items() if not ok]
+    kd = sweeps["observer k_d"]
+    inside = [p["in_envelope"] for p in kd["points"]]
+    assert any(inside) and not all(inside)  # the thresholds cut this sweep: the envelope is not vacuous
+    assert kd["envelope"] == [list(iv) for iv in study.envelope_intervals([p["x"] for p in kd["points"]], inside)]
+    # the slope sweep is plotted against the slope measured at trim
+    slope = sweeps["slope"]
+    assert slope["abscissa"] == "dg_du"
+    for p in slope["points"]:
+        assert p["x"] == pytest.approx(min(p["trim"]["dg_du"]))
+    rows = list(csv.DictReader((out / "small-points.csv").open()))
+    assert len(rows) == 1 + 3 + 2 + 2
+    assert rows[0]["sweep"] == "nominal" and float(rows[0]["trim_residual"]) < 1e-9
+    assert all(math.isfinite(float(r["disk_alpha_input_output"])) for r in rows)
+
+
+def test_serial_and_pool_runs_agree(small_run):
+    pooled = json.loads((small_run / "small.json").read_text())
+    cfg = _load(SMALL.format(workers=1))
+    serial = study.run(cfg, quick=True)
+    for a, b in zip(pooled["sweeps"], serial["sweeps"]):
+        for pa, pb in zip(a["points"], b["points"]):
+            for k in WORST_KEYS:
+                assert pa["worst"][k] == pytest.approx(pb["worst"][k], rel=1e-12), (a["name"], k)
+
+
+def test_repository_study_quick_smoke(tmp_path):
+    assert main(["run", str(REPO / "studies" / "margins.toml"), "--quick", "--output", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "margins.json").read_text())
+    assert res["nominal"]["status"] == "stable"
+    assert len(res["sweeps"]) >= 7 and all(s["points"] for s in res["sweeps"])
+    assert (tmp_path / "margins.pdf").stat().st_size > 10_000
