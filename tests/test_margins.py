@@ -19,6 +19,7 @@ import control
 import numpy as np
 import pytest
 
+from kkv_analysis.errors import ParameterError
 from kkv_analysis.linear import margins as mg
 
 s = control.tf("s")
@@ -439,6 +440,19 @@ def test_simultaneous_mimo_is_a_labelled_bound_and_destabilises():
     f = 1 + delta / (1 - delta / 2)
     Fi, Fo = np.diag(f[:2]), np.diag(f[2:])
     assert abs(np.linalg.det(np.eye(2) + Kj @ Fo @ Pj @ Fi)) < 1e-6
+
+
+def test_uniform_gain_margin_of_identical_channels_is_the_siso_margin():
+    # diag(L25, L25) scaled by one k is two copies of k L25: the range is the SISO gain range.
+    # L25 = 25/(s^3 + 10 s^2 + 10 s + 10): 1 + k L25 = 0 on the axis at w^2 = 10 (phase -180),
+    # where |L25| = 25/90, so k_upper = 90/25 = 3.6 exactly (Routh: 10*10 = 10 + 25 k).
+    L = control.append(L25, L25)
+    u = mg.uniform_gain_margin(L)
+    assert u["k_upper"] == pytest.approx(3.6, rel=1e-8)
+    assert u["k_lower"] == 0.0 and u["k_lower_db"] == -math.inf
+    assert mg.uniform_gain_margin(-1 * L)["status"] == "unstable"
+    with pytest.raises(ParameterError, match="k_max"):
+        mg.uniform_gain_margin(L, k_max=0.5)
 
 
 def test_pruned_mu_grid_has_the_same_sup_as_tightening_every_point():

@@ -59,6 +59,19 @@ def test_nominal_point_is_complete_and_json_able(nominal):
         assert "gain_margin_upper_frequency" in c and "delay_margin_frequency" in c
 
 
+def test_worst_frequency_is_the_linearised_observer_pair(nominal):
+    # Linearised at e = 0 (the |e|^(1/2) term has derivative 0 there, the sign smoothed by tanh(e/eps_s)),
+    # the STDO error obeys e'' + k_d e' + (k_p2/eps_s) e = 0 (DESIGN.md, (46)): poles
+    # -k_d/2 +- j sqrt(k_p2/eps_s - k_d^2/4). The simultaneous disk margin is set beside that pair.
+    o = Scenario().observer
+    wn2 = o.k_p2 / o.sign_smoothing
+    m = nominal.worst_mode
+    assert m["pole_real"] == pytest.approx(-o.k_d / 2, rel=1e-6)
+    assert m["pole_imag"] == pytest.approx(math.sqrt(wn2 - o.k_d**2 / 4), rel=1e-6)
+    assert m["blocks"]["observer"] > 0.9 and list(m["states"])[0].startswith("observer_")
+    assert m["frequency"] == pytest.approx(m["pole_imag"], rel=1e-3)
+
+
 def test_gain_margins_are_the_stability_boundary(nominal):
     # scale one plant-input channel of L_i (the others closed, unscaled): just inside the margin the
     # closed loop is stable, just outside it is not
@@ -74,6 +87,17 @@ def test_gain_margins_are_the_stability_boundary(nominal):
             assert _max_real_closed(L, sc) < 0, (i, k)
             sc[i] = outside
             assert _max_real_closed(L, sc) > 0, (i, k)
+
+
+def test_uniform_gain_range_is_the_stability_boundary(nominal):
+    # one gain on all three plant inputs (a plant actuator slope k times the model's on every axis)
+    u = nominal.input["uniform_gain"]
+    for k in (float(u["k_lower"]), float(u["k_upper"])):
+        if not (math.isfinite(k) and k > 0):
+            continue
+        assert _max_real_closed(nominal.L_i, np.full(3, 1.0 + (k - 1.0) * (1 - 1e-4))) < 0
+        assert _max_real_closed(nominal.L_i, np.full(3, 1.0 + (k - 1.0) * (1 + 1e-4))) > 0
+    assert float(u["k_lower"]) > 0  # a weaker actuator destabilises: there is a finite lower limit
 
 
 def test_delay_margin_against_a_pade_delay(nominal):

@@ -106,6 +106,7 @@ __all__ = [
     "sigma_plot_data",
     "loop_response",
     "frequency_grid",
+    "uniform_gain_margin",
     "STABILITY_RTOL",
 ]
 
@@ -708,6 +709,75 @@ def loop_at_a_time_margins(L: Any, *, omega: Any = None) -> list[ClassicalMargin
     L = _as_ss(L)
     m = _check_square(L)
     return [classical_margins(loop_at_a_time(L, i), omega=omega) for i in range(m)]
+
+
+def _max_real_scaled(L: control.StateSpace, k: float) -> float:
+    """Largest real part of the poles of ``feedback(k L, I)`` (inf when ``I + k D`` is singular)."""
+    m = L.ninputs
+    IpD = np.eye(m) + k * np.asarray(L.D, dtype=float)
+    if np.linalg.cond(IpD) > 1e12:
+        return math.inf
+    if not L.nstates:
+        return -math.inf
+    Acl = L.A - k * L.B @ np.linalg.solve(IpD, L.C)
+    return float(np.max(np.linalg.eigvals(Acl).real))
+
+
+def uniform_gain_margin(L: Any, *, k_max: float = 1e4, points_per_decade: int = 20) -> dict[str, float | str | None]:
+    """The range of one gain ``k`` applied to **every** channel at once (``k L``) that keeps the loop stable.
+
+    Loop-at-a-time margins scale one channel; this scales all of them
+    together: the question "the plant's actuator slope is ``k`` times the
+    model's on every axis". The closed loop ``feedback(k L, I)`` is tested
+    directly: its poles are those of ``A - k B (I + k D)^-1 C``. ``k`` is
+    scanned on a log grid from 1 up to ``k_max`` and down to ``1/k_max``
+    (``points_per_decade``); the first unstable grid value each way is
+    bisected to 1e-9 relative. A stability island beyond the first
+    unstable value is not reported (the range containing ``k = 1`` is).
+
+    Returns
+    -------
+    dict
+        ``status`` ("stable"/"unstable"), ``k_lower``, ``k_upper`` (0 and
+        inf when none is found within ``1/k_max .. k_max``, with
+        ``searched_to``), and both in dB.
+    """
+    L = _as_ss(L)
+    _check_square(L)
+    if not (isinstance(k_max, (int, float)) and k_max > 1):
+        raise ParameterError(f"k_max: must be a number > 1; got {k_max!r}")
+    stable, _ = nominally_stable(L)
+    if not stable:
+        return {"status": "unstable", "k_lower": None, "k_upper": None, "k_lower_db": None, "k_upper_db": None,
+                "searched_to": k_max}
+    # the nominal loop has passed the strict test (every pole left of -tol); the boundary in k is where a
+    # pole reaches Re = 0 exactly, so that k_upper of a SISO loop equals its classical gain margin
+    def unstable(k: float) -> bool:
+        return _max_real_scaled(L, k) >= 0.0
+
+    n = int(math.ceil(math.log10(k_max) * points_per_decade))
+    found = {}
+    for side, ks in (("upper", np.logspace(0, math.log10(k_max), n + 1)[1:]),
+                     ("lower", np.logspace(0, -math.log10(k_max), n + 1)[1:])):
+        prev, edge = 1.0, None
+        for k in ks:
+            if unstable(float(k)):
+                edge = (prev, float(k))
+                break
+            prev = float(k)
+        if edge is None:
+            found[side] = math.inf if side == "upper" else 0.0
+            continue
+        a, b = edge  # a stable, b unstable
+        while abs(b - a) > 1e-9 * max(a, b):
+            mid = math.sqrt(a * b)
+            if unstable(mid):
+                b = mid
+            else:
+                a = mid
+        found[side] = 0.5 * (a + b)
+    return {"status": "stable", "k_lower": found["lower"], "k_upper": found["upper"],
+            "k_lower_db": _db(found["lower"]), "k_upper_db": _db(found["upper"]), "searched_to": k_max}
 
 
 # --------------------------------------------------------------------------

@@ -16,7 +16,10 @@ one constant reference attitude:
    unstable loop is recorded as ``"unstable"`` and no margin is computed;
 4. at the plant input (3 channels) and the plant output (6 channels):
    loop-at-a-time classical margins (gain, phase, delay with their
-   frequencies), loop-at-a-time and multi-loop disk margins for every skew
+   frequencies), the gain range of one gain on every channel at once
+   (:func:`~.margins.uniform_gain_margin`: at the plant input, a plant
+   actuator slope ``k`` times the model's on all axes), loop-at-a-time and
+   multi-loop disk margins for every skew
    in ``sigmas``, and the peaks of the singular values of S and T; and the
    simultaneous input-and-output disk margin for every skew.
 
@@ -62,6 +65,7 @@ __all__ = [
     "WORST_KEYS",
     "INPUT_CHANNELS",
     "OUTPUT_CHANNELS",
+    "mode_at",
 ]
 
 #: Channel labels at the plant input u (torque command on each body axis) and output y = [xi, omega].
@@ -157,6 +161,7 @@ class OperatingPoint:
     input: dict = field(default_factory=dict)
     output: dict = field(default_factory=dict)
     input_output: dict = field(default_factory=dict)
+    worst_mode: dict = field(default_factory=dict)
     elapsed_s: float = 0.0
     timings_s: dict = field(default_factory=dict)
     P: Any = None
@@ -181,6 +186,7 @@ class OperatingPoint:
             "input": self.input,
             "output": self.output,
             "input_output": self.input_output,
+            "worst_mode": self.worst_mode,
             "worst": worst_margins(self),
             "elapsed_s": self.elapsed_s,
             "timings_s": self.timings_s,
@@ -215,6 +221,7 @@ def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSet
     return {
         "channels": list(channels),
         "classical": [c.to_dict() for c in classical],
+        "uniform_gain": to_jsonable(mg.uniform_gain_margin(L)),
         "disk": disk,
         "peak_sigma_S": sv.peak_S, "peak_sigma_S_frequency": sv.peak_S_frequency,
         "peak_sigma_T": sv.peak_T, "peak_sigma_T_frequency": sv.peak_T_frequency,
@@ -293,9 +300,43 @@ def analyse_operating_point(
             for sigma in settings.sigmas
         }
         timings["input_output"] = time.perf_counter() - t4
+        w_worst = float(point.input_output[_sigma_key(0.0)]["frequency"])
+        point.worst_mode = mode_at(lin.A, list(loop.state_names), w_worst)
     point.timings_s = timings
     point.elapsed_s = time.perf_counter() - t0
     return point
+
+
+def mode_at(A: np.ndarray, state_names: list[str], w: float, top: int = 4) -> dict:
+    """The closed-loop mode nearest ``j w`` and the states that take part in it.
+
+    Participation factors (Perez-Arriaga, Verghese and Schweppe 1982):
+    ``p_k = |v_k u_k|`` for the right eigenvector ``v`` and left eigenvector
+    ``u`` of that eigenvalue, normalised to sum 1; summed per block (the
+    state-name prefix before ``_``) and listed for the ``top`` states. It
+    names the part of the loop a worst-case frequency belongs to.
+    """
+    import scipy.linalg as sl
+
+    if not math.isfinite(w):
+        return {}
+    lam, left, right = sl.eig(A, left=True, right=True)
+    i = int(np.argmin(np.abs(lam - 1j * w)))
+    part = np.abs(right[:, i] * left[:, i].conj())
+    part = part / part.sum() if part.sum() > 0 else part
+    blocks: dict[str, float] = {}
+    for name, v in zip(state_names, part):
+        b = name.split("_", 1)[0]
+        blocks[b] = blocks.get(b, 0.0) + float(v)
+    order = np.argsort(-part)[:top]
+    pole = complex(lam[i])
+    return {
+        "frequency": w,
+        "pole_real": pole.real, "pole_imag": abs(pole.imag),
+        "damping": -pole.real / abs(pole) if abs(pole) > 0 else 1.0,
+        "blocks": {k: blocks[k] for k in sorted(blocks, key=lambda b: -blocks[b])},
+        "states": {state_names[k]: float(part[k]) for k in order},
+    }
 
 
 def _classical_worst(records: list[dict]) -> tuple[float, float, float]:

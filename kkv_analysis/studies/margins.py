@@ -606,8 +606,25 @@ def _findings(result: dict) -> list[str]:
         )
     else:
         out.append("The nominal point meets every threshold.")
-    io = nom["output"]["disk"]["sigma=0"]["multi_loop"]
-    out.append(f"The worst balanced multi-loop disk at the output is at {fmt(io['frequency'], 4)} rad/s.")
+    wm = nom.get("worst_mode") or {}
+    if wm:
+        blocks = ", ".join(f"{b} {fmt(100 * v, 3)} %" for b, v in list(wm["blocks"].items())[:3])
+        states = ", ".join(list(wm["states"])[:3])
+        out.append(
+            f"The simultaneous input-output disk margin is set at {fmt(wm['frequency'], 4)} rad/s, next to the "
+            f"closed-loop pole pair {fmt(wm['pole_real'], 4)} +- {fmt(wm['pole_imag'], 4)}j (damping ratio "
+            f"{fmt(wm['damping'], 3)}); its participation factors lie in {blocks} (states {states})."
+        )
+    ug = nom["input"]["uniform_gain"]
+    out.append(
+        "One gain k on all three plant inputs at once (a plant actuator slope k times the model's on every axis) "
+        f"keeps the loop stable for k in ({fmt(ug['k_lower'], 4)}, {fmt(ug['k_upper'], 4)})"
+        + (f" (searched up to {fmt(ug['searched_to'], 2)})" if ug["k_upper"] == "inf" or ug["k_upper"] == math.inf else "")
+        + "."
+    )
+    for sw in result["sweeps"]:
+        if sw["abscissa"] == "dg_du":
+            out.append(_slope_finding(sw))
     for sw in result["sweeps"]:
         pts = sw["points"]
         stable = [p for p in pts if p["status"] == "stable"]
@@ -626,6 +643,25 @@ def _findings(result: dict) -> list[str]:
             text += "no point meets every threshold."
         out.append(text)
     return out
+
+
+def _slope_finding(sw: dict) -> str:
+    """How much the reduced margins move over a sweep plotted against the slope at trim (measured)."""
+    pts = [p for p in sw["points"] if p["status"] == "stable"]
+    if len(pts) < 2:
+        return f"Sweep '{sw['name']}': fewer than two stable points, no slope comparison."
+    xs = [p["x"] for p in pts]
+    spread = 0.0
+    for k in WORST_KEYS:
+        v = np.array([float(p["worst"][k]) for p in pts])
+        if np.all(np.isfinite(v)) and np.max(np.abs(v)) > 0:
+            spread = max(spread, float((v.max() - v.min()) / np.max(np.abs(v))))
+    return (
+        f"Sweep '{sw['name']}': dg/du at trim from {fmt(min(xs), 4)} to {fmt(max(xs), 4)}; every reduced margin "
+        f"varies by at most {fmt(100 * spread, 3)} % (relative). When the controller's model of g is the plant's, "
+        "law (61) divides by the same dg/du, so the slope cancels in the linearised loop; a slope that differs "
+        "from the model's is a gain at the plant input, bounded by the input gain margins above."
+    )
 
 
 def render(result: dict, path: str | Path) -> Path:
@@ -713,6 +749,12 @@ def _render_nominal(doc: Document, result: dict, point: OperatingPoint, omega: n
              "DM [ms]", "at [rad/s]", "crossovers"]
     doc.table(heads, _classical_rows(nom["input"]), caption="Loop-at-a-time classical margins at the plant input")
     doc.table(heads, _classical_rows(nom["output"]), caption="Loop-at-a-time classical margins at the plant output")
+    rows = []
+    for side in ("input", "output"):
+        u = nom[side]["uniform_gain"]
+        rows.append([f"plant {side}", u["k_lower"], u["k_lower_db"], u["k_upper"], u["k_upper_db"], u["searched_to"]])
+    doc.table(["one gain on every channel", "k lower", "[dB]", "k upper", "[dB]", "searched to"], rows,
+              caption="Gain range of k L (all channels scaled together; stable for k between the limits)")
     dheads = ["sigma", "loop", "alpha", "gain min [dB]", "gain max [dB]", "phase [deg]", "at [rad/s]"]
     doc.table(dheads, _disk_rows(nom["input"], sigmas), caption="Disk margins at the plant input")
     doc.table(dheads, _disk_rows(nom["output"], sigmas), caption="Disk margins at the plant output")
