@@ -353,8 +353,11 @@ def _siso_resp(L: control.StateSpace, w: np.ndarray) -> np.ndarray:
     return _freqresp(L, w)[:, 0, 0]
 
 
-def _characteristic_frequencies(*systems: control.StateSpace) -> np.ndarray:
+def _characteristic_frequencies(*systems: control.StateSpace, damping: bool = False):
+    """Pole (and SISO zero) frequencies ``|z|`` and ``|Im z|``; with ``damping=True`` also the
+    damping ratio ``-Re z / |z|`` of the root each frequency comes from (as a second array)."""
     freqs: list[float] = []
+    zetas: list[float] = []
     for sys in systems:
         lam = list(np.linalg.eigvals(sys.A)) if sys.nstates else []
         if sys.ninputs == 1 and sys.noutputs == 1 and sys.nstates:
@@ -363,9 +366,13 @@ def _characteristic_frequencies(*systems: control.StateSpace) -> np.ndarray:
             except Exception:  # pragma: no cover - zeros are only a grid hint
                 pass
         for z in lam:
+            zeta = abs(z.real) / abs(z) if abs(z) > 0 else 1.0
             for f in (abs(z), abs(z.imag)):
                 if np.isfinite(f) and f > 1e-12:
                     freqs.append(float(f))
+                    zetas.append(float(zeta))
+    if damping:
+        return np.asarray(freqs), np.asarray(zetas)
     return np.asarray(freqs)
 
 
@@ -398,18 +405,25 @@ def _with_resonances(w: np.ndarray, f: np.ndarray) -> np.ndarray:
 def frequency_grid(omega: Any, *systems: control.StateSpace) -> np.ndarray:
     """The search grid: the default one, or the caller's ``omega`` augmented with the resonances of ``systems``.
 
-    A caller's grid is always augmented with close neighbours of every
-    pole/zero frequency (as the default grid is): a lightly damped pole pair
-    has a resonance narrower than the spacing of any practical log grid (the
-    KKV loop's observer pair, about -0.05 +- 10j, peaks over about 0.1 rad/s
-    where a 61-point grid over six decades steps by 26 %), and a crossover or
-    a disk-margin peak stepped over is a margin silently missed.
+    A caller's grid is augmented with close neighbours of every pole/zero
+    frequency inside it whose feature is narrower than the grid's spacing: a
+    root with damping ratio ``zeta`` shapes the response over a relative
+    width of about ``2 zeta``, so a root with ``2 zeta`` above the grid's
+    largest relative step is resolved by the grid itself and gets no extra
+    points. A lightly damped pole pair has a resonance narrower than the
+    spacing of any practical log grid (the KKV loop's observer pair, -0.05
+    +- 10j, zeta = 0.005, peaks over about 0.1 rad/s where a 61-point grid
+    over six decades steps by 26 %), and a crossover or a disk-margin peak
+    stepped over is a margin silently missed.
     """
     if omega is None:
         return _default_grid(*systems)
     w = _check_grid(omega)
-    f = _characteristic_frequencies(*systems)
-    return _with_resonances(w, f[(f >= w.min()) & (f <= w.max())] if w.max() > 0 else f)
+    f, zeta = _characteristic_frequencies(*systems, damping=True)
+    wp = w[w > 0]
+    step = float(np.max(wp[1:] / wp[:-1]) - 1.0) if wp.size > 1 else math.inf
+    keep = (2.0 * zeta < step) & (f >= w.min()) & (f <= w.max())
+    return _with_resonances(w, f[keep])
 
 
 def _check_grid(omega: Any) -> np.ndarray:

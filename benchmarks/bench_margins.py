@@ -1,0 +1,113 @@
+"""Benchmark of the margins study: one operating point, a 50-point sweep, and the mu bound.
+
+Run ``python benchmarks/bench_margins.py [--points 50]``. Every figure is
+measured in this run on this machine; ratios compare runs made here, one
+after the other (the machines are noisy: read the ratios, not the seconds).
+
+1. One operating point with the settings of ``studies/margins.toml`` (241
+   frequencies, skews 0, +1, -1): trim, linearisation, pole check and the
+   whole margin set, with the time of each stage. The issue asks for at
+   most 2 s.
+2. A sweep of ``--points`` pitch values from 0 to 89 deg, in this process
+   and on the study's 2-process pool (``[study].workers = 2``): seconds per
+   point and the pool's speed-up.
+3. The multi-loop mu upper bound of the 9-block input-output margin at the
+   nominal point: BFGS D-scaling at every grid point (the reference the
+   pruned bound must equal) against :func:`_mu_upper_grid` (Osborne bound
+   everywhere, BFGS only where it can raise the sup): time ratio and the
+   difference of the sup.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from _common import REPO
+from kkv_analysis.linear import margins as mg
+from kkv_analysis.linear.operating_point import analyse_operating_point
+from kkv_analysis.studies import load_study
+from kkv_analysis.studies import margins as study
+
+
+def one_point(cfg) -> None:
+    settings = cfg.settings(quick=False)
+    analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)  # warm caches and imports
+    times = []
+    for _ in range(3):
+        p = analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)
+        times.append((p.elapsed_s, p.timings_s))
+    best = min(times, key=lambda t: t[0])
+    print(f"one operating point ({settings.omega.size} frequencies, skews {settings.sigmas}): "
+          f"{best[0]:.3f} s (best of 3; issue budget 2 s)")
+    print("  stages: " + ", ".join(f"{k} {v:.3f} s" for k, v in best[1].items()))
+
+
+def sweep(cfg, n: int) -> None:
+    settings = cfg.settings(quick=False)
+    jobs = [(cfg.base, (float(th), cfg.nominal_deg[1], cfg.nominal_deg[2]), settings)
+            for th in np.linspace(0.0, 89.0, n)]
+    labels = [f"pitch {j[1][0]:.1f}" for j in jobs]
+    t0 = time.perf_counter()
+    serial = study._analyse_all(jobs, labels, 1, None)
+    t_serial = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pooled = study._analyse_all(jobs, labels, 2, None)
+    t_pool = time.perf_counter() - t0
+    same = all(
+        a.to_dict()["worst"] == b.to_dict()["worst"] for a, b in zip(serial, pooled)
+    )
+    print(f"{n}-point pitch sweep: in this process {t_serial:.1f} s ({t_serial / n:.3f} s/point); "
+          f"2-process pool {t_pool:.1f} s ({t_pool / n:.3f} s/point, incl. worker start); "
+          f"speed-up {t_serial / t_pool:.2f}x; same reduced margins: {same}")
+
+
+def mu_bound(cfg) -> None:
+    settings = cfg.settings(quick=False)
+    p = analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)
+    P, K = p.P, -p.K
+    import control
+
+    Si = control.feedback(control.ss([], [], [], np.eye(3)), K * P, sign=-1)
+    So = control.feedback(control.ss([], [], [], np.eye(6)), P * K, sign=-1)
+    KSo, SoP = control.feedback(K, P, sign=-1), control.feedback(P, K, sign=-1)
+    w = mg.frequency_grid(settings.omega, Si, So)
+    c = -0.5
+
+    def resp(sys):
+        return np.moveaxis(np.asarray(sys.horner(1j * w)), -1, 0)
+
+    Mg = np.concatenate([
+        np.concatenate([resp(Si) + c * np.eye(3), -resp(KSo)], axis=2),
+        np.concatenate([resp(SoP), resp(So) + c * np.eye(6)], axis=2),
+    ], axis=1)
+    t0 = time.perf_counter()
+    vals, _ = mg._mu_upper_grid(Mg)
+    t_pruned = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    full = []
+    for Mk in Mg:
+        start = mg._osborne_log_scaling(Mk[None])[0]
+        cheap = float(min(mg._scaled_sigma(Mk[None], start[None])[0], np.linalg.norm(Mk, 2)))
+        full.append(min(cheap, mg._mu_upper_scaled(Mk, start)[0]))
+    t_full = time.perf_counter() - t0
+    print(f"mu upper bound, 9 blocks, {w.size} frequencies: BFGS everywhere {t_full:.3f} s, pruned "
+          f"{t_pruned:.3f} s, ratio {t_full / t_pruned:.1f}x; sup differs by "
+          f"{abs(max(full) - vals.max()) / max(full):.1e} (relative)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=50, help="points of the pitch sweep (default 50)")
+    args = parser.parse_args()
+    _, cfg, _ = load_study(REPO / "studies" / "margins.toml")
+    one_point(cfg)
+    mu_bound(cfg)
+    if args.points > 0:
+        sweep(cfg, args.points)
+
+
+if __name__ == "__main__":
+    main()
