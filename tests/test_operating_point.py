@@ -47,6 +47,9 @@ def _max_real_closed(L: ct.StateSpace, scale: np.ndarray) -> float:
 def test_nominal_point_is_complete_and_json_able(nominal):
     p = nominal
     assert p.status == "stable" and p.trim["residual_inf"] < 1e-9
+    # the closed loop rests at the reference with the u that trims the plant alone (trim module docstring)
+    assert p.plant_trim["status"] == "trimmed" and p.plant_trim["residual_inf"] < 1e-9
+    np.testing.assert_allclose(p.trim["u"], p.plant_trim["u"], rtol=1e-7, atol=1e-9)
     assert p.pole_check["input"]["passed"] and p.pole_check["output"]["passed"]
     assert len(p.input["classical"]) == 3 and len(p.output["classical"]) == 6
     assert set(p.input["disk"]) == {"sigma=0", "sigma=1"}
@@ -146,6 +149,7 @@ def test_no_operating_point_is_a_named_diagnosis():
     s = dataclasses.replace(Scenario(), actuator=ActuatorParams(kind="u_tanh_u"))
     p = analyse_operating_point(s, reference_deg=(10.0, 10.0, 0.0), settings=MarginSettings(omega=W))
     assert p.status == "trim_failed" and "closed-loop trim failed" in p.diagnosis
+    assert p.plant_trim["status"] == "trim_failed" and "cannot produce" in p.plant_trim["diagnosis"]
     assert all(v is None for v in worst_margins(p).values())
 
 

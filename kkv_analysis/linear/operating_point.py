@@ -3,8 +3,11 @@
 :func:`analyse_operating_point` chains the groundwork of this package for
 one constant reference attitude:
 
-1. :func:`~.trim.trim_scenario` freezes the time-varying terms and
-   :func:`~.trim.trim_closed_loop` finds the operating point (residual
+1. :func:`~.trim.trim_scenario` freezes the time-varying terms,
+   :func:`~.trim.trim_plant` trims the plant alone at rest at the
+   reference (the u that balances the disturbance; recorded, also when it
+   fails: then the closed loop has no equilibrium either) and
+   :func:`~.trim.trim_closed_loop` finds the closed loop's operating point (residual
    below ``trim_tol`` or a :class:`~.trim.TrimError`, recorded as the
    point's diagnosis, never as numbers);
 2. :func:`~.trim.linearize_closed_loop` and
@@ -55,7 +58,9 @@ from ..report.jsonio import to_jsonable
 from ..scenario import Scenario
 from . import margins as mg
 from .loops import U_NAMES, Y_NAMES, compare_poles, closed_loop_poles_from_loop, input_loop, output_loop, plant_and_controller
-from .trim import LINEARIZE_EPS, DISTURBANCE_MODES, TrimError, linearize_closed_loop, trim_closed_loop, trim_scenario
+from .trim import (
+    DISTURBANCE_MODES, LINEARIZE_EPS, TrimError, linearize_closed_loop, trim_closed_loop, trim_plant, trim_scenario,
+)
 
 __all__ = [
     "MarginSettings",
@@ -155,6 +160,7 @@ class OperatingPoint:
     status: str
     diagnosis: str = ""
     trim: dict = field(default_factory=dict)
+    plant_trim: dict = field(default_factory=dict)
     max_real_pole: float | None = None
     poles: np.ndarray | None = None
     pole_check: dict = field(default_factory=dict)
@@ -180,6 +186,7 @@ class OperatingPoint:
             "status": self.status,
             "diagnosis": self.diagnosis,
             "trim": self.trim,
+            "plant_trim": self.plant_trim,
             "max_real_pole": self.max_real_pole,
             "n_poles": None if self.poles is None else int(self.poles.size),
             "pole_check": self.pole_check,
@@ -260,9 +267,15 @@ def analyse_operating_point(
     loop = loop or build_closed_loop(s)
     timings: dict[str, float] = {}
     try:
+        pt = trim_plant(s, tol=settings.trim_tol, loop=loop)
+        plant_trim = {"status": "trimmed", "residual_inf": pt.residual, "tol": pt.tol, "method": pt.method,
+                      "u": pt.u.tolist(), "g_u": pt.g_u.tolist(), "dg_du": pt.dg_du.tolist(), "eta": pt.eta}
+    except TrimError as exc:
+        plant_trim = {"status": "trim_failed", "diagnosis": str(exc)}
+    try:
         trim = trim_closed_loop(s, tol=settings.trim_tol, loop=loop)
     except TrimError as exc:
-        return OperatingPoint(reference_deg=ref, status="trim_failed", diagnosis=str(exc),
+        return OperatingPoint(reference_deg=ref, status="trim_failed", diagnosis=str(exc), plant_trim=plant_trim,
                               elapsed_s=time.perf_counter() - t0)
     timings["trim"] = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -279,6 +292,7 @@ def analyse_operating_point(
     stable_o, _ = mg.nominally_stable(Lo)
     point = OperatingPoint(
         reference_deg=ref, status="stable" if (stable_i and stable_o) else "unstable", trim=trim.summary(),
+        plant_trim=plant_trim,
         max_real_pole=float(np.max(eig.real)), poles=eig, pole_check=pole_check, P=P, K=K, L_i=Li, L_o=Lo,
     )
     if not point.stable:

@@ -732,9 +732,14 @@ def _render_nominal(doc: Document, result: dict, point: OperatingPoint, omega: n
     sigmas = result["settings"]["sigmas"]
     doc.heading("Nominal operating point")
     t = nom["trim"]
+    pt = nom.get("plant_trim") or {}
     doc.key_values([
         ("reference [pitch, yaw, roll] [deg]", str(nom["reference_deg"])),
+        ("plant alone at rest: residual, u",
+         f"{fmt(pt.get('residual_inf'), 3)}, [" + ", ".join(fmt(v, 5) for v in pt.get("u", [])) + "]"
+         if pt.get("status") == "trimmed" else str(pt.get("diagnosis", "-"))),
         ("trim method", t["method"]), ("trim residual ||f||_inf", t["residual_inf"]), ("tolerance", t["tol"]),
+        ("trim notes", "; ".join(t["notes"]) or "-"),
         ("u at trim", "[" + ", ".join(fmt(v, 5) for v in t["u"]) + "]"),
         ("dg/du at trim", "[" + ", ".join(fmt(v, 5) for v in t["dg_du"]) + "]"),
         ("closed-loop poles", nom["n_poles"]), ("largest real part [1/s]", nom["max_real_pole"]),
@@ -800,3 +805,7 @@ def _render_sweeps(doc: Document, result: dict) -> None:
         bad = [p for p in sw["points"] if p["status"] != "stable"]
         for p in bad[:3]:
             doc.paragraph(f"{sw['parameter']} = {fmt(p['value'], 4)}: {p['status']}: {p['diagnosis']}")
+        fallback = [p for p in sw["points"] if p["trim"] and p["trim"]["method"] != "find_operating_point"]
+        for p in fallback[:3]:
+            doc.paragraph(f"{sw['parameter']} = {fmt(p['value'], 4)}: trimmed by the fallback "
+                          f"({p['trim']['method']}): " + "; ".join(p["trim"]["notes"]))
