@@ -67,6 +67,24 @@ class _Progress:
             self.stream.flush()
 
 
+    def points(self, label: str, done: int, total: int, rate: float) -> None:
+        """Progress of a study of independent points (the margins study): points done of total, the last one."""
+        frac = done / total if total else 1.0
+        text = f"points {done}/{total}, {rate:.2f}/s, last: {label}"
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r|{bar:<30}| {text[:70]:<70}")
+            if done >= total:
+                self.stream.write("\n")
+            self.stream.flush()
+            return
+        decile = int(10 * frac)
+        if self.last.get("points", -1) < decile:
+            self.last["points"] = decile
+            self.stream.write(f"[{100 * frac:3.0f} %] {text}\n")
+            self.stream.flush()
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .report import write_json
     from .report.jsonio import to_jsonable

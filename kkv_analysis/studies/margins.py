@@ -404,10 +404,35 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress) -> list[
     return results  # type: ignore[return-value]
 
 
+def _point_progress(progress: Any, total: int) -> Callable[[str, int, int, float, float], None] | None:
+    """Adapt the CLI's progress object: ``progress.points(label, done, total, rate)`` when it has one
+    (one line per decile, the last point named), else the generic per-run callback."""
+    if progress is None:
+        return None
+    points = getattr(progress, "points", None)
+    if points is None:
+        return progress
+    t0 = time.perf_counter()
+    count = [0]
+
+    def cb(name: str, k: int, n: int, t: float, tf: float) -> None:
+        if t >= tf:
+            count[0] += 1
+            points(name, count[0], total, count[0] / max(time.perf_counter() - t0, 1e-9))
+
+    return cb
+
+
 def run(config: MarginsConfig, *, quick: bool = False,
         progress: Callable[[str, int, int, float, float], None] | None = None) -> dict:
-    """The nominal point and every sweep; plain data (``_nominal`` keeps the LTI models for the figures)."""
+    """The nominal point and every sweep; plain data (``_nominal`` keeps the LTI models for the figures).
+
+    ``progress(name, k, n, t, t_final)`` is called before (``t = 0``) and
+    after (``t = t_final = 1``) each point; a progress object with a
+    ``points(label, done, total, rate)`` method (the CLI's) gets that instead.
+    """
     t0 = time.perf_counter()
+    progress = _point_progress(progress, 1 + sum(len(sw.selected(quick)) for sw in config.sweeps))
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
     labels = ["nominal"]
@@ -579,6 +604,7 @@ def _findings(result: dict) -> list[str]:
         return out
     w = nom["worst"]
     failing = nom["failing"]
+    out.append(_bottom_line(result))
     out.append(
         f"Nominal point (reference {nom['reference_deg']} deg, disturbance '{result['settings']['disturbance']}'): "
         f"trim residual {fmt(nom['trim']['residual_inf'], 3)} by {nom['trim']['method']}; nominally stable, largest "
@@ -643,6 +669,23 @@ def _findings(result: dict) -> list[str]:
             text += "no point meets every threshold."
         out.append(text)
     return out
+
+
+def _bottom_line(result: dict) -> str:
+    """Envelope count over every point, and where the simultaneous disk margin is largest (measured)."""
+    pts = [("nominal", None, result["nominal"])] + [
+        (sw["name"], p["value"], p) for sw in result["sweeps"] for p in sw["points"]]
+    inside = sum(p["in_envelope"] for _, _, p in pts)
+    stable = [(n, v, p) for n, v, p in pts if p["status"] == "stable"]
+    text = f"Bottom line: {inside} of {len(pts)} operating points meet every threshold."
+    if stable:
+        n, v, p = max(stable, key=lambda t: float(t[2]["worst"]["disk_alpha_input_output"]))
+        nom = result["nominal"]["worst"]["disk_alpha_input_output"]
+        text += (f" The largest simultaneous input-output disk margin, {fmt(p['worst']['disk_alpha_input_output'], 3)}"
+                 + (f" (nominal {fmt(nom, 3)})" if nom is not None else "")
+                 + (f", is at {n} = {fmt(v, 4)}" if v is not None else ", is at the nominal point")
+                 + f"; there the point fails: {', '.join(LABELS[k] for k in p['failing']) or 'nothing'}.")
+    return text
 
 
 def _slope_finding(sw: dict) -> str:
@@ -785,6 +828,7 @@ def _render_nominal(doc: Document, result: dict, point: OperatingPoint, omega: n
 def _render_sweeps(doc: Document, result: dict) -> None:
     th = result["thresholds"]
     for sw in result["sweeps"]:
+        doc.page_break()
         doc.heading(f"Sweep: {sw['name']}")
         if sw["description"]:
             doc.paragraph(sw["description"])
@@ -800,7 +844,7 @@ def _render_sweeps(doc: Document, result: dict) -> None:
             w = p["worst"]
             rows.append([fmt(p["value"], 4)] + ([fmt(p["x"], 4)] if slope else []) + [p["status"]]
                         + [_display(k, w[k]) for k in keys] + ["yes" if p["in_envelope"] else "no"])
-        doc.table([sw["parameter"]] + (["dg/du at trim"] if slope else []) + ["status"] + [LABELS[k] for k in keys]
+        doc.table([sw["name"]] + (["dg/du at trim"] if slope else []) + ["status"] + [LABELS[k] for k in keys]
                   + ["envelope"], rows, caption=f"Sweep {sw['name']}: reduced margins (the JSON holds every channel)")
         bad = [p for p in sw["points"] if p["status"] != "stable"]
         for p in bad[:3]:
