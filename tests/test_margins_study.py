@@ -51,6 +51,11 @@ name = "slope"
 parameter = "actuator.a"
 abscissa = "dg_du"
 values = [0.0, 2.0]
+
+[[maps]]
+name = "k_d and roll"
+x = {{parameter = "observer.k_d", values = [0.1, 1.0]}}
+y = {{parameter = "reference.roll_deg", values = [0.0, 30.0]}}
 """
 
 
@@ -86,6 +91,12 @@ def test_repository_study_file_loads():
     (lambda t: t.replace("workers = 1", "workers = 0"), ParameterError, "study.workers"),
     (lambda t: t.replace("points = 81", "points = 2"), ParameterError, "study.frequency.points"),
     (lambda t: t.replace('abscissa = "dg_du"', 'abscissa = "slope"'), ParameterError, "abscissa"),
+    (lambda t: t.replace('y = {parameter = "reference.roll_deg"', 'y = {parameter = "observer.k_d"'), ConfigError,
+     "x and y must be different"),
+    (lambda t: t.replace('y = {parameter = "reference.roll_deg", values = [0.0, 30.0]}', ''), ConfigError,
+     r"missing key 'maps\[0\].y'"),
+    (lambda t: t.replace("values = [0.1, 1.0]}", "values = [0.1, 0.0, -3.0]}"), ParameterError,
+     r"maps\[0\] \(observer.k_d = -3, reference.roll_deg = 0\)"),
 ])
 def test_bad_study_files_name_key_value_and_domain(edit, error, match):
     with pytest.raises(error, match=match):
@@ -150,8 +161,18 @@ def test_quick_run_writes_pdf_json_and_csv(small_run):
     assert slope["abscissa"] == "dg_du"
     for p in slope["points"]:
         assert p["x"] == pytest.approx(min(p["trim"]["dg_du"]))
+    # the map: every (x, y) pair; its (k_d = 1, roll = 0) point is the sweep's k_d = 1 point (same scenario)
+    m = res["maps"][0]
+    assert m["x_values"] == [0.1, 1.0] and m["y_values"] == [0.0, 30.0] and len(m["points"]) == 4
+    assert m["inside"] == sum(p["in_envelope"] for p in m["points"])
+    same = next(p for p in m["points"] if p["x"] == 1.0 and p["y"] == 0.0)
+    assert same["reference_deg"] == [10.0, 10.0, 0.0]
+    for k in WORST_KEYS:
+        assert same["worst"][k] == pytest.approx(sweeps["observer k_d"]["points"][1]["worst"][k], rel=1e-12)
+    rolled = next(p for p in m["points"] if p["y"] == 30.0)
+    assert rolled["reference_deg"] == [10.0, 10.0, 30.0]
     rows = list(csv.DictReader((out / "small-points.csv").open()))
-    assert len(rows) == 1 + 3 + 2 + 2
+    assert len(rows) == 1 + 3 + 2 + 2 + 4
     assert rows[0]["sweep"] == "nominal" and float(rows[0]["trim_residual"]) < 1e-9
     assert all(math.isfinite(float(r["disk_alpha_input_output"])) for r in rows)
 
@@ -171,4 +192,5 @@ def test_repository_study_quick_smoke(tmp_path):
     res = json.loads((tmp_path / "margins.json").read_text())
     assert res["nominal"]["status"] == "stable"
     assert len(res["sweeps"]) >= 7 and all(s["points"] for s in res["sweeps"])
+    assert res["maps"] and all(m["points"] for m in res["maps"])
     assert (tmp_path / "margins.pdf").stat().st_size > 10_000

@@ -38,6 +38,10 @@ Study file keys (``studies/margins.toml``):
   sweep against the actuator slope measured at each trim (least over the
   axes) instead of the parameter; ``quick_values`` (default 2) is how many
   values ``--quick`` keeps (first and last, evenly in between);
+* ``[[maps]]``: ``name``, ``description``, ``x`` and ``y`` (each a table
+  ``{parameter, values}`` as in a sweep) and ``quick_values`` (per axis): the
+  grid of every (x, y) pair, drawn as maps of the reduced margins with the
+  threshold contour;
 * ``[study].workers``: processes the operating points are spread over
   (default 2, this project's CI machine; 1 runs them in this process).
 
@@ -71,13 +75,14 @@ from .common import check_keys, choice, positive
 __all__ = ["MarginsConfig", "Sweep", "load", "run", "render", "write_tables", "summary_lines", "criteria_of",
            "envelope_intervals"]
 
-_TOP_KEYS = {"study", "base", "sweeps"}
+_TOP_KEYS = {"study", "base", "sweeps", "maps"}
 _STUDY_KEYS = {
     "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
 }
 _FREQ_KEYS = {"min", "max", "points", "quick_points"}
 _THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
 _SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
+_MAP_KEYS = {"name", "description", "x", "y", "quick_values"}
 ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "reference.roll_deg": 2}
 ABSCISSAE = ("value", "dg_du")
 
@@ -123,6 +128,32 @@ class Sweep:
 
 
 @dataclass(frozen=True)
+class EnvelopeMap:
+    """Two parameters swept on a grid (e.g. pitch x yaw): ``points[j * len(x_values) + i]`` is (x_i, y_j)."""
+
+    name: str
+    description: str
+    x_parameter: str
+    x_values: tuple[float, ...]
+    y_parameter: str
+    y_values: tuple[float, ...]
+    quick_values: int
+    points: tuple[tuple[Scenario, tuple[float, float, float]], ...]
+
+    def selected(self, quick: bool) -> list[tuple[int, int]]:
+        """(i, j) index pairs run: all, or ``quick_values`` per axis with ``--quick``."""
+        def pick(n: int) -> list[int]:
+            if not quick or n <= self.quick_values:
+                return list(range(n))
+            return sorted({int(round(k)) for k in np.linspace(0, n - 1, self.quick_values)})
+
+        return [(i, j) for j in pick(len(self.y_values)) for i in pick(len(self.x_values))]
+
+    def point(self, i: int, j: int) -> tuple[Scenario, tuple[float, float, float]]:
+        return self.points[j * len(self.x_values) + i]
+
+
+@dataclass(frozen=True)
 class MarginsConfig:
     """Validated content of a margins study file."""
 
@@ -136,6 +167,7 @@ class MarginsConfig:
     frequency: tuple[float, float, int, int]
     thresholds: dict[str, float]
     sweeps: tuple[Sweep, ...]
+    maps: tuple[EnvelopeMap, ...]
     workers: int
     source: str
     raw: bytes = b""
@@ -203,6 +235,32 @@ def _nested(path: str, value: float) -> dict:
     return out
 
 
+def _check_parameter(parameter: str, where: str, source: str) -> str:
+    if parameter.startswith("reference.") and parameter not in ATTITUDE_PARAMETERS:
+        raise ParameterError(
+            f"{source}: {where} = {parameter!r}: the trim reference is constant; sweep one of "
+            f"{sorted(ATTITUDE_PARAMETERS)} or a plant, actuator, observer or controller parameter")
+    return parameter
+
+
+def _point(base_map: Mapping[str, Any], nominal: tuple[float, float, float], assignment: Mapping[str, float],
+           where: str, source: str) -> tuple[Scenario, tuple[float, float, float]]:
+    """The scenario and trim attitude with ``assignment`` ({parameter: value}) applied to the base and nominal."""
+    ref = list(nominal)
+    m: Mapping[str, Any] = base_map
+    for parameter, v in assignment.items():
+        if parameter in ATTITUDE_PARAMETERS:
+            ref[ATTITUDE_PARAMETERS[parameter]] = v
+        else:
+            m = deep_merge(m, _nested(parameter, v))
+    label = ", ".join(f"{k} = {v:g}" for k, v in assignment.items())
+    try:
+        scenario = scenario_from_mapping(m, source=source, prefix="base")
+    except (ConfigError, ParameterError) as exc:
+        raise type(exc)(f"{where} ({label}): {exc}") from None
+    return scenario, _angles(ref, f"{where}.values ({label})", source)
+
+
 def _sweep(entry: Mapping[str, Any], k: int, base_map: Mapping[str, Any], nominal: tuple[float, float, float],
            source: str) -> Sweep:
     where = f"sweeps[{k}]"
@@ -210,30 +268,39 @@ def _sweep(entry: Mapping[str, Any], k: int, base_map: Mapping[str, Any], nomina
     for key in ("name", "parameter", "values"):
         if key not in entry:
             raise ConfigError(f"{source}: missing key '{where}.{key}'")
-    name, parameter = str(entry["name"]), str(entry["parameter"])
+    name = str(entry["name"])
+    parameter = _check_parameter(str(entry["parameter"]), f"{where}.parameter", source)
     values = _values(entry["values"], f"{where}.values", source)
     abscissa = choice(entry.get("abscissa", "value"), f"{where}.abscissa", source, ABSCISSAE)
     quick_values = _integer(entry.get("quick_values", 2), f"{where}.quick_values", source, 1, 1000)
-    points = []
-    if parameter in ATTITUDE_PARAMETERS:
-        base = scenario_from_mapping(base_map, source=source, prefix="base")
-        for v in values:
-            ref = list(nominal)
-            ref[ATTITUDE_PARAMETERS[parameter]] = v
-            points.append((base, _angles(ref, f"{where}.values ({parameter} = {v:g})", source)))
-    else:
-        if parameter.startswith("reference."):
-            raise ParameterError(
-                f"{source}: {where}.parameter = {parameter!r}: the trim reference is constant; sweep one of "
-                f"{sorted(ATTITUDE_PARAMETERS)} or a plant, actuator, observer or controller parameter")
-        for v in values:
-            try:
-                s = scenario_from_mapping(deep_merge(base_map, _nested(parameter, v)), source=source, prefix="base")
-            except (ConfigError, ParameterError) as exc:
-                raise type(exc)(f"{where} ({parameter} = {v:g}): {exc}") from None
-            points.append((s, nominal))
+    points = tuple(_point(base_map, nominal, {parameter: v}, where, source) for v in values)
     return Sweep(name=name, description=str(entry.get("description", "")), parameter=parameter, values=values,
-                 abscissa=abscissa, quick_values=quick_values, points=tuple(points))
+                 abscissa=abscissa, quick_values=quick_values, points=points)
+
+
+def _map(entry: Mapping[str, Any], k: int, base_map: Mapping[str, Any], nominal: tuple[float, float, float],
+         source: str) -> EnvelopeMap:
+    where = f"maps[{k}]"
+    check_keys(entry, _MAP_KEYS, where, source)
+    for key in ("name", "x", "y"):
+        if key not in entry:
+            raise ConfigError(f"{source}: missing key '{where}.{key}'")
+    axes = []
+    for ax in ("x", "y"):
+        table = entry[ax]
+        check_keys(table, {"parameter", "values"}, f"{where}.{ax}", source)
+        for key in ("parameter", "values"):
+            if key not in table:
+                raise ConfigError(f"{source}: missing key '{where}.{ax}.{key}'")
+        axes.append((_check_parameter(str(table["parameter"]), f"{where}.{ax}.parameter", source),
+                     _values(table["values"], f"{where}.{ax}.values", source)))
+    (xp, xv), (yp, yv) = axes
+    if xp == yp:
+        raise ConfigError(f"{source}: {where}: x and y must be different parameters; both are {xp!r}")
+    quick_values = _integer(entry.get("quick_values", 2), f"{where}.quick_values", source, 1, 1000)
+    points = tuple(_point(base_map, nominal, {xp: x, yp: y}, where, source) for y in yv for x in xv)
+    return EnvelopeMap(name=str(entry["name"]), description=str(entry.get("description", "")), x_parameter=xp,
+                       x_values=xv, y_parameter=yp, y_values=yv, quick_values=quick_values, points=points)
 
 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsConfig:
@@ -275,13 +342,17 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     if not isinstance(entries, list):
         raise ConfigError(f"{source}: 'sweeps' must be an array of tables ([[sweeps]]); got {entries!r}")
     sweeps = tuple(_sweep(e, k, base_map, nominal, source) for k, e in enumerate(entries))
-    names = [s.name for s in sweeps]
+    map_entries = mapping.get("maps", [])
+    if not isinstance(map_entries, list):
+        raise ConfigError(f"{source}: 'maps' must be an array of tables ([[maps]]); got {map_entries!r}")
+    maps = tuple(_map(e, k, base_map, nominal, source) for k, e in enumerate(map_entries))
+    names = [s.name for s in sweeps] + [m.name for m in maps]
     if len(set(names)) != len(names):
-        raise ConfigError(f"{source}: sweep names must be unique; got {names}")
+        raise ConfigError(f"{source}: sweep and map names must be unique; got {names}")
     return MarginsConfig(
         title=str(study.get("title", "Stability margins")), base=base, nominal_deg=nominal, disturbance=disturbance,
         trim_tol=trim_tol, sigmas=tuple(float(x) for x in sig), refine=refine, frequency=(lo, hi, n, nq),
-        thresholds=thresholds, sweeps=sweeps, source=source, raw=raw,
+        thresholds=thresholds, sweeps=sweeps, maps=maps, source=source, raw=raw,
         workers=_integer(study.get("workers", 2), "study.workers", source, 1, 256),
     )
 
@@ -432,7 +503,8 @@ def run(config: MarginsConfig, *, quick: bool = False,
     ``points(label, done, total, rate)`` method (the CLI's) gets that instead.
     """
     t0 = time.perf_counter()
-    progress = _point_progress(progress, 1 + sum(len(sw.selected(quick)) for sw in config.sweeps))
+    progress = _point_progress(progress, 1 + sum(len(sw.selected(quick)) for sw in config.sweeps)
+                               + sum(len(m.selected(quick)) for m in config.maps))
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
     labels = ["nominal"]
@@ -441,6 +513,11 @@ def run(config: MarginsConfig, *, quick: bool = False,
             scenario, ref = sweep.points[i]
             jobs.append((scenario, ref, settings))
             labels.append(f"{sweep.name} = {sweep.values[i]:g}")
+    for emap in config.maps:
+        for i, j in emap.selected(quick):
+            scenario, ref = emap.point(i, j)
+            jobs.append((scenario, ref, settings))
+            labels.append(f"{emap.name} ({emap.x_values[i]:g}, {emap.y_values[j]:g})")
     if progress is not None:
         progress(labels[0], 0, len(jobs), 0.0, 1.0)
     nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
@@ -465,6 +542,19 @@ def run(config: MarginsConfig, *, quick: bool = False,
             "envelope": [list(iv) for iv in envelope_intervals(
                 [x if x is not None else math.nan for x in xs], inside)],
         })
+    maps_out = []
+    for emap in config.maps:
+        idx = emap.selected(quick)
+        pts = done[pos:pos + len(idx)]
+        pos += len(idx)
+        records = [_record(p, config.thresholds, x=emap.x_values[i], y=emap.y_values[j]) for (i, j), p in zip(idx, pts)]
+        maps_out.append({
+            "name": emap.name, "description": emap.description,
+            "x_parameter": emap.x_parameter, "y_parameter": emap.y_parameter,
+            "x_values": sorted({emap.x_values[i] for i, _ in idx}), "y_values": sorted({emap.y_values[j] for _, j in idx}),
+            "points": records, "inside": sum(r["in_envelope"] for r in records),
+        })
+    assert pos == len(done)
     point_times = [p.elapsed_s for p in done]
     return {
         "study": {
@@ -482,6 +572,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
         "thresholds": dict(config.thresholds),
         "nominal": _record(nominal, config.thresholds),
         "sweeps": sweeps_out,
+        "maps": maps_out,
         "provenance": provenance(config.raw),
         "_nominal": nominal,
         "_omega": settings.omega,
@@ -496,6 +587,9 @@ def _table_rows(result: dict) -> list[dict]:
     items = [("nominal", "", None, None, result["nominal"])]
     for sw in result["sweeps"]:
         items += [(sw["name"], sw["parameter"], r["value"], r["x"], r) for r in sw["points"]]
+    for m in result.get("maps", []):
+        items += [(m["name"], f"{m['x_parameter']} x {m['y_parameter']}", f"({r['x']:g}, {r['y']:g})", None, r)
+                  for r in m["points"]]
     for name, parameter, value, x, r in items:
         row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
                "pitch_deg": r["reference_deg"][0], "yaw_deg": r["reference_deg"][1], "roll_deg": r["reference_deg"][2],
@@ -541,6 +635,8 @@ def summary_lines(result: dict) -> list[str]:
         lines.append(f"  sweep {sw['name']}: {len(sw['points'])} points, "
                      + (f"envelope {', '.join(f'[{fmt(a, 3)}, {fmt(b, 3)}]' for a, b in env)}" if env else
                         "no point meets every threshold"))
+    for m in result.get("maps", []):
+        lines.append(f"  map {m['name']}: {len(m['points'])} points, {m['inside']} inside the envelope")
     s = result["study"]
     lines.append(f"  {s['n_points']} operating points, {fmt(s['point_s_mean'], 3)} s each on average")
     return lines
@@ -651,6 +747,14 @@ def _findings(result: dict) -> list[str]:
     for sw in result["sweeps"]:
         if sw["abscissa"] == "dg_du":
             out.append(_slope_finding(sw))
+    for m in result.get("maps", []):
+        stable = [p for p in m["points"] if p["status"] == "stable"]
+        text = (f"Map '{m['name']}' ({m['x_parameter']} x {m['y_parameter']}, {len(m['points'])} points): "
+                f"{m['inside']} inside the envelope, {len(m['points']) - len(stable)} without margins")
+        if stable:
+            a = [float(p["worst"]["disk_alpha_input_output"]) for p in stable]
+            text += f"; input-output disk margin {fmt(min(a), 3)} to {fmt(max(a), 3)}"
+        out.append(text + ".")
     for sw in result["sweeps"]:
         pts = sw["points"]
         stable = [p for p in pts if p["status"] == "stable"]
@@ -675,6 +779,9 @@ def _bottom_line(result: dict) -> str:
     """Envelope count over every point, and where the simultaneous disk margin is largest (measured)."""
     pts = [("nominal", None, result["nominal"])] + [
         (sw["name"], p["value"], p) for sw in result["sweeps"] for p in sw["points"]]
+    for m in result.get("maps", []):
+        pts += [(f"{m['name']} ({m['x_parameter']}, {m['y_parameter']})", f"({fmt(p['x'], 4)}, {fmt(p['y'], 4)})", p)
+                for p in m["points"]]
     inside = sum(p["in_envelope"] for _, _, p in pts)
     stable = [(n, v, p) for n, v, p in pts if p["status"] == "stable"]
     text = f"Bottom line: {inside} of {len(pts)} operating points meet every threshold."
@@ -683,7 +790,8 @@ def _bottom_line(result: dict) -> str:
         nom = result["nominal"]["worst"]["disk_alpha_input_output"]
         text += (f" The largest simultaneous input-output disk margin, {fmt(p['worst']['disk_alpha_input_output'], 3)}"
                  + (f" (nominal {fmt(nom, 3)})" if nom is not None else "")
-                 + (f", is at {n} = {fmt(v, 4)}" if v is not None else ", is at the nominal point")
+                 + (f", is at {n} = {v if isinstance(v, str) else fmt(v, 4)}" if v is not None else
+                    ", is at the nominal point")
                  + f"; there the point fails: {', '.join(LABELS[k] for k in p['failing']) or 'nothing'}.")
     return text
 
@@ -744,6 +852,14 @@ def render(result: dict, path: str | Path) -> Path:
         doc.heading("Nominal operating point")
         doc.paragraph(f"{nominal.status}: {nominal.diagnosis}")
     _render_sweeps(doc, result)
+    for m in result.get("maps", []):
+        doc.page_break()
+        doc.heading(f"Map: {m['name']}")
+        if m["description"]:
+            doc.paragraph(m["description"])
+        doc.figure(figure_svg(figs.envelope_map(m, th)),
+                   f"Reduced margins over {m['x_parameter']} x {m['y_parameter']}; red line: the threshold; "
+                   "o: inside the envelope; x: no margins (trim failed or unstable).")
     doc.heading("Envelope")
     doc.paragraph("A point is in the envelope when it trims, is nominally stable and meets every threshold: "
                   + ", ".join(f"{k} >= {fmt(v, 3)}" for k, v in sorted(th.items())) + ".")
@@ -757,6 +873,14 @@ def render(result: dict, path: str | Path) -> Path:
         binding = ", ".join(f"{LABELS[k]} ({n})" for k, n in sorted(fails.items(), key=lambda kv: -kv[1])[:3])
         env = "; ".join(f"[{fmt(a, 4)}, {fmt(b, 4)}]" for a, b in sw["envelope"]) or "none"
         rows.append([sw["name"], len(pts), sum(p["in_envelope"] for p in pts), env, binding or "-"])
+    for m in result.get("maps", []):
+        fails = {}
+        for p in m["points"]:
+            for k in p["failing"]:
+                fails[k] = fails.get(k, 0) + 1
+        binding = ", ".join(f"{LABELS[k]} ({n})" for k, n in sorted(fails.items(), key=lambda kv: -kv[1])[:3])
+        inside = [f"({fmt(p['x'], 4)}, {fmt(p['y'], 4)})" for p in m["points"] if p["in_envelope"]]
+        rows.append([m["name"], len(m["points"]), m["inside"], "; ".join(inside[:8]) or "none", binding or "-"])
     doc.table(["sweep", "points", "inside", "envelope", "most often failing (points)"], rows,
               caption="The envelope per sweep", align=["left", "right", "right", "left", "left"])
     doc.heading("Provenance")

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from ..linear import margins as mg
 from ..linear.operating_point import OperatingPoint, WORST_KEYS
 
-__all__ = ["pole_map", "bode", "nyquist", "sigma_plots", "sweep_margins", "disk_region", "plot_grid"]
+__all__ = ["pole_map", "bode", "nyquist", "sigma_plots", "sweep_margins", "envelope_map", "disk_region", "plot_grid"]
 
 PLOT_POINTS = 600
 
@@ -198,4 +198,51 @@ def sweep_margins(sweep: Mapping, thresholds: Mapping[str, float], xlabel: str) 
         ax.legend(fontsize=6)
     for ax in axes[2:]:
         ax.set_xlabel(xlabel)
+    return fig
+
+
+_MAP_PANELS = (
+    ("gain_margin_db_input", "gain margin, plant input [dB]", "gain_margin_db"),
+    ("phase_margin_deg_input", "|phase margin|, plant input [deg]", "phase_margin_deg"),
+    ("disk_alpha_multi_input", "multi-loop disk margin, plant input", "disk_alpha"),
+    ("disk_alpha_input_output", "disk margin, input and output at once", "disk_alpha"),
+)
+
+
+def envelope_map(emap: Mapping, thresholds: Mapping[str, float]) -> Figure:
+    """Four reduced margins over a 2-D grid of operating points, with the threshold contour."""
+    xs, ys = list(emap["x_values"]), list(emap["y_values"])
+    fig = Figure(figsize=(7.0, 5.8), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
+    grid = {(p["x"], p["y"]): p for p in emap["points"]}
+    for ax, (key, title, th_key) in zip(axes, _MAP_PANELS):
+        Z = np.full((len(ys), len(xs)), np.nan)
+        for j, y in enumerate(ys):
+            for i, x in enumerate(xs):
+                p = grid.get((x, y))
+                if p is not None and p["worst"][key] is not None:
+                    Z[j, i] = float(p["worst"][key])
+        if np.all(np.isnan(Z)):
+            ax.set_title(title + " (none)", fontsize=8)
+            continue
+        # cells on the index grid, labelled with the values: uneven (e.g. logarithmic) spacing stays readable
+        ix, iy = np.arange(len(xs)), np.arange(len(ys))
+        mesh = ax.pcolormesh(ix, iy, Z, shading="nearest", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, shrink=0.9)
+        th = thresholds.get(th_key)
+        finite = Z[np.isfinite(Z)]
+        if th is not None and len(xs) > 1 and len(ys) > 1 and finite.min() < th < finite.max():
+            ax.contour(ix, iy, Z, levels=[th], colors="C3", linewidths=1.2)
+        for (x, y), p in grid.items():
+            if p["in_envelope"]:
+                ax.plot(xs.index(x), ys.index(y), "o", mfc="none", mec="w", ms=6)
+            elif p["status"] != "stable":
+                ax.plot(xs.index(x), ys.index(y), "x", color="C3", ms=7)
+        ax.set_title(title + (f" (threshold {th:g})" if th is not None else ""), fontsize=8)
+        ax.set_xticks(ix, [f"{v:g}" for v in xs], fontsize=7)
+        ax.set_yticks(iy, [f"{v:g}" for v in ys], fontsize=7)
+    for ax in axes[2:]:
+        ax.set_xlabel(emap["x_parameter"])
+    for ax in axes[::2]:
+        ax.set_ylabel(emap["y_parameter"])
     return fig
