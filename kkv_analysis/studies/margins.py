@@ -34,7 +34,10 @@ Study file keys (``studies/margins.toml``):
   ``"reference.pitch_deg"``/``"reference.yaw_deg"``/``"reference.roll_deg"``
   (one component of the trim attitude, the others nominal) or a dotted
   scenario key (``"controller.k_xi"``, ``"observer.k_d"``, ``"actuator.a"``,
-  ...), validated like any scenario value; ``abscissa = "dg_du"`` plots the
+  ...), validated like any scenario value, or ``"observer.error_amplitude"``
+  (rad/s, > 0): the STDO replaced by its describing-function equivalent at
+  that error amplitude (:mod:`kkv_analysis.linear.describing`; the
+  quasi-linear margins at a finite amplitude); ``abscissa = "dg_du"`` plots the
   sweep against the actuator slope measured at each trim (least over the
   axes) instead of the parameter; ``quick_values`` (default 2) is how many
   values ``--quick`` keeps (first and last, evenly in between);
@@ -52,6 +55,7 @@ frequencies and ``quick_values`` values per sweep.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -66,6 +70,7 @@ from ..errors import ConfigError, ParameterError
 from ..linear.operating_point import (
     INPUT_CHANNELS, OUTPUT_CHANNELS, WORST_KEYS, MarginSettings, OperatingPoint, analyse_operating_point,
 )
+from ..linear.describing import stdo_equivalent
 from ..linear.trim import DISTURBANCE_MODES, trim_scenario
 from ..report import Document, figure_svg, fmt, provenance
 from ..scenario import Scenario, deep_merge, scenario_from_mapping
@@ -84,6 +89,9 @@ _THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_ma
 _SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
 _MAP_KEYS = {"name", "description", "x", "y", "quick_values"}
 ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "reference.roll_deg": 2}
+#: Sweep parameter: the STDO replaced by its describing-function equivalent at this error amplitude [rad/s]
+#: (:func:`kkv_analysis.linear.describing.stdo_equivalent`).
+AMPLITUDE_PARAMETER = "observer.error_amplitude"
 ABSCISSAE = ("value", "dg_du")
 
 #: Which reduced margin each threshold tests (the envelope's criteria).
@@ -248,14 +256,19 @@ def _point(base_map: Mapping[str, Any], nominal: tuple[float, float, float], ass
     """The scenario and trim attitude with ``assignment`` ({parameter: value}) applied to the base and nominal."""
     ref = list(nominal)
     m: Mapping[str, Any] = base_map
+    amplitude = None
     for parameter, v in assignment.items():
         if parameter in ATTITUDE_PARAMETERS:
             ref[ATTITUDE_PARAMETERS[parameter]] = v
+        elif parameter == AMPLITUDE_PARAMETER:
+            amplitude = v
         else:
             m = deep_merge(m, _nested(parameter, v))
     label = ", ".join(f"{k} = {v:g}" for k, v in assignment.items())
     try:
         scenario = scenario_from_mapping(m, source=source, prefix="base")
+        if amplitude is not None:
+            scenario = dataclasses.replace(scenario, observer=stdo_equivalent(scenario.observer, amplitude))
     except (ConfigError, ParameterError) as exc:
         raise type(exc)(f"{where} ({label}): {exc}") from None
     return scenario, _angles(ref, f"{where}.values ({label})", source)
@@ -747,6 +760,8 @@ def _findings(result: dict) -> list[str]:
     for sw in result["sweeps"]:
         if sw["abscissa"] == "dg_du":
             out.append(_slope_finding(sw))
+        if sw["parameter"] == AMPLITUDE_PARAMETER:
+            out.append(_amplitude_finding(sw))
     for m in result.get("maps", []):
         stable = [p for p in m["points"] if p["status"] == "stable"]
         text = (f"Map '{m['name']}' ({m['x_parameter']} x {m['y_parameter']}, {len(m['points'])} points): "
@@ -794,6 +809,26 @@ def _bottom_line(result: dict) -> str:
                     ", is at the nominal point")
                  + f"; there the point fails: {', '.join(LABELS[k] for k in p['failing']) or 'nothing'}.")
     return text
+
+
+def _amplitude_finding(sw: dict) -> str:
+    """What the describing-function sweep says about the validity of the infinitesimal margins (measured)."""
+    pts = sorted((p for p in sw["points"] if p["status"] == "stable"), key=lambda p: p["value"])
+    if len(pts) < 2:
+        return f"Sweep '{sw['name']}': fewer than two stable points."
+    a, b = pts[0], pts[-1]
+
+    def show(p: dict) -> str:
+        w = p["worst"]
+        return (f"A = {fmt(p['value'], 3)} rad/s: multi-loop input disk margin {fmt(w['disk_alpha_multi_input'], 3)}, "
+                f"input-output {fmt(w['disk_alpha_input_output'], 3)}, input gain margin "
+                f"{fmt(w['gain_margin_db_input'], 3)} dB")
+    return (
+        "Validity of the linearisation: the margins above hold for infinitesimal perturbations. The STDO's "
+        "|e|^(1/2) path has zero slope at e = 0 but acts, at an error amplitude A, as a gain ~0.915 k_p1 sqrt(A) "
+        f"/ eps_s in parallel with k_d (describing function). Sweep '{sw['name']}': {show(a)}; {show(b)}. "
+        "These quasi-linear margins are an approximation (one harmonic), not a guarantee."
+    )
 
 
 def _slope_finding(sw: dict) -> str:

@@ -196,6 +196,10 @@ def sweep_margins(sweep: Mapping, thresholds: Mapping[str, float], xlabel: str) 
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
+    fin = x[np.isfinite(x)]
+    if fin.size > 1 and fin.min() > 0 and fin.max() / fin.min() >= 100.0:
+        for ax in axes:
+            ax.set_xscale("log")  # values spanning decades (an amplitude sweep)
     for ax in axes[2:]:
         ax.set_xlabel(xlabel)
     return fig
