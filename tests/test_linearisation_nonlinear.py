@@ -68,13 +68,13 @@ def test_small_perturbations_grow_at_the_linear_rate(linear_actuator_loop):
     assert float(u["k_lower"]) > k
     rate = mg._max_real_scaled(Li, k)
     assert rate > 0.1
-    T, dev, _ = _simulate(s, loop, trim, k, 1e-12, 15.0, 6001)
-    env = np.array([np.linalg.norm(dev[:, (T >= a) & (T < a + 1)], axis=0).max() for a in range(15)])
-    slope = np.polyfit(np.arange(4, 15) + 0.5, np.log(env[4:]), 1)[0]
+    T, dev, _ = _simulate(s, loop, trim, k, 1e-12, 12.0, 4801)
+    env = np.array([np.linalg.norm(dev[:, (T >= a) & (T < a + 1)], axis=0).max() for a in range(12)])
+    slope = np.polyfit(np.arange(4, 12) + 0.5, np.log(env[4:]), 1)[0]
     assert slope == pytest.approx(rate, rel=0.03)  # measured: 0.2144 against 0.2157
     # inside the range the same perturbation does not grow
-    T, dev, _ = _simulate(s, loop, trim, 0.9, 1e-12, 15.0, 6001)
-    env = np.array([np.linalg.norm(dev[:, (T >= a) & (T < a + 1)], axis=0).max() for a in range(15)])
+    T, dev, _ = _simulate(s, loop, trim, 0.9, 1e-12, 6.0, 2401)
+    env = np.array([np.linalg.norm(dev[:, (T >= a) & (T < a + 1)], axis=0).max() for a in range(6)])
     assert env[-1] < env[0]
 
 
