@@ -27,6 +27,7 @@ import numpy as np
 
 from _common import REPO
 from kkv_analysis.linear import margins as mg
+from kkv_analysis.linear import mu
 from kkv_analysis.linear.operating_point import analyse_operating_point
 from kkv_analysis.studies import load_study
 from kkv_analysis.studies import margins as study
@@ -84,14 +85,14 @@ def mu_bound(cfg) -> None:
         np.concatenate([resp(SoP), resp(So) + c * np.eye(6)], axis=2),
     ], axis=1)
     t0 = time.perf_counter()
-    vals, _ = mg._mu_upper_grid(Mg)
+    vals, _ = mu.mu_upper_grid(Mg)
     t_pruned = time.perf_counter() - t0
     t0 = time.perf_counter()
     full = []
     for Mk in Mg:
-        start = mg._osborne_log_scaling(Mk[None])[0]
-        cheap = float(min(mg._scaled_sigma(Mk[None], start[None])[0], np.linalg.norm(Mk, 2)))
-        full.append(min(cheap, mg._mu_upper_scaled(Mk, start)[0]))
+        start = mu.osborne_log_scaling(Mk[None])[0]
+        cheap = float(min(mu.scaled_sigma(Mk[None], start[None])[0], np.linalg.norm(Mk, 2)))
+        full.append(min(cheap, mu.mu_upper_scaled(Mk, start)[0]))
     t_full = time.perf_counter() - t0
     print(f"mu upper bound, 9 blocks, {w.size} frequencies: BFGS everywhere {t_full:.3f} s, pruned "
           f"{t_pruned:.3f} s, ratio {t_full / t_pruned:.1f}x; sup differs by "

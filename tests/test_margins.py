@@ -21,6 +21,7 @@ import pytest
 
 from kkv_analysis.errors import ParameterError
 from kkv_analysis.linear import margins as mg
+from kkv_analysis.linear import mu
 
 s = control.tf("s")
 
@@ -465,19 +466,19 @@ def test_pruned_mu_grid_has_the_same_sup_as_tightening_every_point():
     B = rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))
     t = np.linspace(0, 1, N)[:, None, None]
     Mg = A[None] * np.exp(-((t - 0.4) ** 2) / 0.02) + 0.3 * B[None] * t  # a peak at t = 0.4
-    vals, _ = mg._mu_upper_grid(Mg)
+    vals, _ = mu.mu_upper_grid(Mg)
     full = []
     for Mk in Mg:
-        start = mg._osborne_log_scaling(Mk[None])[0]
-        cheap = float(min(mg._scaled_sigma(Mk[None], start[None])[0], np.linalg.norm(Mk, 2)))
-        full.append(min(cheap, mg._mu_upper_scaled(Mk, start)[0]))
+        start = mu.osborne_log_scaling(Mk[None])[0]
+        cheap = float(min(mu.scaled_sigma(Mk[None], start[None])[0], np.linalg.norm(Mk, 2)))
+        full.append(min(cheap, mu.mu_upper_scaled(Mk, start)[0]))
     assert vals.max() == pytest.approx(max(full), rel=1e-12)
     # every reported value is a valid upper bound: not below the mu lower bound at its point
     for Mk, v in zip(Mg[::7], vals[::7]):
-        assert mg._mu_lower(Mk) <= v * (1 + 1e-9)
+        assert mu.mu_lower(Mk) <= v * (1 + 1e-9)
     # with the aligned start the lower bound meets the upper one at the peak (a simple top singular value)
     k = int(np.argmax(vals))
-    assert mg._mu_lower(Mg[k], n_starts=1) == pytest.approx(vals[k], rel=1e-6)
+    assert mu.mu_lower(Mg[k], n_starts=1) == pytest.approx(vals[k], rel=1e-6)
 
 
 # ---------------------------------------------------------------------------

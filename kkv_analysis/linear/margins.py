@@ -46,9 +46,10 @@ introduction to disk margins", IEEE Control Systems Magazine 40(5), 2020:
 * SISO: ``alpha_max = 1 / || S + (sigma - 1)/2 ||_inf``;
 * multi-loop (an independent ``f_i`` in every channel at once):
   ``alpha_max = 1 / sup_w mu_Delta(S(jw) + (sigma - 1)/2 I)`` with ``Delta``
-  diagonal complex. ``mu`` is bounded above by SLICOT AB13MD (what
-  :func:`control.disk_margins` uses), so ``alpha`` is a **lower bound**
-  (exact for up to three scalar blocks, where the D-scaling bound is tight);
+  diagonal complex. ``mu`` is bounded above (:mod:`.mu`: SLICOT AB13MD, what
+  :func:`control.disk_margins` uses, for up to three channels; D-scaling by
+  BFGS above), so ``alpha`` is a **lower bound** (exact for up to three
+  scalar blocks, where the D-scaling bound is tight);
   a lower bound on ``mu`` (``max_Q rho(Q M)`` over unitary diagonal ``Q``)
   at the worst frequency gives an upper bound on ``alpha``;
 * disk to margins: the real-axis intercepts (``delta = -alpha, +alpha``)
@@ -85,10 +86,10 @@ from scipy import optimize
 from kkv_analysis.errors import ParameterError
 from kkv_analysis.report.jsonio import to_jsonable
 
-try:  # slycot is a declared dependency; keep a pure-scipy fallback anyway.
-    from slycot import ab13md as _ab13md
-except ImportError:  # pragma: no cover
-    _ab13md = None
+from .mu import AB13MD_AVAILABLE
+from .mu import mu_lower as _mu_lower
+from .mu import mu_upper as _mu_upper
+from .mu import mu_upper_grid as _mu_upper_grid
 
 __all__ = [
     "ClassicalMargins",
@@ -848,166 +849,6 @@ def _db(x: float) -> float:
     return 20.0 * math.log10(x)
 
 
-def _osborne_log_scaling(M: np.ndarray, sweeps: int = 12) -> np.ndarray:
-    """Osborne balancing of a batch of square matrices: ``log d`` of shape (N, n), ``d_0 = 1``.
-
-    Minimises ``||D M D^-1||_F`` over positive diagonal ``D`` by cyclic exact
-    coordinate steps (``d_k^2 = sqrt(sum_i |m_ik|^2 d_i^2 / sum_j |m_kj|^2
-    d_j^-2)``, off-diagonal sums), vectorised over the batch. Since
-    ``sigma_max <= ||.||_F`` this is a cheap D-scaling start, and
-    ``sigma_max(D M D^-1)`` at it is already a valid mu upper bound.
-    """
-    a2 = np.abs(M) ** 2
-    N, n, _ = a2.shape
-    off = 1.0 - np.eye(n)
-    a2 = a2 * off[None]
-    x = np.ones((N, n))  # x = d^2
-    tiny = 1e-300
-    for _ in range(sweeps):
-        for k in range(n):
-            col = np.einsum("ni,ni->n", a2[:, :, k], x)  # sum_i |m_ik|^2 d_i^2
-            row = np.einsum("nj,nj->n", a2[:, k, :], 1.0 / x)  # sum_j |m_kj|^2 / d_j^2
-            x[:, k] = np.sqrt((col + tiny) / (row + tiny))
-    logd = 0.5 * np.log(x)
-    return logd - logd[:, :1]
-
-
-def _scaled_sigma(M: np.ndarray, logd: np.ndarray) -> np.ndarray:
-    """``sigma_max(D M D^-1)`` for a batch (N, n, n) and ``log d`` (N, n)."""
-    d = np.exp(logd)
-    return np.linalg.svd((d[:, :, None] * M) / d[:, None, :], compute_uv=False)[:, 0]
-
-
-def _mu_upper_scaled(M: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
-    """D-scaling bound ``min_D sigma_max(D M D^-1)`` by BFGS in ``log d`` from ``start`` (d_0 = 1).
-
-    The gradient is analytic: ``d sigma / d log d_k = sigma (|u_k|^2 -
-    |v_k|^2)`` (u, v the top singular vectors; ``d(D M D^-1)/d log d_k = E_k N
-    - N E_k``). ``sigma_max`` is not smooth where it is repeated, but every D
-    gives a valid bound, so a stop short of the minimum only costs margin,
-    never correctness; the study reports the gap to the mu lower bound.
-    Returns the bound and the ``log d`` attaining it.
-    """
-    def f(logd: np.ndarray) -> tuple[float, np.ndarray]:
-        d = np.exp(np.concatenate([[0.0], logd]))
-        N = (d[:, None] * M) / d[None, :]
-        U, sv, Vh = np.linalg.svd(N)
-        u, v = U[:, 0], Vh[0].conj()
-        return float(sv[0]), (sv[0] * (np.abs(u) ** 2 - np.abs(v) ** 2))[1:]
-
-    x0 = np.asarray(start, dtype=float)[1:]
-    f0 = f(x0)[0]
-    res = optimize.minimize(f, x0, jac=True, method="BFGS", options={"gtol": 1e-6, "maxiter": 60})
-    if res.fun < f0:
-        return float(res.fun), np.concatenate([[0.0], res.x])
-    return float(f0), np.concatenate([[0.0], x0])
-
-
-def _mu_upper(M: np.ndarray, start: np.ndarray | None = None) -> float:
-    """Upper bound on mu of ``M`` for diagonal complex scalar uncertainty.
-
-    SLICOT AB13MD (exact for up to 3 scalar blocks) is used there; with more
-    blocks it is only a bound anyway, and it was seen to never return (an
-    endless loop inside the Fortran routine) on a 6 x 6 matrix of this
-    project's output loop at 0.1 rad/s. Above 3 blocks the D-scaling bound of
-    :func:`_mu_upper_scaled` is used (from ``start``, default the Osborne
-    scaling): any positive diagonal D gives ``sigma_max(D M D^-1) >= mu``, so
-    a local minimum is still a valid upper bound (the disk margin a valid
-    lower bound).
-    """
-    return _mu_upper_with_scaling(M, start)[0]
-
-
-def _mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
-    n = M.shape[0]
-    if n == 1:
-        return float(abs(M[0, 0])), None
-    if not np.all(np.isfinite(M)):
-        return math.inf, None
-    if _ab13md is not None and n <= 3:
-        try:
-            return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0]), None
-        except Exception:  # pragma: no cover - fall back to D scaling
-            pass
-    if start is None:
-        start = _osborne_log_scaling(M[None])[0]
-    val, logd = _mu_upper_scaled(M, start)
-    return float(min(val, np.linalg.norm(M, 2))), logd
-
-
-def _mu_upper_grid(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """mu upper bounds over a frequency grid (N, n, n); the sup is what the disk margin needs.
-
-    With at most three blocks every grid point gets :func:`_mu_upper`
-    (AB13MD). Above three, every point first gets the cheap bound at its
-    Osborne scaling (:func:`_osborne_log_scaling`, vectorised); BFGS
-    (:func:`_mu_upper_scaled`) then tightens the points in decreasing order
-    of that cheap bound, and stops once the next cheap bound is not above
-    the largest tightened value found: those points cannot raise the sup
-    (each value reported is ``min(cheap, tightened)``, still an upper bound
-    at its frequency). The sup is therefore the same as tightening every
-    point, at a fraction of the cost. Returns the values and the ``log d``
-    per point (None for the AB13MD path), used to warm-start the refinement.
-    """
-    N, n, _ = Mg.shape
-    if n == 1 or (n <= 3 and _ab13md is not None):
-        return np.array([_mu_upper(Mk) for Mk in Mg]), None
-    finite = np.all(np.isfinite(Mg.reshape(N, -1)), axis=1)
-    vals = np.full(N, math.inf)
-    logd = np.zeros((N, n))
-    if np.any(finite):
-        Mf = Mg[finite]
-        ld = _osborne_log_scaling(Mf)
-        cheap = np.minimum(_scaled_sigma(Mf, ld), np.linalg.norm(Mf, 2, axis=(1, 2)))
-        vals[finite] = cheap
-        logd[finite] = ld
-    if not np.all(finite):
-        return vals, logd
-    best = -math.inf
-    for k in np.argsort(-vals):
-        if vals[k] <= best:
-            break
-        v, ld = _mu_upper_scaled(Mg[k], logd[k])
-        if v < vals[k]:
-            vals[k], logd[k] = v, ld
-        best = max(best, vals[k])
-    return vals, logd
-
-
-def _mu_lower(M: np.ndarray, n_starts: int = 8, seed: int = 0, target: float = math.inf) -> float:
-    """Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q`` (tight for
-    complex scalar blocks at the global maximum; local search here).
-
-    Stops early once the bound reaches ``target`` (the upper bound) to
-    within 1e-9 relative: mu is then known, further starts cannot add.
-    """
-    n = M.shape[0]
-    if n == 1:
-        return float(abs(M[0, 0]))
-
-    def negrho(theta: np.ndarray) -> float:
-        q = np.exp(1j * np.concatenate([[0.0], theta]))
-        return -float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
-
-    # First start: the phases that align the top singular vectors of the optimally D-scaled matrix.
-    # With N = D M D^-1, N v = s u and |u_k| = |v_k| at a smooth D-scaling optimum, Q = diag(v_k / u_k)
-    # is unitary and Q N v = s v, so rho(Q M) = rho(Q N) >= s: the lower bound meets the upper one.
-    _, logd = _mu_upper_scaled(M, _osborne_log_scaling(M[None])[0])
-    d = np.exp(logd)
-    U, _, Vh = np.linalg.svd((d[:, None] * M) / d[None, :])
-    ph = np.angle(Vh[0].conj() / np.where(np.abs(U[:, 0]) > 0, U[:, 0], 1.0))
-    aligned = ph[1:] - ph[0]
-    rng = np.random.default_rng(seed)
-    best = max(-negrho(np.zeros(n - 1)), -negrho(aligned))
-    for k in range(n_starts):
-        if best >= target * (1.0 - 1e-9):
-            break
-        x0 = aligned if k == 0 else rng.uniform(-math.pi, math.pi, n - 1)
-        res = optimize.minimize(negrho, x0, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-12})
-        best = max(best, -float(res.fun))
-    return best
-
-
 def _worst_frequency(
     mu_of_w, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3
 ) -> tuple[float, float, float, float]:
@@ -1181,7 +1022,7 @@ def disk_margin(
     else:
         method = (
             "multi-loop: 1 / sup_w mu_upper(S + (sigma-1)/2 I), mu upper bound by "
-            + ("SLICOT AB13MD" if _ab13md is not None else "D-scaling (scipy)")
+            + ("SLICOT AB13MD (3 channels or fewer), D-scaling above" if AB13MD_AVAILABLE else "D-scaling (scipy)")
         )
         lp = "mimo"
     return _disk_from_M(
@@ -1218,7 +1059,7 @@ def simultaneous_disk_margin(
     with ``S_i = (I + K P)^-1``, ``S_o = (I + P K)^-1``
     (``-K S_o = -S_i K = -feedback(K, P)``, ``S_o P = feedback(P, K)``).
     ``alpha = 1 / sup_w mu(M)`` for ``Delta = diag(delta_1..delta_{nu+ny})``.
-    With more than three scalar blocks the AB13MD bound on ``mu`` need not
+    With more than three scalar blocks the D-scaling bound on ``mu`` need not
     be tight, so ``alpha`` is reported as a **lower bound** (``exact=False``)
     with ``alpha_upper`` from a ``mu`` lower bound at the worst frequency.
 
@@ -1272,7 +1113,7 @@ def simultaneous_disk_margin(
     n = nu + ny
     method = (
         "input-output: 1 / sup_w mu_upper(M), M as documented, mu upper bound by "
-        + ("SLICOT AB13MD" if _ab13md is not None else "D-scaling (scipy)")
+        + ("SLICOT AB13MD (3 channels or fewer), D-scaling above" if AB13MD_AVAILABLE else "D-scaling (scipy)")
         + ("" if n <= 3 else "; alpha is a lower bound on the disk margin")
     )
     return _disk_from_M(

@@ -1,0 +1,210 @@
+"""Bounds on the structured singular value mu for diagonal complex scalar uncertainty (the multi-loop disk margins).
+
+``alpha = 1 / sup_w mu(M(jw))`` (:mod:`.margins`) needs an upper bound on mu
+at every grid frequency -- a valid bound gives a valid (lower-bound) disk
+margin -- and a lower bound at the worst frequency, to say how tight it is.
+
+* Upper bound, at most three scalar blocks: SLICOT AB13MD (what
+  :func:`control.disk_margins` uses), exact there. Above three blocks the
+  D-scaling bound ``min_D sigma_max(D M D^-1)`` by BFGS
+  (:func:`mu_upper_scaled`): AB13MD was seen never to return (an endless
+  loop inside the Fortran routine) on a 6 x 6 matrix of this project's output
+  loop at 0.1 rad/s, and above three blocks it is only a bound anyway.
+* Over a grid (:func:`mu_upper_grid`): the cheap bound at the Osborne scaling
+  everywhere, BFGS only where it can raise the sup.
+* Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q``
+  (:func:`mu_lower`), started from the phases that align the top singular
+  vectors of the optimally scaled matrix.
+
+These are written here rather than taken from a library because no
+maintained Python package offers mu bounds for more than AB13MD's reach
+(python-control calls AB13MD; slycot wraps only it); the D-scaling and the
+power-free lower bound are the textbook ones (Packard and Doyle, "The complex
+structured singular value", Automatica 29(1), 1993, sections 6 and 7).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import optimize
+
+try:  # slycot is a declared dependency; keep a pure-scipy fallback anyway.
+    from slycot import ab13md as _ab13md
+except ImportError:  # pragma: no cover
+    _ab13md = None
+
+__all__ = [
+    "AB13MD_AVAILABLE",
+    "osborne_log_scaling",
+    "scaled_sigma",
+    "mu_upper_scaled",
+    "mu_upper",
+    "mu_upper_with_scaling",
+    "mu_upper_grid",
+    "mu_lower",
+]
+
+#: Whether SLICOT's AB13MD (via slycot) is used for up to three blocks.
+AB13MD_AVAILABLE = _ab13md is not None
+
+
+def osborne_log_scaling(M: np.ndarray, sweeps: int = 12) -> np.ndarray:
+    """Osborne balancing of a batch of square matrices: ``log d`` of shape (N, n), ``d_0 = 1``.
+
+    Minimises ``||D M D^-1||_F`` over positive diagonal ``D`` by cyclic exact
+    coordinate steps (``d_k^2 = sqrt(sum_i |m_ik|^2 d_i^2 / sum_j |m_kj|^2
+    d_j^-2)``, off-diagonal sums), vectorised over the batch. Since
+    ``sigma_max <= ||.||_F`` this is a cheap D-scaling start, and
+    ``sigma_max(D M D^-1)`` at it is already a valid mu upper bound.
+    """
+    a2 = np.abs(M) ** 2
+    N, n, _ = a2.shape
+    off = 1.0 - np.eye(n)
+    a2 = a2 * off[None]
+    x = np.ones((N, n))  # x = d^2
+    tiny = 1e-300
+    for _ in range(sweeps):
+        for k in range(n):
+            col = np.einsum("ni,ni->n", a2[:, :, k], x)  # sum_i |m_ik|^2 d_i^2
+            row = np.einsum("nj,nj->n", a2[:, k, :], 1.0 / x)  # sum_j |m_kj|^2 / d_j^2
+            x[:, k] = np.sqrt((col + tiny) / (row + tiny))
+    logd = 0.5 * np.log(x)
+    return logd - logd[:, :1]
+
+
+def scaled_sigma(M: np.ndarray, logd: np.ndarray) -> np.ndarray:
+    """``sigma_max(D M D^-1)`` for a batch (N, n, n) and ``log d`` (N, n)."""
+    d = np.exp(logd)
+    return np.linalg.svd((d[:, :, None] * M) / d[:, None, :], compute_uv=False)[:, 0]
+
+
+def mu_upper_scaled(M: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
+    """D-scaling bound ``min_D sigma_max(D M D^-1)`` by BFGS in ``log d`` from ``start`` (d_0 = 1).
+
+    The gradient is analytic: ``d sigma / d log d_k = sigma (|u_k|^2 -
+    |v_k|^2)`` (u, v the top singular vectors; ``d(D M D^-1)/d log d_k = E_k N
+    - N E_k``). ``sigma_max`` is not smooth where it is repeated, but every D
+    gives a valid bound, so a stop short of the minimum only costs margin,
+    never correctness; the study reports the gap to the mu lower bound.
+    Returns the bound and the ``log d`` attaining it.
+    """
+    def f(logd: np.ndarray) -> tuple[float, np.ndarray]:
+        d = np.exp(np.concatenate([[0.0], logd]))
+        N = (d[:, None] * M) / d[None, :]
+        U, sv, Vh = np.linalg.svd(N)
+        u, v = U[:, 0], Vh[0].conj()
+        return float(sv[0]), (sv[0] * (np.abs(u) ** 2 - np.abs(v) ** 2))[1:]
+
+    x0 = np.asarray(start, dtype=float)[1:]
+    f0 = f(x0)[0]
+    res = optimize.minimize(f, x0, jac=True, method="BFGS", options={"gtol": 1e-6, "maxiter": 60})
+    if res.fun < f0:
+        return float(res.fun), np.concatenate([[0.0], res.x])
+    return float(f0), np.concatenate([[0.0], x0])
+
+
+def mu_upper(M: np.ndarray, start: np.ndarray | None = None) -> float:
+    """Upper bound on mu of ``M`` for diagonal complex scalar uncertainty.
+
+    SLICOT AB13MD (exact for up to 3 scalar blocks) is used there; with more
+    blocks it is only a bound anyway, and it was seen to never return (an
+    endless loop inside the Fortran routine) on a 6 x 6 matrix of this
+    project's output loop at 0.1 rad/s. Above 3 blocks the D-scaling bound of
+    :func:`mu_upper_scaled` is used (from ``start``, default the Osborne
+    scaling): any positive diagonal D gives ``sigma_max(D M D^-1) >= mu``, so
+    a local minimum is still a valid upper bound (the disk margin a valid
+    lower bound).
+    """
+    return mu_upper_with_scaling(M, start)[0]
+
+
+def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
+    n = M.shape[0]
+    if n == 1:
+        return float(abs(M[0, 0])), None
+    if not np.all(np.isfinite(M)):
+        return math.inf, None
+    if _ab13md is not None and n <= 3:
+        try:
+            return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0]), None
+        except Exception:  # pragma: no cover - fall back to D scaling
+            pass
+    if start is None:
+        start = osborne_log_scaling(M[None])[0]
+    val, logd = mu_upper_scaled(M, start)
+    return float(min(val, np.linalg.norm(M, 2))), logd
+
+
+def mu_upper_grid(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """mu upper bounds over a frequency grid (N, n, n); the sup is what the disk margin needs.
+
+    With at most three blocks every grid point gets :func:`mu_upper`
+    (AB13MD). Above three, every point first gets the cheap bound at its
+    Osborne scaling (:func:`osborne_log_scaling`, vectorised); BFGS
+    (:func:`mu_upper_scaled`) then tightens the points in decreasing order
+    of that cheap bound, and stops once the next cheap bound is not above
+    the largest tightened value found: those points cannot raise the sup
+    (each value reported is ``min(cheap, tightened)``, still an upper bound
+    at its frequency). The sup is therefore the same as tightening every
+    point, at a fraction of the cost. Returns the values and the ``log d``
+    per point (None for the AB13MD path), used to warm-start the refinement.
+    """
+    N, n, _ = Mg.shape
+    if n == 1 or (n <= 3 and _ab13md is not None):
+        return np.array([mu_upper(Mk) for Mk in Mg]), None
+    finite = np.all(np.isfinite(Mg.reshape(N, -1)), axis=1)
+    vals = np.full(N, math.inf)
+    logd = np.zeros((N, n))
+    if np.any(finite):
+        Mf = Mg[finite]
+        ld = osborne_log_scaling(Mf)
+        cheap = np.minimum(scaled_sigma(Mf, ld), np.linalg.norm(Mf, 2, axis=(1, 2)))
+        vals[finite] = cheap
+        logd[finite] = ld
+    if not np.all(finite):
+        return vals, logd
+    best = -math.inf
+    for k in np.argsort(-vals):
+        if vals[k] <= best:
+            break
+        v, ld = mu_upper_scaled(Mg[k], logd[k])
+        if v < vals[k]:
+            vals[k], logd[k] = v, ld
+        best = max(best, vals[k])
+    return vals, logd
+
+
+def mu_lower(M: np.ndarray, n_starts: int = 8, seed: int = 0, target: float = math.inf) -> float:
+    """Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q`` (tight for
+    complex scalar blocks at the global maximum; local search here).
+
+    Stops early once the bound reaches ``target`` (the upper bound) to
+    within 1e-9 relative: mu is then known, further starts cannot add.
+    """
+    n = M.shape[0]
+    if n == 1:
+        return float(abs(M[0, 0]))
+
+    def negrho(theta: np.ndarray) -> float:
+        q = np.exp(1j * np.concatenate([[0.0], theta]))
+        return -float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
+
+    # First start: the phases that align the top singular vectors of the optimally D-scaled matrix.
+    # With N = D M D^-1, N v = s u and |u_k| = |v_k| at a smooth D-scaling optimum, Q = diag(v_k / u_k)
+    # is unitary and Q N v = s v, so rho(Q M) = rho(Q N) >= s: the lower bound meets the upper one.
+    _, logd = mu_upper_scaled(M, osborne_log_scaling(M[None])[0])
+    d = np.exp(logd)
+    U, _, Vh = np.linalg.svd((d[:, None] * M) / d[None, :])
+    ph = np.angle(Vh[0].conj() / np.where(np.abs(U[:, 0]) > 0, U[:, 0], 1.0))
+    aligned = ph[1:] - ph[0]
+    rng = np.random.default_rng(seed)
+    best = max(-negrho(np.zeros(n - 1)), -negrho(aligned))
+    for k in range(n_starts):
+        if best >= target * (1.0 - 1e-9):
+            break
+        x0 = aligned if k == 0 else rng.uniform(-math.pi, math.pi, n - 1)
+        res = optimize.minimize(negrho, x0, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-12})
+        best = max(best, -float(res.fun))
+    return best
