@@ -456,6 +456,41 @@ def test_uniform_gain_margin_of_identical_channels_is_the_siso_margin():
         mg.uniform_gain_margin(L, k_max=0.5)
 
 
+@pytest.mark.parametrize("n, seed", [(6, 5), (9, 7)])
+def test_d_scaling_bound_is_the_lmi_optimum(n, seed):
+    # min_D sigma_max(D M D^-1) <= beta  <=>  exists X = D^2 > 0 diagonal with M^H X M - beta^2 X <= 0
+    # (Packard and Doyle 1993, the LMI form of the D-scaling bound): a convex problem solved here by
+    # cvxpy/Clarabel, independently of the BFGS search. The BFGS value must sit on the LMI's boundary.
+    import cvxpy as cp
+
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))
+    v, logd = mu.mu_upper_scaled(M, mu.osborne_log_scaling(M[None])[0])
+
+    def status(beta: float) -> str:
+        x = cp.Variable(n, pos=True)
+        X = cp.diag(x)
+        prob = cp.Problem(cp.Minimize(0), [(M.conj().T @ X @ M - beta**2 * X) << 0, cp.sum(x) == 1])
+        prob.solve(solver="CLARABEL")
+        return prob.status
+
+    # Clarabel decides feasibility reliably to about 1e-4 relative here (at 1 + 1e-4 it reports
+    # optimal_inaccurate on the 9 x 9 case), so the boundary is bracketed at +-1e-3 ...
+    assert status(v * (1 + 1e-3)) == "optimal"
+    assert status(v * (1 - 1e-3)) == "infeasible"
+    # ... and, finer: a long derivative-free search started where BFGS stopped cannot go lower by more than
+    # 1e-6 relative (the bound is convex in log d, so a local minimum is the global one)
+    from scipy import optimize
+
+    def smax(logd):
+        d = np.exp(np.concatenate([[0.0], logd]))
+        return np.linalg.svd((d[:, None] * M) / d[None, :], compute_uv=False)[0]
+
+    ref = optimize.minimize(smax, logd[1:], method="Nelder-Mead",
+                            options={"maxiter": 40_000, "xatol": 1e-11, "fatol": 1e-13})
+    assert ref.fun >= v * (1 - 1e-6) and smax(logd[1:]) == pytest.approx(v, rel=1e-12)
+
+
 def test_pruned_mu_grid_has_the_same_sup_as_tightening_every_point():
     # _mu_upper_grid tightens (BFGS) only the points whose cheap Osborne bound
     # exceeds the best tightened value. Reference: tighten every point of the

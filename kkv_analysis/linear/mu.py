@@ -16,11 +16,14 @@ margin -- and a lower bound at the worst frequency, to say how tight it is.
   (:func:`mu_lower`), started from the phases that align the top singular
   vectors of the optimally scaled matrix.
 
-These are written here rather than taken from a library because no
-maintained Python package offers mu bounds for more than AB13MD's reach
-(python-control calls AB13MD; slycot wraps only it); the D-scaling and the
-power-free lower bound are the textbook ones (Packard and Doyle, "The complex
-structured singular value", Automatica 29(1), 1993, sections 6 and 7).
+These are written here rather than taken from a library: python-control
+and slycot offer AB13MD only, and dkpy (D-K iteration on python-control)
+is pre-1.0 with no API guarantee. The D-scaling bound could also be solved
+as an LMI with cvxpy, one semidefinite program per frequency; BFGS in
+``log d`` (the bound is convex in ``log d``) is far cheaper on hundreds of
+frequencies, and the tests check that its value sits on the LMI's
+feasibility boundary. Both bounds are the textbook ones (Packard and Doyle,
+"The complex structured singular value", Automatica 29(1), 1993).
 """
 
 from __future__ import annotations
