@@ -22,7 +22,7 @@ from kkv_analysis.blocks.actuator import ActuatorParams
 from kkv_analysis.errors import ParameterError
 from kkv_analysis.linear import margins as mg
 from kkv_analysis.linear.operating_point import (
-    WORST_KEYS, MarginSettings, analyse_operating_point, worst_margins,
+    WORST_KEYS, MarginSettings, analyse_operating_point, without_frozen_states, worst_margins,
 )
 from kkv_analysis.scenario import Scenario
 
@@ -143,6 +143,26 @@ def test_undamped_observer_is_reported_unstable_not_as_numbers():
     assert p.input == {} and p.output == {} and p.input_output == {}
     rec = p.to_dict()
     assert rec["worst"]["disk_alpha_input_output"] is None
+
+
+def test_frozen_states_are_removed_not_counted_as_unstable():
+    # a constructed K with one state whose rows of A and B are zero: x' = 0, a constant
+    K = ct.ss(np.array([[-1.0, 2.0], [0.0, 0.0]]), np.array([[1.0], [0.0]]), np.array([[1.0, 3.0]]), 0.0,
+              states=["a", "frozen"])
+    red, frozen = without_frozen_states(K)
+    assert frozen == ["frozen"] and red.nstates == 1 and list(red.state_labels) == ["a"]
+    w = np.array([0.3, 3.0])
+    np.testing.assert_allclose(red.frequency_response(w).complex, K.frequency_response(w).complex, rtol=1e-12)
+    # the law without adaptation: the adaptive estimates (dG, Theta) do not move; they are constants
+    s = Scenario()
+    s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, eta_G=0.0, eta_Theta=0.0))
+    p = analyse_operating_point(s, reference_deg=(10.0, 10.0, 0.0), settings=MarginSettings(omega=W))
+    assert p.status == "stable" and p.pole_check["input"]["passed"]
+    n_dG, n_theta = 9, s.controller.rbf.n_nodes * 3
+    assert len(p.frozen_states) == n_dG + n_theta
+    assert all(n.startswith(("controller_dG", "controller_theta")) for n in p.frozen_states)
+    assert analyse_operating_point(Scenario(), reference_deg=(10.0, 10.0, 0.0),
+                                   settings=MarginSettings(omega=W)).frozen_states == []
 
 
 def test_no_operating_point_is_a_named_diagnosis():

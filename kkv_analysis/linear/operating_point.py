@@ -71,6 +71,7 @@ __all__ = [
     "INPUT_CHANNELS",
     "OUTPUT_CHANNELS",
     "mode_at",
+    "without_frozen_states",
 ]
 
 #: Channel labels at the plant input u (torque command on each body axis) and output y = [xi, omega].
@@ -161,6 +162,7 @@ class OperatingPoint:
     diagnosis: str = ""
     trim: dict = field(default_factory=dict)
     plant_trim: dict = field(default_factory=dict)
+    frozen_states: list = field(default_factory=list)
     max_real_pole: float | None = None
     poles: np.ndarray | None = None
     pole_check: dict = field(default_factory=dict)
@@ -187,6 +189,7 @@ class OperatingPoint:
             "diagnosis": self.diagnosis,
             "trim": self.trim,
             "plant_trim": self.plant_trim,
+            "frozen_states": list(self.frozen_states),
             "max_real_pole": self.max_real_pole,
             "n_poles": None if self.poles is None else int(self.poles.size),
             "pole_check": self.pole_check,
@@ -281,8 +284,10 @@ def analyse_operating_point(
     t1 = time.perf_counter()
     lin = linearize_closed_loop(s, trim, eps=settings.eps, loop=loop)
     P, K = plant_and_controller(s, trim, eps=settings.eps, loop=loop)
+    K, frozen = without_frozen_states(K)
+    keep = [i for i, n in enumerate(loop.state_names) if n not in set(frozen)]
     Li, Lo = input_loop(P, K), output_loop(P, K)
-    eig = np.linalg.eigvals(lin.A)
+    eig = np.linalg.eigvals(np.asarray(lin.A)[np.ix_(keep, keep)])
     pole_check = {
         "input": compare_poles(eig, closed_loop_poles_from_loop(Li)).summary(),
         "output": compare_poles(eig, closed_loop_poles_from_loop(Lo)).summary(),
@@ -292,7 +297,7 @@ def analyse_operating_point(
     stable_o, _ = mg.nominally_stable(Lo)
     point = OperatingPoint(
         reference_deg=ref, status="stable" if (stable_i and stable_o) else "unstable", trim=trim.summary(),
-        plant_trim=plant_trim,
+        plant_trim=plant_trim, frozen_states=list(frozen),
         max_real_pole=float(np.max(eig.real)), poles=eig, pole_check=pole_check, P=P, K=K, L_i=Li, L_o=Lo,
     )
     if not point.stable:
@@ -315,10 +320,40 @@ def analyse_operating_point(
         }
         timings["input_output"] = time.perf_counter() - t4
         w_worst = float(point.input_output[_sigma_key(0.0)]["frequency"])
-        point.worst_mode = mode_at(lin.A, list(loop.state_names), w_worst)
+        point.worst_mode = mode_at(np.asarray(lin.A)[np.ix_(keep, keep)], [loop.state_names[i] for i in keep], w_worst)
     point.timings_s = timings
     point.elapsed_s = time.perf_counter() - t0
     return point
+
+
+FROZEN_RTOL = 1e-13
+
+
+def without_frozen_states(K: ct.StateSpace) -> tuple[ct.StateSpace, list[str]]:
+    """``K`` without its *frozen* states, and their names.
+
+    A state whose row of ``A`` and of ``B`` is zero (to ``FROZEN_RTOL`` of the
+    largest entry) has ``x' = 0`` whatever happens: it is a constant, not a
+    dynamic state -- the adaptive estimates of the law without adaptation
+    (``eta_G = eta_Theta = 0``) are. Kept, each would put a pole at exactly 0
+    in the closed loop and make every such loop "not stable"; removed, the
+    realisation describes the same input-output map and the same motion (a
+    deviation of a constant from its trim value is zero for all time). The
+    study records the names it removed.
+    """
+    A, B = np.asarray(K.A), np.asarray(K.B)
+    if not K.nstates:
+        return K, []
+    scale = max(float(np.max(np.abs(A))) if A.size else 0.0, float(np.max(np.abs(B))) if B.size else 0.0, 1.0)
+    row = np.maximum(np.max(np.abs(A), axis=1), np.max(np.abs(B), axis=1) if B.size else 0.0)
+    frozen = row <= FROZEN_RTOL * scale
+    if not np.any(frozen):
+        return K, []
+    keep = ~frozen
+    names = list(K.state_labels)
+    red = ct.ss(A[np.ix_(keep, keep)], B[keep], np.asarray(K.C)[:, keep], K.D, name=K.name,
+                inputs=K.input_labels, outputs=K.output_labels, states=[n for n, k in zip(names, keep) if k])
+    return red, [n for n, f in zip(names, frozen) if f]
 
 
 def mode_at(A: np.ndarray, state_names: list[str], w: float, top: int = 4) -> dict:
@@ -328,7 +363,9 @@ def mode_at(A: np.ndarray, state_names: list[str], w: float, top: int = 4) -> di
     ``p_k = |v_k u_k|`` for the right eigenvector ``v`` and left eigenvector
     ``u`` of that eigenvalue, normalised to sum 1; summed per block (the
     state-name prefix before ``_``) and listed for the ``top`` states. It
-    names the part of the loop a worst-case frequency belongs to.
+    names the part of the loop a worst-case frequency belongs to. When no
+    pole lies within 30 % of ``j w`` (a broad peak, not one mode's), only a
+    ``note`` saying so is returned.
     """
     import scipy.linalg as sl
 
@@ -336,6 +373,10 @@ def mode_at(A: np.ndarray, state_names: list[str], w: float, top: int = 4) -> di
         return {}
     lam, left, right = sl.eig(A, left=True, right=True)
     i = int(np.argmin(np.abs(lam - 1j * w)))
+    if abs(lam[i] - 1j * w) > 0.3 * max(w, 1.0):
+        # no pole near j w: the worst frequency is not set by one lightly damped mode
+        return {"frequency": w, "note": f"no closed-loop pole within 30 % of j {w:.4g} rad/s (nearest "
+                f"{complex(lam[i]).real:.4g} {complex(lam[i]).imag:+.4g}j)"}
     part = np.abs(right[:, i] * left[:, i].conj())
     part = part / part.sum() if part.sum() > 0 else part
     blocks: dict[str, float] = {}

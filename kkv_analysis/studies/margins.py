@@ -45,6 +45,12 @@ Study file keys (``studies/margins.toml``):
   ``{parameter, values}`` as in a sweep) and ``quick_values`` (per axis): the
   grid of every (x, y) pair, drawn as maps of the reduced margins with the
   threshold contour;
+* ``[[alternatives]]``: ``name``, ``description``, ``overrides`` (a partial
+  scenario, e.g. ``{method = "dobc"}``): other controllers analysed at the
+  nominal attitude and compared with the base in the report;
+  ``[study].dobc_gain_rule`` (``"matched"``, default, or ``"explicit"``) sets
+  a DOBC's gains as in the method-comparison study
+  (:func:`kkv_analysis.studies.method_comparison.apply_gain_rule`);
 * ``[study].workers``: processes the operating points are spread over
   (default 2, this project's CI machine; 1 runs them in this process).
 
@@ -73,15 +79,18 @@ from ..linear.operating_point import (
 from ..linear.describing import stdo_equivalent
 from ..linear.trim import DISTURBANCE_MODES, trim_scenario
 from ..report import fmt, provenance
-from ..scenario import Scenario, deep_merge, scenario_from_mapping
+from ..scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
 from .common import check_keys, choice, positive
+from .method_comparison import GAIN_RULES, apply_gain_rule
 
 __all__ = ["MarginsConfig", "Sweep", "EnvelopeMap", "load", "run", "render", "write_tables", "summary_lines", "criteria_of",
            "envelope_intervals"]
 
-_TOP_KEYS = {"study", "base", "sweeps", "maps"}
+_TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
+_ALTERNATIVE_KEYS = {"name", "description", "overrides"}
 _STUDY_KEYS = {
     "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
+    "dobc_gain_rule",
 }
 _FREQ_KEYS = {"min", "max", "points", "quick_points"}
 _THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
@@ -175,6 +184,7 @@ class MarginsConfig:
     thresholds: dict[str, float]
     sweeps: tuple[Sweep, ...]
     maps: tuple[EnvelopeMap, ...]
+    alternatives: tuple[tuple[str, str, Scenario], ...]
     workers: int
     source: str
     raw: bytes = b""
@@ -354,17 +364,34 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     if not isinstance(entries, list):
         raise ConfigError(f"{source}: 'sweeps' must be an array of tables ([[sweeps]]); got {entries!r}")
     sweeps = tuple(_sweep(e, k, base_map, nominal, source) for k, e in enumerate(entries))
+    alt_entries = mapping.get("alternatives", [])
+    if not isinstance(alt_entries, list):
+        raise ConfigError(f"{source}: 'alternatives' must be an array of tables ([[alternatives]]); got {alt_entries!r}")
+    rule = choice(study.get("dobc_gain_rule", "matched"), "study.dobc_gain_rule", source, GAIN_RULES)
+    alternatives = []
+    for k, e in enumerate(alt_entries):
+        where = f"alternatives[{k}]"
+        check_keys(e, _ALTERNATIVE_KEYS, where, source)
+        if "name" not in e:
+            raise ConfigError(f"{source}: missing key '{where}.name'")
+        ov = e.get("overrides", {})
+        try:
+            alt = scenario_from_mapping(apply_overrides(base_map, ov), source=source, prefix=f"{where}.overrides")
+        except (ConfigError, ParameterError) as exc:
+            raise type(exc)(f"{where}: {exc}") from None
+        alt = apply_gain_rule(alt, rule, f"{where}.overrides", ov, source)
+        alternatives.append((str(e["name"]), str(e.get("description", "")), alt))
     map_entries = mapping.get("maps", [])
     if not isinstance(map_entries, list):
         raise ConfigError(f"{source}: 'maps' must be an array of tables ([[maps]]); got {map_entries!r}")
     maps = tuple(_map(e, k, base_map, nominal, source) for k, e in enumerate(map_entries))
-    names = [s.name for s in sweeps] + [m.name for m in maps]
+    names = [s.name for s in sweeps] + [m.name for m in maps] + [a[0] for a in alternatives]
     if len(set(names)) != len(names):
-        raise ConfigError(f"{source}: sweep and map names must be unique; got {names}")
+        raise ConfigError(f"{source}: sweep, map and alternative names must be unique; got {names}")
     return MarginsConfig(
         title=str(study.get("title", "Stability margins")), base=base, nominal_deg=nominal, disturbance=disturbance,
         trim_tol=trim_tol, sigmas=tuple(float(x) for x in sig), refine=refine, frequency=(lo, hi, n, nq),
-        thresholds=thresholds, sweeps=sweeps, maps=maps, source=source, raw=raw,
+        thresholds=thresholds, sweeps=sweeps, maps=maps, alternatives=tuple(alternatives), source=source, raw=raw,
         workers=_integer(study.get("workers", 2), "study.workers", source, 1, 256),
     )
 
@@ -516,7 +543,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
     """
     t0 = time.perf_counter()
     progress = _point_progress(progress, 1 + sum(len(sw.selected(quick)) for sw in config.sweeps)
-                               + sum(len(m.selected(quick)) for m in config.maps))
+                               + sum(len(m.selected(quick)) for m in config.maps) + len(config.alternatives))
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
     labels = ["nominal"]
@@ -530,6 +557,9 @@ def run(config: MarginsConfig, *, quick: bool = False,
             scenario, ref = emap.point(i, j)
             jobs.append((scenario, ref, settings))
             labels.append(f"{emap.name} ({emap.x_values[i]:g}, {emap.y_values[j]:g})")
+    for name, _, scenario in config.alternatives:
+        jobs.append((scenario, config.nominal_deg, settings))
+        labels.append(name)
     if progress is not None:
         progress(labels[0], 0, len(jobs), 0.0, 1.0)
     nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
@@ -566,6 +596,11 @@ def run(config: MarginsConfig, *, quick: bool = False,
             "x_values": sorted({emap.x_values[i] for i, _ in idx}), "y_values": sorted({emap.y_values[j] for _, j in idx}),
             "points": records, "inside": sum(r["in_envelope"] for r in records),
         })
+    alternatives_out = []
+    for (name, description, scenario), p in zip(config.alternatives, done[pos:]):
+        alternatives_out.append({"name": name, "description": description, "method": scenario.method,
+                                 "record": _record(p, config.thresholds)})
+    pos += len(config.alternatives)
     assert pos == len(done)
     point_times = [p.elapsed_s for p in done]
     return {
@@ -585,6 +620,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
         "nominal": _record(nominal, config.thresholds),
         "sweeps": sweeps_out,
         "maps": maps_out,
+        "alternatives": alternatives_out,
         "provenance": provenance(config.raw),
         "_nominal": nominal,
         "_omega": settings.omega,
@@ -602,6 +638,7 @@ def _table_rows(result: dict) -> list[dict]:
     for m in result.get("maps", []):
         items += [(m["name"], f"{m['x_parameter']} x {m['y_parameter']}", f"({r['x']:g}, {r['y']:g})", None, r)
                   for r in m["points"]]
+    items += [(a["name"], "alternative", a["method"], None, a["record"]) for a in result.get("alternatives", [])]
     for name, parameter, value, x, r in items:
         row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
                "pitch_deg": r["reference_deg"][0], "yaw_deg": r["reference_deg"][1], "roll_deg": r["reference_deg"][2],
@@ -649,6 +686,12 @@ def summary_lines(result: dict) -> list[str]:
                         "no point meets every threshold"))
     for m in result.get("maps", []):
         lines.append(f"  map {m['name']}: {len(m['points'])} points, {m['inside']} inside the envelope")
+    for a in result.get("alternatives", []):
+        r = a["record"]
+        lines.append(f"  alternative {a['name']}: {r['status']}"
+                     + (f", disk in+out {fmt(r['worst']['disk_alpha_input_output'], 3)}, "
+                        f"{len(r['criteria']) - len(r['failing'])}/{len(r['criteria'])} criteria met"
+                        if r["status"] == "stable" else ""))
     s = result["study"]
     lines.append(f"  {s['n_points']} operating points, {fmt(s['point_s_mean'], 3)} s each on average")
     return lines

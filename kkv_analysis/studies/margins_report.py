@@ -98,7 +98,9 @@ def _findings(result: dict) -> list[str]:
     else:
         out.append("The nominal point meets every threshold.")
     wm = nom.get("worst_mode") or {}
-    if wm:
+    if wm.get("note"):
+        out.append(f"The simultaneous input-output disk margin is set at {fmt(wm['frequency'], 4)} rad/s: {wm['note']}.")
+    elif wm:
         blocks = ", ".join(f"{b} {fmt(100 * v, 3)} %" for b, v in list(wm["blocks"].items())[:3])
         states = ", ".join(list(wm["states"])[:3])
         out.append(
@@ -118,6 +120,23 @@ def _findings(result: dict) -> list[str]:
             out.append(_slope_finding(sw))
         if sw["parameter"] == AMPLITUDE_PARAMETER:
             out.append(_amplitude_finding(sw))
+    for a in result.get("alternatives", []):
+        r = a["record"]
+        if r["status"] != "stable":
+            out.append(f"Alternative '{a['name']}' at the nominal point: {r['status']}: {r['diagnosis']}")
+            continue
+        wa = r["worst"]
+        out.append(
+            f"Alternative '{a['name']}' (method {a['method']}) at the nominal point: input gain margin "
+            f"{fmt(wa['gain_margin_db_input'], 3)} dB (base {fmt(w['gain_margin_db_input'], 3)}), phase margin "
+            f"{fmt(wa['phase_margin_deg_input'], 3)} deg (base {fmt(w['phase_margin_deg_input'], 3)}), multi-loop input "
+            f"disk margin {fmt(wa['disk_alpha_multi_input'], 3)} (base {fmt(w['disk_alpha_multi_input'], 3)}), input-output "
+            f"{fmt(wa['disk_alpha_input_output'], 3)} (base {fmt(w['disk_alpha_input_output'], 3)}); fails "
+            f"{len(r['failing'])} of {len(r['criteria'])} criteria"
+            + (f": {', '.join(LABELS[k] for k in r['failing'])}." if r["failing"] else ".")
+            + (f" {len(r['frozen_states'])} controller states do not move in this law (x' = 0: constants, e.g. "
+               f"{r['frozen_states'][0]}) and were removed from its linearisation." if r.get("frozen_states") else "")
+        )
     for m in result.get("maps", []):
         stable = [p for p in m["points"] if p["status"] == "stable"]
         text = (f"Map '{m['name']}' ({m['x_parameter']} x {m['y_parameter']}, {len(m['points'])} points): "
@@ -251,6 +270,8 @@ def render(result: dict, path: str | Path) -> Path:
         doc.figure(figure_svg(figs.envelope_map(m, th)),
                    f"Reduced margins over {m['x_parameter']} x {m['y_parameter']}; red line: the threshold; "
                    "o: inside the envelope; x: no margins (trim failed or unstable).")
+    if result.get("alternatives"):
+        _render_alternatives(doc, result)
     doc.heading("Envelope")
     doc.paragraph("A point is in the envelope when it trims, is nominally stable and meets every threshold: "
                   + ", ".join(f"{k} >= {fmt(v, 3)}" for k, v in sorted(th.items())) + ".")
@@ -368,3 +389,27 @@ def _render_sweeps(doc: Document, result: dict) -> None:
         for p in fallback[:3]:
             doc.paragraph(f"{sw['parameter']} = {fmt(p['value'], 4)}: trimmed by the fallback "
                           f"({p['trim']['method']}): " + "; ".join(p["trim"]["notes"]))
+
+
+def _render_alternatives(doc: Document, result: dict) -> None:
+    """The base controller and each alternative at the nominal attitude, side by side."""
+    doc.page_break()
+    doc.heading("Other controllers at the nominal point")
+    for a in result["alternatives"]:
+        if a["description"]:
+            doc.paragraph(f"{a['name']}: {a['description']}")
+    keys = ("gain_margin_db_input", "gain_margin_db_output", "phase_margin_deg_input", "phase_margin_deg_output",
+            "delay_margin_s_input", "disk_alpha_multi_input", "disk_alpha_multi_output", "disk_alpha_input_output")
+    rows = []
+    for name, rec in [("base (this study's controller)", result["nominal"])] + [
+            (a["name"], a["record"]) for a in result["alternatives"]]:
+        w = rec["worst"]
+        wm = rec.get("worst_mode") or {}
+        mode = (f"{fmt(wm['pole_real'], 3)} +- {fmt(wm['pole_imag'], 3)}j, {next(iter(wm['blocks']))}"
+                if wm.get("blocks") else (wm.get("note", "-") if wm else "-"))
+        rows.append([name, rec["status"]] + [_display(k, w[k]) for k in keys]
+                    + [f"{len(rec['criteria']) - len(rec['failing'])}/{len(rec['criteria'])}" if rec["criteria"] else "-",
+                       mode])
+    doc.table(["controller", "status"] + [LABELS[k] for k in keys] + ["criteria met", "mode at the worst frequency"],
+              rows, caption="Reduced margins of each controller at the nominal attitude")
+

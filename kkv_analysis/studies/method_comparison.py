@@ -100,7 +100,9 @@ def _entries(mapping: Mapping[str, Any], key: str, source: str) -> list[Mapping[
     return entries
 
 
-def _apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, Any], source: str) -> Scenario:
+def apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, Any], source: str) -> Scenario:
+    """The DOBC gains of a ``method = \"dobc\"`` scenario by ``rule`` (\"matched\": from the proposed law's, with the
+    NDO bandwidth L = k_omega + 3/4; \"explicit\": as given). A matched rule with explicit dobc/ndo overrides is an error."""
     if s.method != "dobc" or rule == "explicit":
         return s
     for section in ("dobc", "ndo"):
@@ -138,7 +140,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> Compariso
             merged["name"] = f"{sc['name']} / {me['name']}"
             where = f"scenarios[{i}]+methods[{j}].overrides"
             s = scenario_from_mapping(merged, source=source, prefix=where)
-            s = _apply_gain_rule(s, rule, f"methods[{j}].overrides", ov_m, source)
+            s = apply_gain_rule(s, rule, f"methods[{j}].overrides", ov_m, source)
             runs.append(Run(sc["name"], me["name"], s, {"scenario": ov_s, "method": ov_m}))
     return ComparisonConfig(
         title=str(study.get("title", "Method comparison")),
