@@ -52,6 +52,10 @@ parameter = "actuator.a"
 abscissa = "dg_du"
 values = [0.0, 2.0]
 
+[[alternatives]]
+name = "dobc"
+overrides = {{ method = "dobc" }}
+
 [[maps]]
 name = "k_d and roll"
 x = {{parameter = "observer.k_d", values = [0.1, 1.0]}}
@@ -91,6 +95,9 @@ def test_repository_study_file_loads():
     (lambda t: t.replace("workers = 1", "workers = 0"), ParameterError, "study.workers"),
     (lambda t: t.replace("points = 81", "points = 2"), ParameterError, "study.frequency.points"),
     (lambda t: t.replace('abscissa = "dg_du"', 'abscissa = "slope"'), ParameterError, "abscissa"),
+    (lambda t: t.replace('overrides = { method = "dobc" }', 'overrides = { method = "dobc", dobc = { k_3 = 3.0 } }'),
+     ConfigError, "dobc_gain_rule = 'matched'"),
+    (lambda t: t.replace('overrides = { method = "dobc" }', 'overrides = { method = "pid" }'), ParameterError, "pid"),
     (lambda t: t.replace('y = {parameter = "reference.roll_deg"', 'y = {parameter = "observer.k_d"'), ConfigError,
      "x and y must be different"),
     (lambda t: t.replace('y = {parameter = "reference.roll_deg", values = [0.0, 30.0]}', ''), ConfigError,
@@ -171,8 +178,13 @@ def test_quick_run_writes_pdf_json_and_csv(small_run):
         assert same["worst"][k] == pytest.approx(sweeps["observer k_d"]["points"][1]["worst"][k], rel=1e-12)
     rolled = next(p for p in m["points"] if p["y"] == 30.0)
     assert rolled["reference_deg"] == [10.0, 10.0, 30.0]
+    # the alternative: the DOBC at the nominal attitude, with the matched gains
+    alt = res["alternatives"][0]
+    assert alt["method"] == "dobc" and alt["record"]["status"] == "stable"
+    assert alt["record"]["reference_deg"] == [10.0, 10.0, 0.0]
+    assert alt["record"]["worst"]["disk_alpha_multi_input"] != res["nominal"]["worst"]["disk_alpha_multi_input"]
     rows = list(csv.DictReader((out / "small-points.csv").open()))
-    assert len(rows) == 1 + 3 + 2 + 2 + 4
+    assert len(rows) == 1 + 3 + 2 + 2 + 4 + 1
     assert rows[0]["sweep"] == "nominal" and float(rows[0]["trim_residual"]) < 1e-9
     assert all(math.isfinite(float(r["disk_alpha_input_output"])) for r in rows)
 
