@@ -442,17 +442,37 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     pdf = out / "monte_carlo.pdf"
     text = " ".join(" ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages).split())
     for needle in ("Monte Carlo robustness", "Sampled parameters", "plant.inertia_scale", "Worst samples",
-                   "most influential parameters", "margins", "not yet available", "Provenance", "config sha256"):
+                   "most influential parameters", "Stability margins", "Margin analyses by status",
+                   "Reduced margins over the stable samples", "Samples meeting each margin threshold",
+                   "Empirical CDFs of the balanced disk margins", "least disk margin (input and output)",
+                   "Provenance", "config sha256"):
         assert needle in text, needle
+    assert "not computed in this run" not in text
     data = json.loads((out / "monte_carlo.json").read_text())
     _m, cfg, _raw = load_study(STUDY)
     n = cfg.settings.quick_samples
     assert data["study"]["quick"] is True and data["study"]["samples"] == n
     assert sum(data["counts"].values()) == n and [r["index"] for r in data["samples"]] == list(range(n))
-    assert data["margins"]["available"] is False
     assert data["study"]["t_final"] == cfg.settings.quick_t_final
+    # margins: the samples whose index is a multiple of quick_every, without their wall time
+    every = cfg.settings.margins.quick_every
+    assert data["margins"]["enabled"] is True and data["margins"]["settings"]["every"] == every
+    with_margins = [r["index"] for r in data["samples"] if r["margins"] is not None]
+    assert with_margins == list(range(0, n, every)) and data["margins"]["analysed"] == len(with_margins)
+    assert all("elapsed_s" not in r["margins"] for r in data["samples"] if r["margins"])
+    assert "margin analysis:" in err and "margins: " in err
     rows = (out / "monte_carlo-samples.csv").read_text().splitlines()
     assert len(rows) == n + 1 and rows[0].startswith("index,outcome,")
+    import csv
+
+    table = list(csv.DictReader(rows))
+    for r, rec in zip(table, data["samples"]):
+        if rec["margins"] is None:
+            assert r["margin_status"] == "" and r["disk_alpha_input_output"] == ""
+        else:
+            assert r["margin_status"] == rec["margins"]["status"]
+            v = rec["margins"]["disk_alpha_input_output"]
+            assert r["disk_alpha_input_output"] == ("" if v is None else mc._cell(v))
     assert (out / "monte_carlo-quick.sqlite").is_file()
     # run again: everything comes from the store, and the outputs are the same bytes
     before = {p.name: p.read_bytes() for p in (out / "monte_carlo.json", out / "monte_carlo-samples.csv", pdf)}

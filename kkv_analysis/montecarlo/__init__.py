@@ -2,13 +2,15 @@
 
 * :mod:`.sampling` -- seeded per-parameter distributions, reproducible sample
   by sample whatever the number of workers;
-* :mod:`.task` -- one sample (build, simulate, score) and a chunk of them,
-  the function a dask task runs;
+* :mod:`.task` -- one sample (build, simulate, score, and its stability
+  margins when selected) and a chunk of them, the function a dask task runs;
+* :mod:`.margins` -- the ``[study.margins]`` table and one sample's margin
+  analysis (trim, linearise, measure);
 * :mod:`.store` -- the SQLite store written incrementally (resume, no
   duplicates);
 * :mod:`.runner` -- the dask.distributed client and the submit/collect loop;
-* :mod:`.analysis` -- outcome counts, metric distributions, worst samples and
-  Spearman sensitivity.
+* :mod:`.analysis` -- outcome counts, metric distributions, worst samples,
+  Spearman sensitivity, and the statistics of the per-sample margins.
 
 The study itself (TOML loading, run, report) is
 :mod:`kkv_analysis.studies.monte_carlo`.

@@ -16,6 +16,14 @@ a code of ``DIAGNOSES``     the run stopped with that diagnosis (e.g.
 ``error``                   a Python exception (type, message, traceback)
 ==========================  ============================================
 
+When the task has a :class:`~.margins.MarginPlan` and selects the sample
+(``index % every == 0``), the record's ``margins`` entry holds the stability
+margins of the sample's scenario at the plan's trim attitude
+(:func:`~.margins.sample_margins`), computed whenever the scenario is valid,
+whatever the simulation's outcome; a Python exception in that analysis is
+recorded as margin status ``"error"`` and leaves the simulation's part of the
+record as it was. Every other record has ``margins = None``.
+
 Metrics (:func:`kkv_analysis.metrics.tracking_metrics`) are computed over
 the simulated interval, so a run stopped early has metrics up to its stop.
 A run stops when the output reaches the band edge (Xi of (20) is undefined
@@ -38,6 +46,7 @@ from ..errors import ConfigError, ParameterError
 from ..metrics import tracking_metrics
 from ..scenario import Scenario
 from ..simulation import DIAGNOSES, simulate
+from .margins import MarginPlan, sample_margins
 from .sampling import (
     ParameterDistribution,
     flatten_values,
@@ -86,6 +95,9 @@ class SampleTask:
         ``simulate(..., engine=engine)``: ``"compiled"`` or ``"interconnect"``.
     transient_s : float
         Start of "after the transient" in the metrics [s].
+    margins : MarginPlan or None
+        Per-sample stability margins (which samples, at which trim); ``None``:
+        no margins.
     """
 
     base: Scenario
@@ -93,6 +105,7 @@ class SampleTask:
     seed: int
     engine: str
     transient_s: float
+    margins: MarginPlan | None = None
 
     def identity(self) -> dict[str, Any]:
         """The content that fixes every sample's record (hashed to identify a store)."""
@@ -102,6 +115,7 @@ class SampleTask:
             "seed": self.seed,
             "engine": self.engine,
             "transient_s": self.transient_s,
+            "margins": None if self.margins is None else self.margins.identity(),
         }
 
 
@@ -131,6 +145,7 @@ def _empty_record(index: int) -> dict[str, Any]:
     rec: dict[str, Any] = {"index": int(index), "outcome": "error", "message": "", "wall_s": 0.0}
     rec.update({k: None for k in METRIC_COLUMNS})
     rec["params"] = {}
+    rec["margins"] = None
     return rec
 
 
@@ -159,19 +174,21 @@ def _metrics(res, transient_s: float) -> dict[str, Any]:
 
 
 def run_sample(task: SampleTask, index: int) -> dict[str, Any]:
-    """Sample, build, simulate and score sample ``index``; never raises for a bad sample.
+    """Sample, build, simulate and score sample ``index`` (and its margins); never raises for a bad sample.
 
     Returns
     -------
     dict
         ``index``, ``outcome`` (see the module notes), ``message`` (the
         diagnosis or the error), the fields of :data:`METRIC_COLUMNS`,
-        ``params`` (``{element name: sampled value}``) and ``wall_s``.
+        ``params`` (``{element name: sampled value}``), ``margins`` (the
+        entry of :func:`~.margins.sample_margins`, or ``None``) and ``wall_s``.
     """
     import time
 
     t0 = time.perf_counter()
     rec = _empty_record(index)
+    scenario = None
     try:
         values = sample_values(task.distributions, task.seed, index)
         rec["params"] = flatten_values(values)
@@ -179,22 +196,28 @@ def run_sample(task: SampleTask, index: int) -> dict[str, Any]:
             scenario = scenario_for_sample(task.base.to_dict(), values, index)
         except (ParameterError, ConfigError) as exc:
             rec.update(outcome="invalid_scenario", message=str(exc))
-            return rec
-        loop = _loop_for(scenario) if task.engine == "interconnect" else None
-        try:
-            res = simulate(scenario, loop=loop, engine=task.engine)
-        except ParameterError as exc:  # e.g. no consistent u(0) for this sample
-            rec.update(outcome="invalid_scenario", message=f"sample {index}: {exc}")
-            return rec
-        rec.update(_metrics(res, task.transient_s))
-        rec["outcome"] = "completed" if res.diagnosis is None else res.diagnosis.code
-        rec["message"] = "" if res.diagnosis is None else str(res.diagnosis)
+        else:
+            _simulate_into(rec, task, scenario, index)
     except Exception as exc:  # noqa: BLE001 -- a failing sample is recorded, never fatal
         tb = "".join(traceback.format_exception(exc)[-6:])
         rec.update(outcome="error", message=f"{type(exc).__name__}: {exc}\n{tb}".strip())
-    finally:
-        rec["wall_s"] = time.perf_counter() - t0
+    if scenario is not None and task.margins is not None and task.margins.selects(index):
+        rec["margins"] = sample_margins(scenario, task.margins, loop_for=_loop_for)
+    rec["wall_s"] = time.perf_counter() - t0
     return rec
+
+
+def _simulate_into(rec: dict[str, Any], task: SampleTask, scenario: Scenario, index: int) -> None:
+    """Simulate the sample's scenario and put the outcome and metrics into ``rec``."""
+    loop = _loop_for(scenario) if task.engine == "interconnect" else None
+    try:
+        res = simulate(scenario, loop=loop, engine=task.engine)
+    except ParameterError as exc:  # e.g. no consistent u(0) for this sample
+        rec.update(outcome="invalid_scenario", message=f"sample {index}: {exc}")
+        return
+    rec.update(_metrics(res, task.transient_s))
+    rec["outcome"] = "completed" if res.diagnosis is None else res.diagnosis.code
+    rec["message"] = "" if res.diagnosis is None else str(res.diagnosis)
 
 
 def run_chunk(task: SampleTask, indices: list[int]) -> list[dict[str, Any]]:

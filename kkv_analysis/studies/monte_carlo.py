@@ -17,14 +17,24 @@ Study file keys (``studies/monte_carlo.toml``):
   "monte_carlo"``, ``seed``, ``samples``, ``engine``, ``workers``,
   ``chunk_size``, ...).
 * ``[base]``: the nominal scenario (:class:`kkv_analysis.scenario.Scenario`).
+* ``[study.margins]``: per-sample stability margins
+  (:class:`kkv_analysis.montecarlo.margins.MonteCarloMargins`): ``enabled``,
+  ``reference_deg`` (the trim attitude), ``disturbance``,
+  ``frequency_points``, ``every`` / ``quick_every`` (samples whose index is a
+  multiple get margins) and ``[study.margins.thresholds]``
+  (``gain_margin_db``, ``phase_margin_deg``, ``disk_alpha``, optional
+  ``delay_margin_s``; as in ``studies/margins.toml``).
+* ``[base]``: the nominal scenario (:class:`kkv_analysis.scenario.Scenario`).
 * ``[distributions]``: one entry per sampled parameter, by dotted path
   (:mod:`kkv_analysis.montecarlo.sampling` gives the keys).
 
 Outputs: the PDF and JSON (via the CLI), ``<study>-samples.csv`` (one row per
-sample) and the store ``<study>.sqlite`` (``<study>-quick.sqlite`` for
-``--quick``). The JSON and the CSV do not contain wall times, so the same
-configuration gives the same bytes whatever the number of workers and
-however often the study was interrupted.
+sample; with margins enabled, also the sample's margin status and reduced
+margins) and the store ``<study>.sqlite`` (``<study>-quick.sqlite`` for
+``--quick``). The JSON and the CSV do not contain wall times (neither the
+sample's nor its margin analysis's), so the same configuration gives the same
+bytes whatever the number of workers and however often the study was
+interrupted.
 """
 
 from __future__ import annotations
@@ -43,7 +53,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..linear.operating_point import WORST_KEYS
 from ..montecarlo import analysis
+from ..montecarlo.margins import FREQUENCY_RANGE, MonteCarloMargins
 from ..montecarlo.runner import dask_client, run_pending, scheduler_address
 from ..montecarlo.sampling import ParameterDistribution, parse_distributions
 from ..montecarlo.store import SampleStore, fingerprint
@@ -52,15 +64,18 @@ from ..parameters import Validated, describe, from_mapping, param
 from ..report import Document, atomic_write_text, figure_svg, fmt, provenance
 from ..scenario import Scenario, scenario_from_mapping
 from ..simulation import ENGINES
+from .common import flatten
+from .margins import LABELS as MARGIN_LABELS
 
 __all__ = ["MonteCarloConfig", "MonteCarloSettings", "load", "render", "run", "summary_lines", "write_tables"]
 
 _TOP_KEYS = {"study", "base", "distributions"}
 
 MARGINS_NOTE = (
-    "Per-sample stability margins (classical, disk and delay margins of the linearised loop) are not yet available: "
-    "the margin analysis has not landed in the toolkit, so this report gives no margin numbers. When it lands, each "
-    "sample's margins will be added to the sample records and to the statistics below."
+    "Stability margins were not computed in this run ([study.margins].enabled = false). To add them per sample, set "
+    "[study.margins] enabled = true (with 'every' to analyse one sample in so many); studies/margins.toml gives the "
+    "margins of the nominal loop at operating points and across sweeps of attitude, gains, actuator slope and "
+    "observer gain."
 )
 
 
@@ -83,6 +98,7 @@ class MonteCarloSettings(Validated):
     retries: int = param(2, domain="int", lo=0, doc="retries of a dask task that raised")
     worst_count: int = param(10, domain="int", lo=1, doc="worst samples listed in the report")
     top_parameters: int = param(4, domain="int", lo=1, doc="most influential parameters plotted against the metrics")
+    margins: MonteCarloMargins = param(MonteCarloMargins(), doc="per-sample stability margins ([study.margins])")
 
 
 @dataclass(frozen=True)
@@ -120,7 +136,8 @@ def sample_task(config: MonteCarloConfig, *, quick: bool = False) -> SampleTask:
     """The :class:`SampleTask` shared by every sample of the study (``quick``: short horizon)."""
     s = config.settings
     base = _quick_base(config.base, s.quick_t_final) if quick else config.base
-    return SampleTask(base=base, distributions=config.distributions, seed=s.seed, engine=s.engine, transient_s=s.transient_s)
+    return SampleTask(base=base, distributions=config.distributions, seed=s.seed, engine=s.engine, transient_s=s.transient_s,
+                      margins=s.margins.plan(quick=quick))
 
 
 def store_path(config: MonteCarloConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
@@ -174,9 +191,13 @@ def run(
     dict
         ``study``, ``provenance``, ``distributions``, ``counts``,
         ``failures``, ``metrics``, ``band_violation``, ``worst``,
-        ``sensitivity``, ``missing``, ``margins`` and ``samples`` (every
-        record, without wall time); ``_run`` holds what this call did
-        (resumed samples, new samples, rate, scheduler), not written to JSON.
+        ``sensitivity``, ``missing``, ``margins`` (``enabled = False`` and
+        a note, or the margin settings, the analyses by status, the
+        statistics of each reduced margin, the threshold fractions, the worst
+        samples and the parameter ranking) and ``samples`` (every record,
+        without wall times); ``_run`` holds what this call did (resumed
+        samples, new samples, rate, scheduler, mean margin-analysis time),
+        not written to JSON.
 
     Raises
     ------
@@ -220,6 +241,8 @@ def run(
         records = store.records(limit=n)
         walls = [r["wall_s"] for r in records]
         info["mean_wall_s"] = float(np.mean(walls)) if walls else None
+        margin_walls = [r["margins"]["elapsed_s"] for r in records if r.get("margins")]
+        info["mean_margin_s"] = float(np.mean(margin_walls)) if margin_walls else None
     result = summarise(config, records, n=n, quick=quick, fingerprint_hex=fp, store_name=path.name, lost=info["lost"])
     result["_run"] = info
     return result
@@ -248,7 +271,7 @@ def summarise(
     have = {r["index"] for r in records}
     reasons = {i: item["error"] for item in (lost or []) for i in item["indices"]}
     missing = [{"index": i, "reason": reasons.get(i, "not run (study interrupted)")} for i in range(n) if i not in have]
-    samples = [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+    samples = [_without_times(r) for r in records]
     metric_names = ["max_error_deg", "max_error_after_transient_deg", "iae_deg_s", "band_distance_deg",
                     "u_norm_peak", "u_norm_integral"]
     return {
@@ -268,10 +291,53 @@ def summarise(
         "worst": analysis.worst_samples(samples, s.worst_count),
         "sensitivity": analysis.sensitivity(records),
         "missing": missing,
-        "margins": {"available": False, "note": MARGINS_NOTE},
+        "margins": _margins_result(config, records, n=n, quick=quick),
         "base_scenario": task.base.to_dict(),
         "samples": samples,
     }
+
+
+def _without_times(record: dict) -> dict:
+    """A record without its wall times (the sample's and its margin analysis's): what the JSON and CSV hold."""
+    out = {k: v for k, v in record.items() if k != "wall_s"}
+    if out.get("margins") is not None:
+        out["margins"] = {k: v for k, v in out["margins"].items() if k != "elapsed_s"}
+    return out
+
+
+def _margins_result(config: MonteCarloConfig, records: list[dict], *, n: int, quick: bool) -> dict:
+    """The margin part of the result: settings, statuses, statistics, threshold fractions, worst, ranking."""
+    m = config.settings.margins
+    if not m.enabled:
+        return {"enabled": False, "note": MARGINS_NOTE}
+    plan = m.plan(quick=quick)
+    thresholds = m.thresholds.as_dict()
+    selected = [r for r in records if plan.selects(r["index"])]
+    analysed = analysis.margin_records(records, status=None)
+    worst = analysis.worst_margin_samples(records, config.settings.worst_count)
+    return {
+        "enabled": True,
+        "settings": {"reference_deg": list(plan.reference_deg), "disturbance": plan.disturbance,
+                     "frequency_points": plan.frequency_points, "frequency_range": list(FREQUENCY_RANGE),
+                     "every": plan.every, "sigmas": [0.0], "thresholds": thresholds},
+        "selected": len(selected),
+        "selected_expected": len(range(0, n, plan.every)),
+        "analysed": len(analysed),
+        "outcomes": analysis.outcome_counts(analysed),
+        "without_scenario": [r["index"] for r in selected if r.get("margins") is None],
+        "statuses": analysis.margin_status_counts(records),
+        "statistics": [analysis.margin_summary(records, k) for k in WORST_KEYS]
+        + [analysis.margin_summary(records, "uniform_gain_lower")],
+        "thresholds": analysis.margin_thresholds(records, thresholds),
+        "worst": [_worst_row(r) for r in worst],
+        "sensitivity": analysis.margin_sensitivity(records),
+    }
+
+
+def _worst_row(row: dict) -> dict:
+    """A :func:`~kkv_analysis.montecarlo.analysis.margin_records` row as a record-like entry (no wall time)."""
+    return {"index": row["index"], "outcome": row["outcome"], "params": row["params"],
+            "margins": {k: row[k] for k in ("status", *WORST_KEYS, "uniform_gain_lower")}}
 
 
 def summary_lines(result: dict) -> list[str]:
@@ -281,10 +347,24 @@ def summary_lines(result: dict) -> list[str]:
     bv = result["band_violation"]
     if bv["simulated"]:
         lines.append(f"  band violated in {bv['violations']} of {bv['simulated']} simulated samples")
+    mr = result["margins"]
+    if mr["enabled"]:
+        statuses = ", ".join(f"{s['status']} {s['count']}" for s in mr["statuses"]) or "none"
+        line = f"  margins: {mr['analysed']} samples analysed (every {mr['settings']['every']}): {statuses}"
+        stat = {s["key"]: s for s in mr["statistics"]}["disk_alpha_input_output"]
+        if stat["n"]:
+            line += (f"; disk margin in+out median {fmt(stat['median'], 3)} "
+                     f"[{fmt(stat['min'], 3)}, {fmt(stat['max'], 3)}]")
+        every = mr["thresholds"][-1]
+        if every["n"]:
+            line += f"; {every['meeting']} of {every['n']} meet every threshold"
+        lines.append(line)
     info = result.get("_run", {})
     if info:
         rate = f", {info['rate']:.2f} samples/s" if info.get("rate") else ""
         lines.append(f"  {info['resumed']} samples resumed from the store, {info['new']} new{rate}")
+        if info.get("mean_margin_s") is not None:
+            lines.append(f"  margin analysis: {fmt(info['mean_margin_s'], 3)} s per analysed sample on average")
     if result["missing"]:
         lines.append(f"  INCOMPLETE: {len(result['missing'])} samples missing; run the same command again to retry them")
     return lines
@@ -304,19 +384,38 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
+#: Margin columns of the samples CSV (with margins enabled): ``margin_status``, the reduced margins, the uniform gain.
+MARGIN_COLUMNS = ("margin_status", *WORST_KEYS, "uniform_gain_lower")
+
+
+def _margin_cells(r: dict) -> list[str]:
+    m = r.get("margins")
+    if m is None:
+        return [""] * (len(MARGIN_COLUMNS) + 1)
+    diag = m["diagnosis"].splitlines()[0] if m["diagnosis"] else ""
+    return [m["status"], *(_cell(m[k]) for k in MARGIN_COLUMNS[1:]), diag]
+
+
 def write_tables(result: dict, out_dir: str | Path, stem: str) -> list[Path]:
-    """``<stem>-samples.csv``: one row per sample (outcome, metrics, sampled values, message)."""
+    """``<stem>-samples.csv``: one row per sample (outcome, metrics, margins, sampled values, message).
+
+    With margins enabled, the columns of :data:`MARGIN_COLUMNS` and
+    ``margin_diagnosis`` follow the metrics (empty for a sample without
+    margins; an infinite margin is ``inf``).
+    """
     samples = result["samples"]
+    with_margins = result["margins"]["enabled"]
     names: list[str] = []
     for r in samples:
         names.extend(k for k in r["params"] if k not in names)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["index", "outcome", *METRIC_COLUMNS, *names, "message"])
+    margin_head = [*MARGIN_COLUMNS, "margin_diagnosis"] if with_margins else []
+    w.writerow(["index", "outcome", *METRIC_COLUMNS, *margin_head, *names, "message"])
     for r in samples:
         msg = r["message"].splitlines()[0] if r["message"] else ""
         w.writerow([r["index"], r["outcome"], *(_cell(r[k]) for k in METRIC_COLUMNS),
-                    *(_cell(r["params"].get(k)) for k in names), msg])
+                    *(_margin_cells(r) if with_margins else []), *(_cell(r["params"].get(k)) for k in names), msg])
     path = Path(out_dir) / f"{stem}-samples.csv"
     atomic_write_text(path, buf.getvalue())
     return [path]
@@ -436,6 +535,198 @@ def _scatter(result: dict, params: list[str]):
     return fig
 
 
+_MARGIN_LABELS = {**MARGIN_LABELS, "uniform_gain_lower": "uniform gain k lower (input)"}
+_DISK_KEYS = ("disk_alpha_lat_input", "disk_alpha_lat_output", "disk_alpha_multi_input", "disk_alpha_multi_output",
+              "disk_alpha_input_output")
+_CLASSICAL_PANELS = (
+    ("gain margin [dB]", ("gain_margin_db_input", "gain_margin_db_output"), "gain_margin_db", 1.0),
+    ("|phase margin| [deg]", ("phase_margin_deg_input", "phase_margin_deg_output"), "phase_margin_deg", 1.0),
+    ("delay margin [ms]", ("delay_margin_s_input", "delay_margin_s_output"), "delay_margin_s", 1e3),
+)
+
+
+def _margin_value(key: str, v: Any) -> Any:
+    """A stored margin for display: delay margins in ms; the string 'inf' kept."""
+    if v is None or isinstance(v, str):
+        return v
+    return 1e3 * v if key.startswith("delay") else v
+
+
+def _stable_margins(samples: list[dict], key: str) -> tuple[np.ndarray, int]:
+    """Finite values of a reduced margin over the stable samples, and how many were infinite."""
+    v = np.array([float(r[key]) for r in analysis.margin_records(samples)], dtype=float)
+    return v[np.isfinite(v)], int(np.sum(np.isinf(v)))
+
+
+def _ecdf_step(ax, v: np.ndarray, **kw) -> None:
+    from scipy import stats
+
+    if v.size:
+        cdf = stats.ecdf(v).cdf
+        ax.step(cdf.quantiles, cdf.probabilities, where="post", lw=1.2, **kw)
+
+
+def _log_if_positive(ax) -> None:
+    """Log x axis when everything drawn is > 0 (margins far below a threshold stay readable)."""
+    xs = [x for line in ax.get_lines() for x in np.atleast_1d(line.get_xdata()) if np.isfinite(x)]
+    if xs and min(xs) > 0:
+        ax.set_xscale("log")
+
+
+def _disk_ecdf_figure(samples: list[dict], thresholds: Mapping[str, float]):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 3.4))
+    for k, key in enumerate(_DISK_KEYS):
+        v, n_inf = _stable_margins(samples, key)
+        _ecdf_step(ax, v, color=f"C{k}", label=_MARGIN_LABELS[key] + (f" ({n_inf} inf)" if n_inf else ""))
+    if "disk_alpha" in thresholds:
+        ax.axvline(thresholds["disk_alpha"], color="k", ls="--", lw=1, label=f"threshold {thresholds['disk_alpha']:g}")
+    _log_if_positive(ax)
+    ax.set_xlabel("balanced disk margin alpha (sigma = 0)", fontsize=8)
+    ax.set_ylabel("fraction of stable samples", fontsize=8)
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _classical_ecdf_figure(samples: list[dict], thresholds: Mapping[str, float]):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(7.0, 2.8))
+    for ax, (xlabel, keys, th_name, scale) in zip(axes, _CLASSICAL_PANELS):
+        for k, key in enumerate(keys):
+            v, n_inf = _stable_margins(samples, key)
+            side = key.rsplit("_", 1)[1]
+            _ecdf_step(ax, scale * v, color=f"C{k}", label=side + (f" ({n_inf} inf)" if n_inf else ""))
+        if th_name in thresholds:
+            ax.axvline(scale * thresholds[th_name], color="k", ls="--", lw=1, label="threshold")
+        _log_if_positive(ax)
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    axes[0].set_ylabel("fraction of stable samples", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _render_margins(doc: Document, result: dict) -> None:
+    """The "Stability margins" section (or the note that they were not computed)."""
+    mr = result["margins"]
+    doc.heading("Stability margins")
+    if not mr["enabled"]:
+        doc.paragraph(mr["note"])
+        return
+    st = mr["settings"]
+    th = st["thresholds"]
+    doc.paragraph(
+        f"For every sample whose index is a multiple of {st['every']} ({mr['selected']} of the "
+        f"{mr['selected_expected']} selected samples stored), the "
+        "sample's own scenario (the drawn values of its simulation) is trimmed at the constant reference attitude "
+        f"{st['reference_deg']} deg with the time-varying terms frozen (disturbance '{st['disturbance']}'), linearised "
+        "and broken at the plant input and output, as in the margins study (studies/margins.toml): "
+        "analyse_operating_point with the balanced skew sigma = 0 and "
+        f"{st['frequency_points']} log-spaced frequencies from {fmt(st['frequency_range'][0], 2)} to "
+        f"{fmt(st['frequency_range'][1], 2)} rad/s (plus w = 0 and w = inf; worst frequencies refined). The reduced "
+        "margins are the margins study's: the least gain change (dB) and |phase| change (deg) of one loop with the "
+        "others closed, the least delay, the loop-at-a-time and multi-loop disk margins at each side, and the disk "
+        "margin for simultaneous input-and-output perturbations. Margins describe the linearised loop at this one "
+        "trim, not the simulated square-wave manoeuvre."
+    )
+    if mr["without_scenario"]:
+        doc.paragraph(f"{len(mr['without_scenario'])} selected samples have no margins because their drawn values "
+                      "make an invalid scenario: " + ", ".join(map(str, mr["without_scenario"][:12])) + ".")
+    if mr["analysed"]:
+        by_outcome = mr["outcomes"]
+        every = mr["thresholds"][-1]
+        doc.paragraph(
+            f"Of the {mr['analysed']} analysed samples, "
+            + ", ".join(f"{v} {'completed their simulation' if k == 'completed' else 'stopped with ' + k}"
+                        for k, v in by_outcome.items())
+            + f"; {every['meeting']} meet every margin threshold. A simulation that completes shows the loop "
+            "coped with this run's manoeuvre and disturbance; the margins say how far the linearised loop is from "
+            "instability at the trim, under gain, phase and delay changes the simulation did not apply."
+        )
+    if mr["statuses"]:
+        doc.table(["margin status", "samples", "fraction", "first samples", "example"],
+                  [[r["status"], r["count"], fmt(r["fraction"], 3), ", ".join(map(str, r["indices"])), r["example"]]
+                   for r in mr["statuses"]],
+                  caption=f"Margin analyses by status ({mr['analysed']} samples analysed)",
+                  align=["left", "right", "right", "left", "left"])
+    else:
+        doc.paragraph("No sample was analysed.")
+        return
+    rows = []
+    for m in mr["statistics"]:
+        key = m["key"]
+        cells = [_margin_value(key, m.get(q)) for q in ("min", "p05", "median", "p95", "max")] if m["n"] else [""] * 5
+        rows.append([_MARGIN_LABELS[key], m["n"], m["n_infinite"], *cells])
+    doc.table(["reduced margin", "n", "infinite", "min", "5 %", "median", "95 %", "max"], rows,
+              caption="Reduced margins over the stable samples (delay margins in ms; 'inf': no crossover)",
+              align=["left"] + ["right"] * 7)
+    doc.paragraph(
+        "A reduced margin meets its threshold when value >= threshold (" + ", ".join(
+            f"{k} >= {fmt(v, 3)}" for k, v in sorted(th.items())) + "). The fraction is over the samples whose "
+        "analysis finished (stable, unstable or trim failed); a sample without margins (unstable, or no trim) meets "
+        "none. The interval is the exact (Clopper-Pearson) binomial 95 % interval, as for the band-violation rate."
+    )
+    trows = []
+    for t in mr["thresholds"]:
+        label = "every threshold at once" if t["key"] == "all" else _MARGIN_LABELS[t["key"]]
+        limit = "" if t["threshold"] is None else fmt(_margin_value(t["key"], t["threshold"]), 3)
+        if t["n"]:
+            trows.append([label, limit, f"{t['meeting']} / {t['n']}", fmt(t["fraction"], 3),
+                          f"[{fmt(t['ci95'][0], 3)}, {fmt(t['ci95'][1], 3)}]"])
+        else:
+            trows.append([label, limit, "0 / 0", "", ""])
+    doc.table(["reduced margin", "threshold", "meeting", "fraction", "exact 95 % CI"], trows,
+              caption="Samples meeting each margin threshold", align=["left", "right", "right", "right", "left"])
+    samples = result["samples"]
+    if any(r["status"] == "stable" for r in mr["statuses"]):
+        doc.figure(figure_svg(_disk_ecdf_figure(samples, th)),
+                   "Empirical CDFs of the balanced disk margins over the stable samples (dashed: threshold; log axis "
+                   "when every value is positive).")
+        doc.figure(figure_svg(_classical_ecdf_figure(samples, th)),
+                   "Empirical CDFs of the loop-at-a-time gain, phase and delay margins (worst channel of each side) "
+                   "over the stable samples (dashed: threshold; infinite margins are counted in the legend, not drawn).")
+    if mr["worst"]:
+        keys = ("disk_alpha_input_output", "disk_alpha_multi_input", "disk_alpha_multi_output", "gain_margin_db_input",
+                "phase_margin_deg_input", "delay_margin_s_input")
+        doc.paragraph("The stable samples with the smallest disk margin for simultaneous input-and-output "
+                      "perturbations, with their drawn values.")
+        doc.table(["sample", "outcome", *(_MARGIN_LABELS[k] for k in keys)],
+                  [[r["index"], r["outcome"], *(_margin_value(k, r["margins"][k]) for k in keys)] for r in mr["worst"]],
+                  caption=f"The {len(mr['worst'])} stable samples with the least disk margin (input and output)",
+                  align=["right", "left"] + ["right"] * len(keys))
+        doc.bullets([f"sample {r['index']}: " + "; ".join(_grouped_params(r["params"])) for r in mr["worst"]])
+    sens = [r for r in mr["sensitivity"] if any(v is not None for v in r["rho"].values())]
+    if sens:
+        metrics = analysis.MARGIN_SENSITIVITY_METRICS
+        doc.paragraph(
+            "Spearman rank correlation (scipy.stats.spearmanr, as for the metrics) of each sampled element with the "
+            f"margins over the {sens[0]['n']} stable samples, ordered by |rho| with the disk margin for simultaneous "
+            "input-and-output perturbations (negative rho: the larger the parameter, the smaller the margin). The trim "
+            "freezes the time-varying terms and starts at rest at the reference (reference amplitude 0, disturbance "
+            "sine amplitude 0, c_xi = 0), so the initial state, the disturbance phases and chi_xi_gain do not enter "
+            "the linearised loop: their correlations show this table's noise level. Read the p-values."
+        )
+
+        def rho(row, m):
+            v, p = row["rho"][m], row["p"][m]
+            return "" if v is None else f"{fmt(v, 3)} (p {fmt(p, 2)})"
+
+        doc.table(["parameter", *(_MARGIN_LABELS[m] for m, _ in metrics)],
+                  [[r["parameter"], *(rho(r, m) for m, _ in metrics)] for r in sens[:15]],
+                  caption="Rank correlation rho (and p-value) of parameter and margin (stable samples)",
+                  align=["left"] + ["right"] * len(metrics))
+    else:
+        doc.paragraph("No rank correlation of the parameters with the margins: it needs at least 3 stable samples.")
+
+
 def _grouped_params(params: Mapping[str, float]) -> list[str]:
     groups: dict[str, list[float]] = {}
     for name, v in params.items():
@@ -476,9 +767,22 @@ def render(result: dict, path: str | Path) -> Path:
     for m in result["metrics"]:
         if m["metric"] in ("max_error_deg", "u_norm_peak") and m["n"]:
             pairs.append((_METRIC_LABELS[m["metric"]], f"median {fmt(m['median'])}, 95 % {fmt(m['p95'])}, max {fmt(m['max'])}"))
+    mr = result["margins"]
+    if mr["enabled"]:
+        stat = {m["key"]: m for m in mr["statistics"]}["disk_alpha_input_output"]
+        every = mr["thresholds"][-1]
+        pairs.append(("samples with margins (every " + str(mr["settings"]["every"]) + ")",
+                      ", ".join(f"{r['status']} {r['count']}" for r in mr["statuses"]) or "none"))
+        if stat["n"]:
+            pairs.append(("disk margin, input and output at once (stable samples)",
+                          f"median {fmt(stat['median'], 3)}, range [{fmt(stat['min'], 3)}, {fmt(stat['max'], 3)}]"))
+        if every["n"]:
+            pairs.append(("samples meeting every margin threshold",
+                          f"{every['meeting']} / {every['n']} = {fmt(every['fraction'], 3)}, exact 95 % CI "
+                          f"[{fmt(every['ci95'][0], 3)}, {fmt(every['ci95'][1], 3)}]"))
+    else:
+        pairs.append(("stability margins", "not computed in this run ([study.margins].enabled = false)"))
     doc.key_values(pairs, caption="Outcomes and headline numbers")
-    doc.heading("Stability margins", level=2)
-    doc.paragraph(result["margins"]["note"])
 
     doc.heading("Sampled parameters")
     doc.paragraph(
@@ -570,8 +874,10 @@ def render(result: dict, path: str | Path) -> Path:
     else:
         doc.paragraph("No sensitivity: no sample was simulated.")
 
+    _render_margins(doc, result)
+
     doc.heading("Configuration")
-    doc.table(["key", "value"], [[f"study.{k}", fmt(v)] for k, v in study["settings"].items()],
+    doc.table(["key", "value"], [[f"study.{k}", fmt(v)] for k, v in flatten(study["settings"])],
               caption="Study settings", align=["left", "left"])
     rows = [list(r) for r in describe(scenario_from_mapping(result["base_scenario"], source="result"))]
     doc.table(["key", "value", "unit", "meaning"], rows, caption="Base scenario (nominal values of every sample)",
