@@ -206,3 +206,25 @@ def test_repository_study_quick_smoke(tmp_path):
     assert len(res["sweeps"]) >= 7 and all(s["points"] for s in res["sweeps"])
     assert res["maps"] and all(m["points"] for m in res["maps"])
     assert (tmp_path / "margins.pdf").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_full_repository_study(tmp_path):
+    # the full study: every point of every sweep, map and alternative, three skews, 241 frequencies
+    assert main(["run", str(REPO / "studies" / "margins.toml"), "--output", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "margins.json").read_text())
+    _, cfg, _ = load_study(REPO / "studies" / "margins.toml")
+    assert res["settings"]["sigmas"] == [0.0, 1.0, -1.0] and res["settings"]["frequency"]["points"] == 241
+    assert [len(s["points"]) for s in res["sweeps"]] == [len(s.values) for s in cfg.sweeps]
+    assert [len(m["points"]) for m in res["maps"]] == [len(m.x_values) * len(m.y_values) for m in cfg.maps]
+    every = [res["nominal"]] + [p for s in res["sweeps"] for p in s["points"]] + [
+        p for m in res["maps"] for p in m["points"]] + [a["record"] for a in res["alternatives"]]
+    for rec in every:
+        assert rec["status"] in ("stable", "unstable", "trim_failed")
+        if rec["status"] == "stable":
+            assert rec["trim"]["residual_inf"] < 1e-9 and rec["pole_check"]["input"]["passed"]
+            assert set(rec["input"]["disk"]) == {"sigma=0", "sigma=1", "sigma=-1"}
+        else:
+            assert rec["diagnosis"] and all(v is None for v in rec["worst"].values())
+    rows = list(csv.DictReader((tmp_path / "margins-points.csv").open()))
+    assert len(rows) == len(every)

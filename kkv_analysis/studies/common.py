@@ -18,7 +18,7 @@ from ..parameters import check_value
 
 __all__ = [
     "check_keys", "positive", "choice", "verdict", "save_csv", "write_signals", "flatten", "slug", "shortened",
-    "simulate_runs", "tracking_signals",
+    "simulate_runs", "tracking_signals", "csv_cell",
 ]
 
 
@@ -152,3 +152,15 @@ def tracking_signals(res) -> dict[str, np.ndarray]:
         "y_up_deg": np.degrees(res.signal("y_up")),
         "y_low_deg": np.degrees(res.signal("y_low")),
     }
+
+
+def csv_cell(v: Any) -> str:
+    """One CSV cell of a study's table: empty for None, ``true``/``false``, floats to 10 significant digits
+    (``inf``/``nan`` as Python writes them); quoting is left to :mod:`csv`."""
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return str(v)

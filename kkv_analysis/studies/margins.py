@@ -80,7 +80,7 @@ from ..linear.describing import stdo_equivalent
 from ..linear.trim import DISTURBANCE_MODES, trim_scenario
 from ..report import fmt, provenance
 from ..scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
-from .common import check_keys, choice, positive
+from .common import check_keys, choice, csv_cell, positive
 from .method_comparison import GAIN_RULES, apply_gain_rule
 
 __all__ = ["MarginsConfig", "Sweep", "EnvelopeMap", "load", "run", "render", "write_tables", "summary_lines", "criteria_of",
@@ -123,6 +123,13 @@ LABELS = {
 }
 
 
+def _pick(n: int, quick: bool, quick_values: int) -> list[int]:
+    """All of ``n`` indices, or with ``quick`` ``quick_values`` of them: first, last and evenly in between."""
+    if not quick or n <= quick_values:
+        return list(range(n))
+    return sorted({int(round(k)) for k in np.linspace(0, n - 1, quick_values)})
+
+
 @dataclass(frozen=True)
 class Sweep:
     """One swept parameter: the scenario and trim attitude at each value."""
@@ -137,10 +144,7 @@ class Sweep:
 
     def selected(self, quick: bool) -> list[int]:
         """Indices of the values run (all; or ``quick_values`` of them with ``--quick``)."""
-        n = len(self.values)
-        if not quick or n <= self.quick_values:
-            return list(range(n))
-        return sorted({int(round(k)) for k in np.linspace(0, n - 1, self.quick_values)})
+        return _pick(len(self.values), quick, self.quick_values)
 
 
 @dataclass(frozen=True)
@@ -158,12 +162,8 @@ class EnvelopeMap:
 
     def selected(self, quick: bool) -> list[tuple[int, int]]:
         """(i, j) index pairs run: all, or ``quick_values`` per axis with ``--quick``."""
-        def pick(n: int) -> list[int]:
-            if not quick or n <= self.quick_values:
-                return list(range(n))
-            return sorted({int(round(k)) for k in np.linspace(0, n - 1, self.quick_values)})
-
-        return [(i, j) for j in pick(len(self.y_values)) for i in pick(len(self.x_values))]
+        return [(i, j) for j in _pick(len(self.y_values), quick, self.quick_values)
+                for i in _pick(len(self.x_values), quick, self.quick_values)]
 
     def point(self, i: int, j: int) -> tuple[Scenario, tuple[float, float, float]]:
         return self.points[j * len(self.x_values) + i]
@@ -651,24 +651,20 @@ def _table_rows(result: dict) -> list[dict]:
 
 def write_tables(result: dict, out_dir: Path, stem: str) -> list[Path]:
     """``<stem>-points.csv``: one row per operating point (status, trim residual, reduced margins, envelope)."""
+    import csv
+    import io
+
     from ..report import atomic_write_text
 
     rows = _table_rows(result)
     cols = list(rows[0])
-
-    def cell(v: Any) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, bool):
-            return "1" if v else "0"
-        if isinstance(v, float):
-            return f"{v:.9g}"
-        text = str(v)
-        return '"' + text.replace('"', '""') + '"' if ("," in text or '"' in text) else text
-
-    lines = [",".join(cols)] + [",".join(cell(r[c]) for c in cols) for r in rows]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([csv_cell(r[c]) for c in cols])
     path = Path(out_dir) / f"{stem}-points.csv"
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, buf.getvalue())
     return [path]
 
 

@@ -64,7 +64,7 @@ from ..parameters import Validated, describe, from_mapping, param
 from ..report import Document, atomic_write_text, figure_svg, fmt, provenance
 from ..scenario import Scenario, scenario_from_mapping
 from ..simulation import ENGINES
-from .common import flatten
+from .common import csv_cell, flatten
 from .margins import LABELS as MARGIN_LABELS
 
 __all__ = ["MonteCarloConfig", "MonteCarloSettings", "load", "render", "run", "summary_lines", "write_tables"]
@@ -374,14 +374,6 @@ def summary_lines(result: dict) -> list[str]:
 # tables
 
 
-def _cell(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return f"{v:.10g}"
-    return str(v)
 
 
 #: Margin columns of the samples CSV (with margins enabled): ``margin_status``, the reduced margins, the uniform gain.
@@ -393,7 +385,7 @@ def _margin_cells(r: dict) -> list[str]:
     if m is None:
         return [""] * (len(MARGIN_COLUMNS) + 1)
     diag = m["diagnosis"].splitlines()[0] if m["diagnosis"] else ""
-    return [m["status"], *(_cell(m[k]) for k in MARGIN_COLUMNS[1:]), diag]
+    return [m["status"], *(csv_cell(m[k]) for k in MARGIN_COLUMNS[1:]), diag]
 
 
 def write_tables(result: dict, out_dir: str | Path, stem: str) -> list[Path]:
@@ -414,8 +406,8 @@ def write_tables(result: dict, out_dir: str | Path, stem: str) -> list[Path]:
     w.writerow(["index", "outcome", *METRIC_COLUMNS, *margin_head, *names, "message"])
     for r in samples:
         msg = r["message"].splitlines()[0] if r["message"] else ""
-        w.writerow([r["index"], r["outcome"], *(_cell(r[k]) for k in METRIC_COLUMNS),
-                    *(_margin_cells(r) if with_margins else []), *(_cell(r["params"].get(k)) for k in names), msg])
+        w.writerow([r["index"], r["outcome"], *(csv_cell(r[k]) for k in METRIC_COLUMNS),
+                    *(_margin_cells(r) if with_margins else []), *(csv_cell(r["params"].get(k)) for k in names), msg])
     path = Path(out_dir) / f"{stem}-samples.csv"
     atomic_write_text(path, buf.getvalue())
     return [path]
