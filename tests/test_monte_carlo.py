@@ -26,6 +26,7 @@ from kkv_analysis.montecarlo.store import SampleStore, fingerprint
 from kkv_analysis.montecarlo.task import run_chunk, run_sample
 from kkv_analysis.studies import load_study
 from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.studies.common import csv_cell
 
 REPO = Path(__file__).resolve().parents[1]
 STUDY = REPO / "studies" / "monte_carlo.toml"
@@ -472,7 +473,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
         else:
             assert r["margin_status"] == rec["margins"]["status"]
             v = rec["margins"]["disk_alpha_input_output"]
-            assert r["disk_alpha_input_output"] == ("" if v is None else mc._cell(v))
+            assert r["disk_alpha_input_output"] == ("" if v is None else csv_cell(v))
     assert (out / "monte_carlo-quick.sqlite").is_file()
     # run again: everything comes from the store, and the outputs are the same bytes
     before = {p.name: p.read_bytes() for p in (out / "monte_carlo.json", out / "monte_carlo-samples.csv", pdf)}
