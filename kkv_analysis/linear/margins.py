@@ -90,6 +90,7 @@ from .mu import AB13MD_AVAILABLE
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
 from .mu import mu_upper_grid as _mu_upper_grid
+from .mu import osborne_log_scaling, scaled_sigma
 
 __all__ = [
     "ClassicalMargins",
@@ -875,7 +876,7 @@ def _worst_frequency(
             lambda t: -mu_of_w(10.0**t),
             bounds=(math.log10(lo), math.log10(hi)),
             method="bounded",
-            options={"xatol": 1e-8},
+            options={"xatol": 1e-6},
         )
         if -res.fun > best_mu:
             best_mu, best_w = float(-res.fun), float(10.0**res.x)
@@ -898,12 +899,24 @@ def _disk_from_M(
     Mg = M_of_w(grid)
     grid_vals, grid_logd = _mu_upper_grid(Mg)
 
+    finite_vals = grid_vals[np.isfinite(grid_vals)]
+    best = [float(finite_vals.max()) if finite_vals.size else -math.inf]  # largest bound evaluated so far
+
     def mu(x: float) -> float:
-        start = None
-        if grid_logd is not None:  # warm start: the scaling of the nearest grid point (in log w)
-            k = int(np.argmin(np.abs(np.log(np.maximum(grid, 1e-300)) - math.log(max(x, 1e-300)))))
-            start = grid_logd[k]
-        return _mu_upper(M_of_w(np.array([x]))[0], start)
+        Mx = M_of_w(np.array([x]))[0]
+        if grid_logd is None:  # AB13MD (at most three blocks) or SISO: cheap enough as it is
+            return _mu_upper(Mx)
+        # D scaling: as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as
+        # it is -- at the scaling of the nearest grid point or at the Osborne scaling -- and BFGS (warm-started
+        # from the nearest grid point's scaling) runs only where the cheap bound exceeds the best value so far
+        k = int(np.argmin(np.abs(np.log(np.maximum(grid, 1e-300)) - math.log(max(x, 1e-300)))))
+        cheap = float(min(scaled_sigma(Mx[None], grid_logd[k][None])[0],
+                          scaled_sigma(Mx[None], osborne_log_scaling(Mx[None]))[0], np.linalg.norm(Mx, 2)))
+        if cheap <= best[0]:
+            return cheap
+        val = _mu_upper(Mx, grid_logd[k])
+        best[0] = max(best[0], val)
+        return val
 
     mu_best, w_best, mu_grid, w_grid = _worst_frequency(mu, grid, grid_vals, refine)
     mu_inf = _mu_upper(M_inf)

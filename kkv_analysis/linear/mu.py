@@ -179,7 +179,7 @@ def mu_upper_grid(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     return vals, logd
 
 
-def mu_lower(M: np.ndarray, n_starts: int = 8, seed: int = 0, target: float = math.inf) -> float:
+def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = math.inf) -> float:
     """Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q`` (tight for
     complex scalar blocks at the global maximum; local search here).
 
@@ -208,6 +208,7 @@ def mu_lower(M: np.ndarray, n_starts: int = 8, seed: int = 0, target: float = ma
         if best >= target * (1.0 - 1e-9):
             break
         x0 = aligned if k == 0 else rng.uniform(-math.pi, math.pi, n - 1)
-        res = optimize.minimize(negrho, x0, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-12})
+        res = optimize.minimize(negrho, x0, method="Nelder-Mead",
+                                options={"xatol": 1e-7, "fatol": 1e-12, "maxiter": 100 * (n - 1)})
         best = max(best, -float(res.fun))
     return best
