@@ -174,7 +174,7 @@ def _bottom_line(result: dict) -> str:
                 for p in m["points"]]
     inside = sum(p["in_envelope"] for _, _, p in pts)
     stable = [(n, v, p) for n, v, p in pts if p["status"] == "stable"]
-    text = f"Bottom line: {inside} of {len(pts)} operating points meet every threshold."
+    text = f"Bottom line: {inside} of the {len(pts)} operating points of the base controller meet every threshold."
     if stable:
         n, v, p = max(stable, key=lambda t: float(t[2]["worst"]["disk_alpha_input_output"]))
         nom = result["nominal"]["worst"]["disk_alpha_input_output"]
@@ -183,6 +183,11 @@ def _bottom_line(result: dict) -> str:
                  + (f", is at {n} = {v if isinstance(v, str) else fmt(v, 4)}" if v is not None else
                     ", is at the nominal point")
                  + f"; there the point fails: {', '.join(LABELS[k] for k in p['failing']) or 'nothing'}.")
+    alts = [a for a in result.get("alternatives", []) if a["record"]["status"] == "stable"]
+    if alts:
+        text += " Other controllers at the nominal point: " + "; ".join(
+            f"{a['name']} meets {len(a['record']['criteria']) - len(a['record']['failing'])} of "
+            f"{len(a['record']['criteria'])} criteria" for a in alts) + "."
     return text
 
 
