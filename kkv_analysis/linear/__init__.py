@@ -1,14 +1,18 @@
-"""Trim, linearisation, loop breaking and margins of the closed loop (groundwork of the margins issue).
+"""Trim, linearisation, loop breaking and stability margins of the closed loop.
 
 * :mod:`.trim`: operating points of the closed loop (time-varying terms frozen by
   :func:`~.trim.trim_scenario`) and of the plant, with residual checks and a
-  simulate-and-refine fallback; linearisation.
+  simulate-and-refine fallback; linearisation, extrapolated in sqrt(step) so the
+  observer's |e|^(1/2) term gets its exact derivative.
 * :mod:`.loops`: the plant P and the controller side K linearised at a trim;
   L_i = -K P and L_o = -P K (negative-feedback convention), and the check that
   the closed-loop eigenvalues equal the poles rebuilt from each broken loop.
-* :mod:`.margins`: classical (gain, phase, delay over all crossovers) and disk
-  margins, loop-at-a-time and multi-loop, on LTI loop transfers, validated
-  against analytic loops and python-control's published examples.
-
-Not yet here: the margins study (sweeps, envelope, report).
+* :mod:`.margins`: classical (gain, phase, delay over all crossovers), uniform-gain
+  and disk margins, loop-at-a-time and multi-loop, on LTI loop transfers,
+  validated against analytic loops and python-control's published examples;
+  :mod:`.mu`: the bounds on mu the multi-loop disk margins need.
+* :mod:`.operating_point`: the whole margin set at one trim, as the margins
+  study and the Monte Carlo study use it.
+* :mod:`.describing`: describing functions of the super-twisting observer, for
+  margins at a finite observer error amplitude.
 """
