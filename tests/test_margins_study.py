@@ -228,3 +228,13 @@ def test_full_repository_study(tmp_path):
             assert rec["diagnosis"] and all(v is None for v in rec["worst"].values())
     rows = list(csv.DictReader((tmp_path / "margins-points.csv").open()))
     assert len(rows) == len(every)
+
+
+def test_report_renders_from_the_saved_json(small_run, tmp_path):
+    # the JSON alone (no LTI models: no nominal figures) still makes a report, and its statements do not
+    # depend on the key order a JSON round trip imposes (the mode's blocks are ranked by share)
+    res = json.loads((small_run / "small.json").read_text())
+    pdf = study.render(res, tmp_path / "again.pdf")
+    text = "".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
+    assert "participation factors lie in observer" in text
+    assert "(observer)" in text  # the alternatives table's mode column

@@ -101,8 +101,9 @@ def _findings(result: dict) -> list[str]:
     if wm.get("note"):
         out.append(f"The simultaneous input-output disk margin is set at {fmt(wm['frequency'], 4)} rad/s: {wm['note']}.")
     elif wm:
-        blocks = ", ".join(f"{b} {fmt(100 * v, 3)} %" for b, v in list(wm["blocks"].items())[:3])
-        states = ", ".join(list(wm["states"])[:3])
+        # largest shares first (a JSON round trip sorts the keys)
+        blocks = ", ".join(f"{b} {fmt(100 * v, 3)} %" for b, v in sorted(wm["blocks"].items(), key=lambda kv: -kv[1])[:3])
+        states = ", ".join(sorted(wm["states"], key=lambda k: -wm["states"][k])[:3])
         out.append(
             f"The simultaneous input-output disk margin is set at {fmt(wm['frequency'], 4)} rad/s, next to the "
             f"closed-loop pole pair {fmt(wm['pole_real'], 4)} +- {fmt(wm['pole_imag'], 4)}j (damping ratio "
@@ -397,24 +398,25 @@ def _render_sweeps(doc: Document, result: dict) -> None:
 
 
 def _render_alternatives(doc: Document, result: dict) -> None:
-    """The base controller and each alternative at the nominal attitude, side by side."""
+    """The base controller and each alternative at the nominal attitude, side by side (one column each)."""
     doc.page_break()
     doc.heading("Other controllers at the nominal point")
     for a in result["alternatives"]:
         if a["description"]:
             doc.paragraph(f"{a['name']}: {a['description']}")
-    keys = ("gain_margin_db_input", "gain_margin_db_output", "phase_margin_deg_input", "phase_margin_deg_output",
-            "delay_margin_s_input", "disk_alpha_multi_input", "disk_alpha_multi_output", "disk_alpha_input_output")
-    rows = []
-    for name, rec in [("base (this study's controller)", result["nominal"])] + [
-            (a["name"], a["record"]) for a in result["alternatives"]]:
-        w = rec["worst"]
-        wm = rec.get("worst_mode") or {}
-        mode = (f"{fmt(wm['pole_real'], 3)} +- {fmt(wm['pole_imag'], 3)}j, {next(iter(wm['blocks']))}"
-                if wm.get("blocks") else (wm.get("note", "-") if wm else "-"))
-        rows.append([name, rec["status"]] + [_display(k, w[k]) for k in keys]
-                    + [f"{len(rec['criteria']) - len(rec['failing'])}/{len(rec['criteria'])}" if rec["criteria"] else "-",
-                       mode])
-    doc.table(["controller", "status"] + [LABELS[k] for k in keys] + ["criteria met", "mode at the worst frequency"],
-              rows, caption="Reduced margins of each controller at the nominal attitude")
+    recs = [("base", result["nominal"])] + [(a["name"], a["record"]) for a in result["alternatives"]]
 
+    def mode(rec: dict) -> str:
+        wm = rec.get("worst_mode") or {}
+        if wm.get("blocks"):
+            return f"{fmt(wm['pole_real'], 3)} +- {fmt(wm['pole_imag'], 3)}j ({max(wm['blocks'], key=wm['blocks'].get)})"
+        return "no single mode" if wm else "-"
+
+    rows = [["status"] + [r["status"] for _, r in recs]]
+    rows += [[LABELS[k]] + [_display(k, r["worst"][k]) for _, r in recs] for k in WORST_KEYS]
+    rows.append(["criteria met"] + [f"{len(r['criteria']) - len(r['failing'])} of {len(r['criteria'])}"
+                                    if r["criteria"] else "-" for _, r in recs])
+    rows.append(["mode at the worst frequency"] + [mode(r) for _, r in recs])
+    rows.append(["frozen states removed"] + [len(r.get("frozen_states") or []) for _, r in recs])
+    doc.table(["reduced margin"] + [n for n, _ in recs], rows,
+              caption="Each controller at the nominal attitude (base: the study's [base] scenario)")
