@@ -49,28 +49,9 @@ class _Progress:
             self.stream.write(f"[{k + 1}/{n}] {name}: t = {t:.2f} / {t_final:g} s\n")
             self.stream.flush()
 
-    def samples(self, done: int, total: int, failed: int, rate: float) -> None:
-        """Progress of a sampled study: samples done of total, rate (samples/s), not completed."""
+    def _count(self, key: str, done: int, total: int, text: str) -> None:
+        """A count-based progress line: a bar rewritten on a terminal, else one line per decile."""
         frac = done / total if total else 1.0
-        text = f"samples {done}/{total}, {rate:.2f}/s, {failed} not completed"
-        if self.tty:
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r|{bar:<30}| {text}")
-            if done >= total:
-                self.stream.write("\n")
-            self.stream.flush()
-            return
-        decile = int(10 * frac)
-        if self.last.get("samples", -1) < decile:
-            self.last["samples"] = decile
-            self.stream.write(f"[{100 * frac:3.0f} %] {text}\n")
-            self.stream.flush()
-
-
-    def points(self, label: str, done: int, total: int, rate: float) -> None:
-        """Progress of a study of independent points (the margins study): points done of total, the last one."""
-        frac = done / total if total else 1.0
-        text = f"points {done}/{total}, {rate:.2f}/s, last: {label}"
         if self.tty:
             bar = "#" * int(30 * frac)
             self.stream.write(f"\r|{bar:<30}| {text[:70]:<70}")
@@ -79,10 +60,18 @@ class _Progress:
             self.stream.flush()
             return
         decile = int(10 * frac)
-        if self.last.get("points", -1) < decile:
-            self.last["points"] = decile
+        if self.last.get(key, -1) < decile:
+            self.last[key] = decile
             self.stream.write(f"[{100 * frac:3.0f} %] {text}\n")
             self.stream.flush()
+
+    def samples(self, done: int, total: int, failed: int, rate: float) -> None:
+        """Progress of a sampled study: samples done of total, rate (samples/s), not completed."""
+        self._count("samples", done, total, f"samples {done}/{total}, {rate:.2f}/s, {failed} not completed")
+
+    def points(self, label: str, done: int, total: int, rate: float) -> None:
+        """Progress of a study of independent points (the margins study): points done of total, the last one."""
+        self._count("points", done, total, f"points {done}/{total}, {rate:.2f}/s, last: {label}")
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -101,3 +101,17 @@ def test_cli_help(capsys):
 
 def test_console_script_installed():
     assert shutil.which("kkv") is not None
+
+
+def test_count_progress_prints_once_per_decile_and_names_the_last_point():
+    import io
+
+    from kkv_analysis.cli import _Progress
+
+    buf = io.StringIO()
+    progress = _Progress(buf)  # a StringIO is no terminal: one line per decile
+    for k in range(1, 21):
+        progress.points(f"pitch = {k}", k, 20, 2.0)
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 11 and lines[-1] == "[100 %] points 20/20, 2.00/s, last: pitch = 20"
+    assert lines[0].startswith("[  5 %] points 1/20")
