@@ -443,6 +443,16 @@ def test_simultaneous_mimo_is_a_labelled_bound_and_destabilises():
     assert abs(np.linalg.det(np.eye(2) + Kj @ Fo @ Pj @ Fi)) < 1e-6
 
 
+def test_a_dc_zero_moved_by_round_off_is_not_a_phase_crossover():
+    # L = 2 s / ((s + 1)(s + 3)) has no phase crossover (its phase stays in (-90, 90) deg): GM = inf.
+    # Round-off that moves the zero to s = 1e-13 makes L(0) = -6.7e-14, real and negative, whose
+    # "critical gain" 1.5e13 is an artefact; both realisations must give the same (infinite) margin.
+    exact = mg.classical_margins(ss(2 * s / ((s + 1) * (s + 3))))
+    moved = mg.classical_margins(ss(2 * (s - 1e-13) / ((s + 1) * (s + 3))))
+    for c in (exact, moved):
+        assert c.gain_margin_upper == math.inf and c.phase_crossovers == ()
+
+
 def test_uniform_gain_margin_of_identical_channels_is_the_siso_margin():
     # diag(L25, L25) scaled by one k is two copies of k L25: the range is the SISO gain range.
     # L25 = 25/(s^3 + 10 s^2 + 10 s + 10): 1 + k L25 = 0 on the axis at w^2 = 10 (phase -180),

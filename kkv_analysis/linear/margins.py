@@ -119,6 +119,10 @@ __all__ = [
 STABILITY_RTOL = 1e-9
 
 _GRID_POINTS_PER_DECADE = 100
+
+#: A loop whose DC gain exceeds this (or is below its inverse) is treated as having an integrator (a zero)
+#: at s = 0: w = 0 is then not a phase crossover.
+DC_INTEGRATOR_GAIN = 1e10
 _SKEW_MAX_NOTE = "sigma is the skew of Seiler et al. (2020)"
 
 
@@ -610,7 +614,11 @@ def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
             kc.append(float(-1.0 / h.real))
     # w = 0 and w = inf, when L is finite, real and negative there
     h0 = _siso_resp(L, np.array([0.0]))[0]
-    if np.isfinite(h0) and abs(h0.imag) <= 1e-12 * max(1.0, abs(h0)) and h0.real < 0:
+    # |L(0)| beyond DC_INTEGRATOR_GAIN is integral action (a pole at, or within round-off of, s = 0), below its
+    # inverse a zero there: the "critical gain" -1/L(0) (below 1e-10, above 1e10) is then an artefact of where
+    # round-off put that pole or zero, not a margin, and w = 0 is not counted as a phase crossover
+    dc_ok = 1.0 / DC_INTEGRATOR_GAIN < abs(h0) < DC_INTEGRATOR_GAIN
+    if np.isfinite(h0) and dc_ok and abs(h0.imag) <= 1e-12 * max(1.0, abs(h0)) and h0.real < 0:
         wp.insert(0, 0.0)
         kc.insert(0, float(-1.0 / h0.real))
     dinf = float(np.asarray(L.D)[0, 0])
