@@ -672,7 +672,7 @@ def summary_lines(result: dict) -> list[str]:
     nom = result["nominal"]
     lines = [f"  nominal {nom['reference_deg']} deg: {nom['status']}"
              + ("" if nom["status"] != "stable" else
-                ", " + ", ".join(f"{LABELS[k]} {fmt(_display(k, nom['worst'][k]), 3)}" for k in
+                ", " + ", ".join(f"{LABELS[k]} {fmt(display_value(k, nom['worst'][k]), 3)}" for k in
                                  ("gain_margin_db_input", "phase_margin_deg_input", "disk_alpha_multi_input",
                                   "disk_alpha_input_output")))]
     for sw in result["sweeps"]:
@@ -693,7 +693,7 @@ def summary_lines(result: dict) -> list[str]:
     return lines
 
 
-def _display(key: str, v: float | None) -> float | None:
+def display_value(key: str, v: float | None) -> float | None:
     """Delay margins are shown in ms."""
     if v is None:
         return None

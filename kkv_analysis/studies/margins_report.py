@@ -16,7 +16,7 @@ import numpy as np
 from ..linear.operating_point import INPUT_CHANNELS, OUTPUT_CHANNELS, WORST_KEYS, OperatingPoint
 from ..report import Document, figure_svg, fmt
 from . import margins_figures as figs
-from .margins import AMPLITUDE_PARAMETER, LABELS, _display
+from .margins import AMPLITUDE_PARAMETER, LABELS, display_value
 
 __all__ = ["render"]
 
@@ -385,7 +385,7 @@ def _render_sweeps(doc: Document, result: dict) -> None:
         for p in sw["points"]:
             w = p["worst"]
             rows.append([fmt(p["value"], 4)] + ([fmt(p["x"], 4)] if slope else []) + [p["status"]]
-                        + [_display(k, w[k]) for k in keys] + ["yes" if p["in_envelope"] else "no"])
+                        + [display_value(k, w[k]) for k in keys] + ["yes" if p["in_envelope"] else "no"])
         doc.table([sw["name"]] + (["dg/du at trim"] if slope else []) + ["status"] + [LABELS[k] for k in keys]
                   + ["envelope"], rows, caption=f"Sweep {sw['name']}: reduced margins (the JSON holds every channel)")
         bad = [p for p in sw["points"] if p["status"] != "stable"]
@@ -413,7 +413,7 @@ def _render_alternatives(doc: Document, result: dict) -> None:
         return "no single mode" if wm else "-"
 
     rows = [["status"] + [r["status"] for _, r in recs]]
-    rows += [[LABELS[k]] + [_display(k, r["worst"][k]) for _, r in recs] for k in WORST_KEYS]
+    rows += [[LABELS[k]] + [display_value(k, r["worst"][k]) for _, r in recs] for k in WORST_KEYS]
     rows.append(["criteria met"] + [f"{len(r['criteria']) - len(r['failing'])} of {len(r['criteria'])}"
                                     if r["criteria"] else "-" for _, r in recs])
     rows.append(["mode at the worst frequency"] + [mode(r) for _, r in recs])
