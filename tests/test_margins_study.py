@@ -238,3 +238,27 @@ def test_report_renders_from_the_saved_json(small_run, tmp_path):
     text = "".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
     assert "participation factors lie in observer" in text
     assert "(observer)" in text  # the alternatives table's mode column
+
+
+def test_nominal_models_cross_check_from_the_mat_file(small_run):
+    # rebuild the loop from the exported matrices alone (scipy.io.loadmat), with the documented sign:
+    # the negative-feedback controller is C = -K, L_i = C P. Its closed-loop poles must be those of the
+    # linearised loop the study analysed, and its input disk margin the study's.
+    import control
+    import numpy as np
+    from scipy.io import loadmat
+
+    from kkv_analysis.linear import margins as mg
+
+    m = loadmat(small_run / "small-nominal-lti.mat")
+    P = control.ss(m["P_A"], m["P_B"], m["P_C"], m["P_D"])
+    K = control.ss(m["K_A"], m["K_B"], m["K_C"], m["K_D"])
+    assert P.ninputs == 3 and P.noutputs == 6 and K.ninputs == 6 and K.noutputs == 3
+    assert [str(np.ravel(x)[0]) for x in np.ravel(m["P_inputs"])] == ["u[0]", "u[1]", "u[2]"]  # cell array
+    Li = (-K) * P
+    res = json.loads((small_run / "small.json").read_text())
+    nom = res["nominal"]
+    assert np.all(mg.closed_loop_poles(Li).real < 0) and len(mg.closed_loop_poles(Li)) == nom["n_poles"]
+    w = np.logspace(-3, 3, 41)
+    assert mg.disk_margin(Li, loop="mimo", omega=w).alpha == pytest.approx(
+        nom["input"]["disk"]["sigma=0"]["multi_loop"]["alpha"], rel=1e-9)

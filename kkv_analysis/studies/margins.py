@@ -11,7 +11,9 @@ of S and T; and the disk margin for simultaneous input-and-output
 perturbations. The report shows the nominal point in full (Bode, Nyquist,
 sigma plots, tables), then each sweep (margins against the swept parameter,
 with the thresholds), and the envelope where every margin meets its
-threshold. The JSON holds one record per operating point.
+threshold. The JSON holds one record per operating point; ``<stem>-points.csv``
+one row each; ``<stem>-nominal-lti.mat`` the linearised P and K at the nominal
+trim (:func:`write_nominal_models`), for a cross-check in another tool.
 
 Study file keys (``studies/margins.toml``):
 
@@ -650,7 +652,8 @@ def _table_rows(result: dict) -> list[dict]:
 
 
 def write_tables(result: dict, out_dir: Path, stem: str) -> list[Path]:
-    """``<stem>-points.csv``: one row per operating point (status, trim residual, reduced margins, envelope)."""
+    """``<stem>-points.csv``: one row per operating point (status, trim residual, reduced margins, envelope);
+    and, when the nominal point is stable, ``<stem>-nominal-lti.mat`` (:func:`write_nominal_models`)."""
     import csv
     import io
 
@@ -665,7 +668,43 @@ def write_tables(result: dict, out_dir: Path, stem: str) -> list[Path]:
         w.writerow([csv_cell(r[c]) for c in cols])
     path = Path(out_dir) / f"{stem}-points.csv"
     atomic_write_text(path, buf.getvalue())
-    return [path]
+    paths = [path]
+    nominal = result.get("_nominal")
+    if nominal is not None and nominal.P is not None:
+        paths.append(write_nominal_models(nominal, Path(out_dir) / f"{stem}-nominal-lti.mat"))
+    return paths
+
+
+def write_nominal_models(point: OperatingPoint, path: Path) -> Path:
+    """The linearised plant and controller side at the nominal trim, as a MATLAB v5 ``.mat`` file.
+
+    For a cross-check in other tools (MATLAB ``diskmargin(P, C)``, Julia
+    RobustAndOptimalControl, python-control): ``P_A, P_B, P_C, P_D`` (u ->
+    [xi, omega]) and ``K_A, K_B, K_C, K_D`` ([xi, omega] -> u) with the
+    project's sign, **u = +K y** (so ``C = -K`` is the controller in the usual
+    negative-feedback convention and ``L_i = C P``), frozen states already
+    removed; the state, input and output names as cell arrays; the trim
+    attitude. Written with :func:`scipy.io.savemat` into memory, then
+    atomically (:func:`kkv_analysis.report.atomic_write_bytes`).
+    """
+    import io
+
+    from scipy.io import savemat
+
+    from ..report import atomic_write_bytes
+
+    P, K = point.P, point.K
+    data = {f"P_{m}": np.asarray(getattr(P, m), dtype=float) for m in "ABCD"}
+    data.update({f"K_{m}": np.asarray(getattr(K, m), dtype=float) for m in "ABCD"})
+    for name, sys in (("P", P), ("K", K)):
+        data[f"{name}_states"] = np.array(list(sys.state_labels), dtype=object)
+        data[f"{name}_inputs"] = np.array(list(sys.input_labels), dtype=object)
+        data[f"{name}_outputs"] = np.array(list(sys.output_labels), dtype=object)
+    data["reference_deg"] = np.asarray(point.reference_deg, dtype=float)
+    data["sign_convention"] = "u = +K y; negative-feedback controller C = -K; L_i = C P, L_o = P C"
+    buf = io.BytesIO()
+    savemat(buf, data, do_compression=True)
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def summary_lines(result: dict) -> list[str]:
