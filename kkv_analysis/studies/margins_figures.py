@@ -105,7 +105,7 @@ def nyquist(L_i, L_o, omega: np.ndarray, alpha: float | None) -> Figure:
         ax.plot(np.cos(t), np.sin(t), color="0.6", lw=0.6, ls="--")
         for i in range(L.ninputs):
             r = mg.loop_response(mg.loop_at_a_time(L, i), w_plot)
-            line, = ax.plot(r.real, r.imag, lw=0.9, label=f"{i}")
+            line, = ax.plot(r.real, r.imag, lw=0.9, label=str(L.input_labels[i]))
             ax.plot(r.real, -r.imag, lw=0.6, ls=":", color=line.get_color())
         ax.plot([-1.0], [0.0], "k+", ms=9)
         ax.set_xlim(-3.0, 1.5)
