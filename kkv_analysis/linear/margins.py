@@ -441,6 +441,17 @@ def _check_grid(omega: Any) -> np.ndarray:
     return w
 
 
+def _closed_loop_matrix(L: control.StateSpace, k: float = 1.0) -> np.ndarray | None:
+    """``A_cl`` of ``feedback(k L, I)``: with ``u = r - y``, ``(I + k D) u = r - k C x``, so
+    ``A_cl = A - k B (I + k D)^-1 C``; None when ``I + k D`` is singular (the loop is not well posed)."""
+    IpD = np.eye(L.ninputs) + k * np.asarray(L.D, dtype=float)
+    if np.linalg.cond(IpD) > 1e12:
+        return None
+    if not L.nstates:
+        return np.zeros((0, 0))
+    return L.A - k * L.B @ np.linalg.solve(IpD, L.C)
+
+
 def closed_loop_poles(L: Any) -> np.ndarray:
     """Poles of ``feedback(L, I)`` from the state-space realisation of ``L``.
 
@@ -453,14 +464,11 @@ def closed_loop_poles(L: Any) -> np.ndarray:
         If ``I + D`` is singular (the loop is not well posed).
     """
     L = _as_ss(L)
-    m = _check_square(L)
-    IpD = np.eye(m) + np.asarray(L.D, dtype=float)
-    if np.linalg.cond(IpD) > 1e12:
+    _check_square(L)
+    Acl = _closed_loop_matrix(L)
+    if Acl is None:
         raise ParameterError("L: I + D is singular, the feedback loop is not well posed")
-    if not L.nstates:
-        return np.zeros(0, dtype=complex)
-    Acl = L.A - L.B @ np.linalg.solve(IpD, L.C)
-    return np.linalg.eigvals(Acl)
+    return np.linalg.eigvals(Acl) if Acl.size else np.zeros(0, dtype=complex)
 
 
 def nominally_stable(L: Any) -> tuple[bool, np.ndarray]:
@@ -483,15 +491,13 @@ def nominally_stable(L: Any) -> tuple[bool, np.ndarray]:
         The closed-loop poles (empty for a static loop or an ill-posed one).
     """
     L = _as_ss(L)
-    m = _check_square(L)
-    try:
-        poles = closed_loop_poles(L)
-    except ParameterError:
+    _check_square(L)
+    Acl = _closed_loop_matrix(L)
+    if Acl is None:
         return False, np.zeros(0, dtype=complex)
-    if poles.size == 0:
-        return True, poles
-    IpD = np.eye(m) + np.asarray(L.D, dtype=float)
-    Acl = L.A - L.B @ np.linalg.solve(IpD, L.C)
+    if not Acl.size:
+        return True, np.zeros(0, dtype=complex)
+    poles = np.linalg.eigvals(Acl)
     tol = STABILITY_RTOL * max(1.0, float(np.linalg.norm(Acl, 2)))
     return bool(np.all(poles.real < -tol)), poles
 
@@ -737,14 +743,10 @@ def loop_at_a_time_margins(L: Any, *, omega: Any = None) -> list[ClassicalMargin
 
 def _max_real_scaled(L: control.StateSpace, k: float) -> float:
     """Largest real part of the poles of ``feedback(k L, I)`` (inf when ``I + k D`` is singular)."""
-    m = L.ninputs
-    IpD = np.eye(m) + k * np.asarray(L.D, dtype=float)
-    if np.linalg.cond(IpD) > 1e12:
+    Acl = _closed_loop_matrix(L, k)
+    if Acl is None:
         return math.inf
-    if not L.nstates:
-        return -math.inf
-    Acl = L.A - k * L.B @ np.linalg.solve(IpD, L.C)
-    return float(np.max(np.linalg.eigvals(Acl).real))
+    return float(np.max(np.linalg.eigvals(Acl).real)) if Acl.size else -math.inf
 
 
 def uniform_gain_margin(L: Any, *, k_max: float = 1e4, points_per_decade: int = 20) -> dict[str, float | str | None]:

@@ -72,6 +72,7 @@ __all__ = [
     "OUTPUT_CHANNELS",
     "mode_at",
     "without_frozen_states",
+    "sigma_key",
 ]
 
 #: Channel labels at the plant input u (torque command on each body axis) and output y = [xi, omega].
@@ -204,7 +205,8 @@ class OperatingPoint:
         return to_jsonable(out)
 
 
-def _sigma_key(sigma: float) -> str:
+def sigma_key(sigma: float) -> str:
+    """The key of a skew's disk margins in a record, e.g. ``"sigma=0"``."""
     return f"sigma={sigma:g}"
 
 
@@ -223,7 +225,7 @@ def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSet
         lat = [mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="siso", channel=i)
                for i in range(L.ninputs)]
         multi = mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="mimo")
-        disk[_sigma_key(sigma)] = {
+        disk[sigma_key(sigma)] = {
             "loop_at_a_time": [_disk_record(d) for d in lat],
             "multi_loop": _disk_record(multi),
         }
@@ -285,7 +287,8 @@ def analyse_operating_point(
     lin = linearize_closed_loop(s, trim, eps=settings.eps, loop=loop)
     P, K = plant_and_controller(s, trim, eps=settings.eps, loop=loop)
     K, frozen = without_frozen_states(K)
-    keep = [i for i, n in enumerate(loop.state_names) if n not in set(frozen)]
+    frozen_set = set(frozen)
+    keep = [i for i, n in enumerate(loop.state_names) if n not in frozen_set]
     Li, Lo = input_loop(P, K), output_loop(P, K)
     eig = np.linalg.eigvals(np.asarray(lin.A)[np.ix_(keep, keep)])
     pole_check = {
@@ -314,12 +317,12 @@ def analyse_operating_point(
         timings["output"] = time.perf_counter() - t3
         t4 = time.perf_counter()
         point.input_output = {
-            _sigma_key(sigma): _disk_record(
+            sigma_key(sigma): _disk_record(
                 mg.simultaneous_disk_margin(P, -K, sigma=sigma, omega=settings.omega, refine=settings.refine))
             for sigma in settings.sigmas
         }
         timings["input_output"] = time.perf_counter() - t4
-        w_worst = float(point.input_output[_sigma_key(0.0)]["frequency"])
+        w_worst = float(point.input_output[sigma_key(0.0)]["frequency"])
         point.worst_mode = mode_at(np.asarray(lin.A)[np.ix_(keep, keep)], [loop.state_names[i] for i in keep], w_worst)
     point.timings_s = timings
     point.elapsed_s = time.perf_counter() - t0
@@ -418,8 +421,8 @@ def worst_margins(point: OperatingPoint) -> dict[str, float | None]:
         out[f"gain_margin_db_{side}"] = gm
         out[f"phase_margin_deg_{side}"] = pm
         out[f"delay_margin_s_{side}"] = dm
-        balanced = rec["disk"][_sigma_key(0.0)]
+        balanced = rec["disk"][sigma_key(0.0)]
         out[f"disk_alpha_lat_{side}"] = min(float(d["alpha"]) for d in balanced["loop_at_a_time"])
         out[f"disk_alpha_multi_{side}"] = float(balanced["multi_loop"]["alpha"])
-    out["disk_alpha_input_output"] = float(point.input_output[_sigma_key(0.0)]["alpha"])
+    out["disk_alpha_input_output"] = float(point.input_output[sigma_key(0.0)]["alpha"])
     return {k: out[k] for k in WORST_KEYS}

@@ -86,7 +86,7 @@ from .common import check_keys, choice, csv_cell, positive
 from .method_comparison import GAIN_RULES, apply_gain_rule
 
 __all__ = ["MarginsConfig", "Sweep", "EnvelopeMap", "load", "run", "render", "write_tables", "summary_lines", "criteria_of",
-           "envelope_intervals"]
+           "envelope_intervals", "point_entries", "display_value"]
 
 _TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
 _ALTERNATIVE_KEYS = {"name", "description", "overrides"}
@@ -544,8 +544,6 @@ def run(config: MarginsConfig, *, quick: bool = False,
     ``points(label, done, total, rate)`` method (the CLI's) gets that instead.
     """
     t0 = time.perf_counter()
-    progress = _point_progress(progress, 1 + sum(len(sw.selected(quick)) for sw in config.sweeps)
-                               + sum(len(m.selected(quick)) for m in config.maps) + len(config.alternatives))
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
     labels = ["nominal"]
@@ -562,6 +560,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
     for name, _, scenario in config.alternatives:
         jobs.append((scenario, config.nominal_deg, settings))
         labels.append(name)
+    progress = _point_progress(progress, len(jobs))
     if progress is not None:
         progress(labels[0], 0, len(jobs), 0.0, 1.0)
     nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
@@ -632,16 +631,24 @@ def run(config: MarginsConfig, *, quick: bool = False,
 # --------------------------------------------------------------------------- tables and summary
 
 
-def _table_rows(result: dict) -> list[dict]:
-    rows = []
-    items = [("nominal", "", None, None, result["nominal"])]
+def point_entries(result: dict, *, alternatives: bool = True) -> list[tuple[str, str, Any, Any, dict]]:
+    """Every operating-point record of a result, as ``(group, parameter, value, x, record)``: the nominal
+    point, each sweep's points, each map's (value ``"(x, y)"``) and, with ``alternatives``, the other
+    controllers (parameter ``"alternative"``, value the method)."""
+    items: list[tuple[str, str, Any, Any, dict]] = [("nominal", "", None, None, result["nominal"])]
     for sw in result["sweeps"]:
         items += [(sw["name"], sw["parameter"], r["value"], r["x"], r) for r in sw["points"]]
     for m in result.get("maps", []):
         items += [(m["name"], f"{m['x_parameter']} x {m['y_parameter']}", f"({r['x']:g}, {r['y']:g})", None, r)
                   for r in m["points"]]
-    items += [(a["name"], "alternative", a["method"], None, a["record"]) for a in result.get("alternatives", [])]
-    for name, parameter, value, x, r in items:
+    if alternatives:
+        items += [(a["name"], "alternative", a["method"], None, a["record"]) for a in result.get("alternatives", [])]
+    return items
+
+
+def _table_rows(result: dict) -> list[dict]:
+    rows = []
+    for name, parameter, value, x, r in point_entries(result):
         row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
                "pitch_deg": r["reference_deg"][0], "yaw_deg": r["reference_deg"][1], "roll_deg": r["reference_deg"][2],
                "status": r["status"], "trim_residual": (r["trim"] or {}).get("residual_inf"),

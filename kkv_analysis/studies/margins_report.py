@@ -8,15 +8,16 @@ hand. The figures are in :mod:`.margins_figures`.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..linear.operating_point import INPUT_CHANNELS, OUTPUT_CHANNELS, WORST_KEYS, OperatingPoint
+from ..linear.operating_point import INPUT_CHANNELS, OUTPUT_CHANNELS, WORST_KEYS, OperatingPoint, sigma_key
 from ..report import Document, figure_svg, fmt
 from . import margins_figures as figs
-from .margins import AMPLITUDE_PARAMETER, LABELS, display_value
+from .margins import AMPLITUDE_PARAMETER, LABELS, display_value, point_entries
 
 __all__ = ["render"]
 
@@ -49,7 +50,7 @@ def _ms(v: Any) -> Any:
 def _disk_rows(rec: dict, sigmas: list[float]) -> list[list[Any]]:
     rows = []
     for sigma in sigmas:
-        d = rec["disk"][f"sigma={sigma:g}"]
+        d = rec["disk"][sigma_key(sigma)]
         for ch, m in zip(rec["channels"], d["loop_at_a_time"]):
             rows.append([f"{sigma:g}", ch, m["alpha"], m["gain_margin_min_db"], m["gain_margin_max_db"],
                          m["phase_margin_deg"], m["frequency"]])
@@ -168,11 +169,8 @@ def _findings(result: dict) -> list[str]:
 
 def _bottom_line(result: dict) -> str:
     """Envelope count over every point, and where the simultaneous disk margin is largest (measured)."""
-    pts = [("nominal", None, result["nominal"])] + [
-        (sw["name"], p["value"], p) for sw in result["sweeps"] for p in sw["points"]]
-    for m in result.get("maps", []):
-        pts += [(f"{m['name']} ({m['x_parameter']}, {m['y_parameter']})", f"({fmt(p['x'], 4)}, {fmt(p['y'], 4)})", p)
-                for p in m["points"]]
+    pts = [(name if not parameter else f"{name} ({parameter})", value, r)
+           for name, parameter, value, _, r in point_entries(result, alternatives=False)]
     inside = sum(p["in_envelope"] for _, _, p in pts)
     stable = [(n, v, p) for n, v, p in pts if p["status"] == "stable"]
     text = f"Bottom line: {inside} of the {len(pts)} operating points of the base controller meet every threshold."
@@ -231,6 +229,12 @@ def _slope_finding(sw: dict) -> str:
     )
 
 
+def _most_failing(points: list[dict], top: int = 3) -> str:
+    """The criteria failed by most points, with their counts, e.g. ``"GM input [dB] (12), ..."``."""
+    fails = Counter(k for p in points for k in p["failing"])
+    return ", ".join(f"{LABELS[k]} ({n})" for k, n in fails.most_common(top)) or "-"
+
+
 def render(result: dict, path: str | Path) -> Path:
     """Write the margins report (PDF) to ``path``."""
     study, settings, th = result["study"], result["settings"], result["thresholds"]
@@ -284,21 +288,11 @@ def render(result: dict, path: str | Path) -> Path:
     rows = []
     for sw in result["sweeps"]:
         pts = sw["points"]
-        fails: dict[str, int] = {}
-        for p in pts:
-            for k in p["failing"]:
-                fails[k] = fails.get(k, 0) + 1
-        binding = ", ".join(f"{LABELS[k]} ({n})" for k, n in sorted(fails.items(), key=lambda kv: -kv[1])[:3])
         env = "; ".join(f"[{fmt(a, 4)}, {fmt(b, 4)}]" for a, b in sw["envelope"]) or "none"
-        rows.append([sw["name"], len(pts), sum(p["in_envelope"] for p in pts), env, binding or "-"])
+        rows.append([sw["name"], len(pts), sum(p["in_envelope"] for p in pts), env, _most_failing(pts)])
     for m in result.get("maps", []):
-        fails = {}
-        for p in m["points"]:
-            for k in p["failing"]:
-                fails[k] = fails.get(k, 0) + 1
-        binding = ", ".join(f"{LABELS[k]} ({n})" for k, n in sorted(fails.items(), key=lambda kv: -kv[1])[:3])
         inside = [f"({fmt(p['x'], 4)}, {fmt(p['y'], 4)})" for p in m["points"] if p["in_envelope"]]
-        rows.append([m["name"], len(m["points"]), m["inside"], "; ".join(inside[:8]) or "none", binding or "-"])
+        rows.append([m["name"], len(m["points"]), m["inside"], "; ".join(inside[:8]) or "none", _most_failing(m["points"])])
     doc.table(["sweep", "points", "inside", "envelope", "most often failing (points)"], rows,
               caption="The envelope per sweep", align=["left", "right", "right", "left", "left"])
     doc.heading("Provenance")
@@ -350,7 +344,7 @@ def _render_nominal(doc: Document, result: dict, point: OperatingPoint, omega: n
     doc.table(dheads, _disk_rows(nom["output"], sigmas), caption="Disk margins at the plant output")
     rows = []
     for sigma in sigmas:
-        m = nom["input_output"][f"sigma={sigma:g}"]
+        m = nom["input_output"][sigma_key(sigma)]
         rows.append([f"{sigma:g}", m["alpha"], m["alpha_upper"], m["gain_margin_min_db"], m["gain_margin_max_db"],
                      m["phase_margin_deg"], m["frequency"]])
     doc.table(["sigma", "alpha (lower bound)", "alpha upper bound", "gain min [dB]", "gain max [dB]", "phase [deg]",
