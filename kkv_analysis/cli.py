@@ -92,7 +92,6 @@ def output_set(module, config, out_dir: Path, stem: str):
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .report import write_json
-    from .report.jsonio import to_jsonable
     from .studies import load_study
 
     study_path = Path(args.study)
@@ -107,18 +106,18 @@ def cmd_run(args: argparse.Namespace) -> int:
             extra["scheduler"] = check_scheduler_address(args.scheduler, "--scheduler")
         else:
             print(f"kkv: note: --scheduler is ignored by this study ({study_path.name} does not run on dask)", file=sys.stderr)
-    stem = study_path.stem
+    # --quick outputs are kept apart from the full study's: <study>-quick.pdf, .json, ...
+    stem = study_path.stem + ("-quick" if args.quick else "")
     outputs = output_set(module, config, out_dir, stem)
     outputs.prepare()  # before any work: the location is usable, a crashed earlier run is rolled forward
     t0 = time.perf_counter()
     print(f"kkv: running {study_path} ({'quick' if args.quick else 'full'}) -> {out_dir}/", file=sys.stderr)
     try:
         result = module.run(config, quick=args.quick, progress=_Progress(), **extra)
-        public = {k: v for k, v in result.items() if not k.startswith("_")}
-        to_jsonable(public)  # fail before writing anything if the result cannot be saved
+        public = public_json(result)  # fails before writing anything if the result cannot be saved
         module.render(result, outputs.path(f"{stem}.pdf"))
         write_json(outputs.path(f"{stem}.json"), public)
-        if hasattr(module, "write_signals") and "_signals" in result:
+        if hasattr(module, "write_signals") and has_signals(result):
             module.write_signals(result, outputs.path(f"{stem}-signals"))
         if hasattr(module, "write_tables"):
             module.write_tables(result, outputs.staging, stem)
@@ -132,9 +131,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         lines = [f"  {r['name']}: {r['outcome']}" for r in result.get("runs", [])]
     for line in lines:
         print(line, file=sys.stderr)
-    print(f"kkv: wrote {', '.join(p.name for p in written)} into {out_dir}/ in {time.perf_counter() - t0:.1f} s",
-          file=sys.stderr)
-    return 1 if result.get("missing") else 0
+    print(f"kkv: finished in {time.perf_counter() - t0:.1f} s; wrote into {out_dir}/:", file=sys.stderr)
+    for p in written:
+        print(f"  {p.name}", file=sys.stderr)
+    missing = getattr(result, "missing", None) if not isinstance(result, dict) else result.get("missing")
+    return 1 if missing else 0
+
+
+def public_json(result):
+    """The JSON form of a study result: a typed result's :func:`~kkv_analysis.report.typed.result_to_json`,
+    or (for a study still returning plain data) its keys not starting with ``_``."""
+    from .report.jsonio import to_jsonable
+    from .report.typed import StudyResult, result_to_json
+
+    if isinstance(result, StudyResult):
+        return result_to_json(result)
+    return to_jsonable({k: v for k, v in result.items() if not k.startswith("_")})
+
+
+def has_signals(result) -> bool:
+    """Whether a result carries sampled signals to write as CSV (``signals`` of a typed result, ``_signals``)."""
+    if isinstance(result, dict):
+        return "_signals" in result
+    return bool(getattr(result, "signals", None))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -158,7 +177,29 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: $DASK_SCHEDULER_ADDRESS, else a local cluster)",
     )
     p_run.set_defaults(func=cmd_run)
+    p_render = sub.add_parser(
+        "render",
+        help="render the PDF report again from a saved <study>.json",
+        description="Read a study result saved by 'kkv run' (<study>.json, with its <study>-signals/ folder "
+        "where the study keeps one) and write its PDF report again, without running anything.",
+    )
+    p_render.add_argument("result", help="path to a <study>.json written by 'kkv run'")
+    p_render.add_argument("--pdf", default=None, metavar="FILE",
+                          help="the PDF to write (default: beside the JSON, with the same stem)")
+    p_render.set_defaults(func=cmd_render)
     return parser
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .studies import load_result, study_module
+
+    path = Path(args.result)
+    result = load_result(path)
+    module = study_module(result.kind, path.name)
+    pdf = Path(args.pdf) if args.pdf is not None else path.with_suffix(".pdf")
+    module.render(result, pdf)
+    print(f"kkv: rendered {pdf}", file=sys.stderr)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,7 +80,7 @@ def test_trajectory_item_is_inconclusive_with_numbers():
 
 def test_audit_study_quick_end_to_end(tmp_path, repo):
     assert main(["run", str(repo / "studies" / "proof_audit.toml"), "--quick", "--output", str(tmp_path)]) == 0
-    result = json.loads((tmp_path / "proof_audit.json").read_text())
+    result = json.loads((tmp_path / "proof_audit-quick.json").read_text())
     ids = [it["id"] for it in result["items"]]
     for required in ("lemma1", "lemma2", "lemma3", "lemma4", "lemma5", "eq12", "assumption1", "assumption2",
                      "assumption3", "eq24-26", "eq30", "eq68", "theorem1", "eq67-trajectories"):
@@ -88,13 +88,13 @@ def test_audit_study_quick_end_to_end(tmp_path, repo):
     assert len(ids) == len(set(ids))
     for it in result["items"]:
         assert set(it) >= {"id", "claim", "method", "verdict", "evidence"} and it["verdict"] in VERDICTS
-    text = pypdf.PdfReader(tmp_path / "proof_audit.pdf").pages[0].extract_text()
+    text = pypdf.PdfReader(tmp_path / "proof_audit-quick.pdf").pages[0].extract_text()
     # page 1: the bottom line, then the verdict table with what fails first
     assert "Bottom line" in text and "Every audited item, what fails first" in text
     assert "Theorem 1" in text
     first_row = text.split("item verdict finding", 1)[1]
     assert first_row.split()[1] == "fails"  # the first item listed is a failing one
-    assert "wall_s" not in (tmp_path / "proof_audit.json").read_text()
+    assert "wall_s" not in (tmp_path / "proof_audit-quick.json").read_text()
 
 
 def test_bottom_line_and_verdict_order_from_constructed_items():

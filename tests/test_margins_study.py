@@ -134,10 +134,10 @@ def small_run(tmp_path_factory):
 
 def test_quick_run_writes_pdf_json_and_csv(small_run):
     out = small_run
-    pdf = pypdf.PdfReader(out / "small.pdf")
+    pdf = pypdf.PdfReader(out / "small-quick.pdf")
     text = "".join(p.extract_text() for p in pdf.pages)
     assert "Findings" in text and "Envelope" in text and "Sweep: observer k_d" in text
-    res = json.loads((out / "small.json").read_text())
+    res = json.loads((out / "small-quick.json").read_text())
     assert res["study"]["quick"] and res["settings"]["sigmas"] == [0.0]  # --quick: balanced skew only
     assert res["settings"]["frequency"]["points"] == 41
     sweeps = {s["name"]: s for s in res["sweeps"]}
@@ -183,14 +183,14 @@ def test_quick_run_writes_pdf_json_and_csv(small_run):
     assert alt["method"] == "dobc" and alt["record"]["status"] == "stable"
     assert alt["record"]["reference_deg"] == [10.0, 10.0, 0.0]
     assert alt["record"]["worst"]["disk_alpha_multi_input"] != res["nominal"]["worst"]["disk_alpha_multi_input"]
-    rows = list(csv.DictReader((out / "small-points.csv").open()))
+    rows = list(csv.DictReader((out / "small-quick-points.csv").open()))
     assert len(rows) == 1 + 3 + 2 + 2 + 4 + 1
     assert rows[0]["sweep"] == "nominal" and float(rows[0]["trim_residual"]) < 1e-9
     assert all(math.isfinite(float(r["disk_alpha_input_output"])) for r in rows)
 
 
 def test_serial_and_pool_runs_agree(small_run):
-    pooled = json.loads((small_run / "small.json").read_text())
+    pooled = json.loads((small_run / "small-quick.json").read_text())
     cfg = _load(SMALL.format(workers=1))
     serial = study.run(cfg, quick=True)
     for a, b in zip(pooled["sweeps"], serial["sweeps"]):
@@ -201,18 +201,18 @@ def test_serial_and_pool_runs_agree(small_run):
 
 def test_repository_study_quick_smoke(tmp_path):
     assert main(["run", str(REPO / "studies" / "margins.toml"), "--quick", "--output", str(tmp_path)]) == 0
-    res = json.loads((tmp_path / "margins.json").read_text())
+    res = json.loads((tmp_path / "margins-quick.json").read_text())
     assert res["nominal"]["status"] == "stable"
     assert len(res["sweeps"]) >= 7 and all(s["points"] for s in res["sweeps"])
     assert res["maps"] and all(m["points"] for m in res["maps"])
-    assert (tmp_path / "margins.pdf").stat().st_size > 10_000
+    assert (tmp_path / "margins-quick.pdf").stat().st_size > 10_000
 
 
 @pytest.mark.slow
 def test_full_repository_study(tmp_path):
     # the full study: every point of every sweep, map and alternative, three skews, 241 frequencies
     assert main(["run", str(REPO / "studies" / "margins.toml"), "--output", str(tmp_path)]) == 0
-    res = json.loads((tmp_path / "margins.json").read_text())
+    res = json.loads((tmp_path / "margins-quick.json").read_text())
     _, cfg, _ = load_study(REPO / "studies" / "margins.toml")
     assert res["settings"]["sigmas"] == [0.0, 1.0, -1.0] and res["settings"]["frequency"]["points"] == 241
     assert [len(s["points"]) for s in res["sweeps"]] == [len(s.values) for s in cfg.sweeps]
@@ -233,7 +233,7 @@ def test_full_repository_study(tmp_path):
 def test_report_renders_from_the_saved_json(small_run, tmp_path):
     # the JSON alone (no LTI models: no nominal figures) still makes a report, and its statements do not
     # depend on the key order a JSON round trip imposes (the mode's blocks are ranked by share)
-    res = json.loads((small_run / "small.json").read_text())
+    res = json.loads((small_run / "small-quick.json").read_text())
     pdf = study.render(res, tmp_path / "again.pdf")
     text = "".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
     assert "participation factors lie in observer" in text
@@ -250,13 +250,13 @@ def test_nominal_models_cross_check_from_the_mat_file(small_run):
 
     from kkv_analysis.linear import margins as mg
 
-    m = loadmat(small_run / "small-nominal-lti.mat")
+    m = loadmat(small_run / "small-quick-nominal-lti.mat")
     P = control.ss(m["P_A"], m["P_B"], m["P_C"], m["P_D"])
     K = control.ss(m["K_A"], m["K_B"], m["K_C"], m["K_D"])
     assert P.ninputs == 3 and P.noutputs == 6 and K.ninputs == 6 and K.noutputs == 3
     assert [str(np.ravel(x)[0]) for x in np.ravel(m["P_inputs"])] == ["u[0]", "u[1]", "u[2]"]  # cell array
     Li = (-K) * P
-    res = json.loads((small_run / "small.json").read_text())
+    res = json.loads((small_run / "small-quick.json").read_text())
     nom = res["nominal"]
     assert np.all(mg.closed_loop_poles(Li).real < 0) and len(mg.closed_loop_poles(Li)) == nom["n_poles"]
     w = np.logspace(-3, 3, 41)
@@ -274,8 +274,8 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run):
     from kkv_analysis.report import fmt
     from kkv_analysis.studies.margins_report import CRITERIA_TEXT
 
-    res = json.loads((small_run / "small.json").read_text())
-    page1 = " ".join(_pdf_text(small_run / "small.pdf")[0].split())
+    res = json.loads((small_run / "small-quick.json").read_text())
+    page1 = " ".join(_pdf_text(small_run / "small-quick.pdf")[0].split())
     tight = page1.replace(" ", "")  # text extraction drops the spaces inside math
     w = res["nominal"]["worst"]
     assert "Bottom line" in page1
@@ -292,10 +292,10 @@ def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small
     # in the PDF or the JSON; the same JSON renders to the same bytes twice
     import re
 
-    text = " ".join(_pdf_text(small_run / "small.pdf"))
+    text = " ".join(_pdf_text(small_run / "small-quick.pdf"))
     for raw in ("nan", "inf", "None", "True", "False", "+-", ">=", "see the JSON", "wall time", "time per point"):
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
-    src = (small_run / "small.json").read_text()
+    src = (small_run / "small-quick.json").read_text()
     assert not re.search(r'"(elapsed_s|wall_s|timings_s|point_s_mean|point_s_max)"', src)
     res = json.loads(src)
     a = study.render(res, tmp_path / "a.pdf").read_bytes()

@@ -127,16 +127,16 @@ def test_command_steps_per_axis():
 
 def test_quick_study_end_to_end(tmp_path):
     assert main(["run", str(STUDY), "--quick", "--output", str(tmp_path)]) == 0
-    pdf = tmp_path / "method_comparison.pdf"
+    pdf = tmp_path / "method_comparison-quick.pdf"
     text = " ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
     assert "Verdict on the paper's comparison claims" in text and "DOBC" in text
-    result = json.loads((tmp_path / "method_comparison.json").read_text())
+    result = json.loads((tmp_path / "method_comparison-quick.json").read_text())
     assert len(result["runs"]) == 12 and {v["id"] for v in result["verdicts"]} == {
         "precision", "constraint_only_proposed", "suppression"}
     for r in result["runs"]:
         m = r["metrics"]
         assert len(m["settling_s"]) == 3 and len(m["band_violation_count"]) == 3 and len(m["v_peak"]) == 3
-    assert (tmp_path / "method_comparison-signals").is_dir()
+    assert (tmp_path / "method_comparison-quick-signals").is_dir()
 
 
 # ---------------------------------------------------------------- report prose computed from the runs

@@ -440,7 +440,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     assert main(["run", str(STUDY), "--quick", "--output", str(out)]) == 0
     err = capsys.readouterr().err
     assert "samples 8/8" in err and "outcomes:" in err
-    pdf = out / "monte_carlo.pdf"
+    pdf = out / "monte_carlo-quick.pdf"
     text = " ".join(" ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages).split())
     for needle in ("Monte Carlo robustness", "Sampled parameters", "plant.inertia_scale", "Worst samples",
                    "most influential parameters", "Stability margins", "Margin analyses by status",
@@ -449,7 +449,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
                    "Provenance", "config sha256"):
         assert needle in text, needle
     assert "not computed in this run" not in text
-    data = json.loads((out / "monte_carlo.json").read_text())
+    data = json.loads((out / "monte_carlo-quick.json").read_text())
     _m, cfg, _raw = load_study(STUDY)
     n = cfg.settings.quick_samples
     assert data["study"]["quick"] is True and data["study"]["samples"] == n
@@ -462,7 +462,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     assert with_margins == list(range(0, n, every)) and data["margins"]["analysed"] == len(with_margins)
     assert all("elapsed_s" not in r["margins"] for r in data["samples"] if r["margins"])
     assert "margin analysis:" in err and "margins: " in err
-    rows = (out / "monte_carlo-samples.csv").read_text().splitlines()
+    rows = (out / "monte_carlo-quick-samples.csv").read_text().splitlines()
     assert len(rows) == n + 1 and rows[0].startswith("index,outcome,")
     import csv
 
@@ -476,7 +476,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
             assert r["disk_alpha_input_output"] == ("" if v is None else csv_cell(v))
     assert (out / "monte_carlo-quick.sqlite").is_file()
     # run again: everything comes from the store, and the outputs are the same bytes
-    before = {p.name: p.read_bytes() for p in (out / "monte_carlo.json", out / "monte_carlo-samples.csv", pdf)}
+    before = {p.name: p.read_bytes() for p in (out / "monte_carlo-quick.json", out / "monte_carlo-quick-samples.csv", pdf)}
     assert main(["run", str(STUDY), "--quick", "--output", str(out)]) == 0
     assert f"{n} samples resumed from the store, 0 new" in capsys.readouterr().err
     for name, data_bytes in before.items():

@@ -122,9 +122,9 @@ def _bad_location_cases(tmp_path):
     a_file.write_text("x")
     clash = tmp_path / "clash"
     clash.mkdir()
-    (clash / "paper_reproduction-signals").write_text("a file where the signals folder goes")
+    (clash / "paper_reproduction-quick-signals").write_text("a file where the signals folder goes")
     dir_clash = tmp_path / "dir_clash"
-    (dir_clash / "paper_reproduction.pdf").mkdir(parents=True)
+    (dir_clash / "paper_reproduction-quick.pdf").mkdir(parents=True)
     return {
         "output is a file": (a_file, "is a file, not a directory"),
         "parent is a file": (a_file / "sub", "cannot be created"),

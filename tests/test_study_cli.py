@@ -28,8 +28,8 @@ def quick_reports(tmp_path_factory):
 
 def test_cli_writes_pdf_json_and_signals(quick_reports):
     out = quick_reports[0]
-    assert (out / "paper_reproduction.pdf").stat().st_size > 10_000
-    data = json.loads((out / "paper_reproduction.json").read_text())
+    assert (out / "paper_reproduction-quick.pdf").stat().st_size > 10_000
+    data = json.loads((out / "paper_reproduction-quick.json").read_text())
     assert data["study"]["quick"] is True
     names = [r["name"] for r in data["runs"]]
     assert len(names) == 6 and names[0] == "C1 nominal"
@@ -42,14 +42,14 @@ def test_cli_writes_pdf_json_and_signals(quick_reports):
     v1 = next(r for r in data["runs"] if r["name"].startswith("V1"))
     assert v1["diagnosis"]["code"] == "actuator_not_invertible"
     assert {v["id"] for v in data["verdicts"]} >= {"constraint", "error_2deg", "disturbance", "tracking", "as_printed"}
-    csvs = sorted((out / "paper_reproduction-signals").glob("*.csv"))
+    csvs = sorted((out / "paper_reproduction-quick-signals").glob("*.csv"))
     assert len(csvs) == 6
     header = csvs[0].read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "xi_deg[0]", "xi_deg[1]", "xi_deg[2]"]
 
 
 def test_report_text_and_pages(quick_reports):
-    reader = pypdf.PdfReader(quick_reports[0] / "paper_reproduction.pdf")
+    reader = pypdf.PdfReader(quick_reports[0] / "paper_reproduction-quick.pdf")
     text = "\n".join(p.extract_text() for p in reader.pages)
     flat = " ".join(text.split())
     for needle in (
@@ -70,8 +70,8 @@ def test_report_text_and_pages(quick_reports):
 
 def test_report_is_byte_deterministic(quick_reports):
     a, b = quick_reports
-    assert (a / "paper_reproduction.pdf").read_bytes() == (b / "paper_reproduction.pdf").read_bytes()
-    assert (a / "paper_reproduction.json").read_bytes() == (b / "paper_reproduction.json").read_bytes()
+    assert (a / "paper_reproduction-quick.pdf").read_bytes() == (b / "paper_reproduction-quick.pdf").read_bytes()
+    assert (a / "paper_reproduction-quick.json").read_bytes() == (b / "paper_reproduction-quick.json").read_bytes()
 
 
 def test_cli_bad_input(tmp_path, capsys, repo):

@@ -33,7 +33,7 @@ from typing import Any
 from ..errors import ConfigError, SimulationTypeError
 from ..parameters import shown
 
-__all__ = ["STUDY_KINDS", "load_study", "read_toml", "study_module"]
+__all__ = ["STUDY_KINDS", "load_result", "load_study", "read_toml", "study_module"]
 
 STUDY_KINDS = {
     "paper_reproduction": "kkv_analysis.studies.paper_reproduction",
@@ -113,3 +113,38 @@ def load_study(path: str | Path) -> tuple[Any, Any, bytes]:
     # a study that refers to other files (the proof audit's trajectory study) reads them relative to this one
     extra = {"directory": path.parent} if "directory" in inspect.signature(module.load).parameters else {}
     return module, module.load(mapping, path.name, raw, **extra), raw
+
+
+def load_result(path: str | Path):
+    """The typed result of a study run, read back from the ``<study>.json`` that ``kkv run`` wrote.
+
+    The study module's ``RESULT_TYPE`` decodes it
+    (:func:`~kkv_analysis.report.typed.result_from_json`); a study that keeps
+    bulk data beside the JSON (the sampled signals of ``<study>-signals/``)
+    reads it back with its ``read_signals(result, json_path)``.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    ReportError
+        Not a study result, a study kind this version does not know, a
+        schema version it does not read, or a malformed field (the message
+        names the JSON path).
+    """
+    from ..errors import ReportError
+    from ..report.typed import read_result_json, result_from_json
+
+    path = Path(path)
+    data = read_result_json(path)
+    kind = data.get("kind")
+    if not isinstance(kind, str) or kind not in STUDY_KINDS:
+        raise ReportError(f"{path}: 'kind' must be one of {sorted(STUDY_KINDS)}; got {shown(kind)}")
+    module = study_module(kind, path.name)
+    result_type = getattr(module, "RESULT_TYPE", None)
+    if result_type is None:
+        raise ReportError(f"{path}: {kind} results cannot be loaded back yet (the study has no typed result)")
+    result = result_from_json(result_type, data, str(path.name))
+    if hasattr(module, "read_signals"):
+        result = module.read_signals(result, path)
+    return result
