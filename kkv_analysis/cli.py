@@ -25,7 +25,14 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import ClusterError, ConfigError, OutputError, ParameterError, ReportError, StoreIntegrityError
+from .errors import (
+    ClusterError,
+    ConfigError,
+    OutputError,
+    ParameterError,
+    ReportError,
+    StoreIntegrityError,
+)
 
 __all__ = ["main"]
 

@@ -11,8 +11,15 @@ import pytest
 
 from kkv_analysis.errors import ReportError
 from kkv_analysis.report.jsonio import dumps
-from kkv_analysis.report.typed import (Evidence, Finding, StudyResult, from_jsonable, no_json, result_from_json,
-                                       result_to_json)
+from kkv_analysis.report.typed import (
+    Evidence,
+    Finding,
+    StudyResult,
+    from_jsonable,
+    no_json,
+    result_from_json,
+    result_to_json,
+)
 
 
 @dataclass(frozen=True)

@@ -43,8 +43,15 @@ from kkv_analysis.errors import ReportError
 from kkv_analysis.report.jsonio import to_jsonable
 
 __all__ = [
-    "StudyResult", "Finding", "Evidence", "VERDICTS", "from_jsonable", "result_to_json", "result_from_json",
-    "read_result_json", "no_json",
+    "VERDICTS",
+    "Evidence",
+    "Finding",
+    "StudyResult",
+    "from_jsonable",
+    "no_json",
+    "read_result_json",
+    "result_from_json",
+    "result_to_json",
 ]
 
 #: The verdicts a finding can carry (the overview's vocabulary).

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Claim", "CLAIMS", "claim"]
+__all__ = ["CLAIMS", "Claim", "claim"]
 
 
 @dataclass(frozen=True)
