@@ -275,12 +275,12 @@ def test_paper_study_quick_same_results_with_either_engine(repo):
     for engine in ("interconnect", "compiled"):
         mapping["study"]["engine"] = engine
         result = pr.run(pr.load(mapping, "paper_reproduction.toml"), quick=True)
-        assert result["study"]["engine"] == engine
-        runs[engine] = result["runs"]
+        assert result.study.engine == engine
+        runs[engine] = result.runs
     for a, b in zip(runs["interconnect"], runs["compiled"]):
-        assert (a["name"], a["diagnosis"] and a["diagnosis"]["code"]) == (b["name"], b["diagnosis"] and b["diagnosis"]["code"])
+        assert (a.name, a.diagnosis and a.diagnosis.code) == (b.name, b.diagnosis and b.diagnosis.code)
         for key in ("max_error_deg", "iae_deg_s", "band_distance_deg"):
-            np.testing.assert_allclose(b["metrics"][key], a["metrics"][key], rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(getattr(b.metrics, key), getattr(a.metrics, key), rtol=1e-9, atol=1e-9)
 
 
 def test_warm_up_leaves_the_engine_cached(short_scenario):

@@ -1,40 +1,119 @@
-"""The bottom lines on page 1 of the paper-study report, computed from constructed results (no simulation)."""
+"""The paper-study report's page-1 bottom line and its findings, from constructed typed results (no simulation)."""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+import pypdf
+import pytest
+
+from kkv_analysis.report.typst_doc import Math
 from kkv_analysis.studies import paper_reproduction as pr
+from kkv_analysis.studies.paper_reproduction import Diagnosis
+from tests.paper_results import make_result, make_run
 
 
-def _run(name, group, success, t_final=30.0, band=(0.85, 1.2, 0.9), diag=None):
-    return {"name": name, "group": group, "success": success, "t_final": t_final,
-            "metrics": {"band_distance_deg": list(band)}, "outcome": "completed" if success else "stopped",
-            "diagnosis": diag}
+def _text(parts) -> str:
+    """The bottom line as plain text (math pieces kept as their source)."""
+    return "".join(str(p) for p in parts)
 
 
-def _result(quick=False, verdicts=None, runs=None):
-    runs = runs or [_run("C1", "condition", True), _run("C2", "condition", True, band=(0.5, 0.7, 0.9)),
-                    _run("V1", "variant", False, diag={"code": "band_left", "time": 5.0, "message": "m"})]
-    verdicts = verdicts or [
-        {"id": "constraint", "claim": "The output satisfies the output constraint (Sec. 4).", "verdict": "supported"},
-        {"id": "error_2deg", "claim": "Errors within 2 deg (Sec. 4).", "verdict": "supported only in: C1"},
-        {"id": "as_printed", "claim": "As printed.", "verdict": "not supported"},
-    ]
-    return {"runs": runs, "verdicts": verdicts, "study": {"quick": quick}}
+def _default():
+    return make_result(make_run("C1"), make_run("C2", band_distance=(0.5, 0.7, 0.9), max_err=(2.5, 0.1, 0.1)),
+                       make_run("V1", group="variant", success=False, diag=Diagnosis("band_left", 5.0, "m")))
 
 
 def test_paper_bottom_line_counts_claims_and_names_the_partial_ones():
-    text = pr.bottom_line(_result())
+    text = _text(pr.bottom_line(_default()))
     assert "Under our 2 working conditions (C1, C2), 2 of 2 runs complete over 30 s" in text
-    # the as-printed claim is reported with the variants, not counted with ours
-    assert "1 of the 2 claims of Sec. 4 we test are supported in every run" in text
-    assert "not in every run: Errors within 2 deg (supported only in: C1)" in text
-    assert "at least 0.5 deg inside the band edge" in text  # the least distance over every condition and axis
+    # the as-printed claim is reported with the variants, not counted with ours; C2 breaks the 2 deg claim
+    assert "3 of the 4 claims of Sec. 4 we test are supported in every run" in text
+    assert "not in every run: The tracking errors of the attitude angles are limited within 2° (supported only in: C1)" \
+        in text
+    assert "at least 0.5 degree" in text  # the least distance over every condition and axis, as math
+    assert "largest tracking error is 2.5 degree" in text
     assert "V1 stops with band_left at t = 5 s" in text
     assert "Quick smoke run" not in text
 
 
 def test_paper_bottom_line_says_a_quick_horizon_decides_nothing_beyond_itself():
-    runs = [_run("C1", "condition", True, t_final=2.0)]
-    text = pr.bottom_line(_result(quick=True, runs=runs))
+    res = make_result(make_run("C1", t_final=2.0), quick=True)
+    text = _text(pr.bottom_line(res))
     assert text.startswith("Quick smoke run: every run is cut to 2 s, so these verdicts speak for that horizon only")
     assert "The configuration as printed" not in text  # no variant ran
+
+
+def _findings(res):
+    return {f.claim_id: f for f in res.findings()}
+
+
+def test_findings_follow_the_verdicts_per_condition():
+    f = _findings(_default())
+    assert f["sim.band"].verdict == "supported" and f["design.mapping"].verdict == "supported"
+    assert f["sim.two_degrees"].verdict == "supported only in" and f["sim.two_degrees"].scope == "C1"
+    assert f["sim.tracking"].verdict == "supported"
+    assert [e.item for e in f["sim.band"].evidence] == ["C1", "C2"]  # conditions only, not the variant
+    assert f["proof.theorem1"].verdict == "not checkable"
+    none = _findings(make_result(make_run("C1", max_err=(2.0, 0.1, 0.1))))  # 2 deg exactly: not "within"
+    assert none["sim.two_degrees"].verdict == "not supported"
+
+
+@pytest.mark.parametrize("bad", ["omega", "u"])
+def test_bounded_signals_need_completed_runs_with_finite_peaks(bad):
+    ok = make_run("C1")
+    peaks = dict(zip(("omega", "dG", "theta", "u"), (1.0, 0.1, 0.2, 3.0)))
+    peaks[bad] = math.inf
+    blown = make_run("C2", peaks=tuple(peaks.values()))
+    f = _findings(make_result(ok, blown))["sim.bounded_signals"]
+    assert f.verdict == "supported only in" and f.scope == "C1"
+    assert _findings(make_result(ok))["sim.bounded_signals"].verdict == "supported"
+    stopped = make_run("C3", success=False)
+    assert _findings(make_result(stopped))["sim.bounded_signals"].verdict == "not supported"
+
+
+def test_a_quick_run_decides_no_claim():
+    f = _findings(make_result(make_run("C1", t_final=2.0), quick=True))
+    assert {x.verdict for x in f.values()} == {"not checkable"}
+
+
+def _with_signals(res):
+    """``res`` with small synthetic signals for every run (the figures need them)."""
+    import dataclasses
+
+    t = np.linspace(0.0, 2.0, 41)
+    ones = np.ones((41, 3))
+    sig = {"t": t, "xi_deg": 10 * ones + 0.1 * np.sin(t)[:, None], "xi_d_deg": 10 * ones, "y_up_deg": 12 * ones,
+           "y_low_deg": 8 * ones, "omega": 0.01 * ones, "u": ones, "u_norm": np.sqrt(3) * np.ones(41),
+           "dG_norm": 0.1 * t, "theta_norm": 0.2 * t, "d_hat": 0 * ones}
+    return dataclasses.replace(res, signals={r.name: sig for r in res.runs})
+
+
+def test_report_from_a_constructed_result_reads_as_a_document(tmp_path):
+    from kkv_analysis.scenario import Scenario
+
+    res = _default()
+    import dataclasses
+
+    scen = Scenario().to_dict()
+    res = dataclasses.replace(res, runs=tuple(dataclasses.replace(r, scenario=scen) for r in res.runs),
+                              provenance={"project_version": "0", "git_commit": "abc", "python": "3",
+                                          "config_sha256": "0" * 64, "packages": {"numpy": "2"}})
+    pdf = pr.render(_with_signals(res), tmp_path / "r.pdf")
+    pages = [p.extract_text() for p in pypdf.PdfReader(pdf).pages]
+    page1 = " ".join(pages[0].split())
+    assert page1.index("Bottom line") < page1.index("Verdict on the claims of Sec. 4") < page1.index("Contents")
+    assert "✗" in page1 and "✓" in page1  # C2 fails the 2 deg claim, C1 holds it
+    # before the configuration table (whose rows are the study file's own keys): no raw ids or literals
+    body = " ".join(" ".join(pages).split("Configuration")[0].split())
+    for raw in ("True", "False", "None", "nan", "+-", ">=", "see the JSON", "max_error_deg", "band_left (",
+                "||", "beta2", "xi_d +"):
+        assert raw not in body, raw
+    for heading in ("Results under the three working conditions", "Method", "Reconstructions and deviations",
+                    "Provenance"):
+        assert heading in " ".join(pages)
+
+
+def test_bottom_line_sets_numbers_as_math():
+    parts = pr.bottom_line(_default())
+    assert any(isinstance(p, Math) and "degree" in p for p in parts)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pypdf
 import pytest
@@ -72,6 +73,39 @@ def test_report_is_byte_deterministic(quick_reports):
     a, b = quick_reports
     assert (a / "paper_reproduction-quick.pdf").read_bytes() == (b / "paper_reproduction-quick.pdf").read_bytes()
     assert (a / "paper_reproduction-quick.json").read_bytes() == (b / "paper_reproduction-quick.json").read_bytes()
+
+
+def test_result_loads_back_typed_and_renders_to_the_same_bytes(quick_reports, tmp_path, capsys):
+    from kkv_analysis.report.jsonio import dumps
+    from kkv_analysis.report.typed import result_to_json
+    from kkv_analysis.studies import load_result
+    from kkv_analysis.studies.paper_reproduction import PaperResult
+
+    src = quick_reports[0] / "paper_reproduction-quick.json"
+    result = load_result(src)
+    assert isinstance(result, PaperResult) and result.study.quick is True
+    assert dumps(result_to_json(result)) == src.read_text()  # nothing lost or changed on the way back
+    assert set(result.signals) == {r.name for r in result.runs}
+    assert main(["render", str(src), "--pdf", str(tmp_path / "again.pdf")]) == 0
+    assert (tmp_path / "again.pdf").read_bytes() == (quick_reports[0] / "paper_reproduction-quick.pdf").read_bytes()
+    # the CLI's last lines list every file written by the run
+    out = tmp_path / "listing"
+    assert main(["run", str(Path(__file__).resolve().parents[1] / STUDY), "--quick", "--output", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    listed = [line.strip() for line in err[err.index(next(x for x in err if x.startswith("kkv: finished"))) + 1:]]
+    assert sorted(listed) == sorted(p.name for p in out.iterdir())
+
+
+def test_render_of_a_file_that_is_not_a_result_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "x.json"
+    bad.write_text('{"a": 1}')
+    assert main(["render", str(bad)]) == 1
+    assert "is not a kkv-analysis study result (no 'kind' key)" in capsys.readouterr().err
+    bad.write_text('{"kind": "paper_reproduction", "schema_version": 99}')
+    assert main(["render", str(bad)]) == 1
+    assert "schema version 1; got 99" in capsys.readouterr().err
+    assert main(["render", str(tmp_path / "none.json")]) == 2
+    assert "result file not found" in capsys.readouterr().err
 
 
 def test_cli_bad_input(tmp_path, capsys, repo):

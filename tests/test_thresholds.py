@@ -20,8 +20,8 @@ from kkv_analysis.errors import SimulationError
 from kkv_analysis.linear import trim as trim_mod
 from kkv_analysis.linear.trim import TrimError, closed_loop_residual, trim_closed_loop, trim_plant, trim_scenario
 from kkv_analysis.scenario import Scenario
-from kkv_analysis.studies.paper_reproduction import verdicts
 from tests import paper_model as ref
+from tests.paper_results import make_result, make_run
 
 JUST = 1e-6  # relative distance from each threshold
 
@@ -119,25 +119,12 @@ def test_plant_trim_tolerance(monkeypatch, factor, accepted):
 # ---------------------------------------------------------------- paper study verdicts
 
 
-def _run(name, *, max_err=(0.1, 0.1, 0.1), after=(0.01, 0.01, 0.01), band=(2.0, 2.0, 2.0), success=True,
-         band_left=False, group="condition"):
-    return {
-        "name": name, "group": group, "success": success,
-        "outcome": "completed 30 s" if success else "band_left at t = 5 s: x",
-        "metrics": {
-            "max_error_deg": list(max_err), "max_error_after_transient_deg": list(after),
-            "band_left": band_left, "band_distance_deg": [0.5, 0.6, 0.7],
-        },
-        "scenario": {"reference": {"band_deg": list(band)}},
-    }
-
-
 def _result(*runs, frac=0.05, transient=1.0):
-    return {"study": {"steady_error_fraction": frac, "transient_s": transient}, "runs": list(runs)}
+    return make_result(*runs, frac=frac, transient=transient)
 
 
 def _verdict(result, cid):
-    return {v["id"]: v for v in verdicts(result)}[cid]
+    return {v.id: v for v in result.verdicts}[cid]
 
 
 @pytest.mark.parametrize(
@@ -145,9 +132,9 @@ def _verdict(result, cid):
     [(2.0 * (1 - JUST), True), (2.0, False), (2.0 * (1 + JUST), False)],  # "limited within 2 deg": strict
 )
 def test_tracking_claim_2deg_just_inside_and_outside(err, holds):
-    v = _verdict(_result(_run("C1", max_err=(0.1, err, 0.1))), "error_2deg")
-    assert v["verdict"] == ("supported" if holds else "not supported")
-    assert v["evidence"][0]["holds"] is holds
+    v = _verdict(_result(make_run("C1", max_err=(0.1, err, 0.1))), "error_2deg")
+    assert v.verdict == ("supported" if holds else "not supported")
+    assert v.evidence[0].holds is holds
 
 
 @pytest.mark.parametrize("frac", [0.05, 0.2])
@@ -156,38 +143,39 @@ def test_steady_error_fraction_just_inside_and_outside(frac, side, holds):
     """Supported iff the error after the transient < frac x the smallest band half-width (here 1.5 deg)."""
     band = (2.0, 1.5, 3.0)
     after = frac * 1.5 * side
-    v = _verdict(_result(_run("C1", after=(0.0, 0.0, after), band=band), frac=frac), "disturbance")
-    assert v["evidence"][0]["holds"] is holds
-    assert v["verdict"] == ("supported" if holds else "not supported")
-    assert f"below {frac:g} of the band half-width" in v["claim"]
+    v = _verdict(_result(make_run("C1", after=(0.0, 0.0, after), band=band), frac=frac), "disturbance")
+    assert v.evidence[0].holds is holds
+    assert v.verdict == ("supported" if holds else "not supported")
+    # the threshold the verdict used is stated with the evidence: frac x the smallest half-width, 1.5 deg
+    assert f"(threshold {frac * 1.5:.3g}°)" in v.evidence[0].numbers
 
 
 def test_verdicts_mixed_conditions_name_the_supporting_runs():
     runs = [
-        _run("C1"),
-        _run("C2", max_err=(2.5, 0.1, 0.1), after=(0.5, 0.0, 0.0)),
-        _run("C3", success=False, band_left=True),
+        make_run("C1"),
+        make_run("C2", max_err=(2.5, 0.1, 0.1), after=(0.5, 0.0, 0.0)),
+        make_run("C3", success=False, band_left=True),
     ]
-    by = {v["id"]: v for v in verdicts(_result(*runs))}
-    assert by["error_2deg"]["verdict"] == "supported only in: C1"
-    assert by["disturbance"]["verdict"] == "supported only in: C1"
-    assert by["constraint"]["verdict"] == "supported only in: C1, C2"
-    assert by["tracking"]["verdict"] == "supported only in: C1, C2"
-    assert [e["holds"] for e in by["tracking"]["evidence"]] == [True, True, False]
+    by = {v.id: v for v in _result(*runs).verdicts}
+    assert by["error_2deg"].verdict == "supported only in: C1"
+    assert by["disturbance"].verdict == "supported only in: C1"
+    assert by["constraint"].verdict == "supported only in: C1, C2"
+    assert by["tracking"].verdict == "supported only in: C1, C2"
+    assert [e.holds for e in by["tracking"].evidence] == [True, True, False]
     assert "as_printed" not in by  # no variants run
 
 
 def test_verdicts_constraint_needs_both_success_and_no_band_violation():
-    left = _run("C1", band_left=True)  # completed (e.g. a DOBC-like run measuring violations) but left the band
-    assert _verdict(_result(left), "constraint")["verdict"] == "not supported"
-    stopped = _run("C1", success=False)
-    assert _verdict(_result(stopped), "constraint")["verdict"] == "not supported"
+    left = make_run("C1", band_left=True)  # completed (e.g. a DOBC-like run measuring violations) but left the band
+    assert _verdict(_result(left), "constraint").verdict == "not supported"
+    stopped = make_run("C1", success=False)
+    assert _verdict(_result(stopped), "constraint").verdict == "not supported"
 
 
 def test_verdicts_as_printed_variants():
-    res = _result(_run("C1"), _run("V1", group="variant", success=False), _run("V2", group="variant"))
+    res = _result(make_run("C1"), make_run("V1", group="variant", success=False), make_run("V2", group="variant"))
     v = _verdict(res, "as_printed")
-    assert v["verdict"] == "supported only in: V2"
-    assert [e["run"] for e in v["evidence"]] == ["V1", "V2"]
+    assert v.verdict == "supported only in: V2"
+    assert [e.run for e in v.evidence] == ["V1", "V2"]
     # the variants are not counted among the conditions
-    assert [e["run"] for e in _verdict(copy.deepcopy(res), "tracking")["evidence"]] == ["C1"]
+    assert [e.run for e in _verdict(copy.deepcopy(res), "tracking").evidence] == ["C1"]

@@ -18,7 +18,7 @@ from ..parameters import check_value
 
 __all__ = [
     "check_keys", "check_file_names", "positive", "choice", "verdict", "save_csv", "write_signals", "flatten", "slug", "shortened",
-    "simulate_runs", "tracking_signals", "csv_cell", "QUICK_WALL_CLOCK_S",
+    "simulate_runs", "tracking_signals", "csv_cell", "QUICK_WALL_CLOCK_S", "CSV_FLOAT", "as_saved", "read_csv_signals",
 ]
 
 
@@ -60,6 +60,49 @@ def verdict(cid: str, claim: str, flags: list[tuple[str, bool]], evidence, runs:
     }
 
 
+#: How a signal CSV writes a number (9 significant digits): :func:`as_saved` rounds a signal the same way, so that a
+#: report drawn at run time and one drawn again from the CSV (``kkv render``) are the same bytes.
+CSV_FLOAT = ".9g"
+
+
+def as_saved(sig: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``sig`` rounded exactly as :func:`save_csv` writes it (and :func:`read_csv_signals` reads it back)."""
+    fmt_ = "{:" + CSV_FLOAT + "}"
+    return {k: np.array([float(fmt_.format(x)) for x in np.asarray(v, dtype=float).ravel()]).reshape(np.shape(v))
+            for k, v in sig.items()}
+
+
+def read_csv_signals(path: Path) -> dict[str, np.ndarray]:
+    """The signals of a CSV written by :func:`save_csv`: ``name[i]`` columns are gathered into one 2-d array.
+
+    Raises
+    ------
+    ReportError
+        The file is missing or is not a signal table (the message names it).
+    """
+    import csv
+
+    from ..errors import ReportError
+
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ReportError(f"signal file {path} cannot be read: {exc.strerror or exc}") from None
+    if not rows:
+        raise ReportError(f"signal file {path} is empty")
+    header, body = rows[0], rows[1:]
+    try:
+        data = np.array([[float(x) for x in r] for r in body], dtype=float).reshape(len(body), len(header))
+    except ValueError:
+        raise ReportError(f"signal file {path}: every row must hold {len(header)} numbers") from None
+    out: dict[str, list[int]] = {}
+    for j, name in enumerate(header):
+        out.setdefault(name.split("[", 1)[0], []).append(j)
+    return {k: data[:, cols[0]] if len(cols) == 1 and "[" not in header[cols[0]] else data[:, cols]
+            for k, cols in out.items()}
+
+
 def save_csv(path: Path, sig: Mapping[str, np.ndarray]) -> None:
     from ..report import atomic_write_text
 
@@ -73,14 +116,16 @@ def save_csv(path: Path, sig: Mapping[str, np.ndarray]) -> None:
             cols.append(v)
             names.extend(f"{k}[{i}]" for i in range(v.shape[1]))
     data = np.hstack(cols) if cols else np.zeros((0, 0))
-    lines = [",".join(names)] + [",".join(f"{x:.9g}" for x in row) for row in data]
+    lines = [",".join(names)] + [",".join(f"{x:{CSV_FLOAT}}" for x in row) for row in data]
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def write_signals(result: dict, directory: Path) -> list[Path]:
-    """One CSV of sampled signals per run (open format, beside the JSON)."""
+def write_signals(result: Any, directory: Path) -> list[Path]:
+    """One CSV of sampled signals per run (open format, beside the JSON): ``result.signals`` (a typed result) or
+    ``result["_signals"]``."""
     paths = []
-    for name, sig in result["_signals"].items():
+    signals = result["_signals"] if isinstance(result, Mapping) else result.signals
+    for name, sig in signals.items():
         p = directory / f"{slug(name)}.csv"
         save_csv(p, sig)
         paths.append(p)

@@ -23,19 +23,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, ClassVar, Literal, Mapping
 
 import numpy as np
 
 from ..errors import ConfigError, ParameterError
-from ..metrics import AXES, tracking_metrics
-from ..parameters import describe
-from ..report import Document, figure_svg, fmt, provenance
+from ..metrics import tracking_metrics
+from ..report import fmt, provenance
+from ..report.typed import Evidence, Finding, StudyResult, no_json
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import ENGINES, SimulationResult
-from .common import check_file_names, check_keys, choice, flatten, positive, simulate_runs, tracking_signals, verdict, write_signals  # noqa: F401 (write_signals: study API)
+from .common import (as_saved, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
+                     tracking_signals, write_signals)  # noqa: F401 (write_signals: study API)
 
-__all__ = ["RunSpec", "PaperStudyConfig", "load", "run", "render", "build_scenarios"]
+__all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
+           "verdicts", "read_signals", "write_signals"]
 
 _TOP_KEYS = {"study", "base", "conditions", "variants"}
 _STUDY_KEYS = {"kind", "title", "quick_t_final", "transient_s", "steady_error_fraction", "engine"}
@@ -121,13 +123,149 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> PaperStud
     )
 
 
+# ---------------------------------------------------------------------------
+# typed result
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Why a run stopped before its horizon: a named code, the time [s] and the message."""
+
+    code: str
+    time: float
+    message: str
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Per-axis tracking metrics of a run (order θ, ψ, γ; :func:`kkv_analysis.metrics.tracking_metrics`).
+
+    Angles in degrees, ``iae_deg_s`` in deg·s; ``u_norm_peak`` is the peak of ‖u‖₂ (u dimensionless, as
+    the paper's g(u) = u tanh u takes its tanh) and ``u_norm_integral`` its time integral [s].
+    """
+
+    max_error_deg: tuple[float, ...]
+    max_error_after_transient_deg: tuple[float, ...]
+    transient_s: float
+    iae_deg_s: tuple[float, ...]
+    band_distance_deg: tuple[float, ...]
+    band_left: bool
+    u_norm_peak: float
+    u_norm_integral: float
+    t_end: float
+
+
+@dataclass(frozen=True)
+class SignalPeaks:
+    """The largest value each signal of Figs. 5–7 reached over the run (boundedness evidence).
+
+    ``omega_rad_s``: max |ω_i| [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
+    ω in ξ̇ of (4)); ``theta_norm``: max ‖Θ̂‖_F [rad/s²] (Θ̂ᵀΦ is an acceleration, Φ dimensionless);
+    ``u_norm``: max ‖u‖₂ [–]; all finite when the run completes.
+    """
+
+    omega_rad_s: float
+    dG_norm: float
+    theta_norm: float
+    u_norm: float
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One condition or variant: its outcome, diagnosis, metrics, solver counts and scenario."""
+
+    name: str
+    group: Literal["condition", "variant"]
+    description: str
+    outcome: str
+    success: bool
+    diagnosis: Diagnosis | None
+    metrics: TrackingMetrics
+    peaks: SignalPeaks
+    n_rhs: int
+    n_steps: int
+    t_final: float
+    overrides: dict[str, Any]
+    scenario: dict[str, Any]
+
+    @property
+    def band_deg(self) -> tuple[float, ...]:
+        """The band half-width per axis [deg] (``reference.band_deg`` of the run's scenario)."""
+        return tuple(float(b) for b in self.scenario["reference"]["band_deg"])
+
+
+@dataclass(frozen=True)
+class RunEvidence:
+    """Whether a claim holds in one run, and the deciding number in words (with its unit)."""
+
+    run: str
+    holds: bool
+    numbers: str
+
+
+@dataclass(frozen=True)
+class ClaimVerdict:
+    """Our verdict on one claim of Sec. 4, with the evidence per run."""
+
+    id: str
+    claim: str
+    verdict: str
+    evidence: tuple[RunEvidence, ...]
+
+    @property
+    def supported_in(self) -> tuple[str, ...]:
+        return tuple(e.run for e in self.evidence if e.holds)
+
+
+@dataclass(frozen=True)
+class StudyInfo:
+    """The study's settings that the report states."""
+
+    title: str
+    source: str
+    quick: bool
+    transient_s: float
+    steady_error_fraction: float
+    engine: str
+
+
+@dataclass(frozen=True)
+class PaperResult(StudyResult):
+    """Result of the paper-reproduction study (saved as ``<study>.json``; signals as ``<study>-signals/*.csv``)."""
+
+    kind: ClassVar[str] = "paper_reproduction"
+    schema_version: ClassVar[int] = 1
+
+    study: StudyInfo
+    provenance: dict[str, Any]
+    runs: tuple[RunRecord, ...]
+    verdicts: tuple[ClaimVerdict, ...]
+    signals: dict[str, dict[str, np.ndarray]] = no_json(default_factory=dict)
+
+    @property
+    def conditions(self) -> list[RunRecord]:
+        return [r for r in self.runs if r.group == "condition"]
+
+    @property
+    def variants(self) -> list[RunRecord]:
+        return [r for r in self.runs if r.group == "variant"]
+
+    def verdict(self, vid: str) -> ClaimVerdict | None:
+        return next((v for v in self.verdicts if v.id == vid), None)
+
+    def findings(self) -> list[Finding]:
+        return paper_findings(self)
+
+
+RESULT_TYPE = PaperResult
+
+
 def run(
     config: PaperStudyConfig,
     *,
     quick: bool = False,
     progress: Callable[[str, int, int, float, float], None] | None = None,
-) -> dict:
-    """Run every condition and variant; return plain data (plus ``_signals``).
+) -> PaperResult:
+    """Run every condition and variant.
 
     Parameters
     ----------
@@ -139,10 +277,11 @@ def run(
 
     Returns
     -------
-    dict
-        ``study``, ``provenance``, ``runs`` (outcome, diagnosis, metrics and
-        solver counts per run) and ``verdicts``; ``_signals`` holds the
-        sampled signals per run (numpy arrays, not written to the JSON).
+    PaperResult
+        The runs (outcome, diagnosis, metrics, signal peaks, solver counts),
+        the verdicts on the claims of Sec. 4 and the sampled signals (rounded
+        as their CSV stores them, so the report drawn now and one drawn again
+        from the files are identical).
     """
     runs_out = []
     signals = {}
@@ -152,42 +291,35 @@ def run(
         quick_t_final=config.quick_t_final if quick else None, progress=progress, engine=config.engine,
     ):
         spec = specs[name]
-        runs_out.append(_run_record(spec, scenario, res, config))
-        signals[spec.name] = _signals(res)
-    result = {
-        "study": {
-            "kind": "paper_reproduction",
-            "title": config.title,
-            "source": config.source,
-            "quick": quick,
-            "transient_s": config.transient_s,
-            "steady_error_fraction": config.steady_error_fraction,
-            "engine": config.engine,
-        },
-        "provenance": provenance(config.raw),
-        "runs": runs_out,
-        "_signals": signals,
-    }
-    result["verdicts"] = verdicts(result)
-    return result
+        sig = as_saved(_signals(res))
+        runs_out.append(_run_record(spec, scenario, res, config, sig))
+        signals[spec.name] = sig
+    study = StudyInfo(title=config.title, source=config.source, quick=quick, transient_s=config.transient_s,
+                      steady_error_fraction=config.steady_error_fraction, engine=config.engine)
+    runs_t = tuple(runs_out)
+    return PaperResult(study=study, provenance=provenance(config.raw), runs=runs_t,
+                       verdicts=tuple(verdicts(study, runs_t)), signals=signals)
 
 
-def _run_record(spec: RunSpec, scenario: Scenario, res: SimulationResult, config: PaperStudyConfig) -> dict:
+def _peak(a: np.ndarray) -> float:
+    a = np.abs(np.asarray(a, dtype=float))
+    return float(np.max(a)) if a.size else float("nan")
+
+
+def _run_record(spec: RunSpec, scenario: Scenario, res: SimulationResult, config: PaperStudyConfig,
+                sig: Mapping[str, np.ndarray]) -> RunRecord:
     d = res.diagnosis
-    return {
-        "name": spec.name,
-        "group": spec.group,
-        "description": spec.description,
-        "outcome": res.outcome,
-        "success": res.success,
-        "diagnosis": None if d is None else {"code": d.code, "time": d.time, "message": d.message},
-        "metrics": tracking_metrics(res, transient_s=config.transient_s),
-        "n_rhs": res.n_rhs,
-        "n_steps": res.n_steps,
-        "t_final": scenario.t_final,
-        "overrides": spec.overrides,
-        "scenario": scenario.to_dict(),
-    }
+    m = tracking_metrics(res, transient_s=config.transient_s)
+    metrics = TrackingMetrics(**{k: tuple(v) if isinstance(v, list) else v for k, v in m.items()})
+    return RunRecord(
+        name=spec.name, group=spec.group, description=spec.description, outcome=res.outcome, success=res.success,
+        diagnosis=None if d is None else Diagnosis(d.code, float(d.time), d.message),
+        metrics=metrics,
+        peaks=SignalPeaks(omega_rad_s=_peak(sig["omega"]), dG_norm=_peak(sig["dG_norm"]),
+                          theta_norm=_peak(sig["theta_norm"]), u_norm=_peak(sig["u_norm"])),
+        n_rhs=int(res.n_rhs), n_steps=int(res.n_steps), t_final=float(scenario.t_final),
+        overrides=dict(spec.overrides), scenario=scenario.to_dict(),
+    )
 
 
 def _signals(res: SimulationResult) -> dict[str, np.ndarray]:
@@ -202,276 +334,160 @@ def _signals(res: SimulationResult) -> dict[str, np.ndarray]:
     }
 
 
-def verdicts(result: dict) -> list[dict]:
-    """The claims of Sec. 4, each with whether our runs support it and the numbers."""
-    conds = [r for r in result["runs"] if r["group"] == "condition"]
-    frac = result["study"]["steady_error_fraction"]
-    out = []
+def read_signals(result: PaperResult, json_path: str | Path) -> PaperResult:
+    """``result`` with its sampled signals read back from ``<stem>-signals/*.csv`` beside ``json_path``."""
+    import dataclasses
 
-    def per_cond(fn):
-        return [(r["name"], fn(r)) for r in conds]
-
-    completed = per_cond(lambda r: r["success"])
-    kept = per_cond(lambda r: r["success"] and not r["metrics"]["band_left"])
-    out.append(verdict(
-        "constraint", "The output satisfies the output constraint all the time (Sec. 4, Figs 2-4).", kept,
-        lambda r: f"least distance to the band edge {fmt(min(r['metrics']['band_distance_deg']))} deg"
-        + ("" if r["success"] else f"; run stopped: {r['outcome']}"), conds,
-    ))
-    within = per_cond(lambda r: r["success"] and max(r["metrics"]["max_error_deg"]) < 2.0)
-    out.append(verdict(
-        "error_2deg", "The tracking errors of the attitude angles are limited within 2 deg (Sec. 4).", within,
-        lambda r: "max |error| " + ", ".join(f"{a} {fmt(v)}" for a, v in zip(AXES, r["metrics"]["max_error_deg"])) + " deg",
-        conds,
-    ))
-    band = [min(r["scenario"]["reference"]["band_deg"]) for r in conds]
-    suppressed = [
-        (r["name"], r["success"] and max(r["metrics"]["max_error_after_transient_deg"]) < frac * b)
-        for r, b in zip(conds, band)
-    ]
-    out.append(verdict(
-        "disturbance", f"The disturbances are well suppressed (Sec. 4); counted as supported when the error after "
-        f"the first {fmt(result['study']['transient_s'])} s stays below {fmt(frac)} of the band half-width (our threshold).",
-        suppressed,
-        lambda r: "max |error| after the transient " + ", ".join(
-            f"{a} {fmt(v)}" for a, v in zip(AXES, r["metrics"]["max_error_after_transient_deg"])) + " deg",
-        conds,
-    ))
-    out.append(verdict(
-        "tracking", "The states track the desired signals under different working conditions (Sec. 4, Sec. 5).",
-        completed, lambda r: r["outcome"], conds,
-    ))
-    variants = [r for r in result["runs"] if r["group"] == "variant"]
-    if variants:
-        ok = [(r["name"], r["success"] and not r["metrics"]["band_left"]) for r in variants]
-        out.append(verdict(
-            "as_printed", "The design works with the configuration exactly as printed (g(u) = u tanh u, raw square-wave "
-            "references, band xi_d +- 2 deg).", ok, lambda r: r["outcome"], variants,
-        ))
-    return out
+    folder = Path(json_path).with_name(Path(json_path).stem + "-signals")
+    signals = {r.name: read_csv_signals(folder / f"{slug(r.name)}.csv") for r in result.runs}
+    return dataclasses.replace(result, signals=signals)
 
 
 # ---------------------------------------------------------------------------
-# report
+# verdicts
 
-RECONSTRUCTIONS = [
-    "Table 1 (uncertainty values of the three working conditions) is lost: conditions C1-C3 are ours, listed with their "
-    "overrides in the configuration section.",
-    "Eq. (46), the super-twisting disturbance observer, is lost: reconstructed as e = omega - omega_hat, omega_hat' = "
-    "h + g(u) + k_d e + p1, p1 = k_p1 |e|^(1/2) sign(e) + p2, p2' = k_p2 sign(e), d_hat = k_d e + p1, with sign(e) "
-    "smoothed as tanh(e/eps_s) (observer.sign_smoothing).",
-    "The first-order filters that give beta1' and beta2' (Sec. 4; formula lost) are tau beta_f' = beta - beta_f with "
-    "beta' estimated as (beta - beta_f)/tau; tau = controller.filter_tau (value ours). The filters start on their "
-    "inputs, so the estimates start at zero.",
-    "RBF centres and widths (18) are not given: n_nodes centres on the diagonal of z = [xi, omega, r] between "
-    "center_min and center_max, common width (controller.rbf).",
-    "The square-wave references through a second-order prefilter (reference.prefilter, natural_frequency, damping); "
-    "the band moves with the filtered reference. The raw form is run as a variant.",
-    "u(0) of (62) is not given: u(0) = g^-1(beta2(0)) so that e3(0) = 0 (initial.u_mode = 'consistent'); the runs with "
-    "g(u) = u tanh u, which cannot produce a negative beta2(0), start from u(0) = 1.",
-    "The conditions use the actuator map g(u) = u + a tanh(u) (a = actuator.a), which satisfies the non-affine "
-    "controllability assumption 0 < g_min <= dg/du <= g_max; the paper's u tanh u is run as variants.",
-    "Eq. (5) prints f with the opposite sign of the Euler equations (1). The plant integrates (1); the controller and "
-    "observer use the nominal model chosen by controller.model / observer.model (default: as printed in (5)).",
-    "The torque of the acceleration-level map g (g = J^-1 g_bar in (6)) is J g(u) with the nominal J; with an inertia "
-    "error the plant divides by the true inertia (plant.inertia_scale).",
-    "Delta h is parameterised as A_h omega + B_h sin(xi) (plant.delta_h_omega, plant.delta_h_xi); chi and eta follow "
-    "Sec. 4 with their constants exposed as parameters.",
-    "The raw square wave's derivative is taken as zero (the impulses at the jumps cannot be represented).",
-    "Initial angles 10/57.3 rad are entered as 10 deg (a difference of 1.3e-5 rad).",
-    "phi_rho (51) is evaluated through tanh(x)/x, exact and smooth at e2 = 0 where it takes its limit 0.",
-]
+def _claim_verdict(cid: str, claim: str, runs: list[RunRecord], holds: Callable[[RunRecord], bool],
+                   numbers: Callable[[RunRecord], str]) -> ClaimVerdict:
+    ev = tuple(RunEvidence(r.name, bool(holds(r)), numbers(r)) for r in runs)
+    held = [e.run for e in ev if e.holds]
+    if len(held) == len(ev):
+        text = "supported"
+    elif held:
+        text = "supported only in: " + ", ".join(held)
+    else:
+        text = "not supported"
+    return ClaimVerdict(cid, claim, text, ev)
 
 
-def _axis_figure(result: dict, axis: int, runs: list[dict]):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(7.0, 1.9 * len(runs) + 0.6))
-    axes = fig.subplots(len(runs), 1, sharex=True, squeeze=False)
-    for ax, r in zip(axes[:, 0], runs):
-        s = result["_signals"][r["name"]]
-        t = s["t"]
-        ax.fill_between(t, s["y_low_deg"][:, axis], s["y_up_deg"][:, axis], color="0.85", lw=0, label="band")
-        ax.plot(t, s["xi_d_deg"][:, axis], "k--", lw=1.0, label="reference")
-        ax.plot(t, s["xi_deg"][:, axis], "C0", lw=1.2, label=AXES[axis])
-        ax.set_ylabel("deg")
-        ax.set_title(r["name"], fontsize=9, loc="left")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.tight_layout()
-    return fig
+def _axes_text(values: tuple[float, ...], unit: str = "°") -> str:
+    return ", ".join(f"{AXIS_SYMBOLS[a]} {fmt(v, 3)}{unit}" for a, v in enumerate(values))
 
 
-def _multi_figure(result: dict, runs: list[dict], series: list[tuple[str, str, Any]], ylabel: str):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(7.0, 1.9 * len(runs) + 0.6))
-    axes = fig.subplots(len(runs), 1, sharex=True, squeeze=False)
-    for ax, r in zip(axes[:, 0], runs):
-        s = result["_signals"][r["name"]]
-        for label, style, get in series:
-            ax.plot(s["t"], get(s), style, lw=1.1, label=label)
-        ax.set_ylabel(ylabel)
-        ax.set_title(r["name"], fontsize=9, loc="left")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=len(series))
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.tight_layout()
-    return fig
+def _stopped(r: RunRecord) -> str:
+    return "" if r.success else f"; the run stopped: {r.outcome}"
 
 
-def _error_figure(result: dict, runs: list[dict]):
-    from matplotlib.figure import Figure
+def verdicts(study: StudyInfo, runs: tuple[RunRecord, ...] | list[RunRecord]) -> list[ClaimVerdict]:
+    """Our verdicts on the claims of Sec. 4, each with whether it holds in each condition and the numbers.
 
-    fig = Figure(figsize=(7.0, 6.0))
-    axes = fig.subplots(3, 1, sharex=True)
-    for a in range(3):
-        ax = axes[a]
-        for k, r in enumerate(runs):
-            s = result["_signals"][r["name"]]
-            ax.plot(s["t"], s["xi_deg"][:, a] - s["xi_d_deg"][:, a], f"C{k}", lw=1.0, label=r["name"])
-        b = r["scenario"]["reference"]["band_deg"][a]
-        ax.axhline(b, color="k", lw=0.8, ls=":")
-        ax.axhline(-b, color="k", lw=0.8, ls=":")
-        ax.set_ylabel(f"{AXES[a]} error [deg]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
-    return fig
-
-
-def bottom_line(result: dict) -> str:
-    """The study in two or three sentences, from its verdicts and outcomes (nothing typed in)."""
-    conds = [r for r in result["runs"] if r["group"] == "condition"]
-    variants = [r for r in result["runs"] if r["group"] == "variant"]
-    by_id = {v["id"]: v for v in result["verdicts"]}
-    ours = [v for v in result["verdicts"] if v["id"] != "as_printed"]
-    supported = [v for v in ours if v["verdict"] == "supported"]
-    done = sum(r["success"] for r in conds)
-    horizon = max((float(r["t_final"]) for r in conds), default=0.0)
-    text = ""
-    if result["study"]["quick"]:
-        text += (f"Quick smoke run: every run is cut to {fmt(horizon, 3)} s, so these verdicts speak for that horizon "
-                 "only (the full study runs the paper's horizon). ")
-    text += (f"Under our {len(conds)} working conditions ({', '.join(r['name'] for r in conds)}), {done} of {len(conds)} "
-             f"runs complete over {fmt(horizon, 3)} s, and {len(supported)} of the {len(ours)} claims of Sec. 4 we test "
-             "are supported in every run")
-    partial = [v for v in ours if v["verdict"] != "supported"]
-    text += ("." if not partial else "; not in every run: " + "; ".join(
-        f"{v['claim'].split(' (')[0].rstrip('.')} ({v['verdict']})" for v in partial) + ".")
-    if "constraint" in by_id and conds:
-        least = min(min(r["metrics"]["band_distance_deg"]) for r in conds)
-        text += f" The output stays at least {fmt(least, 3)} deg inside the band edge over all conditions."
+    Thresholds: the 2° claim holds in a run when the largest |error| on every axis is below 2°
+    (strictly); "disturbances well suppressed" when the largest |error| after ``transient_s`` is below
+    ``steady_error_fraction`` × the band half-width on every axis (our threshold: the paper gives none).
+    """
+    conds = [r for r in runs if r.group == "condition"]
+    frac = study.steady_error_fraction
+    out = [
+        _claim_verdict("constraint", "The output satisfies the output constraint all the time (Sec. 4, Figs. 2–4).",
+                       conds, lambda r: r.success and not r.metrics.band_left,
+                       lambda r: f"least distance to the band edge {fmt(min(r.metrics.band_distance_deg), 3)}°"
+                       + _stopped(r)),
+        _claim_verdict("error_2deg", "The tracking errors of the attitude angles are limited within 2° (Sec. 4).",
+                       conds, lambda r: r.success and max(r.metrics.max_error_deg) < 2.0,
+                       lambda r: "max |e|: " + _axes_text(r.metrics.max_error_deg) + _stopped(r)),
+        _claim_verdict("disturbance", "The disturbances are well suppressed (Sec. 4).", conds,
+                       lambda r: r.success and max(r.metrics.max_error_after_transient_deg) < frac * min(r.band_deg),
+                       lambda r: f"max |e| after {fmt(study.transient_s, 3)} s: "
+                       + _axes_text(r.metrics.max_error_after_transient_deg)
+                       + f" (threshold {fmt(frac * min(r.band_deg), 3)}°)" + _stopped(r)),
+        _claim_verdict("tracking", "The states track the desired signals under different working conditions "
+                       "(Sec. 4).", conds, lambda r: r.success, lambda r: r.outcome),
+    ]
+    variants = [r for r in runs if r.group == "variant"]
     if variants:
-        def short(r: dict) -> str:
-            d = r.get("diagnosis")
-            return "completes" if d is None else f"stops with {d['code']} at t = {fmt(float(d['time']), 3)} s"
-
-        text += (" The configuration as printed (each departure on its own): "
-                 + "; ".join(f"{r['name']} {short(r)}" for r in variants) + " (Table 1 gives each diagnosis).")
-    return text
+        out.append(_claim_verdict(
+            "as_printed", "The design works with the configuration exactly as printed (g(u) = u tanh u, raw "
+            "square-wave references, band ξ_d ± 2°).", variants,
+            lambda r: r.success and not r.metrics.band_left, lambda r: r.outcome))
+    return out
 
 
-def render(result: dict, path: str | Path) -> Path:
-    """Write the study's PDF report to ``path`` (atomically)."""
-    conds = [r for r in result["runs"] if r["group"] == "condition"]
-    variants = [r for r in result["runs"] if r["group"] == "variant"]
-    study = result["study"]
-    doc = Document(study["title"], subtitle="kkv-analysis paper-reproduction study" + (" (quick smoke run)" if study["quick"] else ""))
-    doc.callout(bottom_line(result))
+#: The paper's symbols of the three attitude angles, in the project's order (θ pitch, ψ yaw, γ roll).
+AXIS_SYMBOLS = ("θ", "ψ", "γ")
 
-    doc.heading("Summary")
-    doc.paragraph(
-        "This report reproduces the simulation section (Sec. 4, Figs 2-7) of Ning et al. (2023), 'Output constrained "
-        "neural adaptive control for a class of KKVs with non-affine inputs and unmodeled dynamics'. The closed loop is "
-        "built from python-control NonlinearIOSystem blocks (plant, super-twisting observer, controller, reference) "
-        "interconnected by signal name. Table 1 of the paper is lost, so the three working conditions are ours. "
-        f"Simulation engine: '{study.get('engine', 'interconnect')}' ('interconnect' steps the python-control "
-        "interconnect itself; 'compiled' runs the same block functions fused and compiled, and agrees with it to "
-        "round-off)."
-    )
-    doc.table(
-        ["run", "group", "outcome"],
-        [[r["name"], r["group"], r["outcome"]] for r in result["runs"]],
-        caption="Outcome of every run",
-        align=["left", "left", "left"],
-    )
-    doc.heading("Verdict on the claims of Sec. 4", level=2)
-    doc.table(
-        ["claim", "verdict"],
-        [[v["claim"], v["verdict"]] for v in result["verdicts"]],
-        caption="Claims of the simulation section against our runs",
-        align=["left", "left"],
-    )
-    for v in result["verdicts"]:
-        doc.paragraph(f"{v['id']}: " + "; ".join(f"{e['run']}: {'holds' if e['holds'] else 'fails'} ({e['numbers']})" for e in v["evidence"]))
 
-    doc.heading("Results under the three working conditions")
-    m_rows = []
-    for r in conds:
-        m = r["metrics"]
-        for a in range(3):
-            m_rows.append([
-                r["name"] if a == 0 else "", AXES[a], m["max_error_deg"][a], m["max_error_after_transient_deg"][a],
-                m["iae_deg_s"][a], m["band_distance_deg"][a],
-                m["u_norm_peak"] if a == 0 else "", m["u_norm_integral"] if a == 0 else "",
-            ])
-    doc.table(
-        ["condition", "axis", "max |e| [deg]", f"max |e| after {fmt(study['transient_s'])} s [deg]", "IAE [deg s]",
-         "least distance to band edge [deg]", "peak |u|", "integral |u| dt"],
-        m_rows, caption="Tracking and effort metrics per condition and axis",
-    )
-    for a, fig_no in ((0, 2), (1, 3), (2, 4)):
-        doc.figure(figure_svg(_axis_figure(result, a, conds)),
-                   f"{AXES[a].capitalize()} angle against reference and band under the three conditions (cf. Fig. {fig_no}).")
-    doc.figure(figure_svg(_error_figure(result, conds)), "Tracking errors with the band half-width (dotted).")
-    doc.figure(figure_svg(_multi_figure(result, conds, [
-        ("omega_z", "C0", lambda s: s["omega"][:, 0]), ("omega_y", "C1", lambda s: s["omega"][:, 1]),
-        ("omega_x", "C2", lambda s: s["omega"][:, 2])], "rad/s")), "Angular rates (cf. Fig. 5).")
-    doc.figure(figure_svg(_multi_figure(result, conds, [
-        ("||Delta G-hat||_F", "C0", lambda s: s["dG_norm"]), ("||Theta-hat||_F", "C3", lambda s: s["theta_norm"])], "norm")),
-        "Norms of the adaptive parameters (cf. Fig. 6).")
-    doc.figure(figure_svg(_multi_figure(result, conds, [("||u||", "C0", lambda s: s["u_norm"])], "||u||")),
-               "Norm of the control signal u (cf. Fig. 7).")
+def paper_findings(result: PaperResult) -> list[Finding]:
+    """The paper's claims this study answers (:mod:`kkv_analysis.studies.claims`), from the verdicts.
 
-    if variants:
-        doc.heading("The configuration as printed, and each departure on its own")
-        doc.paragraph(
-            "The paper's actuator map g(u) = u tanh(u) is even and non-negative: it cannot produce a negative "
-            "acceleration, and its slope dg/du vanishes at u = 0, where the law (61) divides by it. The raw square "
-            "waves jump by twice their amplitude while the band half-width is 2 deg, so a continuous output is left "
-            "outside a band that moves with the jump. Each variant below isolates one cause."
-        )
-        doc.table(
-            ["variant", "description", "outcome"],
-            [[r["name"], r["description"], r["outcome"]] for r in variants],
-            caption="Variants and their named outcome", align=["left", "left", "left"],
-        )
-        doc.figure(figure_svg(_multi_figure(result, variants, [
-            ("theta - theta_d", "C0", lambda s: s["xi_deg"][:, 0] - s["xi_d_deg"][:, 0]),
-            ("psi - psi_d", "C1", lambda s: s["xi_deg"][:, 1] - s["xi_d_deg"][:, 1]),
-            ("gamma - gamma_d", "C2", lambda s: s["xi_deg"][:, 2] - s["xi_d_deg"][:, 2])], "deg")),
-            "Tracking errors of the variants until each run stopped.")
+    Rules: a claim tested per condition is ``supported`` when it holds in every condition,
+    ``supported only in`` the conditions where it holds when some, else ``not supported``. Boundedness
+    (``sim.bounded_signals``) is supported when every condition completes its horizon with finite peaks of
+    ω, ‖ΔĜ‖_F, ‖Θ̂‖_F and ‖u‖. Theorem 1's convergence of the error to zero cannot be decided by a
+    finite-horizon run: the study gives it ``not checkable``, with the residual error over the last 20 % of
+    the horizon as evidence. A quick run (``--quick``) cuts every run before the first reference jump, so
+    it decides nothing: every finding is then ``not checkable``.
+    """
+    conds = result.conditions
+    quick = result.study.quick
 
-    doc.heading("Configuration")
-    base = result["runs"][0]["scenario"]
-    doc.paragraph("Every parameter of the first run, with its unit and the paper's equation; the other runs differ only by the overrides listed after the table.")
-    rows = [list(r) for r in describe(scenario_from_mapping(base, source='result'))]
-    doc.table(["key", "value", "unit", "meaning"], rows, caption=f"Scenario of {result['runs'][0]['name']}", align=["left", "left", "left", "left"])
-    for r in result["runs"]:
-        ov = flatten(r["overrides"])
-        doc.paragraph(f"{r['name']} ({r['group']}): {r['description']} Overrides: " + ("; ".join(f"{k} = {v}" for k, v in ov) if ov else "none") + ".")
+    def from_verdict(claim_id: str, vid: str) -> Finding | None:
+        v = result.verdict(vid)
+        if v is None:
+            return None
+        ev = tuple(Evidence("paper_reproduction", f"{e.run}", ("holds: " if e.holds else "fails: ") + e.numbers)
+                   for e in v.evidence)
+        held = v.supported_in
+        if quick:
+            return Finding(claim_id, "not checkable", f"Quick run cut to {fmt(_horizon(result), 3)} s: "
+                           "too short to decide.", ev)
+        if len(held) == len(v.evidence):
+            return Finding(claim_id, "supported", f"Holds in all {len(held)} working conditions.", ev)
+        if held:
+            scope = ", ".join(held)
+            return Finding(claim_id, "supported only in", f"Holds in {len(held)} of {len(v.evidence)} working "
+                           f"conditions.", ev, scope=scope)
+        return Finding(claim_id, "not supported", f"Holds in none of the {len(v.evidence)} working conditions.", ev)
 
-    doc.heading("Reconstructions and deviations from the paper")
-    doc.bullets(RECONSTRUCTIONS)
+    out = [f for f in (from_verdict("sim.tracking", "tracking"), from_verdict("sim.band", "constraint"),
+                       from_verdict("sim.two_degrees", "error_2deg"), from_verdict("sim.disturbance", "disturbance"),
+                       from_verdict("design.mapping", "constraint")) if f is not None]
+    bounded = [(r, r.success and all(np.isfinite(x) for x in (r.peaks.omega_rad_s, r.peaks.dG_norm,
+                                                                r.peaks.theta_norm, r.peaks.u_norm)))
+               for r in conds]
+    ev = tuple(Evidence("paper_reproduction", r.name,
+                        f"max |ω| {fmt(r.peaks.omega_rad_s, 3)} rad/s, max ‖ΔĜ‖ {fmt(r.peaks.dG_norm, 3)}, "
+                        f"max ‖Θ̂‖ {fmt(r.peaks.theta_norm, 3)} rad/s², max ‖u‖ {fmt(r.peaks.u_norm, 3)}"
+                        + _stopped(r)) for r in conds)
+    ok = [r.name for r, b in bounded if b]
+    if quick:
+        out.append(Finding("sim.bounded_signals", "not checkable", "Quick run: too short to decide.", ev))
+    elif len(ok) == len(bounded):
+        out.append(Finding("sim.bounded_signals", "supported", f"Every signal stays finite in all {len(ok)} "
+                           "conditions over the horizon.", ev))
+    elif ok:
+        out.append(Finding("sim.bounded_signals", "supported only in", f"Bounded in {len(ok)} of {len(bounded)} "
+                           "conditions.", ev, scope=", ".join(ok)))
+    else:
+        out.append(Finding("sim.bounded_signals", "not supported", "No condition completes with finite signals.",
+                           ev))
+    tail = tuple(Evidence("paper_reproduction", r.name,
+                          f"max |e| after {fmt(result.study.transient_s, 3)} s: "
+                          + _axes_text(r.metrics.max_error_after_transient_deg)) for r in conds)
+    out.append(Finding("proof.theorem1", "not checkable", "A finite-horizon simulation cannot show convergence "
+                       "to zero; the error after the transient is given as evidence.", tail))
+    return out
 
-    doc.heading("Provenance")
-    prov = result["provenance"]
-    pairs = [("project version", prov["project_version"]), ("git commit", prov["git_commit"]), ("python", prov["python"]),
-             ("study file", study["source"]), ("config sha256", prov["config_sha256"])]
-    pairs += [(k, v) for k, v in sorted(prov["packages"].items())]
-    pairs += [(f"{r['name']}: RHS evaluations / steps", f"{r['n_rhs']} / {r['n_steps']}") for r in result["runs"]]
-    doc.key_values(pairs, caption="Provenance")
-    return doc.write_pdf(path)
+
+def _horizon(result: PaperResult) -> float:
+    return max((r.t_final for r in result.conditions), default=0.0)
+
+
+# ---------------------------------------------------------------------------
+# report (kkv_analysis.studies.paper_report)
+
+def bottom_line(result: PaperResult):
+    """The study in two or three sentences (see :func:`kkv_analysis.studies.paper_report.bottom_line`)."""
+    from .paper_report import bottom_line as _bottom_line
+
+    return _bottom_line(result)
+
+
+def render(result: PaperResult, path: str | Path) -> Path:
+    """Write the study's PDF report to ``path`` (atomically); see :mod:`kkv_analysis.studies.paper_report`."""
+    from .paper_report import render as _render
+
+    return _render(result, path)
+
+
+def summary_lines(result: PaperResult) -> list[str]:
+    """What the CLI prints at the end: each run's outcome."""
+    return [f"  {r.name}: {r.outcome}" for r in result.runs]
