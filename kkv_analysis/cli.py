@@ -85,53 +85,25 @@ class _Progress:
         self._count("points", done, total, f"points {done}/{total}, {rate:.2f}/s, last: {label}")
 
 
-def output_set(module, config, out_dir: Path, stem: str):
-    """The :class:`~kkv_analysis.report.outputs.OutputSet` of one study run: the names it will write, by kind."""
-    from .report.outputs import OutputSet
-
-    files = [f"{stem}.pdf", f"{stem}.json"]
-    if hasattr(module, "table_names"):
-        files += list(module.table_names(stem))
-    folders = [f"{stem}-signals"] if hasattr(module, "write_signals") else []
-    kept = list(module.store_names(config)) if hasattr(module, "store_names") else []
-    return OutputSet(out_dir, stem, files=files, folders=folders, kept=kept)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
-    from .report import write_json
     from .studies import load_study
+    from .studies.runner import run_study
 
     study_path = Path(args.study)
     out_dir = Path(args.output)
     module, config, _raw = load_study(study_path)
-    accepted = inspect.signature(module.run).parameters
-    extra = {"output_dir": out_dir} if "output_dir" in accepted else {}
+    scheduler = None
     if args.scheduler is not None:
-        if "scheduler" in accepted:
+        if "scheduler" in inspect.signature(module.run).parameters:
             from .montecarlo.runner import check_scheduler_address
 
-            extra["scheduler"] = check_scheduler_address(args.scheduler, "--scheduler")
+            scheduler = check_scheduler_address(args.scheduler, "--scheduler")
         else:
             print(f"kkv: note: --scheduler is ignored by this study ({study_path.name} does not run on dask)", file=sys.stderr)
-    # --quick outputs are kept apart from the full study's: <study>-quick.pdf, .json, ...
-    stem = study_path.stem + ("-quick" if args.quick else "")
-    outputs = output_set(module, config, out_dir, stem)
-    outputs.prepare()  # before any work: the location is usable, a crashed earlier run is rolled forward
     t0 = time.perf_counter()
     print(f"kkv: running {study_path} ({'quick' if args.quick else 'full'}) -> {out_dir}/", file=sys.stderr)
-    try:
-        result = module.run(config, quick=args.quick, progress=_Progress(), **extra)
-        public = public_json(result)  # fails before writing anything if the result cannot be saved
-        module.render(result, outputs.path(f"{stem}.pdf"))
-        write_json(outputs.path(f"{stem}.json"), public)
-        if hasattr(module, "write_signals") and has_signals(result):
-            module.write_signals(result, outputs.path(f"{stem}-signals"))
-        if hasattr(module, "write_tables"):
-            module.write_tables(result, outputs.staging, stem)
-        written = outputs.commit()
-    except BaseException:
-        outputs.abandon()
-        raise
+    result, written = run_study(module, config, study_path, out_dir, quick=args.quick, progress=_Progress(),
+                                scheduler=scheduler)
     if hasattr(module, "summary_lines"):
         lines = module.summary_lines(result)
     else:
@@ -143,24 +115,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  {p.name}", file=sys.stderr)
     missing = getattr(result, "missing", None) if not isinstance(result, dict) else result.get("missing")
     return 1 if missing else 0
-
-
-def public_json(result):
-    """The JSON form of a study result: a typed result's :func:`~kkv_analysis.report.typed.result_to_json`,
-    or (for a study still returning plain data) its keys not starting with ``_``."""
-    from .report.jsonio import to_jsonable
-    from .report.typed import StudyResult, result_to_json
-
-    if isinstance(result, StudyResult):
-        return result_to_json(result)
-    return to_jsonable({k: v for k, v in result.items() if not k.startswith("_")})
-
-
-def has_signals(result) -> bool:
-    """Whether a result carries sampled signals to write as CSV (``signals`` of a typed result, ``_signals``)."""
-    if isinstance(result, dict):
-        return "_signals" in result
-    return bool(getattr(result, "signals", None))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -97,6 +97,8 @@ class Finding:
         One sentence saying what was found, with the deciding number and its unit.
     evidence : tuple of Evidence
         The measurements behind it.
+    study : str
+        The study kind that gave the finding (the overview fills it in when it is empty).
     """
 
     claim_id: str
@@ -104,6 +106,7 @@ class Finding:
     summary: str
     evidence: tuple[Evidence, ...] = ()
     scope: str = ""
+    study: str = ""
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:

@@ -41,6 +41,7 @@ STUDY_KINDS = {
     "method_comparison": "kkv_analysis.studies.method_comparison",
     "proof_audit": "kkv_analysis.studies.proof_audit",
     "margins": "kkv_analysis.studies.margins",
+    "overview": "kkv_analysis.studies.overview",
 }
 
 

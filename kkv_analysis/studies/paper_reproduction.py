@@ -33,6 +33,7 @@ from ..report import fmt, provenance
 from ..report.typed import Evidence, Finding, StudyResult, no_json
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import ENGINES, SimulationResult
+from .reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
 from .common import (as_saved, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
                      tracking_signals, write_signals)  # noqa: F401 (write_signals: study API)
 

@@ -1,0 +1,229 @@
+"""Study ``overview``: every claim of the paper, a verdict with its evidence, and whether the design can be trusted.
+
+Runs (or reuses) the five studies and gathers their findings
+(:meth:`~kkv_analysis.report.typed.StudyResult.findings`) per claim of :mod:`kkv_analysis.studies.claims`.
+Writes ``overview.pdf`` and ``overview.json``; the JSON's ``claims`` list holds ``id``, ``claim``,
+``source``, ``verdict`` and ``evidence`` for each claim.
+
+Study file keys (``studies/overview.toml``):
+
+* ``[study]``: ``kind = "overview"``, ``title``, ``reuse`` (default true: a study whose ``<stem>.json`` in
+  the output directory was written from the same study file bytes by the same code version is read back
+  instead of run again).
+* ``[studies]``: the five study files, relative to the overview file: ``paper_reproduction``,
+  ``method_comparison``, ``proof_audit``, ``margins``, ``monte_carlo``.
+
+Each study that is run writes its own report and files into the output directory (``kkv run`` would
+write the same), so the evidence can be looked up. Whether a study was run or reused is printed on the
+console, not written into the overview: the overview's bytes depend only on the results.
+
+How a claim's verdict is combined from the findings of the studies that answer it
+(:func:`combine`): ``refuted`` if any finding refutes it; else ``not supported`` if any does not support
+it; else ``supported only in`` (the scopes joined, each named by its study) if any supports it only in part;
+else ``supported`` if any supports it; ``not checkable`` only when no study could decide it. A study that
+answers a claim but gives no finding for it counts as ``not checkable``, and the evidence says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+from ..errors import ConfigError
+from ..report import provenance
+from ..report.typed import VERDICTS, Evidence, Finding, StudyResult
+from .claims import CLAIMS, Claim
+from .common import check_keys
+
+__all__ = ["OverviewConfig", "OverviewResult", "ClaimRow", "StudyUsed", "RESULT_TYPE", "load", "run", "render",
+           "combine", "STUDY_ORDER"]
+
+#: The five studies, in the order the overview runs them (the cheapest first).
+STUDY_ORDER = ("paper_reproduction", "method_comparison", "proof_audit", "margins", "monte_carlo")
+
+_TOP_KEYS = {"study", "studies"}
+_STUDY_KEYS = {"kind", "title", "reuse"}
+
+
+@dataclass(frozen=True)
+class OverviewConfig:
+    """Validated content of an overview study file."""
+
+    title: str
+    reuse: bool
+    studies: tuple[tuple[str, Path], ...]  # (kind, path of the study file)
+    source: str
+    raw: bytes = b""
+
+
+def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: Path | None = None) -> OverviewConfig:
+    """Validate a parsed overview file (strict keys; every study file must exist and be of its kind)."""
+    from . import read_toml
+
+    check_keys(mapping, _TOP_KEYS, "<top level>", source)
+    study = mapping["study"]
+    check_keys(study, _STUDY_KEYS, "study", source)
+    reuse = study.get("reuse", True)
+    if not isinstance(reuse, bool):
+        raise ConfigError(f"{source}: study.reuse must be true or false; got {reuse!r}")
+    table = mapping.get("studies")
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{source}: missing required table 'studies' (one study file per kind: "
+                          f"{', '.join(STUDY_ORDER)})")
+    check_keys(table, set(STUDY_ORDER), "studies", source)
+    missing = [k for k in STUDY_ORDER if k not in table]
+    if missing:
+        raise ConfigError(f"{source}: missing required key 'studies.{missing[0]}' (the overview needs all five "
+                          f"studies: {', '.join(STUDY_ORDER)})")
+    base = Path(directory) if directory is not None else Path(".")
+    studies = []
+    for kind in STUDY_ORDER:
+        value = table[kind]
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{source}: studies.{kind} must be the path of a study file (a string); got {value!r}")
+        path = base / value
+        inner = read_toml(path, f"studies.{kind} file")
+        got = inner.get("study", {}).get("kind") if isinstance(inner.get("study"), Mapping) else None
+        if got != kind:
+            raise ConfigError(f"{source}: studies.{kind} = {value!r} is a study of kind {got!r}, not {kind!r}")
+        studies.append((kind, path))
+    return OverviewConfig(title=str(study.get("title", "Overview")), reuse=reuse, studies=tuple(studies),
+                          source=source, raw=raw)
+
+
+# ---------------------------------------------------------------------------
+# typed result
+
+@dataclass(frozen=True)
+class StudyUsed:
+    """One of the five studies behind the overview: its file, and the saved result the evidence comes from."""
+
+    kind: str
+    study_file: str
+    result_file: str
+    result_sha256: str
+    quick: bool
+
+
+@dataclass(frozen=True)
+class ClaimRow:
+    """One claim of the paper with its combined verdict and the findings behind it."""
+
+    id: str
+    claim: str
+    source: str
+    verdict: str
+    scope: str
+    evidence: tuple[Evidence, ...]
+    findings: tuple[Finding, ...]
+
+
+@dataclass(frozen=True)
+class OverviewResult(StudyResult):
+    """Result of the overview study (``overview.json``)."""
+
+    kind: ClassVar[str] = "overview"
+    schema_version: ClassVar[int] = 1
+
+    title: str
+    source: str
+    quick: bool
+    studies: tuple[StudyUsed, ...]
+    claims: tuple[ClaimRow, ...]
+    provenance: dict[str, Any]
+
+    def counts(self) -> dict[str, int]:
+        return {v: sum(c.verdict == v for c in self.claims) for v in VERDICTS}
+
+
+RESULT_TYPE = OverviewResult
+
+_SEVERITY = ("refuted", "not supported", "supported only in", "supported")
+
+
+def combine(claim: Claim, findings: list[Finding], studies_with_results: set[str]) -> ClaimRow:
+    """The claim's verdict from the findings (rule in the module docstring); each finding names its study."""
+    own = [f for f in findings if f.claim_id == claim.id]
+    evidence: list[Evidence] = [e for f in own for e in f.evidence]
+    for kind in claim.answered_by:
+        if kind in studies_with_results and not any(f.study == kind for f in own):
+            evidence.append(Evidence(kind, "—", "this study gives no finding on the claim"))
+    decided = [f for f in own if f.verdict != "not checkable"]
+    verdict, scope = "not checkable", ""
+    for level in _SEVERITY:
+        hits = [f for f in decided if f.verdict == level]
+        if hits:
+            verdict = level
+            if level == "supported only in":
+                scope = "; ".join(f"{f.study}: {f.scope}" for f in hits)
+            break
+    return ClaimRow(id=claim.id, claim=claim.words, source=claim.source, verdict=verdict, scope=scope,
+                    evidence=tuple(evidence), findings=tuple(own))
+
+
+# ---------------------------------------------------------------------------
+# run
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _reusable(json_path: Path, raw: bytes, kind: str) -> bool:
+    """Whether a saved result was written from these study-file bytes, by this code version, for ``kind``."""
+    if not json_path.is_file():
+        return False
+    try:
+        data = json.loads(json_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    prov = data.get("provenance") if isinstance(data, dict) else None
+    if data.get("kind") != kind or not isinstance(prov, dict):
+        return False
+    here = provenance(raw)
+    return all(prov.get(k) == here.get(k) for k in ("config_sha256", "git_commit", "project_version"))
+
+
+def run(config: OverviewConfig, *, quick: bool = False, progress=None, output_dir: str | Path = "reports",
+        scheduler: str | None = None) -> OverviewResult:
+    """Run or reuse the five studies (their files go into ``output_dir``) and combine their findings per claim."""
+    from . import load_result, load_study
+    from .runner import output_stem, run_study
+
+    out = Path(output_dir)
+    used: list[StudyUsed] = []
+    findings: list[Finding] = []
+    for kind, path in config.studies:
+        module, cfg, raw = load_study(path)
+        json_path = out / f"{output_stem(path, quick)}.json"
+        if config.reuse and _reusable(json_path, raw, kind):
+            print(f"kkv: overview: reusing {json_path} (same study file and code version)", file=sys.stderr)
+        else:
+            print(f"kkv: overview: running {path} ({'quick' if quick else 'full'})", file=sys.stderr)
+            run_study(module, cfg, path, out, quick=quick, progress=progress, scheduler=scheduler)
+        result = load_result(json_path)  # the evidence is what the saved files say
+        findings.extend(f if f.study else dataclasses.replace(f, study=kind) for f in result.findings())
+        used.append(StudyUsed(kind=kind, study_file=path.name, result_file=json_path.name,
+                              result_sha256=_sha256(json_path), quick=quick))
+    have = {u.kind for u in used}
+    rows = tuple(combine(c, findings, have) for c in CLAIMS)
+    return OverviewResult(title=config.title, source=config.source, quick=quick, studies=tuple(used), claims=rows,
+                          provenance=provenance(config.raw))
+
+
+def summary_lines(result: OverviewResult) -> list[str]:
+    """What the CLI prints at the end: the verdict counts."""
+    counts = result.counts()
+    return ["  claims: " + ", ".join(f"{n} {v}" for v, n in counts.items() if n)]
+
+
+def render(result: OverviewResult, path: str | Path) -> Path:
+    """Write ``overview.pdf`` (see :mod:`kkv_analysis.studies.overview_report`)."""
+    from .overview_report import render as _render
+
+    return _render(result, path)
