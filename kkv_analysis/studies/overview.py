@@ -9,7 +9,8 @@ Study file keys (``studies/overview.toml``):
 
 * ``[study]``: ``kind = "overview"``, ``title``, ``reuse`` (default true: a study whose ``<stem>.json`` in
   the output directory was written from the same study file bytes by the same code version is read back
-  instead of run again).
+  instead of run again; never on an uncommitted or unknown checkout, whose code the saved result may not
+  come from).
 * ``[studies]``: the five study files, relative to the overview file: ``paper_reproduction``,
   ``method_comparison``, ``proof_audit``, ``margins``, ``monte_carlo``.
 
@@ -37,6 +38,7 @@ from typing import Any, ClassVar
 
 from ..errors import ConfigError
 from ..report import provenance
+from ..report.provenance import UNKNOWN
 from ..report.typed import VERDICTS, Evidence, Finding, StudyResult
 from .claims import CLAIMS, Claim
 from .common import check_keys
@@ -186,6 +188,9 @@ def _reusable(json_path: Path, raw: bytes, kind: str) -> bool:
     if data.get("kind") != kind or not isinstance(prov, dict):
         return False
     here = provenance(raw)
+    commit = str(here.get("git_commit", ""))
+    if commit.endswith(("-dirty", "-dirty?")) or commit == UNKNOWN:
+        return False  # uncommitted or unknown code: the saved result may come from other code, so run again
     return all(prov.get(k) == here.get(k) for k in ("config_sha256", "git_commit", "project_version"))
 
 
