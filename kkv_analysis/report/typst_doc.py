@@ -122,6 +122,10 @@ def _string_literal(text: str) -> str:
     return f'"{body}"'
 
 
+#: Tables of at most this many rows are never split across pages (see :meth:`Document.table`).
+SHORT_TABLE_ROWS = 18
+
+
 class Math(str):
     """A typst math expression, set inline as ``$...$`` (e.g. ``Math("alpha = 0.042")``).
 
@@ -420,7 +424,13 @@ class Document:
             parts.append(", ".join(_cell(cell) for cell in row))
         table = "table(\n  " + ",\n  ".join(parts) + ",\n)"
         if caption:
-            self._body.append(f"#figure({table}, caption: {_content(caption)})")
+            fig = f"figure({table}, caption: {_content(caption)})"
+            # a short table is kept on one page with its caption (no caption orphaned at a page foot); a long one
+            # may break, its header row repeated on every page
+            if len(rows) <= SHORT_TABLE_ROWS:
+                self._body.append(f"#block(breakable: false)[#{fig}]")
+            else:
+                self._body.append("#" + fig)
         else:
             self._body.append("#" + table)
 
