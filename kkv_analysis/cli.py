@@ -34,55 +34,13 @@ from .errors import (
     StoreIntegrityError,
 )
 
+from .progress import ConsoleProgress
+
 __all__ = ["main"]
 
 
-class _Progress:
-    """Progress on stderr: one rewritten line on a terminal, else every 10 %."""
-
-    def __init__(self, stream=None):
-        self.stream = stream if stream is not None else sys.stderr  # the stderr of the call, not of the import
-        self.tty = self.stream.isatty()
-        self.last = {}
-
-    def __call__(self, name: str, k: int, n: int, t: float, t_final: float) -> None:
-        frac = t / t_final if t_final else 1.0
-        if self.tty:
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r[{k + 1}/{n}] {name[:40]:<40} |{bar:<30}| {t:6.2f}/{t_final:g} s")
-            if frac >= 1.0:
-                self.stream.write("\n")
-            self.stream.flush()
-            return
-        decile = int(10 * frac)
-        if self.last.get(k, -1) < decile:
-            self.last[k] = decile
-            self.stream.write(f"[{k + 1}/{n}] {name}: t = {t:.2f} / {t_final:g} s\n")
-            self.stream.flush()
-
-    def _count(self, key: str, done: int, total: int, text: str) -> None:
-        """A count-based progress line: a bar rewritten on a terminal, else one line per decile."""
-        frac = done / total if total else 1.0
-        if self.tty:
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r|{bar:<30}| {text[:70]:<70}")
-            if done >= total:
-                self.stream.write("\n")
-            self.stream.flush()
-            return
-        decile = int(10 * frac)
-        if self.last.get(key, -1) < decile:
-            self.last[key] = decile
-            self.stream.write(f"[{100 * frac:3.0f} %] {text}\n")
-            self.stream.flush()
-
-    def samples(self, done: int, total: int, failed: int, rate: float) -> None:
-        """Progress of a sampled study: samples done of total, rate (samples/s), not completed."""
-        self._count("samples", done, total, f"samples {done}/{total}, {rate:.2f}/s, {failed} not completed")
-
-    def points(self, label: str, done: int, total: int, rate: float) -> None:
-        """Progress of a study of independent points (the margins study): points done of total, the last one."""
-        self._count("points", done, total, f"points {done}/{total}, {rate:.2f}/s, last: {label}")
+#: The CLI's progress (kept under its old name for callers of the previous versions).
+_Progress = ConsoleProgress
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -102,8 +60,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"kkv: note: --scheduler is ignored by this study ({study_path.name} does not run on dask)", file=sys.stderr)
     t0 = time.perf_counter()
     print(f"kkv: running {study_path} ({'quick' if args.quick else 'full'}) -> {out_dir}/", file=sys.stderr)
-    result, written = run_study(module, config, study_path, out_dir, quick=args.quick, progress=_Progress(),
-                                scheduler=scheduler)
+    progress = ConsoleProgress()
+    try:
+        result, written = run_study(module, config, study_path, out_dir, quick=args.quick, progress=progress,
+                                    scheduler=scheduler)
+    finally:
+        progress.close()  # no bar left open under the summary or the error message
     if hasattr(module, "summary_lines"):
         lines = module.summary_lines(result)
     else:
