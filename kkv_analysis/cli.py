@@ -84,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="kkv",
         description="kkv-analysis: run the studies of Ning et al. (2023) and write their PDF reports.",
     )
+    parser.add_argument("--version", action="version", version=f"kkv-analysis {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p_run = sub.add_parser(
         "run",
@@ -110,7 +111,100 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--pdf", default=None, metavar="FILE",
                           help="the PDF to write (default: beside the JSON, with the same stem)")
     p_render.set_defaults(func=cmd_render)
+    p_list = sub.add_parser("list", help="list the study kinds and the study files shipped",
+                            description="List the study kinds, and the study files in ./studies (or the "
+                            "repository's studies/ folder).")
+    p_list.set_defaults(func=cmd_list)
+    p_keys = sub.add_parser("keys", help="every key of a study kind: type, unit, default, domain, meaning",
+                            description="Print every key a study file of KIND takes, with its type, unit, "
+                            "default, domain and meaning (the paper's equation where it has one).")
+    p_keys.add_argument("kind", nargs="?", default=None, help="a study kind (see 'kkv list'); omit with --markdown")
+    form = p_keys.add_mutually_exclusive_group()
+    form.add_argument("--markdown", action="store_true", help="the reference page of every kind, as Markdown")
+    form.add_argument("--schema", action="store_true", help="a JSON Schema of KIND's study files, for editors")
+    p_keys.set_defaults(func=cmd_keys)
+    p_desc = sub.add_parser("describe", help="every key of a study file, with the values the file sets",
+                            description="Read a study file and print every key of its kind, marking the values "
+                            "the file sets.")
+    p_desc.add_argument("study", help="path to a study TOML file")
+    p_desc.set_defaults(func=cmd_describe)
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("kkv-analysis")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree that is not installed
+        return "unknown (not installed)"
+
+
+def _shipped_studies() -> list[Path]:
+    here = Path("studies")
+    if not here.is_dir():
+        here = Path(__file__).resolve().parents[1] / "studies"
+    return sorted(here.glob("*.toml")) if here.is_dir() else []
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from .studies import read_toml
+    from .studies.keys import KINDS_TEXT
+
+    print("study kinds:")
+    for kind, text in KINDS_TEXT.items():
+        print(f"  {kind:<20} {text}")
+    files = _shipped_studies()
+    if files:
+        print(f"study files ({files[0].parent}):")
+    for f in files:
+        try:
+            kind = read_toml(f).get("study", {}).get("kind", "?")
+        except (ConfigError, OSError):
+            kind = "unreadable"
+        print(f"  {f.name:<28} kind {kind}")
+    return 0
+
+
+def _key_lines(rows, values=None) -> list[str]:
+    head = ["key", "type", "unit", "default", "domain", "meaning"] + (["in this file"] if values is not None else [])
+    table = [head] + [[k.key, k.type, k.unit, k.default, k.domain, k.doc]
+                      + ([values.get(k.key, "")] if values is not None else []) for k in rows]
+    widths = [min(max(len(r[c]) for r in table), 40) for c in range(len(head) - 1)]
+    return ["  ".join(cell.ljust(w) for cell, w in zip(r[:-1], widths)) + "  " + r[-1] for r in table]
+
+
+def cmd_keys(args: argparse.Namespace) -> int:
+    import json
+
+    from .studies.keys import KINDS_TEXT, json_schema, keys_of, markdown
+
+    if args.markdown:
+        print(markdown())
+        return 0
+    if args.kind is None or args.kind not in KINDS_TEXT:
+        print(f"kkv: error: keys: KIND must be one of {', '.join(KINDS_TEXT)}; got {args.kind!r}", file=sys.stderr)
+        return 2
+    if args.schema:
+        print(json.dumps(json_schema(args.kind), indent=2, sort_keys=True))
+        return 0
+    print("\n".join(_key_lines(keys_of(args.kind))))
+    return 0
+
+
+def cmd_describe(args: argparse.Namespace) -> int:
+    from .studies import load_study, read_toml
+    from .studies.common import flatten
+    from .studies.keys import keys_of
+
+    path = Path(args.study)
+    load_study(path)  # the file must be valid: errors name file, key, value and domain
+    mapping = read_toml(path)
+    kind = mapping["study"]["kind"]
+    values = {k: str(v) for k, v in flatten(mapping)}
+    print(f"{path}: a {kind} study; every key of its kind (the last column: the values this file sets)")
+    print("\n".join(_key_lines(keys_of(kind), values)))
+    return 0
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -142,6 +236,11 @@ def main(argv: list[str] | None = None) -> int:
     except ClusterError as exc:
         print(f"kkv: cluster error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # e.g. 'kkv keys margins | head': the reader left; not an error of ours
+        import os
+
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (Python's documented idiom for a closed pipe)
+        return 0
     except KeyboardInterrupt:
         print("\nkkv: interrupted; a resumable study continues where it stopped when run again", file=sys.stderr)
         return 130

@@ -1,0 +1,377 @@
+"""The study-file reference: every key of every study kind with its type, unit, default, domain and meaning.
+
+Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
+reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
+Monte Carlo study's ``[study]`` keys (:class:`~kkv_analysis.studies.monte_carlo.MonteCarloSettings`). The
+other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
+checks this catalogue against each study's own set of accepted keys and against the defaults its
+``load`` applies (so the two cannot drift apart).
+
+Used by ``kkv keys KIND`` / ``kkv describe STUDY.toml``, by the generated reference page
+``docs/study-keys.md`` (:func:`markdown`) and by the JSON Schema for editors (:func:`json_schema`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass
+from typing import Any
+
+from ..parameters import Validated, _domain_text
+
+__all__ = ["KeyDoc", "keys_of", "scenario_keys", "markdown", "json_schema", "KINDS_TEXT"]
+
+
+@dataclass(frozen=True)
+class KeyDoc:
+    """One key of a study file.
+
+    Parameters
+    ----------
+    key : str
+        Dotted path in the file (``study.transient_s``, ``base.controller.k_xi``,
+        ``conditions[].overrides``).
+    type : str
+        ``number``, ``integer``, ``string``, ``boolean``, ``array of 3 numbers``, ``3×3 matrix``, ``table``,
+        ``array of tables``.
+    unit : str
+        Physical unit ("" for none).
+    default : str
+        The default as TOML would write it, or ``"required"``.
+    domain : str
+        What values are accepted.
+    doc : str
+        Meaning, with the paper's equation where it has one.
+    """
+
+    key: str
+    type: str
+    unit: str
+    default: str
+    domain: str
+    doc: str
+
+
+#: One line per study kind (``kkv list``).
+KINDS_TEXT = {
+    "paper_reproduction": "the paper's simulation study (Sec. 4, Figs. 2–7) under three working conditions, and "
+                          "the configuration as printed",
+    "method_comparison": "the proposed law against the DOBC baseline and the law without adaptation (Figs. 8–10)",
+    "proof_audit": "numerical audit of every lemma, assumption and step of the Lyapunov proof, with LMIs",
+    "margins": "trim, linearisation and stability margins (classical, delay, disk, multi-loop) across the envelope",
+    "monte_carlo": "Monte Carlo robustness over an uncertainty set, on dask (local by default)",
+    "overview": "every claim of the paper with a verdict and its evidence, from the five studies",
+}
+
+
+def _toml(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    return str(v)
+
+
+def _type_of(meta: dict) -> str:
+    d, shape = meta.get("domain", "finite"), tuple(meta.get("shape", ()))
+    if d == "bool":
+        return "boolean"
+    if d in ("choice", "text"):
+        return "string"
+    if d == "int":
+        return "integer"
+    if shape == ():
+        return "number"
+    if len(shape) == 1:
+        return f"array of {shape[0]} numbers"
+    return "×".join(map(str, shape)) + " matrix"
+
+
+def validated_keys(cls: type, prefix: str) -> list[KeyDoc]:
+    """The keys of a :class:`~kkv_analysis.parameters.Validated` class, from its field metadata."""
+    out: list[KeyDoc] = []
+    hints = typing.get_type_hints(cls)
+    inst = cls()
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}.{f.name}" if prefix else f.name
+        value = getattr(inst, f.name)
+        sub = hints.get(f.name)
+        if isinstance(value, Validated) or (isinstance(sub, type) and issubclass(sub, Validated)):
+            out.extend(validated_keys(type(value), key))
+            continue
+        meta = dict(f.metadata)
+        if not meta:
+            if key in _PLAIN_FIELDS:
+                out.append(_PLAIN_FIELDS[key])
+            continue
+        has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+        out.append(KeyDoc(key, _type_of(meta), meta.get("unit", ""), _toml(value) if has_default else "required",
+                          _domain_text(meta) if meta.get("domain") else "", meta.get("doc", "")))
+    return out
+
+
+#: Fields validated by hand (no :func:`~kkv_analysis.parameters.param` metadata), documented here.
+_PLAIN_FIELDS = {
+    "study.margins.thresholds.delay_margin_s": KeyDoc(
+        "study.margins.thresholds.delay_margin_s", "number", "s", "(none)", "finite and > 0 (optional)",
+        "least delay margin per loop; without it the delay margins are tabulated but not tested"),
+}
+
+
+def scenario_keys(prefix: str) -> list[KeyDoc]:
+    """Every scenario key under ``prefix`` (``base``, ``conditions[].overrides``, ...)."""
+    from ..scenario import Scenario
+
+    return validated_keys(Scenario, prefix)
+
+
+def _k(key, type_, default, domain, doc, unit=""):
+    return KeyDoc(key, type_, unit, default, domain, doc)
+
+
+_COMMON = [
+    _k("study.kind", "string", "required", "the study kind", "which study this file runs"),
+]
+_RUNS = ("name", "description", "overrides")
+
+
+def _entries(table: str, what: str) -> list[KeyDoc]:
+    return [
+        _k(f"{table}", "array of tables", "[]", f"[[{table}]] entries", what),
+        _k(f"{table}[].name", "string", "required", "unique; gives the run's file name", "run name"),
+        _k(f"{table}[].description", "string", '""', "any text", "what the run is"),
+        _k(f"{table}[].overrides", "table", "{}", "a partial scenario (the scenario keys below, under overrides)",
+           "merged into [base] for this run"),
+    ]
+
+
+_STUDY = {
+    "paper_reproduction": [
+        *_COMMON,
+        _k("study.title", "string", '"Paper reproduction"', "any text", "report title"),
+        _k("study.engine", "string", '"interconnect"', "one of 'interconnect', 'compiled'",
+           "simulation engine ('compiled' runs the same block functions fused; equal to round-off)"),
+        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
+        _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
+        _k("study.steady_error_fraction", "number", "0.1", "in (0, 1]",
+           "'disturbances well suppressed' holds when the error after the transient stays below this fraction "
+           "of the band half-width (our threshold)"),
+        _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
+        *_entries("conditions", "working conditions (at least one)"),
+        *_entries("variants", "the configuration as printed and each departure on its own"),
+    ],
+    "method_comparison": [
+        *_COMMON,
+        _k("study.title", "string", '"Method comparison"', "any text", "report title"),
+        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
+        _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
+        _k("study.settling_tolerance_deg", "number", "0.2", "finite and > 0",
+           "settling: the error stays within this after each reference jump", "deg"),
+        _k("study.precision_margin", "number", "0.05", "in [0, 1)",
+           "the proposed law 'wins' on precision when its error is below (1 - margin) x the comparator's"),
+        _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
+           "'matched': the DOBC baseline's gains follow the proposed law's; 'explicit': as given"),
+        _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
+        *_entries("scenarios", "scenarios (each run with every method)"),
+        *_entries("methods", "control methods (each run in every scenario)"),
+    ],
+    "proof_audit": [
+        *_COMMON,
+        _k("study.title", "string", '"Proof audit"', "any text", "report title"),
+        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick trajectory runs", "s"),
+        _k("study.grid", "integer", "3", "an integer in [2, 20]", "points per axis of the state grids of the "
+           "pointwise checks"),
+        _k("study.trajectories", "string", "(none)", "path of a paper_reproduction study file, relative to this "
+           "one", "the runs whose trajectories the along-trajectory checks use"),
+        _k("base", "table", "{}", "a scenario", "the scenario the audit checks"),
+    ],
+    "margins": [
+        *_COMMON,
+        _k("study.title", "string", '"Stability margins"', "any text", "report title"),
+        _k("study.nominal_deg", "array of 3 numbers", "[10, 10, 0]", "|pitch| < 90", "nominal trim attitude "
+           "[pitch, yaw, roll]", "deg"),
+        _k("study.disturbance", "string", '"constant"', "one of 'none', 'constant'",
+           "disturbance at trim: none, or frozen at its bias"),
+        _k("study.trim_tol", "number", "1e-09", "finite and > 0", "largest accepted trim residual"),
+        _k("study.sigmas", "array of numbers", "[0]", "each in [-2, 2]", "disk-margin skews σ"),
+        _k("study.refine", "boolean", "true", "true or false", "refine the worst disk-margin frequency beyond "
+           "the grid"),
+        _k("study.workers", "integer", "2", "an integer in [1, 256]", "worker processes for the sweeps"),
+        _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
+           "gains of the DOBC alternative (as in the comparison study)"),
+        _k("study.frequency.min", "number", "0.001", "finite and > 0", "lowest frequency of the grid", "rad/s"),
+        _k("study.frequency.max", "number", "1000", "finite, > min", "highest frequency of the grid", "rad/s"),
+        _k("study.frequency.points", "integer", "241", "an integer in [3, 100,000]", "log-spaced grid points"),
+        _k("study.frequency.quick_points", "integer", "61", "an integer in [3, 100,000]", "grid points of --quick"),
+        _k("study.thresholds.gain_margin_db", "number", "(none)", "finite and > 0", "gain-margin threshold", "dB"),
+        _k("study.thresholds.phase_margin_deg", "number", "(none)", "finite and > 0", "phase-margin threshold",
+           "deg"),
+        _k("study.thresholds.delay_margin_s", "number", "(none)", "finite and > 0", "delay-margin threshold", "s"),
+        _k("study.thresholds.disk_alpha", "number", "(none)", "finite and > 0", "disk-margin threshold α"),
+        _k("base", "table", "{}", "a scenario", "the scenario at the operating points"),
+        _k("sweeps", "array of tables", "[]", "[[sweeps]] entries", "one-parameter sweeps"),
+        _k("sweeps[].name", "string", "required", "unique", "sweep name"),
+        _k("sweeps[].description", "string", '""', "any text", "what the sweep shows"),
+        _k("sweeps[].parameter", "string", "required", "a scenario key, or 'pitch'/'yaw'/'roll' of the trim",
+           "what is swept"),
+        _k("sweeps[].values", "array of numbers or table", "required",
+           "a non-empty list of finite numbers, or {start, stop, num} with num in [1, 1000]", "swept values"),
+        _k("sweeps[].abscissa", "string", "(the parameter)", "any text", "x-axis label"),
+        _k("sweeps[].quick_values", "integer", "(all)", "a positive integer", "values kept by --quick"),
+        _k("maps", "array of tables", "[]", "[[maps]] entries", "two-parameter maps"),
+        _k("maps[].name", "string", "required", "unique", "map name"),
+        _k("maps[].description", "string", '""', "any text", "what the map shows"),
+        _k("maps[].x", "table", "required", "parameter and values, as a sweep", "the map's x axis"),
+        _k("maps[].y", "table", "required", "parameter and values, as a sweep", "the map's y axis"),
+        _k("maps[].quick_values", "integer", "(all)", "a positive integer", "values per axis kept by --quick"),
+        _k("alternatives", "array of tables", "[]", "[[alternatives]] entries", "other configurations analysed at "
+           "the nominal point (e.g. the DOBC baseline)"),
+        _k("alternatives[].name", "string", "required", "unique", "alternative name"),
+        _k("alternatives[].description", "string", '""', "any text", "what it is"),
+        _k("alternatives[].overrides", "table", "{}", "a partial scenario", "merged into [base]"),
+    ],
+    "overview": [
+        *_COMMON,
+        _k("study.title", "string", '"Overview"', "any text", "report title"),
+        _k("study.reuse", "boolean", "true", "true or false", "reuse a study's saved result written from the same "
+           "study file by the same committed code"),
+        *[_k(f"studies.{k}", "string", "required", f"path of a {k} study file, relative to this one",
+             f"the {k.replace('_', ' ')} study") for k in
+          ("paper_reproduction", "method_comparison", "proof_audit", "margins", "monte_carlo")],
+    ],
+}
+
+#: Where each study kind takes a full or partial scenario.
+_SCENARIO_AT = {
+    "paper_reproduction": "base",
+    "method_comparison": "base",
+    "proof_audit": "base",
+    "margins": "base",
+    "monte_carlo": "base",
+}
+
+
+def keys_of(kind: str) -> list[KeyDoc]:
+    """Every key of a study file of kind ``kind``: its own keys, then the scenario keys under ``base``.
+
+    Raises
+    ------
+    ValueError
+        An unknown kind (the message lists the kinds).
+    """
+    if kind not in KINDS_TEXT:
+        raise ValueError(f"study kind must be one of {sorted(KINDS_TEXT)}; got {kind!r}")
+    if kind == "monte_carlo":
+        from .monte_carlo import MonteCarloSettings
+
+        own = validated_keys(MonteCarloSettings, "study") + [
+            _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
+            _k("distributions", "table", "required", "one table per uncertain scenario key",
+               "the uncertainty set: distributions.<scenario key> = {dist, lo, hi | mean, std, mode, shared}"),
+            _k("distributions.<key>.dist", "string", "required", "one of 'uniform', 'normal'", "distribution"),
+            _k("distributions.<key>.lo", "number or array", "required for uniform", "<= hi", "lower bound"),
+            _k("distributions.<key>.hi", "number or array", "required for uniform", ">= lo", "upper bound"),
+            _k("distributions.<key>.mean", "number or array", "required for normal", "finite", "mean"),
+            _k("distributions.<key>.std", "number or array", "required for normal", "finite and > 0",
+               "standard deviation"),
+            _k("distributions.<key>.mode", "string", '"set"', "one of 'set', 'add', 'scale'",
+               "the draw replaces the nominal value, is added to it, or multiplies it"),
+            _k("distributions.<key>.shared", "boolean", "false", "true or false",
+               "one draw for every element of a vector or matrix"),
+        ]
+    else:
+        own = list(_STUDY[kind])
+    at = _SCENARIO_AT.get(kind)
+    return own + (scenario_keys(at) if at else [])
+
+
+def markdown() -> str:
+    """The reference page ``docs/study-keys.md`` (generated; a test keeps the committed copy current)."""
+    lines = ["# Study-file keys", "",
+             "Generated by `kkv keys --markdown` from the parameter metadata the reports use; do not edit.", ""]
+    for kind, text in KINDS_TEXT.items():
+        lines += [f"## `{kind}`", "", text[0].upper() + text[1:] + ".", "",
+                  "| key | type | unit | default | domain | meaning |", "|---|---|---|---|---|---|"]
+        for k in keys_of(kind):
+            cells = [f"`{k.key}`", k.type, k.unit, f"`{k.default}`" if k.default not in ("required",) else "required",
+                     k.domain, k.doc]
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _schema_of(k: KeyDoc) -> dict[str, Any]:
+    s: dict[str, Any] = {"description": k.doc + (f" [{k.unit}]" if k.unit else "") + f" (domain: {k.domain})"}
+    t = k.type
+    if t == "number":
+        s["type"] = "number"
+    elif t == "integer":
+        s["type"] = "integer"
+    elif t == "string":
+        s["type"] = "string"
+    elif t == "boolean":
+        s["type"] = "boolean"
+    elif t.startswith("array of ") and t.endswith(" numbers") and t.split()[2].isdigit():
+        n = int(t.split()[2])
+        s.update(type="array", items={"type": "number"}, minItems=n, maxItems=n)
+    elif t.endswith(" matrix"):
+        r, c = (int(x) for x in t.split()[0].split("×"))
+        s.update(type="array", minItems=r, maxItems=r,
+                 items={"type": "array", "items": {"type": "number"}, "minItems": c, "maxItems": c})
+    elif t == "table":
+        s["type"] = "object"
+    elif t == "array of tables":
+        s.update(type="array", items={"type": "object"})
+    elif t == "array of numbers or table":
+        s["type"] = ["array", "object"]
+    elif t.startswith("array"):
+        s["type"] = "array"
+    return s
+
+
+def json_schema(kind: str) -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of a study file of kind ``kind``, for editors (e.g. Taplo / Even Better
+    TOML). Nested tables come from the dotted keys; ``[]`` entries become array items; ``<key>`` entries
+    (the Monte Carlo ``distributions`` table, whose keys are the scenario's) are left open."""
+    root: dict[str, Any] = {"$schema": "https://json-schema.org/draft/2020-12/schema",
+                            "title": f"kkv-analysis {kind} study file", "type": "object", "properties": {},
+                            "additionalProperties": False}
+
+    def node_for(parts: list[str]) -> dict[str, Any]:
+        node = root
+        for part in parts:
+            if part.endswith("[]"):
+                name = part[:-2]
+                arr = node["properties"].setdefault(name, {"type": "array", "items": {"type": "object"}})
+                arr.setdefault("items", {"type": "object"})
+                node = arr["items"]
+            else:
+                node = node["properties"].setdefault(part, {"type": "object", "properties": {},
+                                                            "additionalProperties": False})
+            node.setdefault("properties", {})
+        return node
+
+    for k in keys_of(kind):
+        if "<key>" in k.key:
+            continue  # distributions.<scenario key>: a nested, open table (its keys are the scenario's)
+        parts = k.key.split(".")
+        parent = node_for(parts[:-1])
+        last = parts[-1]
+        if last.endswith("[]"):
+            continue
+        existing = parent["properties"].get(last)
+        spec = _schema_of(k)
+        if existing and existing.get("type") in ("object", "array") and spec.get("type") == existing.get("type"):
+            existing["description"] = spec["description"]
+        else:
+            parent["properties"][last] = spec if not existing else {**existing, **spec}
+        if k.default == "required":
+            req = parent.setdefault("required", [])
+            if last not in req:
+                req.append(last)
+    return root
