@@ -148,6 +148,7 @@ def dask_client(
                 "give the address of a running scheduler, e.g. tcp://host:8786, or omit it for a local cluster"
             ) from None
         with client:
+            announce_dashboard(client, "the dask cluster at " + address)
             yield client
         return
     # thread workers talk in-process (inproc://, no socket); process workers over TCP on ``host`` only
@@ -160,7 +161,43 @@ def dask_client(
         silence_logs=logging.ERROR,
         **network,
     ) as cluster, Client(cluster) as client:
+        announce_dashboard(client, f"a local dask cluster of {workers} worker{'s' if workers != 1 else ''}",
+                           local=(cluster, host))
         yield client
+
+
+def dashboard_link(client: Any, local: tuple[Any, str] | None = None) -> str | None:
+    """The address of the cluster's dashboard, or None when it has none (bokeh not installed).
+
+    For a local cluster (``local = (cluster, host)``) the link is built from the port the dashboard is
+    bound to and the interface it listens on: dask's own ``dashboard_link`` names the machine's address,
+    which a dashboard listening on 127.0.0.1 does not answer.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("bokeh") is None:
+        return None
+    try:
+        if local is not None:
+            cluster, host = local
+            server = cluster.scheduler.services.get("dashboard")
+            if server is None:
+                return None
+            shown_host = "127.0.0.1" if host in ("0.0.0.0", "") else host
+            return f"http://{shown_host}:{server.port}/status"
+        return client.dashboard_link or None
+    except Exception:  # noqa: BLE001 -- a scheduler without a dashboard service
+        return None
+
+
+def announce_dashboard(client: Any, what: str, stream: Any = None, local: tuple[Any, str] | None = None) -> None:
+    """Print on stderr which cluster a study runs on and the address of its dashboard (or how to get one)."""
+    import sys
+
+    link = dashboard_link(client, local)
+    text = (f"kkv: running on {what}; dashboard: {link}" if link else
+            f"kkv: running on {what}; no dashboard (pip install 'kkv-analysis[dashboard]' adds it)")
+    print(text, file=stream if stream is not None else sys.stderr, flush=True)
 
 
 def _worker_count(client: Any) -> int:
