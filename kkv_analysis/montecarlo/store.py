@@ -92,6 +92,7 @@ class SampleStore:
         self.path = Path(path)
         self.fingerprint = fingerprint
         self.required = frozenset(required) | {"index", "outcome"}
+        self.read_only = False
         #: Damaged rows met by the last :meth:`records` call: ``{"index", "reason"}`` each.
         self.damaged: list[dict[str, Any]] = []
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -142,6 +143,46 @@ class SampleStore:
                 "or choose another --output directory"
             )
 
+    @classmethod
+    def open_read_only(cls, path: str | Path, required: Iterable[str] = ()) -> "SampleStore":
+        """Open an existing store to read its records, whatever study it holds; nothing is ever written.
+
+        The file is opened through SQLite's read-only mode (``mode=ro``), so a study writing to it at the
+        same time is not disturbed and a damaged or foreign file is not touched. Records are checked as
+        :meth:`records` always does (digests; damaged rows listed in :attr:`damaged`).
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        ConfigError
+            Not a sample store.
+        StoreIntegrityError
+            SQLite reports the file damaged.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"sample store not found: {path}")
+        self = cls.__new__(cls)
+        self.path, self.required, self.read_only, self.damaged = path, frozenset(required) | {"index", "outcome"}, True, []
+        try:
+            self._db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+            check = self._db.execute("PRAGMA quick_check").fetchall()
+            if check != [("ok",)]:
+                self._db.close()
+                raise StoreIntegrityError(self._damaged_file("; ".join(str(r[0]) for r in check[:3])))
+            row = self._db.execute("SELECT value FROM meta WHERE key = 'fingerprint'").fetchone()
+            self._db.execute("SELECT idx, outcome, record, digest FROM samples LIMIT 1").fetchall()
+        except sqlite3.DatabaseError as exc:
+            self._db.close()
+            raise ConfigError(f"{path}: not a Monte Carlo sample store ({exc})") from None
+        self.fingerprint = row[0] if row else ""
+        return self
+
+    def _writable(self) -> None:
+        if self.read_only:
+            raise PermissionError(f"{self.path}: opened read-only (SampleStore.open_read_only); nothing is written")
+
     def _damaged_file(self, detail: str) -> str:
         return (
             f"{self.path}: the sample store file is damaged ({detail}); no record was read from it. Move it away "
@@ -173,6 +214,7 @@ class SampleStore:
         A record whose index is already stored is ignored (a retried task
         that had in fact finished cannot duplicate a sample).
         """
+        self._writable()
         rows = []
         for r in records:
             idx, text = int(r["index"]), json.dumps(r, sort_keys=True)
@@ -228,6 +270,7 @@ class SampleStore:
 
     def discard(self, indices: Iterable[int]) -> int:
         """Delete the rows of ``indices`` (damaged records, to be recomputed); returns how many were deleted."""
+        self._writable()
         rows = [(int(i),) for i in indices]
         try:
             with self._db:
