@@ -9,7 +9,7 @@ claims of Sec. 4 and every reconstruction made where the paper is silent.
 Study file keys (``studies/paper_reproduction.toml``):
 
 * ``[study]``: ``kind = "paper_reproduction"``, ``title``, ``engine``
-  (``"interconnect"``, the default and reference model, or ``"compiled"``), ``quick_t_final``
+  (``"compiled"``, the default, or ``"interconnect"``, the reference model), ``quick_t_final``
   (horizon of ``--quick`` runs, s), ``transient_s`` (metrics "after the
   transient" start there, s), ``steady_error_fraction`` (the "disturbances
   well suppressed" claim is counted as supported when the error after the
@@ -40,6 +40,11 @@ from .common import (as_saved, check_file_names, check_keys, choice, positive, r
 __all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
            "verdicts", "read_signals", "write_signals"]
 
+#: The default engine: the compiled one, the fastest that gives the same answer (the full study's six runs
+#: agree with the interconnect engine to 3.6e-11 deg in every metric, with the same diagnoses at the same
+#: times, measured 2026-12-15; ``tests/test_engine.py`` keeps the two in agreement).
+DEFAULT_ENGINE = "compiled"
+
 _TOP_KEYS = {"study", "base", "conditions", "variants"}
 _STUDY_KEYS = {"kind", "title", "quick_t_final", "transient_s", "steady_error_fraction", "engine"}
 _RUN_KEYS = {"name", "description", "overrides"}
@@ -68,7 +73,7 @@ class PaperStudyConfig:
     base: Scenario
     source: str
     raw: bytes = b""
-    engine: str = "interconnect"
+    engine: str = "compiled"
 
 
 def build_scenarios(mapping: Mapping[str, Any], source: str) -> tuple[Scenario, tuple[RunSpec, ...]]:
@@ -120,7 +125,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> PaperStud
         base=base,
         source=source,
         raw=raw,
-        engine=choice(study.get("engine", "interconnect"), "study.engine", source, ENGINES),
+        engine=choice(study.get("engine", DEFAULT_ENGINE), "study.engine", source, ENGINES),
     )
 
 
