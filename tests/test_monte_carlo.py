@@ -26,6 +26,7 @@ from kkv_analysis.montecarlo.store import SampleStore, fingerprint
 from kkv_analysis.montecarlo.task import run_chunk, run_sample
 from kkv_analysis.studies import load_study
 from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.report.jsonio import to_jsonable
 from kkv_analysis.studies.common import csv_cell
 
 REPO = Path(__file__).resolve().parents[1]
@@ -182,7 +183,8 @@ def test_study_file_loads_and_unknown_top_level_key(tmp_path):
 
 
 def _strip(samples):
-    return [json.dumps(r, sort_keys=True) for r in samples]
+    """Canonical JSON of records: stored ones (dicts) or the typed samples of a result (in the store's form)."""
+    return [json.dumps(to_jsonable(r.to_record() if hasattr(r, "to_record") else r), sort_keys=True) for r in samples]
 
 
 def test_same_samples_whatever_the_workers_and_chunks(threads_client):
@@ -190,9 +192,9 @@ def test_same_samples_whatever_the_workers_and_chunks(threads_client):
     two = mc.run(cfg, client=threads_client)
     one_cfg = dataclasses.replace(cfg, settings=dataclasses.replace(cfg.settings, workers=1, chunk_size=4))
     one = mc.run(one_cfg, processes=False)  # its own 1-worker cluster, other chunking
-    assert [r["index"] for r in two["samples"]] == list(range(6))
-    assert _strip(two["samples"]) == _strip(one["samples"])
-    assert two["_run"]["new"] == 6 and not two["missing"]
+    assert [r.index for r in two.samples] == list(range(6))
+    assert _strip(two.samples) == _strip(one.samples)
+    assert two.run_info.new == 6 and not two.missing
 
 
 def test_compiled_engine_same_samples_with_one_and_two_worker_processes():
@@ -204,11 +206,11 @@ def test_compiled_engine_same_samples_with_one_and_two_worker_processes():
     two = mc.run(cfg, processes=True)
     one_cfg = dataclasses.replace(cfg, settings=dataclasses.replace(cfg.settings, workers=1, chunk_size=3))
     one = mc.run(one_cfg, processes=True)
-    assert _strip(two["samples"]) == _strip(one["samples"])
-    ref = mc.run(make_config(study={"samples": 6}), processes=False)["samples"]
-    for c, r in zip(two["samples"], ref):
-        assert (c["index"], c["outcome"]) == (r["index"], r["outcome"])
-        assert c["max_error_deg"] == pytest.approx(r["max_error_deg"], rel=1e-9, abs=1e-12)
+    assert _strip(two.samples) == _strip(one.samples)
+    ref = mc.run(make_config(study={"samples": 6}), processes=False).samples
+    for c, r in zip(two.samples, ref):
+        assert (c.index, c.outcome) == (r.index, r.outcome)
+        assert c.max_error_deg == pytest.approx(r.max_error_deg, rel=1e-9, abs=1e-12)
 
 
 def test_resume_after_interruption(threads_client, tmp_path):
@@ -216,9 +218,9 @@ def test_resume_after_interruption(threads_client, tmp_path):
     reference = mc.run(cfg, client=threads_client)
     out = tmp_path / "out"
     first = mc.run(cfg, client=threads_client, output_dir=out, stop_after_chunks=1)
-    assert first["_run"]["stopped_early"]
-    stored = len(first["samples"])
-    assert 2 <= stored < 6 and len(first["missing"]) == 6 - stored
+    assert first.run_info.stopped_early
+    stored = len(first.samples)
+    assert 2 <= stored < 6 and len(first.missing) == 6 - stored
     # an interruption from outside (Ctrl-C) between chunks keeps what was committed
 
     class Interrupt(Exception):
@@ -234,10 +236,10 @@ def test_resume_after_interruption(threads_client, tmp_path):
         after_interrupt = len(store)
     assert stored < after_interrupt < 6
     final = mc.run(cfg, client=threads_client, output_dir=out)
-    assert final["_run"]["resumed"] == after_interrupt and final["_run"]["new"] == 6 - after_interrupt
-    assert [r["index"] for r in final["samples"]] == list(range(6))  # each exactly once
-    assert _strip(final["samples"]) == _strip(reference["samples"])
-    assert not final["missing"]
+    assert final.run_info.resumed == after_interrupt and final.run_info.new == 6 - after_interrupt
+    assert [r.index for r in final.samples] == list(range(6))  # each exactly once
+    assert _strip(final.samples) == _strip(reference.samples)
+    assert not final.missing
 
 
 def test_store_of_another_configuration_is_refused(threads_client, tmp_path):
@@ -251,7 +253,7 @@ def test_store_of_another_configuration_is_refused(threads_client, tmp_path):
     # more samples of the same configuration extend the store
     bigger = dataclasses.replace(cfg, settings=dataclasses.replace(cfg.settings, samples=8))
     res = mc.run(bigger, client=threads_client, output_dir=tmp_path)
-    assert res["_run"]["resumed"] == 6 and res["_run"]["new"] == 2
+    assert res.run_info.resumed == 6 and res.run_info.new == 2
 
 
 def test_failing_samples_are_recorded_with_their_diagnosis(threads_client):
@@ -263,22 +265,22 @@ def test_failing_samples_are_recorded_with_their_diagnosis(threads_client):
         study={"samples": 10},
     )
     res = mc.run(cfg, client=threads_client)
-    by = {r["outcome"] for r in res["samples"]}
+    by = {r.outcome for r in res.samples}
     assert {"band_left", "invalid_scenario"} <= by  # this seed gives both
-    assert len(res["samples"]) == 10 and not res["missing"]
-    for r in res["samples"]:
-        if r["outcome"] == "invalid_scenario":
-            assert r["message"].startswith(f"sample {r['index']}: plant.inertia_scale[0] must be finite and > 0; got -")
-            assert r["max_error_deg"] is None and r["params"]["plant.inertia_scale[0]"] <= 0
-        if r["outcome"] == "band_left":
-            assert r["band_violation"] and r["band_exit_time_s"] == r["diagnosis_time_s"] < cfg.base.t_final
-            assert "band_left at t = " in r["message"]
-    counts = res["counts"]
+    assert len(res.samples) == 10 and not res.missing
+    for r in res.samples:
+        if r.outcome == "invalid_scenario":
+            assert r.message.startswith(f"sample {r.index}: plant.inertia_scale[0] must be finite and > 0; got -")
+            assert r.max_error_deg is None and r.params["plant.inertia_scale[0]"] <= 0
+        if r.outcome == "band_left":
+            assert r.band_violation and r.band_exit_time_s == r.diagnosis_time_s < cfg.base.t_final
+            assert "band_left at t = " in r.message
+    counts = res.counts
     assert sum(counts.values()) == 10
-    fail = {f["outcome"]: f for f in res["failures"]}
-    assert fail["band_left"]["count"] == counts["band_left"]
-    bv = res["band_violation"]
-    assert bv["violations"] == counts["band_left"] and bv["ci95"][0] <= bv["rate"] <= bv["ci95"][1]
+    fail = {f.outcome: f for f in res.failures}
+    assert fail["band_left"].count == counts["band_left"]
+    bv = res.band_violation
+    assert bv.violations == counts["band_left"] and bv.ci95[0] <= bv.rate <= bv.ci95[1]
 
 
 def test_python_error_in_a_sample_is_recorded(monkeypatch):
@@ -356,7 +358,7 @@ def test_existing_scheduler_is_used(threads_client, monkeypatch):
     address = threads_client.scheduler.address
     cfg = make_config(study={"samples": 2})
     res = mc.run(cfg, scheduler=address)
-    assert res["_run"]["scheduler"] == address and len(res["samples"]) == 2
+    assert res.run_info.scheduler == address and len(res.samples) == 2
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://example:8786")
     assert scheduler_address() == "tcp://example:8786"
     assert scheduler_address("tcp://given:1") == "tcp://given:1"
@@ -457,7 +459,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     assert data["study"]["t_final"] == cfg.settings.quick_t_final
     # margins: the samples whose index is a multiple of quick_every, without their wall time
     every = cfg.settings.margins.quick_every
-    assert data["margins"]["enabled"] is True and data["margins"]["settings"]["every"] == every
+    assert data["margins"] is not None and data["margins"]["settings"]["every"] == every
     with_margins = [r["index"] for r in data["samples"] if r["margins"] is not None]
     assert with_margins == list(range(0, n, every)) and data["margins"]["analysed"] == len(with_margins)
     assert all("elapsed_s" not in r["margins"] for r in data["samples"] if r["margins"])

@@ -209,8 +209,8 @@ def test_invalid_sample_has_no_margins_and_is_counted(monkeypatch):
     invalid = [r["index"] for r in recs if r["outcome"] == "invalid_scenario"]
     assert invalid and calls == [i for i in range(7) if i not in invalid]
     res = mc.summarise(cfg, recs, n=7, quick=False, fingerprint_hex="x", store_name="x")
-    assert res["margins"]["without_scenario"] == invalid
-    assert res["margins"]["selected"] == 7 and res["margins"]["analysed"] == 7 - len(invalid)
+    assert list(res.margins.without_scenario) == invalid
+    assert res.margins.selected == 7 and res.margins.analysed == 7 - len(invalid)
 
 
 def test_failing_margin_analysis_keeps_the_simulation_record(monkeypatch):
@@ -238,8 +238,8 @@ def test_failing_margin_analysis_keeps_the_simulation_record(monkeypatch):
     assert rec2["outcome"] == "completed" and rec2["margins"]["diagnosis"] == "ValueError: no loop"
     # the error is counted apart: not in the denominators of the threshold fractions
     res = mc.summarise(cfg, [rec], n=1, quick=False, fingerprint_hex="x", store_name="x")
-    assert [s["status"] for s in res["margins"]["statuses"]] == ["error"]
-    assert all(t["n"] == 0 for t in res["margins"]["thresholds"])
+    assert [s.status for s in res.margins.statuses] == ["error"]
+    assert all(t.n == 0 for t in res.margins.thresholds)
 
 
 # --------------------------------------------------------------------------- statistics
@@ -313,8 +313,8 @@ def test_disabled_margins_give_none_records_and_the_note(tmp_path):
     recs = run_chunk(mc.sample_task(cfg), [0, 1])
     assert [r["margins"] for r in recs] == [None, None]
     res = mc.summarise(cfg, recs, n=2, quick=False, fingerprint_hex="x", store_name="x")
-    assert res["margins"] == {"enabled": False, "note": mc.MARGINS_NOTE}
-    assert all(r["margins"] is None for r in res["samples"])
+    assert res.margins is None  # disabled: no margin part; the report prints mc.MARGINS_NOTE (below)
+    assert all(r.margins is None for r in res.samples)
     (csv_path,) = mc.write_tables(res, tmp_path, "t")
     head = csv_path.read_text().splitlines()[0].split(",")
     assert "margin_status" not in head and head[2:2 + len(METRIC_COLUMNS)] == list(METRIC_COLUMNS)

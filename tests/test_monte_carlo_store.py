@@ -22,6 +22,7 @@ from kkv_analysis.errors import ConfigError, StoreIntegrityError
 from kkv_analysis.montecarlo.runner import dask_client
 from kkv_analysis.montecarlo.sampling import flatten_values, sample_values
 from kkv_analysis.montecarlo.store import SampleStore, record_digest
+from kkv_analysis.report.jsonio import to_jsonable
 from kkv_analysis.studies import monte_carlo as mc
 
 MAPPING = {
@@ -43,7 +44,8 @@ def _config(samples: int = 6):
 
 
 def _canon(samples):
-    return [json.dumps(r, sort_keys=True) for r in samples]
+    """Canonical JSON of records: stored ones (dicts) or the typed samples of a result (in the store's form)."""
+    return [json.dumps(to_jsonable(r.to_record() if hasattr(r, "to_record") else r), sort_keys=True) for r in samples]
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +60,7 @@ def reference(client, tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")
     cfg = _config()
     res = mc.run(cfg, client=client, output_dir=out)
-    assert [r["index"] for r in res["samples"]] == list(range(6)) and not res["missing"]
+    assert [r.index for r in res.samples] == list(range(6)) and not res.missing
     return cfg, out, res
 
 
@@ -124,10 +126,10 @@ def test_damaged_record_is_reported_and_recomputed_never_used(client, copy_of_st
         assert store.damaged == [{"index": 2, "reason": store.damaged[0]["reason"]}]
         assert reason in store.damaged[0]["reason"]
     res = mc.run(cfg, client=client, output_dir=out)
-    assert [d["index"] for d in res["_run"]["damaged"]] == [2]
-    assert res["_run"]["resumed"] == 5 and res["_run"]["new"] == 1
-    assert _canon(res["samples"]) == _canon(ref["samples"])  # the recomputed sample, not the damaged one
-    assert not res["missing"]
+    assert [d["index"] for d in res.run_info.damaged] == [2]
+    assert res.run_info.resumed == 5 and res.run_info.new == 1
+    assert _canon(res.samples) == _canon(ref.samples)  # the recomputed sample, not the damaged one
+    assert not res.missing
     assert "sample 2 is damaged" in capsys.readouterr().err
     assert any("1 damaged records in the store were discarded and recomputed (samples 2)" in line
                for line in mc.summary_lines(res))
@@ -142,9 +144,9 @@ def test_row_holding_another_samples_record(client, copy_of_store):
     _edit(path, "UPDATE samples SET outcome = ?, record = ?, digest = ? WHERE idx = 4",
           (outcome, text, record_digest(4, text)))
     res = mc.run(cfg, client=client, output_dir=out)
-    assert res["_run"]["damaged"] == [{"index": 4, "reason": "row 4 holds the record of sample 1"}]
-    assert [r["index"] for r in res["samples"]] == list(range(6))  # each once
-    assert _canon(res["samples"]) == _canon(ref["samples"]) and not res["missing"]
+    assert res.run_info.damaged == [{"index": 4, "reason": "row 4 holds the record of sample 1"}]
+    assert [r.index for r in res.samples] == list(range(6))  # each once
+    assert _canon(res.samples) == _canon(ref.samples) and not res.missing
 
 
 def test_outcome_column_that_disagrees_with_the_record(client, copy_of_store):
@@ -152,9 +154,9 @@ def test_outcome_column_that_disagrees_with_the_record(client, copy_of_store):
     path = mc.store_path(cfg, out)
     _edit(path, "UPDATE samples SET outcome = 'band_left' WHERE idx = 0")
     res = mc.run(cfg, client=client, output_dir=out)
-    assert [d["index"] for d in res["_run"]["damaged"]] == [0]
-    assert "outcome column 'band_left'" in res["_run"]["damaged"][0]["reason"]
-    assert _canon(res["samples"]) == _canon(ref["samples"])
+    assert [d["index"] for d in res.run_info.damaged] == [0]
+    assert "outcome column 'band_left'" in res.run_info.damaged[0]["reason"]
+    assert _canon(res.samples) == _canon(ref.samples)
 
 
 def test_garbage_in_the_pages_of_the_file_is_a_named_error(copy_of_store):
@@ -203,9 +205,9 @@ def test_resume_from_an_arbitrary_stored_subset(client, copy_of_store, kept):
     gone = sorted(set(range(6)) - kept)
     _edit(path, f"DELETE FROM samples WHERE idx IN ({','.join(map(str, gone))})")
     res = mc.run(cfg, client=client, output_dir=out)
-    assert res["_run"]["resumed"] == len(kept) and res["_run"]["new"] == len(gone)
-    assert [r["index"] for r in res["samples"]] == list(range(6)) and not res["missing"]
-    assert _canon(res["samples"]) == _canon(ref["samples"])
+    assert res.run_info.resumed == len(kept) and res.run_info.new == len(gone)
+    assert [r.index for r in res.samples] == list(range(6)) and not res.missing
+    assert _canon(res.samples) == _canon(ref.samples)
 
 
 def test_pending_indices_are_the_complement_of_any_subset():
