@@ -28,6 +28,7 @@ from kkv_analysis.studies import load_study
 from kkv_analysis.studies import monte_carlo as mc
 from kkv_analysis.report.jsonio import to_jsonable
 from kkv_analysis.studies.common import csv_cell
+from tests.test_monte_carlo_report import check_clean
 
 REPO = Path(__file__).resolve().parents[1]
 STUDY = REPO / "studies" / "monte_carlo.toml"
@@ -483,6 +484,10 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     assert f"{n} samples resumed from the store, 0 new" in capsys.readouterr().err
     for name, data_bytes in before.items():
         assert (out / name).read_bytes() == data_bytes, name
+    # the report again from its JSON alone: the same bytes, and a text with no raw keys, literals or inf/nan
+    assert main(["render", str(out / "monte_carlo-quick.json"), "--pdf", str(tmp_path / "again.pdf")]) == 0
+    assert (tmp_path / "again.pdf").read_bytes() == before[pdf.name]
+    check_clean(text)
 
 
 def test_cli_scheduler_option_in_help(capsys):

@@ -417,7 +417,7 @@ def _inf(d: dict) -> dict:
 def summary_lines(result: MonteCarloResult) -> list[str]:
     """A few lines for the terminal: outcome counts and what this run did."""
     n = result.study.samples
-    lines = ["  outcomes: " + ", ".join(f"{k} {v}" for k, v in result.counts.items()) + f" (of {n} samples)"]
+    lines = ["  outcomes: " + ", ".join(f"{k} {v}" for k, v in result.outcome_counts()) + f" (of {n} samples)"]
     bv = result.band_violation
     if bv.simulated:
         lines.append(f"  band violated in {bv.violations} of {bv.simulated} simulated samples")

@@ -181,7 +181,7 @@ def bottom_line(result: MonteCarloResult) -> list[Any]:
     bv = result.band_violation
     out: list[Any] = []
     if not sim:
-        out.append(f"None of the {len(result.samples)} stored samples was simulated (see the outcomes table). ")
+        out.append(f"Not one of the {len(result.samples)} stored samples was simulated (see the outcomes table). ")
     else:
         late = result.metric_stats("max_error_after_transient_deg")
         err = result.metric_stats("max_error_deg")
@@ -231,7 +231,7 @@ def _headline_table(doc: Document, result: MonteCarloResult) -> None:
     bv = result.band_violation
     n_st = len(result.samples)
     rows: list[list[Any]] = [["samples stored / planned", f"{n_st} / {result.study.samples}"]]
-    for k, v in result.counts.items():
+    for k, v in result.outcome_counts():
         rows.append([f"outcome: {_OUTCOME_TEXT.get(k, k)}", f"{v} ({_pct(v, n_st)})"])
     if bv.simulated:
         rows.append(["left the band (simulated samples)",
@@ -254,7 +254,7 @@ def _outcomes(doc: Document, result: MonteCarloResult) -> None:
     n = len(result.samples)
     fail = {f.outcome: f for f in result.failures}
     rows = []
-    for k, v in result.counts.items():
+    for k, v in result.outcome_counts():
         f = fail.get(k)
         stop = ("—" if f is None or f.time_min_s is None else
                 Math(f"{mnum(f.time_min_s, 3)} \\/ {mnum(f.time_median_s, 3)}"))
@@ -459,7 +459,7 @@ def _margins(doc: Document, result: MonteCarloResult, csv_name: str) -> None:
         top = _top_parameters(result, mr.sensitivity, "disk_alpha_input_output",
                               int(result.study.settings.get("top_parameters", 4)))
         if not top:  # too few stable samples to rank: the parameters that enter the linearised loop most directly
-            top = [p for p in result.samples[0].params if p.startswith(("plant.inertia_scale", "plant.disturbance_scale"))][:4]
+            top = [p for p in sorted(result.samples[0].params) if p.startswith(("plant.inertia_scale", "plant.disturbance_scale"))][:4]
         _drawn_values_table(doc, result, list(mr.worst), top, rich(
             "Drawn values of these samples for the parameters ",
             "most correlated with the disk margin" if mr.sensitivity else "that scale the plant",
@@ -531,7 +531,8 @@ def _breakable(key: str, longer_than: int = 22) -> str:
 
 def _meaning(text: str) -> str:
     """A parameter's doc for the reader: without the pointer to the project's limits table."""
-    return re.sub(r"\s*\(limits\.[A-Z_]+\)", "", text)
+    text = re.sub(r"\s*\(limits\.[A-Z_]+\)", "", text)
+    return text.replace("+-", "±").replace(">=", "≥").replace("<=", "≤")
 
 
 def _unit(u: str) -> str:
@@ -619,8 +620,8 @@ def _provenance(doc: Document, result: MonteCarloResult) -> None:
 def render(result: MonteCarloResult, path: str | Path) -> Path:
     """Write the Monte Carlo report (PDF) to ``path``."""
     st = result.study
-    stem = Path(path).stem
-    csv_name = f"{stem}-samples.csv"
+    # the CLI's name for the table beside the report (whatever the PDF is called on a re-render)
+    csv_name = f"{Path(st.source).stem}{'-quick' if st.quick else ''}-samples.csv"
     doc = Document(st.title, subtitle="kkv-analysis Monte Carlo robustness study"
                    + (" (quick smoke run)" if st.quick else ""))
     doc.callout(bottom_line(result))

@@ -399,6 +399,10 @@ class MonteCarloResult(StudyResult):
             object.__setattr__(self, "_by_index", by)
         return by[index]
 
+    def outcome_counts(self) -> list[tuple[str, int]]:
+        """``(outcome, samples)``, ``completed`` first, then by decreasing count and name (JSON sorts its keys)."""
+        return sorted(self.counts.items(), key=lambda kv: (kv[0] != "completed", -kv[1], kv[0]))
+
     def metric_stats(self, name: str) -> MetricStats:
         """The statistics of metric ``name``."""
         return next(m for m in self.metrics if m.metric == name)
