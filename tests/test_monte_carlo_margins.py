@@ -24,7 +24,12 @@ from scipy import stats
 import kkv_analysis.montecarlo.margins as margins_mod
 import kkv_analysis.montecarlo.task as task_mod
 from kkv_analysis.errors import ConfigError, ParameterError
-from kkv_analysis.linear.operating_point import WORST_KEYS, MarginSettings, analyse_operating_point, worst_margins
+from kkv_analysis.linear.operating_point import (
+    WORST_KEYS,
+    MarginSettings,
+    analyse_operating_point,
+    worst_margins,
+)
 from kkv_analysis.montecarlo import analysis
 from kkv_analysis.montecarlo.margins import MARGIN_FIELDS, MarginPlan
 from kkv_analysis.montecarlo.sampling import sample_values, scenario_for_sample

@@ -24,7 +24,10 @@ from kkv_analysis.report.typed import VERDICTS, result_from_json, result_to_json
 from kkv_analysis.studies import load_result
 from kkv_analysis.studies import monte_carlo as mc
 from kkv_analysis.studies.claims import CLAIMS
-from kkv_analysis.studies.monte_carlo_result import MonteCarloResult, first_reference_jump_s
+from kkv_analysis.studies.monte_carlo_result import (
+    MonteCarloResult,
+    first_reference_jump_s,
+)
 
 MAPPING = {
     "study": {"kind": "monte_carlo", "seed": 11, "samples": 12, "engine": "interconnect", "worst_count": 4,
@@ -321,3 +324,11 @@ def test_typed_result_is_frozen():
     res = result_of(cfg, [record(cfg, 0)])
     with pytest.raises(dataclasses.FrozenInstanceError):
         res.ranking_metric = "x"
+
+
+def test_render_refuses_what_is_not_a_typed_result(tmp_path):
+    from kkv_analysis.errors import SimulationTypeError
+
+    with pytest.raises(SimulationTypeError, match=r"monte_carlo.render: result must be a MonteCarloResult .*got dict"):
+        mc.render({"study": {}}, tmp_path / "x.pdf")
+    assert not (tmp_path / "x.pdf").exists()

@@ -60,7 +60,11 @@ from ..montecarlo.margins import FREQUENCY_RANGE, MonteCarloMargins
 from ..montecarlo.runner import dask_client, run_pending, scheduler_address
 from ..montecarlo.sampling import ParameterDistribution, parse_distributions
 from ..montecarlo.store import SampleStore, fingerprint
-from ..montecarlo.task import METRIC_COLUMNS, RECORD_KEYS, SIMULATED_OUTCOMES, SampleTask
+from ..montecarlo.task import (
+    METRIC_COLUMNS,
+    RECORD_KEYS,
+    SampleTask,
+)
 from ..parameters import Validated, from_mapping, param, shown
 from ..report import atomic_write_text, fmt, provenance
 from ..report.jsonio import to_jsonable

@@ -12,11 +12,11 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator, NullFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .monte_carlo_result import Sample
 
-__all__ = ["band_exit_times", "margin_strips", "mathtext_param", "metric_ecdfs", "scatter", "METRIC_LABELS"]
+__all__ = ["METRIC_LABELS", "band_exit_times", "margin_strips", "mathtext_param", "metric_ecdfs", "scatter"]
 
 _FS = 9  # axis-label size [pt] at 100 % width (the page's text is 10.5 pt)
 _TICK = 8
@@ -176,7 +176,8 @@ def _log_axis(ax, values: list[np.ndarray], threshold: float | None) -> None:
         allv = np.append(allv, threshold)
     if allv.size and np.min(allv) > 0 and np.max(allv) / np.min(allv) > 10:
         ax.set_xscale("log")
-        ax.xaxis.set_major_locator(LogLocator(base=10))
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
 
 

@@ -13,6 +13,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from ..errors import SimulationTypeError
 from ..parameters import describe, from_mapping
 from ..report import Document, figure_svg, fmt
 from ..report.typst_doc import Math, mnum, rich
@@ -20,18 +21,24 @@ from ..scenario import scenario_from_mapping
 from . import monte_carlo_figures as figs
 from .claims import claim
 from .margins_report import CRITERIA_TEXT
-from .monte_carlo_result import TWO_DEGREES, MonteCarloResult, Sample, first_reference_jump_s
+from .monte_carlo_result import (
+    TWO_DEGREES,
+    MonteCarloResult,
+    first_reference_jump_s,
+)
 
-__all__ = ["PARAMETER_SYMBOLS", "METRIC_TEXT", "param_symbol", "render"]
+__all__ = ["METRIC_TEXT", "PARAMETER_SYMBOLS", "param_symbol", "render"]
+
+_DELTA_H = rich(Math("Delta h = A_h omega + B_h sin xi"), " (8)")
 
 #: Sampled parameters: (symbol of the element as typst math given its indices, unit as typst math, words).
 PARAMETER_SYMBOLS: dict[str, tuple[Any, str, str]] = {
     "initial.xi_deg": (lambda i: ("theta", "psi", "gamma")[i[0]] + "(0)", " degree", "initial attitude"),
-    "initial.omega": (lambda i: f"omega_{'zyx'[i[0]]}(0)", ' "rad/s"', "initial angular rate"),
+    "initial.omega": (lambda i: f"omega_{'zyx'[i[0]]} (0)", ' "rad/s"', "initial angular rate"),
     "plant.inertia_scale": (lambda i: f"s_(J {'zyx'[i[0]]})", "", "true inertia / nominal inertia"),
     "plant.delta_G": (lambda i: f"Delta G_({i[0] + 1} {i[1] + 1})", "", "kinematic uncertainty (8)"),
-    "plant.delta_h_omega": (lambda i: f"A_(h, {i[0] + 1} {i[1] + 1})", ' "1/s"', "Δh = A_h ω + B_h sin ξ (8)"),
-    "plant.delta_h_xi": (lambda i: f"B_(h, {i[0] + 1} {i[1] + 1})", ' "rad/s"^2', "Δh = A_h ω + B_h sin ξ (8)"),
+    "plant.delta_h_omega": (lambda i: f"A_(h, {i[0] + 1} {i[1] + 1})", ' "1/s"', _DELTA_H),
+    "plant.delta_h_xi": (lambda i: f"B_(h, {i[0] + 1} {i[1] + 1})", ' "rad/s"^2', _DELTA_H),
     "plant.disturbance_scale": (lambda i: "s_d", "", "amplitude factor of the disturbance d₀ (Sec. 4)"),
     "plant.disturbance_phase": (lambda i: f"phi_(d {'zyx'[i[0]]})", ' "rad"', "phase of each sine of d₀"),
     "plant.chi_xi_gain": (lambda i: "c_xi", ' "1/s"^2', "unmodelled dynamics χ (Sec. 4)"),
@@ -186,19 +193,23 @@ def bottom_line(result: MonteCarloResult) -> list[Any]:
         late = result.metric_stats("max_error_after_transient_deg")
         err = result.metric_stats("max_error_deg")
         dist = result.metric_stats("band_distance_deg")
-        out += rich(f"Over {n} sampled plants and initial states (our uncertainty set, over ",
-                    Math(f"t_f = {mnum(st.t_final, 3)} \"s\""), f"), {result.counts.get('completed', 0)} runs completed "
-                    f"and {bv.simulated - bv.violations} of {bv.simulated} simulated runs kept the output band (least "
-                    "distance to its edge ", Math(f"{mnum(dist.min, 3)} degree"), "); the largest tracking error was ",
+        completed = result.counts.get("completed", 0)
+        kept = bv.simulated - bv.violations
+        runs = (f"all {n} runs completed and kept the output band" if completed == n == kept else
+                f"{completed} of {n} runs completed and {kept} of {bv.simulated} simulated runs kept the output band")
+        out += rich(f"{n} sampled plants and initial states (our uncertainty set) over ",
+                    Math(f"t_f = {mnum(st.t_final, 3)} \"s\""), f": {runs} (least distance to its edge ",
+                    Math(f"{mnum(dist.min, 3)} degree"), "); the largest tracking error was ",
                     _q("max_error_deg", err.max))
         if late.n:
             out += rich(", and after the transient ", _q("max_error_after_transient_deg", late.max))
-        out += [f" ({TWO_DEGREES:g}° bound met in {sum(s.max_error_deg <= TWO_DEGREES for s in sim)} of {len(sim)}). "]
+        within = sum(s.max_error_deg <= TWO_DEGREES for s in sim)
+        out.append(f", within the paper's {TWO_DEGREES:g}° in {within} of {len(sim)}. ")
     mr = result.margins
     if mr is not None and mr.every_threshold.n:
         disk = mr.stats("disk_alpha_input_output")
-        out += [f"Of the {mr.every_threshold.n} sampled plants analysed at the trim, {mr.count('stable')} have a "
-                f"stable linearised loop and {mr.every_threshold.meeting} meet every margin threshold"]
+        out.append(f"Of the {mr.every_threshold.n} sampled plants analysed at the trim, {mr.count('stable')} have a "
+                   f"stable linearised loop and {mr.every_threshold.meeting} meet every margin threshold")
         if disk.n:
             out += rich("; the disk margin for input and output at once spans ",
                         Math(f"alpha_(i o) = {mnum(disk.min, 3)}") if disk.min == disk.max else
@@ -299,6 +310,10 @@ def _tracking(doc: Document, result: MonteCarloResult) -> None:
                         f"{TWO_DEGREES:g}° bound on the error; the band edge is ", Math("d_\"band\" = 0"), "."))
 
 
+def _finite(v: float | None) -> bool:
+    return v is not None and math.isfinite(v)
+
+
 def _top_parameters(result: MonteCarloResult, correlations, metric: str, k: int) -> list[str]:
     return [c.parameter for c in correlations if c.rho.get(metric) is not None][:k]
 
@@ -336,7 +351,8 @@ def _worst(doc: Document, result: MonteCarloResult, csv_name: str) -> None:
            "controller)." if metric != "max_error_deg" else
            " (the horizon is shorter than the transient, so there is no error after the transient).")
     doc.paragraph(rich("Ranked by ", _metric(metric), why))
-    keys = ("max_error_after_transient_deg", "max_error_deg", "band_distance_deg", "u_norm_peak")
+    keys = tuple(k for k in ("max_error_after_transient_deg", "max_error_deg", "band_distance_deg", "u_norm_peak")
+                 if any(_finite(result.sample(i).metric(k)) for i in result.worst))  # no empty column
     rows = []
     for i in result.worst:
         s = result.sample(i)
@@ -345,7 +361,7 @@ def _worst(doc: Document, result: MonteCarloResult, csv_name: str) -> None:
                      "—" if s.diagnosis_time_s is None else s.diagnosis_time_s])
     doc.table(["sample", "outcome", *(_metric_header(k) for k in keys), "stopped at [s]"], rows,
               caption=rich(f"The {len(result.worst)} samples with the largest ", _metric(metric)),
-              align=["right", "left"] + ["right"] * 5)
+              align=["right", "left"] + ["right"] * (len(keys) + 1))
     k = int(result.study.settings.get("top_parameters", 4))
     top = _top_parameters(result, result.sensitivity, metric, k)
     _drawn_values_table(doc, result, list(result.worst), top, rich(
@@ -377,7 +393,7 @@ def _sensitivity(doc: Document, result: MonteCarloResult) -> None:
     doc.paragraph(rich(
         "Spearman's rank correlation ", Math("rho"), " of each sampled element with each metric over the ", str(n_sim),
         " simulated samples, with its p-value in brackets, ordered by ", Math("|rho|"), " with ", _metric(metric),
-        f". With few samples the correlations are noisy: read the p-values. The symbols are explained in the "
+        ". With few samples the correlations are noisy: read the p-values. The symbols are explained in the "
         "distributions table of the configuration section."))
     _correlation_table(doc, sens, metrics, _metric_header,
                        rich("Rank correlation ", Math("rho"), " (p-value) of parameter and metric, the ",
@@ -531,12 +547,15 @@ def _breakable(key: str, longer_than: int = 22) -> str:
 
 def _meaning(text: str) -> str:
     """A parameter's doc for the reader: without the pointer to the project's limits table."""
+    from .. import limits
+
     text = re.sub(r"\s*\(limits\.[A-Z_]+\)", "", text)
+    text = re.sub(r"limits\.([A-Z_]+)", lambda m: f"{getattr(limits, m.group(1), m.group(1)):,}", text)
     return text.replace("+-", "±").replace(">=", "≥").replace("<=", "≤")
 
 
 def _unit(u: str) -> str:
-    return (u or "—").replace("^2", "²").replace("^-1", "⁻¹")
+    return (u or "—").replace("^2", "²").replace("^3", "³").replace("^-1", "⁻¹")
 
 
 def _yes_no(text: str) -> str:
@@ -546,6 +565,7 @@ def _yes_no(text: str) -> str:
 def _configuration(doc: Document, result: MonteCarloResult) -> None:
     from .monte_carlo import MonteCarloSettings
 
+    doc.markup("#show figure.where(kind: table): set block(breakable: true)")
     doc.heading("Configuration")
     doc.paragraph("The keys are those of the study file (its [study], [base] and [distributions] tables); 'nominal' "
                   "is the base scenario's value, which every sample starts from.")
@@ -559,6 +579,7 @@ def _configuration(doc: Document, result: MonteCarloResult) -> None:
     doc.table(["study-file key", "symbol", "meaning", "unit", "shape", "distribution"], rows,
               caption="Distributions of the study (symbol: the first element; indices count from 1 in the symbols)",
               align=["left"] * 6)
+    doc.page_break()  # the two long tables start on a page of their own, with their captions
     doc.heading("Study settings and base scenario", level=2)
     settings = from_mapping(MonteCarloSettings, result.study.settings, source=result.study.source, prefix="study")
     doc.table(["key", "value", "unit", "meaning"],
@@ -575,10 +596,10 @@ def _deviations(doc: Document, result: MonteCarloResult) -> None:
     ref = base.get("reference", {})
     doc.heading("Reconstructions and deviations from the paper")
     items: list[Any] = [
-        "Table 1 of the paper, which held its uncertainty values, is lost: the ranges of the distributions are ours, "
-        "spanning and exceeding our working conditions C2 and C3 of the paper-reproduction study.",
-        "The disturbance observer (46) is lost; it is reconstructed as a super-twisting observer (the observer entry of "
-        "the base scenario).",
+        ("Table 1 of the paper, which held its uncertainty values, is lost: the ranges of the distributions are ours, "
+         "spanning and exceeding our working conditions C2 and C3 of the paper-reproduction study."),
+        ("The disturbance observer (46) is lost; it is reconstructed as a super-twisting observer (the observer entry "
+         "of the base scenario)."),
     ]
     if act.get("kind") == "linear_plus_tanh":
         items.append(rich("The actuator map is ", Math(f"g(u) = u + {mnum(act.get('a', 0.5), 3)} tanh(u)"),
@@ -592,7 +613,11 @@ def _deviations(doc: Document, result: MonteCarloResult) -> None:
                       " (ours: the paper's text gives none); the metrics after the transient start at ",
                       Math(f"t_s = {mnum(result.study.transient_s, 3)} \"s\""), "."))
     items.append(rich("The estimates start at ", Math("hat(omega)(0) = omega(0)"), ", ", Math("p_2(0) = 0"), ", ",
-                      Math("Delta hat(G)(0) = 0"), " and ", Math("hat(Theta)(0) = 0"), " (the paper gives none)."))
+                      Math("Delta hat(G)(0) = 0"), " and ", Math("hat(Theta)(0) = 0"), " (the paper gives none)"
+                      + ("; the actuator starts consistent with the law, " if base.get("initial", {}).get("u_mode")
+                         == "consistent" else "."),
+                      *((Math("u(0) = g^(-1)(beta_2 (0))"), " so that ", Math("e_3 (0) = 0"), " (ours).")
+                        if base.get("initial", {}).get("u_mode") == "consistent" else ())))
     if result.margins is not None:
         items.append("The margins are those of the loop linearised at one constant attitude with the reference and "
                      "the disturbance frozen: the paper states no margin.")
@@ -618,12 +643,23 @@ def _provenance(doc: Document, result: MonteCarloResult) -> None:
 
 
 def render(result: MonteCarloResult, path: str | Path) -> Path:
-    """Write the Monte Carlo report (PDF) to ``path``."""
+    """Write the Monte Carlo report (PDF) to ``path``.
+
+    Raises
+    ------
+    SimulationTypeError
+        ``result`` is not a :class:`~.monte_carlo_result.MonteCarloResult`.
+    """
+    if not isinstance(result, MonteCarloResult):
+        raise SimulationTypeError(f"monte_carlo.render: result must be a MonteCarloResult (from run or load_result); "
+                                  f"got {type(result).__name__}")
     st = result.study
     # the CLI's name for the table beside the report (whatever the PDF is called on a re-render)
     csv_name = f"{Path(st.source).stem}{'-quick' if st.quick else ''}-samples.csv"
     doc = Document(st.title, subtitle="kkv-analysis Monte Carlo robustness study"
                    + (" (quick smoke run)" if st.quick else ""))
+    # a results table is kept whole with its caption (none is longer than a page); the configuration's may break
+    doc.markup("#show figure.where(kind: table): set block(breakable: false)")
     doc.callout(bottom_line(result))
     _verdict_table(doc, result)
     _headline_table(doc, result)

@@ -31,9 +31,25 @@ from ..linear.operating_point import WORST_KEYS
 from ..report.typed import Evidence, Finding, StudyResult, no_json
 
 __all__ = [
-    "BandViolation", "Correlation", "DistributionInfo", "FailureRow", "MarginStats", "MarginsSummary", "MarginSettingsInfo",
-    "MetricStats", "MissingSample", "MonteCarloResult", "Provenance", "RunInfo", "Sample", "SampleMargins", "StatusRow",
-    "StudyInfo", "ThresholdRow", "TWO_DEGREES", "first_reference_jump_s",
+    "TWO_DEGREES",
+    "BandViolation",
+    "Correlation",
+    "DistributionInfo",
+    "FailureRow",
+    "MarginSettingsInfo",
+    "MarginStats",
+    "MarginsSummary",
+    "MetricStats",
+    "MissingSample",
+    "MonteCarloResult",
+    "Provenance",
+    "RunInfo",
+    "Sample",
+    "SampleMargins",
+    "StatusRow",
+    "StudyInfo",
+    "ThresholdRow",
+    "first_reference_jump_s",
 ]
 
 #: The paper's tracking bound (Sec. 4: "limited within 2 deg") [deg]; a sample meets it when max |error| <= 2.
