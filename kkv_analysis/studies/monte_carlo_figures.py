@@ -74,8 +74,10 @@ def _ecdf(ax, v: np.ndarray, color: str = "C0", label: str | None = None) -> Non
 
 
 def _rug(ax, v: np.ndarray, color: str) -> None:
-    if v.size:
-        ax.plot(v, np.full(v.size, -0.06), "|", color=color, ms=7, mew=1.0, clip_on=False)
+    if v.size:  # many samples: thin, translucent ticks, so that their density still shows
+        thin = v.size > 60
+        ax.plot(v, np.full(v.size, -0.06), "|", color=color, ms=7, mew=0.4 if thin else 1.0,
+                alpha=0.35 if thin else 1.0, clip_on=False)
 
 
 def metric_ecdfs(samples: Sequence[Sample], two_degrees: float) -> Figure:
@@ -176,7 +178,8 @@ def _log_axis(ax, values: list[np.ndarray], threshold: float | None) -> None:
         allv = np.append(allv, threshold)
     if allv.size and np.min(allv) > 0 and np.max(allv) / np.min(allv) > 10:
         ax.set_xscale("log")
-        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        decades = float(np.log10(np.max(allv) / np.min(allv)))
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0,) if decades > 1.3 else (1.0, 2.0, 5.0)))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
 
@@ -197,7 +200,7 @@ def margin_strips(samples: Sequence[Sample], thresholds: Mapping[str, float]) ->
     _log_axis(ax, drawn, th)
     ax.set_xlabel(r"disk margin $\alpha$ ($\sigma=0$)", fontsize=_FS)
     ax.set_ylabel("fraction of stable samples", fontsize=_FS)
-    ax.legend(fontsize=6.5, loc="lower right")
+    ax.legend(fontsize=7, loc="lower right")
     for ax, (xlabel, keys, th_name, scale) in zip(axes[1:], _CLASSICAL):
         drawn = []
         for k, key in enumerate(keys):
@@ -210,7 +213,7 @@ def margin_strips(samples: Sequence[Sample], thresholds: Mapping[str, float]) ->
             ax.axvline(scale * th, color="k", ls="--", lw=1)
         _log_axis(ax, drawn, None if th is None else scale * th)
         ax.set_xlabel(xlabel, fontsize=_FS)
-        ax.legend(fontsize=6.5, loc="lower right")
+        ax.legend(fontsize=7, loc="lower right")
     for ax in axes:
         ax.set_ylim(0, 1.03)
         _style(ax)

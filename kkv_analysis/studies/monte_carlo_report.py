@@ -373,7 +373,10 @@ def _worst(doc: Document, result: MonteCarloResult, csv_name: str) -> None:
 def _correlation_table(doc: Document, rows, metrics: list[str], header, caption: Any, limit: int) -> None:
     def cell(c, m):
         v, p = c.rho.get(m), c.p.get(m)
-        return "—" if v is None else Math(f"{mnum(v, 2)} space ({mnum(p, 2)})")
+        if v is None:
+            return "—"
+        # the usual convention: a p-value below 0.001 is given as a bound (its digits say nothing more)
+        return Math(f"{mnum(v, 2)} space ({'< 0.001' if p < 1e-3 else mnum(p, 2)})")
 
     body = [[param_symbol(c.parameter), *(cell(c, m) for m in metrics)] for c in rows[:limit]]
     doc.table(["parameter", *(header(m) for m in metrics)], body, caption=caption,
@@ -393,8 +396,9 @@ def _sensitivity(doc: Document, result: MonteCarloResult) -> None:
     doc.paragraph(rich(
         "Spearman's rank correlation ", Math("rho"), " of each sampled element with each metric over the ", str(n_sim),
         " simulated samples, with its p-value in brackets, ordered by ", Math("|rho|"), " with ", _metric(metric),
-        ". With few samples the correlations are noisy: read the p-values. The symbols are explained in the "
-        "distributions table of the configuration section."))
+        ". " + ("With few samples the correlations are noisy: read the p-values. " if n_sim < 30 else
+                "A small p-value says a correlation is not chance, not that it matters: read the size of rho. ")
+        + "The symbols are explained in the distributions table of the configuration section."))
     _correlation_table(doc, sens, metrics, _metric_header,
                        rich("Rank correlation ", Math("rho"), " (p-value) of parameter and metric, the ",
                             str(min(10, len(sens))), " strongest"), 10)
@@ -474,11 +478,12 @@ def _margins(doc: Document, result: MonteCarloResult, csv_name: str) -> None:
                   align=["right", "left"] + ["right"] * len(keys))
         top = _top_parameters(result, mr.sensitivity, "disk_alpha_input_output",
                               int(result.study.settings.get("top_parameters", 4)))
+        ranked = bool(top)
         if not top:  # too few stable samples to rank: the parameters that enter the linearised loop most directly
             top = [p for p in sorted(result.samples[0].params) if p.startswith(("plant.inertia_scale", "plant.disturbance_scale"))][:4]
         _drawn_values_table(doc, result, list(mr.worst), top, rich(
             "Drawn values of these samples for the parameters ",
-            "most correlated with the disk margin" if mr.sensitivity else "that scale the plant",
+            "most correlated with the disk margin" if ranked else "that scale the plant",
             " (in brackets: the deviation from the nominal value)"))
         doc.paragraph(f"Every drawn value and margin of every sample is in {csv_name}.")
     sens = [c for c in mr.sensitivity if any(v is not None for v in c.rho.values())]

@@ -404,7 +404,7 @@ class MonteCarloResult(StudyResult):
     margins: MarginsSummary | None
     base_scenario: dict[str, Any]
     samples: tuple[Sample, ...]
-    run_info: RunInfo | None = no_json()
+    run_info: RunInfo | None = no_json()  # noqa: RUF009 -- a field() with metadata, as the contract defines it
     _by_index: dict = field(default=None, init=False, repr=False, compare=False, metadata={"json": False})
 
     def sample(self, index: int) -> Sample:
