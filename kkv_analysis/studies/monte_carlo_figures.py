@@ -27,8 +27,8 @@ METRIC_LABELS = {
     "max_error_after_transient_deg": r"$\max_{t>t_s}|\xi-\xi_d|$ [deg]",
     "iae_deg_s": r"$\int|\xi-\xi_d|\,dt$ [deg s]",
     "band_distance_deg": r"$\min_t\,d_{\mathrm{band}}$ [deg]",
-    "u_norm_peak": r"$\max_t\,\|u\|$ [N m]",
-    "u_norm_integral": r"$\int\|u\|\,dt$ [N m s]",
+    "u_norm_peak": r"$\max_t\,\|u\|$ [rad/s$^2$]",
+    "u_norm_integral": r"$\int\|u\|\,dt$ [rad/s]",
 }
 
 _PARAM_TEXT = {

@@ -38,10 +38,10 @@ PARAMETER_SYMBOLS: dict[str, tuple[Any, str, str]] = {
     "plant.inertia_scale": (lambda i: f"s_(J {'zyx'[i[0]]})", "", "true inertia / nominal inertia"),
     "plant.delta_G": (lambda i: f"Delta G_({i[0] + 1} {i[1] + 1})", "", "kinematic uncertainty (8)"),
     "plant.delta_h_omega": (lambda i: f"A_(h, {i[0] + 1} {i[1] + 1})", ' "1/s"', _DELTA_H),
-    "plant.delta_h_xi": (lambda i: f"B_(h, {i[0] + 1} {i[1] + 1})", ' "rad/s"^2', _DELTA_H),
+    "plant.delta_h_xi": (lambda i: f"B_(h, {i[0] + 1} {i[1] + 1})", ' "rad/s²"', _DELTA_H),
     "plant.disturbance_scale": (lambda i: "s_d", "", "amplitude factor of the disturbance d₀ (Sec. 4)"),
     "plant.disturbance_phase": (lambda i: f"phi_(d {'zyx'[i[0]]})", ' "rad"', "phase of each sine of d₀"),
-    "plant.chi_xi_gain": (lambda i: "c_xi", ' "1/s"^2', "unmodelled dynamics χ (Sec. 4)"),
+    "plant.chi_xi_gain": (lambda i: "c_xi", ' "1/s²"', "unmodelled dynamics χ (Sec. 4)"),
     "plant.chi_eta_gain": (lambda i: "c_eta", ' "1/s"', "unmodelled dynamics χ (Sec. 4)"),
     "plant.eta_decay": (lambda i: "a_eta", ' "1/s"', "decay of the unmodelled state η (Sec. 4)"),
 }
@@ -53,8 +53,8 @@ METRIC_TEXT = {
                                       "largest tracking error after the transient"),
     "iae_deg_s": ("integral |xi - xi_d| dif t", ' "deg s"', "[deg s]", "integral of the absolute error, sum of axes"),
     "band_distance_deg": ("min_t d_\"band\"", " degree", "[deg]", "least distance to the band edge"),
-    "u_norm_peak": ("max_t ||u||", ' "N m"', "[N m]", "peak control effort"),
-    "u_norm_integral": ("integral ||u|| dif t", ' "N m s"', "[N m s]", "integral of the control effort"),
+    "u_norm_peak": ("max_t ||u||", ' "rad/s²"', "[rad/s²]", "peak control effort"),
+    "u_norm_integral": ("integral ||u|| dif t", ' "rad/s"', "[rad/s]", "integral of the control effort"),
 }
 
 _OUTCOME_TEXT = {
@@ -106,8 +106,8 @@ def _param_header(name: str) -> Any:
 
 
 def _unit_text(unit_math: str) -> str:
-    return {" degree": "deg", ' "rad/s"': "rad/s", ' "1/s"': "1/s", ' "rad/s"^2': "rad/s²", ' "rad"': "rad",
-            ' "1/s"^2': "1/s²"}.get(unit_math, unit_math.strip().strip('"'))
+    return {" degree": "deg", ' "rad/s"': "rad/s", ' "1/s"': "1/s", ' "rad/s²"': "rad/s²", ' "rad"': "rad",
+            ' "1/s²"': "1/s²"}.get(unit_math, unit_math.strip().strip('"'))
 
 
 def _nominal(result: MonteCarloResult, name: str) -> float | None:
@@ -293,7 +293,9 @@ def _tracking(doc: Document, result: MonteCarloResult) -> None:
         "Over the simulated samples (a run stopped by a diagnosis counts up to its stop). The error is ",
         Math("xi - xi_d"), " in degrees, the largest of the three axes; ", Math("d_\"band\""),
         " is the distance from the output to the nearer edge of the band; after the transient means ",
-        Math(f"t > t_s = {mnum(result.study.transient_s, 3)} \"s\""), "."))
+        Math(f"t > t_s = {mnum(result.study.transient_s, 3)} \"s\""), ". The command ", Math("u"),
+        " is counted in the unit of the actuator map ", Math("g(u)"), ", which acts at acceleration level (rad/s²; the "
+        "torque is ", Math("J g(u)"), "); the paper gives ", Math("u"), " no unit."))
     rows = []
     for m in result.metrics:
         cells = [m.mean, m.std, m.min, m.p05, m.median, m.p95, m.max] if m.n else ["—"] * 7

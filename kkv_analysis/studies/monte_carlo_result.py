@@ -101,8 +101,9 @@ assert tuple(f for f in SampleMargins.__dataclass_fields__ if f not in ("status"
 class Sample:
     """One sample: outcome, metrics over the simulated interval (``None`` when not simulated), drawn values, margins.
 
-    Units: errors and band distance in deg, IAE in deg s, times in s, ``u`` in N m (so peak ‖u‖ in N m and
-    ∫‖u‖ dt in N m s). ``max_error_axes_deg`` is per axis [pitch, yaw, roll].
+    Units: errors and band distance in deg, IAE in deg s, times in s; the command ``u`` in the unit of the
+    actuator map g(u), an angular acceleration (rad/s^2; the torque is J g(u)), so peak ‖u‖ in rad/s^2 and
+    ∫‖u‖ dt in rad/s. ``max_error_axes_deg`` is per axis [pitch, yaw, roll].
     """
 
     index: int
