@@ -179,7 +179,7 @@ def _log_axis(ax, values: list[np.ndarray], threshold: float | None) -> None:
     if allv.size and np.min(allv) > 0 and np.max(allv) / np.min(allv) > 10:
         ax.set_xscale("log")
         decades = float(np.log10(np.max(allv) / np.min(allv)))
-        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0,) if decades > 1.3 else (1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0,) if decades > 1.7 else (1.0, 2.0, 5.0)))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
 

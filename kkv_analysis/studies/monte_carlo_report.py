@@ -552,6 +552,10 @@ def _breakable(key: str, longer_than: int = 22) -> str:
     return key.replace(".", ".\u200b") if len(key) > longer_than else key
 
 
+#: The horizon's meaning in the base-scenario table: the paper's text gives no horizon.
+_HORIZON = "horizon of every sample's run (ours: the paper's text gives none)"
+
+
 def _meaning(text: str) -> str:
     """A parameter's doc for the reader: without the pointer to the project's limits table."""
     from .. import limits
@@ -593,7 +597,8 @@ def _configuration(doc: Document, result: MonteCarloResult) -> None:
               [[_breakable(k), _yes_no(v), _unit(u), _meaning(m)] for k, v, u, m in describe(settings)],
               caption="Study settings ([study] table)", align=["left"] * 4)
     base = scenario_from_mapping(result.base_scenario, source="result")
-    doc.table(["key", "value", "unit", "meaning"], [[_breakable(k), _yes_no(v), _unit(u), _meaning(m)] for k, v, u, m in describe(base)],
+    doc.table(["key", "value", "unit", "meaning"], [[_breakable(k), _yes_no(v), _unit(u), _HORIZON if k == "t_final" else _meaning(m)]
+                for k, v, u, m in describe(base)],
               caption="Base scenario (the nominal values of every sample)", align=["left"] * 4)
 
 
