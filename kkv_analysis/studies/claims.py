@@ -82,8 +82,9 @@ CLAIMS: tuple[Claim, ...] = (
           "the assumptions made in this paper are all proper and reasonable", "Remark 1 (Assumptions 1–3)",
           ("proof_audit",), label="assumptions proper and reasonable"),
     Claim("proof.q_matrix",
-          "the matrix Q of (30) makes the observer error e_0 decay (the λ_min(Q) term of γ in (68))",
-          "Sec. 3, (29)–(31)", ("proof_audit",), label="Q of (30) makes the observer error decay"),
+          "−E_ξᵀ Q E_ξ in (29)–(31), with Q of (30) and E_ξ = [e_0; e_1] (e_0 the integral of the tracking "
+          "error e_1), makes V_1 decrease (the λ_min(Q) term of γ in (68))",
+          "Sec. 3, (29)–(31)", ("proof_audit",), label="Q of (30) makes the tracking error decay"),
     Claim("proof.gamma",
           "V̇ ≤ −γV + ε_f with γ > 0 of (68), so that every closed-loop signal is bounded", "Sec. 3, (63)–(68)",
           ("proof_audit",), label="decay rate γ of (68) positive"),

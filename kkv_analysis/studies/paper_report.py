@@ -218,11 +218,12 @@ def render(result: PaperResult, path: str | Path) -> Path:
         Math("xi_d plus.minus 2 degree"), " on each angle; the metrics are the largest error ",
         Math("max_t |xi_i - xi_(d,i)|"), ", the same after the transient, the integral of absolute error (IAE), "
         "the least distance to the band edge, and the peak and integral of ", Math("norm(u)_2"),
-        " (u is dimensionless as printed: the paper's g(u) takes its tanh)."))
+        ". The paper gives u no unit; u is counted in the unit of the actuator map ", Math("g(u)"),
+        ", which acts at acceleration level (rad/s²; the torque is ", Math("J g(u)"), ")."))
     doc.table(
         ["condition", "axis", rich(Math("max |e|"), " [°]"), rich(Math("max |e|"), f" after {fmt(study.transient_s)} s [°]"),
-         "IAE [°·s]", "distance to band edge [°]", rich("peak ", Math("norm(u)_2"), " [–]"),
-         rich(Math("integral norm(u)_2 dif t"), " [s]")],
+         "IAE [°·s]", "distance to band edge [°]", rich("peak ", Math("norm(u)_2"), " [rad/s²]"),
+         rich(Math("integral norm(u)_2 dif t"), " [rad/s]")],
         _metrics_rows(result), caption="Tracking and effort metrics per condition and axis: the errors stay well "
         "inside the 2° half-width; compare the distance to the edge across conditions.")
     for a, fig_no in ((0, 2), (1, 3), (2, 4)):
@@ -243,7 +244,7 @@ def render(result: PaperResult, path: str | Path) -> Path:
         rich("Norms of the adaptive parameters ", Math("norm(Delta hat(G))_F"), " and ", Math("norm(hat(Theta))_F"),
              " (cf. Fig. 6): they stay bounded; the σ-modification keeps them from drifting."))
     doc.figure(figure_svg(_multi_figure(result, conds, [(r"$\|u\|_2$", "C0", lambda s: s["u_norm"])],
-                                        r"$\|u\|_2$ [–]")),
+                                        r"$\|u\|_2$ [rad/s$^2$]")),
                rich("Norm of the control signal ", Math("norm(u)_2"), " (cf. Fig. 7): look at the peaks at the "
                     "reference jumps."))
 

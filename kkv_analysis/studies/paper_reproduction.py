@@ -145,8 +145,9 @@ class Diagnosis:
 class TrackingMetrics:
     """Per-axis tracking metrics of a run (order θ, ψ, γ; :func:`kkv_analysis.metrics.tracking_metrics`).
 
-    Angles in degrees, ``iae_deg_s`` in deg·s; ``u_norm_peak`` is the peak of ‖u‖₂ (u dimensionless, as
-    the paper's g(u) = u tanh u takes its tanh) and ``u_norm_integral`` its time integral [s].
+    Angles in degrees, ``iae_deg_s`` in deg·s; ``u_norm_peak`` is the peak of ‖u‖₂ and ``u_norm_integral``
+    its time integral. The paper gives u no unit; it is counted in the unit of the actuator map g(u), an
+    angular acceleration (rad/s², the torque being J g(u)): the peak in rad/s², the integral in rad/s.
     """
 
     max_error_deg: tuple[float, ...]
@@ -166,7 +167,7 @@ class SignalPeaks:
 
     ``omega_rad_s``: max |ω_i| [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
     ω in ξ̇ of (4)); ``theta_norm``: max ‖Θ̂‖_F [rad/s²] (Θ̂ᵀΦ is an acceleration, Φ dimensionless);
-    ``u_norm``: max ‖u‖₂ [–]; all finite when the run completes.
+    ``u_norm``: max ‖u‖₂ [rad/s²]; all finite when the run completes.
     """
 
     omega_rad_s: float
@@ -451,7 +452,7 @@ def paper_findings(result: PaperResult) -> list[Finding]:
                for r in conds]
     ev = tuple(Evidence("paper_reproduction", r.name,
                         f"max |ω| {fmt(r.peaks.omega_rad_s, 3)} rad/s, max ‖ΔĜ‖ {fmt(r.peaks.dG_norm, 3)}, "
-                        f"max ‖Θ̂‖ {fmt(r.peaks.theta_norm, 3)} rad/s², max ‖u‖ {fmt(r.peaks.u_norm, 3)}"
+                        f"max ‖Θ̂‖ {fmt(r.peaks.theta_norm, 3)} rad/s², max ‖u‖ {fmt(r.peaks.u_norm, 3)} rad/s²"
                         + _stopped(r)) for r in conds)
     ok = [r.name for r, b in bounded if b]
     if quick:
