@@ -27,7 +27,9 @@ from scipy.optimize import brentq, minimize, minimize_scalar
 from ..blocks.actuator import ActuatorParams, actuator_map, actuator_slope, slope_bounds
 from ..blocks.kinematics import gyroscopic_euler, gyroscopic_paper, kinematic_matrix
 from ..blocks.plant import PlantParams, coupled_uncertainty, disturbance_torque, plant_update
-from .items import FAILS, HOLDS, REGION, AuditItem, check_inequality, compare_sides
+from .items import (
+    FAILS, HOLDS, REGION, AuditItem, Curve, Panel, Plot, Row, check_inequality, compare_sides, identity_rows, num,
+)
 
 __all__ = [
     "SEC4_DISTURBANCE",
@@ -149,15 +151,29 @@ def assumption1(scenario=None, *, xi_norm_max: float | None = None, omega_norm_m
     }
     return AuditItem(
         id="assumption1",
-        claim="Assumption 1: there is a constant d-bar with ||d(t)|| <= d-bar for all t >= 0.",
-        method=("sup over one period of ||d0(t)|| and ||J^-1 d0(t)|| for d0 = s (bias + amp sin(w t + phase)): "
-                "grid of 100 001 phases + bounded local refinement, against the analytic value for equal phases "
-                "and the per-axis bound ||(|b| + |a|)||; Sec. 4's values and the scenario's; the simulated "
-                "disturbance_torque sampled over three periods."),
+        title="the disturbance is bounded",
+        claim="Assumption 1: there is a constant $overline(d)$ with $norm(d(t)) <= overline(d)$ for all $t >= 0$.",
+        method=("The supremum over one period of $norm(d_0(t))$ and of $norm(J^(-1) d_0(t))$ for the disturbance "
+                "$d_0 = s (b + a sin(w t + phi))$ of Sec. 4 (per axis): a grid of 100 001 phases with a bounded local "
+                "refinement, against the analytic value for equal phases and the per-axis bound $norm(|b| + |a|)$; "
+                "for Sec. 4's values and for the audited scenario's; the simulated disturbance torque sampled over "
+                "three periods. The state-dependent parts of the lumped disturbance the observer estimates are "
+                "bounded on the simulation box (in the JSON)."),
         verdict=HOLDS,
         evidence=evidence,
-        summary=(f"holds: Sec. 4 d0: sup ||d0|| = {paper_torque['sup_norm']:.6f} N m (= 0.06 sqrt 3), "
-                 f"sup ||J^-1 d0|| = {paper_accel['sup_norm']:.6f} rad/s^2; scenario d-bar = {sc_accel['sup_norm']:.6f}"),
+        summary=(f"Bounded: for Sec. 4's $d_0$, $sup norm(d_0) = {paper_torque['sup_norm']:.6f} \"N m\"$ "
+                 f"($= 0.06 sqrt(3)$) and $sup norm(J^(-1) d_0) = {paper_accel['sup_norm']:.6f} \"rad/s\"^2$; the "
+                 f"audited scenario's $overline(d) = {sc_accel['sup_norm']:.6f} \"rad/s\"^2$."),
+        headline=(f"The Sec. 4 disturbance is bounded: sup ‖J⁻¹d₀‖ = {paper_accel['sup_norm']:.4f} rad/s² "
+                  f"(sup ‖d₀‖ = {paper_torque['sup_norm']:.4f} N m)."),
+        rows=(Row("Sec. 4: $sup_t norm(d_0(t))$", num(paper_torque["sup_norm"], 6, "N m"),
+                  "$0.06 sqrt(3) = $" + num(0.06 * _SQ3, 6, "N m")),
+              Row("Sec. 4: $overline(d) = sup_t norm(J^(-1) d_0(t))$", num(paper_accel["sup_norm"], 6, "rad/s²")),
+              Row("audited scenario: $overline(d)$", num(sc_accel["sup_norm"], 6, "rad/s²")),
+              Row("samples of the simulated torque above its supremum", num(sampled["violations"]),
+                  f"0 of {sampled['samples']}"),
+              Row("state-dependent part $chi$ on the simulation box, bound", num(lumped["chi"], 4, "rad/s²"),
+                  "not covered by Assumption 1")),
     )
 
 
@@ -170,9 +186,11 @@ def assumption2(scenario=None) -> AuditItem:
     dG = np.asarray(p.delta_G, float)
     return AuditItem(
         id="assumption2",
-        claim="Assumption 2: near the equilibrium the uncertain part Delta G of G is unchanged, d(Delta G)/dt ~ 0.",
-        method=("By construction of the simulated plant: PlantParams.delta_G is a constant (frozen) matrix, "
-                "added to G(xi) in xi' = (G + Delta G) omega of plant_rhs; it has no time or state argument."),
+        title="the uncertainty $Delta G$ is constant",
+        claim=("Assumption 2: near the equilibrium the uncertain part $Delta G$ of $G$ is unchanged, "
+               "$dot(Delta G) approx 0$."),
+        method=("By construction of the simulated plant: $Delta G$ is a constant matrix of the plant's parameters, "
+                "added to $G(xi)$ in $dot(xi) = (G + Delta G) omega$; it has no time or state argument."),
         verdict=HOLDS,
         evidence={
             "delta_G": dG.tolist(),
@@ -182,7 +200,13 @@ def assumption2(scenario=None) -> AuditItem:
                      "adaptive law (32) and (67) treat Delta G as constant. A Delta G that varied with the state "
                      "would add -Delta G' terms the proof does not contain."),
         },
-        summary=f"holds by construction: Delta G constant (||Delta G||_F = {np.linalg.norm(dG):.4g}); the paper claims only ~ 0",
+        summary=(f"Holds by construction: $Delta G$ is constant ($norm(Delta G)_F = {np.linalg.norm(dG):.4g}$); the "
+                 "paper claims only $dot(Delta G) approx 0$, while the adaptive law (32) and (67) treat it as "
+                 "exactly constant."),
+        headline=(f"Holds in the simulated plant by construction (ΔG constant, ‖ΔG‖_F = {np.linalg.norm(dG):.4g}); "
+                  "a ΔG varying with the state would add terms the proof does not contain."),
+        rows=(Row("$norm(Delta G)_F$ of the audited scenario", num(float(np.linalg.norm(dG)), 4)),
+              Row("$norm(dot(Delta G))_F$ in the simulated plant", num(0.0), "the paper: $approx 0$")),
     )
 
 
@@ -315,13 +339,17 @@ def assumption3(scenario=None, *, gamma1: float | None = None, gamma2: float = 0
                          "quadratic, so it cannot hold globally unless b_xi = b_w = 0")
     if g1 <= 0:
         raise ValueError(f"assumption3: gamma1 must be > 0; got {g1}")
+    region_words, rows = "", ()
     if bx == 0 and bw == 0:
-        verdict, summary = HOLDS, "holds globally: the eta dynamics are unforced"
+        verdict, summary = HOLDS, "(10) holds globally: the $eta$ dynamics are unforced."
+        headline = "(9) holds globally and (10) holds globally: the η dynamics are unforced."
         region = None
     elif g1 >= 2 * a:
         verdict = FAILS
         region = None
-        summary = f"fails: gamma1 = {g1:g} >= 2 a_eta = {2 * a:g}, so -(a - gamma1/2) eta^2 cannot dominate eta c"
+        summary = (f"(10) fails: $gamma_1 = {g1:g} >= 2 a_eta = {2 * a:g}$, so $-(a - gamma_1 slash 2) eta^2$ cannot "
+                   "dominate $eta c$.")
+        headline = f"(10) fails for γ₁ = {g1:g} ≥ 2 a_η = {2 * a:g}."
     else:
         region = _eq10_region(a, bx, bw, g1, gamma2)
         F, omega_max, R = region.pop("_F"), region.pop("_omega_max"), region["joint_ball_radius"]
@@ -389,58 +417,86 @@ def assumption3(scenario=None, *, gamma1: float | None = None, gamma2: float = 0
         else:
             ev10["with_gamma1_at_gamma0"] = {"gamma0": gamma0, "note": "gamma0 >= 2 a_eta: no gamma1 in (gamma0, 2a)"}
         verdict = REGION if eq9["holds"] and ins["holds"] and bnd_in["holds"] else FAILS
-        summary = (f"holds only on a region: (9) holds globally (phi1 = |c_xi| sqrt(|xi|^2+d^2) + |c_eta||xi+omega|^2/2, "
-                   f"phi2 = |c_eta| eta^2/2); (10) with V = eta^2/2, gamma1 = {g1:g}, gamma2 = {gamma2:g} holds iff "
-                   f"c^2 <= {region['K_4a_minus_2gamma1']:g} (rho + gamma2): on the ball ||(xi, omega)|| <= {R:.4f}, "
-                   f"fails outside it (cubic vs quadratic); the box |xi_i| <= {xi_box_deg:g} deg, |omega_i| <= "
-                   f"{omega_box:g} rad/s is {'inside' if om_allowed >= s2b else 'NOT inside'}")
+        inside_box = om_allowed >= s2b
+        summary = (f"(9) holds globally with $phi_1 = |c_xi| sqrt(norm(xi)^2 + delta^2) + |c_eta| norm(xi + omega)^2 "
+                   f"slash 2$, $phi_2 = |c_eta| eta^2 slash 2$. (10) with $V_eta = eta^2 slash 2$, $gamma_1 = {g1:g}$, "
+                   f"$gamma_2 = {gamma2:g}$ holds exactly where $c^2 <= {region['K_4a_minus_2gamma1']:g} (rho + "
+                   f"gamma_2)$: on the ball $norm((xi, omega)) <= {R:.4f}$, and it fails outside (a cubic against a "
+                   f"quadratic); the box $|xi_i| <= {xi_box_deg:g}°$, $|omega_i| <= {omega_box:g} \"rad/s\"$ is "
+                   + ("inside it." if inside_box else "not inside it."))
+        region_words = (f"the ball ‖(ξ, ω)‖ ≤ {R:.3f} (ξ in rad, ω in rad/s), which contains the box |ξᵢ| ≤ "
+                        f"{xi_box_deg:g}°, |ωᵢ| ≤ {omega_box:g} rad/s" if inside_box else
+                        f"the ball ‖(ξ, ω)‖ ≤ {R:.3f} (ξ in rad, ω in rad/s)")
+        headline = (f"(9) holds globally; (10) holds only on the ball ‖(ξ, ω)‖ ≤ {R:.3f} and fails just outside it "
+                    f"(slack {bnd_out[-1]['slack']:.3g} at 1.01 times the radius).")
+        rows = (Row("samples where (9) is checked, violations", f"{num(eq9['samples']['samples'])}, "
+                    f"{num(eq9['samples']['violations'])}", "0 violations to hold"),
+                Row("radius of the largest ball where (10) holds", num(R, 6)),
+                Row("least slack of (10) inside the ball (6000 samples)", num(ins["least_slack"], 4), "$>= 0$"),
+                Row("slack of (10) at 1.01 times the radius, worst direction", num(bnd_out[-1]["slack"], 4),
+                    "$< 0$: fails outside"),
+                Row(f"largest $norm(omega)$ allowed for every $|xi_i| <= {xi_box_deg:g}°$", num(om_allowed, 4, "rad/s"),
+                    f"box: {num(s2b, 4, 'rad/s')}"),
+                Row("initial state, $norm((xi, omega)) slash$ radius", num(ev10["initial_state"]["joint_norm_over_R"], 3),
+                    "$<= 1$: inside"))
     if not eq9["holds"]:
-        verdict, summary = FAILS, "fails: the exhibited phi1, phi2 do not bound chi (see eq9 samples)"
-    figure = None
+        verdict = FAILS
+        summary = "(9) fails: the exhibited $phi_1$, $phi_2$ do not bound $chi$ at every sample."
+        headline = f"(9) fails: the exhibited φ₁, φ₂ do not bound χ at {eq9['samples']['violations']} samples."
+        region_words = ""
+    plot = None
     if region is not None:
         sim = ev10["simulation_box"]
         s_init = ev10["initial_state"]
-
-        def figure():
-            from matplotlib.figure import Figure
-            from matplotlib.patches import Rectangle
-
-            fig = Figure(figsize=(5.2, 4.2))
-            ax = fig.add_subplot(1, 1, 1)
-            top = 1.3 * max(R, sim["omega_norm_max"])
-            s1 = np.linspace(0.0, 1.3 * region["xi_norm_limit_at_omega_0"], 301)
-            s2 = np.linspace(0.0, top, 301)
-            Z = np.array([[F(a1, a2) for a1 in s1] for a2 in s2])
-            ax.contourf(s1, s2, Z <= 0, levels=[0.5, 1.5], colors=["#cde8cd"])
-            ax.contour(s1, s2, Z, levels=[0.0], colors="C2")
-            th = np.linspace(0, np.pi / 2, 100)
-            ax.plot(R * np.cos(th), R * np.sin(th), "C0--", label=f"largest ball, R = {R:.3f}")
-            ax.add_patch(Rectangle(
-                (0, 0), sim["xi_norm_max"], sim["omega_norm_max"], fill=False, ec="C3", label="simulation box"))
-            ax.plot([s_init["xi_norm"]], [s_init["omega_norm"]], "kx", label="initial state")
-            ax.set_xlabel(r"$\|\xi\|$ [rad]")
-            ax.set_ylabel(r"$\|\omega\|$ [rad/s]")
-            ax.set_title(f"(10) holds (green) for every direction; gamma1 = {g1:g}, gamma2 = {gamma2:g}", fontsize=9)
-            ax.legend(fontsize=8, loc="upper right")
-            fig.tight_layout()
-            return fig
-
+        x_end = region["xi_norm_limit_at_omega_0"]
+        top = 1.3 * max(R, sim["omega_norm_max"])
+        if math.isfinite(x_end) and bw != 0:
+            s1 = np.linspace(0.0, x_end, 241)
+            s2 = np.array([max(omega_max(v), 0.0) for v in s1])
+            s2 = np.minimum(s2, top)
+            border = (Curve(tuple(s1), tuple(s2), r"(10) holds for every $\eta$", "fill", "C2"),
+                      Curve(tuple(s1), tuple(s2), "", "-", "C2"))
+        else:
+            border = ()
+        th = np.linspace(0.0, np.pi / 2, 91)
+        bx_, by_ = sim["xi_norm_max"], sim["omega_norm_max"]
+        plot = Plot(
+            panels=(Panel(
+                curves=(*border,
+                        Curve(tuple(R * np.cos(th)), tuple(R * np.sin(th)), rf"largest ball, $R = {R:.3f}$", "--", "C0"),
+                        Curve((0.0, bx_, bx_, 0.0, 0.0), (0.0, 0.0, by_, by_, 0.0), "simulation box", "-", "C3"),
+                        Curve((s_init["xi_norm"],), (s_init["omega_norm"],), "initial state", "x", "k")),
+                xlabel=r"$\|\xi\|$ [rad]", ylabel=r"$\|\omega\|$ [rad/s]", legend="upper right"),),
+            caption=(f"Where (10) holds for every $eta$ (green), over $norm(xi)$ and $norm(omega)$, with $gamma_1 = "
+                     f"{g1:g}$, $gamma_2 = {gamma2:g}$. Look at the red box of simulation-sized states: it lies "
+                     + ("inside the green region" if sim["inside_region"] else "partly outside the green region")
+                     + "; beyond the green edge the assumption fails."),
+            height=3.0,
+        )
     return AuditItem(
         id="assumption3",
-        claim=("Assumption 3: (9) chi(xi, omega, eta) <= phi1(xi, omega) + phi2(eta) with non-negative smooth phi1, phi2; "
-               "(10) eta is exponentially ISpS: alpha1(|eta|) <= V_eta <= alpha2(|eta|), dV_eta/deta f_eta <= "
-               "-gamma1 V_eta + rho(xi, omega) + gamma2 with rho = xi'xi + omega'omega, for the chi and eta' of Sec. 4."),
-        method=("(9): exhibit phi1, phi2 (triangle + Young) and check ||chi|| <= phi1 + phi2 with the simulated "
-                "coupled_uncertainty on 3200 samples (log-uniform magnitudes 1e-3..1e2, tight aligned cases). "
-                "(10): V_eta = eta^2/2, maximise over eta analytically; the region c^2 <= K (rho + gamma2) reduced "
-                "exactly to the norms (||xi||, ||omega||) (AM-GM: |theta psi gamma| <= (||xi||^2/3)^(3/2)); largest "
-                "ball by the closed form / brentq, max |c| on the unit sphere confirmed by sampling + Nelder-Mead; "
-                "the unreduced inequality checked on 6000 samples inside the ball (worst-case and random eta), at "
-                "R (1 - 1e-6), R (1 - 1e-9) and outside at R (1 + 1e-9), R (1 + 1e-6), 1.01 R."),
+        title="the unmodelled dynamics $eta$",
+        claim=("Assumption 3: (9) $chi(xi, omega, eta) <= phi_1(xi, omega) + phi_2(eta)$ with non-negative smooth "
+               "$phi_1$, $phi_2$; (10) $eta$ is exponentially input-to-state practically stable: "
+               "$alpha_1(|eta|) <= V_eta <= alpha_2(|eta|)$, $(partial V_eta) / (partial eta) f_eta <= -gamma_1 V_eta "
+               "+ rho(xi, omega) + gamma_2$ with $rho = xi^T xi + omega^T omega$, for the $chi$ and $dot(eta)$ of "
+               "Sec. 4."),
+        method=("(9): $phi_1$, $phi_2$ exhibited (triangle and Young inequalities) and $norm(chi) <= phi_1 + phi_2$ "
+                "checked with the simulated coupled uncertainty on 3200 samples (magnitudes log-uniform from "
+                "$10^(-3)$ to $10^2$, plus tight aligned cases). (10): $V_eta = eta^2 slash 2$, maximised over "
+                "$eta$ analytically; the region $c^2 <= K (rho + gamma_2)$ reduced exactly to the norms "
+                "$(norm(xi), norm(omega))$ (by AM–GM, $|theta psi gamma| <= (norm(xi)^2 slash 3)^(3 slash 2)$); the "
+                "largest ball in closed form or by Brent's method, the largest $|c|$ on the unit sphere confirmed by "
+                "sampling and Nelder–Mead; the unreduced inequality on 6000 samples inside the ball (worst-case and "
+                "random $eta$), at $R (1 - 10^(-6))$, $R (1 - 10^(-9))$ and outside at $R (1 + 10^(-9))$, "
+                "$R (1 + 10^(-6))$, $1.01 R$."),
         verdict=verdict,
         evidence={"eq9": eq9, "eq10": ev10},
         summary=summary,
-        figure=figure,
+        region=region_words if verdict == REGION else "",
+        headline=headline,
+        rows=rows,
+        plot=plot,
     )
 
 
@@ -471,14 +527,16 @@ def eq1_4_kinematics() -> AuditItem:
     res = compare_sides(lambda d: kinematic_matrix(d["xi"]) @ d["omega"], scalar_eq1, samples, rtol=1e-10, atol=1e-12)
     return AuditItem(
         id="eq1-4",
-        claim="(3), (4): xi' = G omega with G of (4) restates the three kinematic equations of (1).",
-        method=("kinematic_matrix (G of (4), ordering xi = [theta, psi, gamma], omega = [wz, wy, wx]) times omega "
-                "against the scalar equations of (1) written out independently, at 1000 random states "
-                "(|theta| < 1.5 rad) by compare_sides (rtol 1e-10)."),
+        title="the kinematic matrix $G$",
+        claim="(3), (4): $dot(xi) = G omega$ with $G$ of (4) restates the three kinematic equations of (1).",
+        method=("$G$ of (4) (ordering $xi = (theta, psi, gamma)$, $omega = (omega_z, omega_y, omega_x)$) times "
+                "$omega$ against the scalar equations of (1) written out independently, at 1000 random states "
+                "($|theta| < 1.5 \"rad\"$), relative tolerance $10^(-10)$."),
         verdict=HOLDS if res["equal"] else FAILS,
         evidence=res,
-        summary=("holds: G of (4) reproduces the kinematics of (1) (max rel. diff "
-                 f"{res['max_rel_diff']:.1e})" if res["equal"] else "fails: G of (4) differs from (1)"),
+        summary=("$G$ of (4) reproduces the kinematics of (1) (largest relative difference "
+                 f"{num(res['max_rel_diff'], 2)})." if res["equal"] else "$G$ of (4) differs from (1)."),
+        rows=identity_rows(res, lhs="$G omega$", rhs="(1)", unit="rad/s", rtol=1e-10),
     )
 
 
@@ -509,18 +567,30 @@ def eq5_gyroscopic() -> AuditItem:
     ok = paper_vs_1["equal"]
     return AuditItem(
         id="eq5",
-        claim="(3), (5): J omega' = f(xi, omega) + g-bar(u) + d0 with f of (5) is the rotational dynamics of (1).",
-        method=("At 1000 random rates and random inertias: f of (5) as printed (gyroscopic_paper) against f implied "
-                "by (1) (J w' = M + d - (Jz - Jy) wy wz etc., written out independently) and against the physical "
-                "-w x (J w); the plant's gyroscopic_euler against -w x (J w) (compare_sides)."),
+        title="the gyroscopic term $f$",
+        claim=("(3), (5): $J dot(omega) = f(xi, omega) + overline(g)(u) + d_0$ with $f$ of (5) is the rotational "
+               "dynamics of (1)."),
+        method=("At 1000 random rates and random inertias: $f$ of (5) as printed against the $f$ implied by (1) "
+                "($J_z dot(omega)_z = M_z + d_z - (J_y - J_x) omega_x omega_y$ etc., written out independently) and "
+                "against the physical $-omega times J omega$; the simulated plant's gyroscopic term against "
+                "$-omega times J omega$."),
         verdict=HOLDS if ok else FAILS,
         evidence={"f5_vs_eq1": paper_vs_1, "f5_vs_minus_w_cross_Jw": paper_vs_phys,
                   "f5_vs_plus_w_cross_Jw": paper_vs_neg, "eq1_vs_minus_w_cross_Jw": eq1_vs_phys,
                   "plant_gyroscopic_euler_vs_minus_w_cross_Jw": euler_vs_phys,
                   "relation": "f of (5) = -(f of (1)) = +w x (J w): the sign of (5) is opposite to (1)"},
-        summary=("holds" if ok else
-                 "fails: f of (5) is the negative of the gyroscopic term of (1) (= +w x Jw); (1) itself is the "
-                 "physical -w x Jw, which the plant integrates"),
+        summary=("$f$ of (5) is the gyroscopic term of (1)." if ok else
+                 "Wrong sign: $f$ of (5) is the negative of the gyroscopic term of (1), i.e. $+omega times J omega$; "
+                 "(1) itself is the physical $-omega times J omega$, which the simulated plant integrates."),
+        rows=(Row("samples (rates and inertias)", num(paper_vs_1["samples"])),
+              Row("(5) against (1): largest relative difference", num(paper_vs_1["max_rel_diff"], 3),
+                  "round-off level $10^(-9)$"),
+              Row("(5) against $+omega times J omega$: largest relative difference", num(paper_vs_neg["max_rel_diff"], 2),
+                  "round-off level $10^(-9)$"),
+              Row("(1) against $-omega times J omega$: largest relative difference", num(eq1_vs_phys["max_rel_diff"], 2),
+                  "round-off level $10^(-9)$"),
+              Row("simulated plant against $-omega times J omega$", num(euler_vs_phys["max_rel_diff"], 2),
+                  "round-off level $10^(-9)$")),
     )
 
 
@@ -559,15 +629,18 @@ def eq6_8_plant() -> AuditItem:
     res = compare_sides(lambda d: plant_update(d["t"], d["x"], d["u"], p, act), written_out, samples, rtol=1e-9)
     return AuditItem(
         id="eq6-8",
-        claim=("(6)-(8): with h = J^-1 f, d = J^-1 d0, g = J^-1 g-bar, the model is xi' = (G + Delta G) omega, "
-               "omega' = h + Delta h + g(u) + chi + d, eta' = f_eta, u' = v (the simulated plant implements this "
-               "with f of (1))."),
-        method=("plant_update (unit inertia scale, random Delta G, Delta h, u tanh u actuator, Sec. 4 chi, eta, d0 "
-                "with phases) against (8) written out independently with h from (1), at 300 random (t, x, u)."),
+        title="the plant model (8)",
+        claim=("(6)–(8): with $h = J^(-1) f$, $d = J^(-1) d_0$, $g = J^(-1) overline(g)$, the model is "
+               "$dot(xi) = (G + Delta G) omega$, $dot(omega) = h + Delta h + g(u) + chi + d$, $dot(eta) = f_eta$, "
+               "$dot(u) = v$ (the simulated plant implements this with $f$ of (1))."),
+        method=("The simulated plant's right-hand side (unit inertia scale, random $Delta G$ and $Delta h$, the "
+                "actuator $u tanh u$, Sec. 4's $chi$, $eta$ and $d_0$ with phases) against (8) written out "
+                "independently with $h$ from (1), at 300 random $(t, x, u)$."),
         verdict=HOLDS if res["equal"] else FAILS,
         evidence=res,
-        summary=("holds: the definitions (6) are consistent and the plant is (8) with f of (1) (max rel. diff "
-                 f"{res['max_rel_diff']:.1e})" if res["equal"] else "fails: the plant differs from (8)"),
+        summary=("The definitions (6) are consistent and the plant is (8) with $f$ of (1) (largest relative "
+                 f"difference {num(res['max_rel_diff'], 2)})." if res["equal"] else "The plant differs from (8)."),
+        rows=identity_rows(res, lhs="the plant", rhs="(8)"),
     )
 
 
@@ -599,14 +672,27 @@ def sec4_actuator(scenario=None) -> AuditItem:
         ev["scenario_actuator"] = {"kind": act.kind, "slope_bounds": [s_lo, s_hi], "controllable": bool(s_lo > 0)}
     return AuditItem(
         id="sec4-actuator",
-        claim=("Sec. 4 with (60)-(62): the non-affine input g(u) = diag(tanh u_i) u is usable by the law (61), "
-               "which needs dg/du invertible along the trajectory."),
-        method=("dg/du of actuator_slope at u = 0 and brentq for its zero; g on a grid of 200 001 points in [-10, 10] "
-                "(minimum, evenness by compare_sides); slope bounds over R (analytic, slope_bounds)."),
+        title="the non-affine input $g(u) = u tanh u$",
+        claim=("Sec. 4 with (60)–(62): the non-affine input $g(u) = \"diag\"(tanh u_i) u$ is usable by the law "
+               "(61), which needs $(partial g) / (partial u)$ invertible along the trajectory."),
+        method=("$(partial g) / (partial u)$ at $u = 0$ and its zero by Brent's method; $g$ on a grid of 200 001 "
+                "points in $[-10, 10]$ (least value; evenness); the slope bounds over $RR$ analytically."),
         verdict=FAILS,
         evidence=ev,
-        summary=(f"fails: dg/du = tanh u + u sech^2 u vanishes at u = 0 (brentq: {root:.1e}), so (61) is singular there; g is even and "
-                 f">= 0 (not invertible, no negative acceleration); slope range [{lo:.4f}, {hi:.4f}]"),
+        summary=("$(partial g) / (partial u) = tanh u + u \"sech\"^2 u$ vanishes at $u = 0$ (root found at "
+                 f"{num(root, 2)}), so (61) is singular there; $g$ is even and $>= 0$ (not invertible, no negative "
+                 f"acceleration); the slope ranges over $[{lo:.4f}, {hi:.4f}]$."),
+        region="every u with ∂g/∂u ≠ 0, i.e. u ≠ 0 on each axis for the paper's g(u) = u tanh u",
+        headline=(f"For the paper's g(u) = u tanh u, ∂g/∂u = tanh u + u sech²u vanishes at u = 0 (root at "
+                  f"{root:.1e}), so the law (61), which divides by it, is singular there, including at the start "
+                  "u(0) = 0."),
+        rows=(Row("$(partial g) / (partial u)$ at $u = 0$", num(slope0, 4), "must be $!= 0$"),
+              Row("zero of $(partial g) / (partial u)$ found by root-finding", num(root, 2)),
+              Row("least $g(u)$ on $[-10, 10]$", num(float(g.min()), 4, "rad/s²"), "$< 0$ needed for negative "
+                  "acceleration"),
+              Row("$g(u) - g(-u)$, largest", num(even["max_abs_diff"], 2, "rad/s²"), "0: $g$ is even"),
+              Row("slope bounds of $g$ over $RR$", f"{num(lo, 5)} to {num(hi, 5)}",
+                  "$0 < g_min <= (partial g) / (partial u)$ needed")),
     )
 
 
@@ -616,8 +702,9 @@ def model_consistency(scenario=None) -> AuditItem:
     failing = [s.id for s in subs if s.verdict != HOLDS]
     return AuditItem(
         id="eq1-8",
-        claim="The model equations (1)-(8) and the Sec. 4 actuator map are consistent with one another.",
-        method="The items eq1-4, eq5, eq6-8 and sec4-actuator (see each).",
+        title="the model (1)–(8)",
+        claim="The model equations (1)–(8) and the Sec. 4 actuator map are consistent with one another.",
+        method="The items (1)–(4), (5), (6)–(8) and the Sec. 4 actuator (see each).",
         verdict=FAILS if failing else HOLDS,
         evidence={s.id: {"verdict": s.verdict, "summary": s.summary} for s in subs},
         summary=("fails: " + "; ".join(f"{s.id}: {s.summary}" for s in subs if s.verdict != HOLDS)

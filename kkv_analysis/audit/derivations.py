@@ -28,7 +28,9 @@ import numpy as np
 from ..blocks.constraint import xi_map, xi_map_jacobian
 from ..blocks.controller import phi_rho
 from ..blocks.kinematics import kinematic_matrix
-from .items import FAILS, HOLDS, REGION, AuditItem, check_inequality, compare_sides
+from .items import (
+    FAILS, HOLDS, REGION, AuditItem, Row, check_inequality, compare_sides, identity_rows, inequality_rows, num,
+)
 
 __all__ = ["samples", "ALL_DERIVATION_CHECKS", "derivation_items"]
 
@@ -104,16 +106,30 @@ def eq24() -> AuditItem:
     moving = compare_sides(lambda s: _e1_dot_true(s), lambda s: _xi_y(s) * (s["xi_dot"] - s["y_d_dot"]),
                            (_with_rates(s, True) for s in samples()), rtol=1e-5, atol=1e-6)
     ok = fixed["equal"] and not moving["equal"]
+    verdict = REGION if ok else (HOLDS if fixed["equal"] and moving["equal"] else FAILS)
     return AuditItem(
-        "eq24", "The derivative of e1 = Xi(y) - Xi(y_d) is Xi_y [(G + Delta G) omega - y_d'] (24): the partial "
-        "derivatives with respect to y_up and y_low cancel between the two terms.",
-        "d/dt e1 by central differences (h = 1e-7 s) along the motion (xi' = (G + Delta G) omega, reference and band "
-        "moving at random rates) at 400 random states, against the last line of (24); once for the paper's band "
-        "y_up/low = xi_d +- b with b constant, once with the half-width b changing too.",
-        REGION if ok else (HOLDS if fixed["equal"] and moving["equal"] else FAILS),
+        "eq24", "The derivative of $e_1 = Xi(y) - Xi(y_d)$ is $Xi_y [(G + Delta G) omega - dot(y)_d]$ (24): the "
+        "partial derivatives with respect to $y_\"up\"$ and $y_\"low\"$ cancel between the two terms.",
+        "$dot(e)_1$ by central differences ($h = 10^(-7) \"s\"$) along the motion ($dot(xi) = (G + Delta G) omega$, "
+        "reference and band moving at random rates) at 400 random states, against the last line of (24); once for "
+        "the paper's band $y_\"up\", y_\"low\" = xi_d plus.minus b$ with the half-width $b$ constant, once with "
+        "$b$ changing too.",
+        verdict,
         {"band_xi_d_pm_constant": fixed, "band_with_moving_width": moving},
-        "exact for the paper's band xi_d +- constant (there Xi(y_d) = 0); the cancellation fails when the band width "
-        f"moves (max rel. diff {moving['max_rel_diff']:.2g})",
+        "Exact for the paper's band $xi_d plus.minus b$ with constant $b$ (there $Xi(y_d) = 0$); the cancellation "
+        f"fails when the band width moves (largest relative difference {num(moving['max_rel_diff'], 2)}).",
+        title="the derivative of the mapped error $e_1$",
+        region="bands of constant half-width around the reference, y = ξ_d ± b with b constant (the paper's band)"
+        if verdict == REGION else "",
+        headline=("(24) is exact for a band of constant half-width around ξ_d (largest relative difference "
+                  f"{fixed['max_rel_diff']:.1g}) and fails when the width moves (largest relative difference "
+                  f"{moving['max_rel_diff']:.2g})."),
+        rows=(Row("samples", num(fixed["samples"])),
+              Row("constant half-width: largest relative difference", num(fixed["max_rel_diff"], 2),
+                  "difference-quotient level $10^(-5)$: " + ("equal" if fixed["equal"] else "not equal")),
+              Row("moving half-width: largest relative difference", num(moving["max_rel_diff"], 2),
+                  "difference-quotient level $10^(-5)$: " + ("equal" if moving["equal"] else "not equal")),
+              Row("moving half-width: largest absolute difference", num(moving["max_abs_diff"], 3, "1/s"))),
     )
 
 
@@ -140,15 +156,27 @@ def eq24_26() -> AuditItem:
         (dict(_with_rates(dict(s, b=np.ones(3), xi=s["y_d"].copy()), False)) for s in samples(100, 1)),
     )
     nodG = compare_sides(_e1_dot_24_25, _e1_dot_26, (dict(_with_rates(s, False), dG=np.zeros((3, 3))) for s in samples(100, 2)))
+    verdict = REGION if (not res["equal"] and unit["equal"] and nodG["equal"]) else (HOLDS if res["equal"] else FAILS)
     return AuditItem(
-        "eq24-26", "Substituting beta1 of (25) into (24) gives (26): e1' = Xi_y e2 - k_xi e1 - k_xi0 e0 - Delta G~ omega.",
-        "Both sides at 400 random states (tilde = hat - true); then on the subsets Xi_y = I (band half-width 1 rad, "
-        "output at the band centre) and Delta G = 0.",
-        REGION if (not res["equal"] and unit["equal"] and nodG["equal"]) else (HOLDS if res["equal"] else FAILS),
+        "eq24-26", "Substituting $beta_1$ of (25) into (24) gives (26): $dot(e)_1 = Xi_y e_2 - k_xi e_1 - k_(xi 0) e_0 "
+        "- tilde(Delta G) omega$.",
+        "Both sides at 400 random states ($tilde(x) = hat(x) - x$); then on the subsets $Xi_y = I$ (band "
+        "half-width 1 rad, output at the band centre) and $Delta G = 0$.",
+        verdict,
         {"general": res, "xi_y_identity": unit, "delta_G_zero": nodG,
          "difference": "(24)+(25) - (26) = (Xi_y - I) Delta G omega"},
-        "the substitution leaves (Xi_y - I) Delta G omega: (26) holds only where Xi_y = I or Delta G omega = 0 "
-        f"(general max rel. diff {res['max_rel_diff']:.2g})",
+        "The substitution leaves $(Xi_y - I) Delta G omega$: (26) holds only where $Xi_y = I$ or $Delta G omega = 0$ "
+        f"(largest relative difference in general {num(res['max_rel_diff'], 2)}).",
+        title="substituting $beta_1$ of (25)",
+        region="states where Ξ_y = I (the mapped band has unit slope) or ΔG ω = 0" if verdict == REGION else "",
+        headline=("(26) drops the term (Ξ_y − I) ΔG ω, so it holds only where Ξ_y = I or ΔG ω = 0 (largest relative "
+                  f"difference elsewhere {res['max_rel_diff']:.2g})."),
+        rows=(Row("samples, general", num(res["samples"])),
+              Row("general: largest relative difference", num(res["max_rel_diff"], 2), "round-off level $10^(-9)$"),
+              Row("where $Xi_y = I$: largest relative difference", num(unit["max_rel_diff"], 2),
+                  "round-off level $10^(-9)$"),
+              Row("where $Delta G = 0$: largest relative difference", num(nodG["max_rel_diff"], 2),
+                  "round-off level $10^(-9)$")),
     )
 
 
@@ -169,11 +197,14 @@ def eq28_30() -> AuditItem:
 
     res = compare_sides(lhs, lambda s: -_E(s) @ _Q(s["k_xi"], s["k_xi0"]) @ _E(s), (_with_rates(s, False) for s in samples()))
     return AuditItem(
-        "eq28-30", "The quadratic terms of (28) are -E^T Q E with E = [e0; e1] and Q of (30) (used with <= in (29)).",
+        "eq28-30", "The quadratic terms of (28) are $-E^T Q E$ with $E = (e_0, e_1)$ and $Q$ of (30) (used with "
+        "$<=$ in (29)).",
         "Both sides at 400 random states and gains.",
         HOLDS if res["equal"] else FAILS, res,
-        "identity (it is an equality; (29)'s <= is not needed); Q is not symmetric, only its symmetric part enters "
-        "(see eq30)",
+        "An identity (an equality; the $<=$ of (29) is not needed). $Q$ is not symmetric: only its symmetric part "
+        "enters (item (30)).",
+        title="the quadratic form $-E^T Q E$",
+        rows=identity_rows(res, lhs="(28)", rhs="$-E^T Q E$"),
     )
 
 
@@ -190,10 +221,12 @@ def eq31_33() -> AuditItem:
 
     res = compare_sides(lhs, rhs, (_with_rates(s, False) for s in samples()))
     return AuditItem(
-        "eq31-33", "With the adaptive law (32), -e1^T Delta G~ omega + Tr[Delta G~^T eta_G^-1 Delta G^'] = "
-        "-sigma_G Tr[Delta G~^T Delta G^] ((28) -> (31) -> (33)).",
+        "eq31-33", "With the adaptive law (32), $-e_1^T tilde(Delta G) omega + \"Tr\"[tilde(Delta G)^T eta_G^(-1) "
+        "dot(hat(Delta G))] = -sigma_G \"Tr\"[tilde(Delta G)^T hat(Delta G)]$ ((28) to (31) to (33)).",
         "Both sides at 400 random states, gains and matrices.", HOLDS if res["equal"] else FAILS, res,
-        "identity",
+        "An identity." if res["equal"] else "Not an identity.",
+        title="the adaptive law (32) for $hat(Delta G)$",
+        rows=identity_rows(res, lhs="(31)", rhs="(33)"),
     )
 
 
@@ -211,15 +244,20 @@ def eq34() -> AuditItem:
     other = check_inequality(lambda s: slack(s, -1.0), samples())
     theta = check_inequality(slack_theta, samples())
     return AuditItem(
-        "eq34", "-Tr[Delta G~^T Delta G^] <= -1/2 Tr[Delta G~^T Delta G~] + 1/2 Tr[Delta G^T Delta G] (34), and the "
-        "same step for Theta in (57)-(58).",
-        "The slack (right minus left side) at 400 random matrices, with tilde = hat - true (the slack is then "
-        "1/2 ||Delta G~ + Delta G||_F^2 >= 0) and, for contrast, with tilde = true - hat.",
+        "eq34", "$-\"Tr\"[tilde(Delta G)^T hat(Delta G)] <= -1/2 \"Tr\"[tilde(Delta G)^T tilde(Delta G)] + 1/2 "
+        "\"Tr\"[Delta G^T Delta G]$ (34), and the same step for $Theta$ in (57)–(58).",
+        "The slack (right side minus left side) at 400 random matrices, with $tilde(x) = hat(x) - x$ (the slack is "
+        "then $1/2 norm(tilde(Delta G) + Delta G)_F^2 >= 0$) and, for contrast, with $tilde(x) = x - hat(x)$.",
         HOLDS if ok["holds"] and theta["holds"] else FAILS,
         {"tilde_hat_minus_true": ok, "tilde_true_minus_hat": other, "theta_57_58": theta},
-        f"holds with tilde = hat - true, for Delta G and for Theta (least slacks {ok['least_slack']:.3g}, "
-        f"{theta['least_slack']:.3g}); with the other convention it fails in "
-        f"{other['violations']} of {other['samples']} samples",
+        f"Holds with $tilde(x) = hat(x) - x$, for $Delta G$ and for $Theta$ (least slacks {num(ok['least_slack'], 3)}, "
+        f"{num(theta['least_slack'], 3)}); with the other sign convention it fails in "
+        f"{other['violations']} of {other['samples']} samples.",
+        title="the trace inequality",
+        rows=(Row("samples", num(ok["samples"])),
+              Row("least slack for $Delta G$, $tilde(x) = hat(x) - x$", num(ok["least_slack"], 4), "$>= 0$ to hold"),
+              Row("least slack for $Theta$, (57)–(58)", num(theta["least_slack"], 4), "$>= 0$ to hold"),
+              Row("violations with $tilde(x) = x - hat(x)$", num(other["violations"]), f"of {other['samples']}")),
     )
 
 
@@ -235,14 +273,16 @@ def eq38_42() -> AuditItem:
 
     res = check_inequality(slack, samples())
     return AuditItem(
-        "eq38-42", "||e2^T G|| phi_1 <= e2^T G phi_1-bar + eps_phi1 with phi_1-bar of (40), and the same form for "
-        "phi_2 in (41)-(42).",
-        "Reading e2^T G phi_1 in (40) as the vector phi_1 G^T e2 (phi_1 is a scalar function), the inequality is "
-        "Lemma 3 with xi = phi_1 G^T e2; its slack at 400 random states with phi_1 >= 0 drawn as a number. phi_1, "
-        "phi_2 and alpha_1 are unknown functions, so only this algebraic form is checkable; (38) follows from (9) "
-        "by Cauchy-Schwarz.",
+        "eq38-42", "$norm(e_2^T G) phi_1 <= e_2^T G overline(phi)_1 + epsilon_(phi 1)$ with $overline(phi)_1$ of "
+        "(40), and the same form for $phi_2$ in (41)–(42).",
+        "Reading $e_2^T G phi_1$ in (40) as the vector $phi_1 G^T e_2$ ($phi_1$ is a scalar function), the "
+        "inequality is Lemma 3 with $xi = phi_1 G^T e_2$; its slack at 400 random states with $phi_1 >= 0$ drawn "
+        "as a number. $phi_1$, $phi_2$ and $alpha_1$ are unknown functions, so only this algebraic form is "
+        "checkable; (38) follows from (9) by Cauchy–Schwarz.",
         HOLDS if res["holds"] else FAILS, res,
-        f"holds (Lemma 3; least slack {res['least_slack']:.3g}) under the stated reading of (40)",
+        f"Holds (it is Lemma 3; least slack {num(res['least_slack'], 3)}) under the stated reading of (40).",
+        title="the bounds of the unknown functions $phi_1$, $phi_2$",
+        rows=inequality_rows(res),
     )
 
 
@@ -259,14 +299,20 @@ def eq43() -> AuditItem:
     at_rest = compare_sides(lambda s: _G_dot_omega(s), lambda s: np.zeros(3),
                             (_with_rates(dict(s, omega=np.zeros(3)), False) for s in samples(100, 3)), atol=1e-12)
     return AuditItem(
-        "eq43", "The derivative of e2 = G omega - beta1 is G [h + Delta h + g(u) + chi + d] - beta1' (43).",
-        "e2' = G' omega + G omega' - beta1' by the chain rule; (43) keeps only G omega' - beta1'. The missing term "
-        "G' omega (central difference of G along xi' = (G + Delta G) omega) at 400 random states, and at rest "
-        "(omega = 0, where it vanishes).",
+        "eq43", "The derivative of $e_2 = G omega - beta_1$ is $G [h + Delta h + g(u) + chi + d] - dot(beta)_1$ (43).",
+        "$dot(e)_2 = dot(G) omega + G dot(omega) - dot(beta)_1$ by the chain rule; (43) keeps only "
+        "$G dot(omega) - dot(beta)_1$. The missing term $dot(G) omega$ (central difference of $G$ along "
+        "$dot(xi) = (G + Delta G) omega$) at 400 random states, and at rest ($omega = 0$, where it vanishes).",
         FAILS if not res["equal"] else HOLDS,
         {"missing_term_G_dot_omega": res, "at_rest": at_rest},
-        f"G' omega is missing: it is non-zero whenever the attitude moves (largest |G' omega| {res['max_abs_diff']:.3g} "
-        "rad/s^2 on the samples) and nothing in (45) cancels it; it vanishes only at rest",
+        "The term $dot(G) omega$ is missing: it is non-zero whenever the attitude moves (largest "
+        f"$norm(dot(G) omega)$ {num(res['max_abs_diff'], 3, 'rad/s²')} on the samples) and nothing in (45) cancels "
+        "it; it vanishes only at rest.",
+        title="the derivative of $e_2$",
+        rows=(Row("samples", num(res["samples"])),
+              Row("largest $|dot(G) omega|$ (an element)", num(res["max_abs_diff"], 4, "rad/s²"),
+                  "0 if (43) were exact"),
+              Row("largest $|dot(G) omega|$ at rest", num(at_rest["max_abs_diff"], 2, "rad/s²"), "0")),
     )
 
 
@@ -291,11 +337,13 @@ def eq44_45() -> AuditItem:
 
     res = compare_sides(lhs, rhs, (_with_rates(s, False) for s in samples()), rtol=1e-8)
     return AuditItem(
-        "eq44-45", "Substituting g(u) = e3 + beta2 (44) and beta2 of (45) gives e2' = -(k_omega + 3/4) e2 - Xi_y^T e1 "
-        "- phi_rho + G e3 + G (lumped error), the form differentiated in (49).",
-        "Both sides at 400 random states (G^-1 by numpy solve; the lumped error = Delta h + chi + d - Theta^^T Phi - "
-        "d_hat as one random vector).",
-        HOLDS if res["equal"] else FAILS, res, "identity (given (43))",
+        "eq44-45", "Substituting $g(u) = e_3 + beta_2$ (44) and $beta_2$ of (45) gives $dot(e)_2 = -(k_omega + 3/4) "
+        "e_2 - Xi_y^T e_1 - phi_rho + G e_3 + G tilde(d)$ (with $tilde(d)$ the lumped error), the form used in (49).",
+        "Both sides at 400 random states ($G^(-1)$ by a linear solve; the lumped error $Delta h + chi + d - "
+        "hat(Theta)^T Phi - hat(d)$ as one random vector).",
+        HOLDS if res["equal"] else FAILS, res, "An identity, given (43)." if res["equal"] else "Not an identity.",
+        title="substituting the virtual control $beta_2$ of (45)",
+        rows=identity_rows(res, lhs="(44)", rhs="(49)", unit="rad/s²", rtol=1e-8),
     )
 
 
@@ -308,15 +356,24 @@ def eq49_56() -> AuditItem:
 
     res = compare_sides(true_term, lambda s: 0.0, samples(), atol=1e-9)
     at_identity = compare_sides(true_term, lambda s: 0.0, (dict(s, xi=np.zeros(3)) for s in samples(100, 4)))
+    verdict = REGION if (not res["equal"] and at_identity["equal"]) else (HOLDS if res["equal"] else FAILS)
     return AuditItem(
-        "eq49-56", "The adaptive law (56) cancels the network term: -e2^T Theta~^T Phi + Tr[Theta~^T eta_Theta^-1 "
-        "Theta^'] leaves -sigma_Theta Tr[Theta~^T Theta^] ((49) -> (57)).",
-        "From (44)-(45) the network error enters e2' as -G Theta~^T Phi, so V2' holds -e2^T G Theta~^T Phi; with (56) "
-        "the trace term is +e2^T Theta~^T Phi. Their sum at 400 random states, and on the subset xi = 0 (G = I).",
-        REGION if (not res["equal"] and at_identity["equal"]) else (HOLDS if res["equal"] else FAILS),
+        "eq49-56", "The adaptive law (56) cancels the network term: $-e_2^T tilde(Theta)^T Phi + \"Tr\"[tilde(Theta)^T "
+        "eta_Theta^(-1) dot(hat(Theta))]$ leaves $-sigma_Theta \"Tr\"[tilde(Theta)^T hat(Theta)]$ ((49) to (57)).",
+        "From (44)–(45) the network error enters $dot(e)_2$ as $-G tilde(Theta)^T Phi$, so $dot(V)_2$ holds "
+        "$-e_2^T G tilde(Theta)^T Phi$; with (56) the trace term is $+e_2^T tilde(Theta)^T Phi$. Their sum at 400 "
+        "random states, and on the subset $xi = 0$ ($G = I$).",
+        verdict,
         {"residual": res, "at_G_identity": at_identity, "residual_formula": "-e2^T (G - I) Theta~^T Phi"},
-        "(49) writes -e2^T Theta~^T Phi without G: the cancellation by (56) holds only where G = I "
-        "(theta = gamma = 0); elsewhere -e2^T (G - I) Theta~^T Phi remains (a law Phi e2^T G would cancel it)",
+        "(49) writes $-e_2^T tilde(Theta)^T Phi$ without $G$: the cancellation by (56) holds only where $G = I$ "
+        "($theta = gamma = 0$); elsewhere $-e_2^T (G - I) tilde(Theta)^T Phi$ remains (a law $Phi e_2^T G$ would "
+        "cancel it).",
+        title="the adaptive law (56) for $hat(Theta)$",
+        region="attitudes where G = I, i.e. pitch θ = 0 and roll γ = 0" if verdict == REGION else "",
+        rows=(Row("samples", num(res["samples"])),
+              Row("largest residual $|-e_2^T (G - I) tilde(Theta)^T Phi|$", num(res["max_abs_diff"], 4, "1/s"),
+                  "0 if (56) cancelled it"),
+              Row("largest residual where $G = I$", num(at_identity["max_abs_diff"], 2, "1/s"), "0")),
     )
 
 
@@ -332,10 +389,15 @@ def eq50_51() -> AuditItem:
     res = compare_sides(lhs, rhs, samples(), rtol=1e-9)
     zero = compare_sides(lhs, rhs, (dict(s, e2=np.zeros(3)) for s in samples(20, 5)), rtol=1e-12)
     return AuditItem(
-        "eq50-51", "Adding and subtracting e2^T phi_rho with phi_rho of (51) gives (50).",
-        "Both sides at 400 random states, and at e2 = 0, where (51) is 0/0 and the toolkit uses its limit 0.",
+        "eq50-51", "Adding and subtracting $e_2^T phi_rho$ with $phi_rho$ of (51) gives (50).",
+        "Both sides at 400 random states, and at $e_2 = 0$, where (51) is $0 slash 0$ and the toolkit uses its "
+        "limit 0.",
         HOLDS if res["equal"] and zero["equal"] else FAILS, {"random": res, "at_e2_zero": zero},
-        "identity; at e2 = 0 it needs phi_rho(0) = 0, the limit of (51)",
+        "An identity; at $e_2 = 0$ it needs $phi_rho (0) = 0$, the limit of (51).",
+        title="the term $phi_rho$ of (51)",
+        rows=(*identity_rows(res, lhs="(50)", rhs="$rho slash Gamma_r$"),
+              Row("at $e_2 = 0$: largest relative difference", num(zero["max_rel_diff"], 2), "round-off level "
+                  "$10^(-12)$")),
     )
 
 
@@ -353,11 +415,18 @@ def eq53_55() -> AuditItem:
     a, b = check_inequality(young53, samples()), check_inequality(young54, samples())
     ok = a["holds"] and b["holds"]
     return AuditItem(
-        "eq53-55", "-e2^T G d~ <= 1/2 e2^T e2 + 1/2 lambda_max(G^T G) ||d~||^2 (53); e2^T eps_Theta <= 1/4 e2^T e2 + "
-        "||eps_Theta||^2 (54); hence -(k_omega + 3/4) + 1/2 + 1/4 = -k_omega in (55).",
+        "eq53-55", "$-e_2^T G tilde(d) <= 1/2 e_2^T e_2 + 1/2 lambda_max (G^T G) norm(tilde(d))^2$ (53); "
+        "$e_2^T epsilon_Theta <= 1/4 e_2^T e_2 + norm(epsilon_Theta)^2$ (54); hence $-(k_omega + 3/4) + 1/2 + 1/4 = "
+        "-k_omega$ in (55).",
         "The slack of (53) and (54) at 400 random states; the coefficient bookkeeping is exact arithmetic.",
         HOLDS if ok else FAILS, {"eq53": a, "eq54": b},
-        f"both hold (least slacks {a['least_slack']:.3g}, {b['least_slack']:.3g})",
+        f"Both hold (least slacks {num(a['least_slack'], 3)} and {num(b['least_slack'], 3)})." if ok else
+        f"Violated (least slacks {num(a['least_slack'], 3)} and {num(b['least_slack'], 3)}).",
+        title="the Young inequalities",
+        rows=(Row("samples", num(a["samples"])),
+              Row("least slack of (53)", num(a["least_slack"], 4), "$>= 0$ to hold"),
+              Row("least slack of (54)", num(b["least_slack"], 4), "$>= 0$ to hold"),
+              Row("violations of (53), (54)", f"{num(a['violations'])}, {num(b['violations'])}", "0 to hold")),
     )
 
 
@@ -377,11 +446,20 @@ def eq60_65() -> AuditItem:
 
     res = compare_sides(lhs, rhs, samples(), rtol=1e-9)
     return AuditItem(
-        "eq60-65", "With v of (61), e3' = -k_3 e3 - G^T e2 (63) and V3' = -k_3 e3^T e3 - e3^T G^T e2 (65).",
-        "Both sides at 400 random states with dg/du in [0.5, 2] (exact beta2'). Two conditions the paper does not "
-        "state: dg/du must not vanish (the paper's g = u tanh u has dg/du = 0 at u = 0, see sec4-actuator), and the "
-        "simulation's beta2' is a filter estimate, so e3' carries the filter error beta2'_filter - beta2'.",
-        HOLDS if res["equal"] else FAILS, res, "identity where dg/du != 0 and beta2' is exact",
+        "eq60-65", "With $v$ of (61), $dot(e)_3 = -k_3 e_3 - G^T e_2$ (63) and $dot(V)_3 = -k_3 e_3^T e_3 - e_3^T G^T "
+        "e_2$ (65).",
+        "Both sides at 400 random states with $(partial g) / (partial u)$ in $[0.5, 2]$ (exact $dot(beta)_2$). Two "
+        "conditions the paper does not state: $(partial g) / (partial u)$ must not vanish (the paper's $g = u tanh u$ "
+        "has $(partial g) / (partial u) = 0$ at $u = 0$, item Sec. 4, g(u)), and the simulation's $dot(beta)_2$ is "
+        "a filter estimate, so $dot(e)_3$ carries the filter error.",
+        HOLDS if res["equal"] else FAILS, res,
+        "An identity where $(partial g) / (partial u) != 0$ and $dot(beta)_2$ is exact." if res["equal"] else
+        "Not an identity.",
+        title="the indirect control $v$ of (61)",
+        headline=(f"With v of (61), (63) and (65) hold as identities (largest relative difference "
+                  f"{res['max_rel_diff']:.1g}) wherever ∂g/∂u ≠ 0 and β̇₂ is exact." if res["equal"] else
+                  f"(63), (65) do not follow from (61) (largest relative difference {res['max_rel_diff']:.2g})."),
+        rows=identity_rows(res, lhs="(62) with (61)", rhs="(63), (65)"),
     )
 
 
@@ -395,10 +473,15 @@ def eq66_67() -> AuditItem:
 
     res = compare_sides(cross, lambda s: 0.0, (_with_rates(s, False) for s in samples()), atol=1e-12)
     return AuditItem(
-        "eq66-67", "In V = V1 + V2 + V3 (66) the coupling terms of (35), (58) and (65) cancel, giving the first "
+        "eq66-67", "In $V = V_1 + V_2 + V_3$ (66) the coupling terms of (35), (58) and (65) cancel, giving the first "
         "inequality of (67).",
-        "The sum of the four cross terms at 400 random states (Xi_y is diagonal, so Xi_y^T = Xi_y).",
-        HOLDS if res["equal"] else FAILS, res, "the cross terms cancel exactly",
+        "The sum of the four cross terms at 400 random states ($Xi_y$ is diagonal, so $Xi_y^T = Xi_y$).",
+        HOLDS if res["equal"] else FAILS, res,
+        "The cross terms cancel exactly." if res["equal"] else "The cross terms do not cancel.",
+        title="the cross terms of $dot(V)$",
+        rows=(Row("samples", num(res["samples"])),
+              Row("largest sum of the four cross terms", num(res["max_abs_diff"], 2, "1/s"), "0 (round-off "
+                  "$10^(-12)$)")),
     )
 
 

@@ -25,7 +25,9 @@ import numpy as np
 from scipy.optimize import brentq, minimize
 
 from ..blocks.kinematics import kinematic_determinant, kinematic_matrix, kinematic_matrix_inverse
-from .items import FAILS, HOLDS, REGION, UNCHECKABLE, AuditItem, check_inequality, compare_sides
+from .items import (
+    FAILS, HOLDS, REGION, UNCHECKABLE, AuditItem, Curve, Panel, Plot, Row, check_inequality, compare_sides, num,
+)
 
 __all__ = [
     "KAPPA_PAPER",
@@ -121,42 +123,48 @@ def lemma1(kappa: float = KAPPA_PAPER) -> AuditItem:
     }
     if holds:
         verdict = HOLDS
-        summary = (f"holds: max_s (|s| - s tanh s) = {k_star:.12f} at |s| = {s_star:.9f}; "
-                   f"kappa = {kappa:g} exceeds it by {slack:.3e}; lower bound 0 holds")
+        summary = (f"The exact maximum of $|s| - s tanh s$ is $kappa^* = {k_star:.12f}$ at $|s| = {s_star:.9f}$; "
+                   f"the stated $kappa = {kappa:g}$ exceeds it by {num(slack, 4)}, and the lower bound 0 holds.")
     else:
         verdict = FAILS
         evidence["counterexample"] = {"eps": 1.0, "z": s_star, "value": k_star, "bound": kappa}
-        summary = (f"fails: at z = {s_star:.6f} eps, |z| - z tanh(z/eps) = {k_star:.10f} eps > kappa eps = {kappa:g} eps"
-                   if slack < 0 else "fails: lower bound violated")
+        summary = (f"At $z = {s_star:.6f} epsilon$, $|z| - z tanh(z slash epsilon) = {k_star:.10f} epsilon$ exceeds "
+                   f"$kappa epsilon = {kappa:g} epsilon$." if slack < 0 else "The lower bound 0 is violated.")
 
-    def figure():
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(6.0, 3.6))
-        ax = fig.add_subplot(1, 1, 1)
-        s = np.linspace(-5, 5, 2001)
-        ax.plot(s, _l1_scaled(s), label=r"$(|z| - z\tanh(z/\varepsilon))/\varepsilon$")
-        ax.axhline(kappa, color="C3", ls="--", label=rf"$\kappa$ = {kappa:g} (stated)")
-        ax.axhline(k_star, color="C2", ls=":", label=rf"$\kappa^*$ = {k_star:.6f}")
-        ax.plot([s_star, -s_star], [k_star, k_star], "o", color="C2")
-        ax.set_xlabel(r"$z/\varepsilon$")
-        ax.set_ylabel(r"value / $\varepsilon$")
-        ax.set_title("Lemma 1 (11)")
-        ax.legend(loc="lower center", fontsize=8)
-        fig.tight_layout()
-        return fig
-
+    grid = np.linspace(-4.0, 4.0, 401)
+    plot = Plot(
+        panels=(Panel(
+            curves=(Curve(tuple(grid), tuple(_l1_scaled(grid)), r"$(|z| - z\tanh(z/\varepsilon))/\varepsilon$"),
+                    Curve((-4.0, 4.0), (kappa, kappa), rf"stated $\kappa = {kappa:g}$", "--", "C3"),
+                    Curve((-4.0, 4.0), (k_star, k_star), rf"exact maximum $\kappa^* = {k_star:.6f}$", ":", "C2"),
+                    Curve((-s_star, s_star), (k_star, k_star), r"maximisers $z = \pm s^*\varepsilon$", "o", "C2")),
+            xlabel=r"$z/\varepsilon$ [1]", ylabel=r"value$/\varepsilon$ [1]", legend="center right"),),
+        caption=("The expression of (11) divided by $epsilon$, against $z slash epsilon$ (it does not depend on "
+                 "$epsilon$ otherwise). Look at the top: the stated $kappa$ (dashed) lies just above the exact "
+                 f"maximum $kappa^*$ (dotted), by {num(slack, 3)}; the curve never goes below 0."),
+        height=2.4,
+    )
     return AuditItem(
         id="lemma1",
-        claim=f"(11): for every eps > 0 and real z, 0 <= |z| - z tanh(z/eps) <= kappa eps with kappa = {kappa:g}.",
-        method=("Substitute s = z/eps (the expression is eps F(s)); kappa* = max F by brentq on F'(s) = "
-                "1 - tanh s - s sech^2 s (xtol 1e-15), cross-checked by kappa* = s*^2 sech^2 s*; then both "
-                "sides of (11) evaluated unscaled for eps in {1e-3, 0.1, 1, 10, 1e3} on a grid of 600 001 points "
-                "|z| <= 30 eps, at the maximiser and at relative offsets 1e-10..1e-2 on both sides, and at large |z|."),
+        title="the bound $kappa$ of the $tanh$ inequality",
+        claim=f"(11): for every $epsilon > 0$ and real $z$, $0 <= |z| - z tanh(z slash epsilon) <= kappa epsilon$ "
+              f"with $kappa = {kappa:g}$.",
+        method=("Substitute $s = z slash epsilon$: the expression is $epsilon F(s)$ with $F(s) = |s| - s tanh s$, "
+                "so the best constant $kappa^* = max_s F(s)$ does not depend on $epsilon$. $kappa^*$ by Brent's "
+                "method on $F'(s) = 1 - tanh s - s \"sech\"^2 s$ (tolerance $10^(-15)$), cross-checked by $kappa^* = (s^*)^2 "
+                "\"sech\"^2 s^*$; then both sides of (11) evaluated unscaled for $epsilon in {10^(-3), 0.1, 1, 10, "
+                "10^3}$ on 600 001 points $|z| <= 30 epsilon$, at the maximiser, at relative offsets $10^(-10)$ to "
+                "$10^(-2)$ on both sides of it, and at large $|z|$."),
         verdict=verdict,
         evidence=evidence,
         summary=summary,
-        figure=figure,
+        rows=(Row("stated constant $kappa$", num(kappa, 6), "the paper, (11)"),
+              Row("exact maximum $kappa^* = max_s (|s| - s tanh s)$", num(k_star, 12), "must be $<= kappa$"),
+              Row("margin $kappa - kappa^*$", num(slack, 4), "$>= 0$ to hold"),
+              Row("maximiser $|z| slash epsilon$", num(s_star, 10)),
+              Row("largest value on the grid, over $epsilon$", num(worst_ratio, 12), "$<= kappa^*$"),
+              Row("smallest value (lower bound of (11))", num(lower_min, 3), "$>= 0$ to hold")),
+        plot=plot,
     )
 
 
@@ -197,15 +205,29 @@ def eq12() -> AuditItem:
     ok = printed["equal"]
     return AuditItem(
         id="eq12",
-        claim="(12): det G = -sin^2(gamma)/cos(theta) - cos^2(gamma)/cos(theta) = -1/cos(theta) for G of (4).",
-        method=("numpy.linalg.det of kinematic_matrix (G of (4), checked against the scalar equations of (1) in "
-                "item eq1-4) at 2000 random attitudes, compared with -1/cos(theta) (printed), +1/cos(theta) and "
-                "1/|cos(theta)| (compare_sides, rtol 1e-9 / 1e-8)."),
+        title="the determinant of $G$",
+        claim=("(12): $det G = -sin^2 gamma slash cos theta - cos^2 gamma slash cos theta = -1 slash cos theta$ "
+               "for $G$ of (4)."),
+        method=("The determinant of $G$ of (4) (itself checked against the scalar equations of (1), item (1)–(4)) "
+                f"computed numerically at {len(samples)} random attitudes ($theta$ uniform in "
+                "$(-89.9°, 89.9°)$ plus 0°, 80°, −85°, 89°, −89.9°; $psi$, $gamma$ uniform in $(-pi, pi)$) and "
+                "compared with the printed $-1 slash cos theta$, with $+1 slash cos theta$ and with "
+                "$1 slash |cos theta|$ (relative tolerance $10^(-9)$, $10^(-8)$)."),
         verdict=HOLDS if ok else FAILS,
         evidence=evidence,
-        summary=("holds" if ok else
-                 f"fails on the sign: det G = +1/cos(theta) (numeric/printed = {ratios.min():.12f}..{ratios.max():.12f}); "
-                 f"the magnitude 1/|cos(theta)| holds (max rel. diff {magnitude['max_rel_diff']:.1e})"),
+        summary=("The numerical determinant equals the printed $-1 slash cos theta$ at every sample." if ok else
+                 "Wrong sign: $det G = +1 slash cos theta$ (the ratio numerical / printed is "
+                 + (f"{num(ratios.min(), 12)} at every sample" if ratios.max() - ratios.min() < 1e-9 else
+                    f"{num(ratios.min(), 12)} to {num(ratios.max(), 12)}")
+                 + "); the magnitude $1 slash |cos theta|$ holds "
+                 f"(largest relative difference {num(magnitude['max_rel_diff'], 2)})."),
+        rows=(Row("attitudes sampled", num(len(samples))),
+              Row("ratio $det G slash (-1 slash cos theta)$, least", num(float(ratios.min()), 12), "1 if (12) holds"),
+              Row("ratio $det G slash (-1 slash cos theta)$, largest", num(float(ratios.max()), 12), "1 if (12) holds"),
+              Row("largest relative difference to $+1 slash cos theta$", num(plus["max_rel_diff"], 2),
+                  "round-off level $10^(-8)$"),
+              Row("largest relative difference of $|det G|$ to $1 slash |cos theta|$", num(magnitude["max_rel_diff"], 2),
+                  "round-off level $10^(-8)$")),
     )
 
 
@@ -250,35 +272,42 @@ def lemma2() -> AuditItem:
         "cond_formula_check": cond_check,
         "theta_max_deg_for_cond_bound": theta_for_cond,
     }
-    def figure():
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(6.0, 3.6))
-        ax = fig.add_subplot(1, 1, 1)
-        deg = np.linspace(0.0, 89.9, 600)
-        ax.semilogy(deg, [_cond_G(math.radians(d)) for d in deg], label="cond(G) (numpy)")
-        ax.semilogy(deg, 1.0 / np.cos(np.radians(deg)), "--", label=r"$|\det G| = 1/\cos\vartheta$")
-        ax.axvline(90.0, color="C3", lw=0.8)
-        ax.set_xlabel(r"$|\vartheta|$ [deg]")
-        ax.set_title("Lemma 2: G of (4) is singular only at |theta| = 90 deg")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        return fig
-
+    deg = np.linspace(0.0, 89.9, 300)
+    plot = Plot(
+        panels=(Panel(
+            curves=(Curve(tuple(deg), tuple(_cond_G(math.radians(d)) for d in deg), r"condition number of $G$"),
+                    Curve(tuple(deg), tuple(1.0 / np.cos(np.radians(deg))), r"$|\det G| = 1/\cos\theta$", "--", "C1")),
+            xlabel=r"pitch $|\theta|$ [deg]", ylabel="[1]", yscale="log", legend="upper left"),),
+        caption=("The condition number of $G$ of (4) and $|det G|$ against the pitch $|theta|$ (neither depends on "
+                 "$psi$ or $gamma$). Look at the right end: both grow without bound as $|theta| -> 90°$, the only "
+                 "place where $G$ is singular."),
+        height=2.3,
+    )
+    c80, c85, c89 = (cond_at[f"{d} deg"]["cond"] for d in ("80", "85", "89"))
     return AuditItem(
         id="lemma2",
-        claim=("Lemma 2: there are theta_max, psi_max, gamma_max > 0 such that G of (4) is invertible (the proof "
-               "says det G < 0) whenever |theta| < theta_max, |psi| < psi_max, |gamma| < gamma_max."),
-        method=("det and cond of kinematic_matrix at 2000 random attitudes; G G^-1 = I with the closed-form inverse; "
-                "brentq on det(G^-1)(theta) = cos(theta) for the singular set; cond(G) against the closed form "
-                "(1 + |sin theta|)/cos theta; conditioning at 80, 85, 89 deg."),
+        title="$G$ of (4) invertible",
+        claim=("Lemma 2: there are $theta_max, psi_max, gamma_max > 0$ such that $G$ of (4) is invertible (the proof "
+               "says $det G < 0$) whenever $|theta| < theta_max$, $|psi| < psi_max$, $|gamma| < gamma_max$."),
+        method=("The determinant and condition number of $G$ at 2000 random attitudes; $G G^(-1) = I$ with the "
+                "closed-form inverse; the singular set by Brent's method on $det G^(-1) = cos theta$; the condition "
+                "number against its closed form $(1 + |sin theta|) slash cos theta$ and at 80°, 85°, 89°."),
         verdict=REGION,
         evidence=evidence,
-        summary=(f"holds only on |theta| < 90 deg (cos theta != 0; psi, gamma free): singular at theta = "
-                 f"{math.degrees(th_sing_pos):.9f} deg; cond(G) = {cond_at['80 deg']['cond']:.1f}, "
-                 f"{cond_at['85 deg']['cond']:.1f}, {cond_at['89 deg']['cond']:.1f} at 80, 85, 89 deg; "
-                 "the proof's 'det G < 0' is false there (det G = 1/cos theta > 0)"),
-        figure=figure,
+        summary=(f"Invertible exactly where $cos theta != 0$ ($psi$, $gamma$ free); singular at $theta = "
+                 f"{math.degrees(th_sing_pos):.9f}°$; condition number {num(c80, 3)}, {num(c85, 3)}, {num(c89, 4)} "
+                 "at 80°, 85°, 89°. The proof's $det G < 0$ is false there: $det G = 1 slash cos theta > 0$."),
+        region="pitch |θ| < 90°, roll and yaw free",
+        headline=(f"G of (4) is invertible for pitch |θ| < 90° and singular at θ = {math.degrees(th_sing_pos):.6f}°; "
+                  "its determinant is +1/cos θ > 0, not negative as the proof says."),
+        rows=(Row("singular pitch found by root-finding", f"${math.degrees(th_sing_pos):.9f}°$", "90° (exact)"),
+              Row("least $det G$ on the samples", num(float(dets.min()), 6), "the proof says $< 0$"),
+              Row("condition number of $G$ at 80°, 85°, 89°", f"{num(c80, 3)}, {num(c85, 3)}, {num(c89, 4)}"),
+              Row("largest error of an element of $G G^(-1) - I$", num(inv_ok["max_abs_diff"], 2),
+                  "round-off level $10^(-9)$"),
+              Row("pitch below which the condition number is $<= 100$",
+                  f"${theta_for_cond['cond <= 100']:.2f}°$")),
+        plot=plot,
     )
 
 
@@ -354,15 +383,27 @@ def lemma3() -> AuditItem:
     }
     return AuditItem(
         id="lemma3",
-        claim="(13): for every eps > 0 and xi in R^n, ||xi|| < xi'xi / sqrt(xi'xi + eps^2) + eps (proof via (14), (15)).",
-        method=("Reduce to r = ||xi|| = x eps; slack eps g(x) with g(x) = x^2/sqrt(x^2+1) + 1 - x (cancellation-free "
-                "form 1 - x/(q(q+x))); minimum by brentq on g' (root of x^4 + x^2 - 1), log grid x in [1e-12, 1e12] "
-                "plus x = 0, the limit x -> inf analytically; the unreduced (13) on 1010 random vectors (n = 1..20, "
-                "eps in [1e-3, 1e3]); identity (14) by compare_sides."),
+        title="the norm bound of (13)",
+        claim=("(13): for every $epsilon > 0$ and $xi in RR^n$, $norm(xi) < xi^T xi slash sqrt(xi^T xi + epsilon^2) "
+               "+ epsilon$ (proved through (14), (15))."),
+        method=("Both sides depend on $xi$ only through $r = norm(xi) = x epsilon$; the slack is $epsilon g(x)$ with "
+                "$g(x) = x^2 slash sqrt(x^2 + 1) + 1 - x$, evaluated in the cancellation-free form "
+                "$1 - x slash (q (q + x))$, $q = sqrt(x^2 + 1)$. Its minimum by Brent's method on $g'$ (the root of "
+                "$x^4 + x^2 - 1$), on a logarithmic grid $x in [10^(-12), 10^12]$ plus $x = 0$, and the limit "
+                "$x -> oo$ analytically; the unreduced (13) on 1010 random vectors ($n$ = 1 to 20, "
+                "$epsilon in [10^(-3), 10^3]$); the identity (14) on both sides."),
         verdict=HOLDS if holds else FAILS,
         evidence=evidence,
-        summary=(f"holds: slack = eps g(||xi||/eps) >= {g_min:.6f} eps (min at ||xi|| = {x_star:.6f} eps), "
-                 "-> eps at 0 and at infinity; (14) is an identity"),
+        summary=(f"The slack is $epsilon g(norm(xi) slash epsilon) >= {g_min:.6f} epsilon$ (least at $norm(xi) = "
+                 f"{x_star:.6f} epsilon$) and tends to $epsilon$ at 0 and at infinity; (14) is an identity."
+                 if holds else "Violated: " + f"least slack {num(g_min, 4)} $epsilon$."),
+        rows=(Row("least slack of (13), divided by $epsilon$", num(g_min, 9), "$> 0$ to hold"),
+              Row("the same in closed form, $1 - phi^(-1 slash 2) + phi^(-3 slash 2)$", num(g_exact, 9),
+                  "$phi$ the golden ratio"),
+              Row("where: $norm(xi) slash epsilon$", num(x_star, 9), "$sqrt((sqrt(5) - 1) slash 2)$ = " + num(x_exact, 9)),
+              Row("random vectors that violate (13)", num(direct["violations"]), f"0 of {direct['samples']}"),
+              Row("largest relative difference of the two sides of (14)", num(eq14["max_rel_diff"], 2),
+                  "round-off level $10^(-8)$")),
     )
 
 
@@ -456,32 +497,49 @@ def lemma4(threshold: float = LEMMA4_THRESHOLD_PAPER, resolution: float = 1e-4) 
         "diagonal_direction_boundary_over_eps": diag_boundary,
         "resolution_of_stated_constant": resolution,
     }
-    region_text = f"||x|| >= eps atanh(1/4) = {s0:.12f} eps"
+    region_text = f"$norm(x) >= epsilon \"artanh\"(1 slash 4) = {s0:.12f} epsilon$"
+    region = ""
     if gap <= 0.0 and claimed["holds"]:
         verdict = HOLDS
-        summary = f"holds: the stated {threshold:g} eps is >= the exact boundary eps atanh(1/4) = {s0:.9f} eps"
+        summary = (f"The stated ${threshold:g} epsilon$ is at or above the exact boundary "
+                   f"$epsilon \"artanh\"(1 slash 4) = {s0:.9f} epsilon$.")
     elif gap < resolution:
         verdict = REGION
-        summary = (f"holds only on {region_text}: the stated {threshold:g} eps is {gap:.3e} eps below it; at "
-                   f"||x|| = {threshold:g} eps, 1 - 16 tanh^2 = {viol:.3e} > 0 (same for the vector form)")
+        region = f"‖x‖ ≥ ε artanh(1/4) = {s0:.9f} ε"
+        summary = (f"Holds for {region_text}; the stated ${threshold:g} epsilon$ is {num(gap, 4)} $epsilon$ below "
+                   f"it (a truncated constant): at $norm(x) = {threshold:g} epsilon$, $1 - 16 tanh^2 = $ {num(viol, 4)} "
+                   "$> 0$, and the same for the vector form.")
     else:
         verdict = FAILS
-        summary = (f"fails: at ||x|| = {threshold:g} eps, 1 - 16 tanh^2 = {viol:.3e} > 0; the inequality needs "
-                   f"{region_text}")
+        summary = (f"At $norm(x) = {threshold:g} epsilon$, $1 - 16 tanh^2 =$ {num(viol, 4)} $> 0$; the inequality "
+                   f"needs {region_text}.")
     if verdict != HOLDS:
         evidence["counterexample"] = {"eps": 1.0, "x": threshold, "value_1_minus_16tanh2": viol}
     return AuditItem(
         id="lemma4",
-        claim=(f"Lemma 4 / (16): for every eps > 0 and x outside Omega_eps = {{||x|| < {threshold:g} eps}}, "
-               "1 - 16 tanh^2(x/eps) <= 0 (used with Tanh(e2/eps_rho)' Tanh(e2/eps_rho), e2 in R^3, in (50)-(52), (69))."),
-        method=("Scalar: exact boundary by brentq on 16 tanh^2(s) - 1 (vs atanh(1/4)); (16) at the stated threshold, "
-                "at the exact boundary and at relative offsets 1e-12..1e-3 around both, and on |x| up to 50 eps, for "
-                "eps in {1e-3, 0.1, 1, 10, 1e3}. Vector (R^3): min over the sphere ||x|| = r of 16 sum tanh^2(x_i/eps) "
-                "by a 4000-direction grid and Nelder-Mead from 24 starts, at the threshold, at and just above the "
-                "exact boundary; concavity argument for the axis minimiser."),
+        title="the $tanh$ inequality outside $Omega_epsilon$",
+        claim=(f"Lemma 4, (16): for every $epsilon > 0$ and $x$ outside $Omega_epsilon = {{norm(x) < {threshold:g} "
+               "epsilon}$, $1 - 16 tanh^2(x slash epsilon) <= 0$ (used with $\"Tanh\"(e_2 slash epsilon_rho)^T "
+               "\"Tanh\"(e_2 slash epsilon_rho)$, $e_2 in RR^3$, in (50)–(52) and (69))."),
+        method=("Scalar: the exact boundary by Brent's method on $16 tanh^2 s - 1$ (against $\"artanh\"(1 slash 4)$); "
+                "(16) at the stated threshold, at the exact boundary and at relative offsets $10^(-12)$ to $10^(-3)$ "
+                "around both, and for $|x|$ up to $50 epsilon$, for $epsilon in {10^(-3), 0.1, 1, 10, 10^3}$. Vector "
+                "($RR^3$): the least $16 sum_i tanh^2(x_i slash epsilon)$ over the sphere $norm(x) = r$ from a "
+                "4000-direction grid and Nelder–Mead from 24 starts, at the threshold and at and just above the exact "
+                "boundary; a concavity argument shows the least value is on a coordinate axis."),
         verdict=verdict,
         evidence=evidence,
         summary=summary,
+        region=region,
+        rows=(Row("stated threshold, divided by $epsilon$", num(threshold, 6), "the paper, Lemma 4"),
+              Row("exact boundary $\"artanh\"(1 slash 4)$, divided by $epsilon$", num(s0, 12),
+                  "the stated value must be $>=$ it"),
+              Row("shortfall of the stated constant", num(gap, 4), f"last printed digit: {num(resolution, 1)}"),
+              Row("$1 - 16 tanh^2$ at the stated threshold", num(viol, 4), "$<= 0$ to hold"),
+              Row("vector form: $1 - 16 sum_i tanh^2$ at the stated threshold, worst direction", num(vec_viol, 4),
+                  "$<= 0$ to hold"),
+              Row("samples outside the exact boundary that violate (16)", num(exact_region["violations"]),
+                  f"0 of {exact_region['samples']}")),
     )
 
 
@@ -513,13 +571,25 @@ def lemma5() -> AuditItem:
     }
     return AuditItem(
         id="lemma5",
-        claim=("Lemma 5: f continuously differentiable on [0, inf), lim f(t) exists and is bounded, f' uniformly "
-               "continuous => lim f'(t) = 0; used to conclude e1 -> 0 from the boundedness of e0."),
-        method="None possible for the lemma itself; its hypotheses compared with what the proof of Theorem 1 supplies.",
+        title="Barbalat's lemma and its use",
+        claim=("Lemma 5: $f$ continuously differentiable on $[0, oo)$, $lim_(t -> oo) f(t)$ exists and is finite, "
+               "$dot(f)$ uniformly continuous $=> lim_(t -> oo) dot(f)(t) = 0$; used to conclude $e_1 -> 0$ from "
+               "the boundedness of $e_0$."),
+        method=("None is possible for the lemma itself (limits and uniform continuity on an infinite horizon); its "
+                "hypotheses are compared with what the proof of Theorem 1 supplies, and the step is tested on "
+                "$e_0 = sin t$, $e_1 = dot(e)_0 = cos t$ over $t in [0, 2000 pi]$."),
         verdict=UNCHECKABLE,
         evidence=evidence,
-        summary=("not checkable (limits, uniform continuity); true as Barbalat's lemma, but the proof applies it "
-                 "with only e0 bounded, which does not imply e1 -> 0 (e0 = sin t, e1 = cos t)"),
+        summary=("Not checkable (limits, uniform continuity); true as Barbalat's lemma, but the proof applies it "
+                 "with only $e_0$ bounded, which does not give $e_1 -> 0$: $e_0 = sin t$ is bounded and "
+                 "$e_1 = cos t$ does not tend to 0."),
+        headline=("Barbalat's lemma itself is true but not numerically checkable; the proof applies it with e₀ only "
+                  "bounded, which does not give e₁ → 0 (e₀ = sin t, e₁ = cos t: |e₁| keeps reaching 1)."),
+        rows=(Row("hypothesis the proof supplies", "$e_0$ bounded", "needs $lim e_0$ to exist"),
+              Row("counterexample: largest $|e_0|$ for $e_0 = sin t$", num(evidence["counterexample_to_step"]["max_abs_e0"], 4),
+                  "bounded"),
+              Row("largest $|e_1|$, $e_1 = cos t$, for $t > 1000 pi$", num(
+                  evidence["counterexample_to_step"]["max_abs_e1_on_t_gt_1000pi"], 4), "0 if $e_1 -> 0$")),
     )
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from ..blocks.kinematics import kinematic_matrix
 from ..scenario import Scenario
 from . import lmi
-from .items import FAILS, HOLDS, REGION, AuditItem
+from .items import FAILS, HOLDS, REGION, AuditItem, Row, num
 
 __all__ = ["q_matrix", "e01_dynamics", "composite_dynamics", "theorem_items"]
 
@@ -71,43 +71,80 @@ def theorem_items(s: Scenario, *, grid: int = 5) -> list[AuditItem]:
     pd = lmi.positive_definite_margin(Q)
     eig_sym = float(np.linalg.eigvalsh(Qs).min())
     eig_q = np.linalg.eigvals(Q)
+    lmi_pd = pd.to_dict()
+    q_min = float(min(v.real for v in eig_q))
     items = [AuditItem(
-        "eq30", f"Q of (30) at the paper's gains (k_xi = {c.k_xi:g}, k_xi0 = {c.k_xi0:g}) is positive definite, so "
-        "-E^T Q E <= -lambda_min(Q) ||E||^2 bounds (29) with a decay.",
-        "LMI: maximise t subject to sym(Q) - t I >= 0 (cvxpy), sym(Q) = (Q + Q^T)/2 being the only part of Q that "
-        "E^T Q E sees; independent check by numpy eigvalsh. The eigenvalues of the non-symmetric Q are listed too.",
-        pd.verdict, {"lmi": pd.to_dict(), "lambda_min_sym_Q": eig_sym,
+        "eq30", f"$Q$ of (30) at the paper's gains ($k_xi = {c.k_xi:g}$, $k_(xi 0) = {c.k_xi0:g}$) is positive "
+        "definite, so $-E^T Q E <= -lambda_min (Q) norm(E)^2$ bounds (29) with a decay.",
+        "LMI: maximise $t$ subject to $\"sym\"(Q) - t I >= 0$ (cvxpy), $\"sym\"(Q) = (Q + Q^T) slash 2$ being the "
+        "only part of $Q$ that $E^T Q E$ sees; an independent eigenvalue check. The eigenvalues of the non-symmetric "
+        "$Q$ are recorded too.",
+        pd.verdict, {"lmi": lmi_pd, "lambda_min_sym_Q": eig_sym,
                      "eigenvalues_of_Q_itself": sorted(float(v.real) for v in eig_q)},
-        f"sym(Q) has lambda_min = {eig_sym:.4g} (k_xi0 = 1 makes the off-diagonal block vanish; any other k_xi0 makes "
-        f"it indefinite): not positive definite; the eigenvalues of Q itself ({min(v.real for v in eig_q):.4g}, ...) "
-        "do not bound E^T Q E",
+        f"$lambda_min (\"sym\"(Q)) = {eig_sym:.4g}$: not positive definite ($k_(xi 0) = 1$ makes the off-diagonal "
+        "block vanish; any other $k_(xi 0)$ makes it indefinite). The eigenvalues of $Q$ itself "
+        f"(least {num(q_min, 4)}) do not bound $E^T Q E$.",
+        title="$Q$ of (30) positive definite",
+        headline=(f"The symmetric part of Q of (30) has least eigenvalue {eig_sym:.3g} at the paper's gains "
+                  f"(k_ξ = {c.k_xi:g}, k_ξ0 = {c.k_xi0:g}): Q is not positive definite, so (29)–(30) give no decay "
+                  "of the errors E = (e₀, e₁)."),
+        rows=(Row("$lambda_min (\"sym\"(Q))$, eigenvalue check", num(eig_sym, 4), "$> 0$ for positive definite"),
+              Row("LMI margin $t$ (solver)", num(pd.value, 3) if pd.value is not None else "none",
+                  f"{pd.solver or 'no solver'}, status {pd.status}"),
+              Row("least real part of an eigenvalue of $Q$ itself", num(q_min, 4), "not a bound on $E^T Q E$"),
+              Row("gains $k_xi$, $k_(xi 0)$", f"{num(c.k_xi)}, {num(c.k_xi0)}", "the paper, Sec. 4")),
     )]
     A = e01_dynamics(c.k_xi, c.k_xi0)
     dec = lmi.best_decay_rate(A)
     true_rate = float(-np.max(np.linalg.eigvals(A).real))
+    dec_value = dec.value if dec.value is not None else float("nan")
     items.append(AuditItem(
-        "eq30-decay", "The e0/e1 error dynamics at the paper's gains decay exponentially (what (29)-(30) are meant "
-        "to show).",
-        "LMI: the largest alpha with P > 0, A^T P + P A + 2 alpha P <= 0 for A = [[0, I], [-k_xi0 I, -k_xi I]] "
-        "(bisection on feasibility SDPs), with the certificate P; compared with -max Re lambda(A).",
+        "eq30-decay", "The $e_0$, $e_1$ error dynamics at the paper's gains decay exponentially (what (29)–(30) are "
+        "meant to show).",
+        "LMI: the largest $alpha$ with $P > 0$, $A^T P + P A + 2 alpha P <= 0$ for $A = mat(0, I; -k_(xi 0) I, "
+        "-k_xi I)$ (bisection on feasibility problems), with the certificate $P$; compared with "
+        "$-max \"Re\" lambda(A)$.",
         dec.verdict, {"lmi": dec.to_dict(), "minus_max_real_eig": true_rate},
-        f"best certified rate alpha = {dec.value if dec.value is not None else float('nan'):.4g} (true {true_rate:.4g}); "
-        "the certificate P is not the identity that V1 of (27) uses, so it does not carry over to the printed proof",
+        f"The best certified rate is $alpha = {dec_value:.4g} \"1/s\"$ (the true rate {num(true_rate, 4, '1/s')}), "
+        "but its certificate $P$ is not the identity that $V_1$ of (27) uses, so it does not carry over to the "
+        "printed proof.",
+        title="the decay of $e_0$, $e_1$",
+        headline=(f"The e₀, e₁ error dynamics do decay (certified rate α = {dec_value:.4g} 1/s, true rate "
+                  f"{true_rate:.4g} 1/s), but only with a weighted Lyapunov matrix P, not the one of (27)."),
+        rows=(Row("certified decay rate $alpha$", num(dec_value, 4, "1/s"), "true rate " + num(true_rate, 4, "1/s")),
+              Row("condition number of the certificate $P$", num(dec.eig_check.get("P_cond", float("nan")), 4),
+                  "1 for the $V_1$ of (27)"),
+              Row("solver, status", f"{dec.solver or 'none'}, {dec.status}"),
+              Row("independent eigenvalue check", "passed" if dec.eig_check.get("passed") else "not passed",
+                  "margin " + num(dec.eig_check.get("margin", float("nan")), 1))),
     ))
     terms_sym = _gamma_terms(s, 2 * eig_sym)
     terms_q = _gamma_terms(s, 2 * float(min(v.real for v in eig_q)))
     g_sym, g_q = min(terms_sym.values()), min(terms_q.values())
     items.append(AuditItem(
-        "eq68", "gamma = min{2 lambda_min(Q), eta_G sigma_G, 2 k_omega, lambda_min(eta_Theta) sigma_Theta, gamma_0, "
-        "2 k_3} > 0 (68), so (67) gives V' <= -gamma V + ...",
-        "Each term at the paper's gains, with lambda_min(Q) read as the least eigenvalue of sym(Q) (the only reading "
-        "that bounds E^T Q E) and, for comparison, of Q itself. The other five terms match the coefficients of (67) "
-        "against V of (66) term by term (checked by hand: e.g. -sigma_G/2 ||Delta G~||^2 = -eta_G sigma_G "
-        "(1/2 eta_G^-1 ||Delta G~||^2)).",
+        "eq68", "$gamma = min{2 lambda_min (Q), eta_G sigma_G, 2 k_omega, lambda_min (eta_Theta) sigma_Theta, "
+        "gamma_0, 2 k_3} > 0$ (68), so (67) gives $dot(V) <= -gamma V + dots$",
+        "Each term at the paper's gains, with $lambda_min (Q)$ read as the least eigenvalue of $\"sym\"(Q)$ (the "
+        "only reading that bounds $E^T Q E$) and, for comparison, of $Q$ itself. The other five terms match the "
+        "coefficients of (67) against $V$ of (66) term by term (checked by hand: e.g. $-sigma_G slash 2 "
+        "norm(tilde(Delta G))^2 = -eta_G sigma_G (1/2 eta_G^(-1) norm(tilde(Delta G))^2)$).",
         FAILS if g_sym <= 0 else HOLDS,
         {"terms_with_sym_Q": terms_sym, "gamma_with_sym_Q": g_sym, "terms_with_eig_Q": terms_q, "gamma_with_eig_Q": g_q},
-        f"gamma = {g_sym:.4g} with sym(Q): no decay rate; reading lambda_min(Q) as an eigenvalue of the "
-        f"non-symmetric Q would give {g_q:.4g}, which is not a valid bound",
+        f"$gamma = {g_sym:.4g}$ with $\"sym\"(Q)$: no decay rate. Reading $lambda_min (Q)$ as an eigenvalue of the "
+        f"non-symmetric $Q$ would give {num(g_q, 4, '1/s')}, which is not a valid bound." if g_sym <= 0 else
+        f"$gamma = {g_sym:.4g} \"1/s\" > 0$.",
+        title="the decay rate $gamma$ of (68)",
+        headline=(f"γ of (68) is {g_sym:.3g} 1/s at the paper's gains (its term 2 λ_min(Q) is {2 * eig_sym:.3g}), so "
+                  "(67) gives no decay; reading λ_min(Q) as an eigenvalue of the non-symmetric Q would give "
+                  f"{g_q:.3g} 1/s, which is not a valid bound." if g_sym <= 0 else
+                  f"γ of (68) is {g_sym:.3g} 1/s > 0 at the paper's gains."),
+        rows=(Row("$2 lambda_min (\"sym\"(Q))$", num(terms_sym["2 lambda_min(Q)"], 4, "1/s")),
+              Row("$eta_G sigma_G$, $eta_Theta sigma_Theta$", f"{num(terms_sym['eta_G sigma_G'], 4)}, "
+                  f"{num(terms_sym['eta_Theta sigma_Theta'], 4)} " + "$\"1/s\"$"),
+              Row("$2 k_omega$, $gamma_0$, $2 k_3$", f"{num(terms_sym['2 k_omega'], 4)}, {num(terms_sym['gamma_0'], 4)}, "
+                  f"{num(terms_sym['2 k_3'], 4)} " + "$\"1/s\"$"),
+              Row("$gamma$, the least term", num(g_sym, 4, "1/s"), "$> 0$ for a decay"),
+              Row("$gamma$ with the eigenvalues of $Q$ itself", num(g_q, 4, "1/s"), "not a valid bound")),
     ))
     # (c) a certificate that holds: common P over a grid of operating points
     b = float(np.min(s.reference.band))
@@ -119,31 +156,57 @@ def theorem_items(s: Scenario, *, grid: int = 5) -> list[AuditItem]:
     alpha = comp.value if comp.value is not None else float("nan")
     rest = {k: v for k, v in terms_sym.items() if k in ("eta_G sigma_G", "eta_Theta sigma_Theta", "gamma_0")}
     gamma_new = min([2 * alpha, *rest.values()]) if comp.verdict == HOLDS else None
+    region_words = (f"the grid of operating points Ξ_y in [{xi_ys[0]:.3g}, {xi_ys[-1]:.3g}] 1/rad (band centre to "
+                    "87 % of the half-width) and pitch, roll in [−30°, 30°]")
     items.append(AuditItem(
-        "eq68-recomputed", "A Lyapunov certificate that does hold for the error system, and gamma recomputed with it.",
-        f"LMI: one P > 0 with A_i^T P + P A_i + 2 alpha P <= 0 for all {len(mats)} linearised composite error "
-        f"matrices (e0, e1, e2, e3) on the grid Xi_y in [1/b, 4/b] (band centre to 87 % of the half-width), pitch "
-        "and roll in [-30, 30] deg (G), alpha maximised by bisection. The adaptive errors keep their own rates "
-        "eta_G sigma_G, eta_Theta sigma_Theta and the signal r its gamma_0; phi_rho, the approximation and "
-        "estimation errors are the perturbations (practical stability only).",
+        "eq68-recomputed", "A Lyapunov certificate that does hold for the error system, and $gamma$ recomputed with it.",
+        f"LMI: one $P > 0$ with $A_i^T P + P A_i + 2 alpha P <= 0$ for all {len(mats)} linearised composite error "
+        f"matrices ($e_0$, $e_1$, $e_2$, $e_3$) on the grid $Xi_y in [1 slash b, 4 slash b]$ (band centre to 87 % of "
+        "the half-width), pitch and roll in $[-30°, 30°]$ (through $G$), $alpha$ maximised by bisection. The "
+        "adaptive errors keep their own rates $eta_G sigma_G$, $eta_Theta sigma_Theta$ and the signal $r$ its "
+        "$gamma_0$; $phi_rho$, the approximation and estimation errors are the perturbations (practical stability "
+        "only).",
         REGION if comp.verdict == HOLDS else comp.verdict,
         {"lmi": comp.to_dict(), "grid_points": len(mats), "xi_y_range": [float(xi_ys[0]), float(xi_ys[-1])],
          "gamma_recomputed": gamma_new, "other_terms": rest},
-        (f"common certificate on the grid with 2 alpha = {2 * alpha:.4g}; gamma = {gamma_new:.4g} on that region"
-         if gamma_new is not None else f"no common certificate found ({comp.reason})"),
+        (f"A common certificate on the grid with $2 alpha = {2 * alpha:.4g} \"1/s\"$; $gamma = {gamma_new:.4g} "
+         "\"1/s\"$ on that region." if gamma_new is not None else "No common certificate found."),
+        title="a certificate that holds, and $gamma$ with it",
+        region=region_words if comp.verdict == HOLDS else "",
+        headline=(f"A common Lyapunov certificate exists on {region_words} ({len(mats)} points), giving "
+                  f"γ = {gamma_new:.3g} 1/s there." if gamma_new is not None else
+                  f"No common Lyapunov certificate was found on {region_words}."),
+        rows=(Row("operating points on the grid", num(len(mats))),
+              Row("certified rate $2 alpha$ for $e_0, dots, e_3$", num(2 * alpha, 4, "1/s")),
+              Row("recomputed $gamma$", num(gamma_new, 4, "1/s") if gamma_new is not None else "none",
+                  "$> 0$ for a decay"),
+              Row("$Xi_y$ range", f"{num(float(xi_ys[0]), 3)} to {num(float(xi_ys[-1]), 3, '1/rad')}"),
+              Row("solver, status", f"{comp.solver or 'none'}, {comp.status}"),
+              Row("independent eigenvalue check", "passed" if comp.eig_check.get("passed") else "not passed")),
     ))
     items.append(AuditItem(
         "theorem1", "Theorem 1: all signals are bounded and the tracking errors converge to zero.",
-        "What (67) implies: V' <= -gamma V + rho/Gamma_r (1 - 16 Tanh^T Tanh) + eps_f with eps_f > 0 of (68). The "
-        "rho term is <= 0 only outside Omega_rho (Lemma 4) and up to rho/Gamma_r inside it; integrating, "
-        "V(t) <= V(0) e^{-gamma t} + (eps_f + sup rho/Gamma_r)/gamma: at best uniform ultimate boundedness with a "
-        "bound proportional to 1/gamma, never convergence to zero while eps_f > 0; with the printed gamma = 0 not "
-        "even that. The last step (e0 bounded => e1 -> 0 by Lemma 5) needs lim e0 to exist, which boundedness does "
-        "not give (see lemma5).",
+        "What (67) implies: $dot(V) <= -gamma V + rho slash Gamma_r (1 - 16 \"Tanh\"^T \"Tanh\") + epsilon_f$ "
+        "with $epsilon_f > 0$ of (68). The $rho$ term is $<= 0$ only outside $Omega_rho$ (Lemma 4) and up to "
+        "$rho slash Gamma_r$ inside it; integrating, $V(t) <= V(0) e^(-gamma t) + (epsilon_f + sup rho slash "
+        "Gamma_r) slash gamma$: at best uniform ultimate boundedness with a bound proportional to $1 slash gamma$, "
+        "never convergence to zero while $epsilon_f > 0$; with the printed $gamma = 0$ not even that. The last step "
+        "($e_0$ bounded $=> e_1 -> 0$ by Lemma 5) needs $lim e_0$ to exist, which boundedness does not give "
+        "(item Lemma 5).",
         FAILS,
         {"gamma_printed": g_sym, "gamma_recomputed_on_region": gamma_new,
          "implied": "uniformly ultimately bounded errors (on the certified region), not asymptotic convergence"},
-        "the conclusion does not follow: (67) gives at most ultimate boundedness (with gamma > 0 from a valid "
-        "certificate), and e1 -> 0 does not follow from Lemma 5 as applied",
+        "The conclusion does not follow: (67) gives at most ultimate boundedness (with $gamma > 0$ from a valid "
+        "certificate), and $e_1 -> 0$ does not follow from Lemma 5 as applied.",
+        title="bounded signals and errors converging to zero",
+        headline=("The proof does not establish it: with the printed γ = "
+                  f"{g_sym:.3g} 1/s, (67) gives no decay, and with a valid certificate (γ = "
+                  + (f"{gamma_new:.3g} 1/s" if gamma_new is not None else "none found")
+                  + ") at most ultimate boundedness of the errors, not convergence to zero; e₁ → 0 does not follow "
+                  "from Lemma 5 as applied."),
+        rows=(Row("$gamma$ as printed", num(g_sym, 4, "1/s"), "$> 0$ needed"),
+              Row("$gamma$ from a valid certificate, on its region",
+                  num(gamma_new, 4, "1/s") if gamma_new is not None else "none"),
+              Row("what (67) implies", "ultimate boundedness", "the theorem: convergence to 0")),
     ))
     return items

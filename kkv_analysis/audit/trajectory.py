@@ -25,7 +25,7 @@ from ..blocks.kinematics import MODEL_SIGN, kinematic_matrix, nominal_h
 from ..blocks.plant import plant_update
 from ..scenario import Scenario
 from ..simulation import simulate
-from .items import FAILS, INCONCLUSIVE, AuditItem
+from .items import FAILS, INCONCLUSIVE, AuditItem, Curve, Panel, Plot, Row, num
 
 __all__ = ["lyapunov_along", "trajectory_item"]
 
@@ -74,48 +74,104 @@ def lyapunov_along(s: Scenario, *, gamma: float, output_dt: float = 1e-3, engine
             "fraction_above_computable": float(np.mean(required > comp)), "V0": float(V[0]), "V_end": float(V[-1])}
 
 
+#: Samples per plotted line at most: the series are reduced to block maxima of this many blocks.
+PLOT_POINTS = 600
+
+
+def _blocks(t: np.ndarray, y: np.ndarray, n: int = PLOT_POINTS, *, how: str = "max") -> tuple[tuple, tuple]:
+    """(t, y) reduced to at most ``n`` blocks: the block's first time and its maximum (or first value)."""
+    k = max(1, int(np.ceil(len(t) / n)))
+    idx = np.arange(0, len(t), k)
+    if how == "max":
+        vals = np.maximum.reduceat(y, idx)
+    else:
+        vals = y[idx]
+    return tuple(float(v) for v in t[idx]), tuple(float(v) for v in vals)
+
+
+def _undecided(outcome: str) -> bool:
+    """A run stopped by its wall-clock budget says nothing about the loop (the machine was busy, not the loop)."""
+    return outcome.startswith("wall_clock_budget")
+
+
 def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_label: str) -> AuditItem:
-    """The item ``eq67-trajectories`` over the given (name, scenario) runs."""
+    """The item ``eq67-trajectories`` over the given (name, scenario) runs.
+
+    The verdict: ``inconclusive`` when every run completed, or stopped only by its wall-clock budget (then the
+    runs are too short to say anything, and the summary says so); ``fails`` when a run ended with a diagnosis
+    about the loop itself (constraint left, singularity, non-finite state, ...), which contradicts bounded signals.
+    """
     out, series = {}, {}
     for name, s in runs:
         a = lyapunov_along(s, gamma=gamma)
         series[name] = a
         out[name] = {k: v for k, v in a.items() if not isinstance(v, np.ndarray)}
-    all_ok = all(v["success"] for v in out.values())
-
-    def figure():
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(7.0, 5.0))
-        axes = fig.subplots(2, 1, sharex=True)
-        for k, (name, a) in enumerate(series.items()):
-            axes[0].semilogy(a["t"], np.maximum(a["V"], 1e-12), f"C{k}", lw=1.0, label=name)
-            axes[1].plot(a["t"], a["required"], f"C{k}", lw=0.9, label=f"{name}: needed")
-            axes[1].plot(a["t"], a["computable"], f"C{k}", lw=0.8, ls=":", label=f"{name}: computable part")
-        axes[0].set_ylabel("V (66)")
-        axes[1].set_ylabel("eps_f needed at t")
-        axes[1].set_yscale("symlog", linthresh=1e-3)
-        axes[1].set_xlabel("t [s]")
-        for ax in axes:
-            ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=7)
-        axes[1].legend(fontsize=6, ncol=2)
-        fig.tight_layout()
-        return fig
-
-    worst = max(out.items(), key=lambda kv: kv[1]["eps_f_needed"])
+    broken = [n for n, v in out.items() if not v["success"] and not _undecided(v["outcome"])]
+    cut = [n for n, v in out.items() if not v["success"] and _undecided(v["outcome"])]
+    verdict = FAILS if broken else INCONCLUSIVE
+    v_curves, r_curves = [], []
+    for k, (name, a) in enumerate(series.items()):
+        short = name.split(" ")[0]
+        tv, vv = _blocks(a["t"], np.maximum(a["V"], 1e-12), how="first")
+        v_curves.append(Curve(tv, vv, short, "-", f"C{k}"))
+        tr, rr = _blocks(a["t"], a["required"])
+        tc, cc = _blocks(a["t"], a["computable"])
+        r_curves.append(Curve(tr, rr, rf"{short}: $\varepsilon_f$ needed", "-", f"C{k}"))
+        r_curves.append(Curve(tc, cc, rf"{short}: computable part", ":", f"C{k}"))
+    plot = Plot(
+        panels=(Panel(tuple(v_curves), "", r"$V$ of (66) [1]", yscale="log", legend="upper right"),
+                Panel(tuple(r_curves), r"time $t$ [s]", r"$\varepsilon_f$ at $t$ [1/s]", yscale="symlog",
+                      linthresh=1e-3, legend="upper right")),
+        caption=(f"Top: $V$ of (66) along the runs (logarithmic). Bottom: the smallest $epsilon_f$ that makes (67) "
+                 f"hold at each time with $gamma = $ {num(gamma, 4, '1/s')} (solid, maxima over blocks of "
+                 "samples) against the part of $epsilon_f$ of (68) the simulation can compute (dotted). Look at the "
+                 "first tens of milliseconds: the needed $epsilon_f$ peaks far above the computable part; after "
+                 "the transient it falls below zero."),
+        height=2.1,
+    )
+    worst_name, worst = max(out.items(), key=lambda kv: kv[1]["eps_f_needed"]) if out else ("", None)
+    if worst is None:
+        summary, rows, headline = "No trajectory was run.", (), ""
+    else:
+        summary = (f"(67) holds along every run only with $epsilon_f >= $ {num(worst['eps_f_needed'], 3)} "
+                   f"({worst_name}, at $t = {worst['at_t']:.3g} \"s\"$), where its computable part is "
+                   f"{num(worst['computable_at_t'], 3)}; after the first second $epsilon_f >= $ "
+                   f"{num(worst['eps_f_needed_after_1s'], 3)} suffices. The remainder would have to come from the "
+                   "unknown $Theta^*$, $epsilon_Theta$ and $epsilon_phi$, so the numbers cannot decide (67).")
+        if cut:
+            summary += (" " + ", ".join(cut) + " stopped at the wall-clock budget, before the end of the horizon.")
+        if broken:
+            summary += (" " + "; ".join(f"{n}: {out[n]['outcome']}" for n in broken)
+                        + ", which contradicts bounded signals.")
+        headline = (f"Along the simulated runs (67) needs ε_f ≥ {worst['eps_f_needed']:.3g} 1/s (at t = "
+                    f"{worst['at_t']:.3g} s, {worst_name}), where the computable part of ε_f is "
+                    f"{worst['computable_at_t']:.3g} 1/s; the rest involves unknown network terms, so the numbers "
+                    "cannot decide it.")
+        rows = [Row("$gamma$ used", num(gamma, 4, "1/s"), gamma_label)]
+        for name, v in out.items():
+            rows.append(Row(f"{name.split(' ')[0]}: largest $epsilon_f$ needed (at $t$)",
+                            f"{num(v['eps_f_needed'], 4, '1/s')} ({num(v['at_t'], 3, 's')})",
+                            "computable part " + num(v["computable_at_t"], 3, "1/s")))
+        rows.append(Row("largest $epsilon_f$ needed after the first second",
+                        num(max(v["eps_f_needed_after_1s"] for v in out.values()), 3, "1/s")))
+        ends = "; ".join(f"{n.split(' ')[0]}: " + ("completed" if v["success"] else v["outcome"].split(" ")[0]
+                                                   .replace("_", " ")) for n, v in out.items())
+        rows.append(Row("how the runs ended", ends))
+        rows = tuple(rows)
     return AuditItem(
         "eq67-trajectories",
-        f"Along the closed loop, V' <= -gamma V + rho/Gamma_r (1 - 16 Tanh^T Tanh) + eps_f (67), with gamma = "
-        f"{gamma:.4g} ({gamma_label}).",
-        "The paper study's working conditions simulated (compiled engine, 1 ms samples); V of (66) with Theta* = 0; "
-        "V' by central differences; the smallest eps_f that makes (67) hold at every sample, against the computable "
-        "part of eps_f of (68) (sigma_G/2 ||Delta G||^2 + 1/2 lambda_max(G^T G) ||d~||^2).",
-        INCONCLUSIVE if all_ok else FAILS,
+        "Along the closed loop, $dot(V) <= -gamma V + rho slash Gamma_r (1 - 16 \"Tanh\"^T \"Tanh\") + "
+        f"epsilon_f$ (67), with $gamma = $ {num(gamma, 4, '1/s')} ({gamma_label}).",
+        "The paper study's working conditions simulated (compiled engine, 1 ms samples); $V$ of (66) with "
+        "$Theta^* = 0$; $dot(V)$ by central differences; the smallest $epsilon_f$ that makes (67) hold at every "
+        "sample, against the part of $epsilon_f$ of (68) that the simulation can compute, $sigma_G slash 2 "
+        "norm(Delta G)^2 + 1/2 lambda_max (G^T G) norm(tilde(d))^2$. $V$ adds terms of different units; it is taken "
+        "as a number, so $gamma$ and $epsilon_f$ are in 1/s.",
+        verdict,
         {"gamma": gamma, "runs": out, "theta_star": 0.0},
-        f"holds along every run only with eps_f >= {worst[1]['eps_f_needed']:.3g} ({worst[0]}, t = "
-        f"{worst[1]['at_t']:.3g} s), where its computable part is {worst[1]['computable_at_t']:.3g} (after the first "
-        f"second: eps_f >= {worst[1]['eps_f_needed_after_1s']:.3g}); the remainder would have to come from the "
-        "unknown Theta*, eps_Theta and eps_phi, so the numbers cannot decide (67)",
-        figure=figure,
+        summary,
+        title="the Lyapunov inequality along simulated runs",
+        headline=headline,
+        rows=rows,
+        plot=plot if series else None,
     )

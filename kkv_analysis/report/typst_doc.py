@@ -67,6 +67,7 @@ __all__ = ["escape", "fmt", "mnum", "Document", "Math", "rich"]
 
 _PUNCTUATION = frozenset("!\"#$%&'()*+,-./:;<=>?@[\\]^_`{|}~")
 _LENGTH_RE = re.compile(r"^(?:\d+(?:\.\d+)?|\.\d+)(?:%|pt|mm|cm|in|em)$")
+_FRACTION_RE = re.compile(r"^(?:\d+(?:\.\d+)?|\.\d+)fr$")
 _ALIGN = {"left": "left", "l": "left", "center": "center", "c": "center",
           "right": "right", "r": "right"}
 _MAIN = "main.typ"
@@ -344,6 +345,7 @@ class Document:
         rows: Iterable[Sequence[Any]],
         caption: str | None = None,
         align: str | Sequence[str] | None = None,
+        widths: Sequence[str] | None = None,
     ) -> None:
         """Append a table with a header row (repeated on page breaks).
 
@@ -360,15 +362,19 @@ class Document:
             ``"left"``/``"center"``/``"right"`` (or ``"l"``/``"c"``/``"r"``),
             for all columns or one per column. Default: columns whose cells
             are all numbers are right-aligned, others left-aligned.
+        widths : sequence of str, optional
+            One per column: ``"auto"``, a fraction such as ``"1fr"`` or
+            ``"2fr"`` (a share of the remaining width) or a typst length
+            (``"3cm"``, ``"25%"``). Default: every column ``auto``.
 
         Raises
         ------
         ValueError
-            If there are no columns, a row has the wrong length or ``align``
-            is invalid.
+            If there are no columns, a row has the wrong length, or ``align``
+            or ``widths`` is invalid.
         """
         heads = list(headers)
-        self._table(heads, [list(r) for r in rows], caption, align, len(heads))
+        self._table(heads, [list(r) for r in rows], caption, align, len(heads), widths)
 
     def key_values(
         self,
@@ -400,16 +406,25 @@ class Document:
         caption: str | None,
         align: str | Sequence[str] | None,
         ncols: int,
+        widths: Sequence[str] | None = None,
     ) -> None:
         if ncols < 1:
             raise ValueError("table: at least one column is required")
+        columns = str(ncols)
+        if widths is not None:
+            specs = [str(w).strip() for w in widths]
+            if len(specs) != ncols or not all(w == "auto" or _FRACTION_RE.match(w) or _LENGTH_RE.match(w)
+                                              for w in specs):
+                raise ValueError(f"table: widths must be {ncols} entries, each 'auto', a fraction like '1fr' or a "
+                                 f"typst length like '3cm'; got {list(widths)!r}")
+            columns = "(" + ", ".join(specs) + ",)"
         for i, row in enumerate(rows):
             if len(row) != ncols:
                 raise ValueError(
                     f"table: row {i} has {len(row)} cells, expected {ncols}: {row!r}"
                 )
         aligns = self._alignments(align, rows, ncols)
-        parts = [f"columns: {ncols}", f"align: ({', '.join(aligns)},)"]
+        parts = [f"columns: {columns}", f"align: ({', '.join(aligns)},)"]
         if headers is not None:
             parts.append(
                 "table.header("

@@ -18,21 +18,25 @@ Study file keys (``studies/proof_audit.toml``):
 from __future__ import annotations
 
 import inspect
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from ..audit import assumptions, derivations, lemmas, theorem, trajectory
-from ..audit.items import FAILS, HOLDS, INCONCLUSIVE, REGION, UNCHECKABLE, VERDICTS, AuditItem
+from ..audit.items import (
+    FAILS, HOLDS, INCONCLUSIVE, REGION, UNCHECKABLE, VERDICTS, AuditItem, Plot, reference,
+)
 from ..errors import ConfigError, ParameterError
 from ..parameters import shown
 from ..report import Document, figure_svg, fmt, provenance
+from ..report.typed import Evidence, Finding, StudyResult
+from ..report.typst_doc import Math, escape, rich
 from ..scenario import Scenario, scenario_from_mapping
 from .common import check_keys, positive, shortened
 
-__all__ = ["AuditConfig", "load", "run", "render", "audit_items"]
+__all__ = ["AuditConfig", "ProofAuditResult", "RESULT_TYPE", "Provenance", "load", "run", "render", "audit_items",
+           "claim_findings", "bottom_line", "draw_plot", "summary_lines"]
 
 _TOP_KEYS = {"study", "base"}
 _STUDY_KEYS = {"kind", "title", "trajectories", "quick_t_final", "grid"}
@@ -118,111 +122,336 @@ def audit_items(config: AuditConfig, *, quick: bool = False,
             progress("trajectories", len(steps), len(steps) + 1, 0.0, 1.0)
         items.append(trajectory.trajectory_item(
             runs, gamma=gamma if gamma is not None else printed,
-            gamma_label="recomputed on the certified region (eq68-recomputed)" if gamma is not None else "as printed",
+            gamma_label="recomputed on the certified region, item (68), recomputed" if gamma is not None else "as printed",
         ))
     return items
 
 
-def run(config: AuditConfig, *, quick: bool = False,
-        progress: Callable[[str, int, int, float, float], None] | None = None) -> dict:
-    """Run the audit; return plain data (``_items`` keeps the figures for the report)."""
-    t0 = time.perf_counter()
-    items = audit_items(config, quick=quick, progress=progress)
-    counts = {v: sum(it.verdict == v for it in items) for v in VERDICTS}
-    return {
-        "study": {"kind": "proof_audit", "title": config.title, "source": config.source, "quick": quick,
-                  "counts": counts},
-        # the wall time goes to the console, not into the report or its JSON (same inputs, same bytes)
-        "_timings": {"wall_s": time.perf_counter() - t0},
-        "provenance": provenance(config.raw),
-        "items": [it.to_dict() for it in items],
-        "_items": items,
-    }
+#: The study kind's result.
+@dataclass(frozen=True)
+class Provenance:
+    """What produced the result: code version, commit, Python, package versions, the study file's hash."""
 
+    project_version: str
+    git_commit: str
+    python: str
+    config_sha256: str
+    packages: dict[str, str]
+
+
+@dataclass(frozen=True)
+class ProofAuditResult(StudyResult):
+    """The audit's result: every item, in the order of the paper.
+
+    Attributes
+    ----------
+    title, source : str
+        The study's title and file name.
+    quick : bool
+        Whether the trajectory runs were the ``--quick`` short ones.
+    items : tuple of AuditItem
+        Every audited statement (the bulk numbers of each in its ``evidence``).
+    provenance : Provenance
+    """
+
+    kind: ClassVar[str] = "proof_audit"
+    schema_version: ClassVar[int] = 1
+    title: str
+    source: str
+    quick: bool
+    items: tuple[AuditItem, ...]
+    provenance: Provenance
+    quick_t_final: float | None = None
+
+    def __post_init__(self) -> None:
+        ids = [it.id for it in self.items]
+        if len(ids) != len(set(ids)):
+            raise ValueError(f"ProofAuditResult: item ids must be unique; got {ids}")
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """How many items carry each verdict (every verdict present, zero included)."""
+        return {v: sum(it.verdict == v for it in self.items) for v in VERDICTS}
+
+    def item(self, item_id: str) -> AuditItem | None:
+        """The item with this id, or ``None``."""
+        return next((it for it in self.items if it.id == item_id), None)
+
+    def findings(self) -> list[Finding]:
+        """The paper's claims the audit answers, in the overview's vocabulary (see :func:`claim_findings`)."""
+        return claim_findings(self)
+
+
+RESULT_TYPE = ProofAuditResult
+
+
+def run(config: AuditConfig, *, quick: bool = False,
+        progress: Callable[[str, int, int, float, float], None] | None = None) -> ProofAuditResult:
+    """Run the audit and return its typed result (the wall time goes to the console, never into the result)."""
+    items = audit_items(config, quick=quick, progress=progress)
+    prov = provenance(config.raw)
+    return ProofAuditResult(
+        title=config.title, source=config.source, quick=quick, items=tuple(items),
+        provenance=Provenance(project_version=prov["project_version"], git_commit=prov["git_commit"],
+                              python=prov["python"], config_sha256=prov["config_sha256"],
+                              packages=dict(prov["packages"])),
+        quick_t_final=config.quick_t_final if quick and config.trajectory_runs else None,
+    )
+
+
+# ------------------------------------------------------------------------------------------------ findings
+
+#: The audit's verdicts in the overview's words (:data:`kkv_analysis.report.typed.VERDICTS`).
+TO_OVERVIEW = {HOLDS: "supported", REGION: "supported only in", FAILS: "refuted",
+               INCONCLUSIVE: "not supported", UNCHECKABLE: "not checkable"}
+
+#: The items each claim of the paper rests on (the first ones decide; the rest are supporting evidence).
+CLAIM_ITEMS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "design.mapping": (("eq24", "eq24-26"), ()),
+    "design.indirect_control": (("eq60-65", "sec4-actuator"), ()),
+    "proof.assumptions": (("assumption1", "assumption2", "assumption3"), ()),
+    "proof.q_matrix": (("eq30",), ("eq30-decay",)),
+    "proof.gamma": (("eq68",), ("eq68-recomputed", "eq67-trajectories")),
+    "proof.theorem1": (("theorem1",), ("lemma5", "eq67-trajectories")),
+}
+
+
+def combine(verdicts: list[str]) -> str:
+    """One audit verdict for a claim resting on several items: the most severe of theirs.
+
+    Any ``fails`` gives ``fails``; else any ``inconclusive`` gives ``inconclusive``; else any ``holds only on
+    a region`` gives that; else ``holds`` if any item holds, and ``not numerically checkable`` only when no
+    item could be checked at all.
+    """
+    for v in (FAILS, INCONCLUSIVE, REGION, HOLDS):
+        if v in verdicts:
+            return v
+    return UNCHECKABLE
+
+
+def claim_findings(result: ProofAuditResult) -> list[Finding]:
+    """One :class:`~kkv_analysis.report.typed.Finding` per claim of :data:`CLAIM_ITEMS` whose items are present.
+
+    The mapping from the audit's verdicts (:data:`TO_OVERVIEW`):
+
+    * ``holds`` ⇒ *supported*;
+    * ``holds only on a region`` ⇒ *supported only in* the region, in words (the items' ``region``, joined);
+    * ``fails`` (a counterexample was found) ⇒ *refuted*;
+    * ``inconclusive`` (the numbers do not decide) ⇒ *not supported*: nothing refutes it, nothing supports it;
+    * ``not numerically checkable`` ⇒ *not checkable*.
+
+    Several items are combined by :func:`combine` (the most severe). Two claims read their items
+    differently, because a failing step is not a counterexample to what the claim asserts:
+
+    * ``proof.theorem1`` (bounded signals, errors converging to zero): the audit's ``fails`` on Theorem 1
+      says the *proof* does not establish the conclusion, not that the conclusion is false, so it gives
+      *not supported*;
+    * ``design.indirect_control`` (the law is obtained despite the non-affine input): when the derivation
+      (60)–(65) holds and the Sec. 4 map g fails only because ∂g/∂u vanishes somewhere, the law is defined
+      where ∂g/∂u ≠ 0, which gives *supported only in* that region; a failing derivation gives *refuted*.
+
+    A claim whose deciding items are all missing from the result (a partial run) gets no finding.
+    """
+    out: list[Finding] = []
+    for claim_id, (deciding_ids, support_ids) in CLAIM_ITEMS.items():
+        deciding = [it for i in deciding_ids if (it := result.item(i)) is not None]
+        if not deciding:
+            continue
+        support = [it for i in support_ids if (it := result.item(i)) is not None]
+        evidence = tuple(Evidence("proof_audit", reference(it.id), f"{it.verdict}: {_headline(it)}")
+                         for it in (*deciding, *support))
+        verdict = combine([it.verdict for it in deciding])
+        overview = TO_OVERVIEW[verdict]
+        scope = ""
+        if claim_id == "proof.theorem1" and verdict == FAILS:
+            overview = "not supported"
+        if claim_id == "design.indirect_control" and verdict == FAILS:
+            law = next((it for it in deciding if it.id == "eq60-65"), None)
+            others = [it for it in deciding if it.verdict == FAILS and it is not law]
+            if (law is not None and law.verdict == HOLDS and others
+                    and all(it.region for it in others)):
+                overview, verdict = "supported only in", REGION
+        if overview == "supported only in":
+            scope = "; ".join(it.region for it in deciding if it.region and it.verdict in (REGION, FAILS))
+        deciding_now = [it for it in deciding if it.verdict == verdict] or deciding
+        summary = " ".join(_sentence(f"{reference(it.id)}: {_headline(it)}") for it in deciding_now)
+        out.append(Finding(claim_id=claim_id, verdict=overview, summary=summary, evidence=evidence, scope=scope))
+    return out
+
+
+def _headline(it: AuditItem) -> str:
+    if not it.headline:
+        raise ValueError(f"audit item {it.id!r} decides a claim of the paper but has no plain-text headline")
+    return it.headline
+
+
+def _sentence(text: str) -> str:
+    text = text.strip()
+    return text if text.endswith(".") else text + "."
+
+
+# ------------------------------------------------------------------------------------------------ report
 
 #: Verdicts in the order a reader needs them: what breaks the proof first, then what holds only in part.
 SEVERITY = (FAILS, REGION, INCONCLUSIVE, HOLDS, UNCHECKABLE)
 assert set(SEVERITY) == set(VERDICTS)
 
 
-def bottom_line(result: dict) -> str:
+def as_rich(text: str) -> Any:
+    """Typst rich text from an item's text: the pieces between ``$`` signs are math, the rest plain text
+    (a text without math stays a plain string)."""
+    text = str(text)
+    if "$" not in text:
+        return text
+    parts = text.split("$")
+    return rich(*[Math(p) if k % 2 else p for k, p in enumerate(parts) if p])
+
+
+def _heading(doc: Document, text: str, level: int = 2) -> None:
+    """A numbered heading whose text may carry math between ``$`` signs (set as math, the rest escaped)."""
+    parts = " ".join(str(text).split()).split("$")
+    body = "".join(f"${p}$" if k % 2 else escape(p) for k, p in enumerate(parts))
+    doc.markup(f"#heading(level: {level})[{body}]")
+
+
+def bottom_line(result: ProofAuditResult) -> list[Any]:
     """The audit in two or three sentences, from the verdicts: the counts, the theorem's verdict, what fails."""
-    items = result["items"]
-    counts = result["study"]["counts"]
-    text = (f"Of the {len(items)} statements of the proof that numbers can test or rule on, "
-            + ", ".join(f"{n} {v}" for v in SEVERITY if (n := counts.get(v, 0))) + ". ")
-    thm = next((it for it in items if it["id"] == "theorem1"), None)
+    counts = result.counts
+    text: list[Any] = [
+        f"Of the {len(result.items)} statements of the proof that numbers can test or rule on, "
+        + ", ".join(f"{n} {v}" for v in SEVERITY if (n := counts.get(v, 0))) + ". "]
+    thm = result.item("theorem1")
     if thm is not None:
-        summary = thm["summary"].strip()
-        if summary.lower().startswith(thm["verdict"] + ":"):  # the summaries open with their verdict
-            summary = summary[len(thm["verdict"]) + 1:].strip()
-        text += (f"Theorem 1 (bounded signals, tracking errors converging to zero) {thm['verdict']}: {summary}"
-                 + ("" if summary.endswith(".") else ".") + " ")
-    failing = [it["id"] for it in items if it["verdict"] == FAILS and it["id"] != "theorem1"]
+        summary = thm.summary.strip()
+        if summary.lower().startswith(thm.verdict + ":"):  # a summary may open with its verdict
+            summary = summary[len(thm.verdict) + 1:].strip()
+        text += [f"Theorem 1 (bounded signals, tracking errors converging to zero) {thm.verdict}: ",
+                 *as_rich(summary), "" if summary.endswith(".") else ".", " "]
+    failing = [reference(it.id) for it in result.items if it.verdict == FAILS and it.id != "theorem1"]
     if failing:
-        text += "Failing steps: " + ", ".join(failing) + " (table below)."
-    return text
+        text.append("Failing steps: " + ", ".join(failing) + " (table below).")
+    return rich(*text)
 
 
-def _evidence_pairs(ev: Any, prefix: str = "", depth: int = 0) -> list[tuple[str, str]]:
-    out: list[tuple[str, str]] = []
-    if isinstance(ev, Mapping):
-        for k, v in ev.items():
-            key = f"{prefix}.{k}" if prefix else str(k)
-            if k in ("worst_sample", "details", "matrices", "eigvals", "eigenvalues"):
-                out.append((key, "(see the JSON)"))
-                continue
-            if isinstance(v, Mapping) and depth < 2:
-                out.extend(_evidence_pairs(v, key, depth + 1))
+def draw_plot(plot: Plot):
+    """The matplotlib figure of an item's :class:`~kkv_analysis.audit.items.Plot` (one row per panel)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.3, plot.height * len(plot.panels) + 0.3))
+    axes = fig.subplots(len(plot.panels), 1, squeeze=False)[:, 0]
+    for ax, panel in zip(axes, plot.panels):
+        for c in panel.curves:
+            if c.style == "fill":
+                ax.fill_between(c.x, c.y, color=c.color, alpha=0.35, lw=0, label=c.label or None)
             else:
-                out.append((key, _short(v)))
-    return out
+                ax.plot(c.x, c.y, c.style, color=c.color, lw=1.1, ms=5, label=c.label or None)
+        ax.set_xlabel(panel.xlabel)
+        ax.set_ylabel(panel.ylabel)
+        ax.set_xscale(panel.xscale)
+        if panel.yscale == "symlog":
+            ax.set_yscale("symlog", linthresh=panel.linthresh)
+        else:
+            ax.set_yscale(panel.yscale)
+        ax.grid(alpha=0.3)
+        if any(c.label for c in panel.curves):
+            ax.legend(fontsize=7.5, loc=panel.legend)
+    fig.tight_layout()
+    return fig
 
 
-def _short(v: Any) -> str:
-    if isinstance(v, float):
-        return fmt(v, 4)
-    if isinstance(v, (list, tuple)):
-        flat = [x for x in v if not isinstance(x, (list, tuple, dict))]
-        if len(flat) == len(v) and len(v) <= 8:
-            return "[" + ", ".join(_short(x) for x in v) + "]"
-        return f"({len(v)} values; see the JSON)"
-    if isinstance(v, Mapping):
-        return "(see the JSON)"
-    text = str(v)
-    return text if len(text) <= 160 else text[:157] + "..."
+def _verdict_rows(result: ProofAuditResult) -> list[list[Any]]:
+    ordered = sorted(result.items, key=lambda it: SEVERITY.index(it.verdict))
+    return [[as_rich(f"{reference(it.id)}: {it.title}"), it.verdict, as_rich(it.summary)] for it in ordered]
 
 
-def render(result: dict, path: str | Path) -> Path:
-    """Write the audit's PDF report (opening with the verdict table) to ``path``."""
-    study = result["study"]
-    items = result.get("_items")
-    doc = Document(study["title"], subtitle="kkv-analysis proof audit" + (" (quick smoke run)" if study["quick"] else ""))
+def _sha(text: str) -> str:
+    """A long hex digest in groups of 16, so that it wraps inside the table."""
+    return " ".join(text[k:k + 16] for k in range(0, len(text), 16))
+
+
+def render(result: ProofAuditResult, path: str | Path) -> Path:
+    """Write the audit's PDF report (opening with the bottom line and the verdict table) to ``path``."""
+    quick = result.quick
+    doc = Document(result.title, subtitle="kkv-analysis proof audit" + (" (quick smoke run)" if quick else ""))
     doc.callout(bottom_line(result))
-    ordered = sorted(result["items"], key=lambda it: SEVERITY.index(it["verdict"]))
-    doc.table(["item", "verdict", "finding"], [[it["id"], it["verdict"], it["summary"]] for it in ordered],
-              caption="Every audited item, what fails first: the claim of the paper (by its number), the verdict and "
-                      "the finding behind it; each item's section below gives the method and the evidence",
+    doc.table(["item", "verdict", "finding"], _verdict_rows(result), widths=["9em", "6.5em", "1fr"],
+              caption="Every audited item, what fails first: the statement of the paper (by its number), the "
+                      "verdict and the finding behind it; each item's section gives the method and the evidence",
               align=["left", "left", "left"])
     doc.page_break()
     doc.outline()
     doc.page_break()
-    doc.heading("Items")
-    for k, it in enumerate(result["items"]):
-        doc.heading(f"{it['id']}: {it['verdict']}", level=2)
-        doc.paragraph(f"Claim. {it['claim']}")
-        doc.paragraph(f"Method. {it['method']}")
-        doc.paragraph(f"Finding. {it['summary']}")
-        pairs = _evidence_pairs(it["evidence"])
-        if pairs:
-            doc.key_values(pairs[:40], caption=f"Evidence of {it['id']}")
-        if items is not None and items[k].figure is not None:
-            doc.figure(figure_svg(items[k].figure()), f"{it['id']}.")
+    doc.heading("Results")
+    doc.paragraph(rich(
+        "One section per statement, in the order of the paper: what the paper states, the verdict, the finding "
+        "and a short table of the numbers that decide it (every other number, the worst samples and the solver "
+        "details, is in the result's JSON file). Symbols are the paper's; ", Math("tilde(x) = hat(x) - x"),
+        " is an estimate's error."))
+    fig_no = 0
+    for it in result.items:
+        _heading(doc, f"{reference(it.id)}: {it.title}")
+        doc.paragraph(rich("Statement. ", *as_rich(it.claim)))
+        doc.paragraph(rich("Verdict: ", it.verdict,
+                           *([" (", *as_rich(it.region), ")"] if it.region else []), ". ", *as_rich(it.summary)))
+        if it.rows:
+            with_ref = any(r.reference for r in it.rows)
+            heads = ["quantity", "value", "compared with"] if with_ref else ["quantity", "value"]
+            rows = [[as_rich(r.label), as_rich(r.value), *([as_rich(r.reference)] if with_ref else [])]
+                    for r in it.rows]
+            doc.table(heads, rows, caption=rich("Evidence of ", reference(it.id)),
+                      align=["left", "right", "left"][:len(heads)],
+                      widths=["1fr", "auto", "auto"][:len(heads)] if len(heads) == 3 else ["1fr", "auto"])
+        if it.plot is not None:
+            fig_no += 1
+            doc.figure(figure_svg(draw_plot(it.plot)), as_rich(it.plot.caption))
+    doc.heading("Method")
+    doc.paragraph(
+        "Every statement is checked with numbers that can refute it: identities of the derivation are evaluated on "
+        "both sides at random samples of states, estimates and references (a difference beyond round-off refutes "
+        "them); inequalities are evaluated at random samples and at the worst case found by root-finding or "
+        "optimisation, just inside and just outside any threshold; matrix conditions are decided by linear matrix "
+        "inequalities (cvxpy), counted as proof only when the solver reports an optimal solution and an independent "
+        "eigenvalue check of the returned matrices passes with margin. The verdicts: holds (true on everything "
+        "tested, with the margin stated), fails (a counterexample was found), holds only on a region (true on a "
+        "stated region, false outside it), inconclusive (the numbers do not decide, with the reason), not "
+        "numerically checkable (a statement about limits or unknown functions).")
+    doc.heading("Methods per item", level=2)
+    for it in result.items:
+        doc.paragraph(rich(f"{reference(it.id)}. ", *as_rich(it.method)))
+    doc.heading("Configuration")
+    conf: list[tuple[Any, Any]] = [("study file", result.source),
+                                   ("audited gains and functions", "the paper's Sec. 4 values")]
+    traj = result.item("eq67-trajectories")
+    if traj is not None:
+        conf.append(("trajectory runs", "the working conditions of the paper-reproduction study, "
+                     + (f"shortened to {fmt(result.quick_t_final)} s (quick smoke run)" if quick and
+                        result.quick_t_final is not None else "over their full horizon")))
+    doc.key_values(conf, caption="What was audited")
+    doc.heading("Reconstructions and deviations")
+    doc.bullets([
+        rich("The observer (46) of the paper is lost (an image); the audit uses the reconstructed super-twisting "
+             "observer of this toolkit wherever the observer enters (the error dynamics of ", Math("e_0"),
+             " in (27)–(30), the trajectory check)."),
+        rich("Table 1 (the uncertainty of the three working conditions) is lost; the trajectory check simulates "
+             "this toolkit's own working conditions C1–C3, not the paper's."),
+        rich("Along the trajectories, the ideal network weights ", Math("Theta^*"), " do not exist as numbers for "
+             "this plant; ", Math("Theta^* = 0"), " is used in ", Math("V"), " of (66)."),
+        rich("The plant integrates the physical Euler equations (the gyroscopic term ", Math("-omega times J omega"),
+             "); the paper's (5) has the opposite sign (item (5))."),
+    ])
     doc.heading("Provenance")
-    prov = result["provenance"]
-    pairs = [("project version", prov["project_version"]), ("git commit", prov["git_commit"]), ("python", prov["python"]),
-             ("study file", study["source"]), ("config sha256", prov["config_sha256"])]
-    pairs += [(k, v) for k, v in sorted(prov["packages"].items())]
-    doc.key_values(pairs, caption="Provenance (LMI solver and versions: see the evidence of eq30, eq30-decay, "
-                   "eq68-recomputed)")
+    prov = result.provenance
+    pairs = [("project version", prov.project_version), ("git commit", prov.git_commit), ("python", prov.python),
+             ("study file", result.source), ("study file sha256", _sha(prov.config_sha256))]
+    pairs += [(k, v) for k, v in sorted(prov.packages.items())]
+    doc.key_values(pairs, caption="Provenance (the LMI solver and its version for each LMI are in the JSON "
+                                  "with the items (30), (30) decay rate and (68) recomputed)")
     return doc.write_pdf(path)
+
+
+def summary_lines(result: ProofAuditResult) -> list[str]:
+    """What the CLI prints at the end: the verdict counts and the failing items."""
+    counts = result.counts
+    lines = ["  " + ", ".join(f"{n} {v}" for v in SEVERITY if (n := counts[v]))]
+    lines += [f"  {reference(it.id)}: {it.verdict}" for it in result.items if it.verdict == FAILS]
+    return lines
