@@ -31,8 +31,8 @@ def main() -> None:
     for (name, a), (_, b) in zip(marks, [*marks[1:], ("end", t_end)]):
         if b - a > 0.05:
             print(f"  {name:<30} {b - a:6.2f} s")
-    print(f"audit run ({len(result['items'])} items)        : {t_end - t1:.2f} s")
-    print(f"verdicts: {result['study']['counts']}")
+    print(f"audit run ({len(result.items)} items)        : {t_end - t1:.2f} s")
+    print(f"verdicts: {result.counts}")
 
 
 if __name__ == "__main__":

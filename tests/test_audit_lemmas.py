@@ -18,6 +18,7 @@ from kkv_analysis.audit import assumptions as A
 from kkv_analysis.audit import lemmas as L
 from kkv_analysis.audit.items import FAILS, HOLDS, REGION, UNCHECKABLE, VERDICTS, AuditItem
 from kkv_analysis.scenario import Scenario
+from kkv_analysis.studies.proof_audit import draw_plot
 
 
 def _kappa_star_independent() -> float:
@@ -88,7 +89,7 @@ def test_lemma2_region_conditioning_and_sign():
     assert ev["cond_formula_check"]["equal"]
     assert ev["G_times_inverse_is_identity"]["equal"]
     assert all(v < 0 for v in ev["det_at_theta_gt_90deg"].values())
-    assert item.figure is not None and item.figure().axes
+    assert item.plot is not None and draw_plot(item.plot).axes
 
 
 # ----------------------------------------------------------------------------- Lemma 3
@@ -219,7 +220,7 @@ def test_assumption3_region(scenario):
     assert ev["samples_inside_ball"]["holds"] and ev["just_inside_worst_direction"]["holds"]
     assert all(o["slack"] < 0 for o in ev["just_outside_worst_direction"])
     assert ev["simulation_box"]["inside_region"] and ev["initial_state"]["worst_slack_over_directions"] > 0
-    assert item.figure is not None and item.figure().axes
+    assert item.plot is not None and draw_plot(item.plot).axes
 
 
 def test_assumption3_invalid_rate_fails(scenario):

@@ -75,43 +75,73 @@ def test_trajectory_item_is_inconclusive_with_numbers():
     assert it.verdict == INCONCLUSIVE
     run = it.evidence["runs"]["short"]
     assert run["eps_f_needed"] > run["computable_at_t"]  # the unknown parts of eps_f would have to cover the rest
-    assert it.figure is not None
+    assert it.plot is not None and len(draw_plot(it.plot).axes) == 2
 
 
 def test_audit_study_quick_end_to_end(tmp_path, repo):
+    from kkv_analysis.report.jsonio import dumps
+    from kkv_analysis.report.typed import result_to_json
+    from kkv_analysis.studies import load_result
+    from kkv_analysis.studies import proof_audit as pa
+
     assert main(["run", str(repo / "studies" / "proof_audit.toml"), "--quick", "--output", str(tmp_path)]) == 0
     result = json.loads((tmp_path / "proof_audit-quick.json").read_text())
+    assert result["kind"] == "proof_audit" and result["schema_version"] == 1
     ids = [it["id"] for it in result["items"]]
     for required in ("lemma1", "lemma2", "lemma3", "lemma4", "lemma5", "eq12", "assumption1", "assumption2",
                      "assumption3", "eq24-26", "eq30", "eq68", "theorem1", "eq67-trajectories"):
         assert required in ids
     assert len(ids) == len(set(ids))
     for it in result["items"]:
-        assert set(it) >= {"id", "claim", "method", "verdict", "evidence"} and it["verdict"] in VERDICTS
-    text = pypdf.PdfReader(tmp_path / "proof_audit-quick.pdf").pages[0].extract_text()
+        assert set(it) >= {"id", "claim", "method", "verdict", "evidence", "rows", "title"}
+        assert it["verdict"] in VERDICTS and 1 <= len(it["rows"]) <= 8 and it["title"]
+    pdf = tmp_path / "proof_audit-quick.pdf"
+    text = pypdf.PdfReader(pdf).pages[0].extract_text()
     # page 1: the bottom line, then the verdict table with what fails first
     assert "Bottom line" in text and "Every audited item, what fails first" in text
     assert "Theorem 1" in text
     first_row = text.split("item verdict finding", 1)[1]
-    assert first_row.split()[1] == "fails"  # the first item listed is a failing one
+    # the first item listed is a failing one: its verdict comes before any "holds"
+    assert "fails" in first_row and "holds" not in first_row.split("fails", 1)[0]
     assert "wall_s" not in (tmp_path / "proof_audit-quick.json").read_text()
+    # the saved JSON is the whole result: loaded back it is equal, and renders to the same bytes
+    loaded = load_result(tmp_path / "proof_audit-quick.json")
+    assert isinstance(loaded, pa.ProofAuditResult)
+    assert json.loads(dumps(result_to_json(loaded))) == result
+    again = tmp_path / "again.pdf"
+    pa.render(loaded, again)
+    assert again.read_bytes() == pdf.read_bytes()
+    # the whole report reads as a document: no raw keys, Python literals, non-finite numbers or JSON pointers
+    from tests.test_audit_report import assert_clean_text
+
+    assert_clean_text(pdf)
+
+
+def _item(id_, verdict, summary, **kw):
+    from kkv_analysis.audit.items import AuditItem, Row
+
+    kw.setdefault("region", "a stated region" if verdict == REGION else "")
+    return AuditItem(id_, "claim", "method", verdict, summary=summary, title="title", rows=(Row("x", "$1$"),), **kw)
 
 
 def test_bottom_line_and_verdict_order_from_constructed_items():
     # no audit run: the first page is computed from the items' verdicts alone
     from kkv_analysis.studies import proof_audit as pa
 
-    items = [
-        {"id": "lemma1", "verdict": "holds", "summary": "holds: constants as printed."},
-        {"id": "eq30", "verdict": "fails", "summary": "fails: Q is indefinite"},
-        {"id": "theorem1", "verdict": "fails", "summary": "fails: the conclusion does not follow"},
-        {"id": "lemma2", "verdict": "holds only on a region", "summary": "only for |theta| < 90 deg"},
-    ]
-    counts = {v: sum(it["verdict"] == v for it in items) for v in pa.VERDICTS}
-    text = pa.bottom_line({"items": items, "study": {"counts": counts}})
+    items = (
+        _item("lemma1", "holds", "holds: constants as printed."),
+        _item("eq30", "fails", "fails: Q is indefinite"),
+        _item("theorem1", "fails", "fails: the conclusion does not follow"),
+        _item("lemma2", "holds only on a region", "only for $|theta| < 90°$"),
+    )
+    result = pa.ProofAuditResult(title="t", source="s.toml", quick=True, items=items,
+                                 provenance=pa.Provenance("0", "c", "3", "0" * 64, {}))
+    pieces = pa.bottom_line(result)
+    text = "".join(str(p) for p in pieces)
     assert text.startswith("Of the 4 statements")
     assert "2 fails, 1 holds only on a region, 1 holds" in text
     assert "Theorem 1 (bounded signals, tracking errors converging to zero) fails: the conclusion does not follow." in text
-    assert "fails: fails" not in text and "Failing steps: eq30 " in text
-    order = sorted(items, key=lambda it: pa.SEVERITY.index(it["verdict"]))
-    assert [it["id"] for it in order] == ["eq30", "theorem1", "lemma2", "lemma1"]
+    assert "fails: fails" not in text and "Failing steps: (30) " in text
+    order = sorted(items, key=lambda it: pa.SEVERITY.index(it.verdict))
+    assert [it.id for it in order] == ["eq30", "theorem1", "lemma2", "lemma1"]
+    assert [row[1] for row in pa._verdict_rows(result)] == ["fails", "fails", "holds only on a region", "holds"]

@@ -168,8 +168,8 @@ def eq24_26() -> AuditItem:
         "The substitution leaves $(Xi_y - I) Delta G omega$: (26) holds only where $Xi_y = I$ or $Delta G omega = 0$ "
         f"(largest relative difference in general {num(res['max_rel_diff'], 2)}).",
         title="substituting $beta_1$ of (25)",
-        region="states where Ξ_y = I (the mapped band has unit slope) or ΔG ω = 0" if verdict == REGION else "",
-        headline=("(26) drops the term (Ξ_y − I) ΔG ω, so it holds only where Ξ_y = I or ΔG ω = 0 (largest relative "
+        region="states where the mapping Ξ has unit slope (∂Ξ/∂y = I) or ΔG ω = 0" if verdict == REGION else "",
+        headline=("(26) drops the term (∂Ξ/∂y − I) ΔG ω, so it holds only where ∂Ξ/∂y = I or ΔG ω = 0 (largest relative "
                   f"difference elsewhere {res['max_rel_diff']:.2g})."),
         rows=(Row("samples, general", num(res["samples"])),
               Row("general: largest relative difference", num(res["max_rel_diff"], 2), "round-off level $10^(-9)$"),
@@ -250,7 +250,7 @@ def eq34() -> AuditItem:
         "then $1/2 norm(tilde(Delta G) + Delta G)_F^2 >= 0$) and, for contrast, with $tilde(x) = x - hat(x)$.",
         HOLDS if ok["holds"] and theta["holds"] else FAILS,
         {"tilde_hat_minus_true": ok, "tilde_true_minus_hat": other, "theta_57_58": theta},
-        f"Holds with $tilde(x) = hat(x) - x$, for $Delta G$ and for $Theta$ (least slacks {num(ok['least_slack'], 3)}, "
+        f"With $tilde(x) = hat(x) - x$ it holds for $Delta G$ and for $Theta$ (least slacks {num(ok['least_slack'], 3)}, "
         f"{num(theta['least_slack'], 3)}); with the other sign convention it fails in "
         f"{other['violations']} of {other['samples']} samples.",
         title="the trace inequality",
@@ -280,7 +280,7 @@ def eq38_42() -> AuditItem:
         "as a number. $phi_1$, $phi_2$ and $alpha_1$ are unknown functions, so only this algebraic form is "
         "checkable; (38) follows from (9) by Cauchy–Schwarz.",
         HOLDS if res["holds"] else FAILS, res,
-        f"Holds (it is Lemma 3; least slack {num(res['least_slack'], 3)}) under the stated reading of (40).",
+        f"It is Lemma 3 (least slack {num(res['least_slack'], 3)}) under the stated reading of (40).",
         title="the bounds of the unknown functions $phi_1$, $phi_2$",
         rows=inequality_rows(res),
     )
@@ -305,8 +305,8 @@ def eq43() -> AuditItem:
         "$dot(xi) = (G + Delta G) omega$) at 400 random states, and at rest ($omega = 0$, where it vanishes).",
         FAILS if not res["equal"] else HOLDS,
         {"missing_term_G_dot_omega": res, "at_rest": at_rest},
-        "The term $dot(G) omega$ is missing: it is non-zero whenever the attitude moves (largest "
-        f"$norm(dot(G) omega)$ {num(res['max_abs_diff'], 3, 'rad/s²')} on the samples) and nothing in (45) cancels "
+        "The term $dot(G) omega$ is missing: it is non-zero whenever the attitude moves (largest element of "
+        f"$dot(G) omega$ {num(res['max_abs_diff'], 3, 'rad/s²')} on the samples) and nothing in (45) cancels "
         "it; it vanishes only at rest.",
         title="the derivative of $e_2$",
         rows=(Row("samples", num(res["samples"])),

@@ -575,7 +575,7 @@ def lemma5() -> AuditItem:
         claim=("Lemma 5: $f$ continuously differentiable on $[0, oo)$, $lim_(t -> oo) f(t)$ exists and is finite, "
                "$dot(f)$ uniformly continuous $=> lim_(t -> oo) dot(f)(t) = 0$; used to conclude $e_1 -> 0$ from "
                "the boundedness of $e_0$."),
-        method=("None is possible for the lemma itself (limits and uniform continuity on an infinite horizon); its "
+        method=("No check is possible for the lemma itself (limits and uniform continuity on an infinite horizon); its "
                 "hypotheses are compared with what the proof of Theorem 1 supplies, and the step is tested on "
                 "$e_0 = sin t$, $e_1 = dot(e)_0 = cos t$ over $t in [0, 2000 pi]$."),
         verdict=UNCHECKABLE,

@@ -156,7 +156,7 @@ def theorem_items(s: Scenario, *, grid: int = 5) -> list[AuditItem]:
     alpha = comp.value if comp.value is not None else float("nan")
     rest = {k: v for k, v in terms_sym.items() if k in ("eta_G sigma_G", "eta_Theta sigma_Theta", "gamma_0")}
     gamma_new = min([2 * alpha, *rest.values()]) if comp.verdict == HOLDS else None
-    region_words = (f"the grid of operating points Ξ_y in [{xi_ys[0]:.3g}, {xi_ys[-1]:.3g}] 1/rad (band centre to "
+    region_words = (f"the grid of operating points ∂Ξ/∂y in [{xi_ys[0]:.3g}, {xi_ys[-1]:.3g}] 1/rad (band centre to "
                     "87 % of the half-width) and pitch, roll in [−30°, 30°]")
     items.append(AuditItem(
         "eq68-recomputed", "A Lyapunov certificate that does hold for the error system, and $gamma$ recomputed with it.",

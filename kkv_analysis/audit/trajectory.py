@@ -121,10 +121,11 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
     plot = Plot(
         panels=(Panel(tuple(v_curves), "", r"$V$ of (66) [1]", yscale="log", legend="upper right"),
                 Panel(tuple(r_curves), r"time $t$ [s]", r"$\varepsilon_f$ at $t$ [1/s]", yscale="symlog",
-                      linthresh=1e-3, legend="upper right")),
+                      linthresh=1.0, legend="lower right")),
         caption=(f"Top: $V$ of (66) along the runs (logarithmic). Bottom: the smallest $epsilon_f$ that makes (67) "
                  f"hold at each time with $gamma = $ {num(gamma, 4, '1/s')} (solid, maxima over blocks of "
-                 "samples) against the part of $epsilon_f$ of (68) the simulation can compute (dotted). Look at the "
+                 "samples; the axis is linear between −1 and 1, logarithmic beyond) against the part of $epsilon_f$ "
+                 "of (68) the simulation can compute (dotted). Look at the "
                  "first tens of milliseconds: the needed $epsilon_f$ peaks far above the computable part; after "
                  "the transient it falls below zero."),
         height=2.1,
@@ -154,8 +155,9 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
                             "computable part " + num(v["computable_at_t"], 3, "1/s")))
         rows.append(Row("largest $epsilon_f$ needed after the first second",
                         num(max(v["eps_f_needed_after_1s"] for v in out.values()), 3, "1/s")))
-        ends = "; ".join(f"{n.split(' ')[0]}: " + ("completed" if v["success"] else v["outcome"].split(" ")[0]
-                                                   .replace("_", " ")) for n, v in out.items())
+        ends = ("all completed" if all(v["success"] for v in out.values()) else
+                "; ".join(f"{n.split(' ')[0]}: " + ("completed" if v["success"] else v["outcome"].split(" ")[0]
+                                                    .replace("_", " ")) for n, v in out.items()))
         rows.append(Row("how the runs ended", ends))
         rows = tuple(rows)
     return AuditItem(

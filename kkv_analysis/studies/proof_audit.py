@@ -1,8 +1,14 @@
 """Study: the numerical audit of the stability proof (Lemmas 1-5, Assumptions 1-3, (24)-(68), Theorem 1).
 
 Every item is an :class:`~kkv_analysis.audit.items.AuditItem`: the paper's
-number as its id, the claim, the method, the evidence and a verdict. The
-report opens with the verdict table; the JSON holds one record per item.
+number as its id, the statement, the method, the verdict, the finding, a short
+curated evidence table (the rows each check writes beside the numbers it
+computes) and, for some, the data of a figure; every other number stays in the
+item's ``evidence`` (the JSON). :func:`run` returns a
+:class:`ProofAuditResult`, :func:`render` writes the report from it alone (so
+``kkv render`` rebuilds it from the saved JSON), and
+:meth:`ProofAuditResult.findings` answers the paper's claims in the overview's
+vocabulary (:func:`claim_findings` documents the mapping).
 
 Study file keys (``studies/proof_audit.toml``):
 
@@ -122,7 +128,7 @@ def audit_items(config: AuditConfig, *, quick: bool = False,
             progress("trajectories", len(steps), len(steps) + 1, 0.0, 1.0)
         items.append(trajectory.trajectory_item(
             runs, gamma=gamma if gamma is not None else printed,
-            gamma_label="recomputed on the certified region, item (68), recomputed" if gamma is not None else "as printed",
+            gamma_label="item (68), recomputed" if gamma is not None else "as printed",
         ))
     return items
 
@@ -307,6 +313,11 @@ def as_rich(text: str) -> Any:
     return rich(*[Math(p) if k % 2 else p for k, p in enumerate(parts) if p])
 
 
+def _pieces(text: str) -> list[Any]:
+    got = as_rich(text)
+    return got if isinstance(got, list) else [got]
+
+
 def _heading(doc: Document, text: str, level: int = 2) -> None:
     """A numbered heading whose text may carry math between ``$`` signs (set as math, the rest escaped)."""
     parts = " ".join(str(text).split()).split("$")
@@ -390,17 +401,20 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
     fig_no = 0
     for it in result.items:
         _heading(doc, f"{reference(it.id)}: {it.title}")
-        doc.paragraph(rich("Statement. ", *as_rich(it.claim)))
-        doc.paragraph(rich("Verdict: ", it.verdict,
-                           *([" (", *as_rich(it.region), ")"] if it.region else []), ". ", *as_rich(it.summary)))
+        doc.paragraph(rich("Statement. ", *_pieces(it.claim)))
+        where = ([f" (on {it.region})"] if it.verdict == REGION else
+                 [f" (it still holds for {it.region})"] if it.region else [])
+        doc.paragraph(rich("Verdict: ", it.verdict, *where, ". ", *_pieces(it.summary)))
         if it.rows:
             with_ref = any(r.reference for r in it.rows)
             heads = ["quantity", "value", "compared with"] if with_ref else ["quantity", "value"]
             rows = [[as_rich(r.label), as_rich(r.value), *([as_rich(r.reference)] if with_ref else [])]
                     for r in it.rows]
+            doc.markup("#block(breakable: false)[")  # a short table stays on one page with its caption
             doc.table(heads, rows, caption=rich("Evidence of ", reference(it.id)),
                       align=["left", "right", "left"][:len(heads)],
-                      widths=["1fr", "auto", "auto"][:len(heads)] if len(heads) == 3 else ["1fr", "auto"])
+                      widths=["1.4fr", "auto", "1fr"] if len(heads) == 3 else ["1fr", "auto"])
+            doc.markup("]")
         if it.plot is not None:
             fig_no += 1
             doc.figure(figure_svg(draw_plot(it.plot)), as_rich(it.plot.caption))
@@ -417,7 +431,7 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
         "numerically checkable (a statement about limits or unknown functions).")
     doc.heading("Methods per item", level=2)
     for it in result.items:
-        doc.paragraph(rich(f"{reference(it.id)}. ", *as_rich(it.method)))
+        doc.paragraph(rich(f"{reference(it.id)}. ", *_pieces(it.method)))
     doc.heading("Configuration")
     conf: list[tuple[Any, Any]] = [("study file", result.source),
                                    ("audited gains and functions", "the paper's Sec. 4 values")]
@@ -429,11 +443,11 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
     doc.key_values(conf, caption="What was audited")
     doc.heading("Reconstructions and deviations")
     doc.bullets([
-        rich("The observer (46) of the paper is lost (an image); the audit uses the reconstructed super-twisting "
-             "observer of this toolkit wherever the observer enters (the error dynamics of ", Math("e_0"),
-             " in (27)–(30), the trajectory check)."),
-        rich("Table 1 (the uncertainty of the three working conditions) is lost; the trajectory check simulates "
-             "this toolkit's own working conditions C1–C3, not the paper's."),
+        rich("The observer (46) of the paper is lost (an image); the trajectory check simulates this toolkit's "
+             "reconstructed super-twisting observer, whose estimation error ", Math("tilde(d)"), " enters the "
+             "computable part of ", Math("epsilon_f"), "."),
+        "Table 1 (the uncertainty of the three working conditions) is lost; the trajectory check simulates this "
+        "toolkit's own working conditions C1–C3, not the paper's.",
         rich("Along the trajectories, the ideal network weights ", Math("Theta^*"), " do not exist as numbers for "
              "this plant; ", Math("Theta^* = 0"), " is used in ", Math("V"), " of (66)."),
         rich("The plant integrates the physical Euler equations (the gyroscopic term ", Math("-omega times J omega"),
