@@ -193,7 +193,7 @@ def test_each_audit_verdict_maps_to_the_overview_vocabulary(verdict, expected):
     f = _finding(result, "proof.q_matrix")
     assert f.verdict == expected
     assert (f.scope == "the ball ‖(ξ, ω)‖ ≤ 3.57") == (verdict == REGION)
-    assert f.summary == "(30): The headline of (30): γ = 0.5 1/s."
+    assert f.summary == "(30): the headline of (30): γ = 0.5 1/s."
 
 
 def test_several_items_combine_to_the_most_severe():
@@ -203,6 +203,10 @@ def test_several_items_combine_to_the_most_severe():
                       "proof.assumptions")
     assert region.verdict == "supported only in" and region.scope == "the ball of radius 3.57"
     assert "Assumption 3" in region.summary and "Assumption 1" not in region.summary
+    # two items on a region: both regions, each named by its paper number, in one sentence
+    two = _finding(_result({"eq24": REGION, "eq24-26": REGION}, eq24="band A", eq24_26="set B"), "design.mapping")
+    assert two.verdict == "supported only in" and two.scope == "(24): band A; (24)\u2013(26): set B"
+    assert two.summary.count(".") == 1 + two.summary.count("0.5")
     assert _finding(_result({**base, "assumption3": REGION, "assumption1": FAILS}), "proof.assumptions").verdict \
         == "refuted"
     assert _finding(_result({**base, "assumption2": INCONCLUSIVE, "assumption3": REGION}),

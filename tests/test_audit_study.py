@@ -14,6 +14,7 @@ from kkv_analysis.blocks.controller import ControllerParams, controller_law
 from kkv_analysis.cli import main
 from kkv_analysis.closed_loop import build_closed_loop, initial_state
 from kkv_analysis.scenario import Scenario
+from kkv_analysis.studies.proof_audit import draw_plot
 
 
 @pytest.fixture(scope="module")

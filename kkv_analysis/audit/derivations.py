@@ -119,9 +119,9 @@ def eq24() -> AuditItem:
         "Exact for the paper's band $xi_d plus.minus b$ with constant $b$ (there $Xi(y_d) = 0$); the cancellation "
         f"fails when the band width moves (largest relative difference {num(moving['max_rel_diff'], 2)}).",
         title="the derivative of the mapped error $e_1$",
-        region="bands of constant half-width around the reference, y = ξ_d ± b with b constant (the paper's band)"
+        region="bands of constant half-width b around the reference attitude (the paper's band)"
         if verdict == REGION else "",
-        headline=("(24) is exact for a band of constant half-width around ξ_d (largest relative difference "
+        headline=("(24) is exact for a band of constant half-width around the reference (largest relative difference "
                   f"{fixed['max_rel_diff']:.1g}) and fails when the width moves (largest relative difference "
                   f"{moving['max_rel_diff']:.2g})."),
         rows=(Row("samples", num(fixed["samples"])),

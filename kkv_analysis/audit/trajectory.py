@@ -134,7 +134,7 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
     if worst is None:
         summary, rows, headline = "No trajectory was run.", (), ""
     else:
-        summary = (f"(67) holds along every run only with $epsilon_f >= $ {num(worst['eps_f_needed'], 3)} "
+        summary = (f"(67) holds along every run only with $epsilon_f >= $ {num(worst['eps_f_needed'], 4, '1/s')} "
                    f"({worst_name}, at $t = {worst['at_t']:.3g} \"s\"$), where its computable part is "
                    f"{num(worst['computable_at_t'], 3)}; after the first second $epsilon_f >= $ "
                    f"{num(worst['eps_f_needed_after_1s'], 3)} suffices. The remainder would have to come from the "
@@ -144,7 +144,7 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
         if broken:
             summary += (" " + "; ".join(f"{n}: {out[n]['outcome']}" for n in broken)
                         + ", which contradicts bounded signals.")
-        headline = (f"Along the simulated runs (67) needs ε_f ≥ {worst['eps_f_needed']:.3g} 1/s (at t = "
+        headline = (f"Along the simulated runs (67) needs ε_f ≥ {worst['eps_f_needed']:.4g} 1/s (at t = "
                     f"{worst['at_t']:.3g} s, {worst_name}), where the computable part of ε_f is "
                     f"{worst['computable_at_t']:.3g} 1/s; the rest involves unknown network terms, so the numbers "
                     "cannot decide it.")

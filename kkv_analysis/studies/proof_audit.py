@@ -238,6 +238,9 @@ def combine(verdicts: list[str]) -> str:
 def claim_findings(result: ProofAuditResult) -> list[Finding]:
     """One :class:`~kkv_analysis.report.typed.Finding` per claim of :data:`CLAIM_ITEMS` whose items are present.
 
+    The summary is the deciding items' plain-text headlines (the ones whose verdict decided), joined into one
+    sentence; the evidence lists every deciding and supporting item with its verdict and headline.
+
     The mapping from the audit's verdicts (:data:`TO_OVERVIEW`):
 
     * ``holds`` ⇒ *supported*;
@@ -278,9 +281,10 @@ def claim_findings(result: ProofAuditResult) -> list[Finding]:
                     and all(it.region for it in others)):
                 overview, verdict = "supported only in", REGION
         if overview == "supported only in":
-            scope = "; ".join(it.region for it in deciding if it.region and it.verdict in (REGION, FAILS))
+            scoped = [it for it in deciding if it.region and it.verdict in (REGION, FAILS)]
+            scope = "; ".join((f"{reference(it.id)}: " if len(scoped) > 1 else "") + it.region for it in scoped)
         deciding_now = [it for it in deciding if it.verdict == verdict] or deciding
-        summary = " ".join(_sentence(f"{reference(it.id)}: {_headline(it)}") for it in deciding_now)
+        summary = _sentence("; ".join(_labelled(it) for it in deciding_now))
         out.append(Finding(claim_id=claim_id, verdict=overview, summary=summary, evidence=evidence, scope=scope))
     return out
 
@@ -289,6 +293,13 @@ def _headline(it: AuditItem) -> str:
     if not it.headline:
         raise ValueError(f"audit item {it.id!r} decides a claim of the paper but has no plain-text headline")
     return it.headline
+
+
+def _labelled(it: AuditItem) -> str:
+    """An item's headline without its final stop, opened by the item's paper number unless it names it first."""
+    text = _headline(it).strip().rstrip(".")
+    ref = reference(it.id)
+    return text if text.startswith(ref) else f"{ref}: {text[0].lower() + text[1:] if text[1:2].islower() else text}"
 
 
 def _sentence(text: str) -> str:
