@@ -19,7 +19,18 @@ import pytest
 
 from kkv_analysis.audit import assumptions as A
 from kkv_analysis.audit.items import (
-    FAILS, HOLDS, INCONCLUSIVE, REGION, UNCHECKABLE, AuditItem, Curve, Panel, Plot, Row, num, reference,
+    FAILS,
+    HOLDS,
+    INCONCLUSIVE,
+    REGION,
+    UNCHECKABLE,
+    AuditItem,
+    Curve,
+    Panel,
+    Plot,
+    Row,
+    num,
+    reference,
 )
 from kkv_analysis.report.jsonio import dumps, write_json
 from kkv_analysis.report.typed import VERDICTS as OVERVIEW_VERDICTS

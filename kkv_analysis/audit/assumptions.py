@@ -26,9 +26,25 @@ from scipy.optimize import brentq, minimize, minimize_scalar
 
 from ..blocks.actuator import ActuatorParams, actuator_map, actuator_slope, slope_bounds
 from ..blocks.kinematics import gyroscopic_euler, gyroscopic_paper, kinematic_matrix
-from ..blocks.plant import PlantParams, coupled_uncertainty, disturbance_torque, plant_update
+from ..blocks.plant import (
+    PlantParams,
+    coupled_uncertainty,
+    disturbance_torque,
+    plant_update,
+)
 from .items import (
-    FAILS, HOLDS, REGION, AuditItem, Curve, Panel, Plot, Row, check_inequality, compare_sides, identity_rows, num,
+    FAILS,
+    HOLDS,
+    REGION,
+    AuditItem,
+    Curve,
+    Panel,
+    Plot,
+    Row,
+    check_inequality,
+    compare_sides,
+    identity_rows,
+    num,
 )
 
 __all__ = [

@@ -29,7 +29,16 @@ from ..blocks.constraint import xi_map, xi_map_jacobian
 from ..blocks.controller import phi_rho
 from ..blocks.kinematics import kinematic_matrix
 from .items import (
-    FAILS, HOLDS, REGION, AuditItem, Row, check_inequality, compare_sides, identity_rows, inequality_rows, num,
+    FAILS,
+    HOLDS,
+    REGION,
+    AuditItem,
+    Row,
+    check_inequality,
+    compare_sides,
+    identity_rows,
+    inequality_rows,
+    num,
 )
 
 __all__ = ["samples", "ALL_DERIVATION_CHECKS", "derivation_items"]

@@ -22,23 +22,23 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "VERDICTS",
-    "HOLDS",
     "FAILS",
-    "REGION",
+    "HOLDS",
     "INCONCLUSIVE",
+    "REGION",
     "UNCHECKABLE",
+    "VERDICTS",
     "AuditItem",
-    "Row",
     "Curve",
     "Panel",
     "Plot",
-    "num",
-    "reference",
-    "compare_sides",
+    "Row",
     "check_inequality",
+    "compare_sides",
     "identity_rows",
     "inequality_rows",
+    "num",
+    "reference",
 ]
 
 HOLDS = "holds"

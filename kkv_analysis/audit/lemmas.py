@@ -24,9 +24,24 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq, minimize
 
-from ..blocks.kinematics import kinematic_determinant, kinematic_matrix, kinematic_matrix_inverse
+from ..blocks.kinematics import (
+    kinematic_determinant,
+    kinematic_matrix,
+    kinematic_matrix_inverse,
+)
 from .items import (
-    FAILS, HOLDS, REGION, UNCHECKABLE, AuditItem, Curve, Panel, Plot, Row, check_inequality, compare_sides, num,
+    FAILS,
+    HOLDS,
+    REGION,
+    UNCHECKABLE,
+    AuditItem,
+    Curve,
+    Panel,
+    Plot,
+    Row,
+    check_inequality,
+    compare_sides,
+    num,
 )
 
 __all__ = [

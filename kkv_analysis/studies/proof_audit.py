@@ -31,7 +31,15 @@ from typing import Any, ClassVar
 
 from ..audit import assumptions, derivations, lemmas, theorem, trajectory
 from ..audit.items import (
-    FAILS, HOLDS, INCONCLUSIVE, REGION, UNCHECKABLE, VERDICTS, AuditItem, Plot, reference,
+    FAILS,
+    HOLDS,
+    INCONCLUSIVE,
+    REGION,
+    UNCHECKABLE,
+    VERDICTS,
+    AuditItem,
+    Plot,
+    reference,
 )
 from ..errors import ConfigError, ParameterError
 from ..parameters import shown
@@ -41,8 +49,20 @@ from ..report.typst_doc import Math, escape, rich
 from ..scenario import Scenario, scenario_from_mapping
 from .common import check_keys, positive, shortened
 
-__all__ = ["AuditConfig", "ProofAuditResult", "RESULT_TYPE", "Provenance", "load", "run", "render", "audit_items",
-           "claim_findings", "bottom_line", "draw_plot", "summary_lines"]
+__all__ = [
+    "RESULT_TYPE",
+    "AuditConfig",
+    "ProofAuditResult",
+    "Provenance",
+    "audit_items",
+    "bottom_line",
+    "claim_findings",
+    "draw_plot",
+    "load",
+    "render",
+    "run",
+    "summary_lines",
+]
 
 _TOP_KEYS = {"study", "base"}
 _STUDY_KEYS = {"kind", "title", "trajectories", "quick_t_final", "grid"}
@@ -71,9 +91,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", *, directory
     runs: list[tuple[str, Scenario]] = []
     ref = study.get("trajectories")
     if ref is not None:
-        from . import paper_reproduction
-
-        from . import read_toml
+        from . import paper_reproduction, read_toml
 
         if not isinstance(ref, str) or not ref.strip():
             raise ParameterError(f"{source}: study.trajectories must be the path of a study file; got {shown(ref)}")
@@ -457,8 +475,8 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
         rich("The observer (46) of the paper is lost (an image); the trajectory check simulates this toolkit's "
              "reconstructed super-twisting observer, whose estimation error ", Math("tilde(d)"), " enters the "
              "computable part of ", Math("epsilon_f"), "."),
-        "Table 1 (the uncertainty of the three working conditions) is lost; the trajectory check simulates this "
-        "toolkit's own working conditions C1–C3, not the paper's.",
+        ("Table 1 (the uncertainty of the three working conditions) is lost; the trajectory check simulates this "
+         "toolkit's own working conditions C1–C3, not the paper's."),
         rich("Along the trajectories, the ideal network weights ", Math("Theta^*"), " do not exist as numbers for "
              "this plant; ", Math("Theta^* = 0"), " is used in ", Math("V"), " of (66)."),
         rich("The plant integrates the physical Euler equations (the gyroscopic term ", Math("-omega times J omega"),
