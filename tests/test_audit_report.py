@@ -160,6 +160,19 @@ def test_every_section_renders_from_constructed_items_and_reads_clean(tmp_path):
     assert_clean_text(tmp_path / "r.pdf")
 
 
+def test_counts_follow_the_items_and_a_tampered_json_is_refused(tmp_path):
+    from kkv_analysis.errors import ReportError
+
+    result = _result()
+    assert result.counts == {v: list(_VERDICT_OF.values()).count(v) for v in pa.VERDICTS}
+    data = result_to_json(result)
+    assert data["counts"][FAILS] == 5
+    data["counts"][FAILS] = 4
+    write_json(tmp_path / "proof_audit.json", data)
+    with pytest.raises((ValueError, ReportError), match="counts must match"):
+        load_result(tmp_path / "proof_audit.json")
+
+
 def test_verdict_table_leads_with_what_fails():
     rows = pa._verdict_rows(_result())
     order = [r[1] for r in rows]

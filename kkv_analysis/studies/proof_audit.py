@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -186,16 +186,19 @@ class ProofAuditResult(StudyResult):
     items: tuple[AuditItem, ...]
     provenance: Provenance
     quick_t_final: float | None = None
+    #: How many items carry each verdict (every verdict, zero included); filled from the items when not given,
+    #: and checked against them when it is (a saved JSON whose counts disagree with its items is refused).
+    counts: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         ids = [it.id for it in self.items]
         if len(ids) != len(set(ids)):
             raise ValueError(f"ProofAuditResult: item ids must be unique; got {ids}")
-
-    @property
-    def counts(self) -> dict[str, int]:
-        """How many items carry each verdict (every verdict present, zero included)."""
-        return {v: sum(it.verdict == v for it in self.items) for v in VERDICTS}
+        counted = {v: sum(it.verdict == v for it in self.items) for v in VERDICTS}
+        if not self.counts:
+            object.__setattr__(self, "counts", counted)
+        elif dict(self.counts) != counted:
+            raise ValueError(f"ProofAuditResult.counts must match the items' verdicts {counted}; got {self.counts}")
 
     def item(self, item_id: str) -> AuditItem | None:
         """The item with this id, or ``None``."""
