@@ -126,8 +126,8 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
                  f"hold at each time with $gamma = $ {num(gamma, 4, '1/s')} (solid, maxima over blocks of "
                  "samples; the axis is linear between −1 and 1, logarithmic beyond) against the part of $epsilon_f$ "
                  "of (68) the simulation can compute (dotted). Look at the "
-                 "first tens of milliseconds: the needed $epsilon_f$ peaks far above the computable part; after "
-                 "the transient it falls below zero."),
+                 "start of each run and at every jump of the reference: there the needed $epsilon_f$ peaks far above "
+                 "the computable part; between them it stays near or below zero."),
         height=2.1,
     )
     worst_name, worst = max(out.items(), key=lambda kv: kv[1]["eps_f_needed"]) if out else ("", None)
@@ -136,8 +136,8 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
     else:
         summary = (f"(67) holds along every run only with $epsilon_f >= $ {num(worst['eps_f_needed'], 4, '1/s')} "
                    f"({worst_name}, at $t = {worst['at_t']:.3g} \"s\"$), where its computable part is "
-                   f"{num(worst['computable_at_t'], 3)}; after the first second $epsilon_f >= $ "
-                   f"{num(worst['eps_f_needed_after_1s'], 3)} suffices. The remainder would have to come from the "
+                   f"{num(worst['computable_at_t'], 3, '1/s')}; after the first second $epsilon_f >= $ "
+                   f"{num(worst['eps_f_needed_after_1s'], 3, '1/s')} suffices. The remainder would have to come from the "
                    "unknown $Theta^*$, $epsilon_Theta$ and $epsilon_phi$, so the numbers cannot decide (67).")
         if cut:
             summary += (" " + ", ".join(cut) + " stopped at the wall-clock budget, before the end of the horizon.")

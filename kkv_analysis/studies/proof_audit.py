@@ -368,6 +368,8 @@ def bottom_line(result: ProofAuditResult) -> list[Any]:
         summary = thm.summary.strip()
         if summary.lower().startswith(thm.verdict + ":"):  # a summary may open with its verdict
             summary = summary[len(thm.verdict) + 1:].strip()
+        if summary[1:2].islower():  # it continues the sentence after the colon
+            summary = summary[0].lower() + summary[1:]
         text += [f"Theorem 1 (bounded signals, tracking errors converging to zero) {thm.verdict}: ",
                  *as_rich(summary), "" if summary.endswith(".") else ".", " "]
     failing = [reference(it.id) for it in result.items if it.verdict == FAILS and it.id != "theorem1"]
