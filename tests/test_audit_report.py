@@ -151,12 +151,13 @@ def test_every_section_renders_from_constructed_items_and_reads_clean(tmp_path):
     for section in ("Contents", "Results", "Method", "Configuration", "Reconstructions and deviations",
                     "Provenance", "Evidence of (5)", "Evidence of Lemma 2", "What the figure shows"):
         assert section in text, section
-    # the curated rows with their units, the hash in groups that fit the page, the region in words
-    assert "0.25 1/s" in text.replace("\u2009", " ") or "0.251/s" in text.replace(" ", "")
+    # the curated rows with their units and thresholds, NaN as a dash and infinity as ∞
+    assert "a quantity 𝜆min(𝑄) 0.25 1/s > 0 to hold\nsamples 400\nno number —\nunbounded ∞" in text
+    # the hash in groups that fit the page, the region in words
     assert "abababababababab abababababababab" in text
     assert "the ball ‖(ξ, ω)‖ ≤ 3.57" in text
-    # numbers the JSON keeps but the report does not print
-    assert "worst" not in text.lower() or "worst_sample" not in text
+    # the bulk evidence stays in the JSON: the worst sample (0.1, 0.2, 0.3) is not printed
+    assert "0.1, 0.2" not in text and "0.3]" not in text
     assert_clean_text(tmp_path / "r.pdf")
 
 

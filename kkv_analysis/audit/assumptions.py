@@ -26,12 +26,7 @@ from scipy.optimize import brentq, minimize, minimize_scalar
 
 from ..blocks.actuator import ActuatorParams, actuator_map, actuator_slope, slope_bounds
 from ..blocks.kinematics import gyroscopic_euler, gyroscopic_paper, kinematic_matrix
-from ..blocks.plant import (
-    PlantParams,
-    coupled_uncertainty,
-    disturbance_torque,
-    plant_update,
-)
+from ..blocks.plant import PlantParams, coupled_uncertainty, disturbance_torque, plant_update
 from .items import (
     FAILS,
     HOLDS,
@@ -45,6 +40,7 @@ from .items import (
     compare_sides,
     identity_rows,
     num,
+    reference,
 )
 
 __all__ = [
@@ -723,8 +719,10 @@ def model_consistency(scenario=None) -> AuditItem:
         method="The items (1)–(4), (5), (6)–(8) and the Sec. 4 actuator (see each).",
         verdict=FAILS if failing else HOLDS,
         evidence={s.id: {"verdict": s.verdict, "summary": s.summary} for s in subs},
-        summary=("fails: " + "; ".join(f"{s.id}: {s.summary}" for s in subs if s.verdict != HOLDS)
-                 + "; holds: " + ", ".join(s.id for s in subs if s.verdict == HOLDS)) if failing else "holds",
+        summary=("Fails: " + " ".join(f"{reference(s.id)}: {s.summary}" for s in subs if s.verdict != HOLDS)
+                 + " Holds: " + ", ".join(reference(s.id) for s in subs if s.verdict == HOLDS) + "."
+                 ) if failing else "All four hold.",
+        rows=tuple(Row(reference(s.id), s.verdict) for s in subs),
     )
 
 

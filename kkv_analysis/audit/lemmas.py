@@ -24,11 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq, minimize
 
-from ..blocks.kinematics import (
-    kinematic_determinant,
-    kinematic_matrix,
-    kinematic_matrix_inverse,
-)
+from ..blocks.kinematics import kinematic_determinant, kinematic_matrix, kinematic_matrix_inverse
 from .items import (
     FAILS,
     HOLDS,

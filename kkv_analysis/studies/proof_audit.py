@@ -30,17 +30,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from ..audit import assumptions, derivations, lemmas, theorem, trajectory
-from ..audit.items import (
-    FAILS,
-    HOLDS,
-    INCONCLUSIVE,
-    REGION,
-    UNCHECKABLE,
-    VERDICTS,
-    AuditItem,
-    Plot,
-    reference,
-)
+from ..audit.items import FAILS, HOLDS, INCONCLUSIVE, REGION, UNCHECKABLE, VERDICTS, AuditItem, Plot, reference
 from ..errors import ConfigError, ParameterError
 from ..parameters import shown
 from ..report import Document, figure_svg, fmt, provenance
