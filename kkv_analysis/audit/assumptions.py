@@ -436,9 +436,9 @@ def assumption3(scenario=None, *, gamma1: float | None = None, gamma2: float = 0
                    f"gamma_2)$: on the ball $norm((xi, omega)) <= {R:.4f}$, and it fails outside (a cubic against a "
                    f"quadratic); the box $|xi_i| <= {xi_box_deg:g}°$, $|omega_i| <= {omega_box:g} \"rad/s\"$ is "
                    + ("inside it." if inside_box else "not inside it."))
-        region_words = (f"the ball ‖(ξ, ω)‖ ≤ {R:.3f} (ξ in rad, ω in rad/s), which contains the box |ξᵢ| ≤ "
+        region_words = (f"the ball ‖(ξ, ω)‖ ≤ {R:.3f}, ξ in rad and ω in rad/s, which contains the box |ξᵢ| ≤ "
                         f"{xi_box_deg:g}°, |ωᵢ| ≤ {omega_box:g} rad/s" if inside_box else
-                        f"the ball ‖(ξ, ω)‖ ≤ {R:.3f} (ξ in rad, ω in rad/s)")
+                        f"the ball ‖(ξ, ω)‖ ≤ {R:.3f}, ξ in rad and ω in rad/s")
         headline = (f"(9) holds globally; (10) holds only on the ball ‖(ξ, ω)‖ ≤ {R:.3f} and fails just outside it "
                     f"(slack {bnd_out[-1]['slack']:.3g} at 1.01 times the radius).")
         rows = (Row("samples where (9) is checked, violations", f"{num(eq9['samples']['samples'])}, "
@@ -483,7 +483,7 @@ def assumption3(scenario=None, *, gamma1: float | None = None, gamma2: float = 0
                      f"{g1:g}$, $gamma_2 = {gamma2:g}$. Look at the red box of simulation-sized states: it lies "
                      + ("inside the green region" if sim["inside_region"] else "partly outside the green region")
                      + "; beyond the green edge the assumption fails."),
-            height=3.0,
+            height=2.5,
         )
     return AuditItem(
         id="assumption3",

@@ -153,7 +153,7 @@ def lemma1(kappa: float = KAPPA_PAPER) -> AuditItem:
         caption=("The expression of (11) divided by $epsilon$, against $z slash epsilon$ (it does not depend on "
                  "$epsilon$ otherwise). Look at the top: the stated $kappa$ (dashed) lies just above the exact "
                  f"maximum $kappa^*$ (dotted), by {num(slack, 3)}; the curve never goes below 0."),
-        height=2.4,
+        height=2.0,
     )
     return AuditItem(
         id="lemma1",
@@ -292,7 +292,7 @@ def lemma2() -> AuditItem:
         caption=("The condition number of $G$ of (4) and $|det G|$ against the pitch $|theta|$ (neither depends on "
                  "$psi$ or $gamma$). Look at the right end: both grow without bound as $|theta| -> 90°$, the only "
                  "place where $G$ is singular."),
-        height=2.3,
+        height=1.9,
     )
     c80, c85, c89 = (cond_at[f"{d} deg"]["cond"] for d in ("80", "85", "89"))
     return AuditItem(

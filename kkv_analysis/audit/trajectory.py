@@ -128,7 +128,7 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
                  "of (68) the simulation can compute (dotted). Look at the "
                  "start of each run and at every jump of the reference: there the needed $epsilon_f$ peaks far above "
                  "the computable part; between them it stays near or below zero."),
-        height=2.1,
+        height=1.8,
     )
     worst_name, worst = max(out.items(), key=lambda kv: kv[1]["eps_f_needed"]) if out else ("", None)
     if worst is None:

@@ -166,6 +166,12 @@ class ProofAuditResult(StudyResult):
     items : tuple of AuditItem
         Every audited statement (the bulk numbers of each in its ``evidence``).
     provenance : Provenance
+    quick_t_final : float or None
+        The horizon of the trajectory runs of a ``--quick`` run [s]; ``None`` for the full horizon.
+    grid : int or None
+        Points per dimension of the recomputed certificate's operating grid.
+    counts : dict of str to int
+        Items per verdict (derived from ``items``, kept in the JSON for its readers).
     """
 
     kind: ClassVar[str] = "proof_audit"
@@ -176,6 +182,8 @@ class ProofAuditResult(StudyResult):
     items: tuple[AuditItem, ...]
     provenance: Provenance
     quick_t_final: float | None = None
+    #: points per dimension of the operating grid of the recomputed certificate (``[study].grid``)
+    grid: int | None = None
     #: How many items carry each verdict (every verdict, zero included); filled from the items when not given,
     #: and checked against them when it is (a saved JSON whose counts disagree with its items is refused).
     counts: dict[str, int] = field(default_factory=dict)
@@ -212,7 +220,7 @@ def run(config: AuditConfig, *, quick: bool = False,
         provenance=Provenance(project_version=prov["project_version"], git_commit=prov["git_commit"],
                               python=prov["python"], config_sha256=prov["config_sha256"],
                               packages=dict(prov["packages"])),
-        quick_t_final=config.quick_t_final if quick and config.trajectory_runs else None,
+        quick_t_final=config.quick_t_final if quick and config.trajectory_runs else None, grid=config.grid,
     )
 
 
@@ -464,6 +472,10 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
         conf.append(("trajectory runs", "the working conditions of the paper-reproduction study, "
                      + (f"shortened to {fmt(result.quick_t_final)} s (quick smoke run)" if quick and
                         result.quick_t_final is not None else "over their full horizon")))
+    if result.grid is not None:
+        conf.append(("operating grid of the recomputed certificate",
+                     f"{result.grid} band positions × {result.grid} pitch angles × roll −30°, 0°, 30° "
+                     f"({3 * result.grid ** 2} points)"))
     doc.key_values(conf, caption="What was audited")
     doc.heading("Reconstructions and deviations")
     doc.bullets([
