@@ -77,6 +77,20 @@ def test_trajectory_item_is_inconclusive_with_numbers():
     run = it.evidence["runs"]["short"]
     assert run["eps_f_needed"] > run["computable_at_t"]  # the unknown parts of eps_f would have to cover the rest
     assert it.plot is not None and len(draw_plot(it.plot).axes) == 2
+    # 0.5 s ends before the first jump of the reference (at half its period, 5 s): the finding says so
+    assert run["reference_jumps_in_horizon"] == 0 and "start-up transient only" in it.summary
+    assert "after the first second" not in it.summary  # the run is shorter than that
+
+
+def test_trajectory_item_counts_the_reference_jumps_it_meets():
+    import dataclasses
+
+    s = Scenario(t_final=0.5)
+    # period 0.8 s: the commands jump at 0.4 s, inside the horizon (just inside: 0.4 < 0.5)
+    s = dataclasses.replace(s, reference=dataclasses.replace(s.reference, period_s=(0.8, 0.8, 0.8)))
+    it = trajectory.trajectory_item([("jumping", s)], gamma=0.1, gamma_label="test")
+    assert it.evidence["runs"]["jumping"]["reference_jumps_in_horizon"] == 1
+    assert "start-up transient only" not in it.summary and "start-up" not in it.headline
 
 
 def test_audit_study_quick_end_to_end(tmp_path, repo):

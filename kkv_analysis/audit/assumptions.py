@@ -218,7 +218,8 @@ def assumption2(scenario=None) -> AuditItem:
         headline=(f"Holds in the simulated plant by construction (ΔG constant, ‖ΔG‖_F = {np.linalg.norm(dG):.4g}); "
                   "a ΔG varying with the state would add terms the proof does not contain."),
         rows=(Row("$norm(Delta G)_F$ of the audited scenario", num(float(np.linalg.norm(dG)), 4)),
-              Row("$norm(dot(Delta G))_F$ in the simulated plant", num(0.0), "the paper: $approx 0$")),
+              Row("how $Delta G$ enters the plant", "$dot(xi) = (G + Delta G) omega$", "a constant matrix"),
+              Row("$norm(dot(Delta G))_F$ in the simulated plant", num(0.0, unit="1/s"), "the paper: $approx 0$")),
     )
 
 

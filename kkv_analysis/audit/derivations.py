@@ -489,6 +489,7 @@ def eq66_67() -> AuditItem:
         "The cross terms cancel exactly." if res["equal"] else "The cross terms do not cancel.",
         title="the cross terms of $dot(V)$",
         rows=(Row("samples", num(res["samples"])),
+              Row("the four cross terms", "$e_1^T Xi_y e_2$, $-e_2^T Xi_y^T e_1$, $e_2^T G e_3$, $-e_3^T G^T e_2$"),
               Row("largest sum of the four cross terms", num(res["max_abs_diff"], 2, "1/s"), "0 (round-off "
                   "$10^(-12)$)")),
     )

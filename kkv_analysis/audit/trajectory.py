@@ -106,6 +106,9 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
         a = lyapunov_along(s, gamma=gamma)
         series[name] = a
         out[name] = {k: v for k, v in a.items() if not isinstance(v, np.ndarray)}
+        # the reference jumps the run meets: without any, it tests the start-up transient only
+        out[name]["t_final"] = float(s.t_final)
+        out[name]["reference_jumps_in_horizon"] = len(s.reference.breakpoints(s.t_final))
     broken = [n for n, v in out.items() if not v["success"] and not _undecided(v["outcome"])]
     cut = [n for n, v in out.items() if not v["success"] and _undecided(v["outcome"])]
     verdict = FAILS if broken else INCONCLUSIVE
@@ -134,11 +137,19 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
     if worst is None:
         summary, rows, headline = "No trajectory was run.", (), ""
     else:
+        long_enough = all(v["t_final"] > 1.0 for v in out.values())
         summary = (f"(67) holds along every run only with $epsilon_f >= $ {num(worst['eps_f_needed'], 4, '1/s')} "
                    f"({worst_name}, at $t = {worst['at_t']:.3g} \"s\"$), where its computable part is "
-                   f"{num(worst['computable_at_t'], 3, '1/s')}; after the first second $epsilon_f >= $ "
-                   f"{num(worst['eps_f_needed_after_1s'], 3, '1/s')} suffices. The remainder would have to come from the "
-                   "unknown $Theta^*$, $epsilon_Theta$ and $epsilon_phi$, so the numbers cannot decide (67).")
+                   f"{num(worst['computable_at_t'], 3, '1/s')}"
+                   + (f"; after the first second $epsilon_f >= $ {num(worst['eps_f_needed_after_1s'], 3, '1/s')} "
+                      "suffices" if long_enough else "")
+                   + ". The remainder would have to come from the unknown $Theta^*$, $epsilon_Theta$ and "
+                   "$epsilon_phi$, so the numbers cannot decide (67).")
+        no_jump = [n for n, v in out.items() if v["reference_jumps_in_horizon"] == 0]
+        if len(no_jump) == len(out):
+            horizon = max(v["t_final"] for v in out.values())
+            summary += (f" The runs end at $t = {horizon:g} \"s\"$, before the first jump of the reference, so they "
+                        "test the start-up transient only.")
         if cut:
             summary += (" " + ", ".join(cut) + " stopped at the wall-clock budget, before the end of the horizon.")
         if broken:
@@ -147,14 +158,20 @@ def trajectory_item(runs: list[tuple[str, Scenario]], *, gamma: float, gamma_lab
         headline = (f"Along the simulated runs (67) needs ε_f ≥ {worst['eps_f_needed']:.4g} 1/s (at t = "
                     f"{worst['at_t']:.3g} s, {worst_name}), where the computable part of ε_f is "
                     f"{worst['computable_at_t']:.3g} 1/s; the rest involves unknown network terms, so the numbers "
-                    "cannot decide it.")
+                    "cannot decide it." + (" The runs end before the first jump of the reference (start-up transient "
+                                           "only)." if len(no_jump) == len(out) else ""))
         rows = [Row("$gamma$ used", num(gamma, 4, "1/s"), gamma_label)]
         for name, v in out.items():
             rows.append(Row(f"{name.split(' ')[0]}: largest $epsilon_f$ needed (at $t$)",
                             f"{num(v['eps_f_needed'], 4, '1/s')} ({num(v['at_t'], 3, 's')})",
                             "computable part " + num(v["computable_at_t"], 3, "1/s")))
-        rows.append(Row("largest $epsilon_f$ needed after the first second",
-                        num(max(v["eps_f_needed_after_1s"] for v in out.values()), 3, "1/s")))
+        spans = {(v["t_final"], v["reference_jumps_in_horizon"]) for v in out.values()}
+        rows.append(Row("horizon, reference jumps within it",
+                        "; ".join(f"{num(t, 4, 's')}, {num(j)}" for t, j in sorted(spans)),
+                        "no jump: start-up transient only" if len(no_jump) == len(out) else ""))
+        if long_enough:
+            rows.append(Row("largest $epsilon_f$ needed after the first second",
+                            num(max(v["eps_f_needed_after_1s"] for v in out.values()), 3, "1/s")))
         ends = ("all completed" if all(v["success"] for v in out.values()) else
                 "; ".join(f"{n.split(' ')[0]}: " + ("completed" if v["success"] else v["outcome"].split(" ")[0]
                                                     .replace("_", " ")) for n, v in out.items()))
