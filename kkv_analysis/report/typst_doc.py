@@ -350,6 +350,7 @@ class Document:
         caption: str | None = None,
         align: str | Sequence[str] | None = None,
         widths: Sequence[str] | None = None,
+        keep_together: bool | None = None,
     ) -> None:
         """Append a table with a header row (repeated on page breaks).
 
@@ -370,6 +371,10 @@ class Document:
             One per column: ``"auto"``, a fraction such as ``"1fr"`` or
             ``"2fr"`` (a share of the remaining width) or a typst length
             (``"3cm"``, ``"25%"``). Default: every column ``auto``.
+        keep_together : bool, optional
+            Keep the table and its caption on one page (moved whole to the next page if it does not fit).
+            Default: for tables of at most :data:`SHORT_TABLE_ROWS` rows. Pass ``False`` for a table that
+            should start right below the text before it, e.g. a page-1 verdict table.
 
         Raises
         ------
@@ -378,7 +383,7 @@ class Document:
             or ``widths`` is invalid.
         """
         heads = list(headers)
-        self._table(heads, [list(r) for r in rows], caption, align, len(heads), widths)
+        self._table(heads, [list(r) for r in rows], caption, align, len(heads), widths, keep_together)
 
     def key_values(
         self,
@@ -411,6 +416,7 @@ class Document:
         align: str | Sequence[str] | None,
         ncols: int,
         widths: Sequence[str] | None = None,
+        keep_together: bool | None = None,
     ) -> None:
         if ncols < 1:
             raise ValueError("table: at least one column is required")
@@ -442,7 +448,8 @@ class Document:
             fig = f"figure({table}, caption: {_content(caption)})"
             # a short table is kept on one page with its caption (no caption orphaned at a page foot); a long one
             # may break, its header row repeated on every page
-            if len(rows) <= SHORT_TABLE_ROWS:
+            keep = len(rows) <= SHORT_TABLE_ROWS if keep_together is None else keep_together
+            if keep:
                 self._body.append(f"#block(breakable: false)[#{fig}]")
             else:
                 self._body.append("#" + fig)

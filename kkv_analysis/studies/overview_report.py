@@ -103,7 +103,7 @@ def render(result: OverviewResult, path: str | Path) -> Path:
               [[_label(r), r.source, _verdict_text(r), _deciding(r)] for r in result.claims],
               caption="Every claim of the paper we check, with its verdict (✓ supported, ◐ supported only in the "
                       "conditions named, ✗ not supported, ✗✗ refuted, ? not checkable by numbers)",
-              align="left")
+              align="left", keep_together=False)
     doc.outline()
 
     doc.heading("The answer, claim group by claim group")

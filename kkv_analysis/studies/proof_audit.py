@@ -417,7 +417,7 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
     quick = result.quick
     doc = Document(result.title, subtitle="kkv-analysis proof audit" + (" (quick smoke run)" if quick else ""))
     doc.callout(bottom_line(result))
-    doc.table(["item", "verdict", "finding"], _verdict_rows(result), widths=["9em", "6.5em", "1fr"],
+    doc.table(["item", "verdict", "finding"], _verdict_rows(result), widths=["9em", "6.5em", "1fr"], keep_together=False,
               caption="Every audited item, what fails first: the statement of the paper (by its number), the "
                       "verdict and the finding behind it; each item's section gives the method and the evidence",
               align=["left", "left", "left"])
