@@ -119,11 +119,11 @@ def audit_items(config: AuditConfig, *, quick: bool = False,
         steps.append((fn.__name__, lambda fn=fn: fn()))
     steps.append(("theorem", lambda: theorem.theorem_items(s, grid=config.grid)))
     items: list[AuditItem] = []
+    total = len(steps) + (1 if config.trajectory_runs else 0)
     for k, (name, step) in enumerate(steps):
-        if progress is not None:
-            progress(name, k, len(steps) + 1, 0.0, 1.0)
         got = step()
         items.extend(got if isinstance(got, list) else [got])
+        _item_done(progress, name, k + 1, total)
     runs = list(config.trajectory_runs)
     if runs:
         if quick:
@@ -132,13 +132,28 @@ def audit_items(config: AuditConfig, *, quick: bool = False,
         rec = by_id.get("eq68-recomputed")
         gamma = rec.evidence.get("gamma_recomputed") if rec is not None else None
         printed = by_id["eq68"].evidence["gamma_with_sym_Q"] if "eq68" in by_id else 0.0
-        if progress is not None:
-            progress("trajectories", len(steps), len(steps) + 1, 0.0, 1.0)
         items.append(trajectory.trajectory_item(
             runs, gamma=gamma if gamma is not None else printed,
             gamma_label="item (68), recomputed" if gamma is not None else "as printed",
         ))
+        _item_done(progress, "along the trajectories", total, total)
     return items
+
+
+def _item_done(progress: Any, name: str, done: int, total: int) -> None:
+    """Report a finished audit step: ``progress.items(label, done, total)`` (the CLI's progress), else the
+    plain ``progress(name, k, n, t, t_final)`` callable with the step counted as finished."""
+    if progress is None:
+        return
+    import re
+
+    label = name.removeprefix("check_")
+    label = re.sub(r"^eq(\d+)_(\d+)", r"(\1)–(\2)", label)
+    label = re.sub(r"^eq(\d+)", r"(\1)", label).replace("_", " ")
+    if hasattr(progress, "items"):
+        progress.items(label, done, total)
+    else:
+        progress(label, done - 1, total, 1.0, 1.0)
 
 
 #: The study kind's result.
