@@ -332,3 +332,16 @@ def test_render_refuses_what_is_not_a_typed_result(tmp_path):
     with pytest.raises(SimulationTypeError, match=r"monte_carlo.render: result must be a MonteCarloResult .*got dict"):
         mc.render({"study": {}}, tmp_path / "x.pdf")
     assert not (tmp_path / "x.pdf").exists()
+
+
+def test_to_pandas_has_one_row_per_sample_with_its_metrics_and_margins():
+    cfg = config()
+    recs = varied(cfg)
+    df = result_of(cfg, recs).to_pandas()
+    assert list(df.index) == list(range(12))
+    assert df.loc[3, "outcome"] == "band_left" and df.loc[3, "max_error_deg"] == 2.0
+    assert df.loc[4, "max_error_deg"] == pytest.approx(0.8 + 0.4)  # as constructed: 0.8 + 0.1 i
+    assert df.loc[4, "margin.disk_alpha_input_output"] == pytest.approx(0.02 + 0.005 * 4)
+    assert df.loc[5, "margin.status"] == "unstable"
+    drawn = next(iter(recs[0]["params"]))
+    assert df.loc[0, f"param.{drawn}"] == pytest.approx(recs[0]["params"][drawn])

@@ -408,6 +408,14 @@ class MonteCarloResult(StudyResult):
     run_info: RunInfo | None = no_json()  # noqa: RUF009 -- a field() with metadata, as the contract defines it
     _by_index: dict = field(default=None, init=False, repr=False, compare=False, metadata={"json": False})
 
+    def to_pandas(self):
+        """The samples as a pandas DataFrame, one row per sample indexed by its index (the columns of
+        :func:`kkv_analysis.montecarlo.frame.samples_frame`: outcome, metrics, ``param.<key>``,
+        ``margin.<name>``)."""
+        from ..montecarlo.frame import samples_frame
+
+        return samples_frame(s.to_record() for s in self.samples)
+
     def sample(self, index: int) -> Sample:
         """The sample of index ``index``."""
         by = self._by_index
