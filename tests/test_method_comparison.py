@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import tomllib
 from pathlib import Path
@@ -13,8 +14,8 @@ import pytest
 
 from kkv_analysis.cli import main
 from kkv_analysis.errors import ConfigError, ParameterError
+from kkv_analysis.studies import comparison_report as cr
 from kkv_analysis.studies import method_comparison as mc
-
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "method_comparison.toml"
 
@@ -77,28 +78,57 @@ def test_duplicate_and_missing_entries(mapping):
 
 
 def _fake_run(sname, mname, *, success=True, late=0.1, iae=1.0, count=0, stopped=False):
-    return {
-        "scenario_name": sname, "method_name": mname, "success": success,
-        "outcome": "completed 30 s" if success else "band_left at t = 5 s: x",
-        "metrics": {"max_error_after_transient_deg": [late, late / 2, 0.0], "iae_deg_s": [iae, 0.0, 0.0],
-                    "band_violation_count": [count, 0, 0], "stopped_at_band_edge": stopped},
-    }
+    from kkv_analysis.studies.comparison_result import (
+        ComparisonRun,
+        ErrorDynamics,
+        RunDiagnosis,
+        RunMetrics,
+    )
+
+    metrics = RunMetrics(
+        max_error_deg=(late, late / 2, 0.0), max_error_after_transient_deg=(late, late / 2, 0.0),
+        iae_deg_s=(iae, 0.0, 0.0), ise_deg2_s=(0.0, 0.0, 0.0), settling_s=((), (), ()), step_times_s=((0.0,),) * 3,
+        band_violation_count=(count, 0, 0), band_violation_time_s=(0.0, 0.0, 0.0),
+        band_violation_worst_deg=(0.0, 0.0, 0.0), stopped_at_band_edge=stopped, u_norm_peak=1.0, u_norm_integral=1.0,
+        v_peak=(1.0, 1.0, 1.0), t_end=30.0 if success else 5.0, late_samples=10)
+    return ComparisonRun(
+        name=f"{sname} / {mname}", scenario_name=sname, method_name=mname, method="proposed",
+        outcome="completed 30 s" if success else "band_left at t = 5 s: x", success=success,
+        diagnosis=None if success else RunDiagnosis("band_left", 5.0, "x"), metrics=metrics,
+        error_dynamics=ErrorDynamics(1.0, 1.0, 1.0, 1.0, 1.0, ()), n_rhs=1, n_steps=1, t_final=30.0,
+        overrides={}, scenario={},
+    )
 
 
 def test_verdict_logic_on_constructed_results():
-    # proposed beats B by far, ties with C (within the 5 % margin); C leaves the band
-    study = {"methods": [{"name": "P"}, {"name": "B"}, {"name": "C"}], "scenarios": [{"name": "S"}],
-             "precision_margin": 0.05, "transient_s": 1.0}
+    from kkv_analysis.studies.comparison_result import Entry, StudySettings
+
+    # proposed beats B by far, ties with C (within the 5 % margin); C leaves the band. Roll: both errors 0, so
+    # equal; pitch and yaw decide (the verdicts are now per axis: a tie on one axis is no longer a win)
+    study = StudySettings(title="t", source="t.toml", quick=False, transient_s=1.0, settling_tolerance_deg=0.2,
+                          precision_margin=0.05, dobc_gain_rule="matched", scenarios=(Entry("S"),),
+                          methods=(Entry("P"), Entry("B"), Entry("C")))
     runs = [_fake_run("S", "P", late=0.10, iae=1.0), _fake_run("S", "B", late=0.30, iae=3.0),
             _fake_run("S", "C", late=0.102, iae=1.02, count=2)]
-    v = {x["id"]: x for x in mc.verdicts({"study": study, "runs": runs})}
-    assert v["precision"]["verdict"] == "supported only in: S: P vs B"
-    assert v["constraint_only_proposed"]["verdict"] == "supported only in: S: P vs C"
-    assert v["suppression"]["verdict"] == "supported only in: S: P vs B"
+    v = {x.id: x for x in mc.verdicts(study, runs)}
+    assert v["precision"].verdict == "not supported"  # no pair holds on every axis
+    assert [p.status for p in v["precision"].pairs] == ["mixed", "fails"]  # vs B: pitch and yaw better, roll equal
+    assert (v["constraint_only_proposed"].verdict, v["constraint_only_proposed"].scope) == ("supported only in", "S, C")
+    assert [p.status for p in v["suppression"].pairs] == ["mixed", "fails"]
+    # the same with yaw IAE and a roll error in every run: B is worse on every axis, so the pair with B holds
+    def with_roll(r, roll):
+        m = dataclasses.replace(r.metrics, max_error_after_transient_deg=r.metrics.max_error_after_transient_deg[:2]
+                                + (roll,), iae_deg_s=(r.metrics.iae_deg_s[0], r.metrics.iae_deg_s[0] / 2, roll))
+        return dataclasses.replace(r, metrics=m)
+    runs2 = [with_roll(runs[0], 0.1), with_roll(runs[1], 0.3), with_roll(runs[2], 0.1)]
+    v = {x.id: x for x in mc.verdicts(study, runs2)}
+    assert (v["precision"].verdict, v["precision"].scope) == ("supported only in", "S, B")
+    assert (v["suppression"].verdict, v["suppression"].scope) == ("supported only in", "S, B")
+    assert [p.status for p in v["precision"].pairs] == ["holds", "fails"]
     # the proposed run stops at the band edge: nothing is supported
     runs[0] = _fake_run("S", "P", success=False, stopped=True)
-    v = {x["id"]: x for x in mc.verdicts({"study": study, "runs": runs})}
-    assert all(x["verdict"] == "not supported" for x in v.values())
+    v = {x.id: x for x in mc.verdicts(study, runs)}
+    assert all(x.verdict == "not supported" for x in v.values())
 
 
 def test_error_dynamics_poles_match_the_characteristic_polynomial():
@@ -107,13 +137,13 @@ def test_error_dynamics_poles_match_the_characteristic_polynomial():
 
     p = mc.error_dynamics_poles(scenario_from_mapping({"method": "dobc"}))
     roots = np.sort_complex(np.roots([1.0, 25.75, 5 * 20.75 + 2.0, 20.75]))
-    got = np.sort_complex(np.array([complex(a, b) for a, b in p["poles"]]))
+    got = np.sort_complex(np.array([complex(a, b) for a, b in p.poles]))
     np.testing.assert_allclose(got, roots, rtol=1e-10)
     # proposed: coupling Xi = 1/b, b = 2 deg: s^3 + 25.75 s^2 + (5*20.75 + 1 + Xi^2) s + 20.75
     q = mc.error_dynamics_poles(scenario_from_mapping({}))
     xi = 1.0 / np.radians(2.0)
     roots = np.sort_complex(np.roots([1.0, 25.75, 5 * 20.75 + 1.0 + xi * xi, 20.75]))
-    np.testing.assert_allclose(np.sort_complex(np.array([complex(a, b) for a, b in q["poles"]])), roots, rtol=1e-10)
+    np.testing.assert_allclose(np.sort_complex(np.array([complex(a, b) for a, b in q.poles])), roots, rtol=1e-10)
 
 
 def test_command_steps_per_axis():
@@ -129,7 +159,7 @@ def test_quick_study_end_to_end(tmp_path):
     assert main(["run", str(STUDY), "--quick", "--output", str(tmp_path)]) == 0
     pdf = tmp_path / "method_comparison-quick.pdf"
     text = " ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
-    assert "Verdict on the paper's comparison claims" in text and "DOBC" in text
+    assert "Bottom line" in text and "Verdict matrix" in text and "DOBC" in text
     result = json.loads((tmp_path / "method_comparison-quick.json").read_text())
     assert len(result["runs"]) == 12 and {v["id"] for v in result["verdicts"]} == {
         "precision", "constraint_only_proposed", "suppression"}
@@ -137,45 +167,68 @@ def test_quick_study_end_to_end(tmp_path):
         m = r["metrics"]
         assert len(m["settling_s"]) == 3 and len(m["band_violation_count"]) == 3 and len(m["v_peak"]) == 3
     assert (tmp_path / "method_comparison-quick-signals").is_dir()
+    # the saved JSON and signals give the result back: same JSON, byte-identical PDF
+    from kkv_analysis.report.jsonio import dumps
+    from kkv_analysis.report.typed import result_to_json
+    from kkv_analysis.studies import load_result
+
+    loaded = load_result(tmp_path / "method_comparison-quick.json")
+    assert dumps(result_to_json(loaded)) == (tmp_path / "method_comparison-quick.json").read_text()
+    assert mc.render(loaded, tmp_path / "again.pdf").read_bytes() == pdf.read_bytes()
 
 
 # ---------------------------------------------------------------- report prose computed from the runs
 
 
-def _prose_result(L: float, k_d: float, output_dt: float, rule: str = "matched") -> dict:
-    def run(method: str, scen: str = "S1") -> dict:
-        return {
-            "scenario_name": scen,
-            "scenario": {"method": method, "ndo": {"L": L}, "observer": {"k_d": k_d}, "solver": {"output_dt": output_dt}},
-        }
+def _prose_result(L: float, k_d: float, output_dt: float, rule: str = "matched"):
+    from kkv_analysis.studies.comparison_result import (
+        ComparisonResult,
+        DisturbanceVerdict,
+        Entry,
+        Provenance,
+        StudySettings,
+    )
 
-    return {
-        "study": {"dobc_gain_rule": rule, "scenarios": [{"name": "S1"}, {"name": "S2"}]},
-        "runs": [run("proposed"), run("dobc"), run("proposed", "S2")],
-    }
+    def run(method: str, scen: str = "S1"):
+        r = _fake_run(scen, f"{method}-{scen}")
+        return dataclasses.replace(r, method=method, scenario={
+            "method": method, "ndo": {"L": L}, "observer": {"k_d": k_d}, "solver": {"output_dt": output_dt}})
+
+    study = StudySettings(title="t", source="t.toml", quick=False, transient_s=1.0, settling_tolerance_deg=0.2,
+                          precision_margin=0.05, dobc_gain_rule=rule, scenarios=(Entry("S1"), Entry("S2")),
+                          methods=(Entry("proposed"), Entry("dobc")))
+    return ComparisonResult(study=study, provenance=Provenance("0", "x", "3", "0", {}),
+                            runs=(run("proposed"), run("dobc"), run("proposed", "S2")), verdicts=(),
+                            disturbance=DisturbanceVerdict("not supported", "", ()))
+
+
+def _words(rich_text) -> str:
+    """Rich text (plain strings and typst math) as one string, math source included."""
+    return "".join(str(p) for p in rich_text)
 
 
 @pytest.mark.parametrize(
     "L, k_d, text",
     [
-        (20.75, 0.1, "L = 20.75 1/s, 207.5 times the STDO's linear gain k_d = 0.1 1/s"),  # defaults: 20.75 / 0.1
-        (15.7, 0.1, "L = 15.7 1/s, 157 times the STDO's linear gain k_d = 0.1 1/s"),  # 15.7 / 0.1
-        (20.75, 0.5, "L = 20.75 1/s, 41.5 times the STDO's linear gain k_d = 0.5 1/s"),  # 20.75 / 0.5
+        # defaults: 20.75 / 0.1
+        (20.75, 0.1, 'L = 20.75 "1/s", 207.5 times the super-twisting observer\'s linear gain k_d = 0.1 "1/s"'),
+        (15.7, 0.1, 'L = 15.7 "1/s", 157 times the super-twisting observer\'s linear gain k_d = 0.1 "1/s"'),  # 15.7 / 0.1
+        (20.75, 0.5, 'L = 20.75 "1/s", 41.5 times the super-twisting observer\'s linear gain k_d = 0.5 "1/s"'),
     ],
 )
 def test_gain_rule_observer_speed_ratio_is_computed(L, k_d, text):
-    prose = mc.gain_rule_text(_prose_result(L, k_d, 0.01))
+    prose = _words(cr.gain_rule_text(_prose_result(L, k_d, 0.01)))
     assert text in prose and "200 times" not in prose
 
 
 def test_gain_rule_text_without_a_ratio_and_for_the_explicit_rule():
-    assert "times the STDO" not in mc.gain_rule_text(_prose_result(20.75, 0.0, 0.01))  # k_d = 0: no ratio
-    explicit = mc.gain_rule_text(_prose_result(20.75, 0.1, 0.01, rule="explicit"))
-    assert explicit.startswith("Gain rule ('explicit'") and "207.5 times" in explicit
+    assert "times the super-twisting" not in _words(cr.gain_rule_text(_prose_result(20.75, 0.0, 0.01)))  # k_d = 0
+    explicit = _words(cr.gain_rule_text(_prose_result(20.75, 0.1, 0.01, rule="explicit")))
+    assert explicit.startswith("Gain rule (explicit)") and "207.5 times" in explicit
 
 
 @pytest.mark.parametrize("dt, text", [(0.01, "on the 10 ms samples"), (0.005, "on the 5 ms samples"),
                                       (0.002, "on the 2 ms samples")])
 def test_metric_definitions_name_the_sample_spacing(dt, text):
-    defs = mc.metric_definitions(_prose_result(20.75, 0.1, dt))
+    defs = [_words(d) for d in cr.metric_definitions(_prose_result(20.75, 0.1, dt))]
     assert text in defs[0] and "{samples}" not in " ".join(defs)

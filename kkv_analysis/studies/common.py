@@ -17,8 +17,20 @@ from ..errors import ConfigError, ParameterError
 from ..parameters import check_value
 
 __all__ = [
-    "check_keys", "check_file_names", "positive", "choice", "verdict", "save_csv", "write_signals", "flatten", "slug", "shortened",
-    "simulate_runs", "tracking_signals", "csv_cell", "QUICK_WALL_CLOCK_S",
+    "QUICK_WALL_CLOCK_S",
+    "check_file_names",
+    "check_keys",
+    "choice",
+    "csv_cell",
+    "flatten",
+    "positive",
+    "save_csv",
+    "shortened",
+    "simulate_runs",
+    "slug",
+    "tracking_signals",
+    "verdict",
+    "write_signals",
 ]
 
 
@@ -60,7 +72,10 @@ def verdict(cid: str, claim: str, flags: list[tuple[str, bool]], evidence, runs:
     }
 
 
-def save_csv(path: Path, sig: Mapping[str, np.ndarray]) -> None:
+def save_csv(path: Path, sig: Mapping[str, np.ndarray], exact: bool = False) -> None:
+    """Write named signals as one CSV (vector signals as ``name[i]`` columns); 9 significant digits, or with
+    ``exact`` the shortest text that reads back as the same float (a report redrawn from the CSV is then
+    byte-identical)."""
     from ..report import atomic_write_text
 
     cols, names = [], []
@@ -73,7 +88,8 @@ def save_csv(path: Path, sig: Mapping[str, np.ndarray]) -> None:
             cols.append(v)
             names.extend(f"{k}[{i}]" for i in range(v.shape[1]))
     data = np.hstack(cols) if cols else np.zeros((0, 0))
-    lines = [",".join(names)] + [",".join(f"{x:.9g}" for x in row) for row in data]
+    cell = (lambda x: repr(float(x))) if exact else (lambda x: f"{x:.9g}")
+    lines = [",".join(names)] + [",".join(cell(x) for x in row) for row in data]
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
@@ -172,7 +188,7 @@ def simulate_runs(runs, *, source: str, quick_t_final: float | None = None, prog
             loops[key] = build_closed_loop(s)
         cb = None
         if progress is not None:
-            cb = lambda t, tf, _name=name, _k=k: progress(_name, _k, len(runs), t, tf)  # noqa: E731
+            cb = lambda t, tf, _name=name, _k=k: progress(_name, _k, len(runs), t, tf)
         try:
             res = simulate(s, loop=loops[key], progress=cb, engine=engine)
         except ParameterError as exc:

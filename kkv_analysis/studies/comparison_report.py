@@ -1,0 +1,593 @@
+"""The method-comparison report (PDF), rendered from a :class:`~.comparison_result.ComparisonResult`.
+
+Page 1: the bottom line, the verdict on each claim and the verdict matrix
+(ratio comparator / proposed per scenario, comparator and axis). Then the
+results (what the numbers say, the band with its two measures, the
+disturbance check, each scenario's figures and tables), the method (the
+baselines, their gains, the metrics), the configuration, the reconstructions
+and deviations, and the provenance. Every number in the prose is computed
+from the result.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from ..metrics import AXES
+from ..parameters import describe
+from ..report import Document, figure_svg, fmt
+from ..report.typst_doc import Math, mnum, rich
+from ..scenario import scenario_from_mapping
+from .claims import claim
+from .common import flatten
+from .comparison_figures import (
+    attitude_figure,
+    error_figure,
+    variants_of_proposed,
+)
+from .comparison_result import (
+    AxisRatio,
+    ClaimVerdict,
+    ComparisonResult,
+    ComparisonRun,
+    PairJudgement,
+    stop_words,
+)
+
+__all__ = ["bottom_line", "comparator_sentences", "gain_rule_text", "metric_definitions", "render", "short_names"]
+
+#: typst math of the three angles (pitch, yaw, roll).
+ANGLE_MATH = ("theta", "psi", "gamma")
+
+def text(parts: Any) -> Any:
+    """A cell or paragraph: rich text as it is, a list of plain strings joined (a list without math is not rich)."""
+    if isinstance(parts, list) and not any(isinstance(p, (Math, list, tuple)) for p in parts):
+        return "".join(str(p) for p in parts)
+    return parts
+
+
+def _g(x: float, digits: int = 3) -> str:
+    return fmt(x, digits)
+
+
+def short_names(result: ComparisonResult) -> dict[str, str]:
+    """Scenario name -> its short label (the first word, "C1", when that is unique; else the full name)."""
+    names = [s.name for s in result.study.scenarios]
+    firsts = [n.split()[0] for n in names]
+    return {n: (f if firsts.count(f) == 1 else n) for n, f in zip(names, firsts)}
+
+
+def _join(items: list[str]) -> str:
+    if len(items) <= 1:
+        return "".join(items)
+    return ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def _comparable(p: PairJudgement) -> bool:
+    return bool(p.late) and all(a.outcome != "not comparable" for a in p.late)
+
+
+def _cells_math(cells: list[AxisRatio]) -> list[Any]:
+    out: list[Any] = []
+    for i, a in enumerate(cells):
+        out += [(", " if i else ""), Math(f"{ANGLE_MATH[AXES.index(a.axis)]}: {mnum(a.ratio, 3)}")]
+    return out
+
+
+def comparator_sentences(result: ComparisonResult) -> list[list[Any]]:
+    """What the verdict matrix says about each comparator, in words (rich text), every number computed.
+
+    A comparator within the margin on every comparable axis is "within X %" (X the largest ``|ratio - 1|``);
+    otherwise the scenarios where the proposed law is better on every axis give a ratio range, and each
+    scenario where the comparator is better on some axis is named with those axes and their ratios.
+    """
+    prec = result.verdict("precision")
+    short = short_names(result)
+    ts = _g(result.study.transient_s)
+    m = result.study.precision_margin
+    out = []
+    for c in result.study.comparators:
+        pairs = [p for p in prec.pairs if p.comparator == c and _comparable(p)]
+        if not pairs:
+            continue
+        cells = [a for p in pairs for a in p.late]
+        scen = _join([short[p.scenario_name] for p in pairs])
+        if all(a.outcome == "equal" for a in cells):
+            dev = max(abs(a.ratio - 1.0) for a in cells)
+            iae = [a for p in pairs for a in p.iae if math.isfinite(a.ratio)]
+            s = rich(f"The law '{c}' is within {_g(100 * dev, 2)} % of the proposed law after the transient on every "
+                     f"axis of {scen} (ratio of the max |e| after {ts} s from ", Math(mnum(min(a.ratio for a in cells), 4)),
+                     " to ", Math(mnum(max(a.ratio for a in cells), 4)), ")")
+            if iae:
+                s += rich(f", and within {_g(100 * max(abs(a.ratio - 1.0) for a in iae), 2)} % in IAE")
+            s += [(f": the difference is below the {_g(100 * m)} % margin, so the claimed advantage over it is not "
+                   "measurable in these runs.")]
+            out.append(s)
+            continue
+        wins = [p for p in pairs if all(a.outcome == "proposed better" for a in p.late)]
+        s: list[Any] = []
+        if wins:
+            w = [a.ratio for p in wins for a in p.late]
+            s += rich(f"The {c} run's max |e| after {ts} s is ", Math(mnum(min(w), 3)), " to ", Math(mnum(max(w), 3)),
+                      f" times the proposed law's in {_join([short[p.scenario_name] for p in wins])}")
+        for p in pairs:
+            if p in wins:
+                continue
+            better = [a for a in p.late if a.outcome == "comparator better"]
+            ours = [a for a in p.late if a.outcome == "proposed better"]
+            equal = [a for a in p.late if a.outcome == "equal"]
+            part = rich(("; but " if s else "") + f"in {short[p.scenario_name]} ")
+            if better:
+                part += rich(f"the {c} run is better on ", *_cells_math(better))
+                part += rich(", and the proposed law only on ", *_cells_math(ours)) if ours else [""]
+                part += rich(", equal on ", *_cells_math(equal)) if equal else [""]
+                part += [" — a mixed result, not a win"]
+            else:
+                part += rich("the two are equal within the margin on ", *_cells_math(equal))
+                part += rich(" and the proposed law is better on ", *_cells_math(ours)) if ours else [""]
+            s += part
+        out.append(s + ["."])
+    return out
+
+
+def _band_sentence(result: ComparisonResult) -> list[Any]:
+    short = short_names(result)
+    ours = result.study.reference_method
+    kept = [s.name for s in result.study.scenarios
+            if all(r.success and not r.metrics.left_band for r in result.runs if r.scenario_name == s.name)]
+    out: list[Any] = []
+    if kept:
+        out.append(f"In {_join([short[n] for n in kept])} every method completes inside the band. ")
+    for s in result.study.scenarios:
+        if s.name in kept:
+            continue
+        runs = [r for r in result.runs if r.scenario_name == s.name]
+        p = next(r for r in runs if r.method_name == ours)
+        words = [f"the proposed law {stop_words(p)}" if not p.success else
+                 ("the proposed law leaves the band" if p.metrics.left_band else "the proposed law keeps the band")]
+        for r in runs:
+            if r is p:
+                continue
+            if r.metrics.sampled_excursions:
+                words.append(f"the {r.method_name} run leaves it {r.metrics.sampled_excursions} times "
+                             f"({_g(sum(r.metrics.band_violation_time_s))} s outside)")
+            elif not r.success:
+                words.append(f"the {r.method_name} run {stop_words(r)}")
+        out.append(f"In {short[s.name]} {_join(words)}. ")
+    return out
+
+
+def bottom_line(result: ComparisonResult) -> list[Any]:
+    """The bottom line (rich text): the band, then what the matrix says per comparator; a quick run says its horizon."""
+    out: list[Any] = []
+    if result.study.quick:
+        horizon = max(r.t_final for r in result.runs)
+        steps = [t for r in result.runs for axis in r.metrics.step_times_s for t in axis if t > 0]
+        out.append(f"Quick smoke run: every run is cut to {_g(horizon)} s"
+                   + ("" if steps else ", before the first step of the square-wave references")
+                   + f", so the post-transient window is only {_g(max(horizon - result.study.transient_s, 0.0))} s "
+                   "and these verdicts speak for that horizon only. ")
+    out += _band_sentence(result)
+    for s in comparator_sentences(result):
+        out += s + [" "]
+    return out
+
+
+# ---------------------------------------------------------------------------
+# page 1 tables
+
+
+def _scope_text(result: ComparisonResult, v: ClaimVerdict) -> str:
+    short = short_names(result)
+    return "; ".join(f"{short[p.scenario_name]} vs {p.comparator}" for p in v.pairs if p.holds)
+
+
+def _verdict_cell(verdict: str, scope: str) -> str:
+    return f"{verdict}: {scope}" if verdict == "supported only in" else verdict
+
+
+def _ratio_ranges(result: ComparisonResult, v: ClaimVerdict) -> list[Any]:
+    out: list[Any] = []
+    for c in result.study.comparators:
+        vals = [a.ratio for p in v.pairs if p.comparator == c for a in p.late if math.isfinite(a.ratio)]
+        if vals:
+            out += rich(("; " if out else "") + f"{c} / proposed ",
+                        Math(mnum(min(vals), 3)), " to ", Math(mnum(max(vals), 3)))
+    return out or ["no comparable pair"]
+
+
+def _verdict_rows(result: ComparisonResult) -> list[list[Any]]:
+    rows = []
+    for v in result.verdicts:
+        c = claim(v.claim_id)
+        n, k = len(v.pairs), sum(p.holds for p in v.pairs)
+        if v.id == "constraint_only_proposed":
+            left = sum(result.run_of(p.scenario_name, p.comparator).metrics.left_band for p in v.pairs)
+            numbers: list[Any] = [f"holds in {k} of {n} pairs; a comparator left the band in {left} of {n}"]
+        else:
+            numbers = rich(f"holds in {k} of {n} pairs; ratio of the max |e| after {_g(result.study.transient_s)} s: ",
+                           *_ratio_ranges(result, v))
+        rows.append([f"“{c.words}” ({c.source})", _verdict_cell(v.verdict, _scope_text(result, v)), text(numbers)])
+    d = result.disturbance
+    c = claim("sim.disturbance")
+    short = short_names(result)
+    done = [ch for ch in d.checks if not ch.note]
+    worst = max((max(ch.late_deg) for ch in done), default=math.nan)
+    rows.append([f"“{c.words}” ({c.source})",
+                 _verdict_cell(d.verdict, ", ".join(short[n] for n in d.scope.split(", ")) if d.scope else ""),
+                 rich(f"proposed law's largest max |e| after {_g(result.study.transient_s)} s: ",
+                      Math(f"{mnum(worst, 3)} degree"), " (tolerance ",
+                      Math(f"{mnum(result.study.settling_tolerance_deg, 3)} degree"), f") in {len(done)} completed "
+                      "scenarios")])
+    return rows
+
+
+def _ratio_cell(a: AxisRatio) -> Any:
+    if a.outcome == "not comparable":
+        return "—"
+    if a.outcome == "comparator better":
+        return Math(f"bold({mnum(a.ratio, 3)})")
+    return Math(mnum(a.ratio, 3))
+
+
+def _reading(p: PairJudgement) -> str:
+    if not _comparable(p):
+        return f"not comparable: {p.note}" if p.note else "not comparable"
+    groups = {o: [a.axis for a in p.late if a.outcome == o] for o in ("proposed better", "comparator better", "equal")}
+    if len(groups["proposed better"]) == 3:
+        return "proposed better on every axis"
+    if len(groups["equal"]) == 3:
+        return "equal within the margin on every axis"
+    if len(groups["comparator better"]) == 3:
+        return f"{p.comparator} better on every axis"
+    parts = []
+    if groups["comparator better"]:
+        parts.append(f"{p.comparator} better on {', '.join(groups['comparator better'])}")
+    if groups["proposed better"]:
+        parts.append(f"proposed better on {', '.join(groups['proposed better'])}")
+    if groups["equal"]:
+        parts.append(f"equal on {', '.join(groups['equal'])}")
+    return "; ".join(parts)
+
+
+def _matrix_rows(result: ComparisonResult) -> list[list[Any]]:
+    short = short_names(result)
+    rows = []
+    for p in result.verdict("precision").pairs:
+        rows.append([short[p.scenario_name], p.comparator, *[_ratio_cell(a) for a in p.late],
+                     *[_ratio_cell(a) for a in p.iae], _reading(p)])
+    return rows
+
+
+def _matrix_headers() -> list[Any]:
+    return (["scenario", "comparator"] + [Math(f"|e_{a}|_max") for a in ANGLE_MATH]
+            + [Math(f"\"IAE\"_{a}") for a in ANGLE_MATH] + ["reading"])
+
+
+# ---------------------------------------------------------------------------
+# results
+
+
+def _band_rows(result: ComparisonResult) -> list[list[Any]]:
+    short = short_names(result)
+    rows = []
+    for r in result.runs:
+        m = r.metrics
+        edge = (f"edge reached at t = {_g(r.diagnosis.time, 4)} s" if m.stopped_at_band_edge else "not reached")
+        rows.append([short[r.scenario_name], r.method_name, stop_words(r), m.sampled_excursions,
+                     _g(sum(m.band_violation_time_s), 3), _g(max(m.band_violation_worst_deg), 3), edge])
+    return rows
+
+
+def _disturbance_rows(result: ComparisonResult) -> list[list[Any]]:
+    short = short_names(result)
+    return [[short[c.scenario_name], *[Math(mnum(x, 3)) for x in c.late_deg],
+             Math(mnum(c.tolerance_deg, 3)), c.status + (f" ({c.note})" if c.note else "")]
+            for c in result.disturbance.checks]
+
+
+def _metrics_rows(runs: list[ComparisonRun]) -> list[list[Any]]:
+    rows = []
+    for r in runs:
+        m = r.metrics
+        for a in range(3):
+            settle = ", ".join("—" if v is None else fmt(v, 3) for v in m.settling_s[a])
+            rows.append([r.method_name if a == 0 else "", Math(ANGLE_MATH[a]), Math(mnum(m.max_error_deg[a], 3)),
+                         Math(mnum(m.max_error_after_transient_deg[a], 3)), Math(mnum(m.iae_deg_s[a], 3)),
+                         Math(mnum(m.ise_deg2_s[a], 3)), settle])
+    return rows
+
+
+def _effort_rows(runs: list[ComparisonRun]) -> list[list[Any]]:
+    return [[r.method_name, Math(mnum(r.metrics.u_norm_peak, 4)), Math(mnum(r.metrics.u_norm_integral, 4)),
+             rich(*[x for a in range(3) for x in ((", " if a else ""), Math(mnum(r.metrics.v_peak[a], 3)))]),
+             stop_words(r)] for r in runs]
+
+
+def _scenario_figures(doc: Document, result: ComparisonResult, sname: str, desc: str) -> None:
+    runs = [r for r in result.runs if r.scenario_name == sname]
+    short = short_names(result)[sname]
+    doc.heading(sname, level=2)
+    if desc:
+        doc.paragraph(desc)
+    band = [float(b) for b in runs[0].scenario["reference"]["band_deg"]]
+    stopped = [r for r in runs if r.diagnosis is not None]
+    stop_note = ("" if not stopped else " " + "; ".join(f"The {r.method_name} run {stop_words(r)} (the cross marks "
+                                                       "its last sample)." for r in stopped))
+    variants = variants_of_proposed(result, runs)
+    var_note = ("" if not variants else
+                f" The proposed law is the thin blue line drawn over the wide pale one of "
+                f"{_join([repr(v.method_name) for v in variants])}: where only the pale band shows, the two coincide.")
+    doc.figure(figure_svg(attitude_figure(result, runs)), width="94%", caption=
+               rich(f"{short}: ", Math("theta, psi, gamma"), " of each method against the reference (dotted) and the "
+                    f"band (grey, ± {'/'.join(_g(b) for b in band)}°) over {_g(max(r.metrics.t_end for r in runs), 4)} s, "
+                    "as in Figs 8–10. Look for lines leaving the grey band." + var_note + stop_note))
+    doc.figure(figure_svg(error_figure(result, runs, band)), width="94%", caption=
+               rich(f"{short}: tracking errors ", Math("|theta - theta_d|, |psi - psi_d|, |gamma - gamma_d|"),
+                    " on log axes scaled to them, against the band half-width (dotted) and the settling tolerance "
+                    f"{_g(result.study.settling_tolerance_deg)}° (dash-dot); grey: the transient, before "
+                    f"t = {_g(result.study.transient_s)} s. Look at the levels after the transient: they decide the "
+                    "precision verdicts."
+                    + (" The bottom panel is the difference of the errors of "
+                       + _join([repr(v.method_name) for v in variants]) + " from the proposed law's, in millidegrees."
+                       if variants else "") + stop_note))
+
+
+def _scenario_tables(doc: Document, result: ComparisonResult, sname: str) -> None:
+    runs = [r for r in result.runs if r.scenario_name == sname]
+    short = short_names(result)[sname]
+    _short_table(doc, ["method", "axis", Math("max |e|"), rich(Math("max |e|"), f" after {_g(result.study.transient_s)} s"),
+               "IAE", "ISE", "settling after each step [s]"],
+              _metrics_rows(runs),
+              caption=rich(f"{short}: tracking metrics per method and axis; errors in degrees, IAE in ",
+                           Math("degree dot s"), ", ISE in ", Math("degree^2 dot s"), "; settling to within ",
+                           Math(f"{mnum(result.study.settling_tolerance_deg, 3)} degree"),
+                           " of the commanded square wave, — = never settled in its window"),
+              align=["left", "center", "right", "right", "right", "right", "left"])
+    _short_table(doc, ["method", rich("peak ", Math("||u||"), " [rad/s²]"), rich(Math("integral ||u|| dif t"), " [rad/s]"),
+               rich("peak ", Math("|v|"), " per axis [rad/s³]"), "outcome"],
+              _effort_rows(runs),
+              caption=rich(f"{short}: control effort. ", Math("u"), " is the actuator command of (6), in the unit of "
+                           "the acceleration ", Math("g(u)"), " it produces; ", Math("v = dot(u)"), " (61)"),
+              align=["left", "right", "right", "left", "left"])
+
+
+# ---------------------------------------------------------------------------
+# method
+
+
+def _baselines(result: ComparisonResult) -> list[Any]:
+    return [
+        rich("DOBC: the nonlinear disturbance observer ", Math("dot(z) = -L z - L (L omega + h + g(u))"), ", ",
+             Math("hat(d) = z + L omega"), " (so ", Math("dot(hat(d)) = L (d - hat(d))"), "), with the proposed "
+             "backstepping law minus exactly its novel parts: no output mapping (", Math("e_1 = xi - xi_d"),
+             " in angles), no ", Math("Delta hat(G)"), " adaptation (32), no RBF network (56), no dynamic signal ",
+             Math("r"), " and no ", Math("phi_rho"), " (36), (51). Same integral action, same filters for ",
+             Math("dot(beta)_1, dot(beta)_2"), ", same integral control ", Math("dot(u) = v"), " through ",
+             Math("partial g slash partial u"), " (61), (62), same nominal model. Its law does not use the band, so its "
+             "runs continue outside it and the excursions are measured."),
+        rich("Without adaptive laws: the proposed law with ", Math("eta_G = eta_Theta = 0"), ", so ",
+             Math("Delta hat(G)"), " and ", Math("hat(Theta)"), " stay at their initial value 0; everything else, the "
+             "super-twisting observer included, as the proposed law."),
+    ]
+
+
+def gain_rule_text(result: ComparisonResult) -> list[Any]:
+    if result.study.dobc_gain_rule == "matched":
+        text = rich("Gain rule (matched): the DOBC takes the proposed law's gains ", Math("k_xi, k_(xi 0), k_3"),
+                    " as they are and ", Math("k_omega + 3 slash 4"), " for its inner loop (the ", Math("3 slash 4"),
+                    " that (45) adds), and its observer bandwidth ", Math("L"), " is that inner-loop gain (an observer "
+                    "as fast as the loop it serves). The linearised error dynamics of both laws then share the "
+                    "outer-loop polynomial ", Math("s^2 + k_xi s + k_(xi 0)"), " and the inner- and actuator-loop "
+                    "gains; the table shows their poles.")
+    else:
+        text = rich("Gain rule (explicit): the DOBC's gains and its observer bandwidth ", Math("L"), " are those of "
+                    "the study file; the table shows the poles of both laws' linearised error dynamics.")
+    first = result.study.scenarios[0].name
+    runs = [r for r in result.runs if r.scenario_name == first]
+    L = [r.scenario["ndo"]["L"] for r in runs if r.method == "dobc"]
+    k_d = [r.scenario["observer"]["k_d"] for r in runs if r.method == "proposed"]
+    if L and k_d and len(set(L)) == 1 and len(set(k_d)) == 1 and k_d[0] > 0:
+        text += rich(" The baselines are not detuned: the DOBC's observer is a linear first-order estimator of "
+                     "bandwidth ", Math(f"L = {mnum(L[0])} \"1/s\""), f", {fmt(L[0] / k_d[0])} times the super-twisting "
+                     "observer's linear gain ", Math(f"k_d = {mnum(k_d[0])} \"1/s\""), ".")
+    return text
+
+
+def _pole_text(poles) -> Any:
+    parts: list[Any] = []
+    for i, (re_, im) in enumerate(poles):
+        expr = mnum(re_, 3) if im == 0 else f"{mnum(re_, 3)} {'+' if im > 0 else '-'} {mnum(abs(im), 3)} j"
+        parts += [", " if i else "", Math(expr)]
+    return rich(*parts)
+
+
+def metric_definitions(result: ComparisonResult) -> list[Any]:
+    dts = sorted({float(r.scenario["solver"]["output_dt"]) for r in result.runs})
+    samples = " / ".join(f"{fmt(1000.0 * dt)} ms" for dt in dts) if dts else "output"
+    ts = _g(result.study.transient_s)
+    return [
+        rich("Errors ", Math("e = xi - xi_d"), " (the band-centre reference, prefiltered where the scenario says so), "
+             "in degrees. Max |e| over the run and after the transient (", Math(f"t gt.eq {ts} \"s\""),
+             "); ", Math("\"IAE\" = integral |e| dif t"), " and ", Math("\"ISE\" = integral e^2 dif t"),
+             f" by the trapezoidal rule on the {samples} samples."),
+        rich("Settling time after each step of the commanded square wave ", Math("c(t)"), " (and after ",
+             Math("t = 0"), "): the smallest ", Math("T"), " such that ",
+             Math(f"|xi - c| lt.eq {mnum(result.study.settling_tolerance_deg, 3)} degree"), " on every sample from the "
+             "step plus T to the next step (sample-based, so at most one sample late). It includes the prefilter's own "
+             "delay, the same for every method."),
+        rich("The band, two measures. Sampled excursions: runs of consecutive samples strictly outside ",
+             Math("[y_\"low\", y_\"up\"]"), ", their number, the total time outside (entry and exit interpolated between "
+             "samples) and the worst excess beyond the edge. Continuous check: the simulation watches the distance to "
+             "the band edge during integration (an event of the integrator) and stops the proposed law where the "
+             "distance reaches 0, because its output mapping is undefined at the edge; such a run has no sample "
+             "outside (0 excursions) but has reached the band edge, and counts as a run that left the band."),
+        rich("Control effort: peak and integral of ", Math("||u||_2"), " and peak ", Math("|v|"), " per axis (",
+             Math("v = dot(u)"), ", (61)). ", Math("u"), " is in the unit of the acceleration ", Math("g(u)"),
+             " of (6), ", Math("\"rad/s\"^2"), "."),
+        rich("Precision margin ", Math(f"m = {mnum(result.study.precision_margin, 3)}"), ": an axis counts for the "
+             "proposed law when the ratio comparator / proposed exceeds ", Math("1 slash (1 - m)"), ", for the "
+             "comparator when it is below ", Math("1 - m"), ", and as equal in between."),
+    ]
+
+
+# ---------------------------------------------------------------------------
+# configuration, deviations, provenance
+
+RECONSTRUCTIONS = [
+    rich("Table 1 (uncertainty values of the three working conditions) is lost: the conditions C1–C3 are ours, listed "
+         "with their overrides in the configuration section."),
+    rich("Eq. (46), the super-twisting disturbance observer, is lost: reconstructed as ",
+         Math("e = omega - hat(omega)"), ", ", Math("dot(hat(omega)) = h + g(u) + k_d e + p_1"), ", ",
+         Math("p_1 = k_(p 1) |e|^(1 slash 2) \"sign\"(e) + p_2"), ", ", Math("dot(p)_2 = k_(p 2) \"sign\"(e)"), ", ",
+         Math("hat(d) = k_d e + p_1"), ", with ", Math("\"sign\"(e)"), " smoothed as ",
+         Math("tanh(e slash epsilon_s)"), "."),
+    rich("The estimates start at ", Math("hat(omega)(0) = omega(0)"), ", ", Math("p_2(0) = 0"), ", ",
+         Math("Delta hat(G)(0) = 0"), ", ", Math("hat(Theta)(0) = 0"), " (not given in the paper)."),
+    rich("The filters that give ", Math("dot(beta)_1, dot(beta)_2"), " (formula lost) are ",
+         Math("tau dot(beta)_f = beta - beta_f"), " with ", Math("dot(beta) approx (beta - beta_f) slash tau"),
+         "; the value of ", Math("tau"), " is ours."),
+    rich("RBF centres and widths of (18) are not given: centres on the diagonal of ", Math("z = [xi, omega, r]"),
+         ", one common width (ours)."),
+    rich("The square-wave references pass through a second-order prefilter and the band moves with the filtered "
+         "reference; the paper's raw references are run as scenario S0."),
+    rich(Math("u(0)"), " of (62) is not given: ", Math("u(0) = g^(-1)(beta_2(0))"), ", so that ", Math("e_3(0) = 0"),
+         "."),
+    rich("The actuator map is ", Math("g(u) = u + a tanh(u)"), ", which satisfies ",
+         Math("0 < g_min lt.eq partial g slash partial u lt.eq g_max"), "; the paper's ", Math("u tanh(u)"),
+         " cannot produce a negative acceleration and is run in the paper study, not here."),
+    rich("The band half-width ", Math("b"), " is read as degrees (the paper prints ", Math("2"), " without a unit); "
+         "the horizon of 30 s is ours (the paper's text gives none)."),
+    rich("The DOBC and the law without adaptation are not specified in the paper beyond their names; they are built "
+         "as described under the baselines, with the gain rule stated there."),
+    rich("The claim that \"the high efficiency of the proposed method can be seen clearly\" is read as control "
+         "precision (max |e| after the transient and IAE); \"the states miss the desired signals\" without the "
+         "designed approach is judged against every comparator; \"the disturbances are well suppressed\" as the "
+         "proposed law's max |e| after the transient within the settling tolerance."),
+]
+
+
+def _short_table(doc: Document, *args: Any, **kwargs: Any) -> None:
+    """:meth:`Document.table` inside an unbreakable block: a short table stays on one page with its caption."""
+    doc.markup("#block(breakable: false)[")
+    doc.table(*args, **kwargs)
+    doc.markup("]")
+
+
+_ASCII_SYMBOLS = (("+-", "±"), (">=", "≥"), ("<=", "≤"), ("!=", "≠"), ("^2", "²"), ("^3", "³"))
+
+
+def _symbols(words: str) -> str:
+    """A parameter's documentation with its ASCII stand-ins (``+-``, ``>=``, ``^2``) set as the symbols they mean."""
+    for ascii_, symbol in _ASCII_SYMBOLS:
+        words = words.replace(ascii_, symbol)
+    return words
+
+
+def _sha(text: str) -> str:
+    """A long hash in groups of 16 characters, so that it wraps inside the table."""
+    return " ".join(text[i:i + 16] for i in range(0, len(text), 16))
+
+
+def render(result: ComparisonResult, path: str | Path) -> Path:
+    """Write the method-comparison report (PDF) to ``path`` (atomically)."""
+    study = result.study
+    doc = Document(study.title, subtitle="kkv-analysis method-comparison study"
+                   + (" (quick smoke run)" if study.quick else ""))
+    doc.callout(text(bottom_line(result)))
+    doc.table(["the paper's claim", "verdict", "deciding numbers"], _verdict_rows(result),
+              caption="The paper's comparison claims and our verdicts (a pair is one scenario and one comparator)",
+              align=["left", "left", "left"])
+    doc.table(_matrix_headers(), _matrix_rows(result),
+              caption=rich("Verdict matrix: comparator / proposed, per scenario, comparator and axis, of the max |e| "
+                           f"after {_g(study.transient_s)} s and of the IAE; above 1 the proposed law is better, ",
+                           Math("bold(\"bold\")"), " marks an axis where the comparator is better by more than the "
+                           f"{_g(100 * study.precision_margin)} % margin"),
+              align=["left", "left"] + ["right"] * 6 + ["left"])
+    doc.page_break()
+    doc.outline()
+
+    doc.heading("Results")
+    doc.heading("What the numbers say", level=2)
+    doc.bullets(_band_sentence_items(result) + [text(s) for s in comparator_sentences(result)])
+    doc.heading("The band", level=2)
+    doc.paragraph("Two measures, which answer different questions: the sampled excursions count the runs of samples "
+                  "outside the band; the continuous check is the simulation's event at the band edge, which stops "
+                  "the proposed law there (so it shows 0 sampled excursions although it reached the edge). A run has "
+                  "left the band when either says so.")
+    doc.table(["scenario", "method", "outcome", "excursions", "time outside [s]", "worst beyond edge [°]",
+               "continuous check"], _band_rows(result),
+              caption="The band per run: sampled excursions and the continuous check",
+              align=["left", "left", "left", "right", "right", "right", "left"])
+    doc.heading("Disturbance suppression by the proposed law", level=2)
+    _short_table(doc, ["scenario", *[rich(Math(f"max |e_{a}|"), " [°]") for a in ANGLE_MATH], "tolerance [°]", "within it"],
+              _disturbance_rows(result),
+              caption=rich(f"The proposed law's max |e| after {_g(study.transient_s)} s against the settling "
+                           "tolerance: \"the disturbances are well suppressed\" (Sec. 4) holds where every axis is "
+                           "within it"),
+              align=["left", "right", "right", "right", "right", "left"])
+    doc.heading("Tracking metrics and control effort per scenario", level=2)
+    for s in study.scenarios:
+        _scenario_tables(doc, result, s.name)
+    for s in study.scenarios:
+        doc.page_break()  # each scenario's two figures share a page
+        _scenario_figures(doc, result, s.name, s.description)
+
+    doc.page_break()
+    doc.heading("Method")
+    doc.heading("Baselines and their gains", level=2)
+    doc.bullets(_baselines(result))
+    doc.paragraph(gain_rule_text(result))
+    first = [r for r in result.runs if r.scenario_name == study.scenarios[0].name]
+    _short_table(doc, ["method", Math("k_xi"), Math("k_(xi 0)"), "inner gain", Math("k_3"), rich(Math("e_1"), "–", Math("e_2"),
+               " coupling"), rich("poles of ", Math("(e_0, e_1, e_2)"), " [1/s]")],
+              [[r.method_name, Math(mnum(r.error_dynamics.k_xi)), Math(mnum(r.error_dynamics.k_xi0)),
+                Math(mnum(r.error_dynamics.k_inner)), Math(mnum(r.error_dynamics.k_3)),
+                Math(mnum(r.error_dynamics.coupling, 3)), _pole_text(r.error_dynamics.poles)] for r in first],
+              caption=rich("Linearised per-axis error dynamics at the band centre (exact cancellation, ",
+                           Math("phi_rho"), " and ", Math("dot(G)"), " neglected; the proposed law's coupling is ",
+                           Math("Xi_y = 1 slash b"), ", b in rad)"),
+              align=["left"] + ["right"] * 5 + ["left"])
+    doc.heading("Metrics", level=2)
+    doc.bullets(metric_definitions(result))
+
+    doc.page_break()
+    doc.heading("Configuration")
+    runs = result.runs
+    doc.paragraph("Every method runs on every scenario with the same plant, disturbance, reference, band, integrator "
+                  "(scipy RK45 on the python-control interconnect) and tolerances: a run is the base scenario plus "
+                  "the scenario's overrides plus the method's. The table gives every parameter of the first run with "
+                  "its key in the study file; the other runs differ only by the overrides listed after it (the DOBC "
+                  "gains follow the gain rule).")
+    rows = [[key, _symbols(value), _symbols(unit), _symbols(meaning)]
+            for key, value, unit, meaning in describe(scenario_from_mapping(runs[0].scenario, source="result"))]
+    doc.table(["key in the study file", "value", "unit", "meaning"], rows,
+              caption=f"Scenario of the run {runs[0].name}", align=["left", "left", "left", "left"])
+    items = []
+    for kind, entries in (("scenario", study.scenarios), ("method", study.methods)):
+        for e in entries:
+            r = next(x for x in runs if (x.scenario_name if kind == "scenario" else x.method_name) == e.name)
+            ov = sorted(flatten(r.overrides[kind]))  # sorted: the saved JSON keeps keys sorted
+            items.append(f"{e.name} ({kind}): {e.description} Overrides: "
+                         + ("; ".join(f"{k} = {v}" for k, v in ov) if ov else "none") + ".")
+    doc.bullets(items)
+    doc.heading("Reconstructions and deviations from the paper")
+    doc.bullets([text(x) for x in RECONSTRUCTIONS])
+    doc.heading("Provenance")
+    prov = result.provenance
+    pairs = [("project version", prov.project_version), ("git commit", prov.git_commit), ("python", prov.python),
+             ("study file", study.source), ("study file SHA-256", _sha(prov.config_sha256))]
+    pairs += sorted(prov.packages.items())
+    doc.markup("#block(breakable: false)[")
+    doc.key_values(pairs, caption="Code, environment and configuration")
+    doc.markup("]")
+    doc.table(["run", "right-hand-side evaluations", "integrator steps"],
+              [[r.name, r.n_rhs, r.n_steps] for r in runs], caption="Integration work per run",
+              align=["left", "right", "right"])
+    return doc.write_pdf(path)
+
+
+def _band_sentence_items(result: ComparisonResult) -> list[Any]:
+    return [text(_band_sentence(result))]

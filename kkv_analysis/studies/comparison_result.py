@@ -1,0 +1,321 @@
+"""The method-comparison study's typed result: runs, their metrics, the verdict matrices, the claim verdicts.
+
+:class:`ComparisonResult` is what :func:`kkv_analysis.studies.method_comparison.run`
+returns, what the report renders and what ``<study>.json`` holds
+(:func:`kkv_analysis.report.typed.result_to_json`); the sampled signals are a
+``no_json`` field, saved as one CSV per run in ``<study>-signals/`` and read
+back by :func:`kkv_analysis.studies.method_comparison.read_signals`.
+
+Every non-finite number is stored as the one ``math.nan`` object (or
+``±math.inf``), so that a result read back from its JSON compares equal to
+the one that was written (tuples compare NaN members by identity first).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from ..metrics import AXES
+from ..report.typed import Finding, StudyResult, no_json
+
+__all__ = [
+    "AXIS_OUTCOMES",
+    "DIAGNOSIS_WORDS",
+    "AxisRatio",
+    "ClaimVerdict",
+    "ComparisonResult",
+    "ComparisonRun",
+    "DisturbanceVerdict",
+    "Entry",
+    "ErrorDynamics",
+    "PairJudgement",
+    "Provenance",
+    "RunDiagnosis",
+    "RunMetrics",
+    "StudySettings",
+    "SuppressionCheck",
+    "num",
+    "nums",
+    "stop_words",
+]
+
+#: How one axis of one (scenario, comparator) pair compares, by the ratio comparator / proposed.
+AXIS_OUTCOMES = ("proposed better", "equal", "comparator better", "not comparable")
+
+
+#: The simulation's diagnoses in words.
+DIAGNOSIS_WORDS = {
+    "band_left": "reached the band edge",
+    "kinematic_singularity": "came near the kinematic singularity at |θ| = 90°",
+    "actuator_not_invertible": "asked for an acceleration the actuator map cannot produce",
+    "non_finite_state": "produced a non-finite state",
+    "integrator_failure": "the integrator failed",
+    "wall_clock_budget": "ran out of its wall-clock budget",
+}
+
+
+def stop_words(r: ComparisonRun) -> str:
+    """``"stopped at t = 5 s: pitch reached the band edge"`` (or ``"completed 30 s"``)."""
+    if r.diagnosis is None:
+        return f"completed {r.t_final:.4g} s"
+    d = r.diagnosis
+    m = re.search(r"xi\[(\d)\]", d.message)
+    who = f"{AXES[int(m.group(1))]} " if (m and d.code == "band_left" and int(m.group(1)) < 3) else ""
+    return f"stopped at t = {d.time:.4g} s: {who}{DIAGNOSIS_WORDS.get(d.code, d.code.replace('_', ' '))}"
+
+
+def num(x: Any) -> float:
+    """``float(x)`` with every NaN as the one ``math.nan`` object (see the module docstring)."""
+    v = float(x)
+    return math.nan if math.isnan(v) else v
+
+
+def nums(values: Any) -> tuple[float, ...]:
+    """A tuple of :func:`num` values (e.g. one per axis)."""
+    return tuple(num(v) for v in np.atleast_1d(np.asarray(values, dtype=float)))
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A scenario or a method of the study file: its name and description."""
+
+    name: str
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """The ``[study]`` table as run, and whether it was the ``--quick`` smoke version."""
+
+    title: str
+    source: str
+    quick: bool
+    transient_s: float
+    settling_tolerance_deg: float
+    precision_margin: float
+    dobc_gain_rule: str
+    scenarios: tuple[Entry, ...]
+    methods: tuple[Entry, ...]
+
+    @property
+    def reference_method(self) -> str:
+        """The proposed law (the first method): the one the paper's claims are about."""
+        return self.methods[0].name
+
+    @property
+    def comparators(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.methods[1:])
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Code, environment and configuration behind the report (:func:`kkv_analysis.report.provenance`)."""
+
+    project_version: str
+    git_commit: str
+    python: str
+    config_sha256: str
+    packages: dict[str, str]
+
+    @classmethod
+    def of(cls, mapping: dict) -> Provenance:
+        return cls(str(mapping["project_version"]), str(mapping["git_commit"]), str(mapping["python"]),
+                   str(mapping["config_sha256"]), {str(k): str(v) for k, v in mapping["packages"].items()})
+
+
+@dataclass(frozen=True)
+class RunDiagnosis:
+    """Why a run stopped before its horizon (the simulation's named diagnosis)."""
+
+    code: str
+    time: float
+    message: str
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Per-axis metrics of one run (tuples ordered pitch, yaw, roll), in degrees and seconds.
+
+    ``band_violation_*`` are measured on the samples (an excursion is a run of
+    samples strictly outside the band); ``stopped_at_band_edge`` is the
+    simulation's continuous check (an event during integration) that the
+    output reached the band edge, where the proposed law's mapping is
+    undefined, so the run stops there and no sample lies outside.
+    ``late_samples`` is the number of samples at or after the transient
+    (0: the run stopped before it, and the post-transient metrics are NaN).
+    """
+
+    max_error_deg: tuple[float, ...]
+    max_error_after_transient_deg: tuple[float, ...]
+    iae_deg_s: tuple[float, ...]
+    ise_deg2_s: tuple[float, ...]
+    settling_s: tuple[tuple[float | None, ...], ...]
+    step_times_s: tuple[tuple[float, ...], ...]
+    band_violation_count: tuple[int, ...]
+    band_violation_time_s: tuple[float, ...]
+    band_violation_worst_deg: tuple[float, ...]
+    stopped_at_band_edge: bool
+    u_norm_peak: float
+    u_norm_integral: float
+    v_peak: tuple[float, ...]
+    t_end: float
+    late_samples: int
+
+    @property
+    def sampled_excursions(self) -> int:
+        return int(sum(self.band_violation_count))
+
+    @property
+    def left_band(self) -> bool:
+        """The run left the band: a sampled excursion, or the continuous check stopped it at the edge."""
+        return self.stopped_at_band_edge or self.sampled_excursions > 0
+
+
+@dataclass(frozen=True)
+class ErrorDynamics:
+    """Linearised per-axis error dynamics (e0, e1, e2) at the band centre (the gain rule's evidence)."""
+
+    k_xi: float
+    k_xi0: float
+    k_inner: float
+    k_3: float
+    coupling: float
+    poles: tuple[tuple[float, float], ...]  # (real, imaginary) [1/s], slowest first
+
+
+@dataclass(frozen=True)
+class ComparisonRun:
+    """One (scenario, method) run: outcome, metrics, error dynamics and the scenario as run."""
+
+    name: str
+    scenario_name: str
+    method_name: str
+    method: str
+    outcome: str
+    success: bool
+    diagnosis: RunDiagnosis | None
+    metrics: RunMetrics
+    error_dynamics: ErrorDynamics
+    n_rhs: int
+    n_steps: int
+    t_final: float
+    overrides: dict[str, Any]
+    scenario: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class AxisRatio:
+    """One cell of a verdict matrix: an axis of one (scenario, comparator) pair.
+
+    ``ratio`` is the comparator's value over the proposed law's (> 1: the
+    proposed law is better), NaN when not comparable (a run that stopped, or
+    no samples after the transient); ``outcome`` is one of :data:`AXIS_OUTCOMES`.
+    """
+
+    axis: str
+    proposed: float
+    comparator: float
+    ratio: float
+    outcome: str
+
+
+@dataclass(frozen=True)
+class PairJudgement:
+    """One claim judged on one (scenario, comparator) pair.
+
+    ``status``: ``"holds"`` (on every axis), ``"mixed"`` (on some axes only),
+    ``"fails"``; ``note`` says why in words where the axes do not (a run that
+    stopped, a band left); ``late`` and ``iae`` are the per-axis matrices of
+    the post-transient max error and of the IAE, ``band`` the pair's band
+    record (empty for the precision claims).
+    """
+
+    scenario_name: str
+    comparator: str
+    status: Literal["holds", "mixed", "fails"]
+    note: str
+    late: tuple[AxisRatio, ...] = ()
+    iae: tuple[AxisRatio, ...] = ()
+
+    @property
+    def holds(self) -> bool:
+        return self.status == "holds"
+
+    @property
+    def label(self) -> str:
+        return f"{self.scenario_name}, {self.comparator}"
+
+
+@dataclass(frozen=True)
+class ClaimVerdict:
+    """A comparison claim of the paper judged on every (scenario, comparator) pair."""
+
+    id: str
+    claim_id: str
+    title: str
+    rule: str
+    verdict: str
+    scope: str
+    pairs: tuple[PairJudgement, ...]
+
+
+@dataclass(frozen=True)
+class SuppressionCheck:
+    """The proposed law alone in one scenario: is its post-transient error within the settling tolerance?
+
+    ``status``: ``"holds"`` (every axis within), ``"mixed"`` (some axes),
+    ``"fails"`` (none, or the run stopped: ``note`` says so).
+    """
+
+    scenario_name: str
+    status: Literal["holds", "mixed", "fails"]
+    note: str
+    late_deg: tuple[float, ...]
+    tolerance_deg: float
+
+
+@dataclass(frozen=True)
+class DisturbanceVerdict:
+    """Sec. 4's "the disturbances are well suppressed", judged per scenario on the proposed law's runs."""
+
+    verdict: str
+    scope: str
+    checks: tuple[SuppressionCheck, ...]
+
+
+@dataclass(frozen=True)
+class ComparisonResult(StudyResult):
+    """The method-comparison study's result (``kind = "method_comparison"``)."""
+
+    kind: ClassVar[str] = "method_comparison"
+    schema_version: ClassVar[int] = 1
+
+    study: StudySettings
+    provenance: Provenance
+    runs: tuple[ComparisonRun, ...]
+    verdicts: tuple[ClaimVerdict, ...]
+    disturbance: DisturbanceVerdict
+    signals: dict[str, dict[str, np.ndarray]] = no_json(default_factory=dict)  # noqa: RUF009 (a field() spec)
+
+    def run_of(self, scenario_name: str, method_name: str) -> ComparisonRun:
+        for r in self.runs:
+            if r.scenario_name == scenario_name and r.method_name == method_name:
+                return r
+        raise KeyError(f"no run {scenario_name!r} / {method_name!r}")
+
+    def verdict(self, vid: str) -> ClaimVerdict:
+        for v in self.verdicts:
+            if v.id == vid:
+                return v
+        raise KeyError(f"no verdict {vid!r}; the verdicts are {[v.id for v in self.verdicts]}")
+
+    def findings(self) -> list[Finding]:
+        """The comparison claims (cmp.*) and the disturbance claim (sim.disturbance), from the verdicts."""
+        from .comparison_verdicts import findings
+
+        return findings(self)

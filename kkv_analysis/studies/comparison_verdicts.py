@@ -1,0 +1,288 @@
+"""The comparison claims of Sec. 4 (Figs 8-10) judged on the runs: verdict matrices, verdicts and findings.
+
+Each claim compares the proposed law with each other method, so it is judged
+on every (scenario, comparator) pair, and -- for the precision claims -- on
+every axis: a *verdict matrix* of ratios comparator / proposed. With
+``m = study.precision_margin``, an axis counts as
+
+* ``"proposed better"`` when the ratio is above ``1 / (1 - m)`` (the proposed
+  value is more than ``m`` below the comparator's),
+* ``"comparator better"`` when it is below ``1 - m``,
+* ``"equal"`` in between (the two differ by less than ``m``),
+* ``"not comparable"`` when a run stopped or had no sample after the transient.
+
+A pair *holds* when its axes all count for the proposed law, is *mixed* when
+some do, and *fails* when none do; a run that stopped early counts as less
+precise than one that completed. So a pair whose "win" rests on one axis
+reads as mixed, never as a win.
+
+The verdict on a claim is ``supported`` when every pair holds, ``supported
+only in`` (with the pairs) when some do, ``refuted`` when none does and on
+every axis of every pair the comparator is equal or better (the opposite of
+the claim measured everywhere), else ``not supported``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from ..metrics import AXES
+from ..report.typed import Evidence, Finding
+from .comparison_result import (
+    AxisRatio,
+    ClaimVerdict,
+    ComparisonResult,
+    ComparisonRun,
+    DisturbanceVerdict,
+    PairJudgement,
+    StudySettings,
+    SuppressionCheck,
+    num,
+    stop_words,
+)
+
+__all__ = [
+    "CLAIM_OF", "axis_ratios", "band_judgement", "claim_verdicts", "disturbance_verdict", "findings",
+    "precision_judgement", "ratio_outcome", "suppression_judgement",
+]
+
+#: The claim of :mod:`kkv_analysis.studies.claims` each verdict answers.
+CLAIM_OF = {"precision": "cmp.efficiency", "constraint_only_proposed": "cmp.band_others",
+            "suppression": "cmp.without_adaptation"}
+STUDY = "method_comparison"
+
+
+def ratio_outcome(ratio: float, margin: float) -> str:
+    """The outcome of one axis from the ratio comparator / proposed (see the module docstring)."""
+    if not math.isfinite(ratio) and ratio != math.inf:
+        return "not comparable"
+    if ratio > 1.0 / (1.0 - margin):
+        return "proposed better"
+    if ratio < 1.0 - margin:
+        return "comparator better"
+    return "equal"
+
+
+def axis_ratios(proposed: Sequence[float], comparator: Sequence[float], margin: float) -> tuple[AxisRatio, ...]:
+    """One :class:`AxisRatio` per axis: comparator / proposed (both 0: ratio 1; only the proposed 0: ∞)."""
+    out = []
+    for axis, p, c in zip(AXES, proposed, comparator):
+        p, c = num(p), num(c)
+        if math.isnan(p) or math.isnan(c):
+            ratio = math.nan
+        elif p == 0.0:
+            ratio = 1.0 if c == 0.0 else math.inf
+        else:
+            ratio = num(c / p)
+        out.append(AxisRatio(axis, p, c, ratio, ratio_outcome(ratio, margin)))
+    return tuple(out)
+
+
+def _incomparable(cells: tuple[AxisRatio, ...]) -> tuple[AxisRatio, ...]:
+    """The cells of a pair where a run stopped early: values kept, no ratio (the windows differ)."""
+    return tuple(AxisRatio(a.axis, a.proposed, a.comparator, math.nan, "not comparable") for a in cells)
+
+
+def _stopped(r: ComparisonRun) -> str:
+    return f"the {r.method_name} run {stop_words(r)}" if r.diagnosis is not None else ""
+
+
+def _status(flags: Sequence[bool]) -> str:
+    return "holds" if flags and all(flags) else ("mixed" if any(flags) else "fails")
+
+
+def precision_judgement(ours: ComparisonRun, other: ComparisonRun, margin: float) -> PairJudgement:
+    """Precision (abstract, Sec. 4): post-transient max |e| and IAE both better, on every axis."""
+    late = axis_ratios(ours.metrics.max_error_after_transient_deg, other.metrics.max_error_after_transient_deg, margin)
+    iae = axis_ratios(ours.metrics.iae_deg_s, other.metrics.iae_deg_s, margin)
+    if not ours.success:
+        return PairJudgement(ours.scenario_name, other.method_name, "fails", _stopped(ours),
+                             _incomparable(late), _incomparable(iae))
+    if not other.success:
+        return PairJudgement(ours.scenario_name, other.method_name, "holds",
+                             _stopped(other) + "; a run that does not complete counts as less precise",
+                             _incomparable(late), _incomparable(iae))
+    flags = [a.outcome == "proposed better" and b.outcome == "proposed better" for a, b in zip(late, iae)]
+    return PairJudgement(ours.scenario_name, other.method_name, _status(flags), "", late, iae)
+
+
+def suppression_judgement(ours: ComparisonRun, other: ComparisonRun, margin: float) -> PairJudgement:
+    """"The states miss the desired signals" without the design: the comparator's post-transient max |e| larger."""
+    late = axis_ratios(ours.metrics.max_error_after_transient_deg, other.metrics.max_error_after_transient_deg, margin)
+    if not ours.success:
+        return PairJudgement(ours.scenario_name, other.method_name, "fails", _stopped(ours), _incomparable(late))
+    if not other.success:
+        return PairJudgement(ours.scenario_name, other.method_name, "holds", _stopped(other), _incomparable(late))
+    return PairJudgement(ours.scenario_name, other.method_name,
+                         _status([a.outcome == "proposed better" for a in late]), "", late)
+
+
+def band_judgement(ours: ComparisonRun, other: ComparisonRun) -> PairJudgement:
+    """Only the proposed law keeps the band: it completes inside, the comparator leaves it."""
+    if not ours.success or ours.metrics.left_band:
+        note = _stopped(ours) if not ours.success else f"the {ours.method_name} run left the band"
+        return PairJudgement(ours.scenario_name, other.method_name, "fails", note)
+    if not other.metrics.left_band:
+        return PairJudgement(ours.scenario_name, other.method_name, "fails",
+                             f"the {other.method_name} run also kept the band")
+    return PairJudgement(ours.scenario_name, other.method_name, "holds", "")
+
+
+def _verdict(pairs: Sequence[PairJudgement], may_refute: bool) -> tuple[str, str]:
+    held = [p.label for p in pairs if p.holds]
+    if pairs and len(held) == len(pairs):
+        return "supported", ""
+    if held:
+        return "supported only in", "; ".join(held)
+    if may_refute and pairs and all(
+        p.late and all(a.outcome in ("equal", "comparator better") for a in p.late) for p in pairs
+    ):
+        return "refuted", ""
+    return "not supported", ""
+
+
+RULES = {
+    "precision": ("The proposed method's control precision is higher than the other methods'",
+                  ("on every axis, its max |e| after the transient and its IAE both more than the margin below the "
+                   "comparator's (a run that does not complete counts as less precise)")),
+    "constraint_only_proposed": ("Other control algorithms cannot guarantee the restriction of the output signals",
+                                 "the proposed run completes inside the band and the comparator's leaves it"),
+    "suppression": ("Without the designed approach the states miss the desired signals",
+                    ("on every axis, the comparator's max |e| after the transient more than the margin above the "
+                     "proposed law's")),
+}
+
+
+def claim_verdicts(study: StudySettings, runs: Sequence[ComparisonRun]) -> tuple[ClaimVerdict, ...]:
+    """The three comparison claims, each judged on every (scenario, comparator) pair."""
+    by = {(r.scenario_name, r.method_name): r for r in runs}
+    ours, m = study.reference_method, study.precision_margin
+    judges = {
+        "precision": lambda a, b: precision_judgement(a, b, m),
+        "constraint_only_proposed": band_judgement,
+        "suppression": lambda a, b: suppression_judgement(a, b, m),
+    }
+    out = []
+    for vid, judge in judges.items():
+        pairs = tuple(judge(by[(s.name, ours)], by[(s.name, c)]) for s in study.scenarios for c in study.comparators)
+        verdict, scope = _verdict(pairs, may_refute=vid != "constraint_only_proposed")
+        title, rule = RULES[vid]
+        out.append(ClaimVerdict(vid, CLAIM_OF[vid], title, rule, verdict, scope, pairs))
+    return tuple(out)
+
+
+def disturbance_verdict(study: StudySettings, runs: Sequence[ComparisonRun]) -> DisturbanceVerdict:
+    """Sec. 4's "the disturbances are well suppressed": the proposed law's max |e| after the transient at most the
+    settling tolerance on every axis (a run that stopped fails)."""
+    tol = study.settling_tolerance_deg
+    checks = []
+    for s in study.scenarios:
+        r = next(x for x in runs if x.scenario_name == s.name and x.method_name == study.reference_method)
+        late = tuple(r.metrics.max_error_after_transient_deg)
+        if not r.success:
+            checks.append(SuppressionCheck(s.name, "fails", _stopped(r), late, tol))
+            continue
+        checks.append(SuppressionCheck(s.name, _status([v <= tol for v in late]), "", late, tol))
+    held = [c.scenario_name for c in checks if c.status == "holds"]
+    if checks and len(held) == len(checks):
+        return DisturbanceVerdict("supported", "", tuple(checks))
+    if held:
+        return DisturbanceVerdict("supported only in", ", ".join(held), tuple(checks))
+    return DisturbanceVerdict("not supported", "", tuple(checks))
+
+
+# ---------------------------------------------------------------------------
+# findings (what the overview collects)
+
+
+def _g(x: float, digits: int = 3) -> str:
+    if math.isnan(x):
+        return "not measured"
+    if math.isinf(x):
+        return "∞"
+    return f"{x:.{digits}g}"
+
+
+def _ratios_text(cells: Sequence[AxisRatio]) -> str:
+    return ", ".join(f"{a.axis} {_g(a.ratio)}" for a in cells)
+
+
+def ratio_range(pairs: Sequence[PairJudgement], comparator: str) -> tuple[float, float] | None:
+    """Smallest and largest finite post-transient ratio comparator / proposed over the comparator's pairs."""
+    vals = [a.ratio for p in pairs if p.comparator == comparator for a in p.late if math.isfinite(a.ratio)]
+    return (min(vals), max(vals)) if vals else None
+
+
+def _pair_evidence(v: ClaimVerdict, result: ComparisonResult) -> list[Evidence]:
+    out = []
+    ts = _g(result.study.transient_s)
+    for p in v.pairs:
+        if v.id == "constraint_only_proposed":
+            ours = result.run_of(p.scenario_name, result.study.reference_method)
+            other = result.run_of(p.scenario_name, p.comparator)
+            text = f"{p.status}: {band_words(ours)}; {band_words(other)}"
+        else:
+            text = f"{p.status}: max |e| after {ts} s, {p.comparator} / proposed: {_ratios_text(p.late)}"
+            if p.iae:
+                text += f"; IAE ratio: {_ratios_text(p.iae)}"
+            if p.note:
+                text += f" ({p.note})"
+        out.append(Evidence(STUDY, f"{p.label} ({v.id})", text))
+    return out
+
+
+def band_words(r: ComparisonRun) -> str:
+    """How a run met the band, in words: kept it, sampled excursions, or stopped at the edge (continuous check)."""
+    m = r.metrics
+    parts = []
+    if m.stopped_at_band_edge:
+        parts.append(f"reached the band edge at t = {_g(r.diagnosis.time)} s and stopped there (continuous check)")
+    if m.sampled_excursions:
+        parts.append(f"{m.sampled_excursions} sampled excursion{'s' if m.sampled_excursions != 1 else ''} outside "
+                     f"the band, {_g(sum(m.band_violation_time_s))} s outside, worst "
+                     f"{_g(max(m.band_violation_worst_deg))} deg beyond the edge")
+    if not parts:
+        parts.append("kept the band" + ("" if r.success else f" until it stopped at t = {_g(r.diagnosis.time)} s "
+                                         f"({r.diagnosis.code})"))
+    return f"{r.method_name} " + " and ".join(parts)
+
+
+def _summary(v: ClaimVerdict, result: ComparisonResult) -> str:
+    n, k = len(v.pairs), sum(p.holds for p in v.pairs)
+    ts = _g(result.study.transient_s)
+    if v.id == "constraint_only_proposed":
+        left = [p for p in v.pairs if result.run_of(p.scenario_name, p.comparator).metrics.left_band]
+        return (f"Holds in {k} of {n} (scenario, comparator) pairs: a comparator left the band in {len(left)} pairs"
+                + (" (" + "; ".join(p.label for p in left) + ")" if left else "")
+                + f", and the proposed law completed inside the band in "
+                f"{sum(1 for s in result.study.scenarios if not result.run_of(s.name, result.study.reference_method).metrics.left_band and result.run_of(s.name, result.study.reference_method).success)}"
+                f" of {len(result.study.scenarios)} scenarios.")
+    parts = []
+    for c in result.study.comparators:
+        rr = ratio_range(v.pairs, c)
+        if rr is not None:
+            parts.append(f"{c} / proposed from {_g(rr[0])} to {_g(rr[1])}")
+    return (f"Holds on every axis in {k} of {n} (scenario, comparator) pairs (margin "
+            f"{_g(100 * result.study.precision_margin)} %); max |e| after {ts} s, ratio "
+            + ("; ".join(parts) if parts else "not measured") + ".")
+
+
+def findings(result: ComparisonResult) -> list[Finding]:
+    """One :class:`Finding` per claim this study answers (cmp.efficiency, cmp.band_others,
+    cmp.without_adaptation, sim.disturbance), every number from the result."""
+    out = []
+    for v in result.verdicts:
+        out.append(Finding(v.claim_id, v.verdict, _summary(v, result), tuple(_pair_evidence(v, result)), v.scope))
+    d = result.disturbance
+    tol = _g(result.study.settling_tolerance_deg)
+    ts = _g(result.study.transient_s)
+    worst = [max(c.late_deg) for c in d.checks if c.status != "fails" or not c.note]
+    summary = (f"The proposed law's max |e| after {ts} s is within the settling tolerance {tol} deg on every axis in "
+               f"{sum(c.status == 'holds' for c in d.checks)} of {len(d.checks)} scenarios"
+               + (f" (largest {_g(max(worst))} deg)" if worst else "") + ".")
+    ev = tuple(Evidence(STUDY, f"{c.scenario_name} (proposed)",
+                        f"{c.status}: max |e| after {ts} s " + ", ".join(f"{a} {_g(x)} deg" for a, x in zip(AXES, c.late_deg))
+                        + f", tolerance {tol} deg" + (f" ({c.note})" if c.note else "")) for c in d.checks)
+    out.append(Finding("sim.disturbance", d.verdict, summary, ev, d.scope))
+    return out
