@@ -232,3 +232,22 @@ def test_gain_rule_text_without_a_ratio_and_for_the_explicit_rule():
 def test_metric_definitions_name_the_sample_spacing(dt, text):
     defs = [_words(d) for d in cr.metric_definitions(_prose_result(20.75, 0.1, dt))]
     assert text in defs[0] and "{samples}" not in " ".join(defs)
+
+
+def test_settling_ignores_a_command_jump_at_the_last_sample():
+    # pitch's square wave (period 10 s) jumps at t = 5 s; a run ending exactly there must not count its last
+    # sample (already at the new level) against the window of the step at t = 0
+    import dataclasses as dc
+
+    from kkv_analysis.scenario import Scenario
+    from kkv_analysis.simulation import simulate
+
+    s = Scenario(t_final=5.0)
+    s = dc.replace(s, solver=dc.replace(s.solver, output_dt=0.05))
+    res = simulate(s)
+    m = mc.comparison_metrics(res, s, transient_s=1.0, settle_tol_deg=0.2)
+    assert res.t[-1] == 5.0 and m.step_times_s[0] == (0.0,)
+    assert m.settling_s[0][0] is not None and 0.0 < m.settling_s[0][0] < 5.0
+    # without the guard the last sample (|xi - c| about the 10 deg jump at t = 5 s) is outside the tolerance
+    from kkv_analysis.blocks.reference import command
+    assert abs(np.degrees(res.signal("xi")[-1, 0] - command(5.0, s.reference)[0])) > 0.2

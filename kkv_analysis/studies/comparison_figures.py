@@ -131,15 +131,21 @@ def error_figure(result: ComparisonResult, runs: list[ComparisonRun], band_half_
     if variants:
         ax = axes[3]
         ours = result.signals[runs[0].name]
+        late_peak = 0.0
         for j, r in enumerate(variants):
             sig = result.signals[r.name]
             n = min(len(sig["t"]), len(ours["t"]))
             if n == 0 or not np.allclose(sig["t"][:n], ours["t"][:n]):
                 continue
             diff = (sig["xi_deg"][:n] - sig["xi_d_deg"][:n]) - (ours["xi_deg"][:n] - ours["xi_d_deg"][:n])
+            late = ours["t"][:n] >= ts
+            if np.any(late):
+                late_peak = max(late_peak, float(np.max(np.abs(1000.0 * diff[late]))))
             for a in range(3):
                 ax.plot(ours["t"][:n], 1000.0 * diff[:, a], color=f"C{a + 3}", lw=0.9,
                         ls="-" if j == 0 else "--", label=rf"${ANGLE_TEX[a]}$")
+        if late_peak > 0:  # scaled to what the verdicts judge: the values after the transient
+            ax.set_ylim(-1.25 * late_peak, 1.25 * late_peak)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel(r"$e_{\mathrm{variant}} - e_{\mathrm{proposed}}$" + "\n[mdeg]", fontsize=8)
         ax.legend(fontsize=7, loc="upper right", ncol=3, frameon=False)

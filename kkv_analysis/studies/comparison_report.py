@@ -70,10 +70,8 @@ def _comparable(p: PairJudgement) -> bool:
 
 
 def _cells_math(cells: list[AxisRatio]) -> list[Any]:
-    out: list[Any] = []
-    for i, a in enumerate(cells):
-        out += [(", " if i else ""), Math(f"{ANGLE_MATH[AXES.index(a.axis)]}: {mnum(a.ratio, 3)}")]
-    return out
+    """``"pitch (0.943) and yaw (0.839)"``: the axes with their ratios."""
+    return [_join([f"{a.axis} ({_g(a.ratio)})" for a in cells])]
 
 
 def comparator_sentences(result: ComparisonResult) -> list[list[Any]]:
@@ -110,7 +108,8 @@ def comparator_sentences(result: ComparisonResult) -> list[list[Any]]:
         s: list[Any] = []
         if wins:
             w = [a.ratio for p in wins for a in p.late]
-            s += rich(f"The {c} run's max |e| after {ts} s is ", Math(mnum(min(w), 3)), " to ", Math(mnum(max(w), 3)),
+            s += rich(f"The {run_name(c)} run's max |e| after {ts} s is ", Math(mnum(min(w), 3)), " to ",
+                      Math(mnum(max(w), 3)),
                       f" times the proposed law's in {_join([short[p.scenario_name] for p in wins])}")
         for p in pairs:
             if p in wins:
@@ -120,7 +119,7 @@ def comparator_sentences(result: ComparisonResult) -> list[list[Any]]:
             equal = [a for a in p.late if a.outcome == "equal"]
             part = rich(("; but " if s else "") + f"in {short[p.scenario_name]} ")
             if better:
-                part += rich(f"the {c} run is better on ", *_cells_math(better))
+                part += rich(f"the {run_name(c)} run is better on ", *_cells_math(better))
                 part += rich(", and the proposed law only on ", *_cells_math(ours)) if ours else [""]
                 part += rich(", equal on ", *_cells_math(equal)) if equal else [""]
                 part += [" — a mixed result, not a win"]
@@ -132,7 +131,13 @@ def comparator_sentences(result: ComparisonResult) -> list[list[Any]]:
     return out
 
 
+def run_name(name: str) -> str:
+    """A method's name in prose: quoted when it is more than one word ("the 'without adaptive laws' run")."""
+    return f"'{name}'" if " " in name.strip() else name
+
+
 def _band_sentence(result: ComparisonResult) -> list[Any]:
+    """Where every method kept the band, and, per other scenario, who stopped at the edge and who left it."""
     short = short_names(result)
     ours = result.study.reference_method
     kept = [s.name for s in result.study.scenarios
@@ -144,18 +149,19 @@ def _band_sentence(result: ComparisonResult) -> list[Any]:
         if s.name in kept:
             continue
         runs = [r for r in result.runs if r.scenario_name == s.name]
-        p = next(r for r in runs if r.method_name == ours)
-        words = [f"the proposed law {stop_words(p)}" if not p.success else
-                 ("the proposed law leaves the band" if p.metrics.left_band else "the proposed law keeps the band")]
+        stops: dict[str, list[str]] = {}
         for r in runs:
-            if r is p:
-                continue
-            if r.metrics.sampled_excursions:
-                words.append(f"the {r.method_name} run leaves it {r.metrics.sampled_excursions} times "
+            if not r.success:
+                stops.setdefault(stop_words(r), []).append("the proposed law" if r.method_name == ours
+                                                           else f"the {run_name(r.method_name)} run")
+        words = [f"{_join(who)} {how}" for how, who in stops.items()]
+        for r in runs:
+            if r.success and r.metrics.sampled_excursions:
+                words.append(f"the {run_name(r.method_name)} run leaves it {r.metrics.sampled_excursions} times "
                              f"({_g(sum(r.metrics.band_violation_time_s))} s outside)")
-            elif not r.success:
-                words.append(f"the {r.method_name} run {stop_words(r)}")
-        out.append(f"In {short[s.name]} {_join(words)}. ")
+            elif r.success and r.method_name == ours:
+                words.append("the proposed law keeps it")
+        out.append(f"In {short[s.name]} {'; '.join(words)}. ")
     return out
 
 
@@ -205,9 +211,9 @@ def _verdict_rows(result: ComparisonResult) -> list[list[Any]]:
         n, k = len(v.pairs), sum(p.holds for p in v.pairs)
         if v.id == "constraint_only_proposed":
             left = sum(result.run_of(p.scenario_name, p.comparator).metrics.left_band for p in v.pairs)
-            numbers: list[Any] = [f"holds in {k} of {n} pairs; a comparator left the band in {left} of {n}"]
+            numbers: list[Any] = [f"{k} of {n} pairs hold; a comparator left the band in {left} of {n}"]
         else:
-            numbers = rich(f"holds in {k} of {n} pairs; ratio of the max |e| after {_g(result.study.transient_s)} s: ",
+            numbers = rich(f"{k} of {n} pairs hold; max |e| after {_g(result.study.transient_s)} s, ratio ",
                            *_ratio_ranges(result, v))
         rows.append([f"“{c.words}” ({c.source})", _verdict_cell(v.verdict, _scope_text(result, v)), text(numbers)])
     d = result.disturbance
@@ -234,14 +240,14 @@ def _ratio_cell(a: AxisRatio) -> Any:
 
 def _reading(p: PairJudgement) -> str:
     if not _comparable(p):
-        return f"not comparable: {p.note}" if p.note else "not comparable"
+        return f"not comparable: {p.note.split(':')[0]}" if p.note else "not comparable"
     groups = {o: [a.axis for a in p.late if a.outcome == o] for o in ("proposed better", "comparator better", "equal")}
     if len(groups["proposed better"]) == 3:
-        return "proposed better on every axis"
+        return "proposed better, all axes"
     if len(groups["equal"]) == 3:
-        return "equal within the margin on every axis"
+        return "equal within the margin"
     if len(groups["comparator better"]) == 3:
-        return f"{p.comparator} better on every axis"
+        return f"{p.comparator} better, all axes"
     parts = []
     if groups["comparator better"]:
         parts.append(f"{p.comparator} better on {', '.join(groups['comparator better'])}")
@@ -256,9 +262,22 @@ def _matrix_rows(result: ComparisonResult) -> list[list[Any]]:
     short = short_names(result)
     rows = []
     for p in result.verdict("precision").pairs:
+        if not _comparable(p):
+            continue  # named in the caption (a run that stopped: no ratio is comparable)
         rows.append([short[p.scenario_name], p.comparator, *[_ratio_cell(a) for a in p.late],
                      *[_ratio_cell(a) for a in p.iae], _reading(p)])
     return rows
+
+
+def _incomparable_note(result: ComparisonResult) -> str:
+    """``"; no row for S0 vs DOBC: the proposed run stopped at t = 5 s"`` for the pairs left out of the matrix."""
+    short = short_names(result)
+    left = {}
+    for p in result.verdict("precision").pairs:
+        if not _comparable(p):
+            left.setdefault(p.note.split(":")[0] or "no sample after the transient", []).append(
+                f"{short[p.scenario_name]} vs {p.comparator}")
+    return "".join(f"; no row for {_join(pairs)}: {why}" for why, pairs in left.items())
 
 
 def _matrix_headers() -> list[Any]:
@@ -276,7 +295,8 @@ def _band_rows(result: ComparisonResult) -> list[list[Any]]:
     for r in result.runs:
         m = r.metrics
         edge = (f"edge reached at t = {_g(r.diagnosis.time, 4)} s" if m.stopped_at_band_edge else "not reached")
-        rows.append([short[r.scenario_name], r.method_name, stop_words(r), m.sampled_excursions,
+        outcome = stop_words(r).split(":")[0] if m.stopped_at_band_edge else stop_words(r)
+        rows.append([short[r.scenario_name], r.method_name, outcome, m.sampled_excursions,
                      _g(sum(m.band_violation_time_s), 3), _g(max(m.band_violation_worst_deg), 3), edge])
     return rows
 
@@ -306,6 +326,19 @@ def _effort_rows(runs: list[ComparisonRun]) -> list[list[Any]]:
              stop_words(r)] for r in runs]
 
 
+def _stop_note(result: ComparisonResult, stopped: list[ComparisonRun]) -> str:
+    """`` The proposed run and the 'without adaptive laws' run stopped at t = 5 s: ... (crosses mark ...).``"""
+    groups: dict[str, list[str]] = {}
+    for r in stopped:
+        groups.setdefault(stop_words(r), []).append(f"the {run_name(r.method_name)} run")
+    parts = []
+    for how, who in groups.items():
+        mark = "the cross marks its last sample" if len(who) == 1 else "the crosses mark their last samples"
+        sentence = f"{_join(who)} {how} ({mark})."
+        parts.append(sentence[0].upper() + sentence[1:])
+    return "".join(" " + p for p in parts)
+
+
 def _scenario_figures(doc: Document, result: ComparisonResult, sname: str, desc: str) -> None:
     runs = [r for r in result.runs if r.scenario_name == sname]
     short = short_names(result)[sname]
@@ -314,15 +347,15 @@ def _scenario_figures(doc: Document, result: ComparisonResult, sname: str, desc:
         doc.paragraph(desc)
     band = [float(b) for b in runs[0].scenario["reference"]["band_deg"]]
     stopped = [r for r in runs if r.diagnosis is not None]
-    stop_note = ("" if not stopped else " " + "; ".join(f"The {r.method_name} run {stop_words(r)} (the cross marks "
-                                                       "its last sample)." for r in stopped))
+    stop_note = _stop_note(result, stopped)
     variants = variants_of_proposed(result, runs)
     var_note = ("" if not variants else
                 f" The proposed law is the thin blue line drawn over the wide pale one of "
                 f"{_join([repr(v.method_name) for v in variants])}: where only the pale band shows, the two coincide.")
     doc.figure(figure_svg(attitude_figure(result, runs)), width="94%", caption=
                rich(f"{short}: ", Math("theta, psi, gamma"), " of each method against the reference (dotted) and the "
-                    f"band (grey, ± {'/'.join(_g(b) for b in band)}°) over {_g(max(r.metrics.t_end for r in runs), 4)} s, "
+                    f"band (grey, ± {_g(band[0]) if len(set(band)) == 1 else '/'.join(_g(b) for b in band)}°) over "
+                    f"{_g(max(r.metrics.t_end for r in runs), 4)} s, "
                     "as in Figs 8–10. Look for lines leaving the grey band." + var_note + stop_note))
     doc.figure(figure_svg(error_figure(result, runs, band)), width="94%", caption=
                rich(f"{short}: tracking errors ", Math("|theta - theta_d|, |psi - psi_d|, |gamma - gamma_d|"),
@@ -331,7 +364,8 @@ def _scenario_figures(doc: Document, result: ComparisonResult, sname: str, desc:
                     f"t = {_g(result.study.transient_s)} s. Look at the levels after the transient: they decide the "
                     "precision verdicts."
                     + (" The bottom panel is the difference of the errors of "
-                       + _join([repr(v.method_name) for v in variants]) + " from the proposed law's, in millidegrees."
+                       + _join([repr(v.method_name) for v in variants]) + " from the proposed law's, in millidegrees, "
+                       "on an axis scaled to its values after the transient."
                        if variants else "") + stop_note))
 
 
@@ -433,6 +467,19 @@ def metric_definitions(result: ComparisonResult) -> list[Any]:
     ]
 
 
+def judging_rules(result: ComparisonResult) -> list[Any]:
+    """One bullet per claim: the rule that decides a pair, then how the pairs make the verdict."""
+    out: list[Any] = [f"{v.title} (claim of Sec. 4): a pair holds when {v.rule}." for v in result.verdicts]
+    out.append(rich("The disturbances are well suppressed (Sec. 4): a scenario holds when the proposed law completes "
+                    f"and its max |e| after {_g(result.study.transient_s)} s is at most the settling tolerance ",
+                    Math(f"{mnum(result.study.settling_tolerance_deg, 3)} degree"), " on every axis."))
+    out.append("A pair that holds on some axes only is mixed and does not count for the claim. The verdict is "
+               "supported when every pair (or scenario) holds, supported only in the ones that hold when some do, "
+               "refuted when none does and the comparator is equal or better on every axis of every pair, and not "
+               "supported otherwise.")
+    return out
+
+
 # ---------------------------------------------------------------------------
 # configuration, deviations, provenance
 
@@ -444,8 +491,10 @@ RECONSTRUCTIONS = [
          Math("p_1 = k_(p 1) |e|^(1 slash 2) \"sign\"(e) + p_2"), ", ", Math("dot(p)_2 = k_(p 2) \"sign\"(e)"), ", ",
          Math("hat(d) = k_d e + p_1"), ", with ", Math("\"sign\"(e)"), " smoothed as ",
          Math("tanh(e slash epsilon_s)"), "."),
-    rich("The estimates start at ", Math("hat(omega)(0) = omega(0)"), ", ", Math("p_2(0) = 0"), ", ",
-         Math("Delta hat(G)(0) = 0"), ", ", Math("hat(Theta)(0) = 0"), " (not given in the paper)."),
+    rich("The estimates start at ", Math("hat(omega)(0) = omega(0)"), ", ", Math("p_2(0) = 0"), " (so ",
+         Math("hat(d)(0) = 0"), "), ", Math("Delta hat(G)(0) = 0"), ", ", Math("hat(Theta)(0) = 0"), ", ",
+         Math("e_0(0) = 0"), "; the DOBC's observer at ", Math("z(0) = -L omega(0)"), " (so ", Math("hat(d)(0) = 0"),
+         "); the filters start on their inputs (not given in the paper)."),
     rich("The filters that give ", Math("dot(beta)_1, dot(beta)_2"), " (formula lost) are ",
          Math("tau dot(beta)_f = beta - beta_f"), " with ", Math("dot(beta) approx (beta - beta_f) slash tau"),
          "; the value of ", Math("tau"), " is ours."),
@@ -504,7 +553,7 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
               caption=rich("Verdict matrix: comparator / proposed, per scenario, comparator and axis, of the max |e| "
                            f"after {_g(study.transient_s)} s and of the IAE; above 1 the proposed law is better, ",
                            Math("bold(\"bold\")"), " marks an axis where the comparator is better by more than the "
-                           f"{_g(100 * study.precision_margin)} % margin"),
+                           f"{_g(100 * study.precision_margin)} % margin", _incomparable_note(result)),
               align=["left", "left"] + ["right"] * 6 + ["left"])
     doc.page_break()
     doc.outline()
@@ -552,19 +601,21 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
               align=["left"] + ["right"] * 5 + ["left"])
     doc.heading("Metrics", level=2)
     doc.bullets(metric_definitions(result))
+    doc.heading("How the claims are judged", level=2)
+    doc.bullets(judging_rules(result))
 
-    doc.page_break()
     doc.heading("Configuration")
     runs = result.runs
+    solvers = sorted({str(r.scenario["solver"]["method"]) for r in runs})
     doc.paragraph("Every method runs on every scenario with the same plant, disturbance, reference, band, integrator "
-                  "(scipy RK45 on the python-control interconnect) and tolerances: a run is the base scenario plus "
-                  "the scenario's overrides plus the method's. The table gives every parameter of the first run with "
-                  "its key in the study file; the other runs differ only by the overrides listed after it (the DOBC "
-                  "gains follow the gain rule).")
+                  f"({' / '.join(solvers)} on the python-control interconnect) and tolerances: a run is the base "
+                  "scenario plus the scenario's overrides plus the method's. The table gives every parameter of the "
+                  f"first run ({runs[0].name}) with its key in the study file; the other runs differ only by the "
+                  "overrides listed after it (the DOBC gains follow the gain rule).")
     rows = [[key, _symbols(value), _symbols(unit), _symbols(meaning)]
             for key, value, unit, meaning in describe(scenario_from_mapping(runs[0].scenario, source="result"))]
-    doc.table(["key in the study file", "value", "unit", "meaning"], rows,
-              caption=f"Scenario of the run {runs[0].name}", align=["left", "left", "left", "left"])
+    # no caption: a long table's caption can be left alone at the foot of a page; the paragraph above names it
+    doc.table(["key in the study file", "value", "unit", "meaning"], rows, align=["left", "left", "left", "left"])
     items = []
     for kind, entries in (("scenario", study.scenarios), ("method", study.methods)):
         for e in entries:

@@ -216,8 +216,14 @@ def comparison_metrics(res: SimulationResult, scenario: Scenario, *, transient_s
     c = np.degrees(np.array([command(tk, scenario.reference) for tk in t])).reshape(len(t), 3)
     steps = command_steps(scenario, float(t[-1]) if len(t) else 0.0)
     settle = []
+    # a command jump exactly at the last sample (t = 30 s is a step of the 10 s and 15 s square waves) opens a
+    # window the run does not cover: the last window then ends at the sample before it, not at the new level
+    ends = [float(t[-2]) if len(t) > 1 and c[-1, a] != np.degrees(command(float(np.nextafter(t[-1], -np.inf)),
+                                                                          scenario.reference))[a] else None
+            for a in range(3)]
     for a in range(3):
-        st = settling_times(t, xi[:, a], c[:, a], steps[a], tol=settle_tol_deg) if len(t) > 1 else np.full(1, np.nan)
+        st = (settling_times(t, xi[:, a], c[:, a], steps[a], tol=settle_tol_deg, t_end=ends[a]) if len(t) > 1
+              else np.full(1, np.nan))
         settle.append(tuple(None if not np.isfinite(v) else float(v) for v in np.atleast_1d(st)))
     bv = band_violations(t, xi, np.degrees(res.signal("y_up")), np.degrees(res.signal("y_low")))
     effort = control_effort(t, res.signal("u"))
