@@ -24,9 +24,10 @@ from kkv_analysis.scenario import scenario_from_mapping
 from kkv_analysis.studies import claims, load_result
 from kkv_analysis.studies import method_comparison as mc
 from kkv_analysis.studies.comparison_report import (
+    band_detail_sentences,
     bottom_line,
     comparator_sentences,
-    stop_words,
+    iae_sentences,
 )
 from kkv_analysis.studies.comparison_result import (
     ComparisonResult,
@@ -37,6 +38,7 @@ from kkv_analysis.studies.comparison_result import (
     RunDiagnosis,
     RunMetrics,
     StudySettings,
+    stop_words,
 )
 from kkv_analysis.studies.comparison_verdicts import (
     axis_ratios,
@@ -181,13 +183,29 @@ def test_reviewer_case_c3_rests_on_roll_alone_so_it_is_mixed_not_a_win():
 def test_sentences_say_the_dobc_wins_two_axes_of_c3_and_the_variant_is_within_two_percent():
     result = reviewer_case()
     text = " ".join(_plain([str(x) for x in s]) for s in comparator_sentences(result))
-    assert "in C3 the DOBC run is better on" in text and "a mixed result, not a win" in text
-    assert "0.944" in text and "0.839" in text  # 0.0705/0.0747, 0.054/0.0644
+    # 0.0705/0.0747 = 0.944, 0.054/0.0644 = 0.839, 0.087/0.0649 = 1.34
+    assert "in C3 the DOBC run is better on pitch (0.944) and yaw (0.839), and the proposed law only on roll (1.34)" \
+        in text and "a mixed result, not a win" in text
     # without adaptation: largest |ratio - 1| = 0.0661/0.0649 - 1 = 1.85 %
     assert f"within {100 * (0.0661 / 0.0649 - 1):.2g} % of the proposed law" in text
     line = _plain([str(x) for x in bottom_line(result)])
-    assert "the proposed law stopped at t = 5 s: pitch reached the band edge" in line
+    assert ("the proposed law and the 'without adaptive laws' run stopped at t = 5 s: pitch reached the band edge"
+            in line)
     assert "the DOBC run leaves it 10 times (2.5 s outside)" in line  # 6 + 4 excursions, 0.25 s each
+
+
+def test_band_and_iae_details_are_computed():
+    result = reviewer_case()
+    band = band_detail_sentences(result)
+    # 6 + 4 excursions of 0.25 s each; worst excess 0.5 deg per excursion count: max(3, 2, 0) = 3 deg
+    assert "In S0 the DOBC run is outside the band 10 times, 2.5 s in all, at worst 3° beyond the edge" in band[0]
+    assert band[1].startswith("In S0 the proposed law and the 'without adaptive laws' run stopped at t = 5 s")
+    assert "0 sampled excursions" in band[1]
+    iae = iae_sentences(result)
+    # C3 IAE ratios DOBC / proposed: 0.655/0.532 = 1.23 (least), 0.99/0.556 = 1.78 (largest); the variant is
+    # within the margin after the transient, so it gets no IAE sentence of its own
+    assert iae == [("Over the whole run (IAE, transients included) the DOBC run's error is 1.23 to 1.78 times the "
+                    "proposed law's in C3; the proposed law is better in IAE on every axis of these scenarios.")]
 
 
 def _three(late_p, late_d, late_w, *, iae_p=(1, 1, 1), iae_d=(3, 3, 3), iae_w=(1, 1, 1), scen=("A", "B")):
@@ -323,15 +341,15 @@ def test_pdf_has_no_raw_keys_literals_or_ascii_stand_ins(rendered):
 
 
 def test_pdf_page_one_has_the_bottom_line_the_verdicts_and_the_matrix(rendered):
-    page1 = pypdf.PdfReader(rendered[2]).pages[0].extract_text()
+    page1 = " ".join(pypdf.PdfReader(rendered[2]).pages[0].extract_text().split())
     assert "Bottom line" in page1 and "Verdict matrix" in page1 and "reading" in page1
     assert "not supported" in page1 and "a mixed result, not a win" in page1
 
 
 def test_pdf_figure_captions_say_where_a_run_stopped(rendered):
     text = _text(rendered[2])
-    assert "The proposed run stopped at t = 5 s: pitch reached the band edge (the cross marks its last sample)" \
-        in " ".join(text.split())
+    assert ("The proposed run and the 'without adaptive laws' run stopped at t = 5 s: pitch reached the band edge "
+            "(the crosses mark their last samples)") in " ".join(text.split())
 
 
 def test_quick_result_says_its_horizon():

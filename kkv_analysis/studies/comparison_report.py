@@ -15,7 +15,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..metrics import AXES
 from ..parameters import describe
 from ..report import Document, figure_svg, fmt
 from ..report.typst_doc import Math, mnum, rich
@@ -134,6 +133,52 @@ def comparator_sentences(result: ComparisonResult) -> list[list[Any]]:
 def run_name(name: str) -> str:
     """A method's name in prose: quoted when it is more than one word ("the 'without adaptive laws' run")."""
     return f"'{name}'" if " " in name.strip() else name
+
+
+def iae_sentences(result: ComparisonResult) -> list[str]:
+    """The IAE (whole run, transients included) per comparator: its range over the comparable pairs, and where
+    the comparator is better on some axis."""
+    prec = result.verdict("precision")
+    short = short_names(result)
+    out = []
+    for c in result.study.comparators:
+        pairs = [p for p in prec.pairs if p.comparator == c and _comparable(p)]
+        vals = [a.ratio for p in pairs for a in p.iae if math.isfinite(a.ratio)]
+        if not vals or all(a.outcome == "equal" for p in pairs for a in p.late):
+            continue  # a comparator within the margin after the transient is described with its IAE already
+        better = [f"{short[p.scenario_name]} ({', '.join(a.axis for a in p.iae if a.outcome == 'comparator better')})"
+                  for p in pairs if any(a.outcome == "comparator better" for a in p.iae)]
+        text_ = (f"Over the whole run (IAE, transients included) the {run_name(c)} run's error is {_g(min(vals))} to "
+                 f"{_g(max(vals))} times the proposed law's in {_join([short[p.scenario_name] for p in pairs])}")
+        text_ += (f"; it is better in {_join(better)}." if better else
+                  ("; the proposed law is better in IAE on every axis of these scenarios."
+                   if all(a.outcome == "proposed better" for p in pairs for a in p.iae) else "."))
+        out.append(text_)
+    return out
+
+
+def band_detail_sentences(result: ComparisonResult) -> list[str]:
+    """Per scenario where a run left the band: how far and how long (sampled), or where it stopped (continuous)."""
+    short = short_names(result)
+    ours = result.study.reference_method
+    out = []
+    for s in result.study.scenarios:
+        runs = [r for r in result.runs if r.scenario_name == s.name and r.metrics.left_band]
+        stops: dict[str, list[str]] = {}
+        for r in runs:
+            m = r.metrics
+            if m.sampled_excursions:
+                out.append(f"In {short[s.name]} the {run_name(r.method_name)} run is outside the band "
+                           f"{m.sampled_excursions} times, {_g(sum(m.band_violation_time_s))} s in all, at worst "
+                           f"{_g(max(m.band_violation_worst_deg))}° beyond the edge (its law does not use the band).")
+            if m.stopped_at_band_edge:
+                stops.setdefault(stop_words(r), []).append(
+                    "the proposed law" if r.method_name == ours else f"the {run_name(r.method_name)} run")
+        for how, who in stops.items():
+            out.append(f"In {short[s.name]} {_join(who)} {how}: the continuous check stops {'it' if len(who) == 1 else 'them'} "
+                       "there, where the output mapping is undefined, so no sample lies outside the band "
+                       "(0 sampled excursions) although the band was left.")
+    return out
 
 
 def _band_sentence(result: ComparisonResult) -> list[Any]:
@@ -560,7 +605,8 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
 
     doc.heading("Results")
     doc.heading("What the numbers say", level=2)
-    doc.bullets(_band_sentence_items(result) + [text(s) for s in comparator_sentences(result)])
+    doc.bullets(band_detail_sentences(result)
+                + [text(s) for s in comparator_sentences(result)] + iae_sentences(result))
     doc.heading("The band", level=2)
     doc.paragraph("Two measures, which answer different questions: the sampled excursions count the runs of samples "
                   "outside the band; the continuous check is the simulation's event at the band edge, which stops "
@@ -638,7 +684,3 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
               [[r.name, r.n_rhs, r.n_steps] for r in runs], caption="Integration work per run",
               align=["left", "right", "right"])
     return doc.write_pdf(path)
-
-
-def _band_sentence_items(result: ComparisonResult) -> list[Any]:
-    return [text(_band_sentence(result))]
