@@ -86,7 +86,7 @@ class Scenario(Validated):
 
     section = ""
     name: str = param("scenario", domain="text", doc="label of the run")
-    t_final: float = param(30.0, domain="positive", unit="s", doc="horizon (Sec. 4: 30 s)")
+    t_final: float = param(30.0, domain="positive", unit="s", doc="horizon (the default 30 s is ours: the paper's text gives none)")
     plant: PlantParams = param(PlantParams(), doc="true vehicle")
     actuator: ActuatorParams = param(ActuatorParams(), doc="actuator map g (plant, observer and controller)")
     method: str = param(

@@ -86,7 +86,7 @@ def _run(sname, mname, late, iae, *, method="proposed", count=(0, 0, 0), stop_at
 
 def _signals(run: ComparisonRun) -> dict:
     t_end = run.metrics.t_end
-    t = np.linspace(0.0, t_end, round(t_end / 0.1) + 1)
+    t = np.linspace(0.0, t_end, max(2, round(t_end / 0.1) + 1))
     xi_d = np.tile([10.0, 10.0, 1.0], (len(t), 1))
     late = np.array(run.metrics.max_error_after_transient_deg)
     xi = xi_d + np.exp(-t)[:, None] * 3 * late + late * np.sin(t)[:, None]
@@ -355,3 +355,15 @@ def test_pdf_figure_captions_say_where_a_run_stopped(rendered):
 def test_quick_result_says_its_horizon():
     r = dataclasses.replace(reviewer_case(), study=dataclasses.replace(reviewer_case().study, quick=True))
     assert _plain([str(x) for x in bottom_line(r)]).startswith("Quick smoke run: every run is cut to 30 s")
+
+
+def test_runs_that_all_stop_early_get_an_axis_sized_to_them(tmp_path):
+    from kkv_analysis.studies.comparison_figures import time_span
+
+    runs = [_run("A", PROPOSED, (0.1,) * 3, (1,) * 3, stop_at=6e-4),
+            _run("A", DOBC, (0.1,) * 3, (1,) * 3, method="dobc", stop_at=6e-4),
+            _run("A", WITHOUT, (0.1,) * 3, (1,) * 3, stop_at=6e-4)]
+    result = make_result(runs, ["A"])
+    assert time_span(result, list(result.runs)) == pytest.approx(6e-4)  # not the 30 s horizon
+    text = " ".join(_text(mc.render(result, tmp_path / "early.pdf")).split())
+    assert "over 0.0006 s" in text and "stopped at t = 0.0006 s: pitch reached the band edge" in text

@@ -368,7 +368,7 @@ def _metrics_rows(runs: list[ComparisonRun]) -> list[list[Any]]:
 def _effort_rows(runs: list[ComparisonRun]) -> list[list[Any]]:
     return [[r.method_name, Math(mnum(r.metrics.u_norm_peak, 4)), Math(mnum(r.metrics.u_norm_integral, 4)),
              rich(*[x for a in range(3) for x in ((", " if a else ""), Math(mnum(r.metrics.v_peak[a], 3)))]),
-             stop_words(r)] for r in runs]
+             stop_words(r).split(":")[0]] for r in runs]
 
 
 def _stop_note(result: ComparisonResult, stopped: list[ComparisonRun]) -> str:
@@ -425,12 +425,17 @@ def _scenario_tables(doc: Document, result: ComparisonResult, sname: str) -> Non
                            Math(f"{mnum(result.study.settling_tolerance_deg, 3)} degree"),
                            " of the commanded square wave, — = never settled in its window"),
               align=["left", "center", "right", "right", "right", "right", "left"])
-    _short_table(doc, ["method", rich("peak ", Math("||u||"), " [rad/s²]"), rich(Math("integral ||u|| dif t"), " [rad/s]"),
-               rich("peak ", Math("|v|"), " per axis [rad/s³]"), "outcome"],
-              _effort_rows(runs),
-              caption=rich(f"{short}: control effort. ", Math("u"), " is the actuator command of (6), in the unit of "
-                           "the acceleration ", Math("g(u)"), " it produces; ", Math("v = dot(u)"), " (61)"),
-              align=["left", "right", "right", "left", "left"])
+
+
+def _effort_table(doc: Document, result: ComparisonResult) -> None:
+    short = short_names(result)
+    rows = [[short[r.scenario_name], *row] for r, row in zip(result.runs, _effort_rows(list(result.runs)))]
+    _short_table(doc, ["scenario", "method", rich("peak ", Math("||u||"), " [rad/s²]"),
+                       rich(Math("integral ||u|| dif t"), " [rad/s]"), rich("peak ", Math("|v|"), " per axis [rad/s³]"),
+                       "outcome"], rows,
+                 caption=rich("Control effort per run. ", Math("u"), " is the actuator command of (6), in the unit of "
+                              "the acceleration ", Math("g(u)"), " it produces; ", Math("v = dot(u)"), " (61)"),
+                 align=["left", "left", "right", "right", "left", "left"])
 
 
 # ---------------------------------------------------------------------------
@@ -623,9 +628,10 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
                            "tolerance: \"the disturbances are well suppressed\" (Sec. 4) holds where every axis is "
                            "within it"),
               align=["left", "right", "right", "right", "right", "left"])
-    doc.heading("Tracking metrics and control effort per scenario", level=2)
+    doc.heading("Tracking metrics and control effort", level=2)
     for s in study.scenarios:
         _scenario_tables(doc, result, s.name)
+    _effort_table(doc, result)
     for s in study.scenarios:
         doc.page_break()  # each scenario's two figures share a page
         _scenario_figures(doc, result, s.name, s.description)
