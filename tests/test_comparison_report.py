@@ -266,8 +266,12 @@ def test_disturbance_claim_threshold_is_the_settling_tolerance():
 def test_findings_summaries_carry_computed_numbers():
     f = _by_claim(reviewer_case())
     s = f["cmp.without_adaptation"].summary
-    lo = min(0.0752 / 0.0747, 1.0, 0.0661 / 0.0649)
-    assert f"without adaptive laws / proposed from {lo:.3g} to {0.0661 / 0.0649:.3g}" in s
+    # the variant (C3 only comparable): ratios 0.0752/0.0747, 0.0644/0.0644 = 1, 0.0661/0.0649; all within 5 %
+    hi = 0.0661 / 0.0649
+    assert f"without adaptive laws within {100 * (hi - 1):.2g} % of the proposed law (ratio 1 to {hi:.4g})" in s
+    assert "DOBC / proposed from 0.839 to 1.34" in s  # 0.054/0.0644 and 0.087/0.0649
+    s0 = [e.text for e in f["cmp.efficiency"].evidence if e.item == "S0 raw, DOBC"]
+    assert s0 == ["fails: not comparable (the proposed run stopped at t = 5 s: pitch reached the band edge)"]
     ev = [e.text for e in f["cmp.efficiency"].evidence if e.item.startswith("C3 strong, DOBC")]
     assert ev and ev[0].startswith("mixed: max |e| after 1 s, DOBC / proposed: pitch 0.944, yaw 0.839, roll 1.34")
 

@@ -34,6 +34,7 @@ from .comparison_result import (
     PairJudgement,
     stop_words,
 )
+from .comparison_verdicts import comparator_range_text
 
 __all__ = ["bottom_line", "comparator_sentences", "gain_rule_text", "metric_definitions", "render", "short_names"]
 
@@ -240,13 +241,7 @@ def _verdict_cell(verdict: str, scope: str) -> str:
 
 
 def _ratio_ranges(result: ComparisonResult, v: ClaimVerdict) -> list[Any]:
-    out: list[Any] = []
-    for c in result.study.comparators:
-        vals = [a.ratio for p in v.pairs if p.comparator == c for a in p.late if math.isfinite(a.ratio)]
-        if vals:
-            out += rich(("; " if out else "") + f"{c} / proposed ",
-                        Math(mnum(min(vals), 3)), " to ", Math(mnum(max(vals), 3)))
-    return out or ["no comparable pair"]
+    return ["; ".join(comparator_range_text(v.pairs, c) for c in result.study.comparators)]
 
 
 def _verdict_rows(result: ComparisonResult) -> list[list[Any]]:
@@ -258,7 +253,7 @@ def _verdict_rows(result: ComparisonResult) -> list[list[Any]]:
             left = sum(result.run_of(p.scenario_name, p.comparator).metrics.left_band for p in v.pairs)
             numbers: list[Any] = [f"{k} of {n} pairs hold; a comparator left the band in {left} of {n}"]
         else:
-            numbers = rich(f"{k} of {n} pairs hold; max |e| after {_g(result.study.transient_s)} s, ratio ",
+            numbers = rich(f"{k} of {n} pairs hold; max |e| after {_g(result.study.transient_s)} s: ",
                            *_ratio_ranges(result, v))
         rows.append([f"“{c.words}” ({c.source})", _verdict_cell(v.verdict, _scope_text(result, v)), text(numbers)])
     d = result.disturbance

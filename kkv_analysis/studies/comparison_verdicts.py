@@ -43,7 +43,8 @@ from .comparison_result import (
 )
 
 __all__ = [
-    "CLAIM_OF", "axis_ratios", "band_judgement", "claim_verdicts", "disturbance_verdict", "findings",
+    "CLAIM_OF", "axis_ratios", "band_judgement", "claim_verdicts", "comparator_range_text", "disturbance_verdict",
+    "findings",
     "precision_judgement", "ratio_outcome", "suppression_judgement",
 ]
 
@@ -208,12 +209,6 @@ def _ratios_text(cells: Sequence[AxisRatio]) -> str:
     return ", ".join(f"{a.axis} {_g(a.ratio)}" for a in cells)
 
 
-def ratio_range(pairs: Sequence[PairJudgement], comparator: str) -> tuple[float, float] | None:
-    """Smallest and largest finite post-transient ratio comparator / proposed over the comparator's pairs."""
-    vals = [a.ratio for p in pairs if p.comparator == comparator for a in p.late if math.isfinite(a.ratio)]
-    return (min(vals), max(vals)) if vals else None
-
-
 def _pair_evidence(v: ClaimVerdict, result: ComparisonResult) -> list[Evidence]:
     out = []
     ts = _g(result.study.transient_s)
@@ -222,14 +217,29 @@ def _pair_evidence(v: ClaimVerdict, result: ComparisonResult) -> list[Evidence]:
             ours = result.run_of(p.scenario_name, result.study.reference_method)
             other = result.run_of(p.scenario_name, p.comparator)
             text = f"{p.status}: {band_words(ours)}; {band_words(other)}"
+        elif all(a.outcome == "not comparable" for a in p.late):
+            text = f"{p.status}: not comparable ({p.note or 'no sample after the transient'})"
         else:
             text = f"{p.status}: max |e| after {ts} s, {p.comparator} / proposed: {_ratios_text(p.late)}"
             if p.iae:
                 text += f"; IAE ratio: {_ratios_text(p.iae)}"
             if p.note:
                 text += f" ({p.note})"
-        out.append(Evidence(STUDY, f"{p.label} ({v.id})", text))
+        out.append(Evidence(STUDY, p.label, text))
     return out
+
+
+def comparator_range_text(pairs: Sequence[PairJudgement], comparator: str) -> str:
+    """``"DOBC / proposed from 0.839 to 3.18"``, or ``"without adaptive laws within 2.6 % of the proposed law
+    (ratio 0.9997 to 1.026)"`` when every comparable axis is equal within the margin."""
+    cells = [a for p in pairs if p.comparator == comparator for a in p.late if math.isfinite(a.ratio)]
+    if not cells:
+        return f"{comparator}: not comparable"
+    lo, hi = min(a.ratio for a in cells), max(a.ratio for a in cells)
+    if all(a.outcome == "equal" for a in cells):
+        dev = max(abs(a.ratio - 1.0) for a in cells)
+        return f"{comparator} within {_g(100 * dev, 2)} % of the proposed law (ratio {_g(lo, 4)} to {_g(hi, 4)})"
+    return f"{comparator} / proposed from {_g(lo)} to {_g(hi)}"
 
 
 def band_words(r: ComparisonRun) -> str:
@@ -258,14 +268,9 @@ def _summary(v: ClaimVerdict, result: ComparisonResult) -> str:
                 + f", and the proposed law completed inside the band in "
                 f"{sum(1 for s in result.study.scenarios if not result.run_of(s.name, result.study.reference_method).metrics.left_band and result.run_of(s.name, result.study.reference_method).success)}"
                 f" of {len(result.study.scenarios)} scenarios.")
-    parts = []
-    for c in result.study.comparators:
-        rr = ratio_range(v.pairs, c)
-        if rr is not None:
-            parts.append(f"{c} / proposed from {_g(rr[0])} to {_g(rr[1])}")
+    parts = [comparator_range_text(v.pairs, c) for c in result.study.comparators]
     return (f"Holds on every axis in {k} of {n} (scenario, comparator) pairs (margin "
-            f"{_g(100 * result.study.precision_margin)} %); max |e| after {ts} s, ratio "
-            + ("; ".join(parts) if parts else "not measured") + ".")
+            f"{_g(100 * result.study.precision_margin)} %); max |e| after {ts} s: " + "; ".join(parts) + ".")
 
 
 def findings(result: ComparisonResult) -> list[Finding]:
