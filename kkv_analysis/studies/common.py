@@ -17,20 +17,8 @@ from ..errors import ConfigError, ParameterError
 from ..parameters import check_value
 
 __all__ = [
-    "QUICK_WALL_CLOCK_S",
-    "check_file_names",
-    "check_keys",
-    "choice",
-    "csv_cell",
-    "flatten",
-    "positive",
-    "save_csv",
-    "shortened",
-    "simulate_runs",
-    "slug",
-    "tracking_signals",
-    "verdict",
-    "write_signals",
+    "check_keys", "check_file_names", "positive", "choice", "verdict", "save_csv", "write_signals", "flatten", "slug", "shortened",
+    "simulate_runs", "tracking_signals", "csv_cell", "QUICK_WALL_CLOCK_S",
 ]
 
 
@@ -188,7 +176,7 @@ def simulate_runs(runs, *, source: str, quick_t_final: float | None = None, prog
             loops[key] = build_closed_loop(s)
         cb = None
         if progress is not None:
-            cb = lambda t, tf, _name=name, _k=k: progress(_name, _k, len(runs), t, tf)
+            cb = lambda t, tf, _name=name, _k=k: progress(_name, _k, len(runs), t, tf)  # noqa: E731
         try:
             res = simulate(s, loop=loops[key], progress=cb, engine=engine)
         except ParameterError as exc:
