@@ -103,7 +103,10 @@ def read_csv_signals(path: Path) -> dict[str, np.ndarray]:
             for k, cols in out.items()}
 
 
-def save_csv(path: Path, sig: Mapping[str, np.ndarray]) -> None:
+def save_csv(path: Path, sig: Mapping[str, np.ndarray], exact: bool = False) -> None:
+    """Write named signals as one CSV (vector signals as ``name[i]`` columns); 9 significant digits, or with
+    ``exact`` the shortest text that reads back as the same float (a report redrawn from the CSV is then
+    byte-identical)."""
     from ..report import atomic_write_text
 
     cols, names = [], []
@@ -116,7 +119,8 @@ def save_csv(path: Path, sig: Mapping[str, np.ndarray]) -> None:
             cols.append(v)
             names.extend(f"{k}[{i}]" for i in range(v.shape[1]))
     data = np.hstack(cols) if cols else np.zeros((0, 0))
-    lines = [",".join(names)] + [",".join(f"{x:{CSV_FLOAT}}" for x in row) for row in data]
+    cell = (lambda x: repr(float(x))) if exact else (lambda x: f"{x:{CSV_FLOAT}}")
+    lines = [",".join(names)] + [",".join(cell(x) for x in row) for row in data]
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
