@@ -159,6 +159,8 @@ def test_quick_run_writes_pdf_json_and_csv(small_run):
         crit = study.criteria_of(rec["worst"], res["thresholds"])
         assert rec["in_envelope"] == all(crit.values())
         assert rec["failing"] == [k for k, ok in crit.items() if not ok]
+        assert {c["margin"]: c["holds"] for c in rec["criteria"]} == crit  # one criterion record per threshold
+        assert all(c["value"] == rec["worst"][c["margin"]] for c in rec["criteria"])
     kd = sweeps["observer k_d"]
     inside = [p["in_envelope"] for p in kd["points"]]
     assert any(inside) and not all(inside)  # the thresholds cut this sweep: the envelope is not vacuous
@@ -189,14 +191,64 @@ def test_quick_run_writes_pdf_json_and_csv(small_run):
     assert all(math.isfinite(float(r["disk_alpha_input_output"])) for r in rows)
 
 
-def test_serial_and_pool_runs_agree(small_run):
+@pytest.fixture(scope="module")
+def serial_result():
+    """The small study run in this process (workers = 1): the typed result itself, not its files."""
+    return study.run(_load(SMALL.format(workers=1)), quick=True)
+
+
+def test_serial_and_pool_runs_agree(small_run, serial_result):
     pooled = json.loads((small_run / "small-quick.json").read_text())
-    cfg = _load(SMALL.format(workers=1))
-    serial = study.run(cfg, quick=True)
-    for a, b in zip(pooled["sweeps"], serial["sweeps"]):
-        for pa, pb in zip(a["points"], b["points"]):
+    serial = serial_result
+    assert isinstance(serial, study.RESULT_TYPE)
+    assert len(pooled["sweeps"]) == len(serial.sweeps)
+    for a, b in zip(pooled["sweeps"], serial.sweeps):
+        assert len(a["points"]) == len(b.points)
+        for pa, pb in zip(a["points"], b.points):
             for k in WORST_KEYS:
-                assert pa["worst"][k] == pytest.approx(pb["worst"][k], rel=1e-12), (a["name"], k)
+                assert pa["worst"][k] == pytest.approx(pb.worst[k], rel=1e-12), (a["name"], k)
+
+
+def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_result, tmp_path):
+    # the contract: load_result of the written JSON equals the result (every record, NaN fields included), and
+    # rendering the loaded result gives the bytes of rendering the original (the nominal figures are drawn
+    # from the models saved in the JSON)
+    from kkv_analysis.cli import public_json
+    from kkv_analysis.report import write_json
+    from kkv_analysis.studies import load_result
+
+    path = tmp_path / "small.json"
+    write_json(path, public_json(serial_result))
+    loaded = load_result(path)
+    assert type(loaded) is study.RESULT_TYPE
+    assert loaded == serial_result
+    assert loaded.nominal_models is not None and loaded.nominal_models == serial_result.nominal_models
+    assert loaded.timings is None and serial_result.timings is not None  # wall times stay out of the JSON
+    a = study.render(serial_result, tmp_path / "a.pdf").read_bytes()
+    b = study.render(loaded, tmp_path / "b.pdf").read_bytes()
+    assert a == b
+    assert "Bode plots" in "".join(p.extract_text() for p in pypdf.PdfReader(tmp_path / "b.pdf").pages)
+
+
+def test_kkv_render_of_the_saved_json_writes_the_run_pdf_bytes(small_run, tmp_path):
+    assert main(["render", str(small_run / "small-quick.json"), "--pdf", str(tmp_path / "again.pdf")]) == 0
+    assert (tmp_path / "again.pdf").read_bytes() == (small_run / "small-quick.pdf").read_bytes()
+
+
+def test_nominal_models_rebuild_the_loops_of_the_analysis(serial_result):
+    # the saved models give back the loop the margins were measured on: the input disk margin recomputed from
+    # them (an independent call of the margin function on the rebuilt loop) is the record's
+    import numpy as np
+
+    from kkv_analysis.linear import margins as mg
+
+    models = serial_result.nominal_models
+    L_i, L_o = models.loops()
+    w = np.asarray(serial_result.settings.frequency.values)
+    assert mg.disk_margin(L_i, loop="mimo", omega=w).alpha == pytest.approx(
+        serial_result.nominal.input.balanced().multi_loop.alpha, rel=1e-9)
+    assert len(models.poles()) == serial_result.nominal.n_poles
+    assert np.max(models.poles().real) == serial_result.nominal.max_real_pole
 
 
 def test_repository_study_quick_smoke(tmp_path):
@@ -212,7 +264,7 @@ def test_repository_study_quick_smoke(tmp_path):
 def test_full_repository_study(tmp_path):
     # the full study: every point of every sweep, map and alternative, three skews, 241 frequencies
     assert main(["run", str(REPO / "studies" / "margins.toml"), "--output", str(tmp_path)]) == 0
-    res = json.loads((tmp_path / "margins-quick.json").read_text())
+    res = json.loads((tmp_path / "margins.json").read_text())  # a full run's outputs have no -quick suffix
     _, cfg, _ = load_study(REPO / "studies" / "margins.toml")
     assert res["settings"]["sigmas"] == [0.0, 1.0, -1.0] and res["settings"]["frequency"]["points"] == 241
     assert [len(s["points"]) for s in res["sweeps"]] == [len(s.values) for s in cfg.sweeps]
@@ -231,9 +283,11 @@ def test_full_repository_study(tmp_path):
 
 
 def test_report_renders_from_the_saved_json(small_run, tmp_path):
-    # the JSON alone (no LTI models: no nominal figures) still makes a report, and its statements do not
-    # depend on the key order a JSON round trip imposes (the mode's blocks are ranked by share)
-    res = json.loads((small_run / "small-quick.json").read_text())
+    # the JSON alone makes the report, and its statements do not depend on the key order a JSON round trip
+    # imposes (the mode's blocks are ranked by share)
+    from kkv_analysis.studies import load_result
+
+    res = load_result(small_run / "small-quick.json")
     pdf = study.render(res, tmp_path / "again.pdf")
     text = "".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
     assert "participation factors lie in observer" in text
@@ -295,9 +349,11 @@ def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small
     text = " ".join(_pdf_text(small_run / "small-quick.pdf"))
     for raw in ("nan", "inf", "None", "True", "False", "+-", ">=", "see the JSON", "wall time", "time per point"):
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
+    from kkv_analysis.studies import load_result
+
     src = (small_run / "small-quick.json").read_text()
-    assert not re.search(r'"(elapsed_s|wall_s|timings_s|point_s_mean|point_s_max)"', src)
-    res = json.loads(src)
+    assert not re.search(r'"(elapsed_s|wall_s|timings_s|point_s_mean|point_s_max|timings)"', src)
+    res = load_result(small_run / "small-quick.json")
     a = study.render(res, tmp_path / "a.pdf").read_bytes()
     b = study.render(res, tmp_path / "b.pdf").read_bytes()
     assert a == b

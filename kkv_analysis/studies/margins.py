@@ -85,10 +85,18 @@ from ..linear.trim import DISTURBANCE_MODES, trim_scenario
 from ..report import fmt, provenance
 from ..scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
 from .common import check_keys, choice, csv_cell, positive
+from .margins_result import (
+    THRESHOLD_OF, AlternativeResult, FrequencyGrid, MapResult, MarginsResult, NominalModels, PointRecord, Provenance,
+    Settings, StudyInfo, SweepResult, Thresholds, Timings, criteria_of,
+)
 from .method_comparison import GAIN_RULES, apply_gain_rule
 
-__all__ = ["MarginsConfig", "Sweep", "EnvelopeMap", "load", "run", "render", "write_tables", "summary_lines", "criteria_of",
-           "envelope_intervals", "point_entries", "display_value"]
+__all__ = ["MarginsConfig", "Sweep", "EnvelopeMap", "RESULT_TYPE", "MarginsResult", "load", "run", "render", "write_tables",
+           "summary_lines", "criteria_of", "envelope_intervals", "point_entries", "display_value", "THRESHOLD_OF"]
+
+#: The typed result :func:`run` returns (:mod:`.margins_result`); :func:`kkv_analysis.studies.load_result` decodes
+#: ``<stem>.json`` into it.
+RESULT_TYPE = MarginsResult
 
 _TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
 _ALTERNATIVE_KEYS = {"name", "description", "overrides"}
@@ -105,17 +113,6 @@ ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "refere
 #: (:func:`kkv_analysis.linear.describing.stdo_equivalent`).
 AMPLITUDE_PARAMETER = "observer.error_amplitude"
 ABSCISSAE = ("value", "dg_du")
-
-#: Which reduced margin each threshold tests (the envelope's criteria).
-THRESHOLD_OF = {
-    "gain_margin_db_input": "gain_margin_db", "gain_margin_db_output": "gain_margin_db",
-    "phase_margin_deg_input": "phase_margin_deg", "phase_margin_deg_output": "phase_margin_deg",
-    "delay_margin_s_input": "delay_margin_s", "delay_margin_s_output": "delay_margin_s",
-    "disk_alpha_lat_input": "disk_alpha", "disk_alpha_lat_output": "disk_alpha",
-    "disk_alpha_multi_input": "disk_alpha", "disk_alpha_multi_output": "disk_alpha",
-    "disk_alpha_input_output": "disk_alpha",
-}
-assert set(THRESHOLD_OF) == set(WORST_KEYS)
 
 LABELS = {
     "gain_margin_db_input": "GM input [dB]", "gain_margin_db_output": "GM output [dB]",
@@ -441,20 +438,6 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
 # --------------------------------------------------------------------------- envelope
 
 
-def criteria_of(worst: Mapping[str, float | None], thresholds: Mapping[str, float]) -> dict[str, bool] | None:
-    """Pass/fail of every thresholded reduced margin (None when the point has no margins)."""
-    if any(worst.get(k) is None for k in WORST_KEYS):
-        return None
-    out = {}
-    for key in WORST_KEYS:
-        th = thresholds.get(THRESHOLD_OF[key])
-        if th is None:
-            continue
-        v = float(worst[key])
-        out[key] = bool(v >= th)
-    return out
-
-
 def envelope_intervals(x: list[float], inside: list[bool]) -> list[tuple[float, float]]:
     """Maximal runs of consecutive sweep values inside the envelope, as (first, last) pairs."""
     runs, start, prev = [], None, None
@@ -468,16 +451,6 @@ def envelope_intervals(x: list[float], inside: list[bool]) -> list[tuple[float, 
     if start is not None:
         runs.append((start, prev))
     return runs
-
-
-def _record(point: OperatingPoint, thresholds: Mapping[str, float], **extra) -> dict:
-    rec = point.to_dict()
-    crit = criteria_of(rec["worst"], thresholds)
-    rec["criteria"] = crit
-    rec["in_envelope"] = bool(crit is not None and all(crit.values()))
-    rec["failing"] = [] if crit is None else [k for k, ok in crit.items() if not ok]
-    rec.update(extra)
-    return rec
 
 
 def _dg_du_min(point: OperatingPoint) -> float | None:
@@ -576,8 +549,9 @@ def _point_progress(progress: Any, total: int) -> Callable[[str, int, int, float
 
 
 def run(config: MarginsConfig, *, quick: bool = False,
-        progress: Callable[[str, int, int, float, float], None] | None = None) -> dict:
-    """The nominal point and every sweep; plain data (``_nominal`` keeps the LTI models for the figures).
+        progress: Callable[[str, int, int, float, float], None] | None = None) -> MarginsResult:
+    """The nominal point, every sweep, map and alternative, as a :class:`~.margins_result.MarginsResult`
+    (with the nominal point's linear models, for the figures and the ``.mat`` export).
 
     ``progress(name, k, n, t, t_final)`` is called before (``t = 0``) and
     after (``t = t_final = 1``) each point; a progress object with a
@@ -608,6 +582,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
         progress(labels[0], 0, len(jobs), 1.0, 1.0)
     shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
     done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift)
+    th = Thresholds.from_mapping(config.thresholds)
     sweeps_out, pos = [], 1
     for sweep in config.sweeps:
         idx = sweep.selected(quick)
@@ -616,87 +591,84 @@ def run(config: MarginsConfig, *, quick: bool = False,
         records = []
         for i, p in zip(idx, pts):
             x = sweep.values[i] if sweep.abscissa == "value" else _dg_du_min(p)
-            records.append(_record(p, config.thresholds, value=sweep.values[i], x=x))
-        xs = [r["x"] for r in records]
-        inside = [r["in_envelope"] for r in records]
-        sweeps_out.append({
-            "name": sweep.name, "description": sweep.description, "parameter": sweep.parameter,
-            "abscissa": sweep.abscissa, "values": [sweep.values[i] for i in idx], "points": records,
-            "envelope": [list(iv) for iv in envelope_intervals(
-                [x if x is not None else math.nan for x in xs], inside)],
-        })
+            records.append(PointRecord.from_point(p, th, value=sweep.values[i], x=x))
+        xs = [r.x for r in records]
+        inside = [r.in_envelope for r in records]
+        sweeps_out.append(SweepResult(
+            name=sweep.name, description=sweep.description, parameter=sweep.parameter, abscissa=sweep.abscissa,
+            values=tuple(sweep.values[i] for i in idx), points=tuple(records),
+            envelope=tuple((float(a), float(b)) for a, b in envelope_intervals(
+                [x if x is not None else math.nan for x in xs], inside)),
+        ))
     maps_out = []
     for emap in config.maps:
         idx = emap.selected(quick)
         pts = done[pos:pos + len(idx)]
         pos += len(idx)
-        records = [_record(p, config.thresholds, x=emap.x_values[i], y=emap.y_values[j]) for (i, j), p in zip(idx, pts)]
-        maps_out.append({
-            "name": emap.name, "description": emap.description,
-            "x_parameter": emap.x_parameter, "y_parameter": emap.y_parameter,
-            "x_values": sorted({emap.x_values[i] for i, _ in idx}), "y_values": sorted({emap.y_values[j] for _, j in idx}),
-            "points": records, "inside": sum(r["in_envelope"] for r in records),
-        })
+        records = [PointRecord.from_point(p, th, x=emap.x_values[i], y=emap.y_values[j])
+                   for (i, j), p in zip(idx, pts)]
+        maps_out.append(MapResult(
+            name=emap.name, description=emap.description, x_parameter=emap.x_parameter, y_parameter=emap.y_parameter,
+            x_values=tuple(sorted({emap.x_values[i] for i, _ in idx})),
+            y_values=tuple(sorted({emap.y_values[j] for _, j in idx})),
+            points=tuple(records), inside=sum(r.in_envelope for r in records),
+        ))
     alternatives_out = []
     for (name, description, scenario), p in zip(config.alternatives, done[pos:]):
-        alternatives_out.append({"name": name, "description": description, "method": scenario.method,
-                                 "record": _record(p, config.thresholds)})
+        alternatives_out.append(AlternativeResult(name=name, description=description, method=scenario.method,
+                                                  record=PointRecord.from_point(p, th)))
     pos += len(config.alternatives)
     assert pos == len(done)
     point_times = [p.elapsed_s for p in done]
-    return {
-        "study": {
-            "kind": "margins", "title": config.title, "source": config.source, "quick": quick,
-            "n_points": len(done),
-        },
+    omega = settings.omega
+    return MarginsResult(
+        study=StudyInfo(title=config.title, source=config.source, quick=quick, n_points=len(done)),
+        settings=Settings(
+            disturbance=settings.disturbance, trim_tol=settings.trim_tol, sigmas=tuple(settings.sigmas),
+            refine=settings.refine, eps=settings.eps,
+            frequency=FrequencyGrid(min=float(omega[0]), max=float(omega[-1]), points=int(omega.size),
+                                    values=tuple(float(w) for w in omega)),
+            nominal_deg=tuple(config.nominal_deg),
+        ),
+        thresholds=th,
+        nominal=PointRecord.from_point(nominal, th),
+        sweeps=tuple(sweeps_out),
+        maps=tuple(maps_out),
+        alternatives=tuple(alternatives_out),
+        provenance=Provenance(**provenance(config.raw)),
+        nominal_models=NominalModels.of(nominal),
         # timings go to the console (summary_lines), not into the report or its JSON: the same inputs give the
         # same bytes
-        "_timings": {"wall_s": time.perf_counter() - t0, "point_s_mean": float(np.mean(point_times)),
-                     "point_s_max": float(np.max(point_times))},
-        "settings": {
-            "disturbance": settings.disturbance, "trim_tol": settings.trim_tol, "sigmas": list(settings.sigmas),
-            "refine": settings.refine, "eps": settings.eps,
-            "frequency": {"min": float(settings.omega[0]), "max": float(settings.omega[-1]),
-                          "points": int(settings.omega.size)},
-            "nominal_deg": list(config.nominal_deg),
-        },
-        "thresholds": dict(config.thresholds),
-        "nominal": _record(nominal, config.thresholds),
-        "sweeps": sweeps_out,
-        "maps": maps_out,
-        "alternatives": alternatives_out,
-        "provenance": provenance(config.raw),
-        "_nominal": nominal,
-        "_omega": settings.omega,
-    }
+        timings=Timings(wall_s=time.perf_counter() - t0, point_s_mean=float(np.mean(point_times)),
+                        point_s_max=float(np.max(point_times))),
+    )
 
 
 # --------------------------------------------------------------------------- tables and summary
 
 
-def point_entries(result: dict, *, alternatives: bool = True) -> list[tuple[str, str, Any, Any, dict]]:
+def point_entries(result: MarginsResult, *, alternatives: bool = True) -> list[tuple[str, str, Any, Any, PointRecord]]:
     """Every operating-point record of a result, as ``(group, parameter, value, x, record)``: the nominal
     point, each sweep's points, each map's (value ``"(x, y)"``) and, with ``alternatives``, the other
     controllers (parameter ``"alternative"``, value the method)."""
-    items: list[tuple[str, str, Any, Any, dict]] = [("nominal", "", None, None, result["nominal"])]
-    for sw in result["sweeps"]:
-        items += [(sw["name"], sw["parameter"], r["value"], r["x"], r) for r in sw["points"]]
-    for m in result.get("maps", []):
-        items += [(m["name"], f"{m['x_parameter']} x {m['y_parameter']}", f"({r['x']:g}, {r['y']:g})", None, r)
-                  for r in m["points"]]
+    items: list[tuple[str, str, Any, Any, PointRecord]] = [("nominal", "", None, None, result.nominal)]
+    for sw in result.sweeps:
+        items += [(sw.name, sw.parameter, r.value, r.x, r) for r in sw.points]
+    for m in result.maps:
+        items += [(m.name, f"{m.x_parameter} x {m.y_parameter}", f"({r.x:g}, {r.y:g})", None, r) for r in m.points]
     if alternatives:
-        items += [(a["name"], "alternative", a["method"], None, a["record"]) for a in result.get("alternatives", [])]
+        items += [(a.name, "alternative", a.method, None, a.record) for a in result.alternatives]
     return items
 
 
-def _table_rows(result: dict) -> list[dict]:
+def _table_rows(result: MarginsResult) -> list[dict]:
     rows = []
     for name, parameter, value, x, r in point_entries(result):
         row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
-               "pitch_deg": r["reference_deg"][0], "yaw_deg": r["reference_deg"][1], "roll_deg": r["reference_deg"][2],
-               "status": r["status"], "trim_residual": (r["trim"] or {}).get("residual_inf"),
-               "in_envelope": r["in_envelope"]}
-        row.update({k: r["worst"][k] for k in WORST_KEYS})
+               "pitch_deg": r.reference_deg[0], "yaw_deg": r.reference_deg[1], "roll_deg": r.reference_deg[2],
+               "status": r.status, "trim_residual": None if r.trim is None else r.trim.residual_inf,
+               "in_envelope": r.in_envelope}
+        row.update(r.worst.as_dict())
         rows.append(row)
     return rows
 
@@ -706,9 +678,9 @@ def table_names(stem: str) -> list[str]:
     return [f"{stem}-points.csv", f"{stem}-nominal-lti.mat"]
 
 
-def write_tables(result: dict, out_dir: Path, stem: str) -> list[Path]:
+def write_tables(result: MarginsResult, out_dir: Path, stem: str) -> list[Path]:
     """``<stem>-points.csv``: one row per operating point (status, trim residual, reduced margins, envelope);
-    and, when the nominal point is stable, ``<stem>-nominal-lti.mat`` (:func:`write_nominal_models`)."""
+    and, when the nominal point was linearised, ``<stem>-nominal-lti.mat`` (:func:`write_nominal_models`)."""
     import csv
     import io
 
@@ -724,13 +696,13 @@ def write_tables(result: dict, out_dir: Path, stem: str) -> list[Path]:
     path = Path(out_dir) / f"{stem}-points.csv"
     atomic_write_text(path, buf.getvalue())
     paths = [path]
-    nominal = result.get("_nominal")
-    if nominal is not None and nominal.P is not None:
-        paths.append(write_nominal_models(nominal, Path(out_dir) / f"{stem}-nominal-lti.mat"))
+    if result.nominal_models is not None:
+        paths.append(write_nominal_models(result.nominal_models, result.nominal.reference_deg,
+                                          Path(out_dir) / f"{stem}-nominal-lti.mat"))
     return paths
 
 
-def write_nominal_models(point: OperatingPoint, path: Path) -> Path:
+def write_nominal_models(models: NominalModels, reference_deg, path: Path) -> Path:
     """The linearised plant and controller side at the nominal trim, as a MATLAB v5 ``.mat`` file.
 
     For a cross-check in other tools (MATLAB ``diskmargin(P, C)``, Julia
@@ -739,8 +711,10 @@ def write_nominal_models(point: OperatingPoint, path: Path) -> Path:
     project's sign, **u = +K y** (so ``C = -K`` is the controller in the usual
     negative-feedback convention and ``L_i = C P``), frozen states already
     removed; the state, input and output names as cell arrays; the trim
-    attitude. Written with :func:`scipy.io.savemat` into memory, then
-    atomically (:func:`kkv_analysis.report.atomic_write_bytes`).
+    attitude ``reference_deg``. The matrices are the result's
+    (:class:`~kkv_analysis.studies.margins_result.NominalModels`, the same
+    numbers as in the JSON). Written with :func:`scipy.io.savemat` into
+    memory, then atomically (:func:`kkv_analysis.report.atomic_write_bytes`).
     """
     import io
 
@@ -748,44 +722,43 @@ def write_nominal_models(point: OperatingPoint, path: Path) -> Path:
 
     from ..report import atomic_write_bytes
 
-    P, K = point.P, point.K
-    data = {f"P_{m}": np.asarray(getattr(P, m), dtype=float) for m in "ABCD"}
-    data.update({f"K_{m}": np.asarray(getattr(K, m), dtype=float) for m in "ABCD"})
-    for name, sys in (("P", P), ("K", K)):
-        data[f"{name}_states"] = np.array(list(sys.state_labels), dtype=object)
-        data[f"{name}_inputs"] = np.array(list(sys.input_labels), dtype=object)
-        data[f"{name}_outputs"] = np.array(list(sys.output_labels), dtype=object)
-    data["reference_deg"] = np.asarray(point.reference_deg, dtype=float)
+    data = {}
+    for name, rec in (("P", models.P), ("K", models.K)):
+        data.update({f"{name}_{m}": a for m, a in zip("ABCD", rec.matrices())})
+        data[f"{name}_states"] = np.array(list(rec.states), dtype=object)
+        data[f"{name}_inputs"] = np.array(list(rec.inputs), dtype=object)
+        data[f"{name}_outputs"] = np.array(list(rec.outputs), dtype=object)
+    data["reference_deg"] = np.asarray(reference_deg, dtype=float)
     data["sign_convention"] = "u = +K y; negative-feedback controller C = -K; L_i = C P, L_o = P C"
     buf = io.BytesIO()
     savemat(buf, data, do_compression=True)
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def summary_lines(result: dict) -> list[str]:
-    nom = result["nominal"]
-    lines = [f"  nominal {nom['reference_deg']} deg: {nom['status']}"
-             + ("" if nom["status"] != "stable" else
-                ", " + ", ".join(f"{LABELS[k]} {fmt(display_value(k, nom['worst'][k]), 3)}" for k in
+def summary_lines(result: MarginsResult) -> list[str]:
+    """What the CLI prints at the end: the nominal margins, each sweep's envelope, maps, alternatives, timings."""
+    nom = result.nominal
+    lines = [f"  nominal {list(nom.reference_deg)} deg: {nom.status}"
+             + ("" if not nom.stable else
+                ", " + ", ".join(f"{LABELS[k]} {fmt(display_value(k, nom.worst[k]), 3)}" for k in
                                  ("gain_margin_db_input", "phase_margin_deg_input", "disk_alpha_multi_input",
                                   "disk_alpha_input_output")))]
-    for sw in result["sweeps"]:
-        env = sw["envelope"]
-        lines.append(f"  sweep {sw['name']}: {len(sw['points'])} points, "
+    for sw in result.sweeps:
+        env = sw.envelope
+        lines.append(f"  sweep {sw.name}: {len(sw.points)} points, "
                      + (f"envelope {', '.join(f'[{fmt(a, 3)}, {fmt(b, 3)}]' for a, b in env)}" if env else
                         "no point meets every threshold"))
-    for m in result.get("maps", []):
-        lines.append(f"  map {m['name']}: {len(m['points'])} points, {m['inside']} inside the envelope")
-    for a in result.get("alternatives", []):
-        r = a["record"]
-        lines.append(f"  alternative {a['name']}: {r['status']}"
-                     + (f", disk in+out {fmt(r['worst']['disk_alpha_input_output'], 3)}, "
-                        f"{len(r['criteria']) - len(r['failing'])}/{len(r['criteria'])} criteria met"
-                        if r["status"] == "stable" else ""))
-    s, t = result["study"], result.get("_timings") or {}
-    if t:
-        lines.append(f"  {s['n_points']} operating points, {fmt(t['point_s_mean'], 3)} s each on average "
-                     f"(slowest {fmt(t['point_s_max'], 3)} s), {fmt(t['wall_s'], 3)} s in all")
+    for m in result.maps:
+        lines.append(f"  map {m.name}: {len(m.points)} points, {m.inside} inside the envelope")
+    for a in result.alternatives:
+        r = a.record
+        lines.append(f"  alternative {a.name}: {r.status}"
+                     + (f", disk in+out {fmt(r.worst.disk_alpha_input_output, 3)}, "
+                        f"{r.n_met}/{len(r.criteria)} criteria met" if r.stable else ""))
+    t = result.timings
+    if t is not None:
+        lines.append(f"  {result.study.n_points} operating points, {fmt(t.point_s_mean, 3)} s each on average "
+                     f"(slowest {fmt(t.point_s_max, 3)} s), {fmt(t.wall_s, 3)} s in all")
     return lines
 
 
@@ -796,7 +769,7 @@ def display_value(key: str, v: float | None) -> float | None:
     return 1e3 * v if key.startswith("delay") else v
 
 
-def render(result: dict, path: str | Path) -> Path:
+def render(result: MarginsResult, path: str | Path) -> Path:
     """Write the margins report (PDF) to ``path`` (:func:`kkv_analysis.studies.margins_report.render`)."""
     from .margins_report import render as render_report
 

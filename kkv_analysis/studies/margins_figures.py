@@ -10,13 +10,17 @@ in the report cannot disagree.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..linear import margins as mg
-from ..linear.operating_point import OperatingPoint, WORST_KEYS
+from ..linear.operating_point import WORST_KEYS, sigma_key
+
+if TYPE_CHECKING:  # the figures read the study's typed result (annotations only: no import cycle)
+    from .margins_result import MapResult, NominalModels, PointRecord, SweepResult, Thresholds
 
 __all__ = ["pole_map", "bode", "nyquist", "sigma_plots", "disk_margin_curves", "sweep_margins", "envelope_map",
            "disk_region", "plot_grid"]
@@ -46,9 +50,9 @@ def plot_grid(omega: np.ndarray, *systems) -> np.ndarray:
     return mg.frequency_grid(np.logspace(math.log10(w.min()), math.log10(w.max()), PLOT_POINTS), *systems)
 
 
-def pole_map(point: OperatingPoint) -> Figure:
+def pole_map(poles: np.ndarray) -> Figure:
     """Closed-loop poles: all of them, and a zoom on the ones nearest the imaginary axis."""
-    p = np.asarray(point.poles)
+    p = np.asarray(poles, dtype=complex)
     fig = Figure(figsize=(7.0, 3.0), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     for ax in (ax1, ax2):
@@ -189,7 +193,8 @@ def _inside_spans(x: np.ndarray, inside: np.ndarray) -> list[tuple[float, float]
 CURVE_POINTS = 200
 
 
-def disk_margin_curves(point: OperatingPoint, omega: np.ndarray, alpha_threshold: float | None) -> Figure:
+def disk_margin_curves(models: NominalModels, record: PointRecord, omega: np.ndarray,
+                       alpha_threshold: float | None) -> Figure:
     """The balanced disk margin at each frequency, ``alpha(w) = 1 / mu(M(jw))``
     (:func:`~kkv_analysis.linear.margins.disk_margin_curve`): multi-loop at the plant input, at the plant
     output, and input and output at once, with the threshold and each margin's refined worst frequency.
@@ -200,20 +205,22 @@ def disk_margin_curves(point: OperatingPoint, omega: np.ndarray, alpha_threshold
     """
     w = np.asarray(omega, dtype=float)
     w = w[w > 0]
-    Si, So = mg._sensitivity(point.L_i), mg._sensitivity(point.L_o)
+    L_i, L_o = models.loops()
+    P, K = models.plant(), models.controller()
+    Si, So = mg._sensitivity(L_i), mg._sensitivity(L_o)
     grid = mg.frequency_grid(np.logspace(math.log10(w.min()), math.log10(w.max()), CURVE_POINTS), Si, So)
     fig = Figure(figsize=(7.0, 3.2), layout="constrained")
     ax = fig.subplots()
     curves = (
-        ("multi-loop, plant input", mg.disk_margin_curve(point.L_i, grid), point.input["disk"]["sigma=0"]["multi_loop"]),
-        ("multi-loop, plant output", mg.disk_margin_curve(point.L_o, grid), point.output["disk"]["sigma=0"]["multi_loop"]),
-        ("input and output at once", mg.disk_margin_curve(point.P, grid, K=-point.K), point.input_output["sigma=0"]),
+        ("multi-loop, plant input", mg.disk_margin_curve(L_i, grid), record.input.balanced().multi_loop),
+        ("multi-loop, plant output", mg.disk_margin_curve(L_o, grid), record.output.balanced().multi_loop),
+        ("input and output at once", mg.disk_margin_curve(P, grid, K=-K), record.input_output[sigma_key(0.0)]),
     )
     top = 0.0
     for k, (label, c, rec) in enumerate(curves):
         a = np.where(np.isfinite(c.alpha), c.alpha, np.nan)
         ax.semilogx(c.omega, a, lw=1.0, color=f"C{k}", label=label)
-        wf, af = float(rec["frequency"]), float(rec["alpha"])
+        wf, af = float(rec.frequency), float(rec.alpha)
         if math.isfinite(wf) and wf > 0:
             ax.plot([wf], [af], "o", color=f"C{k}", ms=4)
         top = max(top, float(np.nanpercentile(a, 95)) if np.isfinite(a).any() else 0.0)
@@ -228,22 +235,22 @@ def disk_margin_curves(point: OperatingPoint, omega: np.ndarray, alpha_threshold
     return fig
 
 
-def sweep_margins(sweep: Mapping, thresholds: Mapping[str, float], xlabel: str) -> Figure:
+def sweep_margins(sweep: SweepResult, thresholds: Thresholds, xlabel: str) -> Figure:
     """The reduced margins of one sweep against its abscissa, with thresholds and the envelope shaded."""
-    pts = sweep["points"]
-    x = np.array([math.nan if p["x"] is None else float(p["x"]) for p in pts])
+    pts = sweep.points
+    x = np.array([math.nan if p.x is None else float(p.x) for p in pts])
     order = np.argsort(x)
     fig = Figure(figsize=(7.0, 5.4), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
-    inside = np.array([p["in_envelope"] for p in pts])
+    inside = np.array([p.in_envelope for p in pts])
     for ax, (title, keys, th_key, scale) in zip(axes, _PANELS):
         for k in keys:
-            y = np.array([math.nan if p["worst"][k] is None else scale * float(p["worst"][k]) for p in pts])
+            y = np.array([math.nan if p.worst[k] is None else scale * float(p.worst[k]) for p in pts])
             ax.plot(x[order], y[order], "o-", ms=3, lw=1.0, label=_NAMES[k])
-        th = thresholds.get(th_key)
+        th = getattr(thresholds, th_key)
         if th is not None:
             ax.axhline(scale * th, color="C3", ls="--", lw=1.0)
-        bad = np.array([p["status"] != "stable" for p in pts])
+        bad = np.array([not p.stable for p in pts])
         if bad.any():
             lo = ax.get_ylim()[0]
             ax.plot(x[bad], np.full(int(bad.sum()), lo), "x", color="C3", ms=7)
@@ -269,19 +276,19 @@ _MAP_PANELS = (
 )
 
 
-def envelope_map(emap: Mapping, thresholds: Mapping[str, float]) -> Figure:
+def envelope_map(emap: MapResult, thresholds: Thresholds) -> Figure:
     """Four reduced margins over a 2-D grid of operating points, with the threshold contour."""
-    xs, ys = list(emap["x_values"]), list(emap["y_values"])
+    xs, ys = list(emap.x_values), list(emap.y_values)
     fig = Figure(figsize=(7.0, 5.8), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
-    grid = {(p["x"], p["y"]): p for p in emap["points"]}
+    grid = {(p.x, p.y): p for p in emap.points}
     for ax, (key, title, th_key) in zip(axes, _MAP_PANELS):
         Z = np.full((len(ys), len(xs)), np.nan)
         for j, y in enumerate(ys):
             for i, x in enumerate(xs):
                 p = grid.get((x, y))
-                if p is not None and p["worst"][key] is not None:
-                    Z[j, i] = float(p["worst"][key])
+                if p is not None and p.worst[key] is not None:
+                    Z[j, i] = float(p.worst[key])
         if np.all(np.isnan(Z)):
             ax.set_title(title + " (none)", fontsize=8)
             continue
@@ -289,20 +296,20 @@ def envelope_map(emap: Mapping, thresholds: Mapping[str, float]) -> Figure:
         ix, iy = np.arange(len(xs)), np.arange(len(ys))
         mesh = ax.pcolormesh(ix, iy, Z, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, shrink=0.9)
-        th = thresholds.get(th_key)
+        th = getattr(thresholds, th_key)
         finite = Z[np.isfinite(Z)]
         if th is not None and len(xs) > 1 and len(ys) > 1 and finite.min() < th < finite.max():
             ax.contour(ix, iy, Z, levels=[th], colors="C3", linewidths=1.2)
         for (x, y), p in grid.items():
-            if p["in_envelope"]:
+            if p.in_envelope:
                 ax.plot(xs.index(x), ys.index(y), "o", mfc="none", mec="w", ms=6)
-            elif p["status"] != "stable":
+            elif not p.stable:
                 ax.plot(xs.index(x), ys.index(y), "x", color="C3", ms=7)
         ax.set_title(title + (f" (threshold {th:g})" if th is not None else ""), fontsize=8)
         ax.set_xticks(ix, [f"{v:g}" for v in xs], fontsize=7)
         ax.set_yticks(iy, [f"{v:g}" for v in ys], fontsize=7)
     for ax in axes[2:]:
-        ax.set_xlabel(axis_label(emap["x_parameter"]))
+        ax.set_xlabel(axis_label(emap.x_parameter))
     for ax in axes[::2]:
-        ax.set_ylabel(axis_label(emap["y_parameter"]))
+        ax.set_ylabel(axis_label(emap.y_parameter))
     return fig
