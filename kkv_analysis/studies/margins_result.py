@@ -587,19 +587,21 @@ class MarginsResult(StudyResult):
 #: at the plant input and the disk margin for perturbations at plant input and output at once).
 DECIDING = ("gain_margin_db_input", "phase_margin_deg_input", "disk_alpha_input_output")
 
+#: Each reduced margin in plain words (what a finding's evidence says), with its unit and the scale to it.
 _PLAIN = {
-    "gain_margin_db_input": ("GM at the plant input", "dB", 1.0),
-    "gain_margin_db_output": ("GM at the plant output", "dB", 1.0),
-    "phase_margin_deg_input": ("PM at the plant input", "deg", 1.0),
-    "phase_margin_deg_output": ("PM at the plant output", "deg", 1.0),
-    "delay_margin_s_input": ("delay margin at the plant input", "ms", 1e3),
-    "delay_margin_s_output": ("delay margin at the plant output", "ms", 1e3),
-    "disk_alpha_lat_input": ("disk margin alpha at the plant input, one loop at a time", "", 1.0),
-    "disk_alpha_lat_output": ("disk margin alpha at the plant output, one loop at a time", "", 1.0),
-    "disk_alpha_multi_input": ("disk margin alpha at the plant input, all channels at once", "", 1.0),
-    "disk_alpha_multi_output": ("disk margin alpha at the plant output, all channels at once", "", 1.0),
-    "disk_alpha_input_output": ("disk margin alpha at plant input and output at once", "", 1.0),
+    "gain_margin_db_input": ("GM at the plant input", " dB", 1.0),
+    "gain_margin_db_output": ("GM at the plant output", " dB", 1.0),
+    "phase_margin_deg_input": ("PM at the plant input", "°", 1.0),
+    "phase_margin_deg_output": ("PM at the plant output", "°", 1.0),
+    "delay_margin_s_input": ("delay margin at the plant input", " ms", 1e3),
+    "delay_margin_s_output": ("delay margin at the plant output", " ms", 1e3),
+    "disk_alpha_lat_input": ("disk margin α at the plant input, one loop at a time", "", 1.0),
+    "disk_alpha_lat_output": ("disk margin α at the plant output, one loop at a time", "", 1.0),
+    "disk_alpha_multi_input": ("disk margin α at the plant input, all channels at once", "", 1.0),
+    "disk_alpha_multi_output": ("disk margin α at the plant output, all channels at once", "", 1.0),
+    "disk_alpha_input_output": ("disk margin α at plant input and output at once", "", 1.0),
 }
+assert set(_PLAIN) == set(WORST_KEYS)
 
 
 def _g(v: float, digits: int = 3) -> str:
@@ -611,9 +613,8 @@ def _g(v: float, digits: int = 3) -> str:
 def _measure(key: str, value: float | None, threshold: float | None) -> str:
     """``"GM at the plant input 2.15 dB (threshold 6 dB)"`` in plain text."""
     name, unit, scale = _PLAIN[key]
-    u = f" {unit}" if unit else ""
-    text = f"{name} {'—' if value is None else _g(scale * value) + u}"
-    return text + (f" (threshold {_g(scale * threshold)}{u})" if threshold is not None else "")
+    text = f"{name} {'—' if value is None else _g(scale * value) + unit}"
+    return text + (f" (threshold {_g(scale * threshold)}{unit})" if threshold is not None else "")
 
 
 def stability_robustness_finding(result: MarginsResult) -> Finding:
@@ -659,16 +660,20 @@ def stability_robustness_finding(result: MarginsResult) -> Finding:
     if nom.stable:
         ev.append(Evidence("margins", "criteria at the nominal point",
                            f"{nom.n_met} of {n_crit} margin criteria met"))
-        ev += [Evidence("margins", f"nominal {k}", _measure(k, nom.worst[k], th.of(k))) for k in DECIDING]
+        ev += [Evidence("margins", f"nominal point: {_PLAIN[k][0]}", _measure(k, nom.worst[k], th.of(k)))
+               for k in DECIDING]
     ev.append(Evidence("margins", "envelope",
                        f"{inside} of {len(pts)} operating points of the base controller meet every threshold{quick}"))
+    compared = []
     for a in result.alternatives:
         r = a.record
-        ev.append(Evidence("margins", f"alternative {a.name}",
-                           f"{a.name} ({a.method}) at the nominal attitude: {r.status.replace('_', ' ')}"
-                           + (f", {r.n_met} of {len(r.criteria or ())} criteria met, "
+        ev.append(Evidence("margins", f"alternative controller: {a.name}",
+                           f"{a.name} at the nominal attitude: {r.status.replace('_', ' ')}"
+                           + (f", {r.n_met} of {n_crit} margin criteria met, "
                               + _measure("disk_alpha_input_output", r.worst.disk_alpha_input_output,
                                          th.disk_alpha) if r.stable else "")))
+        compared.append(f"{a.name} {r.n_met} of {n_crit}" if r.stable else f"{a.name} {r.status.replace('_', ' ')}")
+    others = f"; of the other controllers at the nominal attitude, {', '.join(compared)} criteria met" if compared else ""
     if nom.status in ("trim_failed", "marginal"):
         what = "does not trim" if nom.status == "trim_failed" else "is marginally stable (a pole on the imaginary axis)"
         return Finding(claim_id, "not checkable",
@@ -678,17 +683,17 @@ def stability_robustness_finding(result: MarginsResult) -> Finding:
         return Finding(claim_id, "refuted",
                        f"At the nominal attitude ({ref}) deg the linearised closed loop is unstable (largest pole "
                        f"real part {_g(nom.max_real_pole, 4)} 1/s).", tuple(ev))
-    deciding = "; ".join(_measure(k, nom.worst[k], th.of(k)) for k in DECIDING)
+    deciding = ", ".join(_measure(k, nom.worst[k], th.of(k)) for k in DECIDING)
+    envelope = f"{inside} of {len(pts)} operating points meet every threshold{quick}"
     if nom.failing:
         return Finding(claim_id, "not supported",
-                       f"The linearised loop is stable at the nominal attitude, but meets only {nom.n_met} of "
-                       f"{n_crit} margin criteria ({deciding}); {inside} of {len(pts)} operating points meet every "
-                       f"threshold{quick}.", tuple(ev))
+                       f"The linearised loop is stable at the nominal attitude but meets only {nom.n_met} of {n_crit} "
+                       f"margin criteria: {deciding}; {envelope}{others}.", tuple(ev))
     if inside == len(pts):
         return Finding(claim_id, "supported",
                        f"The linearised loop is stable and meets all {n_crit} margin criteria at the nominal attitude "
-                       f"({deciding}) and at all {len(pts)} operating points{quick}.", tuple(ev))
+                       f"({deciding}) and at all {len(pts)} operating points{quick}{others}.", tuple(ev))
     return Finding(claim_id, "supported only in",
                    f"The linearised loop meets all {n_crit} margin criteria at the nominal attitude ({deciding}), but "
-                   f"only {inside} of {len(pts)} operating points of the sweeps and maps meet every threshold{quick}.",
+                   f"only {envelope}{others}.",
                    tuple(ev), scope=f"{inside} of the {len(pts)} operating points analysed (the envelope)")
