@@ -15,8 +15,17 @@ from kkv_analysis.linear.operating_point import WORST_KEYS
 from kkv_analysis.report.typed import VERDICTS, result_from_json, result_to_json
 from kkv_analysis.studies import claims, margins
 from kkv_analysis.studies.margins_result import (
-    AlternativeResult, Criterion, FrequencyGrid, MapResult, MarginsResult, PointRecord, Provenance, Settings,
-    StudyInfo, SweepResult, Thresholds,
+    AlternativeResult,
+    Criterion,
+    FrequencyGrid,
+    MapResult,
+    MarginsResult,
+    PointRecord,
+    Provenance,
+    Settings,
+    StudyInfo,
+    SweepResult,
+    Thresholds,
 )
 
 CLAIM = "sim.stability_robustness"
@@ -38,7 +47,7 @@ def point(status: str = "stable", **worst: float) -> PointRecord:
     """A stable point with GOOD margins changed by ``worst``, or a point without margins."""
     if status != "stable":
         return PointRecord.build({}, TH, reference_deg=(10.0, 10.0, 0.0), status=status,
-                                 diagnosis=f"constructed {status} point",
+                                 diagnosis=f"constructed {status.replace('_', ' ')} point",
                                  max_real_pole=0.3 if status == "unstable" else None)
     return PointRecord.build({**GOOD, **worst}, TH, reference_deg=(10.0, 10.0, 0.0), status="stable", diagnosis="",
                              max_real_pole=-0.05, n_poles=4)
@@ -193,9 +202,11 @@ def test_report_renders_from_a_constructed_result(tmp_path):
     for heading in ("Sweep: k_xi", "Map: k_d and roll", "Other controllers at the nominal point", "Envelope",
                     "Provenance"):
         assert heading in text
-    assert "constructed trim_failed point" in text  # the sweep's point without margins says why
+    assert "constructed trim failed point" in text  # the sweep's point without margins says why
     # no raw Python literals, non-finite numbers, plain-text operators or JSON references
     for raw in ("nan", "inf", "None", "True", "False", "+-", ">=", "see the JSON"):
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
+    ids = set(re.findall(r"\b[A-Za-z]+(?:_[A-Za-z0-9]+)+\b|\b[A-Za-z]+\.[A-Za-z_]+\b", text.replace("k_xi", "").replace("k_d and roll", "")))
+    assert ids <= {"e.g", "constructed.toml"}, ids  # no raw keys besides the constructed sweep's and map's names
     again = margins.render(result_from_json(MarginsResult, result_to_json(res)), tmp_path / "again.pdf")
     assert again.read_bytes() == pdf.read_bytes()

@@ -72,7 +72,9 @@ def test_repository_study_file_loads():
     assert module is study
     assert cfg.frequency[2] >= 121 and 0.0 in cfg.sigmas
     names = {s.name for s in cfg.sweeps}
-    assert {"pitch", "yaw", "roll", "k_xi", "k_omega", "k_3", "actuator slope"} <= names
+    assert {"pitch", "yaw", "roll", "outer-loop gain", "inner-loop gain", "integral-law gain", "actuator slope"} <= names
+    assert {"reference.pitch_deg", "reference.yaw_deg", "reference.roll_deg", "controller.k_xi", "controller.k_omega",
+            "controller.k_3", "actuator.a", "observer.k_d"} <= {s.parameter for s in cfg.sweeps}
     pitch = next(s for s in cfg.sweeps if s.parameter == "reference.pitch_deg")
     assert max(pitch.values) >= 85.0 and min(pitch.values) == 0.0
     assert cfg.thresholds == {"gain_margin_db": 6.0, "phase_margin_deg": 45.0, "disk_alpha": 0.5,
@@ -247,6 +249,8 @@ def test_nominal_models_rebuild_the_loops_of_the_analysis(serial_result):
     w = np.asarray(serial_result.settings.frequency.values)
     assert mg.disk_margin(L_i, loop="mimo", omega=w).alpha == pytest.approx(
         serial_result.nominal.input.balanced().multi_loop.alpha, rel=1e-9)
+    assert mg.disk_margin(L_o, loop="mimo", omega=w).alpha == pytest.approx(
+        serial_result.nominal.output.balanced().multi_loop.alpha, rel=1e-9)
     assert len(models.poles()) == serial_result.nominal.n_poles
     assert np.max(models.poles().real) == serial_result.nominal.max_real_pole
 
@@ -349,6 +353,10 @@ def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small
     text = " ".join(_pdf_text(small_run / "small-quick.pdf"))
     for raw in ("nan", "inf", "None", "True", "False", "+-", ">=", "see the JSON", "wall time", "time per point"):
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
+    # no raw keys or state names (snake_case or dotted ids): the only ones are the names the study file gives
+    # (a sweep called "observer k_d"), the study file's name and "e.g."
+    ids = set(re.findall(r"\b[A-Za-z]+(?:_[A-Za-z0-9]+)+\b|\b[A-Za-z]+\.[A-Za-z_]+\b", text.replace("observer k_d", "")))
+    assert ids <= {"e.g", "small.toml"}, ids
     from kkv_analysis.studies import load_result
 
     src = (small_run / "small-quick.json").read_text()

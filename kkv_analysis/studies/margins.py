@@ -11,7 +11,8 @@ of S and T; and the disk margin for simultaneous input-and-output
 perturbations. The report shows the nominal point in full (Bode, Nyquist,
 sigma plots, tables), then each sweep (margins against the swept parameter,
 with the thresholds), and the envelope where every margin meets its
-threshold. The JSON holds one record per operating point; ``<stem>-points.csv``
+threshold. ``run`` returns a :class:`~.margins_result.MarginsResult`; its JSON holds one record per operating
+point and the nominal point's linear models (so ``kkv render`` redraws every figure from it); ``<stem>-points.csv``
 one row each; ``<stem>-nominal-lti.mat`` the linearised P and K at the nominal
 trim (:func:`write_nominal_models`), for a cross-check in another tool.
 
@@ -76,23 +77,52 @@ import numpy as np
 from ..closed_loop import build_closed_loop, structure_of
 from ..errors import ConfigError, ParameterError
 from ..limits import MAX_MAP_POINTS, MAX_STUDY_POINTS, check_size
-from ..parameters import shown
-from ..linear.operating_point import (
-    WORST_KEYS, MarginSettings, OperatingPoint, analyse_operating_point,
-)
 from ..linear.describing import stdo_equivalent
+from ..linear.operating_point import (
+    MarginSettings,
+    OperatingPoint,
+    analyse_operating_point,
+)
 from ..linear.trim import DISTURBANCE_MODES, trim_scenario
+from ..parameters import shown
 from ..report import fmt, provenance
 from ..scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
 from .common import check_keys, choice, csv_cell, positive
 from .margins_result import (
-    THRESHOLD_OF, AlternativeResult, FrequencyGrid, MapResult, MarginsResult, NominalModels, PointRecord, Provenance,
-    Settings, StudyInfo, SweepResult, Thresholds, Timings, criteria_of,
+    THRESHOLD_OF,
+    AlternativeResult,
+    FrequencyGrid,
+    MapResult,
+    MarginsResult,
+    NominalModels,
+    PointRecord,
+    Provenance,
+    Settings,
+    StudyInfo,
+    SweepResult,
+    Thresholds,
+    Timings,
+    criteria_of,
 )
 from .method_comparison import GAIN_RULES, apply_gain_rule
 
-__all__ = ["MarginsConfig", "Sweep", "EnvelopeMap", "RESULT_TYPE", "MarginsResult", "load", "run", "render", "write_tables",
-           "summary_lines", "criteria_of", "envelope_intervals", "point_entries", "display_value", "THRESHOLD_OF"]
+__all__ = [
+    "RESULT_TYPE",
+    "THRESHOLD_OF",
+    "EnvelopeMap",
+    "MarginsConfig",
+    "MarginsResult",
+    "Sweep",
+    "criteria_of",
+    "display_value",
+    "envelope_intervals",
+    "load",
+    "point_entries",
+    "render",
+    "run",
+    "summary_lines",
+    "write_tables",
+]
 
 #: The typed result :func:`run` returns (:mod:`.margins_result`); :func:`kkv_analysis.studies.load_result` decodes
 #: ``<stem>.json`` into it.
@@ -501,7 +531,6 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress) -> list[
         return out
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
-
     from concurrent.futures.process import BrokenProcessPool
 
     results: list[OperatingPoint | None] = [None] * n

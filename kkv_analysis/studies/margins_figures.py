@@ -20,10 +20,25 @@ from ..linear import margins as mg
 from ..linear.operating_point import WORST_KEYS, sigma_key
 
 if TYPE_CHECKING:  # the figures read the study's typed result (annotations only: no import cycle)
-    from .margins_result import MapResult, NominalModels, PointRecord, SweepResult, Thresholds
+    from .margins_result import (
+        MapResult,
+        NominalModels,
+        PointRecord,
+        SweepResult,
+        Thresholds,
+    )
 
-__all__ = ["pole_map", "bode", "nyquist", "sigma_plots", "disk_margin_curves", "sweep_margins", "envelope_map",
-           "disk_region", "plot_grid"]
+__all__ = [
+    "bode",
+    "disk_margin_curves",
+    "disk_region",
+    "envelope_map",
+    "nyquist",
+    "plot_grid",
+    "pole_map",
+    "sigma_plots",
+    "sweep_margins",
+]
 
 PLOT_POINTS = 600
 
@@ -34,6 +49,31 @@ PARAMETER_TEX = {
     "controller.k_3": r"$k_3$", "observer.k_d": r"observer gain $k_d$", "actuator.a": r"actuator parameter $a$",
     "observer.error_amplitude": r"observer error amplitude $A$ [rad/s]",
 }
+
+
+#: The loop channels in mathtext: the plant input u (one torque command per body axis) and the output y = [xi, omega]
+#: (:data:`~kkv_analysis.linear.operating_point.INPUT_CHANNELS`, ``OUTPUT_CHANNELS``; the same order).
+INPUT_TEX = (r"$u_1$ (pitch axis)", r"$u_2$ (yaw axis)", r"$u_3$ (roll axis)")
+OUTPUT_TEX = (r"$\xi_1 = \theta$ (pitch)", r"$\xi_2 = \psi$ (yaw)", r"$\xi_3 = \gamma$ (roll)", r"$\omega_z$",
+              r"$\omega_y$", r"$\omega_x$")
+
+#: Font sizes [pt] at the figure's own size (7 in wide, set at about 6.3 in: 0.9 of these in the PDF).
+TICK_PT, LEGEND_PT, TITLE_PT = 9, 8, 9.5
+
+
+def channel_tex(label: str) -> str:
+    """A channel label of the linear layer (``"u[0] (u on the pitch axis)"``, ``"omega[0] (wz)"``) in mathtext."""
+    from ..linear.operating_point import INPUT_CHANNELS, OUTPUT_CHANNELS
+
+    table = dict(zip(INPUT_CHANNELS, INPUT_TEX)) | dict(zip(OUTPUT_CHANNELS, OUTPUT_TEX))
+    return table.get(label, label)
+
+
+def _style(fig: Figure) -> Figure:
+    """Tick labels of every axes at TICK_PT (readable once the figure is scaled to the page)."""
+    for ax in fig.axes:
+        ax.tick_params(labelsize=TICK_PT)
+    return fig
 
 
 def axis_label(key: str) -> str:
@@ -61,14 +101,14 @@ def pole_map(poles: np.ndarray) -> Figure:
         ax.set_xlabel("Re [1/s]")
         ax.grid(alpha=0.3)
     ax1.set_ylabel("Im [rad/s]")
-    ax1.set_title("all closed-loop poles", fontsize=9)
     near = p[p.real > -2.0]
     if near.size:
         span = max(1.0, float(np.max(np.abs(near.imag))) * 1.1)
         ax2.set_xlim(-2.0, 0.2)
         ax2.set_ylim(-span, span)
-    ax2.set_title("Re > -2 1/s", fontsize=9)
-    return fig
+    ax2.set_title("Re > -2 1/s", fontsize=TITLE_PT)
+    ax1.set_title("all closed-loop poles", fontsize=TITLE_PT)
+    return _style(fig)
 
 
 def bode(L, channels: Sequence[str], omega: np.ndarray, where: str) -> Figure:
@@ -78,7 +118,7 @@ def bode(L, channels: Sequence[str], omega: np.ndarray, where: str) -> Figure:
     omega = plot_grid(omega, L)
     for i, ch in enumerate(channels):
         r = mg.loop_response(mg.loop_at_a_time(L, i), omega)
-        ax_m.semilogx(r.omega, r.magnitude_db, lw=1.0, label=ch)
+        ax_m.semilogx(r.omega, r.magnitude_db, lw=1.0, label=channel_tex(ch))
         ax_p.semilogx(r.omega, r.phase_deg, lw=1.0)
     ax_m.axhline(0.0, color="k", lw=0.7)
     for k in range(-5, 6):
@@ -88,11 +128,11 @@ def bode(L, channels: Sequence[str], omega: np.ndarray, where: str) -> Figure:
     ax_m.set_ylabel(r"$|L(j\omega)|$ [dB]")
     ax_p.set_ylabel(r"$\angle L(j\omega)$ [deg]")
     ax_p.set_xlabel(r"frequency $\omega$ [rad/s]")
-    ax_m.set_title(f"loop at a time, {where}", fontsize=9)
-    ax_m.legend(fontsize=7, ncol=2)
+    ax_m.set_title(f"loop at a time, {where}", fontsize=TITLE_PT)
+    ax_m.legend(fontsize=LEGEND_PT, ncol=2)
     for ax in (ax_m, ax_p):
         ax.grid(alpha=0.3, which="both")
-    return fig
+    return _style(fig)
 
 
 def disk_region(alpha: float, sigma: float = 0.0) -> tuple[float, float] | None:
@@ -112,10 +152,13 @@ def disk_region(alpha: float, sigma: float = 0.0) -> tuple[float, float] | None:
 
 def nyquist(L_i, L_o, omega: np.ndarray, alpha: float | None) -> Figure:
     """Nyquist plots (positive and negative frequencies) of each loop-at-a-time loop, near -1."""
-    fig = Figure(figsize=(7.0, 3.6), layout="constrained")
+    from ..linear.operating_point import INPUT_CHANNELS, OUTPUT_CHANNELS
+
+    fig = Figure(figsize=(7.0, 3.9), layout="constrained")
     axes = fig.subplots(1, 2)
     t = np.linspace(0.0, 2.0 * np.pi, 361)
-    for ax, L, title in ((axes[0], L_i, "plant input"), (axes[1], L_o, "plant output")):
+    for ax, L, title, names in ((axes[0], L_i, "plant input", INPUT_CHANNELS),
+                                (axes[1], L_o, "plant output", OUTPUT_CHANNELS)):
         w_plot = plot_grid(omega, L)
         if alpha is not None and (reg := disk_region(alpha)) is not None:
             c, r = reg
@@ -123,18 +166,18 @@ def nyquist(L_i, L_o, omega: np.ndarray, alpha: float | None) -> Figure:
         ax.plot(np.cos(t), np.sin(t), color="0.6", lw=0.6, ls="--")
         for i in range(L.ninputs):
             r = mg.loop_response(mg.loop_at_a_time(L, i), w_plot)
-            line, = ax.plot(r.real, r.imag, lw=0.9, label=str(L.input_labels[i]))
+            line, = ax.plot(r.real, r.imag, lw=0.9, label=channel_tex(names[i]) if i < len(names) else str(i + 1))
             ax.plot(r.real, -r.imag, lw=0.6, ls=":", color=line.get_color())
         ax.plot([-1.0], [0.0], "k+", ms=9)
         ax.set_xlim(-3.0, 1.5)
         ax.set_ylim(-2.25, 2.25)
         ax.set_aspect("equal")
-        ax.set_title(f"loop at a time, {title}", fontsize=9)
+        ax.set_title(f"loop at a time, {title}", fontsize=TITLE_PT)
         ax.set_xlabel(r"$\mathrm{Re}\, L(j\omega)$")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, title="channel", title_fontsize=6, loc="upper right")
+        ax.legend(fontsize=LEGEND_PT - 1, loc="upper right", handlelength=1.2, labelspacing=0.25)
     axes[0].set_ylabel(r"$\mathrm{Im}\, L(j\omega)$")
-    return fig
+    return _style(fig)
 
 
 def sigma_plots(L_i, L_o, omega: np.ndarray) -> Figure:
@@ -148,21 +191,21 @@ def sigma_plots(L_i, L_o, omega: np.ndarray) -> Figure:
             with np.errstate(divide="ignore"):
                 ax.semilogx(d.omega, 20.0 * np.log10(sv), lw=0.9)
             ax.axhline(0.0, color="k", lw=0.6)
-            ax.set_title(f"singular values of {name}, plant {where}", fontsize=9)
+            ax.set_title(f"singular values of {name}, plant {where}", fontsize=TITLE_PT)
             ax.grid(alpha=0.3, which="both")
             ax.set_ylim(max(ax.get_ylim()[0], -80.0), ax.get_ylim()[1])
             if col == 0:
                 ax.set_ylabel("[dB]")
             if row == 1:
                 ax.set_xlabel(r"frequency $\omega$ [rad/s]")
-    return fig
+    return _style(fig)
 
 
 _PANELS = (
     ("gain margin [dB]", ("gain_margin_db_input", "gain_margin_db_output"), "gain_margin_db", 1.0),
     ("|phase margin| [deg]", ("phase_margin_deg_input", "phase_margin_deg_output"), "phase_margin_deg", 1.0),
     ("delay margin [ms]", ("delay_margin_s_input", "delay_margin_s_output"), "delay_margin_s", 1e3),
-    ("balanced disk margin alpha", ("disk_alpha_lat_input", "disk_alpha_lat_output", "disk_alpha_multi_input",
+    (r"balanced disk margin $\alpha$", ("disk_alpha_lat_input", "disk_alpha_lat_output", "disk_alpha_multi_input",
                                     "disk_alpha_multi_output", "disk_alpha_input_output"), "disk_alpha", 1.0),
 )
 assert {k for _, keys, _, _ in _PANELS for k in keys} == set(WORST_KEYS)
@@ -229,10 +272,11 @@ def disk_margin_curves(models: NominalModels, record: PointRecord, omega: np.nda
     ax.set_ylim(0.0, max(1.2 * top, 1.2 * (alpha_threshold or 0.0), 0.1))
     ax.set_xlabel(r"frequency $\omega$ [rad/s]")
     ax.set_ylabel(r"disk margin $\alpha(\omega)$")
-    ax.set_title(r"balanced ($\sigma = 0$) disk margin per frequency; dots: each margin's worst frequency", fontsize=9)
+    ax.set_title(r"balanced ($\sigma = 0$) disk margin per frequency; dots: each margin's worst frequency",
+                 fontsize=TITLE_PT)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    return fig
+    ax.legend(fontsize=LEGEND_PT)
+    return _style(fig)
 
 
 def sweep_margins(sweep: SweepResult, thresholds: Thresholds, xlabel: str) -> Figure:
@@ -240,7 +284,7 @@ def sweep_margins(sweep: SweepResult, thresholds: Thresholds, xlabel: str) -> Fi
     pts = sweep.points
     x = np.array([math.nan if p.x is None else float(p.x) for p in pts])
     order = np.argsort(x)
-    fig = Figure(figsize=(7.0, 5.4), layout="constrained")
+    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
     inside = np.array([p.in_envelope for p in pts])
     for ax, (title, keys, th_key, scale) in zip(axes, _PANELS):
@@ -256,23 +300,24 @@ def sweep_margins(sweep: SweepResult, thresholds: Thresholds, xlabel: str) -> Fi
             ax.plot(x[bad], np.full(int(bad.sum()), lo), "x", color="C3", ms=7)
         for a, b in _inside_spans(x, inside):
             ax.axvspan(a, b, color="C2", alpha=0.15, lw=0)
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=TITLE_PT)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=LEGEND_PT - 1, handlelength=1.2, labelspacing=0.25)
     fin = x[np.isfinite(x)]
     if fin.size > 1 and fin.min() > 0 and fin.max() / fin.min() >= 100.0:
         for ax in axes:
             ax.set_xscale("log")  # values spanning decades (an amplitude sweep)
     for ax in axes[2:]:
         ax.set_xlabel(xlabel)
-    return fig
+    return _style(fig)
 
 
+#: (reduced margin, panel title, threshold name, unit after the threshold)
 _MAP_PANELS = (
-    ("gain_margin_db_input", "gain margin, plant input [dB]", "gain_margin_db"),
-    ("phase_margin_deg_input", "|phase margin|, plant input [deg]", "phase_margin_deg"),
-    ("disk_alpha_multi_input", "multi-loop disk margin, plant input", "disk_alpha"),
-    ("disk_alpha_input_output", "disk margin, input and output at once", "disk_alpha"),
+    ("gain_margin_db_input", "gain margin, plant input [dB]", "gain_margin_db", " dB"),
+    ("phase_margin_deg_input", "|phase margin|, plant input [deg]", "phase_margin_deg", "°"),
+    ("disk_alpha_multi_input", r"multi-loop disk margin $\alpha$, plant input", "disk_alpha", ""),
+    ("disk_alpha_input_output", r"disk margin $\alpha$, input and output at once", "disk_alpha", ""),
 )
 
 
@@ -282,7 +327,7 @@ def envelope_map(emap: MapResult, thresholds: Thresholds) -> Figure:
     fig = Figure(figsize=(7.0, 5.8), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
     grid = {(p.x, p.y): p for p in emap.points}
-    for ax, (key, title, th_key) in zip(axes, _MAP_PANELS):
+    for ax, (key, title, th_key, unit) in zip(axes, _MAP_PANELS):
         Z = np.full((len(ys), len(xs)), np.nan)
         for j, y in enumerate(ys):
             for i, x in enumerate(xs):
@@ -290,12 +335,12 @@ def envelope_map(emap: MapResult, thresholds: Thresholds) -> Figure:
                 if p is not None and p.worst[key] is not None:
                     Z[j, i] = float(p.worst[key])
         if np.all(np.isnan(Z)):
-            ax.set_title(title + " (none)", fontsize=8)
+            ax.set_title(title + " (none)", fontsize=TITLE_PT - 0.5)
             continue
         # cells on the index grid, labelled with the values: uneven (e.g. logarithmic) spacing stays readable
         ix, iy = np.arange(len(xs)), np.arange(len(ys))
         mesh = ax.pcolormesh(ix, iy, Z, shading="nearest", cmap="viridis")
-        fig.colorbar(mesh, ax=ax, shrink=0.9)
+        fig.colorbar(mesh, ax=ax, shrink=0.9).ax.tick_params(labelsize=TICK_PT)
         th = getattr(thresholds, th_key)
         finite = Z[np.isfinite(Z)]
         if th is not None and len(xs) > 1 and len(ys) > 1 and finite.min() < th < finite.max():
@@ -305,11 +350,11 @@ def envelope_map(emap: MapResult, thresholds: Thresholds) -> Figure:
                 ax.plot(xs.index(x), ys.index(y), "o", mfc="none", mec="w", ms=6)
             elif not p.stable:
                 ax.plot(xs.index(x), ys.index(y), "x", color="C3", ms=7)
-        ax.set_title(title + (f" (threshold {th:g})" if th is not None else ""), fontsize=8)
-        ax.set_xticks(ix, [f"{v:g}" for v in xs], fontsize=7)
-        ax.set_yticks(iy, [f"{v:g}" for v in ys], fontsize=7)
+        ax.set_title(title + (f"\nthreshold {th:g}{unit}" if th is not None else ""), fontsize=TITLE_PT - 0.5)
+        ax.set_xticks(ix, [f"{v:g}" for v in xs], fontsize=TICK_PT)
+        ax.set_yticks(iy, [f"{v:g}" for v in ys], fontsize=TICK_PT)
     for ax in axes[2:]:
         ax.set_xlabel(axis_label(emap.x_parameter))
     for ax in axes[::2]:
         ax.set_ylabel(axis_label(emap.y_parameter))
-    return fig
+    return _style(fig)

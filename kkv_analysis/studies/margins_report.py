@@ -14,12 +14,25 @@ from typing import Any
 
 import numpy as np
 
-from ..linear.operating_point import INPUT_CHANNELS, OUTPUT_CHANNELS, WORST_KEYS, sigma_key
+from ..linear.operating_point import (
+    INPUT_CHANNELS,
+    OUTPUT_CHANNELS,
+    WORST_KEYS,
+    sigma_key,
+)
 from ..report import Document, figure_svg, fmt
 from ..report.typst_doc import Math, mnum, rich
 from . import margins_figures as figs
+from .claims import CLAIMS
 from .margins import AMPLITUDE_PARAMETER, display_value, point_entries
-from .margins_result import LoopMargins, MarginsResult, NominalModels, PointRecord, SweepResult, Thresholds
+from .margins_result import (
+    LoopMargins,
+    MarginsResult,
+    NominalModels,
+    PointRecord,
+    SweepResult,
+    Thresholds,
+)
 
 __all__ = ["render"]
 
@@ -28,7 +41,7 @@ def _classical_rows(rec: LoopMargins) -> list[list[Any]]:
     rows = []
     for ch, c in zip(rec.channels, rec.classical):
         rows.append([
-            ch, _db_text(c.gain_margin_upper), c.gain_margin_upper_frequency, _db_text(c.gain_margin_lower),
+            _channel(ch), _db_text(c.gain_margin_upper), c.gain_margin_upper_frequency, _db_text(c.gain_margin_lower),
             c.gain_margin_lower_frequency, c.phase_margin_deg, c.phase_margin_frequency,
             _ms(c.delay_margin_s), c.delay_margin_frequency, len(c.gain_crossovers),
         ])
@@ -53,12 +66,68 @@ def _disk_rows(rec: LoopMargins, sigmas: tuple[float, ...]) -> list[list[Any]]:
     for sigma in sigmas:
         d = rec.disk[sigma_key(sigma)]
         for ch, m in zip(rec.channels, d.loop_at_a_time):
-            rows.append([f"{sigma:g}", ch, m.alpha, m.gain_margin_min_db, m.gain_margin_max_db,
+            rows.append([f"{sigma:g}", _channel(ch), m.alpha, m.gain_margin_min_db, m.gain_margin_max_db,
                          m.phase_margin_deg, m.frequency])
         m = d.multi_loop
         rows.append([f"{sigma:g}", "all channels at once (multi-loop)", m.alpha, m.gain_margin_min_db,
                      m.gain_margin_max_db, m.phase_margin_deg, m.frequency])
     return rows
+
+
+#: The loop channels as math, in the order of the linear layer's INPUT_CHANNELS and OUTPUT_CHANNELS.
+_CHANNEL_MATH = dict(zip(INPUT_CHANNELS, (rich(Math("u_1"), " (pitch axis)"), rich(Math("u_2"), " (yaw axis)"),
+                                          rich(Math("u_3"), " (roll axis)")))) | dict(zip(OUTPUT_CHANNELS, (
+    rich(Math("xi_1 = theta"), " (pitch)"), rich(Math("xi_2 = psi"), " (yaw)"), rich(Math("xi_3 = gamma"), " (roll)"),
+    Math("omega_z"), Math("omega_y"), Math("omega_x"))))
+
+
+def _channel(label: str) -> Any:
+    return _CHANNEL_MATH.get(label, label)
+
+
+#: Closed-loop state names (block prefix and signal) as the paper's symbols; the index is the component.
+_STATE_MATH = {
+    "plant_xi": "xi", "plant_omega": "omega", "plant_eta": "eta", "observer_omega_hat": "hat(omega)",
+    "observer_p2": "p_2", "controller_dG": "Delta hat(G)", "controller_theta": "hat(Theta)",
+    "controller_beta1_f": "beta_(1,f)", "controller_beta2_f": "beta_(2,f)", "controller_e0": "e_0",
+    "controller_r": "r", "controller_u": "u", "reference_xr": "x_r", "reference_xr_dot": "dot(x)_r",
+}
+_AXES = {"omega": ("z", "y", "x"), "hat(omega)": ("z", "y", "x")}
+
+
+def _state(name: str) -> Any:
+    """A state name (``observer_omega_hat[0]``, ``controller_dG[0,1]``) as math (``hat(omega)_z``), else as it is."""
+    import re
+
+    m = re.fullmatch(r"([A-Za-z0-9_]+)\[([0-9, ]+)\]", name)
+    base, idx = (m.group(1), [int(i) for i in m.group(2).split(",")]) if m else (name, [])
+    sym = _STATE_MATH.get(base)
+    if sym is None:
+        return name
+    if not idx:
+        return Math(sym)
+    if len(idx) == 1 and sym in _AXES and idx[0] < 3:
+        sub = _AXES[sym][idx[0]]
+    else:
+        sub = ",".join(str(i + 1) for i in idx)
+    if "_" in sym:  # p_2[0] -> p_(2,1): the component joins the symbol's own subscript
+        head, tail = sym.split("_", 1)
+        return Math(f"{head}_({tail.strip('()')},{sub})")
+    return Math(f"{sym}_({sub})")
+
+
+#: How a point was trimmed, in words (the linear layer's method names).
+_TRIM_METHOD = {"find_operating_point": "root finding from the reference",
+                "simulate+refine": "simulated to steady state, then root finding (fallback)"}
+
+
+def _trim_method(method: str) -> str:
+    return _TRIM_METHOD.get(method, method)
+
+
+def _status(status: str) -> str:
+    """A point's status in words (``trim_failed`` -> ``trim failed``)."""
+    return status.replace("_", " ")
 
 
 #: Swept parameters as the paper's symbols (a key not listed is shown as it is written in the study file).
@@ -118,7 +187,7 @@ def _findings(result: MarginsResult) -> list[Any]:
     nom = result.nominal
     out: list[Any] = []
     if not nom.stable:
-        out.append(f"Nominal point {list(nom.reference_deg)} deg: {nom.status}: {nom.diagnosis}")
+        out.append(f"Nominal point {list(nom.reference_deg)} deg: {_status(nom.status)}: {nom.diagnosis}")
         return out
     w = nom.worst
     failing = nom.failing
@@ -129,7 +198,7 @@ def _findings(result: MarginsResult) -> list[Any]:
     out.append(rich(
         "Nominal point ", Math(f"(theta, psi, gamma) = ({mnum(ref[0], 4)}, {mnum(ref[1], 4)}, {mnum(ref[2], 4)}) degree"),
         f", disturbance frozen at its '{result.settings.disturbance}' value: trim residual ",
-        Math(f"||f||_oo = {mnum(nom.trim.residual_inf, 3)}"), f" ({nom.trim.method}); stable, largest pole "
+        Math(f"||f||_oo = {mnum(nom.trim.residual_inf, 3)}"), f" ({_trim_method(nom.trim.method)}); stable, largest pole "
         "real part ", Math(f"{mnum(nom.max_real_pole, 4)} \"1/s\""), "; the poles rebuilt from the broken loops match "
         "the closed loop's eigenvalues to a relative ",
         Math(mnum(max(pc.input.max_error, pc.output.max_error), 2)),
@@ -158,13 +227,17 @@ def _findings(result: MarginsResult) -> list[Any]:
         out.append(rich("The input-output disk margin is set at ", Math(f"omega = {mnum(wm.frequency, 4)} \"rad/s\""),
                         f": {wm.note}."))
     elif wm is not None:
-        blocks = ", ".join(f"{b} {fmt(100 * v, 3)} %" for b, v in wm.ranked_blocks()[:3])
-        states = ", ".join(wm.ranked_states()[:3])
+        blocks: list[Any] = []
+        for b, v in wm.ranked_blocks()[:3]:
+            blocks += [f"{b} ", Math(f"{mnum(100 * v, 3)} %"), ", "]
+        states: list[Any] = []
+        for name in wm.ranked_states()[:3]:
+            states += [_state(name), ", "]
         out.append(rich(
             "The input-output disk margin is set at ", Math(f"omega = {mnum(wm.frequency, 4)} \"rad/s\""),
             ", next to the closed-loop pole pair ", Math(f"{mnum(wm.pole_real, 4)} plus.minus {mnum(wm.pole_imag, 4)} j"),
-            " (damping ratio ", Math(f"zeta = {mnum(wm.damping, 3)}"), f"); its participation factors lie in {blocks} "
-            f"(states {states})."))
+            " (damping ratio ", Math(f"zeta = {mnum(wm.damping, 3)}"), "); its participation factors lie in ",
+            *blocks[:-1], " (states ", *states[:-1], ")."))
     ug = nom.input.uniform_gain
     unbounded = math.isinf(ug.k_upper)
     out.append(rich(
@@ -181,19 +254,19 @@ def _findings(result: MarginsResult) -> list[Any]:
     for alt in result.alternatives:
         r = alt.record
         if not r.stable:
-            out.append(f"Alternative '{alt.name}' at the nominal point: {r.status}: {r.diagnosis}")
+            out.append(f"Alternative '{alt.name}' at the nominal point: {_status(r.status)}: {r.diagnosis}")
             continue
         wa = r.worst
         out.append(rich(
-            f"Alternative '{alt.name}' (method {alt.method}) at the nominal point: ",
+            f"Alternative '{alt.name}' at the nominal point: ",
             _quantity("gain_margin_db_input", wa.gain_margin_db_input), f" (base {fmt(w.gain_margin_db_input, 3)}), ",
             _quantity("phase_margin_deg_input", wa.phase_margin_deg_input),
             f" (base {fmt(w.phase_margin_deg_input, 3)}), ", _alpha(wa.disk_alpha_multi_input, "i,m"),
             f" (base {fmt(w.disk_alpha_multi_input, 3)}), ", _alpha(wa.disk_alpha_input_output, "i o"),
             f" (base {fmt(w.disk_alpha_input_output, 3)}); fails {len(r.failing)} of {len(r.criteria)} criteria"
-            + ":", *_symbols(list(r.failing)), "."
-            + (f" {len(r.frozen_states)} controller states do not move in this law (constants, e.g. "
-               f"{r.frozen_states[0]}) and were removed from its linearisation." if r.frozen_states else "")))
+            + ":", *_symbols(list(r.failing)), ".",
+            *(rich(f" {len(r.frozen_states)} controller states do not move in this law (constants, e.g. ",
+                   _state(r.frozen_states[0]), ") and were removed from its linearisation.") if r.frozen_states else [])))
     for m in result.maps:
         stable = [p for p in m.points if p.stable]
         text = rich(f"Map '{m.name}' (", _param(m.x_parameter), " × ", _param(m.y_parameter),
@@ -214,7 +287,7 @@ def _findings(result: MarginsResult) -> list[Any]:
             text += rich("multi-loop input disk margin from ", Math(mnum(min(a), 3)), " to ", Math(mnum(max(a), 3)),
                          ", input-output from ", Math(mnum(min(b), 3)), " to ", Math(mnum(max(b), 3)), "; ")
         if bad:
-            text += [f"{len(bad)} point(s) without margins ({', '.join(sorted({p.status for p in bad}))}); "]
+            text += [f"{len(bad)} point(s) without margins ({', '.join(sorted({_status(p.status) for p in bad}))}); "]
         if sw.envelope:
             text += ["envelope "] + [Math(", ".join(f"[{mnum(a, 4)}, {mnum(b, 4)}]" for a, b in sw.envelope)), "."]
         else:
@@ -242,7 +315,7 @@ assert set(CRITERIA_TEXT) == set(WORST_KEYS)
 
 #: The units of CRITERIA_TEXT as typst math (after the number) and as a table header suffix.
 _UNIT_MATH = {"dB": ' "dB"', "ms": ' "ms"', "degree": " degree", "": ""}
-_UNIT_HEADER = {"dB": " [dB]", "ms": " [ms]", "degree": " [deg]", "": ""}
+_UNIT_HEADER = {"dB": " [dB]", "ms": " [ms]", "degree": " [deg]", "rad/s": " [rad/s]", "": ""}
 
 
 def _quantity(key: str, value: Any, digits: int = 3) -> Math:
@@ -266,7 +339,7 @@ def _headline(result: MarginsResult) -> list[Any]:
     ref = nom.reference_deg
     where = Math(f"(theta, psi, gamma) = ({mnum(ref[0], 4)} degree, {mnum(ref[1], 4)} degree, {mnum(ref[2], 4)} degree)")
     if not nom.stable:
-        return rich("At the nominal attitude ", where, f" the linearised loop is {nom.status}: {nom.diagnosis}")
+        return rich("At the nominal attitude ", where, f" the linearised loop is {_status(nom.status)}: {nom.diagnosis}")
     w = nom.worst
     out = rich(
         "At the nominal attitude ", where, " the linearised closed loop is stable, but its margins are small: ",
@@ -364,8 +437,8 @@ def _slope_finding(sw: SweepResult) -> list[Any]:
             spread = max(spread, float((v.max() - v.min()) / np.max(np.abs(v))))
     return rich(
         f"Sweep '{sw.name}': the actuator slope at trim ", Math("partial g slash partial u"), " from ",
-        Math(mnum(min(xs), 4)), " to ", Math(mnum(max(xs), 4)), f"; every reduced margin varies by at most "
-        f"{fmt(100 * spread, 3)} % (relative). When the controller's model of ", Math("g"), " is the plant's, law (61) "
+        Math(mnum(min(xs), 4)), " to ", Math(mnum(max(xs), 4)), "; every reduced margin varies by at most ",
+        Math(f"{mnum(100 * spread, 3)} %"), " (relative). When the controller's model of ", Math("g"), " is the plant's, law (61) "
         "divides by the same slope, so it cancels in the linearised loop; a slope that differs from the model's is a "
         "gain at the plant input, bounded by the input gain margins above.")
 
@@ -387,6 +460,11 @@ def render(result: MarginsResult, path: str | Path) -> Path:
               caption=rich("The nominal point against the study's thresholds (balanced disk margins, ", Math("sigma = 0"),
                            "); a verdict of \"fails\" means the margin is below its threshold"),
               align=["left", "right", "right", "left"])
+    (finding,) = result.findings()
+    claim = next(c for c in CLAIMS if c.id == finding.claim_id)
+    doc.paragraph(f"The paper's claim \u201c{claim.words}\u201d ({claim.source}): "
+                  f"{finding.verdict}{(' ' + finding.scope) if finding.scope else ''} (the rule is in the Method "
+                  f"section). {finding.summary}")
     doc.page_break()
     doc.outline()
     doc.page_break()
@@ -396,9 +474,9 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     doc.paragraph(rich(
         "Each operating point is a constant reference attitude with the time-varying terms frozen (reference "
         "amplitude 0, disturbance '" + settings.disturbance + "', ", Math("c_xi = 0"), "). The trim solves ",
-        Math("f(x) = 0"), " for the whole interconnect with control.find_operating_point (fallback: simulate to steady "
-        "state, then refine); a residual not below ", Math(mnum(settings.trim_tol, 2)), " is an error, not a result. "
-        "control.linearize with forward steps ", Math(f"h = {mnum(settings.eps, 2)}"), " and ", Math("4 h"),
+        Math("f(x) = 0"), " for the whole interconnect with python-control's operating-point solver (fallback: simulate to "
+        "steady state, then refine); a residual not below ", Math(mnum(settings.trim_tol, 2)), " is an error, not a "
+        "result. python-control's linearisation with forward steps ", Math(f"h = {mnum(settings.eps, 2)}"), " and ", Math("4 h"),
         ", extrapolated in ", Math("sqrt(h)"), " so that the observer's ", Math("|e|^(1 slash 2)"), " term gets its "
         "exact derivative 0 at ", Math("e = 0"), ", gives the plant ", Math("P: u -> (xi, omega)"), " and the "
         "controller side ", Math("K: (xi, omega) -> u"), " (observer, law and reference, ", Math("u = K y"),
@@ -419,21 +497,25 @@ def render(result: MarginsResult, path: str | Path) -> Path:
         Math(mnum(settings.frequency.min, 2)), " to ", Math(f"{mnum(settings.frequency.max, 2)} \"rad/s\""),
         " plus ", Math("omega = 0"), " and ", Math("omega = oo"), " and the neighbours of every lightly damped pole; "
         "each worst frequency is refined beyond the grid."))
+    doc.paragraph(rich(
+        "The verdict on the paper's claim (page 1) follows from the nominal point and the envelope, each criterion "
+        "being ", Math("\"margin\" gt.eq \"threshold\""), ": not checkable when the nominal point does not trim or "
+        "is marginally stable (its linearisation cannot decide); refuted when its linearisation is unstable; not "
+        "supported when it is stable but fails a criterion; supported when every criterion holds at the nominal point "
+        "and at every operating point of the sweeps and maps; supported only in the envelope when every criterion "
+        "holds at the nominal point but not at every other point."))
     if result.nominal.stable and result.nominal_models is not None:
         _render_nominal(doc, result, result.nominal_models)
     else:
         doc.heading("Nominal operating point")
-        doc.paragraph(f"{result.nominal.status}: {result.nominal.diagnosis}")
+        doc.paragraph(f"{_status(result.nominal.status)}: {result.nominal.diagnosis}")
     _render_sweeps(doc, result)
     for m in result.maps:
         doc.page_break()
         doc.heading(f"Map: {m.name}")
         if m.description:
             doc.paragraph(m.description)
-        doc.figure(figure_svg(figs.envelope_map(m, th)),
-                   rich("The reduced margins over ", _param(m.x_parameter), " × ", _param(m.y_parameter),
-                        ". Look for the red contour, the threshold: the cells on its bright side meet it; o marks a "
-                        "point inside the envelope, x one without margins (trim failed, unstable or marginal)."))
+        doc.figure(figure_svg(figs.envelope_map(m, th)), _map_caption(m, th))
     if result.alternatives:
         _render_alternatives(doc, result)
     doc.heading("Envelope")
@@ -454,7 +536,7 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     pairs = [("project version", prov.project_version), ("git commit", prov.git_commit), ("python", prov.python),
              ("study file", study.source), ("config sha256", prov.config_sha256),
              ("operating points", study.n_points)]
-    pairs += [(k, v) for k, v in sorted(prov.packages.items())]
+    pairs.append(("packages", ", ".join(f"{k} {v}" for k, v in sorted(prov.packages.items()))))
     doc.key_values(pairs, caption="Provenance")
     return doc.write_pdf(path)
 
@@ -467,33 +549,49 @@ def _render_nominal(doc: Document, result: MarginsResult, models: NominalModels)
     t = nom.trim
     pt = nom.plant_trim
     pc = nom.pole_check
-    doc.key_values([
-        ("reference [pitch, yaw, roll] [deg]", str(list(nom.reference_deg))),
-        ("plant alone at rest: residual, u",
-         f"{fmt(pt.residual_inf, 3)}, [" + ", ".join(fmt(v, 5) for v in pt.u) + "]"
-         if pt is not None and pt.status == "trimmed" else (pt.diagnosis if pt is not None else "-")),
-        ("trim method", t.method), ("trim residual ||f||_inf", t.residual_inf), ("tolerance", t.tol),
-        ("trim notes", "; ".join(t.notes) or "-"),
-        ("u at trim", "[" + ", ".join(fmt(v, 5) for v in t.u) + "]"),
-        ("dg/du at trim", "[" + ", ".join(fmt(v, 5) for v in t.dg_du) + "]"),
-        ("closed-loop poles", nom.n_poles), ("largest real part [1/s]", nom.max_real_pole),
-        ("pole check input (max rel. error, clustered)",
-         f"{fmt(pc.input.max_error, 2)}, {fmt(pc.input.max_cluster_error, 2)}"),
-        ("pole check output (max rel. error, clustered)",
-         f"{fmt(pc.output.max_error, 2)}, {fmt(pc.output.max_cluster_error, 2)}"),
-    ], caption="Trim and linearisation at the nominal point")
+    def vec(v: tuple[float, ...]) -> Math:
+        return Math("(" + ", ".join(mnum(x, 5) for x in v) + ")")
+
+    ref = nom.reference_deg
+    pairs: list[tuple[Any, Any]] = [
+        (rich("reference attitude ", Math("(theta, psi, gamma)")),
+         Math(f"({mnum(ref[0], 4)}, {mnum(ref[1], 4)}, {mnum(ref[2], 4)}) degree")),
+        (rich("plant alone at rest: residual ", Math("||f||_oo"), ", ", Math("u")),
+         rich(Math(mnum(pt.residual_inf, 3)), ", ", vec(pt.u))
+         if pt is not None and pt.status == "trimmed" else (pt.diagnosis if pt is not None else "—")),
+        ("trim method", _trim_method(t.method)), (rich("trim residual ", Math("||f||_oo")), Math(mnum(t.residual_inf, 3))),
+        ("tolerance", Math(mnum(t.tol, 3))),
+        (rich(Math("u"), " at trim"), vec(t.u)),
+        (rich(Math("partial g slash partial u"), " at trim"), vec(t.dg_du)),
+        ("closed-loop poles", nom.n_poles), ("largest real part [1/s]", Math(mnum(nom.max_real_pole, 4))),
+        ("pole check, plant input: largest relative error (clustered poles)",
+         rich(Math(mnum(pc.input.max_error, 2)), " (", Math(mnum(pc.input.max_cluster_error, 2)), ")")),
+        ("pole check, plant output: largest relative error (clustered poles)",
+         rich(Math(mnum(pc.output.max_error, 2)), " (", Math(mnum(pc.output.max_cluster_error, 2)), ")")),
+    ]
+    if t.method != "find_operating_point":
+        pairs.insert(5, ("trim notes", "; ".join(t.notes) or "—"))
+    doc.key_values(pairs, caption="Trim and linearisation at the nominal point")
     doc.figure(figure_svg(figs.pole_map(models.poles())), "Closed-loop poles at the nominal point (right: near the imaginary axis).")
-    heads = ["channel", "GM up [dB]", "at [rad/s]", "GM down [dB]", "at [rad/s]", "PM [deg]", "at [rad/s]",
-             "DM [ms]", "at [rad/s]", "crossovers"]
-    doc.table(heads, _classical_rows(nom.input), caption="Loop-at-a-time classical margins at the plant input")
-    doc.table(heads, _classical_rows(nom.output), caption="Loop-at-a-time classical margins at the plant output")
+    at = rich("at ", Math("omega"))
+    heads = ["channel", "GM up [dB]", at, "GM down [dB]", at, "PM [deg]", at, "DM [ms]", at, "crossovers"]
+    signed = rich("; ", Math("omega"), " in rad/s. PM is signed: ", Math("180 degree + angle L(j omega_c)"),
+                  " at the gain crossover ", Math("omega_c"), " where ", Math("|\"PM\"|"), " is least (a stable loop "
+                  "can have a negative one, stable through its encirclements); the text and Table 1 give ",
+                  Math("|\"PM\"|"), ". Cross-overs: the number of gain crossovers")
+    doc.table(heads, _classical_rows(nom.input),
+              caption=rich("Loop-at-a-time classical margins at the plant input", *signed))
+    doc.table(heads, _classical_rows(nom.output),
+              caption="Loop-at-a-time classical margins at the plant output (columns as in the table above)")
     rows = []
     for side, rec in (("input", nom.input), ("output", nom.output)):
         u = rec.uniform_gain
-        rows.append([f"plant {side}", u.k_lower, u.k_lower_db, u.k_upper, u.k_upper_db, u.searched_to])
-    doc.table(["one gain on every channel", "k lower", "[dB]", "k upper", "[dB]", "searched to"], rows,
-              caption="Gain range of k L (all channels scaled together; stable for k between the limits)")
-    dheads = ["sigma", "loop", "alpha", "gain min [dB]", "gain max [dB]", "phase [deg]", "at [rad/s]"]
+        rows.append([f"plant {side}", u.k_lower, u.k_lower_db, u.k_upper, u.k_upper_db, Math(mnum(u.searched_to, 3))])
+    doc.table(["one gain on every channel", rich(Math("k"), " lower"), "[dB]", rich(Math("k"), " upper"), "[dB]",
+               rich("searched to ", Math("k"))], rows,
+              caption=rich("Gain range of ", Math("k L"), " (all channels scaled together; stable for ", Math("k"),
+                           " between the limits)"))
+    dheads = [Math("sigma"), "loop", Math("alpha"), "gain min [dB]", "gain max [dB]", "phase [deg]", "at [rad/s]"]
     doc.table(dheads, _disk_rows(nom.input, sigmas), caption="Disk margins at the plant input")
     doc.table(dheads, _disk_rows(nom.output, sigmas), caption="Disk margins at the plant output")
     rows = []
@@ -501,8 +599,8 @@ def _render_nominal(doc: Document, result: MarginsResult, models: NominalModels)
         m = nom.input_output[sigma_key(sigma)]
         rows.append([f"{sigma:g}", m.alpha, m.alpha_upper, m.gain_margin_min_db, m.gain_margin_max_db,
                      m.phase_margin_deg, m.frequency])
-    doc.table(["sigma", "alpha (lower bound)", "alpha upper bound", "gain min [dB]", "gain max [dB]", "phase [deg]",
-               "at [rad/s]"], rows, caption="Disk margins for simultaneous perturbations at plant input and output")
+    doc.table([Math("sigma"), rich(Math("alpha"), " (lower bound)"), rich(Math("alpha"), " upper bound"),
+               "gain min [dB]", "gain max [dB]", "phase [deg]", "at [rad/s]"], rows, caption="Disk margins for simultaneous perturbations at plant input and output")
     L_i, L_o = models.loops()
     doc.figure(figure_svg(figs.bode(L_i, INPUT_CHANNELS, omega, "plant input")),
                "Bode plots of the loop-at-a-time loops at the plant input (others closed).")
@@ -510,47 +608,113 @@ def _render_nominal(doc: Document, result: MarginsResult, models: NominalModels)
                "Bode plots of the loop-at-a-time loops at the plant output (others closed).")
     alpha_th = result.thresholds.disk_alpha
     doc.figure(figure_svg(figs.nyquist(L_i, L_o, omega, alpha_th)),
-               "Nyquist plots of the loop-at-a-time loops near -1. The shaded disk is the region a loop must avoid "
-               "for a balanced disk margin of the threshold alpha" + (f" = {alpha_th:g}" if alpha_th else "") + ".")
+               rich("Nyquist plots of the loop-at-a-time loops near ", Math("-1"), " (dotted: negative frequencies)."
+                    + (" The shaded disk is the region a loop must avoid for a balanced disk margin of the threshold "
+                       if alpha_th else ""), *([Math(f"alpha = {mnum(alpha_th, 3)}"), "."] if alpha_th else [])))
     doc.figure(figure_svg(figs.sigma_plots(L_i, L_o, omega)),
-               "Singular values of S and T at the plant input and output.")
+               rich("Singular values of ", Math("S"), " and ", Math("T"), " at the plant input and output. Look at "
+                    "the peaks of ", Math("sigma_max (S)"), ": ", *_peak(nom.input, "plant input"), "; ",
+                    *_peak(nom.output, "plant output"), " (a large ", Math("M_S"), " is a loop close to ",
+                    Math("-1"), ")."))
     doc.figure(figure_svg(figs.disk_margin_curves(models, nom, omega, alpha_th)),
-               "Balanced disk margin at each frequency (1/mu of the perturbed channels' matrix). Look at the dip: "
-               "the frequency where it is deepest is where the loop is weakest, and the dots are the refined margins "
-               "of the tables above; below the dashed threshold line the loop fails the disk criterion.")
+               rich("Balanced disk margin at each frequency (", Math("1 slash mu"), " of the perturbed channels' "
+                    "matrix). Look at the dip: the frequency where it is deepest is where the loop is weakest, and the "
+                    "dots are the refined margins of the tables above; below the dashed threshold line the loop fails "
+                    "the disk criterion."))
+
+
+def _sweep_caption(sw: SweepResult, slope_axis: bool) -> list[Any]:
+    """What the sweep figure shows and what to look at; only the marks that are drawn are mentioned."""
+    inside = sum(p.in_envelope for p in sw.points)
+    bad = sum(not p.stable for p in sw.points)
+    text = rich("The reduced margins against ", _param(sw.parameter) if not slope_axis else
+                Math("partial g slash partial u"), ", with each threshold dashed. Look for where a line crosses its "
+                "threshold")
+    text += [": the shaded spans meet every threshold" if inside else
+             f"; no point of the {len(sw.points)} meets every threshold (nothing shaded)"]
+    if bad:
+        text += [f"; x marks the {bad} point(s) without margins (trim failed, unstable or marginal)"]
+    return text + ["."]
+
+
+def _map_caption(m: Any, th: Thresholds) -> list[Any]:
+    """What the map shows; the threshold contour, circles and crosses are mentioned only where they are drawn."""
+    from .margins_figures import _MAP_PANELS
+
+    text = rich("The reduced margins over ", _param(m.x_parameter), " × ", _param(m.y_parameter),
+                " (one cell per operating point). ")
+    crossed, below, above = [], [], []
+    for key, _, th_key, _ in _MAP_PANELS:
+        t = getattr(th, th_key)
+        vals = [p.worst[key] for p in m.points if p.stable]
+        if t is None or not vals:
+            continue
+        sym = Math(CRITERIA_TEXT[key][1])
+        if min(vals) < t < max(vals) and len(m.x_values) > 1 and len(m.y_values) > 1:
+            crossed.append(sym)
+        elif max(vals) < t:
+            below.append(sym)
+        elif min(vals) >= t:
+            above.append(sym)
+
+    def names(syms: list[Any]) -> list[Any]:
+        out: list[Any] = []
+        for k, sym in enumerate(syms):
+            out += ([", "] if 0 < k < len(syms) - 1 else [" and "] if k else []) + [sym]
+        return out
+
+    if crossed:
+        text += ["The red contour is the threshold (panels of ", *names(crossed), "): the cells on its bright side meet it. "]
+    if below:
+        text += ["Every cell is below its threshold for ", *names(below), ". "]
+    if above:
+        text += ["Every cell meets its threshold for ", *names(above), ". "]
+    inside = sum(p.in_envelope for p in m.points)
+    bad = sum(not p.stable for p in m.points)
+    text += [f"Circles mark the {inside} point(s) inside the envelope. " if inside else
+             "No point is inside the envelope. "]
+    if bad:
+        text += [f"Crosses mark the {bad} point(s) without margins (trim failed, unstable or marginal)."]
+    return text
+
+
+def _peak(rec: LoopMargins, where: str) -> list[Any]:
+    """``M_S = 35.2 dB at omega = 41 rad/s at the plant output`` (measured)."""
+    db = 20.0 * math.log10(rec.peak_sigma_S) if rec.peak_sigma_S > 0 else -math.inf
+    return rich(Math(f"M_S = {mnum(db, 3)} \"dB\""), " at ", Math(f"omega = {mnum(rec.peak_sigma_S_frequency, 3)} \"rad/s\""),
+                f" at the {where}")
 
 
 def _render_sweeps(doc: Document, result: MarginsResult) -> None:
     th = result.thresholds
     for sw in result.sweeps:
-        doc.page_break()
+        doc.page_break()  # one sweep a page: its figure and table together, the heading never orphaned
         doc.heading(f"Sweep: {sw.name}")
         if sw.description:
             doc.paragraph(sw.description)
         slope_axis = sw.abscissa != "value"
         xlabel = figs.axis_label(sw.parameter) if not slope_axis else r"$\partial g / \partial u$ at trim (least over the axes)"
-        doc.figure(figure_svg(figs.sweep_margins(sw, th, xlabel)),
-                   rich("The reduced margins against ", _param(sw.parameter) if not slope_axis else
-                        Math("partial g slash partial u"),
-                        ". Look for where a line crosses its dashed threshold: the shaded spans meet every threshold, "
-                        "x marks a point without margins (trim failed, unstable or marginal)."))
+        doc.figure(figure_svg(figs.sweep_margins(sw, th, xlabel)), _sweep_caption(sw, slope_axis))
         slope = sw.abscissa != "value"
         keys = ("gain_margin_db_input", "gain_margin_db_output", "phase_margin_deg_input", "delay_margin_s_input",
                 "disk_alpha_multi_input", "disk_alpha_multi_output", "disk_alpha_input_output")
         rows = []
         for p in sw.points:
             w = p.worst
-            rows.append([fmt(p.value, 4)] + ([fmt(p.x, 4)] if slope else []) + [p.status]
+            rows.append([Math(mnum(p.value, 4))] + ([Math(mnum(p.x, 4))] if slope else []) + [_status(p.status)]
                         + [display_value(k, w[k]) for k in keys] + ["yes" if p.in_envelope else "no"])
-        doc.table([sw.name] + (["dg/du at trim"] if slope else []) + ["status"] + [_label(k) for k in keys]
-                  + ["envelope"], rows, caption=f"Sweep {sw.name}: reduced margins (the JSON holds every channel)")
+        first = (rich(Math(PARAMETER_MATH[sw.parameter][0]), _UNIT_HEADER.get(PARAMETER_MATH[sw.parameter][1].strip(
+            ' "'), "")) if sw.parameter in PARAMETER_MATH else sw.parameter)
+        doc.table([first] + ([rich(Math("partial g slash partial u"), " at trim")] if slope else []) + ["status"] + [_label(k) for k in keys]
+                  + ["envelope"], rows, caption=f"Sweep '{sw.name}': reduced margins (the JSON holds every channel)",
+                  align=["right"] * (2 if slope else 1) + ["left"] + ["right"] * len(keys) + ["left"])
         bad = [p for p in sw.points if not p.stable]
         for p in bad[:3]:
-            doc.paragraph(f"{sw.parameter} = {fmt(p.value, 4)}: {p.status}: {p.diagnosis}")
+            doc.paragraph(rich(_param_value(sw.parameter, p.value), f": {_status(p.status)}: {p.diagnosis}"))
         fallback = [p for p in sw.points if p.trim is not None and p.trim.method != "find_operating_point"]
         for p in fallback[:3]:
-            doc.paragraph(f"{sw.parameter} = {fmt(p.value, 4)}: trimmed by the fallback "
-                          f"({p.trim.method}): " + "; ".join(p.trim.notes))
+            doc.paragraph(rich(_param_value(sw.parameter, p.value), f": {_trim_method(p.trim.method)}: "
+                               + "; ".join(p.trim.notes)))
 
 
 def _render_alternatives(doc: Document, result: MarginsResult) -> None:
@@ -569,7 +733,7 @@ def _render_alternatives(doc: Document, result: MarginsResult) -> None:
                         f" ({wm.ranked_blocks()[0][0]})")
         return "no single mode" if wm is not None else "-"
 
-    rows = [["status"] + [r.status for _, r in recs]]
+    rows = [["status"] + [_status(r.status) for _, r in recs]]
     rows += [[_label(k)] + [display_value(k, r.worst[k]) for _, r in recs] for k in WORST_KEYS]
     rows.append(["criteria met"] + [f"{r.n_met} of {len(r.criteria)}" if r.criteria else "-" for _, r in recs])
     rows.append(["mode at the worst frequency"] + [mode(r) for _, r in recs])

@@ -48,28 +48,28 @@ from ..report.typed import Evidence, Finding, StudyResult, from_jsonable, no_jso
 
 __all__ = [
     "THRESHOLD_OF",
-    "Thresholds",
-    "WorstMargins",
-    "Criterion",
-    "TrimRecord",
-    "PlantTrim",
-    "PoleCheckSide",
-    "PoleCheck",
-    "DiskSet",
-    "LoopMargins",
-    "WorstMode",
-    "PointRecord",
-    "SweepResult",
-    "MapResult",
     "AlternativeResult",
+    "Criterion",
+    "DiskSet",
     "FrequencyGrid",
-    "Settings",
-    "StudyInfo",
-    "Provenance",
-    "StateSpaceRecord",
-    "NominalModels",
-    "Timings",
+    "LoopMargins",
+    "MapResult",
     "MarginsResult",
+    "NominalModels",
+    "PlantTrim",
+    "PointRecord",
+    "PoleCheck",
+    "PoleCheckSide",
+    "Provenance",
+    "Settings",
+    "StateSpaceRecord",
+    "StudyInfo",
+    "SweepResult",
+    "Thresholds",
+    "Timings",
+    "TrimRecord",
+    "WorstMargins",
+    "WorstMode",
     "criteria_of",
     "stability_robustness_finding",
 ]
@@ -570,7 +570,7 @@ class MarginsResult(StudyResult):
     alternatives: tuple[AlternativeResult, ...]
     provenance: Provenance
     nominal_models: NominalModels | None = None
-    timings: Timings | None = no_json()
+    timings: Timings | None = no_json()  # noqa: RUF009 (the contract's field helper: kept out of the JSON)
 
     def base_points(self) -> list[PointRecord]:
         """Every operating point of the base controller: the nominal point, each sweep's and each map's."""
