@@ -202,8 +202,10 @@ def test_disk_margin_curves_figure_agrees_with_the_tables(nominal):
     # (that is the minimum over all w), and its dip, on a grid that includes the closed-loop poles'
     # neighbours, comes within 5 % of it -- the plot shows the number the table gives
     from kkv_analysis.studies import margins_figures as figs
+    from kkv_analysis.studies.margins_result import NominalModels, PointRecord, Thresholds
 
-    fig = figs.disk_margin_curves(nominal, W, 0.5)
+    # the figure draws from the study's typed record of the point (its linear models and margin records)
+    fig = figs.disk_margin_curves(NominalModels.of(nominal), PointRecord.from_point(nominal, Thresholds()), W, 0.5)
     lines = [ln for ln in fig.axes[0].lines if ln.get_label() in (
         "multi-loop, plant input", "multi-loop, plant output", "input and output at once")]
     recs = (nominal.input["disk"]["sigma=0"]["multi_loop"], nominal.output["disk"]["sigma=0"]["multi_loop"],
