@@ -347,21 +347,22 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run):
 
 def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small_run, tmp_path):
     # no Python literals, raw non-finite numbers, plain-text operators or "see the JSON" in the PDF; no wall times
-    # in the PDF or the JSON; the same JSON renders to the same bytes twice
+    # in the PDF or the JSON; the saved JSON renders to the bytes of the run
     import re
 
     text = " ".join(_pdf_text(small_run / "small-quick.pdf"))
     for raw in ("nan", "inf", "None", "True", "False", "+-", ">=", "see the JSON", "wall time", "time per point"):
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
     # no raw keys or state names (snake_case or dotted ids): the only ones are the names the study file gives
-    # (a sweep called "observer k_d"), the study file's name and "e.g."
-    ids = set(re.findall(r"\b[A-Za-z]+(?:_[A-Za-z0-9]+)+\b|\b[A-Za-z]+\.[A-Za-z_]+\b", text.replace("observer k_d", "")))
+    # (a sweep called "observer k_d", a map "k_d and roll"), the study file's name and "e.g."
+    names = text.replace("observer k_d", "").replace("k_d and roll", "")
+    ids = set(re.findall(r"\b[A-Za-z]+(?:_[A-Za-z0-9]+)+\b|\b[A-Za-z]+\.[A-Za-z_]+\b", names))
     assert ids <= {"e.g", "small.toml"}, ids
     from kkv_analysis.studies import load_result
 
     src = (small_run / "small-quick.json").read_text()
     assert not re.search(r'"(elapsed_s|wall_s|timings_s|point_s_mean|point_s_max|timings)"', src)
     res = load_result(small_run / "small-quick.json")
-    a = study.render(res, tmp_path / "a.pdf").read_bytes()
-    b = study.render(res, tmp_path / "b.pdf").read_bytes()
-    assert a == b
+    # rendered again from its JSON, the report has the bytes of the run's (so two renders agree, and the run's
+    # render used nothing the JSON does not hold)
+    assert study.render(res, tmp_path / "a.pdf").read_bytes() == (small_run / "small-quick.pdf").read_bytes()
