@@ -22,7 +22,11 @@ from kkv_analysis.blocks.actuator import ActuatorParams
 from kkv_analysis.errors import ParameterError
 from kkv_analysis.linear import margins as mg
 from kkv_analysis.linear.operating_point import (
-    WORST_KEYS, MarginSettings, analyse_operating_point, without_frozen_states, worst_margins,
+    WORST_KEYS,
+    MarginSettings,
+    analyse_operating_point,
+    without_frozen_states,
+    worst_margins,
 )
 from kkv_analysis.scenario import Scenario
 
@@ -202,7 +206,11 @@ def test_disk_margin_curves_figure_agrees_with_the_tables(nominal):
     # (that is the minimum over all w), and its dip, on a grid that includes the closed-loop poles'
     # neighbours, comes within 5 % of it -- the plot shows the number the table gives
     from kkv_analysis.studies import margins_figures as figs
-    from kkv_analysis.studies.margins_result import NominalModels, PointRecord, Thresholds
+    from kkv_analysis.studies.margins_result import (
+        NominalModels,
+        PointRecord,
+        Thresholds,
+    )
 
     # the figure draws from the study's typed record of the point (its linear models and margin records)
     fig = figs.disk_margin_curves(NominalModels.of(nominal), PointRecord.from_point(nominal, Thresholds()), W, 0.5)
