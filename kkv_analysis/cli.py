@@ -75,6 +75,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"kkv: finished in {time.perf_counter() - t0:.1f} s; wrote into {out_dir}/:", file=sys.stderr)
     for p in written:
         print(f"  {p.name}", file=sys.stderr)
+    for name in getattr(result, "also_written", ()):  # the overview: the files of the studies it ran
+        print(f"  {name}", file=sys.stderr)
     missing = getattr(result, "missing", None) if not isinstance(result, dict) else result.get("missing")
     return 1 if missing else 0
 

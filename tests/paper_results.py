@@ -21,7 +21,8 @@ def make_run(name, *, group="condition", success=True, max_err=(0.1, 0.1, 0.1), 
     outcome = f"completed {t_final:g} s" if success else f"{diag.code} at t = {diag.time:g} s: {diag.message}"
     return RunRecord(name=name, group=group, description="", outcome=outcome, success=success, diagnosis=diag,
                      metrics=metrics, peaks=SignalPeaks(*peaks), n_rhs=1, n_steps=1, t_final=t_final, overrides={},
-                     scenario={"reference": {"band_deg": list(band)}})
+                     scenario={"reference": {"band_deg": list(band), "amplitude_deg": [10.0, 10.0, 0.0],
+                                             "period_s": [10.0, 10.0, 10.0]}})  # first jump at 5 s
 
 
 def make_study(frac=0.05, transient=1.0, quick=False):

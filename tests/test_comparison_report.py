@@ -371,3 +371,19 @@ def test_runs_that_all_stop_early_get_an_axis_sized_to_them(tmp_path):
     assert time_span(result, list(result.runs)) == pytest.approx(6e-4)  # not the 30 s horizon
     text = " ".join(_text(mc.render(result, tmp_path / "early.pdf")).split())
     assert "over 0.0006 s" in text and "stopped at t = 0.0006 s: pitch reached the band edge" in text
+
+
+@pytest.mark.parametrize(("scale", "decides"), [(0.4, False), (1.0, False), (1.0 + 1e-9, True)])
+def test_runs_that_end_before_the_first_reference_jump_decide_no_claim(scale, decides):
+    import dataclasses
+
+    from kkv_analysis.studies.common import first_reference_jump_s
+
+    base = reviewer_case()
+    jump = first_reference_jump_s(base.runs[0].scenario)
+    assert math.isfinite(jump)
+    runs = tuple(dataclasses.replace(r, t_final=jump * scale) for r in base.runs)
+    res = dataclasses.replace(base, runs=runs)
+    verdicts = {f.claim_id: f.verdict for f in res.findings()}
+    assert set(verdicts) == {"cmp.efficiency", "cmp.band_others", "cmp.without_adaptation", "sim.disturbance"}
+    assert (set(verdicts.values()) == {"not checkable"}) is (not decides)

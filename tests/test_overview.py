@@ -35,8 +35,8 @@ def test_the_most_severe_decided_finding_sets_the_verdict(verdicts, expected):
           for v, s in zip(verdicts, ("paper_reproduction", "monte_carlo"))]
     row = ov.combine(BAND, fs, {"paper_reproduction", "monte_carlo"})
     assert row.verdict == expected
-    assert row.scope == ("monte_carlo: C1" if expected == "supported only in" and verdicts[1] == "supported only in"
-                         else "paper_reproduction: C1" if expected == "supported only in" else "")
+    assert row.scope == ("Monte Carlo: C1" if expected == "supported only in" and verdicts[1] == "supported only in"
+                         else "paper reproduction: C1" if expected == "supported only in" else "")
     assert [e.study for e in row.evidence] == ["paper_reproduction", "monte_carlo"]
 
 

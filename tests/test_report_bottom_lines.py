@@ -72,9 +72,12 @@ def test_bounded_signals_need_completed_runs_with_finite_peaks(bad):
     assert _findings(make_result(stopped))["sim.bounded_signals"].verdict == "not supported"
 
 
-def test_a_quick_run_decides_no_claim():
-    f = _findings(make_result(make_run("C1", t_final=2.0), quick=True))
-    assert {x.verdict for x in f.values()} == {"not checkable"}
+@pytest.mark.parametrize(("t_final", "decides"), [(2.0, False), (5.0, False), (5.0 * (1 + 1e-9), True), (30.0, True)])
+def test_a_horizon_that_ends_at_the_first_reference_jump_decides_no_claim(t_final, decides):
+    """The commands of make_run jump first at half their 10 s period: a run must pass t = 5 s to decide."""
+    f = _findings(make_result(make_run("C1", t_final=t_final), quick=t_final < 30))
+    verdicts = {x.verdict for k, x in f.items() if k != "proof.theorem1"}
+    assert (verdicts == {"not checkable"}) is (not decides)
 
 
 def _with_signals(res):

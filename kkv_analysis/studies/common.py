@@ -7,6 +7,7 @@ key, value, expected domain).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -262,3 +263,21 @@ def csv_cell(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.10g}"
     return str(v)
+
+
+def first_reference_jump_s(base_scenario: Mapping[str, Any]) -> float:
+    """The first jump of the square-wave reference [s]: half the shortest period of a moving axis (``inf``: none).
+
+    A command of period T jumps every T / 2 (:mod:`kkv_analysis.blocks.reference`); an axis of amplitude 0
+    never moves.
+    """
+    ref = base_scenario.get("reference", {})
+    periods = [float(t) for a, t in zip(ref.get("amplitude_deg", ()), ref.get("period_s", ())) if float(a) != 0.0]
+    return min(periods) / 2.0 if periods else math.inf
+
+
+def decides_manoeuvre(t_final: float, scenario: Mapping[str, Any]) -> bool:
+    """Whether a run of horizon ``t_final`` [s] passes the first reference jump of ``scenario`` (a scenario
+    dict): a run that ends before it has seen only the start-up transient, so it cannot decide a claim about
+    tracking the manoeuvre (every study's findings use this rule)."""
+    return t_final > first_reference_jump_s(scenario)

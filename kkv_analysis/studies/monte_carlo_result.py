@@ -29,6 +29,7 @@ from typing import Any, ClassVar
 
 from ..linear.operating_point import WORST_KEYS
 from ..report.typed import Evidence, Finding, StudyResult, no_json
+from .common import first_reference_jump_s
 
 __all__ = [
     "TWO_DEGREES",
@@ -367,17 +368,6 @@ class RunInfo:
     damaged: list[dict]
     mean_wall_s: float | None = None
     mean_margin_s: float | None = None
-
-
-def first_reference_jump_s(base_scenario: dict[str, Any]) -> float:
-    """The first jump of the square-wave reference [s]: half the shortest period of a moving axis (``inf``: none).
-
-    A command of period T jumps every T / 2 (:mod:`kkv_analysis.blocks.reference`); an axis of amplitude 0
-    never moves.
-    """
-    ref = base_scenario.get("reference", {})
-    periods = [float(t) for a, t in zip(ref.get("amplitude_deg", ()), ref.get("period_s", ())) if float(a) != 0.0]
-    return min(periods) / 2.0 if periods else math.inf
 
 
 def _n(x: float, d: int = 3) -> str:

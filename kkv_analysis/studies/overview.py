@@ -39,12 +39,12 @@ from typing import Any, ClassVar
 from ..errors import ConfigError
 from ..report import provenance
 from ..report.provenance import UNKNOWN
-from ..report.typed import VERDICTS, Evidence, Finding, StudyResult
+from ..report.typed import VERDICTS, Evidence, Finding, StudyResult, no_json
 from .claims import CLAIMS, Claim
 from .common import check_keys
 
 __all__ = ["OverviewConfig", "OverviewResult", "ClaimRow", "StudyUsed", "RESULT_TYPE", "load", "run", "render",
-           "combine", "STUDY_ORDER"]
+           "combine", "STUDY_ORDER", "STUDY_NAMES"]
 
 #: The five studies, in the order the overview runs them (the cheapest first).
 STUDY_ORDER = ("paper_reproduction", "method_comparison", "proof_audit", "margins", "monte_carlo")
@@ -139,6 +139,8 @@ class OverviewResult(StudyResult):
     studies: tuple[StudyUsed, ...]
     claims: tuple[ClaimRow, ...]
     provenance: dict[str, Any]
+    #: the files the studies run for this overview wrote (the CLI lists them; not saved: reuse changes it)
+    also_written: tuple[str, ...] = no_json(default=())
 
     def counts(self) -> dict[str, int]:
         return {v: sum(c.verdict == v for c in self.claims) for v in VERDICTS}
@@ -147,6 +149,15 @@ class OverviewResult(StudyResult):
 RESULT_TYPE = OverviewResult
 
 _SEVERITY = ("refuted", "not supported", "supported only in", "supported")
+
+#: How the overview names each study.
+STUDY_NAMES = {
+    "paper_reproduction": "paper reproduction",
+    "method_comparison": "method comparison",
+    "proof_audit": "proof audit",
+    "margins": "margins",
+    "monte_carlo": "Monte Carlo",
+}
 
 
 def combine(claim: Claim, findings: list[Finding], studies_with_results: set[str]) -> ClaimRow:
@@ -163,7 +174,7 @@ def combine(claim: Claim, findings: list[Finding], studies_with_results: set[str
         if hits:
             verdict = level
             if level == "supported only in":
-                scope = "; ".join(f"{f.study}: {f.scope}" for f in hits)
+                scope = "; ".join(f"{STUDY_NAMES.get(f.study, f.study)}: {f.scope}" for f in hits)
             break
     return ClaimRow(id=claim.id, claim=claim.words, source=claim.source, verdict=verdict, scope=scope,
                     evidence=tuple(evidence), findings=tuple(own))
@@ -203,6 +214,7 @@ def run(config: OverviewConfig, *, quick: bool = False, progress=None, output_di
     out = Path(output_dir)
     used: list[StudyUsed] = []
     findings: list[Finding] = []
+    written: list[str] = []
     for kind, path in config.studies:
         module, cfg, raw = load_study(path)
         json_path = out / f"{output_stem(path, quick)}.json"
@@ -210,7 +222,8 @@ def run(config: OverviewConfig, *, quick: bool = False, progress=None, output_di
             print(f"kkv: overview: reusing {json_path} (same study file and code version)", file=sys.stderr)
         else:
             print(f"kkv: overview: running {path} ({'quick' if quick else 'full'})", file=sys.stderr)
-            run_study(module, cfg, path, out, quick=quick, progress=progress, scheduler=scheduler)
+            _, files = run_study(module, cfg, path, out, quick=quick, progress=progress, scheduler=scheduler)
+            written.extend(p.name for p in files)
         result = load_result(json_path)  # the evidence is what the saved files say
         findings.extend(f if f.study else dataclasses.replace(f, study=kind) for f in result.findings())
         used.append(StudyUsed(kind=kind, study_file=path.name, result_file=json_path.name,
@@ -218,7 +231,7 @@ def run(config: OverviewConfig, *, quick: bool = False, progress=None, output_di
     have = {u.kind for u in used}
     rows = tuple(combine(c, findings, have) for c in CLAIMS)
     return OverviewResult(title=config.title, source=config.source, quick=quick, studies=tuple(used), claims=rows,
-                          provenance=provenance(config.raw))
+                          provenance=provenance(config.raw), also_written=tuple(written))
 
 
 def summary_lines(result: OverviewResult) -> list[str]:

@@ -14,19 +14,9 @@ from ..report import Document
 from ..report.typed import VERDICTS
 from ..report.typst_doc import rich
 from .claims import claim as claim_of
-from .overview import ClaimRow, OverviewResult
+from .overview import STUDY_NAMES, ClaimRow, OverviewResult
 
-__all__ = ["render", "answer", "STUDY_NAMES"]
-
-#: How the report names each study.
-STUDY_NAMES = {
-    "paper_reproduction": "paper reproduction",
-    "method_comparison": "method comparison",
-    "proof_audit": "proof audit",
-    "margins": "margins",
-    "monte_carlo": "Monte Carlo",
-    "overview": "overview",
-}
+__all__ = ["render", "answer"]
 
 _MARK = {"supported": "✓ supported", "supported only in": "◐ supported only in", "not supported": "✗ not supported",
          "refuted": "✗✗ refuted", "not checkable": "? not checkable"}
@@ -37,7 +27,7 @@ def _label(row: ClaimRow) -> str:
 
 
 def _verdict_text(row: ClaimRow) -> str:
-    return _MARK[row.verdict] + (f" ({row.scope})" if row.scope else "")
+    return _MARK[row.verdict]
 
 
 def _join(items: list[str]) -> str:
@@ -70,7 +60,7 @@ def answer(result: OverviewResult) -> list[Any]:
     if by["supported"]:
         text.append("What holds: " + _join([_label(r) for r in by["supported"]]) + ". ")
     if by["supported only in"]:
-        text.append("Only under conditions: " + "; ".join(f"{_label(r)} ({r.scope})" for r in by["supported only in"])
+        text.append("Only under conditions (the table names them): " + _join([_label(r) for r in by["supported only in"]])
                     + ". ")
     bad = by["refuted"] + by["not supported"]
     if bad:
@@ -100,7 +90,9 @@ def render(result: OverviewResult, path: str | Path) -> Path:
                    + (" (quick smoke run)" if result.quick else ""))
     doc.callout(answer(result), title="Can this design be trusted?")
     doc.table(["claim", "where the paper makes it", "verdict", "deciding evidence"],
-              [[_label(r), r.source, _verdict_text(r), _deciding(r)] for r in result.claims],
+              [[_label(r), r.source, _verdict_text(r),
+                _deciding(r) + (f". Holds only in: {r.scope}" if r.scope else "")] for r in result.claims],
+              widths=["8.5em", "7em", "6.5em", "1fr"],
               caption="Every claim of the paper we check, with its verdict (✓ supported, ◐ supported only in the "
                       "conditions named, ✗ not supported, ✗✗ refuted, ? not checkable by numbers)",
               align="left", keep_together=False)
@@ -117,7 +109,8 @@ def render(result: OverviewResult, path: str | Path) -> Path:
     doc.heading("The claims one by one")
     for r in result.claims:
         doc.heading(f"{_label(r).capitalize()}", level=2)
-        doc.paragraph(f"The paper ({r.source}): “{r.claim}”. Verdict: {_verdict_text(r)}.")
+        doc.paragraph(f"The paper ({r.source}): “{r.claim}”. Verdict: {_verdict_text(r)}"
+                      + (f", in {r.scope}." if r.scope else "."))
         if r.findings:
             doc.bullets([f"{STUDY_NAMES.get(f.study, f.study)}: {f.verdict}"
                          + (f" ({f.scope})" if f.scope else "") + f". {f.summary}" for f in r.findings])

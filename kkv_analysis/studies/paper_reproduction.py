@@ -34,7 +34,7 @@ from ..report.typed import Evidence, Finding, StudyResult, no_json
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import ENGINES, SimulationResult
 from .reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
-from .common import (as_saved, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
+from .common import (as_saved, decides_manoeuvre, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
                      tracking_signals, write_signals)  # noqa: F401 (write_signals: study API)
 
 __all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
@@ -419,12 +419,13 @@ def paper_findings(result: PaperResult) -> list[Finding]:
     ``supported only in`` the conditions where it holds when some, else ``not supported``. Boundedness
     (``sim.bounded_signals``) is supported when every condition completes its horizon with finite peaks of
     ω, ‖ΔĜ‖_F, ‖Θ̂‖_F and ‖u‖. Theorem 1's convergence of the error to zero cannot be decided by a
-    finite-horizon run: the study gives it ``not checkable``, with the residual error over the last 20 % of
-    the horizon as evidence. A quick run (``--quick``) cuts every run before the first reference jump, so
-    it decides nothing: every finding is then ``not checkable``.
+    finite-horizon run: the study gives it ``not checkable``, with the error after the transient as
+    evidence. Runs that end before the first reference jump (the ``--quick`` run) decide nothing: every
+    finding is then ``not checkable`` (:func:`~kkv_analysis.studies.common.decides_manoeuvre`).
     """
     conds = result.conditions
-    quick = result.study.quick
+    # a horizon that ends before the first reference jump (the --quick run) has seen only the start-up transient
+    quick = bool(conds) and not all(decides_manoeuvre(r.t_final, r.scenario) for r in conds)
 
     def from_verdict(claim_id: str, vid: str) -> Finding | None:
         v = result.verdict(vid)
@@ -434,8 +435,8 @@ def paper_findings(result: PaperResult) -> list[Finding]:
                    for e in v.evidence)
         held = v.supported_in
         if quick:
-            return Finding(claim_id, "not checkable", f"Quick run cut to {fmt(_horizon(result), 3)} s: "
-                           "too short to decide.", ev)
+            return Finding(claim_id, "not checkable", f"The runs end at {fmt(_horizon(result), 3)} s, before the "
+                           "first reference jump: too short to decide.", ev)
         if len(held) == len(v.evidence):
             return Finding(claim_id, "supported", f"Holds in all {len(held)} working conditions.", ev)
         if held:
@@ -456,7 +457,8 @@ def paper_findings(result: PaperResult) -> list[Finding]:
                         + _stopped(r)) for r in conds)
     ok = [r.name for r, b in bounded if b]
     if quick:
-        out.append(Finding("sim.bounded_signals", "not checkable", "Quick run: too short to decide.", ev))
+        out.append(Finding("sim.bounded_signals", "not checkable", "The runs end before the first reference jump: "
+                           "too short to decide.", ev))
     elif len(ok) == len(bounded):
         out.append(Finding("sim.bounded_signals", "supported", f"Every signal stays finite in all {len(ok)} "
                            "conditions over the horizon.", ev))
