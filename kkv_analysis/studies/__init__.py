@@ -1,24 +1,30 @@
-"""Studies: a TOML file in ``studies/`` + ``run(config) -> result`` + ``render(result, dir)``.
+"""Studies: a TOML file in ``studies/`` + ``run(config) -> result`` + ``render(result, pdf)``.
 
 :func:`load_study` reads a study file and dispatches on ``[study].kind`` to
-the module that implements it. Each study module exposes
+the module that implements it; :func:`load_result` reads a saved result back.
+Each study module exposes
 
 * ``load(mapping, source, raw) -> config`` (strict validation),
-* ``run(config, *, quick=False, progress=None) -> dict`` (plain data); a
-  study may take further keywords, which the CLI passes when ``run``
-  declares them: ``output_dir`` (the CLI's ``--output``, e.g. for a
-  resumable store) and ``scheduler`` (``--scheduler``, a dask address),
+* ``RESULT_TYPE``: the study's typed result, a frozen dataclass deriving from
+  :class:`~kkv_analysis.report.typed.StudyResult` (one JSON round trip,
+  schema-versioned; ``findings()`` answers the paper's claims of
+  :mod:`kkv_analysis.studies.claims`),
+* ``run(config, *, quick=False, progress=None) -> RESULT_TYPE``; a study may
+  take further keywords, which the CLI passes when ``run`` declares them:
+  ``output_dir`` (the CLI's ``--output``, e.g. for a resumable store) and
+  ``scheduler`` (``--scheduler``, a dask address),
 * ``render(result, pdf_path)`` (the PDF; the CLI writes the JSON beside it),
-* optionally ``write_signals(result, dir)`` (with ``_signals`` in the
-  result), ``write_tables(result, out_dir, stem)`` (extra CSV files),
+* optionally ``write_signals(result, dir)`` and ``read_signals(result,
+  json_path)`` (sampled signals as CSV beside the JSON, and back),
+  ``write_tables(result, out_dir, stem)`` (extra CSV files),
   ``table_names(stem)`` (the files ``write_tables`` writes, checked by the CLI
   before any work), ``store_names(config)`` (files the study keeps in the
   output directory itself, e.g. a sample store) and ``summary_lines(result)``
   (what the CLI prints at the end).
 
-The CLI checks the output location before any work and writes the files
-of one run into a staging folder replaced as a unit
-(:mod:`kkv_analysis.report.outputs`).
+``kkv run`` (:func:`kkv_analysis.studies.runner.run_study`) checks the output
+location before any work and writes the files of one run into a staging
+folder replaced as a unit (:mod:`kkv_analysis.report.outputs`).
 """
 
 from __future__ import annotations
