@@ -55,6 +55,11 @@ def test_findings_follow_the_verdicts_per_condition():
     assert f["sim.tracking"].verdict == "supported"
     assert [e.item for e in f["sim.band"].evidence] == ["C1", "C2"]  # conditions only, not the variant
     assert f["proof.theorem1"].verdict == "not checkable"
+    # the deciding numbers, from the constructed metrics: least distance min(0.5, 0.6, 0.7, 0.5, 0.7, 0.9) and
+    # largest error max(0.1, 2.5)
+    assert f["sim.band"].summary == "Holds in all 2 working conditions; least distance to the band edge 0.5°."
+    assert f["sim.two_degrees"].summary == ("Holds in 1 of 2 working conditions; largest tracking error 2.5° "
+                                            "(bound 2°).")
     none = _findings(make_result(make_run("C1", max_err=(2.0, 0.1, 0.1))))  # 2 deg exactly: not "within"
     assert none["sim.two_degrees"].verdict == "not supported"
 

@@ -437,13 +437,15 @@ def paper_findings(result: PaperResult) -> list[Finding]:
         if quick:
             return Finding(claim_id, "not checkable", f"The runs end at {fmt(_horizon(result), 3)} s, before the "
                            "first reference jump: too short to decide.", ev)
+        number = _deciding_number(vid, conds)
         if len(held) == len(v.evidence):
-            return Finding(claim_id, "supported", f"Holds in all {len(held)} working conditions.", ev)
+            return Finding(claim_id, "supported", f"Holds in all {len(held)} working conditions{number}.", ev)
         if held:
             scope = ", ".join(held)
             return Finding(claim_id, "supported only in", f"Holds in {len(held)} of {len(v.evidence)} working "
-                           f"conditions.", ev, scope=scope)
-        return Finding(claim_id, "not supported", f"Holds in none of the {len(v.evidence)} working conditions.", ev)
+                           f"conditions{number}.", ev, scope=scope)
+        return Finding(claim_id, "not supported", f"Holds in none of the {len(v.evidence)} working "
+                       f"conditions{number}.", ev)
 
     out = [f for f in (from_verdict("sim.tracking", "tracking"), from_verdict("sim.band", "constraint"),
                        from_verdict("sim.two_degrees", "error_2deg"), from_verdict("sim.disturbance", "disturbance"),
@@ -474,6 +476,21 @@ def paper_findings(result: PaperResult) -> list[Finding]:
     out.append(Finding("proof.theorem1", "not checkable", "A finite-horizon simulation cannot show convergence "
                        "to zero; the error after the transient is given as evidence.", tail))
     return out
+
+
+def _deciding_number(vid: str, conds: list[RunRecord]) -> str:
+    """The number that decides claim ``vid`` over the completed conditions, as a clause (``""`` when none)."""
+    done = [r for r in conds if r.success]
+    if not done:
+        return ""
+    if vid == "constraint":
+        return f"; least distance to the band edge {fmt(min(min(r.metrics.band_distance_deg) for r in done), 3)}°"
+    if vid == "error_2deg":
+        return f"; largest tracking error {fmt(max(max(r.metrics.max_error_deg) for r in done), 3)}° (bound 2°)"
+    if vid == "disturbance":
+        worst = max(max(r.metrics.max_error_after_transient_deg) for r in done)
+        return f"; largest error after the transient {fmt(worst, 3)}°"
+    return ""
 
 
 def _horizon(result: PaperResult) -> float:
