@@ -215,7 +215,7 @@ def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_res
     # the contract: load_result of the written JSON equals the result (every record, NaN fields included), and
     # rendering the loaded result gives the bytes of rendering the original (the nominal figures are drawn
     # from the models saved in the JSON)
-    from kkv_analysis.cli import public_json
+    from kkv_analysis.studies.runner import public_json
     from kkv_analysis.report import write_json
     from kkv_analysis.studies import load_result
 
@@ -355,7 +355,11 @@ def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
     # no raw keys or state names (snake_case or dotted ids): the only ones are the names the study file gives
     # (a sweep called "observer k_d", a map "k_d and roll"), the study file's name and "e.g."
-    names = text.replace("observer k_d", "").replace("k_d and roll", "")
+    # the configuration section lists the study file's own keys on purpose (what a user writes in the TOML)
+    start = text.rindex("How every operating point was analysed")
+    end = text.rindex("Reconstructions and deviations from the paper")
+    assert start < end
+    names = (text[:start] + text[end:]).replace("observer k_d", "").replace("k_d and roll", "")
     ids = set(re.findall(r"\b[A-Za-z]+(?:_[A-Za-z0-9]+)+\b|\b[A-Za-z]+\.[A-Za-z_]+\b", names))
     assert ids <= {"e.g", "small.toml"}, ids
     from kkv_analysis.studies import load_result

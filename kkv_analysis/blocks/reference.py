@@ -79,7 +79,7 @@ class ReferenceParams(Validated):
     )
     band_deg: tuple[float, float, float] = param(
         (2.0, 2.0, 2.0), shape=(3,), domain="positive", unit="deg",
-        doc="half-width b of the band y_up/low = xi_d +- b (Sec. 4)",
+        doc="half-width b of the band y_up/low = xi_d ± b (Sec. 4)",
     )
     prefilter: str = param(
         "second_order", domain="choice", choices=("none", "second_order"),

@@ -666,6 +666,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
         alternatives=tuple(alternatives_out),
         provenance=Provenance(**provenance(config.raw)),
         nominal_models=NominalModels.of(nominal),
+        base_scenario=config.base.to_dict(),
         # timings go to the console (summary_lines), not into the report or its JSON: the same inputs give the
         # same bytes
         timings=Timings(wall_s=time.perf_counter() - t0, point_s_mean=float(np.mean(point_times)),

@@ -25,6 +25,7 @@ from ..report.typst_doc import Math, mnum, rich
 from . import margins_figures as figs
 from .claims import CLAIMS
 from .margins import AMPLITUDE_PARAMETER, display_value, point_entries
+from .reconstructions import RECONSTRUCTIONS
 from .margins_result import (
     LoopMargins,
     MarginsResult,
@@ -470,6 +471,33 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     doc.page_break()
     doc.heading("Findings")
     doc.bullets(_findings(result))
+    if result.nominal.stable and result.nominal_models is not None:
+        _render_nominal(doc, result, result.nominal_models)
+    else:
+        doc.heading("Nominal operating point")
+        doc.paragraph(f"{_status(result.nominal.status)}: {result.nominal.diagnosis}")
+    _render_sweeps(doc, result)
+    for m in result.maps:
+        doc.page_break()
+        doc.heading(f"Map: {m.name}")
+        if m.description:
+            doc.paragraph(m.description)
+        doc.figure(figure_svg(figs.envelope_map(m, th)), _map_caption(m, th))
+    if result.alternatives:
+        _render_alternatives(doc, result)
+    doc.heading("Envelope")
+    doc.paragraph(rich("A point is in the envelope when it trims, is nominally stable and meets every threshold: ",
+                       *_thresholds_text(th), "."))
+    rows = []
+    for sw in result.sweeps:
+        pts = sw.points
+        env = "; ".join(f"[{fmt(a, 4)}, {fmt(b, 4)}]" for a, b in sw.envelope) or "none"
+        rows.append([sw.name, len(pts), sum(p.in_envelope for p in pts), env, _most_failing(pts)])
+    for m in result.maps:
+        inside = [f"({fmt(p.x, 4)}, {fmt(p.y, 4)})" for p in m.points if p.in_envelope]
+        rows.append([m.name, len(m.points), m.inside, "; ".join(inside[:8]) or "none", _most_failing(m.points)])
+    doc.table(["sweep", "points", "inside", "envelope", "most often failing (points)"], rows,
+              caption="The envelope per sweep", align=["left", "right", "right", "left", "left"])
     doc.heading("Method")
     doc.paragraph(rich(
         "Each operating point is a constant reference attitude with the time-varying terms frozen (reference "
@@ -504,33 +532,11 @@ def render(result: MarginsResult, path: str | Path) -> Path:
         "supported when it is stable but fails a criterion; supported when every criterion holds at the nominal point "
         "and at every operating point of the sweeps and maps; supported only in the envelope when every criterion "
         "holds at the nominal point but not at every other point."))
-    if result.nominal.stable and result.nominal_models is not None:
-        _render_nominal(doc, result, result.nominal_models)
-    else:
-        doc.heading("Nominal operating point")
-        doc.paragraph(f"{_status(result.nominal.status)}: {result.nominal.diagnosis}")
-    _render_sweeps(doc, result)
-    for m in result.maps:
-        doc.page_break()
-        doc.heading(f"Map: {m.name}")
-        if m.description:
-            doc.paragraph(m.description)
-        doc.figure(figure_svg(figs.envelope_map(m, th)), _map_caption(m, th))
-    if result.alternatives:
-        _render_alternatives(doc, result)
-    doc.heading("Envelope")
-    doc.paragraph(rich("A point is in the envelope when it trims, is nominally stable and meets every threshold: ",
-                       *_thresholds_text(th), "."))
-    rows = []
-    for sw in result.sweeps:
-        pts = sw.points
-        env = "; ".join(f"[{fmt(a, 4)}, {fmt(b, 4)}]" for a, b in sw.envelope) or "none"
-        rows.append([sw.name, len(pts), sum(p.in_envelope for p in pts), env, _most_failing(pts)])
-    for m in result.maps:
-        inside = [f"({fmt(p.x, 4)}, {fmt(p.y, 4)})" for p in m.points if p.in_envelope]
-        rows.append([m.name, len(m.points), m.inside, "; ".join(inside[:8]) or "none", _most_failing(m.points)])
-    doc.table(["sweep", "points", "inside", "envelope", "most often failing (points)"], rows,
-              caption="The envelope per sweep", align=["left", "right", "right", "left", "left"])
+    _render_configuration(doc, result)
+    doc.heading("Reconstructions and deviations from the paper")
+    doc.paragraph("The paper has no linear analysis; what this study adds to the simulation model, and the "
+                  "reconstructions it shares with the simulation studies:")
+    doc.bullets(LINEAR_DEVIATIONS + RECONSTRUCTIONS)
     doc.heading("Provenance")
     prov = result.provenance
     pairs = [("project version", prov.project_version), ("git commit", prov.git_commit), ("python", prov.python),
@@ -539,6 +545,44 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     pairs.append(("packages", ", ".join(f"{k} {v}" for k, v in sorted(prov.packages.items()))))
     doc.key_values(pairs, caption="Provenance")
     return doc.write_pdf(path)
+
+
+#: What the linear analysis decides where the paper says nothing (the margins study's own deviations).
+LINEAR_DEVIATIONS: list[Any] = [
+    rich("The paper gives no margins and no thresholds: the thresholds (gain 6 dB, phase 45°, delay 5 ms, disk ",
+         Math("alpha = 0.5"), ") are the conventional ones of flight-control practice, ours."),
+    rich("An operating point freezes the time-varying terms: a constant reference attitude, the disturbance at its "
+         "bias (or zero), ", Math("c_xi = 0"), "; the margins hold for small perturbations about that point only."),
+    rich("The observer's ", Math("|e|^(1 slash 2)"), " term has no derivative at ", Math("e = 0"), "; the "
+         "linearisation takes its limit 0 (forward steps extrapolated in ", Math("sqrt(h)"), "), and the "
+         "observer-amplitude sweep replaces it by its describing function to show margins at finite amplitudes."),
+    "The loop is broken at the plant input (the three control channels) and at the plant output (the six "
+    "measured states), in negative feedback.",
+]
+
+
+def _render_configuration(doc: Document, result: MarginsResult) -> None:
+    """The study's settings and the base scenario of every operating point."""
+    from ..parameters import describe
+    from ..scenario import scenario_from_mapping
+
+    st = result.settings
+    doc.heading("Configuration")
+    doc.key_values([
+        ("nominal attitude [pitch, yaw, roll]", rich(Math(", ".join(mnum(x, 4) for x in st.nominal_deg)), " °")),
+        ("disturbance at trim", st.disturbance),
+        ("trim tolerance", Math(mnum(st.trim_tol, 2))),
+        ("disk-margin skews", Math(", ".join(mnum(x, 3) for x in st.sigmas))),
+        ("frequency grid", rich(Math(str(st.frequency.points)), " points from ", Math(mnum(st.frequency.min, 2)),
+                                " to ", Math(mnum(st.frequency.max, 2)), " rad/s")),
+        ("linearisation step", Math(mnum(st.eps, 2))),
+        ("worst frequencies refined", "yes" if st.refine else "no"),
+    ], caption="How every operating point was analysed")
+    if result.base_scenario:
+        rows = [list(r) for r in describe(scenario_from_mapping(result.base_scenario, source="result"))]
+        doc.paragraph("The base scenario of every operating point (the sweeps and maps change one or two of its "
+                      "keys), with units and the paper's equations:")
+        doc.table(["key", "value", "unit", "meaning"], rows, caption="Base scenario", align="left")
 
 
 def _render_nominal(doc: Document, result: MarginsResult, models: NominalModels) -> None:

@@ -570,6 +570,9 @@ class MarginsResult(StudyResult):
     alternatives: tuple[AlternativeResult, ...]
     provenance: Provenance
     nominal_models: NominalModels | None = None
+    #: the study file's base scenario as run (:meth:`~kkv_analysis.scenario.Scenario.to_dict`), for the
+    #: report's configuration section
+    base_scenario: dict[str, Any] = field(default_factory=dict)
     timings: Timings | None = no_json()  # noqa: RUF009 (the contract's field helper: kept out of the JSON)
 
     def base_points(self) -> list[PointRecord]:
