@@ -32,6 +32,13 @@ Usage::
     python benchmarks/mutation.py --list
     python benchmarks/mutation.py controller --keep     # keep the scratch copy; then, even while it runs:
     python benchmarks/mutation.py --report /tmp/kkv-mutation-XXXX
+    python benchmarks/mutation.py disk --sample 20 --seed 1  # a seeded random sample (the same in every session)
+    python benchmarks/mutation.py --rerun /tmp/kkv-mutation-XXXX  # its survivors against today's tests
+
+The engine's own modules (``stepper``, ``fused``, ``packing``, ``driver``)
+are the exception to the compiled engine being left out: their selections
+run the engine's tests with ``NUMBA_DISABLE_JIT=1`` (``Target.env``), so
+the engine runs as plain Python and a mutant costs no recompilation.
 """
 
 from __future__ import annotations
@@ -60,10 +67,19 @@ class Target:
     timeout_s: float = 120.0
     # pytest -k over the whole selection: the compiled engine's tests are left out (see the module docstring)
     keyword: str = "not compiled"
+    # extra environment of the test command, e.g. NUMBA_DISABLE_JIT=1 for the engine's own modules
+    env: tuple[tuple[str, str], ...] = ()
 
 
 PAPER = "tests/test_paper_equations.py"
 BLOCKS = "tests/test_blocks.py"
+
+MARGINS = ("tests/test_margins.py", "tests/test_margins_references.py")
+# the engine's own modules: numba's JIT off, so that a mutant costs no recompilation (about 30 s); the
+# engine then runs as plain Python (about 15 s for the selection) and is compared with the interconnect
+NO_JIT = (("NUMBA_DISABLE_JIT", "1"),)
+ENGINE_TESTS = ("tests/test_engine.py", "tests/test_band_exit.py")
+ENGINE_KEYWORD = "not paper_study and not warm_up and not cache and not primitives"
 
 TARGETS: dict[str, Target] = {
     "kinematics": Target("kkv_analysis/blocks/kinematics.py", (PAPER, BLOCKS)),
@@ -75,18 +91,36 @@ TARGETS: dict[str, Target] = {
     "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS)),
     "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER,)),
     "lmi": Target("kkv_analysis/audit/lmi.py", ("tests/test_audit_lmi.py",)),
+    "stepper": Target("kkv_analysis/engine/stepper.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
+    "fused": Target("kkv_analysis/engine/fused.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
+    "packing": Target("kkv_analysis/engine/packing.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
+    "driver": Target("kkv_analysis/engine/driver.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "paper_verdicts": Target(
         "kkv_analysis/studies/paper_reproduction.py", ("tests/test_thresholds.py",), functions=("verdicts",)
+    ),
+    "method_verdicts": Target(
+        "kkv_analysis/studies/method_comparison.py", ("tests/test_method_comparison.py",), functions=("verdicts",),
+        keyword="verdict",
+    ),
+    "margins_criteria": Target(
+        "kkv_analysis/studies/margins.py", ("tests/test_margins_study.py",),
+        functions=("criteria_of", "envelope_intervals"), keyword="envelope_logic or criteria",
     ),
     "trim": Target(
         "kkv_analysis/linear/trim.py", ("tests/test_thresholds.py", "tests/test_trim_loops.py"),
         functions=("trim_plant", "trim_closed_loop", "_refine"),
     ),
     "parameters": Target("kkv_analysis/parameters.py", ("tests/test_parameters.py",)),
-    "margins": Target("kkv_analysis/linear/margins.py", ("tests/test_margins.py",)),
-    "mu": Target("kkv_analysis/linear/mu.py", ("tests/test_margins.py",)),
+    # linear/margins.py is the facade and the result types; the formulas are in classical, disk and lti
+    "margins": Target("kkv_analysis/linear/margins.py", MARGINS),
+    "classical": Target("kkv_analysis/linear/classical.py", MARGINS),
+    "disk": Target("kkv_analysis/linear/disk.py", MARGINS),
+    "lti": Target("kkv_analysis/linear/lti.py", MARGINS),
+    "mu": Target("kkv_analysis/linear/mu.py", MARGINS),
     "sampling": Target("kkv_analysis/montecarlo/sampling.py", ("tests/test_monte_carlo.py",)),
-    "store": Target("kkv_analysis/montecarlo/store.py", ("tests/test_monte_carlo.py",)),
+    "store": Target(
+        "kkv_analysis/montecarlo/store.py", ("tests/test_monte_carlo_store.py", "tests/test_monte_carlo.py")
+    ),
     "simulation": Target(
         "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py"),
         timeout_s=300.0,
@@ -116,7 +150,9 @@ def _scratch_copy() -> Path:
 def _test_command(target: Target) -> str:
     sel = " ".join(target.tests)
     k = f" -k '{target.keyword}'" if target.keyword else ""
-    return f"{sys.executable} -m pytest -x -q -p no:cacheprovider{k} {sel}"
+    # through env(1): cosmic-ray splits the command with shlex and runs it without a shell
+    env = ("env " + "".join(f"{name}={value} " for name, value in target.env)) if target.env else ""
+    return f"{env}{sys.executable} -m pytest -x -q -p no:cacheprovider{k} {sel}"
 
 
 def _function_lines(path: Path, names: tuple[str, ...]) -> list[tuple[int, int]]:
@@ -172,7 +208,7 @@ def _skip(db_path: Path, module: Path, target: Target, sample: int | None = None
     defaults = _parameter_default_lines(module)
     n = 0
     with use_db(str(db_path), WorkDB.Mode.open) as db:
-        keep = []
+        keep = {}  # job id -> the mutation's place (module, operator, occurrence, position)
         for item in list(db.pending_work_items):
             why = None
             for m in item.mutations:
@@ -189,9 +225,13 @@ def _skip(db_path: Path, module: Path, target: Target, sample: int | None = None
                 db.set_result(item.job_id, WorkResult(output=why, worker_outcome=WorkerOutcome.SKIPPED))
                 n += 1
             else:
-                keep.append(item.job_id)
+                keep[item.job_id] = tuple((str(m.module_path), m.operator_name, m.occurrence, tuple(m.start_pos))
+                                          for m in item.mutations)
         if sample is not None and sample < len(keep):
-            chosen = set(random.Random(seed).sample(sorted(keep), sample))
+            # drawn from the mutations in a fixed order (not from cosmic-ray's job ids, which are random uuids),
+            # so that one seed gives the same sample in every session of an unchanged module
+            by_place = sorted(keep, key=keep.__getitem__)
+            chosen = set(random.Random(seed).sample(by_place, sample))
             for job in keep:
                 if job not in chosen:
                     db.set_result(job, WorkResult(output="not in the sample", worker_outcome=WorkerOutcome.SKIPPED))
@@ -229,7 +269,8 @@ def read_session(name: str, target: Target, db: Path, skipped: int | None = None
             "survivors": sorted(survivors, key=lambda s: s["line"]), "baseline_s": float("nan"), "exec_s": float("nan")}
 
 
-def run_target(name: str, target: Target, scratch: Path, sample: int | None = None, count_only: bool = False) -> dict:
+def run_target(name: str, target: Target, scratch: Path, sample: int | None = None, count_only: bool = False,
+               seed: int = 0) -> dict:
     """Init, filter and execute one cosmic-ray session in ``scratch``; returns the counts and survivors."""
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import TestOutcome, WorkerOutcome
@@ -247,7 +288,7 @@ def run_target(name: str, target: Target, scratch: Path, sample: int | None = No
     )
     env = {**_env(), "PYTHONPATH": str(scratch)}
     subprocess.run(["cosmic-ray", "init", str(cfg), str(db)], cwd=scratch, env=env, check=True)
-    skipped = _skip(db, scratch / target.path, target, sample)
+    skipped = _skip(db, scratch / target.path, target, sample, seed)
     if count_only:
         out = read_session(name, target, db, skipped)
         print(f"{name}: {out['pending']} mutants to run ({skipped} skipped of {out['total']})")
@@ -299,6 +340,56 @@ def report(r: dict) -> None:
         print(f"  survived: line {s['line']} {s['operator']} #{s['occurrence']}\n    " + diff.replace("\n", "\n    "))
 
 
+def _changed_lines(diff: str | None) -> list[str]:
+    return [line for line in (diff or "").splitlines() if line.startswith(("+", "-")) and not line.startswith(("+++", "---"))]
+
+
+def rerun_survivors(old: Path) -> None:
+    """Apply each survivor of the sessions kept in ``old`` to a fresh copy of this checkout and run its tests.
+
+    The mutation is re-made by ``cosmic-ray apply`` from its operator and occurrence, and its diff is
+    compared with the one recorded (a module edited since would shift the occurrences: such a
+    survivor is reported as ``moved`` and not run). Prints ``killed`` or ``SURVIVED`` per mutant.
+    """
+    import difflib
+    import os
+
+    scratch = _scratch_copy()
+    try:
+        for db in sorted(old.glob("mutation-*.sqlite")):
+            name = db.stem.removeprefix("mutation-")
+            target = TARGETS[name]
+            survivors = read_session(name, target, db)["survivors"]
+            module = scratch / target.path
+            original = module.read_text()
+            env = {**_env(), "PYTHONPATH": str(scratch)}
+            killed = 0
+            print(f"\n== {name}: re-running {len(survivors)} survivor(s) of {db}")
+            for s in survivors:
+                subprocess.run(["cosmic-ray", "apply", target.path, s["operator"], str(s["occurrence"])],
+                               cwd=scratch, env=env, check=True, capture_output=True)
+                diff = "\n".join(difflib.unified_diff(original.splitlines(), module.read_text().splitlines(),
+                                                      lineterm=""))
+                if _changed_lines(diff) != _changed_lines(s["diff"]):
+                    outcome = "moved (the module changed since; not run)"
+                else:
+                    try:
+                        run = subprocess.run(_test_command(target), shell=True, cwd=scratch, env=env,
+                                             capture_output=True, text=True, timeout=target.timeout_s)
+                        dead = run.returncode != 0
+                    except subprocess.TimeoutExpired:
+                        dead = True
+                    killed += dead
+                    outcome = "killed" if dead else "SURVIVED"
+                module.write_text(original)
+                os.utime(module)
+                print(f"  {outcome}: line {s['line']} {s['operator']} #{s['occurrence']}\n    "
+                      + "\n    ".join(_changed_lines(s["diff"])))
+            print(f"   {killed} of {len(survivors)} now killed")
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("modules", nargs="*", help=f"short names (default: all): {', '.join(TARGETS)}")
@@ -306,6 +397,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy (its sqlite sessions) for cr-report")
     ap.add_argument("--sample", type=int, metavar="N",
                     help="run a seeded random sample of N mutants per module (the score is then an estimate)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of --sample (default 0)")
+    ap.add_argument("--rerun", metavar="SCRATCH", type=Path,
+                    help="re-run the survivors of a kept scratch copy's sessions against this checkout's tests")
     ap.add_argument("--count", action="store_true", help="only count the mutants each module would run")
     ap.add_argument("--report", metavar="SCRATCH", type=Path,
                     help="only report the sessions of a kept scratch copy (also an unfinished or interrupted run)")
@@ -314,6 +408,9 @@ def main(argv: list[str] | None = None) -> None:
         for db in sorted(args.report.glob("mutation-*.sqlite")):
             name = db.stem.removeprefix("mutation-")
             report(read_session(name, TARGETS[name], db))
+        return
+    if args.rerun:
+        rerun_survivors(args.rerun)
         return
     if args.list:
         for k, t in TARGETS.items():
@@ -327,7 +424,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"scratch copy: {scratch}")
     try:
         for n in names:
-            r = run_target(n, TARGETS[n], scratch, args.sample, args.count)
+            r = run_target(n, TARGETS[n], scratch, args.sample, args.count, args.seed)
             if not args.count:
                 report(r)
             sys.stdout.flush()

@@ -7,6 +7,7 @@ optimal value is compared with the exact one to 1e-6 (absolute, for O(1) data) u
 from __future__ import annotations
 
 import json
+import re
 
 import cvxpy as cp
 import numpy as np
@@ -323,3 +324,195 @@ def test_rate_certificate_needs_optimal_status(monkeypatch):
     _fake_solver(monkeypatch, P=np.eye(2), status="optimal_inaccurate")
     r = lmi.certify_rate(-np.eye(2), 0.5)
     assert r.verdict != HOLDS
+
+
+# --------------------------------------------------------------------------- solve(): which answer is final
+
+
+def _scripted_solve(monkeypatch, script):
+    """cp.Problem.solve replaced by a script: solver name -> (status, value of t) or an exception to raise."""
+
+    def scripted(self, *args, solver=None, **kwargs):
+        answer = script[solver]
+        if isinstance(answer, Exception):
+            raise answer
+        status, t = answer
+        for v in self.variables():
+            v.value = t
+        self._status, self._value = status, t  # what Problem.status / Problem.value report
+        return t
+
+    monkeypatch.setattr(cp.Problem, "solve", scripted)
+
+
+def _one_variable_problem() -> tuple[cp.Problem, cp.Variable]:
+    t = cp.Variable(name="t")
+    return cp.Problem(cp.Maximize(t), [t <= 2.0]), t
+
+
+@pytest.mark.parametrize("script, status, solver, value", [
+    # an inaccurate first answer, then an optimal one: the optimal one is final, with its values
+    ({"CLARABEL": ("optimal_inaccurate", 1.0), "SCS": ("optimal", 2.0)}, "optimal", "SCS", 2.0),
+    # an inaccurate first answer, then a definite "infeasible": the definite one (no value)
+    ({"CLARABEL": ("optimal_inaccurate", 1.0), "SCS": ("infeasible", None)}, "infeasible", "SCS", None),
+    # two non-definite answers: the first one
+    ({"CLARABEL": ("infeasible_inaccurate", None), "SCS": ("optimal_inaccurate", 3.0)},
+     "infeasible_inaccurate", "CLARABEL", None),
+    ({"CLARABEL": ("optimal_inaccurate", 1.5), "SCS": ("infeasible_inaccurate", None)},
+     "optimal_inaccurate", "CLARABEL", 1.5),
+])
+def test_solve_picks_optimal_then_definite_then_the_first_answer(monkeypatch, script, status, solver, value):
+    """The preference of solve()'s docstring, with each solver's answer scripted; the variables hold the final one."""
+    _scripted_solve(monkeypatch, script)
+    prob, t = _one_variable_problem()
+    out = lmi.solve(prob)
+    assert (out.status, out.solver, out.value) == (status, solver, value)
+    assert (None if t.value is None else float(t.value)) == value
+    assert [a["status"] for a in out.attempts] == [script["CLARABEL"][0], script["SCS"][0]]
+
+
+def test_solve_stops_at_the_first_definite_answer(monkeypatch):
+    _scripted_solve(monkeypatch, {"CLARABEL": ("infeasible", None), "SCS": ("optimal", 2.0)})
+    out = lmi.solve(_one_variable_problem()[0])
+    assert (out.status, out.solver) == ("infeasible", "CLARABEL")
+    assert [a["solver"] for a in out.attempts] == ["CLARABEL"]
+
+
+def test_solve_clears_the_variables_when_every_solver_fails(monkeypatch):
+    """A value left from an earlier solve must not survive a solve in which every solver raised."""
+    prob, t = _one_variable_problem()
+    t.value = 5.0
+    _scripted_solve(monkeypatch, {"CLARABEL": cp.error.SolverError("a"), "SCS": RuntimeError("b")})
+    out = lmi.solve(prob)
+    assert out.status == "solver_error" and out.value is None
+    assert t.value is None
+    assert out.solver == "SCS"  # the last one tried
+    assert [a["error"] for a in out.attempts] == ["SolverError: a", "RuntimeError: b"]
+
+
+def test_solve_records_a_solver_that_is_not_installed(monkeypatch):
+    _scripted_solve(monkeypatch, {"CLARABEL": ("optimal", 2.0)})
+    out = lmi.solve(_one_variable_problem()[0], solvers=("NO_SUCH_SOLVER", "CLARABEL"))
+    assert out.attempts[0] == {"solver": "NO_SUCH_SOLVER", "version": None, "status": "not_installed"}
+    assert (out.status, out.solver) == ("optimal", "CLARABEL")
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize("Q, shape", [
+    (np.ones((2, 3)), "(2, 3)"), (np.ones((3, 2)), "(3, 2)"), (np.ones(3), "(3,)"), (np.ones((0, 0)), "(0, 0)"),
+    (np.ones((1, 2, 2)), "(1, 2, 2)"),
+])
+def test_a_matrix_that_is_not_square_is_a_named_error(Q, shape):
+    with pytest.raises(ValueError, match="Q must be a non-empty square matrix; got shape " + re.escape(shape)):
+        lmi.positive_definite_margin(Q)
+
+
+def test_a_non_finite_matrix_is_a_named_error():
+    with pytest.raises(ValueError, match="Q must be finite"):
+        lmi.positive_definite_margin(np.array([[1.0, np.nan], [0.0, 1.0]]))
+
+
+def test_matrices_of_different_sizes_and_an_empty_list_are_named_errors():
+    with pytest.raises(ValueError, match=r"all matrices must be 2x2; got shapes \[\(2, 2\), \(3, 3\)\]"):
+        lmi.certify_rate([-np.eye(2), -np.eye(3)], 0.1)
+    with pytest.raises(ValueError, match=r"A\[1\] must be a non-empty square matrix; got shape \(2, 3\)"):
+        lmi.certify_rate([-np.eye(2), np.ones((2, 3))], 0.1)
+    with pytest.raises(ValueError, match="need at least one matrix A"):
+        lmi.certify_rate([], 0.1)
+
+
+# --------------------------------------------------------------------------- the spectral bound is a minimum
+
+
+@pytest.mark.parametrize("slow", [0, 1, 2])
+def test_spectral_bound_is_the_slowest_matrix_wherever_it_is_in_the_list(slow):
+    """diag(-3, -4), diag(-5, -6) and the slowest diag(-1, -2), the slowest at position ``slow``.
+
+    -max Re lambda of each: 3, 5 and 1, so the bound on any common rate is min = 1, attained by the
+    slow matrix along e_1 (eigenvalue -1). At alpha = 2 (allowed by the other two) it fails on it.
+    """
+    others = [np.diag([-3.0, -4.0]), np.diag([-5.0, -6.0])]
+    As = others[:slow] + [np.diag([-1.0, -2.0])] + others[slow:]
+    per = [3.0, 5.0]
+    per.insert(slow, 1.0)
+    r = lmi.certify_rate(As, 2.0)
+    assert r.verdict == FAILS
+    assert r.details["spectral_bound"] == 1.0
+    assert r.details["spectral_bound_per_matrix"] == per
+    cx = r.eig_check["counterexample"]
+    assert cx["matrix_index"] == slow and cx["eigenvalue"] == -1.0
+    np.testing.assert_allclose(np.abs(cx["eigenvector"]), [1.0, 0.0], atol=1e-15)
+    # and just inside the bound (alpha = 0.999 < 1) P = I certifies the rate for all three
+    assert lmi.certify_rate(As, 0.999).verdict == HOLDS
+
+
+# --------------------------------------------------------------------------- the infeasibility certificate
+
+
+def _fake_infeasible(monkeypatch, *, dual_status="optimal", Z=None):
+    """lmi.solve: the rate problem (variable P) 'infeasible'; the dual problem (Z0) ``dual_status`` with Z0 = Z."""
+
+    def fake(problem, *, solvers=lmi.DEFAULT_SOLVERS, **kw):
+        names = {v.name(): v for v in problem.variables()}
+        if "P" in names:
+            names["P"]._value = None  # noqa: SLF001
+            status = "infeasible"
+        else:
+            names["Z0"]._value = None if Z is None else np.asarray(Z, dtype=float)  # noqa: SLF001
+            status = dual_status
+        return lmi.SolveOutcome(status, "FAKE", "0", cp.__version__, None,
+                                ({"solver": "FAKE", "version": "0", "status": status},), ("FAKE",))
+
+    monkeypatch.setattr(lmi, "solve", fake)
+
+
+@pytest.mark.parametrize("dual_status, Z", [("solver_error", None), ("infeasible", None), ("optimal", None)])
+def test_no_dual_certificate_rules_out_nothing(monkeypatch, dual_status, Z):
+    """The rate problem 'infeasible', but the dual solve gives no Z: nothing is proved.
+
+    The record then says the certificate rules out cond(P) <= 0, i.e. no P at all (every P has
+    cond(P) >= 1), and the verdict is inconclusive (A = -I at alpha = 0.5 < 1 is in fact feasible).
+    """
+    _fake_infeasible(monkeypatch, dual_status=dual_status, Z=Z)
+    r = lmi.certify_rate(-np.eye(2), 0.5)
+    assert r.verdict == INCONCLUSIVE
+    cert = r.details["infeasibility_certificate"]
+    assert cert["passed"] is False and cert["kappa_ruled_out"] == 0.0 and cert["status"] == dual_status
+    assert "rules out only cond(P) <= 0)" in r.reason
+
+
+def test_dual_certificate_traces_from_a_given_Z(monkeypatch):
+    """A = [[-1, 10], [0, -1]], alpha = 0.5, Z0 = e_2 e_2^T.
+
+    With B = A + alpha I, W = B Z + Z B^T = [[0, 10], [10, -1]] (B e_2 = (10, -0.5)), eigenvalues
+    (-1 +- sqrt(401)) / 2: tr W+ = (sqrt(401) - 1) / 2, tr W- = (sqrt(401) + 1) / 2 and the
+    condition numbers ruled out are those below their ratio, about 0.905 < 1: no P at all, so inconclusive.
+    """
+    s = np.sqrt(401.0)
+    _fake_infeasible(monkeypatch, Z=[[0.0, 0.0], [0.0, 1.0]])
+    r = lmi.certify_rate(np.array([[-1.0, 10.0], [0.0, -1.0]]), 0.5)
+    cert = r.details["infeasibility_certificate"]
+    assert cert["trace_W_plus"] == pytest.approx((s - 1) / 2, rel=1e-14)
+    assert cert["trace_W_minus"] == pytest.approx((s + 1) / 2, rel=1e-14)
+    assert cert["kappa_ruled_out"] == pytest.approx((s - 1) / (s + 1), rel=1e-14)
+    np.testing.assert_allclose(np.sort(cert["W_eigenvalues"]), [(-1 - s) / 2, (-1 + s) / 2], rtol=1e-14)
+    assert r.verdict == INCONCLUSIVE and not cert["passed"]
+
+
+@pytest.mark.parametrize("side, fails", [(1 + 1e-6, True), (1 - 1e-6, False)])
+def test_dual_certificate_threshold_just_inside_and_outside(monkeypatch, side, fails):
+    """The certificate proves 'fails' when it rules out every P with cond(P) <= KAPPA_MEANINGFUL = 1e8.
+
+    A = [[-1, c], [0, -1]], alpha = 0.5 (B = A + alpha I), Z0 = [[c^2, c], [c, 1]] (rank one, PSD):
+    W = B Z + Z B^T = [[-c^2 + 2 c^2, -c + c], [., -1]] = diag(c^2, -1), so tr W+ / tr W- = c^2.
+    With c^2 = 1e8 (1 +- 1e-6) the ratio is just above / just below the threshold.
+    """
+    c = np.sqrt(lmi.KAPPA_MEANINGFUL * side)
+    _fake_infeasible(monkeypatch, Z=[[c * c, c], [c, 1.0]])
+    r = lmi.certify_rate(np.array([[-1.0, c], [0.0, -1.0]]), 0.5)
+    cert = r.details["infeasibility_certificate"]
+    assert cert["kappa_ruled_out"] == pytest.approx(c * c, rel=1e-10)
+    assert cert["passed"] is fails
+    assert r.verdict == (FAILS if fails else INCONCLUSIVE)

@@ -301,3 +301,23 @@ def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small
     a = study.render(res, tmp_path / "a.pdf").read_bytes()
     b = study.render(res, tmp_path / "b.pdf").read_bytes()
     assert a == b
+
+
+@pytest.mark.parametrize("factor, meets", [(1.0, True), (1.0 + 1e-9, True), (1.0 - 1e-9, False)])
+def test_criteria_every_thresholded_margin_and_the_threshold_itself(factor, meets):
+    """A margin *meets* its threshold when it is at least the threshold (the envelope of the module docstring).
+
+    Thresholds for gain and disk margins only: phase and delay margins (which come between them in
+    WORST_KEYS) are skipped, and every key after them is still judged. The gain margins are well above
+    6 dB; the five disk margins sit at factor * 0.5: at the threshold and just above they meet it, just
+    below they do not.
+    """
+    th = {"gain_margin_db": 6.0, "disk_alpha": 0.5}
+    worst = {k: (10.0 if k.startswith("gain") else 3.0 if k.startswith(("phase", "delay")) else 0.5 * factor)
+             for k in WORST_KEYS}
+    crit = study.criteria_of(worst, th)
+    gain = {"gain_margin_db_input", "gain_margin_db_output"}
+    disk = {"disk_alpha_lat_input", "disk_alpha_lat_output", "disk_alpha_multi_input", "disk_alpha_multi_output",
+            "disk_alpha_input_output"}
+    assert set(crit) == gain | disk
+    assert crit == {k: (True if k in gain else meets) for k in gain | disk}
