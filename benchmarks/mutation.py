@@ -81,6 +81,9 @@ NO_JIT = (("NUMBA_DISABLE_JIT", "1"),)
 ENGINE_TESTS = ("tests/test_engine.py", "tests/test_band_exit.py")
 ENGINE_KEYWORD = "not paper_study and not warm_up and not cache and not primitives"
 
+MONTE_CARLO = ("tests/test_monte_carlo.py", "tests/test_monte_carlo_store.py")
+MONTE_CARLO_KEYWORD = "not compiled and not quick_study_through_the_cli and not worker_that_dies"
+
 TARGETS: dict[str, Target] = {
     "kinematics": Target("kkv_analysis/blocks/kinematics.py", (PAPER, BLOCKS)),
     "constraint": Target("kkv_analysis/blocks/constraint.py", (PAPER, BLOCKS, "tests/test_band_exit.py")),
@@ -117,10 +120,10 @@ TARGETS: dict[str, Target] = {
     "disk": Target("kkv_analysis/linear/disk.py", MARGINS),
     "lti": Target("kkv_analysis/linear/lti.py", MARGINS),
     "mu": Target("kkv_analysis/linear/mu.py", MARGINS),
-    "sampling": Target("kkv_analysis/montecarlo/sampling.py", ("tests/test_monte_carlo.py",)),
-    "store": Target(
-        "kkv_analysis/montecarlo/store.py", ("tests/test_monte_carlo_store.py", "tests/test_monte_carlo.py")
-    ),
+    # without the CLI quick study (about 170 s: it compiles the engine in a process cluster) and the worker-death
+    # test (10 s); the rest of both files takes about 45 s
+    "sampling": Target("kkv_analysis/montecarlo/sampling.py", MONTE_CARLO, keyword=MONTE_CARLO_KEYWORD),
+    "store": Target("kkv_analysis/montecarlo/store.py", MONTE_CARLO, keyword=MONTE_CARLO_KEYWORD),
     "simulation": Target(
         "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py"),
         timeout_s=300.0,

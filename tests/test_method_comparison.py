@@ -179,3 +179,42 @@ def test_gain_rule_text_without_a_ratio_and_for_the_explicit_rule():
 def test_metric_definitions_name_the_sample_spacing(dt, text):
     defs = mc.metric_definitions(_prose_result(20.75, 0.1, dt))
     assert text in defs[0] and "{samples}" not in " ".join(defs)
+
+
+# The comparison claims at their thresholds. With precision_margin m = 0.5 the factor 1 - m = 0.5 is exact in
+# binary, so the boundaries are exact numbers: the proposed run P has max |e| after the transient 1.0 deg and
+# IAE 1.0 deg s; it is *more precise* than B when both of B's exceed 1.0 / (1 - m) = 2.0 (strictly: "more than
+# 50 % below"), and B *misses without* the design when B's max |e| exceeds the same 2.0.
+_EPS = 1e-9
+
+
+@pytest.mark.parametrize("late_b, iae_b, precise, misses", [
+    (2.0 * (1 + _EPS), 2.0 * (1 + _EPS), True, True),    # both just outside the threshold
+    (2.0, 2.0 * (1 + _EPS), False, False),               # max |e| exactly at it: not "more than"
+    (2.0 * (1 - _EPS), 10.0, False, False),              # max |e| just inside, IAE far outside
+    (10.0, 2.0, False, True),                            # IAE exactly at it
+    (10.0, 2.0 * (1 - _EPS), False, True),               # IAE just inside
+    (10.0, 2.0 * (1 + _EPS), True, True),
+])
+def test_verdict_thresholds_of_precision_and_suppression(late_b, iae_b, precise, misses):
+    study = {"methods": [{"name": "P"}, {"name": "B"}], "scenarios": [{"name": "S"}],
+             "precision_margin": 0.5, "transient_s": 1.0}
+    runs = [_fake_run("S", "P", late=1.0, iae=1.0), _fake_run("S", "B", late=late_b, iae=iae_b)]
+    v = {x["id"]: x for x in mc.verdicts({"study": study, "runs": runs})}
+    assert v["precision"]["verdict"] == ("supported" if precise else "not supported")
+    assert v["suppression"]["verdict"] == ("supported" if misses else "not supported")
+    # the claims state the margin as a percentage: 100 * 0.5
+    assert "both more than 50 % below the other method's" in v["precision"]["claim"]
+    assert "more than 50 % larger than the proposed one's" in v["suppression"]["claim"]
+
+
+def test_verdict_when_a_run_does_not_complete():
+    """A method that did not complete counts as less precise, and as missing the desired signals."""
+    study = {"methods": [{"name": "P"}, {"name": "B"}], "scenarios": [{"name": "S"}],
+             "precision_margin": 0.5, "transient_s": 1.0}
+    runs = [_fake_run("S", "P", late=1.0, iae=1.0), _fake_run("S", "B", success=False, late=0.1, iae=0.1)]
+    v = {x["id"]: x for x in mc.verdicts({"study": study, "runs": runs})}
+    assert v["precision"]["verdict"] == "supported" and v["suppression"]["verdict"] == "supported"
+    runs = [_fake_run("S", "P", success=False, late=0.1, iae=0.1), _fake_run("S", "B", late=1.0, iae=1.0)]
+    v = {x["id"]: x for x in mc.verdicts({"study": study, "runs": runs})}
+    assert v["precision"]["verdict"] == "not supported" and v["suppression"]["verdict"] == "not supported"
