@@ -451,3 +451,31 @@ def test_study_unknown_key_in_condition_override(tmp_path):
     with pytest.raises(ConfigError) as ei:
         load_study(path)
     assert "unknown key 'conditions[1].overrides.plant.inertia_scal'" in _message(ei)
+
+
+# --------------------------------------------------------------------------- shown(): values in messages
+
+
+def test_shown_huge_integer_threshold_just_inside_and_outside():
+    """Integers of 31 digits (|v| >= 10**30) are shown by their digit count and ends; 30 digits by repr."""
+    from kkv_analysis.parameters import shown
+
+    assert shown(10**30) == "<integer of 31 digits: 10000000...000>"
+    assert shown(-(10**30)) == "<integer of 31 digits: -1000000...000>"
+    assert shown(10**30 - 1) == "9" * 30
+    assert shown(-(10**30 - 1)) == "-" + "9" * 30
+
+
+def test_shown_long_text_keeps_its_two_ends():
+    """repr longer than ``limit`` (120): its first limit // 2 = 60 and last limit // 4 = 30 characters."""
+    from kkv_analysis.parameters import shown
+
+    assert shown("x" * 118) == "'" + "x" * 118 + "'"  # repr of 120 characters: kept whole
+    value = "a" * 100 + "b" * 100  # repr: a quote, 100 a, 100 b, a quote
+    assert shown(value) == "'" + "a" * 59 + " ... " + "b" * 29 + "'"
+    assert shown("y" * 119) == "'" + "y" * 59 + " ... " + "y" * 29 + "'"  # 121 characters: shortened
+
+
+def test_param_options_are_keyword_only():
+    with pytest.raises(TypeError):
+        param(1.0, (3,))
