@@ -494,3 +494,31 @@ def test_engine_choice_is_checked_at_load():
     assert mc.sample_task(make_config()).engine == "interconnect"
     assert mc.load({k: v for k, v in BASE_MAPPING.items() if k != "study"} | {
         "study": {k: v for k, v in BASE_MAPPING["study"].items() if k != "engine"}}, "x.toml").settings.engine == "compiled"
+
+
+@pytest.mark.parametrize("side", ["hi", "lo"])
+def test_normal_truncated_on_one_side_only(side):
+    """normal(mean m = 0.3, std s = 2) truncated at one end only (the other end open).
+
+    Inverse transform written from the definition with the untruncated normal's Phi and Phi^-1:
+    truncated above at hi, x(q) = m + s Phi^-1(q Phi(b)), b = (hi - m) / s; truncated below at lo,
+    x(q) = m + s Phi^-1(Phi(a) + q (1 - Phi(a))), a = (lo - m) / s.
+    """
+    from scipy.stats import norm
+
+    from kkv_analysis.montecarlo.sampling import parse_distributions
+    from kkv_analysis.scenario import Scenario
+
+    m, s, end = 0.3, 2.0, (1.0 if side == "hi" else -1.0)
+    (d,) = parse_distributions({"plant": {"chi_xi_gain": {"dist": "normal", "mean": m, "std": s, side: end}}},
+                               Scenario(), "t.toml")
+    q = np.array([0.1, 0.5, 0.9])
+    if side == "hi":
+        expected = m + s * norm.ppf(q * norm.cdf((end - m) / s))
+        text = "normal(mean 0.3, std 2) truncated to [-inf, 1]; value = x"
+    else:
+        Fa = norm.cdf((end - m) / s)
+        expected = m + s * norm.ppf(Fa + q * (1 - Fa))
+        text = "normal(mean 0.3, std 2) truncated to [-1, inf]; value = x"
+    np.testing.assert_allclose(d.quantile(q), expected, rtol=1e-9)
+    assert d.text() == text
