@@ -278,3 +278,15 @@ def test_damaged_store_through_the_cli_is_exit_1_with_the_file_named(copy_of_sto
     err = capsys.readouterr().err
     assert rc == 1 and "kkv: store error:" in err and str(path) in err and "Traceback" not in err
     assert sorted(p.name for p in out.iterdir()) == [path.name]  # no report, no staging folder left
+
+
+def test_store_of_another_configuration_names_both_fingerprints(tmp_path):
+    """The refusal shows the first 12 hex digits of the store's and of this study's fingerprint."""
+    mine, other = "0123456789abcdef" * 4, "fedcba9876543210" * 4
+    with SampleStore(tmp_path / "s.sqlite", mine):
+        pass
+    with pytest.raises(ConfigError) as exc:
+        SampleStore(tmp_path / "s.sqlite", other)
+    assert "(store 0123456789ab..., this study fedcba987654...)" in str(exc.value)
+    with SampleStore(tmp_path / "s.sqlite", mine) as store:  # the same configuration opens it again
+        assert store.done_indices() == set()
