@@ -499,6 +499,9 @@ def test_dual_certificate_traces_from_a_given_Z(monkeypatch):
     assert cert["kappa_ruled_out"] == pytest.approx((s - 1) / (s + 1), rel=1e-14)
     np.testing.assert_allclose(np.sort(cert["W_eigenvalues"]), [(-1 - s) / 2, (-1 + s) / 2], rtol=1e-14)
     assert r.verdict == INCONCLUSIVE and not cert["passed"]
+    # the eigenvalue check lists the numbers, not the Z matrices (those are in r.matrices)
+    assert "Z" not in r.eig_check["infeasibility_check"] and "W_eigenvalues" in r.eig_check["infeasibility_check"]
+    np.testing.assert_array_equal(r.matrices["Z0"], [[0.0, 0.0], [0.0, 1.0]])
 
 
 @pytest.mark.parametrize("side, fails", [(1 + 1e-6, True), (1 - 1e-6, False)])
@@ -516,3 +519,61 @@ def test_dual_certificate_threshold_just_inside_and_outside(monkeypatch, side, f
     assert cert["kappa_ruled_out"] == pytest.approx(c * c, rel=1e-10)
     assert cert["passed"] is fails
     assert r.verdict == (FAILS if fails else INCONCLUSIVE)
+
+
+# --------------------------------------------------------------------------- more cross-checks made to disagree
+
+
+def test_three_dimensional_array_of_matrices_is_a_list():
+    """A (m, n, n) array is m matrices, as a list of them: diag(-1, -3) and diag(-2, -0.5) share P at rate 0.4."""
+    As = np.stack([np.diag([-1.0, -3.0]), np.diag([-2.0, -0.5])])
+    r = lmi.certify_rate(As, 0.4)
+    assert r.verdict == HOLDS and len(r.eig_check["lyapunov_eig_max"]) == 2
+    assert r.details["spectral_bound_per_matrix"] == [1.0, 0.5]
+
+
+def test_counterexample_direction_is_printed_to_four_digits():
+    """sym(Q) = [[0, 1], [1, 0]]: lambda_min = -1 along (1, -1)/sqrt(2) = +-(0.70710678, -0.70710678)."""
+    r = lmi.positive_definite_margin(np.array([[0.0, 1.0], [1.0, 0.0]]))
+    assert r.verdict == FAILS
+    assert re.search(r"along v = \[ ?-?0\.7071 +-?0\.7071\] the form E\^T Q E = -1 \|E\|\^2", r.reason)
+
+
+def test_rate_certificate_of_a_three_by_three_P_reports_its_extreme_eigenvalues(monkeypatch):
+    """A = -I (3x3), alpha = 0.5, P = diag(1, 3, 2): A^T P + P A + P = -P <= 0; eig(P) = 1, 2, 3, cond 3."""
+    _fake_solver(monkeypatch, P=np.diag([1.0, 3.0, 2.0]))
+    r = lmi.certify_rate(-np.eye(3), 0.5)
+    assert r.verdict == HOLDS
+    assert (r.eig_check["P_eig_min"], r.eig_check["P_eig_max"], r.eig_check["P_cond"]) == (1.0, 3.0, 3.0)
+    assert r.eig_check["lyapunov_eig_max"] == [-1.0]
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.5])
+def test_a_negative_definite_P_certifies_nothing(monkeypatch, scale):
+    """A = I (unstable), P = -scale I: A^T P + P A + 2 alpha P = -(2 + 2 alpha) scale I <= 0, but V = x^T P x < 0
+    is no Lyapunov function. The numpy check must refuse it (lambda_min(P) <= 0, cond(P) undefined: inf)."""
+    _fake_solver(monkeypatch, P=-scale * np.eye(2))
+    r = lmi.certify_rate(np.eye(2), 0.5)
+    assert r.eig_check["passed"] is False
+    assert r.eig_check["P_eig_min"] == -scale and r.eig_check["P_cond"] == float("inf")
+    assert r.verdict == FAILS  # and A's eigenvalue +1 > -alpha shows that no P exists
+
+
+def test_rate_certificate_round_off_bound_at_exact_equality(monkeypatch):
+    """margin = 2^-20, alpha = 1 + margin, A = -I, P = I: lambda_max = 2 (alpha - 1) = 2^-19 = 2 margin
+    lambda_min(P) exactly in binary; the check accepts lambda_max <= the bound, so equality holds."""
+    margin = 2.0**-20
+    _fake_solver(monkeypatch, P=np.eye(2))
+    r = lmi.certify_rate(-np.eye(2), 1.0 + margin, margin=margin)
+    assert r.eig_check["lyapunov_eig_max"][0] == r.eig_check["bound"] == 2.0**-19
+    assert r.verdict == HOLDS
+
+
+@pytest.mark.parametrize("tol, steps", [(2.0**-10, 11), (2.0**-10 * (1 + 1e-9), 10)])
+def test_bisection_stops_when_the_bracket_is_narrower_than_tol(tol, steps):
+    """Jordan block [[-1, 1], [0, -1]]: the bound 1 itself fails, then [0, 1] is halved: after k halvings the
+    bracket is 2^-k (exact in binary). The rule 'stop when hi - lo < tol' takes k = 11 for tol = 2^-10
+    (2^-10 is not < 2^-10) and k = 10 for a tol just above 2^-10."""
+    r = lmi.best_decay_rate(np.array([[-1.0, 1.0], [0.0, -1.0]]), tol=tol)
+    assert len(r.details["bisection"]) == 1 + steps
+    assert r.details["gap"] == 2.0**-steps
