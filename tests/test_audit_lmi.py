@@ -577,3 +577,13 @@ def test_bisection_stops_when_the_bracket_is_narrower_than_tol(tol, steps):
     r = lmi.best_decay_rate(np.array([[-1.0, 1.0], [0.0, -1.0]]), tol=tol)
     assert len(r.details["bisection"]) == 1 + steps
     assert r.details["gap"] == 2.0**-steps
+
+
+def test_options_are_keyword_only():
+    """margin, tolerances and solvers are keyword-only: a positional number is an error, not a silent margin."""
+    with pytest.raises(TypeError):
+        lmi.positive_definite_margin(np.eye(2), 0.5)
+    with pytest.raises(TypeError):
+        lmi.certify_rate(-np.eye(2), 0.5, 1e-3)
+    with pytest.raises(TypeError):
+        lmi.best_decay_rate(-np.eye(2), 1.0)
