@@ -567,3 +567,48 @@ def test_bad_inputs():
         mg.disk_margin(L25, loop="both")
     with pytest.raises(ParameterError):
         mg.disk_margin(control.ss(control.tf([1], [1, 1]) * np.ones((2, 1))))
+
+
+# --------------------------------------------------------------------------- classical margins: single crossings
+
+
+def test_one_gain_crossover_is_listed_once():
+    """L = 2/(s + 1): |L(jw)| = 1 at w = sqrt(3) only (4 = 1 + w^2); the grid and python-control's
+    polynomial crossovers both find it, and it is listed once, with PM = 180 - atan(sqrt 3) deg = 120 deg."""
+    r = mg.classical_margins(ss(2 / (s + 1)))
+    assert len(r.gain_crossovers) == 1
+    assert r.gain_crossovers[0] == pytest.approx(math.sqrt(3), rel=1e-9)
+    assert r.phase_margin_deg == pytest.approx(120.0, abs=1e-7)
+
+
+def test_phase_crossover_at_zero_frequency():
+    """L = -0.5/(s + 1): L(0) = -0.5 is real and negative, so w = 0 is a phase crossover with critical gain
+    k = -1/L(0) = 2 (1 + k L(0) = 0); the closed loop s + 0.5 is stable and |L| < 1 (no gain crossover)."""
+    r = mg.classical_margins(ss(-0.5 / (s + 1)))
+    assert r.status == "stable"
+    assert r.phase_crossovers[0] == 0.0 and r.critical_gains[0] == pytest.approx(2.0, rel=1e-12)
+    assert r.gain_margin == pytest.approx(2.0, rel=1e-12) and r.gain_margin_frequency == 0.0
+    assert r.gain_margin_db == pytest.approx(20 * math.log10(2.0), rel=1e-12)
+
+
+def test_discrete_phase_crossover_at_nyquist_with_gain_above_one():
+    """L(z) = -1/(z + 1.5), dt = 1: open-loop pole -1.5 (unstable), closed-loop pole z = -0.5 (stable).
+    At Nyquist (z = -1) L = -2: a phase crossover with critical gain 1/2; at w = 0 (z = 1) L = -0.4, critical
+    gain 2.5. The margin nearer 0 dB is the lower one, 0.5 (-6.02 dB) at w = pi / dt."""
+    r = mg.classical_margins(control.ss(control.tf([-1.0], [1.0, 1.5], dt=1.0)))
+    assert r.status == "stable"
+    assert r.gain_margin_lower == pytest.approx(0.5, rel=1e-9)
+    assert r.gain_margin_lower_frequency == pytest.approx(math.pi, rel=1e-12)
+    assert r.gain_margin_upper == pytest.approx(2.5, rel=1e-9)
+    assert r.gain_margin == pytest.approx(0.5, rel=1e-9)
+
+
+def test_sign_change_roots_in_the_last_grid_interval():
+    """f(x) = x - 0.95 on the grid (0, 0.5, 1): its one root lies in the last interval."""
+    from kkv_analysis.linear.classical import _sign_change_roots
+
+    def f(x):
+        return x - 0.95
+
+    w = np.array([0.0, 0.5, 1.0])
+    assert _sign_change_roots(f, w, f(w)) == [pytest.approx(0.95, abs=1e-12)]
