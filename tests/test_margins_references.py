@@ -604,3 +604,13 @@ def test_mu_blocks_reject_a_wrong_structure():
         mu.mu_bounds_blocks(M, [("scalar", 2)])
     with pytest.raises(ValueError, match="kind"):
         mu.mu_bounds_blocks(M, [("real", 3)])
+
+
+def test_disk_margin_curve_names_the_loop_it_is_of():
+    """A SISO loop gives a 'siso' curve; a 2x2 loop a 'mimo' one, or 'siso' when taken loop-at-a-time."""
+    s = control.tf("s")
+    g = control.ss(2 / (s + 1))
+    assert mg.disk_margin_curve(g, [1.0]).loop == "siso"
+    L2 = control.append(g, g)
+    assert mg.disk_margin_curve(L2, [1.0]).loop == "mimo"
+    assert mg.disk_margin_curve(L2, [1.0], loop="siso", channel=0).loop == "siso"
