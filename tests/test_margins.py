@@ -612,3 +612,49 @@ def test_sign_change_roots_in_the_last_grid_interval():
 
     w = np.array([0.0, 0.5, 1.0])
     assert _sign_change_roots(f, w, f(w)) == [pytest.approx(0.95, abs=1e-12)]
+
+
+@pytest.mark.parametrize("outputs, inputs", [(1, 2), (2, 1), (2, 2)])
+def test_classical_margins_of_a_non_siso_loop_is_a_named_error(outputs, inputs):
+    L = control.ss(-np.eye(1), np.ones((1, inputs)), np.ones((outputs, 1)), np.zeros((outputs, inputs)))
+    with pytest.raises(ParameterError, match=f"L: expected a SISO loop, got {outputs}x{inputs}"):
+        mg.classical_margins(L)
+
+
+# --------------------------------------------------------------------------- a caller's frequency grid
+
+
+def test_caller_grid_gets_no_points_for_a_root_it_resolves():
+    """omega = (1, 2, 4): largest relative step 1. A real pole at -3 (zeta = 1) shapes |L| over a relative
+    width of about 2 zeta = 2 > 1: the grid resolves it and is returned unchanged."""
+    from kkv_analysis.linear.lti import frequency_grid
+
+    sys = control.ss([[-3.0]], [[1.0]], [[1.0]], [[0.0]])
+    np.testing.assert_array_equal(frequency_grid([1.0, 2.0, 4.0], sys), [1.0, 2.0, 4.0])
+
+
+def test_caller_grid_gets_points_around_a_lightly_damped_pair():
+    """Poles -0.01 +- 3j (zeta = 0.01 / |z| ~ 0.0033, 2 zeta << step 1): neighbours within 1 % of 3 rad/s
+    (the module's factors 0.99 .. 1.01 of |Im z| = 3 and |z|) are added to (1, 2, 4)."""
+    from kkv_analysis.linear.lti import frequency_grid
+
+    sys = control.ss([[-0.01, 3.0], [-3.0, -0.01]], [[1.0], [0.0]], [[1.0, 0.0]], [[0.0]])
+    w = frequency_grid([1.0, 2.0, 4.0], sys)
+    assert np.any((w > 2.96) & (w < 3.0)) and np.any((w > 3.0) & (w < 3.04))
+    assert {1.0, 2.0, 4.0} <= set(w)
+
+
+@pytest.mark.parametrize("pole, added", [(16.0, True), (16.0 * (1 + 1e-9), False)])
+def test_caller_grid_root_at_its_upper_end_just_inside_and_outside(pole, added):
+    """omega = (1, 4, 16), step 3; a real pole at -p (zeta = 1, 2 zeta = 2 < 3, not resolved). A root
+    frequency inside [min, max] of the grid (p = 16, the end itself) gets the neighbours p * (0.9 .. 1.1);
+    just beyond the end it gets none."""
+    from kkv_analysis.linear.lti import frequency_grid
+
+    sys = control.ss([[-pole]], [[1.0]], [[1.0]], [[0.0]])
+    w = frequency_grid([1.0, 4.0, 16.0], sys)
+    if added:
+        factors = [0.9, 0.97, 0.99, 0.997, 1.0, 1.003, 1.01, 1.03, 1.1]
+        np.testing.assert_allclose(w, sorted({1.0, 4.0} | {16.0 * f for f in factors}), rtol=1e-15)
+    else:
+        np.testing.assert_array_equal(w, [1.0, 4.0, 16.0])
