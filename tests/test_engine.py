@@ -69,6 +69,16 @@ def test_rk45_agrees_with_interconnect_across_a_breakpoint():
     _assert_agree(ref, res)
 
 
+def test_agrees_with_interconnect_with_another_number_of_rbf_nodes(short_scenario):
+    """5 RBF nodes: the centre matrix is 5 x 7, not square as with the default 7 nodes (state offsets in
+    the fused right-hand side depend on the number of nodes, not on the input size)."""
+    from kkv_analysis.parameters import replace_path
+
+    s = replace_path(short_scenario, "controller.rbf.n_nodes", 5)
+    assert s.controller.rbf.centers.shape == (5, 7)
+    _assert_agree(*_both(s))
+
+
 def test_rk4_fixed_step_agrees_with_interconnect(short_scenario):
     s = _solver(short_scenario, method="RK4", fixed_step=2e-3)
     ref, res = _both(s)
