@@ -133,6 +133,17 @@ def test_same_diagnosis_as_reference(code):
     np.testing.assert_allclose(res.signal("xi"), ref.signal("xi"), rtol=0, atol=ANGLE_TOL)
 
 
+def test_slope_stop_with_another_number_of_rbf_nodes():
+    """The slope monitor reads u behind the RBF weights, whose number depends on the nodes: with 5 nodes
+    the u tanh u case stops where the reference path stops, with the same diagnosis."""
+    from kkv_analysis.parameters import replace_path
+
+    ref, res = _both(replace_path(DIAGNOSIS_CASES["actuator_not_invertible"], "controller.rbf.n_nodes", 5))
+    assert ref.diagnosis is not None and ref.diagnosis.code == "actuator_not_invertible"
+    assert res.diagnosis is not None and res.diagnosis.code == "actuator_not_invertible"
+    assert res.diagnosis.time == pytest.approx(ref.diagnosis.time, rel=1e-9, abs=1e-12)
+
+
 def test_actuator_not_invertible_at_start_compiled():
     s = Scenario(t_final=1.0, actuator=ActuatorParams(kind="u_tanh_u"), initial=InitialCondition(u_mode="given"))
     res = simulate(s, engine="compiled")
