@@ -457,10 +457,10 @@ def _fake_infeasible(monkeypatch, *, dual_status="optimal", Z=None):
     def fake(problem, *, solvers=lmi.DEFAULT_SOLVERS, **kw):
         names = {v.name(): v for v in problem.variables()}
         if "P" in names:
-            names["P"]._value = None  # noqa: SLF001
+            names["P"]._value = None
             status = "infeasible"
         else:
-            names["Z0"]._value = None if Z is None else np.asarray(Z, dtype=float)  # noqa: SLF001
+            names["Z0"]._value = None if Z is None else np.asarray(Z, dtype=float)
             status = dual_status
         return lmi.SolveOutcome(status, "FAKE", "0", cp.__version__, None,
                                 ({"solver": "FAKE", "version": "0", "status": status},), ("FAKE",))
