@@ -69,6 +69,16 @@ def test_rk45_agrees_with_interconnect_across_a_breakpoint():
     _assert_agree(ref, res)
 
 
+def test_agrees_with_interconnect_with_another_number_of_rbf_nodes(short_scenario):
+    """5 RBF nodes: the centre matrix is 5 x 7, not square as with the default 7 nodes (state offsets in
+    the fused right-hand side depend on the number of nodes, not on the input size)."""
+    from kkv_analysis.parameters import replace_path
+
+    s = replace_path(short_scenario, "controller.rbf.n_nodes", 5)
+    assert s.controller.rbf.centers.shape == (5, 7)
+    _assert_agree(*_both(s))
+
+
 def test_rk4_fixed_step_agrees_with_interconnect(short_scenario):
     s = _solver(short_scenario, method="RK4", fixed_step=2e-3)
     ref, res = _both(s)
@@ -121,6 +131,17 @@ def test_same_diagnosis_as_reference(code):
     assert res.t.shape == ref.t.shape
     np.testing.assert_allclose(res.t, ref.t, rtol=0, atol=1e-9)
     np.testing.assert_allclose(res.signal("xi"), ref.signal("xi"), rtol=0, atol=ANGLE_TOL)
+
+
+def test_slope_stop_with_another_number_of_rbf_nodes():
+    """The slope monitor reads u behind the RBF weights, whose number depends on the nodes: with 5 nodes
+    the u tanh u case stops where the reference path stops, with the same diagnosis."""
+    from kkv_analysis.parameters import replace_path
+
+    ref, res = _both(replace_path(DIAGNOSIS_CASES["actuator_not_invertible"], "controller.rbf.n_nodes", 5))
+    assert ref.diagnosis is not None and ref.diagnosis.code == "actuator_not_invertible"
+    assert res.diagnosis is not None and res.diagnosis.code == "actuator_not_invertible"
+    assert res.diagnosis.time == pytest.approx(ref.diagnosis.time, rel=1e-9, abs=1e-12)
 
 
 def test_actuator_not_invertible_at_start_compiled():
