@@ -279,14 +279,16 @@ def findings(result: ComparisonResult) -> list[Finding]:
     cmp.without_adaptation, sim.disturbance), every number from the result. Runs that end before the first
     reference jump (the ``--quick`` study) decide none of them: every finding is then ``not checkable``
     (:func:`~kkv_analysis.studies.common.decides_manoeuvre`, the rule every study uses)."""
-    horizon = max((r.t_final for r in result.runs), default=0.0)
-    if result.runs and not all(decides_manoeuvre(horizon, r.scenario) for r in result.runs):
+    horizon = max(r.t_final for r in result.runs) if result.runs else math.inf  # no run: nothing to cut short
+    if not all(decides_manoeuvre(horizon, r.scenario) for r in result.runs):
         # the runs end before the first reference jump: only the start-up transient was seen (the --quick run)
         jump = min(first_reference_jump_s(r.scenario) for r in result.runs)
         why = (f"The runs end at {_g(horizon)} s, before the first reference jump at {_g(jump)} s: too short to "
                "decide.")
         ids = [v.claim_id for v in result.verdicts] + ["sim.disturbance"]
-        return [Finding(cid, "not checkable", why) for cid in ids]
+        ev = (Evidence(STUDY, "horizon", f"every run ends by {_g(horizon)} s; the first reference jump is at "
+                                         f"{_g(jump)} s"),)
+        return [Finding(cid, "not checkable", why, ev) for cid in ids]
     out = []
     for v in result.verdicts:
         out.append(Finding(v.claim_id, v.verdict, _summary(v, result), tuple(_pair_evidence(v, result)), v.scope))

@@ -762,7 +762,12 @@ def write_nominal_models(models: NominalModels, reference_deg, path: Path) -> Pa
     data["sign_convention"] = "u = +K y; negative-feedback controller C = -K; L_i = C P, L_o = P C"
     buf = io.BytesIO()
     savemat(buf, data, do_compression=True)
-    return atomic_write_bytes(path, buf.getvalue())
+    raw = bytearray(buf.getvalue())
+    # the MAT-file header's 116 bytes of text carry savemat's creation time: write a fixed text instead, so that
+    # the same inputs give the same bytes (the header text is free-form; readers skip it)
+    text = b"MATLAB 5.0 MAT-file, written by kkv-analysis: P and K of the KKV attitude loop at the nominal trim"
+    raw[:116] = text.ljust(116, b" ")
+    return atomic_write_bytes(path, bytes(raw))
 
 
 def summary_lines(result: MarginsResult) -> list[str]:
