@@ -390,3 +390,17 @@ def test_criteria_every_thresholded_margin_and_the_threshold_itself(factor, meet
             "disk_alpha_input_output"}
     assert set(crit) == gain | disk
     assert crit == {k: (True if k in gain else meets) for k in gain | disk}
+
+
+def test_to_pandas_has_the_rows_of_the_points_csv(small_run):
+    import csv
+
+    from kkv_analysis.studies import load_result
+
+    df = load_result(small_run / "small-quick.json").to_pandas()
+    rows = list(csv.DictReader((small_run / "small-quick-points.csv").open()))
+    assert len(df) == len(rows) == 1 + 3 + 2 + 2 + 4 + 1
+    assert list(df["sweep"]) == [r["sweep"] for r in rows]
+    assert df.loc[0, "sweep"] == "nominal"
+    for k in ("disk_alpha_input_output", "gain_margin_db_input"):
+        assert df[k].tolist() == pytest.approx([float(r[k]) for r in rows], rel=1e-9)

@@ -691,7 +691,9 @@ def point_entries(result: MarginsResult, *, alternatives: bool = True) -> list[t
     return items
 
 
-def _table_rows(result: MarginsResult) -> list[dict]:
+def point_table(result: MarginsResult) -> list[dict]:
+    """One row per operating point (the rows of ``<stem>-points.csv`` and of :meth:`MarginsResult.to_pandas`):
+    sweep, parameter, value, abscissa, attitude [deg], status, trim residual, envelope, and the reduced margins."""
     rows = []
     for name, parameter, value, x, r in point_entries(result):
         row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
@@ -716,7 +718,7 @@ def write_tables(result: MarginsResult, out_dir: Path, stem: str) -> list[Path]:
 
     from ..report import atomic_write_text
 
-    rows = _table_rows(result)
+    rows = point_table(result)
     cols = list(rows[0])
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")

@@ -575,6 +575,15 @@ class MarginsResult(StudyResult):
     base_scenario: dict[str, Any] = field(default_factory=dict)
     timings: Timings | None = no_json()  # noqa: RUF009 (the contract's field helper: kept out of the JSON)
 
+    def to_pandas(self):
+        """The operating points as a pandas DataFrame, one row each (the columns of ``<stem>-points.csv``:
+        sweep, parameter, value, abscissa, attitude, status, trim residual, envelope, reduced margins)."""
+        import pandas as pd
+
+        from .margins import point_table
+
+        return pd.DataFrame(point_table(self))
+
     def base_points(self) -> list[PointRecord]:
         """Every operating point of the base controller: the nominal point, each sweep's and each map's."""
         return [self.nominal] + [p for s in self.sweeps for p in s.points] + [p for m in self.maps for p in m.points]
