@@ -45,6 +45,7 @@ from kkv_analysis.report.jsonio import to_jsonable
 __all__ = [
     "VERDICTS",
     "Evidence",
+    "Provenance",
     "Finding",
     "StudyResult",
     "from_jsonable",
@@ -114,6 +115,24 @@ class Finding:
         if (self.verdict == "supported only in") != bool(self.scope):
             raise ValueError(f"Finding.scope is given exactly when the verdict is 'supported only in'; "
                              f"got verdict {self.verdict!r} with scope {self.scope!r}")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """What produced a result: code version, commit, Python, package versions and the study file's SHA-256
+    (:func:`kkv_analysis.report.provenance`); the one record every study's typed result keeps."""
+
+    project_version: str
+    git_commit: str
+    python: str
+    config_sha256: str
+    packages: dict[str, str]
+
+    @classmethod
+    def of(cls, mapping: dict) -> "Provenance":
+        """From the mapping :func:`kkv_analysis.report.provenance` returns."""
+        return cls(str(mapping["project_version"]), str(mapping["git_commit"]), str(mapping["python"]),
+                   str(mapping["config_sha256"]), {str(k): str(v) for k, v in mapping["packages"].items()})
 
 
 class StudyResult:

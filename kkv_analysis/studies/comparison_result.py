@@ -21,7 +21,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from ..metrics import AXES
-from ..report.typed import Finding, StudyResult, no_json
+from ..report.typed import Finding, Provenance, StudyResult, no_json
 
 __all__ = [
     "AXIS_OUTCOMES",
@@ -110,22 +110,6 @@ class StudySettings:
     @property
     def comparators(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.methods[1:])
-
-
-@dataclass(frozen=True)
-class Provenance:
-    """Code, environment and configuration behind the report (:func:`kkv_analysis.report.provenance`)."""
-
-    project_version: str
-    git_commit: str
-    python: str
-    config_sha256: str
-    packages: dict[str, str]
-
-    @classmethod
-    def of(cls, mapping: dict) -> Provenance:
-        return cls(str(mapping["project_version"]), str(mapping["git_commit"]), str(mapping["python"]),
-                   str(mapping["config_sha256"]), {str(k): str(v) for k, v in mapping["packages"].items()})
 
 
 @dataclass(frozen=True)

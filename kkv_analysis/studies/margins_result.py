@@ -44,7 +44,14 @@ import numpy as np
 
 from ..linear.margin_results import ClassicalMargins, DiskMargin, UniformGainMargin
 from ..linear.operating_point import WORST_KEYS, OperatingPoint, sigma_key
-from ..report.typed import Evidence, Finding, StudyResult, from_jsonable, no_json
+from ..report.typed import (
+    Evidence,
+    Finding,
+    Provenance,
+    StudyResult,
+    from_jsonable,
+    no_json,
+)
 
 __all__ = [
     "THRESHOLD_OF",
@@ -464,17 +471,6 @@ class StudyInfo:
     source: str
     quick: bool
     n_points: int
-
-
-@dataclass(frozen=True)
-class Provenance:
-    """:func:`kkv_analysis.report.provenance` (package versions keyed by package name)."""
-
-    project_version: str
-    git_commit: str
-    python: str
-    config_sha256: str
-    packages: dict[str, str]
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from ..linear.operating_point import WORST_KEYS
-from ..report.typed import Evidence, Finding, StudyResult, no_json
+from ..report.typed import Evidence, Finding, Provenance, StudyResult, no_json
 from .common import first_reference_jump_s
 
 __all__ = [
@@ -161,17 +161,6 @@ class Sample:
         rec["margins"] = None if m is None else {"status": m.status, "diagnosis": m.diagnosis,
                                                  **{k: m.value(k) for k in (*WORST_KEYS, "uniform_gain_lower")}}
         return rec
-
-
-@dataclass(frozen=True)
-class Provenance:
-    """Versions, commit and the study file's hash (:func:`kkv_analysis.report.provenance`)."""
-
-    project_version: str
-    git_commit: str
-    python: str
-    config_sha256: str
-    packages: dict[str, str]
 
 
 @dataclass(frozen=True)

@@ -30,11 +30,21 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from ..audit import assumptions, derivations, lemmas, theorem, trajectory
-from ..audit.items import FAILS, HOLDS, INCONCLUSIVE, REGION, UNCHECKABLE, VERDICTS, AuditItem, Plot, reference
+from ..audit.items import (
+    FAILS,
+    HOLDS,
+    INCONCLUSIVE,
+    REGION,
+    UNCHECKABLE,
+    VERDICTS,
+    AuditItem,
+    Plot,
+    reference,
+)
 from ..errors import ConfigError, ParameterError
 from ..parameters import shown
 from ..report import Document, figure_svg, fmt, provenance
-from ..report.typed import Evidence, Finding, StudyResult
+from ..report.typed import Evidence, Finding, Provenance, StudyResult
 from ..report.typst_doc import Math, escape, rich
 from ..scenario import Scenario, scenario_from_mapping
 from .common import check_keys, positive, shortened
@@ -157,17 +167,6 @@ def _item_done(progress: Any, name: str, done: int, total: int) -> None:
 
 
 #: The study kind's result.
-@dataclass(frozen=True)
-class Provenance:
-    """What produced the result: code version, commit, Python, package versions, the study file's hash."""
-
-    project_version: str
-    git_commit: str
-    python: str
-    config_sha256: str
-    packages: dict[str, str]
-
-
 @dataclass(frozen=True)
 class ProofAuditResult(StudyResult):
     """The audit's result: every item, in the order of the paper.
