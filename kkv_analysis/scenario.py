@@ -38,16 +38,16 @@ class InitialCondition(Validated):
 
     section = "initial"
     xi_deg: tuple[float, float, float] = param(
-        (10.0, 10.0, 1.0), shape=(3,), unit="deg", doc="[theta, psi, gamma](0); Sec. 4: [10, 10, 1]/57.3 rad"
+        (10.0, 10.0, 1.0), shape=(3,), unit="deg", doc="[θ, ψ, γ](0); Sec. 4: [10, 10, 1]/57.3 rad"
     )
     omega: tuple[float, float, float] = param(
         (0.5, 0.5, 0.5), shape=(3,), unit="rad/s", doc="[wz, wy, wx](0), Sec. 4"
     )
-    eta: float = param(0.0, doc="unmeasured state eta(0), Sec. 4")
+    eta: float = param(0.0, doc="unmeasured state η(0), Sec. 4")
     r: float = param(0.0, domain="nonneg", doc="dynamic signal r(0) (36), Sec. 4")
     u_mode: str = param(
         "consistent", domain="choice", choices=("consistent", "given"),
-        doc="u(0) of (62), not given in the paper: g^-1(beta2(0)) so e3(0)=0, or the value 'u'",
+        doc="u(0) of (62), not given in the paper: g⁻¹(β₂(0)) so that e₃(0) = 0, or the value 'u'",
     )
     u: tuple[float, float, float] = param((0.0, 0.0, 0.0), shape=(3,), doc="u(0) when u_mode = 'given'")
 
@@ -73,7 +73,7 @@ class SolverParams(Validated):
     wall_clock_s: float = param(600.0, domain="positive", unit="s", doc="wall-clock budget of one run")
     max_steps: int = param(2_000_000, domain="int", lo=1, doc="step budget of one run")
     singularity_margin_deg: float = param(
-        1.0, domain="open_range", lo=0.0, hi=90.0, unit="deg", doc="stop when |theta| > 90 deg - margin (G singular)"
+        1.0, domain="open_range", lo=0.0, hi=90.0, unit="deg", doc="stop when |θ| > 90° − margin (G singular)"
     )
     actuator_slope_min: float = param(
         1e-6, domain="positive", doc="stop when |dg/du| < this on any axis (g not invertible)"

@@ -73,26 +73,26 @@ class ControllerParams(Validated):
     """Gains and design constants of the proposed controller (Sec. 3, Sec. 4)."""
 
     section = "controller"
-    k_xi: float = param(5.0, domain="positive", doc="k_xi of (25), Sec. 4")
-    k_xi0: float = param(1.0, domain="nonneg", doc="k_xi,0 of (25), Sec. 4")
-    k_omega: float = param(20.0, domain="positive", doc="k_omega of (45), Sec. 4")
+    k_xi: float = param(5.0, domain="positive", doc="k_ξ of (25), Sec. 4")
+    k_xi0: float = param(1.0, domain="nonneg", doc="k_ξ,0 of (25), Sec. 4")
+    k_omega: float = param(20.0, domain="positive", doc="k_ω of (45), Sec. 4")
     k_3: float = param(30.0, domain="positive", doc="k_3 of (61), Sec. 4")
-    eta_G: float = param(5.0, domain="nonneg", doc="adaptive gain eta_G of (32), Sec. 4 (0 = no adaptation)")
-    sigma_G: float = param(0.1, domain="nonneg", doc="sigma-modification sigma_G of (32), Sec. 4")
-    eta_Theta: float = param(5.0, domain="nonneg", doc="adaptive gain eta_Theta of (56), Sec. 4 (0 = no adaptation)")
-    sigma_Theta: float = param(0.9, domain="nonneg", doc="sigma-modification sigma_Theta of (56), Sec. 4")
-    gamma_0: float = param(5.0, domain="positive", unit="1/s", doc="gamma_0 of (36); Sec. 4: r' = -5 r + ...")
-    Gamma_r: float = param(1.0, domain="positive", doc="Gamma_r of (48), (51), Sec. 4")
-    eps_rho: float = param(1.0, domain="positive", doc="eps_rho of (51), Sec. 4")
+    eta_G: float = param(5.0, domain="nonneg", doc="adaptive gain η_G of (32), Sec. 4 (0 = no adaptation)")
+    sigma_G: float = param(0.1, domain="nonneg", doc="σ-modification σ_G of (32), Sec. 4")
+    eta_Theta: float = param(5.0, domain="nonneg", doc="adaptive gain η_Θ of (56), Sec. 4 (0 = no adaptation)")
+    sigma_Theta: float = param(0.9, domain="nonneg", doc="σ-modification σ_Θ of (56), Sec. 4")
+    gamma_0: float = param(5.0, domain="positive", unit="1/s", doc="γ_0 of (36); Sec. 4: ṙ = −5 r + …")
+    Gamma_r: float = param(1.0, domain="positive", doc="Γ_r of (48), (51), Sec. 4")
+    eps_rho: float = param(1.0, domain="positive", doc="ε_ρ of (51), Sec. 4")
     filter_tau: float = param(
-        0.01, domain="positive", unit="s", doc="time constant of the beta1', beta2' filters (Sec. 4; value ours)"
+        0.01, domain="positive", unit="s", doc="time constant of the filters giving β̇₁, β̇₂ (Sec. 4; value ours)"
     )
     model: str = param(
         "paper", domain="choice", choices=("paper", "euler"),
         doc="nominal h used in (45): f as printed in (5), or the Euler form (1)",
     )
     inertia: tuple[float, float, float] = param(
-        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia in h = J^-1 f (5)"
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia in h = J⁻¹ f (5)"
     )
     rbf: RBFParams = param(RBFParams(), doc="RBF network (17)-(18)")
 

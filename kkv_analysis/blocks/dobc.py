@@ -63,16 +63,16 @@ class DOBCParams(Validated):
     """Gains of the DOBC baseline (defaults: matched to the proposed law's defaults)."""
 
     section = "dobc"
-    k_xi: float = param(5.0, domain="positive", doc="outer-loop gain (= k_xi of (25) by the matching rule)")
-    k_xi0: float = param(1.0, domain="nonneg", doc="integral gain (= k_xi,0 of (25))")
-    k_omega: float = param(20.75, domain="positive", doc="inner-loop gain (= k_omega + 3/4 of (45))")
+    k_xi: float = param(5.0, domain="positive", doc="outer-loop gain (= k_ξ of (25) by the matching rule)")
+    k_xi0: float = param(1.0, domain="nonneg", doc="integral gain (= k_ξ,0 of (25))")
+    k_omega: float = param(20.75, domain="positive", doc="inner-loop gain (= k_ω + 3/4 of (45))")
     k_3: float = param(30.0, domain="positive", doc="actuator-loop gain (= k_3 of (61))")
-    filter_tau: float = param(0.01, domain="positive", unit="s", doc="beta1', beta2' filter time constant")
+    filter_tau: float = param(0.01, domain="positive", unit="s", doc="time constant of the filters giving β̇₁, β̇₂")
     model: str = param(
         "paper", domain="choice", choices=("paper", "euler"), doc="nominal h: f as printed in (5), or (1)"
     )
     inertia: tuple[float, float, float] = param(
-        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia in h = J^-1 f"
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia in h = J⁻¹ f"
     )
 
     @classmethod

@@ -41,14 +41,14 @@ class NDOParams(Validated):
     section = "ndo"
     L: float = param(
         20.75, domain="positive", unit="rad/s",
-        doc="observer bandwidth L; default = the inner-loop gain k_omega + 3/4 of the proposed law (our rule)",
+        doc="observer bandwidth L; default = the inner-loop gain k_ω + 3/4 of the proposed law (our rule)",
     )
     model: str = param(
         "paper", domain="choice", choices=("paper", "euler"),
         doc="nominal h used by the NDO: f as printed in (5), or the Euler form (1)",
     )
     inertia: tuple[float, float, float] = param(
-        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia used in h = J^-1 f"
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia used in h = J⁻¹ f"
     )
 
     @cached_property

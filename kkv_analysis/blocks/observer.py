@@ -53,18 +53,18 @@ class ObserverParams(Validated):
     """Gains of the reconstructed STDO (46); Sec. 4 sets all three to 0.1."""
 
     section = "observer"
-    k_d: float = param(0.1, domain="nonneg", unit="1/s", doc="linear gain k_d (46), Sec. 4")
-    k_p1: float = param(0.1, domain="nonneg", doc="square-root gain k_p1 (46), Sec. 4")
-    k_p2: float = param(0.1, domain="nonneg", unit="rad/s^3", doc="integral (twisting) gain k_p2 (46), Sec. 4")
+    k_d: float = param(0.1, domain="nonneg", unit="1/s", doc="linear gain k_d of (46), Sec. 4")
+    k_p1: float = param(0.1, domain="nonneg", doc="square-root gain k_p1 of (46), Sec. 4")
+    k_p2: float = param(0.1, domain="nonneg", unit="rad/s^3", doc="integral (twisting) gain k_p2 of (46), Sec. 4")
     sign_smoothing: float = param(
-        1e-3, domain="nonneg", unit="rad/s", doc="eps_s of sign(e) ~ tanh(e/eps_s); 0 = exact sign"
+        1e-3, domain="nonneg", unit="rad/s", doc="ε_s of sign(e) ≈ tanh(e/ε_s); 0 = exact sign"
     )
     model: str = param(
         "paper", domain="choice", choices=("paper", "euler"),
         doc="nominal h used by the observer: f as printed in (5), or the Euler form (1)",
     )
     inertia: tuple[float, float, float] = param(
-        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia used in h = J^-1 f"
+        (1.0, 0.5, 0.2), shape=(3,), domain="positive", unit="kg m^2", doc="nominal inertia used in h = J⁻¹ f"
     )
 
     @cached_property

@@ -68,34 +68,34 @@ class PlantParams(Validated):
     )
     inertia_scale: tuple[float, float, float] = param(
         (1.0, 1.0, 1.0), shape=(3,), domain="positive",
-        doc="true inertia = inertia * inertia_scale (mass-property error)",
+        doc="true inertia = nominal inertia × this scale (mass-property error)",
     )
     delta_G: tuple[tuple[float, float, float], ...] = param(
-        _ZERO3, shape=(3, 3), unit="-", doc="constant kinematic uncertainty Delta G (8), Assumption 2"
+        _ZERO3, shape=(3, 3), unit="-", doc="constant kinematic uncertainty ΔG (8), Assumption 2"
     )
     delta_h_omega: tuple[tuple[float, float, float], ...] = param(
-        _ZERO3, shape=(3, 3), unit="1/s", doc="A_h in Delta h = A_h omega + B_h sin(xi) (8)"
+        _ZERO3, shape=(3, 3), unit="1/s", doc="A_h in Δh = A_h ω + B_h sin ξ (8)"
     )
     delta_h_xi: tuple[tuple[float, float, float], ...] = param(
-        _ZERO3, shape=(3, 3), unit="rad/s^2", doc="B_h in Delta h = A_h omega + B_h sin(xi) (8)"
+        _ZERO3, shape=(3, 3), unit="rad/s^2", doc="B_h in Δh = A_h ω + B_h sin ξ (8)"
     )
-    chi_xi_gain: float = param(0.5, unit="1/s^2", doc="c_xi in chi = c_xi xi sin(w t) + c_eta eta (xi + omega), Sec. 4")
-    chi_frequency: float = param(1.0, domain="nonneg", unit="rad/s", doc="w_chi, Sec. 4")
-    chi_eta_gain: float = param(1.0, unit="1/s", doc="c_eta, Sec. 4")
-    eta_decay: float = param(3.0, domain="positive", unit="1/s", doc="a_eta in eta' = -a_eta eta + ..., Sec. 4")
-    eta_xi_gain: float = param(1.0, doc="b_xi (theta psi gamma term), Sec. 4")
-    eta_omega_gain: float = param(1.0, doc="b_w (wx wy wz term), Sec. 4")
+    chi_xi_gain: float = param(0.5, unit="1/s^2", doc="c_ξ in χ = c_ξ ξ sin(w t) + c_η η (ξ + ω), Sec. 4")
+    chi_frequency: float = param(1.0, domain="nonneg", unit="rad/s", doc="w_χ, frequency of the χ term, Sec. 4")
+    chi_eta_gain: float = param(1.0, unit="1/s", doc="c_η of the χ term, Sec. 4")
+    eta_decay: float = param(3.0, domain="positive", unit="1/s", doc="a_η in η̇ = −a_η η + …, Sec. 4")
+    eta_xi_gain: float = param(1.0, doc="b_ξ of the θ ψ γ term of η̇, Sec. 4")
+    eta_omega_gain: float = param(1.0, doc="b_ω of the ω_x ω_y ω_z term of η̇, Sec. 4")
     disturbance_bias: tuple[float, float, float] = param(
         (0.02, 0.03, 0.04), shape=(3,), unit="N m", doc="bias of d0 [z, y, x], Sec. 4"
     )
     disturbance_amplitude: tuple[float, float, float] = param(
         (0.04, 0.03, 0.02), shape=(3,), unit="N m", doc="sine amplitude of d0, Sec. 4"
     )
-    disturbance_frequency: float = param(6.28 / 5.0, domain="nonneg", unit="rad/s", doc="w_d of d0, Sec. 4")
+    disturbance_frequency: float = param(6.28 / 5.0, domain="nonneg", unit="rad/s", doc="w_d of d₀, Sec. 4")
     disturbance_phase: tuple[float, float, float] = param(
         (0.0, 0.0, 0.0), shape=(3,), unit="rad", doc="phase of each sine of d0"
     )
-    disturbance_scale: float = param(1.0, domain="nonneg", doc="multiplies d0")
+    disturbance_scale: float = param(1.0, domain="nonneg", doc="multiplies d₀")
 
     @cached_property
     def arrays(self) -> "PlantArrays":

@@ -33,7 +33,7 @@ class RBFParams(Validated):
     )
     center_min: float = param(-1.0, doc="first centre coordinate c_1 (18)")
     center_max: float = param(1.0, doc="last centre coordinate c_m (18)")
-    width: float = param(1.5, domain="positive", doc="Gaussian width sigma_i (18)")
+    width: float = param(1.5, domain="positive", doc="Gaussian width σ_i (18)")
 
     def _check(self) -> None:
         if self.center_max < self.center_min:

@@ -68,7 +68,7 @@ class ReferenceParams(Validated):
 
     section = "reference"
     amplitude_deg: tuple[float, float, float] = param(
-        (10.0, 10.0, 0.0), shape=(3,), unit="deg", doc="square-wave amplitude [theta, psi, gamma] (Sec. 4)"
+        (10.0, 10.0, 0.0), shape=(3,), unit="deg", doc="square-wave amplitude [θ, ψ, γ] (Sec. 4)"
     )
     period_s: tuple[float, float, float] = param(
         (10.0, 15.0, 10.0), shape=(3,), domain="positive", unit="s",
@@ -79,7 +79,7 @@ class ReferenceParams(Validated):
     )
     band_deg: tuple[float, float, float] = param(
         (2.0, 2.0, 2.0), shape=(3,), domain="positive", unit="deg",
-        doc="half-width b of the band y_up/low = xi_d ± b (Sec. 4)",
+        doc="half-width b of the band y_up, y_low = ξ_d ± b (Sec. 4)",
     )
     prefilter: str = param(
         "second_order", domain="choice", choices=("none", "second_order"),
@@ -88,7 +88,7 @@ class ReferenceParams(Validated):
     natural_frequency: float = param(
         3.0, domain="positive", unit="rad/s", doc="prefilter natural frequency wn"
     )
-    damping: float = param(1.0, domain="positive", doc="prefilter damping ratio zeta")
+    damping: float = param(1.0, domain="positive", doc="prefilter damping ratio ζ")
 
     @cached_property
     def amplitude(self) -> np.ndarray:
