@@ -300,3 +300,18 @@ def test_importing_the_package_and_drawing_leaves_the_backend_and_pyplot_alone()
         **__import__("os").environ, "MPLBACKEND": "svg"}, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("ok svg")
+
+
+@pytest.mark.parametrize(("rows", "kept"), [(18, True), (19, False)])
+def test_short_tables_stay_whole_with_their_caption_and_long_ones_may_break(rows, kept):
+    """Tables of up to SHORT_TABLE_ROWS (18) rows are wrapped in an unbreakable block; a 19-row one is not;
+    keep_together overrides the default either way."""
+    from kkv_analysis.report.typst_doc import SHORT_TABLE_ROWS, Document
+
+    assert SHORT_TABLE_ROWS == 18
+    doc = Document("t")
+    doc.table(["a"], [[i] for i in range(rows)], caption="c")
+    assert ("#block(breakable: false)[#figure(" in doc.source()) is kept
+    doc = Document("t")
+    doc.table(["a"], [[i] for i in range(rows)], caption="c", keep_together=not kept)
+    assert ("#block(breakable: false)[#figure(" in doc.source()) is (not kept)
