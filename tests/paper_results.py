@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from kkv_analysis.report.typed import Provenance
 from kkv_analysis.studies.paper_reproduction import (Diagnosis, PaperResult, RunRecord, SignalPeaks, StudyInfo,
                                                      TrackingMetrics, verdicts)
 
@@ -32,7 +33,7 @@ def make_study(frac=0.05, transient=1.0, quick=False):
 
 def make_result(*runs, frac=0.05, transient=1.0, quick=False):
     study = make_study(frac, transient, quick)
-    return PaperResult(study=study, provenance={}, runs=tuple(runs), verdicts=tuple(verdicts(study, runs)))
+    return PaperResult(study=study, provenance=Provenance("0", "abc", "3", "0" * 64, {}), runs=tuple(runs), verdicts=tuple(verdicts(study, runs)))
 
 
 NAN = math.nan

@@ -8,6 +8,7 @@ import numpy as np
 import pypdf
 import pytest
 
+from kkv_analysis.report.typed import Provenance
 from kkv_analysis.report.typst_doc import Math
 from kkv_analysis.studies import paper_reproduction as pr
 from kkv_analysis.studies.paper_reproduction import Diagnosis
@@ -105,8 +106,7 @@ def test_report_from_a_constructed_result_reads_as_a_document(tmp_path):
 
     scen = Scenario().to_dict()
     res = dataclasses.replace(res, runs=tuple(dataclasses.replace(r, scenario=scen) for r in res.runs),
-                              provenance={"project_version": "0", "git_commit": "abc", "python": "3",
-                                          "config_sha256": "0" * 64, "packages": {"numpy": "2"}})
+                              provenance=Provenance("0", "abc", "3", "0" * 64, {"numpy": "2"}))
     pdf = pr.render(_with_signals(res), tmp_path / "r.pdf")
     pages = [p.extract_text() for p in pypdf.PdfReader(pdf).pages]
     page1 = " ".join(pages[0].split())

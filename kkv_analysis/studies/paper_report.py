@@ -290,10 +290,10 @@ def render(result: PaperResult, path: str | Path) -> Path:
 
     doc.heading("Provenance")
     prov = result.provenance
-    pairs = [("project version", prov["project_version"]), ("git commit", prov["git_commit"]),
-             ("python", prov["python"]), ("study file", study.source), ("config sha256", prov["config_sha256"]),
+    pairs = [("project version", prov.project_version), ("git commit", prov.git_commit),
+             ("python", prov.python), ("study file", study.source), ("config sha256", prov.config_sha256),
              ("simulation engine", study.engine)]
-    pairs += [(k, v) for k, v in sorted(prov["packages"].items())]
+    pairs += [(k, v) for k, v in sorted(prov.packages.items())]
     pairs += [(f"{r.name}: right-hand-side evaluations / steps", f"{r.n_rhs} / {r.n_steps}") for r in result.runs]
     doc.key_values(pairs, caption="Provenance")
     return doc.write_pdf(path)

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import ConfigError, ParameterError
 from ..metrics import tracking_metrics
 from ..report import fmt, provenance
-from ..report.typed import Evidence, Finding, StudyResult, no_json
+from ..report.typed import Evidence, Finding, Provenance, StudyResult, no_json
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import ENGINES, SimulationResult
 from .reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
@@ -243,7 +243,7 @@ class PaperResult(StudyResult):
     schema_version: ClassVar[int] = 1
 
     study: StudyInfo
-    provenance: dict[str, Any]
+    provenance: Provenance
     runs: tuple[RunRecord, ...]
     verdicts: tuple[ClaimVerdict, ...]
     signals: dict[str, dict[str, np.ndarray]] = no_json(default_factory=dict)
@@ -304,7 +304,7 @@ def run(
     study = StudyInfo(title=config.title, source=config.source, quick=quick, transient_s=config.transient_s,
                       steady_error_fraction=config.steady_error_fraction, engine=config.engine)
     runs_t = tuple(runs_out)
-    return PaperResult(study=study, provenance=provenance(config.raw), runs=runs_t,
+    return PaperResult(study=study, provenance=Provenance.of(provenance(config.raw)), runs=runs_t,
                        verdicts=tuple(verdicts(study, runs_t)), signals=signals)
 
 
