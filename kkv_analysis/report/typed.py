@@ -46,6 +46,7 @@ __all__ = [
     "VERDICTS",
     "Evidence",
     "Provenance",
+    "RunDiagnosis",
     "Finding",
     "StudyResult",
     "from_jsonable",
@@ -115,6 +116,16 @@ class Finding:
         if (self.verdict == "supported only in") != bool(self.scope):
             raise ValueError(f"Finding.scope is given exactly when the verdict is 'supported only in'; "
                              f"got verdict {self.verdict!r} with scope {self.scope!r}")
+
+
+@dataclass(frozen=True)
+class RunDiagnosis:
+    """Why a simulated run stopped before its horizon: the simulation's named diagnosis code, the time [s]
+    and the message (:class:`kkv_analysis.simulation.Diagnosis`, as the typed results keep it)."""
+
+    code: str
+    time: float
+    message: str
 
 
 @dataclass(frozen=True)

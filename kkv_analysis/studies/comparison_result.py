@@ -21,7 +21,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from ..metrics import AXES
-from ..report.typed import Finding, Provenance, StudyResult, no_json
+from ..report.typed import Finding, Provenance, RunDiagnosis, StudyResult, no_json
 
 __all__ = [
     "AXIS_OUTCOMES",
@@ -110,15 +110,6 @@ class StudySettings:
     @property
     def comparators(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.methods[1:])
-
-
-@dataclass(frozen=True)
-class RunDiagnosis:
-    """Why a run stopped before its horizon (the simulation's named diagnosis)."""
-
-    code: str
-    time: float
-    message: str
 
 
 @dataclass(frozen=True)

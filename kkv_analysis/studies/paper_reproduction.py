@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import ConfigError, ParameterError
 from ..metrics import tracking_metrics
 from ..report import fmt, provenance
-from ..report.typed import Evidence, Finding, Provenance, StudyResult, no_json
+from ..report.typed import Evidence, Finding, Provenance, RunDiagnosis, StudyResult, no_json
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import ENGINES, SimulationResult
 from .reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
@@ -132,13 +132,8 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> PaperStud
 # ---------------------------------------------------------------------------
 # typed result
 
-@dataclass(frozen=True)
-class Diagnosis:
-    """Why a run stopped before its horizon: a named code, the time [s] and the message."""
-
-    code: str
-    time: float
-    message: str
+#: Why a run stopped (the shared record of every typed result).
+Diagnosis = RunDiagnosis
 
 
 @dataclass(frozen=True)
