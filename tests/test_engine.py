@@ -316,3 +316,69 @@ def test_step_budget_spent_on_the_last_step_same_in_both(short_scenario):
     ref, res = _both(_solver(short_scenario, max_steps=n))
     assert ref.diagnosis.code == res.diagnosis.code == "integrator_failure"
     assert res.diagnosis.time == ref.diagnosis.time == short_scenario.t_final
+
+
+# --------------------------------------------------------------------------- the start of an RK45 run from rest
+
+def _at_rest(t_final: float = 0.5, **plant) -> Scenario:
+    """Zero commands, zero initial attitude and rate, no disturbance: with ``plant`` empty the closed loop
+    is exactly at an equilibrium (every derivative is 0.0: g(0) = 0, the RBF weights start at 0, e = 0)."""
+    from kkv_analysis.scenario import scenario_from_mapping
+
+    return scenario_from_mapping({
+        "t_final": t_final,
+        "plant": {"disturbance_scale": 0.0, "chi_xi_gain": 0.0, "chi_eta_gain": 0.0, **plant},
+        "reference": {"amplitude_deg": [0, 0, 0], "offset_deg": [0, 0, 0]},
+        "initial": {"xi_deg": [0, 0, 0], "omega": [0, 0, 0]},
+    })
+
+
+def test_rk45_from_an_equilibrium_takes_the_textbook_steps():
+    """f = 0 at the start and after the probe step, so the initial-step rule (Hairer, Norsett & Wanner,
+    *Solving ODEs I*, II.4; scipy's ``select_initial_step``) gives d1 = d2 = 0: h0 = 1e-6 (d1 < 1e-5),
+    h1 = max(1e-6, 1e-3 h0) = 1e-6, h = min(100 h0, h1) = 1e-6 s. Every step then has zero error and grows
+    by scipy's largest factor 10 until max_step = 0.05 s: 1e-6, 1e-5, 1e-4, 1e-3, 1e-2 (sum 0.011111 s),
+    then ceil((0.5 - 0.011111) / 0.05) = 10 steps of at most 0.05 s: 15 steps; evaluations 1 (start)
+    + 1 (probe) + 6 per step (FSAL Dormand-Prince) = 92."""
+    s = _at_rest()
+    assert s.solver.max_step == 0.05 and s.solver.method == "RK45"
+    for engine in ("interconnect", "compiled"):
+        res = simulate(s, engine=engine)
+        assert res.success
+        assert (res.n_steps, res.n_rhs) == (15, 92), engine
+        assert np.all(res.states == 0.0)
+
+
+def test_rk45_from_a_zero_state_with_a_disturbance_agrees():
+    """y0 = 0 (d0 = 0 < 1e-5, so h0 = 1e-6) but f0 != 0 (the disturbance bias): the other branch of the
+    initial-step rule, h1 = (0.01 / max(d1, d2))^(1/5); both paths must take the same steps."""
+    s = _at_rest(disturbance_scale=1.0)
+    ref, res = _both(s)
+    assert ref.success and res.success
+    assert ref.n_steps > 15  # the disturbance makes the steps differ from the rest case
+    _assert_agree(ref, res)
+
+
+def test_compiled_progress_after_every_chunk_and_spaced():
+    """``progress`` is called about 200 times over the horizon at most (spacing >= t_final/200), and the
+    compiled engine reports after every chunk of CHUNK_STEPS steps when a chunk spans more than that:
+    fixed-step RK4 at 1 ms over 2 s is 2000 steps, 7 whole chunks of 256 (0.256 s each) and the end."""
+    s = _solver(dataclasses.replace(Scenario(), t_final=2.0), method="RK4", fixed_step=1e-3)
+    seen = []
+    simulate(s, engine="compiled", progress=lambda t, tf: seen.append(t))
+    assert engine_driver.CHUNK_STEPS == 256
+    assert len(seen) >= 2000 // 256 + 1
+    assert seen[-1] == pytest.approx(2.0)
+    gaps = np.diff(seen[:-1])
+    assert np.all(gaps >= 2.0 / 200 - 1e-12)
+    assert np.max(gaps) <= 256 * 1e-3 + 1e-9
+
+
+def test_interconnect_progress_spaced_by_a_two_hundredth_of_the_horizon(short_scenario):
+    seen = []
+    res = simulate(short_scenario, engine="interconnect", progress=lambda t, tf: seen.append(t))
+    gaps = np.diff(seen[:-1])
+    assert np.all(gaps >= 0.5 / 200 - 1e-12)
+    # RK45 steps of this run are shorter than 0.05 s, so no gap exceeds a step plus the spacing
+    assert np.max(gaps) <= 0.05 + 0.5 / 200
+    assert len(seen) >= min(res.n_steps, 200) // 2
