@@ -49,6 +49,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+import control as ct
 import numpy as np
 import scipy.integrate as si
 
@@ -148,6 +149,21 @@ class SimulationResult:
             output_names=loop.output_names, diagnosis=diagnosis, n_rhs=int(n_rhs), n_steps=int(n_steps),
             wall_s=time.perf_counter() - wall0,
             t_end=float(diagnosis.time) if diagnosis is not None else scenario.t_final,
+        )
+
+    def to_timeresponse(self) -> ct.TimeResponseData:
+        """The run as python-control's ``TimeResponseData``, every signal and state named.
+
+        Outputs and states keep this result's names (the interconnect's ``output_labels`` and
+        ``state_labels``), so ``.to_pandas()`` gives one column per signal and ``.plot()`` one panel per
+        output; ``success`` and ``message`` carry the diagnosis (``message`` is ``None`` on success). The
+        closed loop has no inputs.
+        """
+        return ct.TimeResponseData(
+            self.t.copy(), self.outputs.T.copy(), states=self.states.T.copy(), inputs=np.zeros((0, self.t.size)),
+            output_labels=list(self.output_names), state_labels=list(self.state_names), input_labels=[],
+            title=f"kkv-analysis: {self.scenario.name} ({self.outcome})", sysname=self.scenario.name,
+            success=self.success, message=None if self.success else str(self.diagnosis), plot_inputs=False, issiso=False,
         )
 
     @property

@@ -324,6 +324,19 @@ class Trim:
     nfev: int
     notes: list[str] = field(default_factory=list)  # why a fallback was used, start value, warnings
     elapsed_s: float = 0.0
+    outputs: np.ndarray | None = None  # the closed loop's outputs at the trim, ordered as output_names
+    output_names: list[str] = field(default_factory=list)
+
+    @property
+    def operating_point(self) -> ct.OperatingPoint:
+        """The trim as python-control's ``OperatingPoint`` (states, outputs; the closed loop has no inputs).
+
+        Its ``states`` are ordered as :attr:`state_names` (the interconnect's ``state_labels``) and its
+        ``outputs`` as :attr:`output_names`, so ``control.linearize(loop.system, op.states, op.inputs)``
+        and ``loop.system.output(0, op.states, op.inputs)`` take it as it is.
+        """
+        return ct.OperatingPoint(self.state.copy(), np.zeros(0),
+                                 None if self.outputs is None else self.outputs.copy())
 
     def value(self, name: str) -> float:
         """One state by name, e.g. ``'plant_xi[0]'``."""
@@ -549,6 +562,8 @@ def trim_closed_loop(
             scenario=scenario, state=np.asarray(x, dtype=float).copy(), state_names=list(loop.state_names),
             block_slices=dict(loop.block_slices), residual=residual, tol=tol, method=method, message=message,
             nfev=nfev, notes=notes, elapsed_s=time.perf_counter() - wall0,
+            outputs=np.asarray(loop.system.output(0.0, np.asarray(x, dtype=float), [], params=prm), dtype=float),
+            output_names=list(loop.output_names),
         )
 
     # 1. control.find_operating_point
