@@ -382,3 +382,17 @@ def test_interconnect_progress_spaced_by_a_two_hundredth_of_the_horizon(short_sc
     # RK45 steps of this run are shorter than 0.05 s, so no gap exceeds a step plus the spacing
     assert np.max(gaps) <= 0.05 + 0.5 / 200
     assert len(seen) >= min(res.n_steps, 200) // 2
+
+
+@pytest.mark.parametrize("which", ["states", "outputs"])
+@pytest.mark.parametrize("delta", [-1, 1])
+def test_layout_mismatch_is_refused(monkeypatch, short_scenario, which, delta):
+    """The compiled kernels address the state and output vectors by offset: a loop whose sizes differ from
+    the kernels' (one more or one fewer state or output) must be refused before any step, never run."""
+    if which == "states":
+        real = engine_driver.state_size
+        monkeypatch.setattr(engine_driver, "state_size", lambda s: real(s) + delta)
+    else:
+        monkeypatch.setattr(engine_driver, "N_OUTPUTS", engine_driver.N_OUTPUTS + delta)
+    with pytest.raises(RuntimeError, match="layout"):
+        simulate(short_scenario, engine="compiled")
