@@ -396,3 +396,16 @@ def test_layout_mismatch_is_refused(monkeypatch, short_scenario, which, delta):
         monkeypatch.setattr(engine_driver, "N_OUTPUTS", engine_driver.N_OUTPUTS + delta)
     with pytest.raises(RuntimeError, match="layout"):
         simulate(short_scenario, engine="compiled")
+
+
+@pytest.mark.parametrize("engine", ["interconnect", "compiled"])
+def test_wall_clock_budget_is_spent_before_the_stop(engine):
+    """The wall-clock stop comes after the budget, not before: a 30 s fixed-step run (120,000 evaluations,
+    far longer than 0.05 s on any machine) with a 0.05 s budget stops with ``wall_clock_budget`` having run
+    at least 0.05 s. (A lower bound only: a loaded machine makes the run slower, never faster.)"""
+    budget = 0.05
+    s = _solver(Scenario(t_final=30.0), method="RK4", fixed_step=1e-3, wall_clock_s=budget)
+    res = simulate(s, engine=engine)
+    assert res.diagnosis is not None and res.diagnosis.code == "wall_clock_budget"
+    assert res.wall_s >= budget
+    assert 0.0 < res.diagnosis.time < 30.0
