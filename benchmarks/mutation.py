@@ -93,6 +93,10 @@ TARGETS: dict[str, Target] = {
     "observer": Target("kkv_analysis/blocks/observer.py", (PAPER,)),
     "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS)),
     "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER,)),
+    "reference": Target("kkv_analysis/blocks/reference.py", (BLOCKS, "tests/test_baselines.py")),
+    # the DOBC baseline: its own line-by-line reference (tests/test_dobc_equations.py) and the baseline tests
+    "ndo": Target("kkv_analysis/blocks/ndo.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py")),
+    "dobc": Target("kkv_analysis/blocks/dobc.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py")),
     "lmi": Target("kkv_analysis/audit/lmi.py", ("tests/test_audit_lmi.py",)),
     "stepper": Target("kkv_analysis/engine/stepper.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "fused": Target("kkv_analysis/engine/fused.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
