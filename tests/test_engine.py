@@ -409,3 +409,16 @@ def test_wall_clock_budget_is_spent_before_the_stop(engine):
     assert res.diagnosis is not None and res.diagnosis.code == "wall_clock_budget"
     assert res.wall_s >= budget
     assert 0.0 < res.diagnosis.time < 30.0
+
+
+@pytest.mark.parametrize("t_final, steps", [(0.061106, 6), (0.061116, 7)])
+def test_rk45_first_step_from_rest_is_exactly_a_microsecond(t_final, steps):
+    """From rest the steps are 1e-6 * 10^k s exactly (see the test above): after five of them t = 0.011111 s,
+    the sixth is max_step = 0.05 s, reaching 0.061111 s. A horizon 5e-6 s short of that ends with the sixth
+    step (clipped); 5e-6 s beyond needs a seventh. A first step even 0.1 % longer (1.001e-6 s, so the five
+    sum to 0.0111222 s) would reach 0.0611222 s in six and tell the two horizons apart no more."""
+    s = _at_rest(t_final=t_final)
+    for engine in ("interconnect", "compiled"):
+        res = simulate(s, engine=engine)
+        assert res.success
+        assert (res.n_steps, res.n_rhs) == (steps, 2 + 6 * steps), engine
