@@ -658,3 +658,15 @@ def test_caller_grid_root_at_its_upper_end_just_inside_and_outside(pole, added):
         np.testing.assert_allclose(w, sorted({1.0, 4.0} | {16.0 * f for f in factors}), rtol=1e-15)
     else:
         np.testing.assert_array_equal(w, [1.0, 4.0, 16.0])
+
+
+@pytest.mark.parametrize("a, b", [(4.0, 1.0), (1.0, 9.0), (2.0 - 2.0j, 0.5j)])
+def test_osborne_scaling_balances_a_two_by_two_exactly(a, b):
+    """M = [[0, a], [b, 0]]: D M D^-1 has off-diagonals a d0/d1 and b d1/d0, whose squared sum is least
+    where |a| d0/d1 = |b| d1/d0, i.e. log d1 - log d0 = (1/2) log(|a|/|b|) (Osborne 1960). The scaled
+    matrix then has equal off-diagonal moduli sqrt(|a||b|), its largest singular value (= mu for two
+    complex scalar blocks: rho of [[0, a], [b, 0]] is sqrt(|ab|))."""
+    M = np.array([[0.0, a], [b, 0.0]], dtype=complex)
+    logd = mu.osborne_log_scaling(M[None])[0]
+    np.testing.assert_allclose(logd, [0.0, 0.5 * np.log(abs(a) / abs(b))], rtol=0, atol=1e-12)
+    assert mu.scaled_sigma(M[None], logd[None])[0] == pytest.approx(np.sqrt(abs(a) * abs(b)), rel=1e-12)
