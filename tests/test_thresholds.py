@@ -179,3 +179,52 @@ def test_verdicts_as_printed_variants():
     assert [e.run for e in v.evidence] == ["V1", "V2"]
     # the variants are not counted among the conditions
     assert [e.run for e in _verdict(copy.deepcopy(res), "tracking").evidence] == ["C1"]
+
+
+# ---------------------------------------------------------------- the refinement's restarts (trim fallback)
+
+
+def _refine_with(monkeypatch, q: float, tol: float = 1e-300, x0=(1.0, -2.0)):
+    """Run ``_refine`` on a fake problem: the residual is x itself and each root call multiplies x by q.
+    Returns (x, best, number of root calls, the options each call received)."""
+    calls = []
+
+    def fake_root(fun, x, method=None, **kw):
+        calls.append(kw.get("options"))
+        return SimpleNamespace(x=np.asarray(x, dtype=float) * q, nfev=3, message="fake", success=True)
+
+    monkeypatch.setattr(trim_mod, "closed_loop_residual", lambda loop, scenario, x: np.asarray(x, dtype=float))
+    monkeypatch.setattr(trim_mod.so, "root", fake_root)
+    x, best, res, nfev = trim_mod._refine(None, None, np.asarray(x0, dtype=float), None, None, tol)
+    assert nfev == 3 * len(calls)
+    return x, best, len(calls), calls
+
+
+def test_refine_restarts_five_times_while_the_residual_falls_tenfold(monkeypatch):
+    x, best, n, options = _refine_with(monkeypatch, q=0.05)
+    assert n == 5  # the documented default: up to 5 restarts
+    assert best == pytest.approx(2.0 * 0.05**5, rel=1e-12)
+    np.testing.assert_allclose(x, np.array([1.0, -2.0]) * 0.05**5, rtol=1e-12)
+    assert all(o == {"xtol": 1e-13} for o in options)  # MINPACK hybr with the tighter step tolerance
+
+
+@pytest.mark.parametrize("q, calls", [(0.1 * (1 - JUST), 5), (0.1 * (1 + JUST), 1)])
+def test_refine_tenfold_threshold(monkeypatch, q, calls):
+    """A fall just more than tenfold restarts; just less than tenfold keeps the result and stops."""
+    x, best, n, _ = _refine_with(monkeypatch, q=q)
+    assert n == calls
+    assert best == pytest.approx(2.0 * q**calls, rel=1e-12)
+
+
+def test_refine_keeps_the_start_when_the_root_makes_it_worse(monkeypatch):
+    x, best, n, _ = _refine_with(monkeypatch, q=2.0)
+    assert n == 1 and best == 2.0
+    np.testing.assert_array_equal(x, [1.0, -2.0])
+
+
+@pytest.mark.parametrize("factor, calls", [(1 + JUST, 2), (1 - JUST, 3)])
+def test_refine_stops_once_below_tol(monkeypatch, factor, calls):
+    """After two calls the residual is 2 * 0.05^2 = 0.005: a tol just above it stops there, just below
+    needs a third call."""
+    x, best, n, _ = _refine_with(monkeypatch, q=0.05, tol=0.005 * factor)
+    assert n == calls

@@ -120,6 +120,15 @@ def test_fallback_simulate_and_refine(monkeypatch):
     assert any("forced failure" in n for n in tr.notes)
     assert any(n.startswith("simulated 10 s") for n in tr.notes)
     np.testing.assert_allclose(tr.attitude_deg, [10.0, 10.0, 0.0], atol=1e-8)
+    # the note says how far the refinement moved from the simulated state: re-simulate the same 10 s here
+    from kkv_analysis.simulation import simulate
+
+    settle = dataclasses.replace(ts, t_final=10.0, solver=dataclasses.replace(ts.solver, output_dt=min(ts.solver.output_dt, 10.0)))
+    x_sim = simulate(settle, engine="interconnect").states[-1]
+    moved = float(np.max(np.abs(tr.state - x_sim)))
+    (note,) = [n for n in tr.notes if n.startswith("refined: moved")]
+    assert float(note.split("= ")[1].split()[0]) == pytest.approx(moved, rel=5e-3)  # printed with 4 digits
+    assert moved > 0.0
 
 
 def test_plant_trim_at_rest():
