@@ -228,3 +228,20 @@ def test_refine_stops_once_below_tol(monkeypatch, factor, calls):
     needs a third call."""
     x, best, n, _ = _refine_with(monkeypatch, q=0.05, tol=0.005 * factor)
     assert n == calls
+
+
+def test_plant_trim_residual_equal_to_tol_is_refused(monkeypatch):
+    """'below tol' is strict: the root's residual, exactly as trim_plant computes it, given as tol fails."""
+    scen = trim_scenario(Scenario(), reference_deg=(10.0, 10.0, 0.0), disturbance="constant")
+    x = np.concatenate([np.radians([10.0, 10.0, 0.0]), np.zeros(3), [0.0]])
+    u = np.array([0.01, 0.02, 0.03])
+
+    def fake(sys, x0, u0, **kw):
+        return SimpleNamespace(states=x, inputs=u, result=SimpleNamespace(message="fake", nfev=1))
+
+    monkeypatch.setattr(ct, "find_operating_point", fake)
+    residual = trim_plant(scen, tol=1.0).residual
+    assert 0.0 < residual < 1.0
+    with pytest.raises(TrimError, match=r"not below tol"):
+        trim_plant(scen, tol=residual)
+    assert trim_plant(scen, tol=float(np.nextafter(residual, np.inf))).residual == residual
