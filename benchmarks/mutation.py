@@ -135,7 +135,7 @@ TARGETS: dict[str, Target] = {
     "sampling": Target("kkv_analysis/montecarlo/sampling.py", MONTE_CARLO, keyword=MONTE_CARLO_KEYWORD),
     "store": Target("kkv_analysis/montecarlo/store.py", MONTE_CARLO, keyword=MONTE_CARLO_KEYWORD),
     "simulation": Target(
-        "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py"),
+        "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py", "tests/test_degenerate_runs.py"),
         timeout_s=300.0,
     ),
 }

@@ -163,3 +163,35 @@ def test_controller_model_choice_changes_the_law(short_scenario):
     a, b = simulate(short_scenario), simulate(euler)
     assert a.success and b.success
     assert np.max(np.abs(a.signal("u") - b.signal("u"))) > 1e-3
+
+
+def test_a_diagnosis_is_an_immutable_value():
+    d = simmod.Diagnosis("band_left", 5.0, "left")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        d.time = 6.0  # a result's record of why it stopped cannot be edited afterwards
+    assert d == simmod.Diagnosis("band_left", 5.0, "left") and len({d, simmod.Diagnosis("band_left", 5.0, "left")}) == 1
+
+
+@pytest.mark.parametrize("method", ["RK23", "DOP853", "LSODA"])
+def test_scipy_methods_take_scipys_own_steps(method):
+    """Any scipy method other than the fixed-step 'RK4' runs as scipy's own solver: over 0.3 s (no reference
+    jump, one segment) the run ends where ``scipy.integrate.solve_ivp`` with the same method, tolerances and
+    max_step ends on the interconnect's public dynamics, in as many steps, with as many evaluations."""
+    import scipy.integrate as si
+
+    from kkv_analysis.closed_loop import build_closed_loop, initial_state
+
+    s = _with_solver(Scenario(t_final=0.3), method=method, output_dt=0.3)
+    loop = build_closed_loop(s)
+    params = loop.params_for(s)
+    x0 = initial_state(loop, s)
+    sol = si.solve_ivp(lambda t, x: loop.system.dynamics(t, x, [], params), (0.0, 0.3), x0, method=method,
+                       rtol=s.solver.rtol, atol=s.solver.atol, max_step=s.solver.max_step)
+    assert sol.success
+    res = simulate(s, engine="interconnect", loop=loop)
+    assert res.success
+    np.testing.assert_allclose(res.states[-1], sol.y[:, -1], rtol=1e-9, atol=1e-12)
+    # DOP853's dense output (the run builds one per step) costs 3 more stages per step (scipy's
+    # ``DOP853._dense_output_impl``); the other methods' dense outputs cost none
+    assert res.n_rhs == sol.nfev + (3 * res.n_steps if method == "DOP853" else 0)
+    assert res.n_steps == sol.t.size - 1  # scipy's accepted steps (its t holds every step's end)
