@@ -108,7 +108,7 @@ TARGETS: dict[str, Target] = {
         keyword="not quick_study",
     ),
     "margins_criteria": Target(
-        "kkv_analysis/studies/margins_result.py", ("tests/test_margins_findings.py", "tests/test_margins_study.py"),
+        "kkv_analysis/linear/criteria.py", ("tests/test_margins_findings.py", "tests/test_margins_study.py"),
         functions=("criteria_of",), keyword="criteria or finding or threshold",
     ),
     "margins_envelope": Target(

@@ -16,7 +16,8 @@
   dataclasses); :mod:`.mu`: the bounds on mu the multi-loop disk margins need (and mu for
   full and repeated scalar blocks).
 * :mod:`.operating_point`: the whole margin set at one trim, as the margins
-  study and the Monte Carlo study use it.
+  study and the Monte Carlo study use it; :mod:`.criteria`: the thresholds
+  each reduced margin is tested against, and the pass/fail rule both use.
 * :mod:`.describing`: describing functions of the super-twisting observer, for
   margins at a finite observer error amplitude.
 """

@@ -34,8 +34,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from ..linear.criteria import THRESHOLD_OF, criteria_of
 from ..linear.operating_point import WORST_KEYS
-from ..studies.margins import THRESHOLD_OF, criteria_of
 from .margins import MARGIN_STATUSES
 from .task import SIMULATED_OUTCOMES
 
@@ -323,8 +323,8 @@ def margin_thresholds(records: Sequence[dict], thresholds: dict[str, float]) -> 
     """The fraction of samples meeting each threshold, and all of them, with exact 95 % intervals.
 
     Over the samples whose margin analysis finished (module notes); uses
-    :func:`kkv_analysis.studies.margins.criteria_of` (``value >= threshold``,
-    :data:`~kkv_analysis.studies.margins.THRESHOLD_OF`). The last row,
+    :func:`kkv_analysis.linear.criteria.criteria_of` (``value >= threshold``,
+    :data:`~kkv_analysis.linear.criteria.THRESHOLD_OF`). The last row,
     ``key = "all"``, counts the samples that meet every threshold given.
 
     Returns

@@ -23,7 +23,7 @@ without margins)::
                          left out of the study's JSON and CSV like wall_s)
 
 The thresholds of ``[study.margins.thresholds]`` have the meaning of
-``studies/margins.toml`` (:data:`kkv_analysis.studies.margins.THRESHOLD_OF`:
+``studies/margins.toml`` (:data:`kkv_analysis.linear.criteria.THRESHOLD_OF`:
 a reduced margin meets its threshold when ``value >= threshold``). They do
 not change a record, so they are not part of the store's identity
 (:meth:`MarginPlan.identity`): changing them re-summarises a stored study.
@@ -86,7 +86,7 @@ class MarginThresholds(Validated):
             object.__setattr__(self, "delay_margin_s", v)
 
     def as_dict(self) -> dict[str, float]:
-        """The thresholds given, by the names :func:`kkv_analysis.studies.margins.criteria_of` takes."""
+        """The thresholds given, by the names :func:`kkv_analysis.linear.criteria.criteria_of` takes."""
         return {k: v for k, v in self.to_dict().items() if v is not None}
 
 

@@ -89,6 +89,7 @@ from ..report import fmt, provenance
 from ..scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
 from .common import check_keys, choice, csv_cell, positive
 from .margins_result import (
+    AMPLITUDE_PARAMETER,
     THRESHOLD_OF,
     AlternativeResult,
     FrequencyGrid,
@@ -103,10 +104,14 @@ from .margins_result import (
     Thresholds,
     Timings,
     criteria_of,
+    display_value,
+    point_entries,
+    point_table,
 )
 from .method_comparison import GAIN_RULES, apply_gain_rule
 
 __all__ = [
+    "AMPLITUDE_PARAMETER",
     "RESULT_TYPE",
     "THRESHOLD_OF",
     "EnvelopeMap",
@@ -118,6 +123,7 @@ __all__ = [
     "envelope_intervals",
     "load",
     "point_entries",
+    "point_table",
     "render",
     "run",
     "summary_lines",
@@ -139,9 +145,6 @@ _THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_ma
 _SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
 _MAP_KEYS = {"name", "description", "x", "y", "quick_values"}
 ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "reference.roll_deg": 2}
-#: Sweep parameter: the STDO replaced by its describing-function equivalent at this error amplitude [rad/s]
-#: (:func:`kkv_analysis.linear.describing.stdo_equivalent`).
-AMPLITUDE_PARAMETER = "observer.error_amplitude"
 ABSCISSAE = ("value", "dg_du")
 
 LABELS = {
@@ -677,34 +680,6 @@ def run(config: MarginsConfig, *, quick: bool = False,
 # --------------------------------------------------------------------------- tables and summary
 
 
-def point_entries(result: MarginsResult, *, alternatives: bool = True) -> list[tuple[str, str, Any, Any, PointRecord]]:
-    """Every operating-point record of a result, as ``(group, parameter, value, x, record)``: the nominal
-    point, each sweep's points, each map's (value ``"(x, y)"``) and, with ``alternatives``, the other
-    controllers (parameter ``"alternative"``, value the method)."""
-    items: list[tuple[str, str, Any, Any, PointRecord]] = [("nominal", "", None, None, result.nominal)]
-    for sw in result.sweeps:
-        items += [(sw.name, sw.parameter, r.value, r.x, r) for r in sw.points]
-    for m in result.maps:
-        items += [(m.name, f"{m.x_parameter} x {m.y_parameter}", f"({r.x:g}, {r.y:g})", None, r) for r in m.points]
-    if alternatives:
-        items += [(a.name, "alternative", a.method, None, a.record) for a in result.alternatives]
-    return items
-
-
-def point_table(result: MarginsResult) -> list[dict]:
-    """One row per operating point (the rows of ``<stem>-points.csv`` and of :meth:`MarginsResult.to_pandas`):
-    sweep, parameter, value, abscissa, attitude [deg], status, trim residual, envelope, and the reduced margins."""
-    rows = []
-    for name, parameter, value, x, r in point_entries(result):
-        row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
-               "pitch_deg": r.reference_deg[0], "yaw_deg": r.reference_deg[1], "roll_deg": r.reference_deg[2],
-               "status": r.status, "trim_residual": None if r.trim is None else r.trim.residual_inf,
-               "in_envelope": r.in_envelope}
-        row.update(r.worst.as_dict())
-        rows.append(row)
-    return rows
-
-
 def table_names(stem: str) -> list[str]:
     """The files :func:`write_tables` may write (checked by the CLI before any work)."""
     return [f"{stem}-points.csv", f"{stem}-nominal-lti.mat"]
@@ -797,13 +772,6 @@ def summary_lines(result: MarginsResult) -> list[str]:
         lines.append(f"  {result.study.n_points} operating points, {fmt(t.point_s_mean, 3)} s each on average "
                      f"(slowest {fmt(t.point_s_max, 3)} s), {fmt(t.wall_s, 3)} s in all")
     return lines
-
-
-def display_value(key: str, v: float | None) -> float | None:
-    """Delay margins are shown in ms."""
-    if v is None:
-        return None
-    return 1e3 * v if key.startswith("delay") else v
 
 
 def render(result: MarginsResult, path: str | Path) -> Path:

@@ -24,15 +24,17 @@ from ..report import Document, figure_svg, fmt
 from ..report.typst_doc import Math, mnum, rich
 from . import margins_figures as figs
 from .claims import CLAIMS
-from .margins import AMPLITUDE_PARAMETER, display_value, point_entries
 from .reconstructions import RECONSTRUCTIONS
 from .margins_result import (
+    AMPLITUDE_PARAMETER,
     LoopMargins,
     MarginsResult,
     NominalModels,
     PointRecord,
     SweepResult,
     Thresholds,
+    display_value,
+    point_entries,
 )
 
 __all__ = ["render"]

@@ -42,6 +42,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..linear.criteria import THRESHOLD_OF, criteria_of  # re-exported: public names of the margins study
 from ..linear.margin_results import ClassicalMargins, DiskMargin, UniformGainMargin
 from ..linear.operating_point import WORST_KEYS, OperatingPoint, sigma_key
 from ..report.typed import (
@@ -54,6 +55,7 @@ from ..report.typed import (
 )
 
 __all__ = [
+    "AMPLITUDE_PARAMETER",
     "THRESHOLD_OF",
     "AlternativeResult",
     "Criterion",
@@ -78,39 +80,17 @@ __all__ = [
     "WorstMargins",
     "WorstMode",
     "criteria_of",
+    "display_value",
+    "point_entries",
+    "point_table",
     "stability_robustness_finding",
 ]
 
-#: Which threshold each reduced margin is tested against (the envelope's criteria).
-THRESHOLD_OF = {
-    "gain_margin_db_input": "gain_margin_db", "gain_margin_db_output": "gain_margin_db",
-    "phase_margin_deg_input": "phase_margin_deg", "phase_margin_deg_output": "phase_margin_deg",
-    "delay_margin_s_input": "delay_margin_s", "delay_margin_s_output": "delay_margin_s",
-    "disk_alpha_lat_input": "disk_alpha", "disk_alpha_lat_output": "disk_alpha",
-    "disk_alpha_multi_input": "disk_alpha", "disk_alpha_multi_output": "disk_alpha",
-    "disk_alpha_input_output": "disk_alpha",
-}
-assert set(THRESHOLD_OF) == set(WORST_KEYS)
-
 Matrix = tuple[tuple[float, ...], ...]
 
-
-def criteria_of(worst: Mapping[str, float | None], thresholds: Mapping[str, float]) -> dict[str, bool] | None:
-    """Pass/fail (``value >= threshold``) of every thresholded reduced margin; None when the point has no margins.
-
-    ``worst`` maps :data:`~kkv_analysis.linear.operating_point.WORST_KEYS` to
-    numbers, ``thresholds`` the names of :data:`THRESHOLD_OF`'s values to the
-    thresholds given (the Monte Carlo study uses the same rule per sample).
-    """
-    if any(worst.get(k) is None for k in WORST_KEYS):
-        return None
-    out = {}
-    for key in WORST_KEYS:
-        th = thresholds.get(THRESHOLD_OF[key])
-        if th is None:
-            continue
-        out[key] = bool(float(worst[key]) >= th)
-    return out
+#: Sweep parameter: the STDO replaced by its describing-function equivalent at this error amplitude [rad/s]
+#: (:func:`kkv_analysis.linear.describing.stdo_equivalent`).
+AMPLITUDE_PARAMETER = "observer.error_amplitude"
 
 
 @dataclass(frozen=True)
@@ -576,8 +556,6 @@ class MarginsResult(StudyResult):
         sweep, parameter, value, abscissa, attitude, status, trim residual, envelope, reduced margins)."""
         import pandas as pd
 
-        from .margins import point_table
-
         return pd.DataFrame(point_table(self))
 
     def base_points(self) -> list[PointRecord]:
@@ -705,3 +683,41 @@ def stability_robustness_finding(result: MarginsResult) -> Finding:
                    f"The linearised loop meets all {n_crit} margin criteria at the nominal attitude ({deciding}), but "
                    f"only {envelope}{others}.",
                    tuple(ev), scope=f"{inside} of the {len(pts)} operating points analysed (the envelope)")
+
+
+# --------------------------------------------------------------------------- the points as rows (report, CSV, pandas)
+
+
+def point_entries(result: MarginsResult, *, alternatives: bool = True) -> list[tuple[str, str, Any, Any, PointRecord]]:
+    """Every operating-point record of a result, as ``(group, parameter, value, x, record)``: the nominal
+    point, each sweep's points, each map's (value ``"(x, y)"``) and, with ``alternatives``, the other
+    controllers (parameter ``"alternative"``, value the method)."""
+    items: list[tuple[str, str, Any, Any, PointRecord]] = [("nominal", "", None, None, result.nominal)]
+    for sw in result.sweeps:
+        items += [(sw.name, sw.parameter, r.value, r.x, r) for r in sw.points]
+    for m in result.maps:
+        items += [(m.name, f"{m.x_parameter} x {m.y_parameter}", f"({r.x:g}, {r.y:g})", None, r) for r in m.points]
+    if alternatives:
+        items += [(a.name, "alternative", a.method, None, a.record) for a in result.alternatives]
+    return items
+
+
+def point_table(result: MarginsResult) -> list[dict]:
+    """One row per operating point (the rows of ``<stem>-points.csv`` and of :meth:`MarginsResult.to_pandas`):
+    sweep, parameter, value, abscissa, attitude [deg], status, trim residual, envelope, and the reduced margins."""
+    rows = []
+    for name, parameter, value, x, r in point_entries(result):
+        row = {"sweep": name, "parameter": parameter, "value": value, "x": x,
+               "pitch_deg": r.reference_deg[0], "yaw_deg": r.reference_deg[1], "roll_deg": r.reference_deg[2],
+               "status": r.status, "trim_residual": None if r.trim is None else r.trim.residual_inf,
+               "in_envelope": r.in_envelope}
+        row.update(r.worst.as_dict())
+        rows.append(row)
+    return rows
+
+
+def display_value(key: str, v: float | None) -> float | None:
+    """Delay margins are shown in ms."""
+    if v is None:
+        return None
+    return 1e3 * v if key.startswith("delay") else v
