@@ -99,7 +99,7 @@ TARGETS: dict[str, Target] = {
     "packing": Target("kkv_analysis/engine/packing.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "driver": Target("kkv_analysis/engine/driver.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "paper_verdicts": Target(
-        "kkv_analysis/studies/paper_reproduction.py", ("tests/test_thresholds.py",), functions=("verdicts",)
+        "kkv_analysis/studies/paper_result.py", ("tests/test_thresholds.py",), functions=("verdicts",)
     ),
     "method_verdicts": Target(
         # the comparison's verdict matrices and claim verdicts (issue 13 moved them out of method_comparison.py)

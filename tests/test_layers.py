@@ -346,8 +346,8 @@ def test_the_graph_sees_the_kinds_of_import(package_edges):
     assert ("kkv_analysis.studies.runner", "kkv_analysis.report.outputs") in pairs
     assert "from .errors import" in (PACKAGE_DIR / "parameters.py").read_text(encoding="utf-8")
     assert ("kkv_analysis.parameters", "kkv_analysis.errors") in pairs
-    assert '"kkv_analysis.studies.margins"' in (PACKAGE_DIR / "studies" / "__init__.py").read_text(encoding="utf-8")
-    assert ("kkv_analysis.studies", "kkv_analysis.studies.margins") in pairs
+    assert '"kkv_analysis.studies.margins"' in (PACKAGE_DIR / "studies" / "registry.py").read_text(encoding="utf-8")
+    assert ("kkv_analysis.studies.registry", "kkv_analysis.studies.margins") in pairs
 
 
 def test_no_module_imports_a_higher_layer(package_edges):

@@ -1,4 +1,4 @@
-"""Helpers shared by the study modules: strict key checks, loose values, verdicts, signal CSVs.
+"""Helpers shared by the study modules: study files, strict key checks, loose values, verdicts, signal CSVs.
 
 Each study validates its own ``[study]`` table with these, so that every
 study file reports an unknown key or a bad value the same way (file, dotted
@@ -8,6 +8,7 @@ key, value, expected domain).
 from __future__ import annotations
 
 import math
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,51 @@ from ..parameters import check_value
 __all__ = [
     "check_keys", "check_file_names", "positive", "choice", "verdict", "save_csv", "write_signals", "flatten", "slug", "shortened",
     "simulate_runs", "tracking_signals", "csv_cell", "QUICK_WALL_CLOCK_S", "CSV_FLOAT", "as_saved", "read_csv_signals",
+    "read_toml",
 ]
+
+
+def read_toml(path: str | Path, what: str = "study file") -> dict[str, Any]:
+    """Parse a TOML file strictly; every way it can be unreadable is a :class:`ConfigError` naming it.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is, for the messages (``"study file"``, ``"study.trajectories file"``).
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file (the message names it).
+    ConfigError
+        A directory or another non-regular file, an unreadable file, not
+        UTF-8, not TOML, or nested too deeply for the parser.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{what} {path} is a directory, not a TOML file; give the path of a .toml file")
+    if not path.exists():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    if not path.is_file():
+        raise ConfigError(f"{what} {path} is not a regular file; give the path of a .toml file")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{what} {path} cannot be read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path.name}: not valid TOML: not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path.name}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path.name}: not valid TOML: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits (Python's int/str conversion limit)
+        raise ConfigError(f"{path.name}: not valid TOML: {exc}") from None
 
 
 def check_keys(table: Any, allowed: set[str], where: str, source: str) -> None:

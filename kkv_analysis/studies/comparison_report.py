@@ -32,9 +32,9 @@ from .comparison_result import (
     ComparisonResult,
     ComparisonRun,
     PairJudgement,
+    comparator_range_text,
     stop_words,
 )
-from .comparison_verdicts import comparator_range_text
 
 __all__ = ["bottom_line", "comparator_sentences", "gain_rule_text", "metric_definitions", "render", "short_names"]
 

@@ -15,13 +15,15 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from ..metrics import AXES
-from ..report.typed import Finding, Provenance, RunDiagnosis, StudyResult, no_json
+from ..report.typed import Evidence, Finding, Provenance, RunDiagnosis, StudyResult, no_json
+from .common import decides_manoeuvre, first_reference_jump_s
 
 __all__ = [
     "AXIS_OUTCOMES",
@@ -41,8 +43,14 @@ __all__ = [
     "SuppressionCheck",
     "num",
     "nums",
+    "band_words",
+    "comparator_range_text",
+    "findings",
     "stop_words",
 ]
+
+#: The study's name in the evidence of its findings.
+STUDY = "method_comparison"
 
 #: How one axis of one (scenario, comparator) pair compares, by the ratio comparator / proposed.
 AXIS_OUTCOMES = ("proposed better", "equal", "comparator better", "not comparable")
@@ -291,6 +299,116 @@ class ComparisonResult(StudyResult):
 
     def findings(self) -> list[Finding]:
         """The comparison claims (cmp.*) and the disturbance claim (sim.disturbance), from the verdicts."""
-        from .comparison_verdicts import findings
-
         return findings(self)
+
+
+# ---------------------------------------------------------------------------
+# findings (what the overview collects; ComparisonResult.findings)
+
+
+def _g(x: float, digits: int = 3) -> str:
+    if math.isnan(x):
+        return "not measured"
+    if math.isinf(x):
+        return "∞"
+    return f"{x:.{digits}g}"
+
+
+def _ratios_text(cells: Sequence[AxisRatio]) -> str:
+    return ", ".join(f"{a.axis} {_g(a.ratio)}" for a in cells)
+
+
+def _pair_evidence(v: ClaimVerdict, result: ComparisonResult) -> list[Evidence]:
+    out = []
+    ts = _g(result.study.transient_s)
+    for p in v.pairs:
+        if v.id == "constraint_only_proposed":
+            ours = result.run_of(p.scenario_name, result.study.reference_method)
+            other = result.run_of(p.scenario_name, p.comparator)
+            text = f"{p.status}: {band_words(ours)}; {band_words(other)}"
+        elif all(a.outcome == "not comparable" for a in p.late):
+            text = f"{p.status}: not comparable ({p.note or 'no sample after the transient'})"
+        else:
+            text = f"{p.status}: max |e| after {ts} s, {p.comparator} / proposed: {_ratios_text(p.late)}"
+            if p.iae:
+                text += f"; IAE ratio: {_ratios_text(p.iae)}"
+            if p.note:
+                text += f" ({p.note})"
+        out.append(Evidence(STUDY, p.label, text))
+    return out
+
+
+def comparator_range_text(pairs: Sequence[PairJudgement], comparator: str) -> str:
+    """``"DOBC / proposed from 0.839 to 3.18"``, or ``"without adaptive laws within 2.6 % of the proposed law
+    (ratio 0.9997 to 1.026)"`` when every comparable axis is equal within the margin."""
+    cells = [a for p in pairs if p.comparator == comparator for a in p.late if math.isfinite(a.ratio)]
+    if not cells:
+        return f"{comparator}: not comparable"
+    lo, hi = min(a.ratio for a in cells), max(a.ratio for a in cells)
+    if all(a.outcome == "equal" for a in cells):
+        dev = max(abs(a.ratio - 1.0) for a in cells)
+        return f"{comparator} within {_g(100 * dev, 2)} % of the proposed law (ratio {_g(lo, 4)} to {_g(hi, 4)})"
+    return f"{comparator} / proposed from {_g(lo)} to {_g(hi)}"
+
+
+def band_words(r: ComparisonRun) -> str:
+    """How a run met the band, in words: kept it, sampled excursions, or stopped at the edge (continuous check)."""
+    m = r.metrics
+    parts = []
+    if m.stopped_at_band_edge:
+        parts.append(f"reached the band edge at t = {_g(r.diagnosis.time)} s and stopped there (continuous check)")
+    if m.sampled_excursions:
+        parts.append(f"{m.sampled_excursions} sampled excursion{'s' if m.sampled_excursions != 1 else ''} outside "
+                     f"the band, {_g(sum(m.band_violation_time_s))} s outside, worst "
+                     f"{_g(max(m.band_violation_worst_deg))} deg beyond the edge")
+    if not parts:
+        parts.append("kept the band" + ("" if r.success else f" until it stopped at t = {_g(r.diagnosis.time)} s "
+                                         f"({r.diagnosis.code})"))
+    return f"{r.method_name} " + " and ".join(parts)
+
+
+def _summary(v: ClaimVerdict, result: ComparisonResult) -> str:
+    n, k = len(v.pairs), sum(p.holds for p in v.pairs)
+    ts = _g(result.study.transient_s)
+    if v.id == "constraint_only_proposed":
+        left = [p for p in v.pairs if result.run_of(p.scenario_name, p.comparator).metrics.left_band]
+        return (f"Holds in {k} of {n} (scenario, comparator) pairs: a comparator left the band in {len(left)} pairs"
+                + (" (" + "; ".join(p.label for p in left) + ")" if left else "")
+                + f", and the proposed law completed inside the band in "
+                f"{sum(1 for s in result.study.scenarios if not result.run_of(s.name, result.study.reference_method).metrics.left_band and result.run_of(s.name, result.study.reference_method).success)}"
+                f" of {len(result.study.scenarios)} scenarios.")
+    parts = [comparator_range_text(v.pairs, c) for c in result.study.comparators]
+    return (f"Holds on every axis in {k} of {n} (scenario, comparator) pairs (margin "
+            f"{_g(100 * result.study.precision_margin)} %); max |e| after {ts} s: " + "; ".join(parts) + ".")
+
+
+def findings(result: ComparisonResult) -> list[Finding]:
+    """One :class:`Finding` per claim this study answers (cmp.efficiency, cmp.band_others,
+    cmp.without_adaptation, sim.disturbance), every number from the result. Runs that end before the first
+    reference jump (the ``--quick`` study) decide none of them: every finding is then ``not checkable``
+    (:func:`~kkv_analysis.studies.common.decides_manoeuvre`, the rule every study uses)."""
+    horizon = max(r.t_final for r in result.runs) if result.runs else math.inf  # no run: nothing to cut short
+    if not all(decides_manoeuvre(horizon, r.scenario) for r in result.runs):
+        # the runs end before the first reference jump: only the start-up transient was seen (the --quick run)
+        jump = min(first_reference_jump_s(r.scenario) for r in result.runs)
+        why = (f"The runs end at {_g(horizon)} s, before the first reference jump at {_g(jump)} s: too short to "
+               "decide.")
+        ids = [v.claim_id for v in result.verdicts] + ["sim.disturbance"]
+        ev = (Evidence(STUDY, "horizon", f"every run ends by {_g(horizon)} s; the first reference jump is at "
+                                         f"{_g(jump)} s"),)
+        return [Finding(cid, "not checkable", why, ev) for cid in ids]
+    out = []
+    for v in result.verdicts:
+        out.append(Finding(v.claim_id, v.verdict, _summary(v, result), tuple(_pair_evidence(v, result)), v.scope))
+    d = result.disturbance
+    tol = _g(result.study.settling_tolerance_deg)
+    ts = _g(result.study.transient_s)
+    worst = [max(c.late_deg) for c in d.checks if c.status != "fails" or not c.note]
+    summary = (f"The proposed law's max |e| after {ts} s is within the settling tolerance {tol} deg on every axis in "
+               f"{sum(c.status == 'holds' for c in d.checks)} of {len(d.checks)} scenarios"
+               + (f" (largest {_g(max(worst))} deg)" if worst else "") + ".")
+    ev = tuple(Evidence(STUDY, f"{c.scenario_name} (proposed)",
+                        f"{c.status}: max |e| after {ts} s " + ", ".join(f"{a} {_g(x)} deg" for a, x in zip(AXES, c.late_deg))
+                        + f", tolerance {tol} deg" + (f" ({c.note})" if c.note else "")) for c in d.checks)
+    out.append(Finding("sim.disturbance", d.verdict, summary, ev, d.scope))
+    return out

@@ -2,7 +2,7 @@
 
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
-Monte Carlo study's ``[study]`` keys (:class:`~kkv_analysis.studies.monte_carlo.MonteCarloSettings`). The
+Monte Carlo study's ``[study]`` keys (:class:`~kkv_analysis.studies.monte_carlo_config.MonteCarloSettings`). The
 other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
 checks this catalogue against each study's own set of accepted keys and against the defaults its
 ``load`` applies (so the two cannot drift apart).
@@ -268,7 +268,7 @@ def keys_of(kind: str) -> list[KeyDoc]:
     if kind not in KINDS_TEXT:
         raise ValueError(f"study kind must be one of {sorted(KINDS_TEXT)}; got {kind!r}")
     if kind == "monte_carlo":
-        from .monte_carlo import MonteCarloSettings
+        from .monte_carlo_config import MonteCarloSettings
 
         own = validated_keys(MonteCarloSettings, "study") + [
             _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),

@@ -21,6 +21,7 @@ from ..scenario import scenario_from_mapping
 from . import monte_carlo_figures as figs
 from .claims import claim
 from .margins_report import CRITERIA_TEXT
+from .monte_carlo_config import MARGINS_NOTE, MonteCarloSettings
 from .monte_carlo_result import (
     TWO_DEGREES,
     MonteCarloResult,
@@ -421,8 +422,6 @@ def _margins(doc: Document, result: MonteCarloResult, csv_name: str) -> None:
     doc.heading("Stability margins of the sampled plants")
     mr = result.margins
     if mr is None:
-        from .monte_carlo import MARGINS_NOTE
-
         doc.paragraph(MARGINS_NOTE)
         return
     st = mr.settings
@@ -574,8 +573,6 @@ def _yes_no(text: str) -> str:
 
 
 def _configuration(doc: Document, result: MonteCarloResult) -> None:
-    from .monte_carlo import MonteCarloSettings
-
     doc.markup("#show figure.where(kind: table): set block(breakable: true)")
     doc.heading("Configuration")
     doc.paragraph("The keys are those of the study file (its [study], [base] and [distributions] tables); 'nominal' "

@@ -34,14 +34,15 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 from ..errors import ConfigError
 from ..report import provenance
 from ..report.provenance import UNKNOWN
-from ..report.typed import VERDICTS, Evidence, Finding, StudyResult, no_json
+from ..report.typed import Evidence, Finding
 from .claims import CLAIMS, Claim
-from .common import check_keys
+from .common import check_keys, read_toml
+from .overview_result import STUDY_NAMES, ClaimRow, OverviewResult, StudyUsed
 
 __all__ = ["OverviewConfig", "OverviewResult", "ClaimRow", "StudyUsed", "RESULT_TYPE", "load", "run", "render",
            "combine", "STUDY_ORDER", "STUDY_NAMES"]
@@ -66,8 +67,6 @@ class OverviewConfig:
 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: Path | None = None) -> OverviewConfig:
     """Validate a parsed overview file (strict keys; every study file must exist and be of its kind)."""
-    from . import read_toml
-
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
     study = mapping["study"]
     check_keys(study, _STUDY_KEYS, "study", source)
@@ -99,65 +98,10 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: P
                           source=source, raw=raw)
 
 
-# ---------------------------------------------------------------------------
-# typed result
-
-@dataclass(frozen=True)
-class StudyUsed:
-    """One of the five studies behind the overview: its file, and the saved result the evidence comes from."""
-
-    kind: str
-    study_file: str
-    result_file: str
-    result_sha256: str
-    quick: bool
-
-
-@dataclass(frozen=True)
-class ClaimRow:
-    """One claim of the paper with its combined verdict and the findings behind it."""
-
-    id: str
-    claim: str
-    source: str
-    verdict: str
-    scope: str
-    evidence: tuple[Evidence, ...]
-    findings: tuple[Finding, ...]
-
-
-@dataclass(frozen=True)
-class OverviewResult(StudyResult):
-    """Result of the overview study (``overview.json``)."""
-
-    kind: ClassVar[str] = "overview"
-    schema_version: ClassVar[int] = 1
-
-    title: str
-    source: str
-    quick: bool
-    studies: tuple[StudyUsed, ...]
-    claims: tuple[ClaimRow, ...]
-    provenance: dict[str, Any]
-    #: the files the studies run for this overview wrote (the CLI lists them; not saved: reuse changes it)
-    also_written: tuple[str, ...] = no_json(default=())
-
-    def counts(self) -> dict[str, int]:
-        return {v: sum(c.verdict == v for c in self.claims) for v in VERDICTS}
-
-
 RESULT_TYPE = OverviewResult
 
 _SEVERITY = ("refuted", "not supported", "supported only in", "supported")
 
-#: How the overview names each study.
-STUDY_NAMES = {
-    "paper_reproduction": "paper reproduction",
-    "method_comparison": "method comparison",
-    "proof_audit": "proof audit",
-    "margins": "margins",
-    "monte_carlo": "Monte Carlo",
-}
 
 
 def combine(claim: Claim, findings: list[Finding], studies_with_results: set[str]) -> ClaimRow:
@@ -208,7 +152,7 @@ def _reusable(json_path: Path, raw: bytes, kind: str) -> bool:
 def run(config: OverviewConfig, *, quick: bool = False, progress=None, output_dir: str | Path = "reports",
         scheduler: str | None = None) -> OverviewResult:
     """Run or reuse the five studies (their files go into ``output_dir``) and combine their findings per claim."""
-    from . import load_result, load_study
+    from .registry import load_result, load_study  # the five studies (this module is not among them)
     from .runner import output_stem, run_study
 
     out = Path(output_dir)

@@ -14,7 +14,7 @@ from ..report import Document
 from ..report.typed import VERDICTS
 from ..report.typst_doc import rich
 from .claims import claim as claim_of
-from .overview import STUDY_NAMES, ClaimRow, OverviewResult
+from .overview_result import STUDY_NAMES, ClaimRow, OverviewResult
 
 __all__ = ["render", "answer"]
 

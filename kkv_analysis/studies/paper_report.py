@@ -20,7 +20,7 @@ from ..report import Document, figure_svg, fmt
 from ..report.typst_doc import Math, mnum, rich
 from ..scenario import scenario_from_mapping
 from .common import flatten
-from .paper_reproduction import PaperResult, RunRecord
+from .paper_result import PaperResult, RunRecord
 from .reconstructions import RECONSTRUCTIONS
 
 __all__ = ["render", "bottom_line", "RECONSTRUCTIONS", "verdict_rows"]

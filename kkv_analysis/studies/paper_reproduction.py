@@ -23,18 +23,31 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Literal, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from ..errors import ConfigError, ParameterError
 from ..metrics import tracking_metrics
-from ..report import fmt, provenance
-from ..report.typed import Evidence, Finding, Provenance, RunDiagnosis, StudyResult, no_json
+from ..report import provenance
+from ..report.typed import Provenance
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 from ..simulation import ENGINES, SimulationResult
+from .paper_result import (  # noqa: F401 (re-exported: the result types, verdicts and findings are in paper_result)
+    AXIS_SYMBOLS,
+    ClaimVerdict,
+    Diagnosis,
+    PaperResult,
+    RunEvidence,
+    RunRecord,
+    SignalPeaks,
+    StudyInfo,
+    TrackingMetrics,
+    paper_findings,
+    verdicts,
+)
 from .reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
-from .common import (as_saved, decides_manoeuvre, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
+from .common import (as_saved, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
                      tracking_signals, write_signals)  # noqa: F401 (write_signals: study API)
 
 __all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
@@ -129,135 +142,6 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> PaperStud
     )
 
 
-# ---------------------------------------------------------------------------
-# typed result
-
-#: Why a run stopped (the shared record of every typed result).
-Diagnosis = RunDiagnosis
-
-
-@dataclass(frozen=True)
-class TrackingMetrics:
-    """Per-axis tracking metrics of a run (order θ, ψ, γ; :func:`kkv_analysis.metrics.tracking_metrics`).
-
-    Angles in degrees, ``iae_deg_s`` in deg·s; ``u_norm_peak`` is the peak of ‖u‖₂ and ``u_norm_integral``
-    its time integral. The paper gives u no unit; it is counted in the unit of the actuator map g(u), an
-    angular acceleration (rad/s², the torque being J g(u)): the peak in rad/s², the integral in rad/s.
-    """
-
-    max_error_deg: tuple[float, ...]
-    max_error_after_transient_deg: tuple[float, ...]
-    transient_s: float
-    iae_deg_s: tuple[float, ...]
-    band_distance_deg: tuple[float, ...]
-    band_left: bool
-    u_norm_peak: float
-    u_norm_integral: float
-    t_end: float
-
-
-@dataclass(frozen=True)
-class SignalPeaks:
-    """The largest value each signal of Figs. 5–7 reached over the run (boundedness evidence).
-
-    ``omega_rad_s``: max |ω_i| [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
-    ω in ξ̇ of (4)); ``theta_norm``: max ‖Θ̂‖_F [rad/s²] (Θ̂ᵀΦ is an acceleration, Φ dimensionless);
-    ``u_norm``: max ‖u‖₂ [rad/s²]; all finite when the run completes.
-    """
-
-    omega_rad_s: float
-    dG_norm: float
-    theta_norm: float
-    u_norm: float
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    """One condition or variant: its outcome, diagnosis, metrics, solver counts and scenario."""
-
-    name: str
-    group: Literal["condition", "variant"]
-    description: str
-    outcome: str
-    success: bool
-    diagnosis: Diagnosis | None
-    metrics: TrackingMetrics
-    peaks: SignalPeaks
-    n_rhs: int
-    n_steps: int
-    t_final: float
-    overrides: dict[str, Any]
-    scenario: dict[str, Any]
-
-    @property
-    def band_deg(self) -> tuple[float, ...]:
-        """The band half-width per axis [deg] (``reference.band_deg`` of the run's scenario)."""
-        return tuple(float(b) for b in self.scenario["reference"]["band_deg"])
-
-
-@dataclass(frozen=True)
-class RunEvidence:
-    """Whether a claim holds in one run, and the deciding number in words (with its unit)."""
-
-    run: str
-    holds: bool
-    numbers: str
-
-
-@dataclass(frozen=True)
-class ClaimVerdict:
-    """Our verdict on one claim of Sec. 4, with the evidence per run."""
-
-    id: str
-    claim: str
-    verdict: str
-    evidence: tuple[RunEvidence, ...]
-
-    @property
-    def supported_in(self) -> tuple[str, ...]:
-        return tuple(e.run for e in self.evidence if e.holds)
-
-
-@dataclass(frozen=True)
-class StudyInfo:
-    """The study's settings that the report states."""
-
-    title: str
-    source: str
-    quick: bool
-    transient_s: float
-    steady_error_fraction: float
-    engine: str
-
-
-@dataclass(frozen=True)
-class PaperResult(StudyResult):
-    """Result of the paper-reproduction study (saved as ``<study>.json``; signals as ``<study>-signals/*.csv``)."""
-
-    kind: ClassVar[str] = "paper_reproduction"
-    schema_version: ClassVar[int] = 1
-
-    study: StudyInfo
-    provenance: Provenance
-    runs: tuple[RunRecord, ...]
-    verdicts: tuple[ClaimVerdict, ...]
-    signals: dict[str, dict[str, np.ndarray]] = no_json(default_factory=dict)
-
-    @property
-    def conditions(self) -> list[RunRecord]:
-        return [r for r in self.runs if r.group == "condition"]
-
-    @property
-    def variants(self) -> list[RunRecord]:
-        return [r for r in self.runs if r.group == "variant"]
-
-    def verdict(self, vid: str) -> ClaimVerdict | None:
-        return next((v for v in self.verdicts if v.id == vid), None)
-
-    def findings(self) -> list[Finding]:
-        return paper_findings(self)
-
-
 RESULT_TYPE = PaperResult
 
 
@@ -343,153 +227,6 @@ def read_signals(result: PaperResult, json_path: str | Path) -> PaperResult:
     folder = Path(json_path).with_name(Path(json_path).stem + "-signals")
     signals = {r.name: read_csv_signals(folder / f"{slug(r.name)}.csv") for r in result.runs}
     return dataclasses.replace(result, signals=signals)
-
-
-# ---------------------------------------------------------------------------
-# verdicts
-
-def _claim_verdict(cid: str, claim: str, runs: list[RunRecord], holds: Callable[[RunRecord], bool],
-                   numbers: Callable[[RunRecord], str]) -> ClaimVerdict:
-    ev = tuple(RunEvidence(r.name, bool(holds(r)), numbers(r)) for r in runs)
-    held = [e.run for e in ev if e.holds]
-    if len(held) == len(ev):
-        text = "supported"
-    elif held:
-        text = "supported only in: " + ", ".join(held)
-    else:
-        text = "not supported"
-    return ClaimVerdict(cid, claim, text, ev)
-
-
-def _axes_text(values: tuple[float, ...], unit: str = "°") -> str:
-    return ", ".join(f"{AXIS_SYMBOLS[a]} {fmt(v, 3)}{unit}" for a, v in enumerate(values))
-
-
-def _stopped(r: RunRecord) -> str:
-    return "" if r.success else f"; the run stopped: {r.outcome}"
-
-
-def verdicts(study: StudyInfo, runs: tuple[RunRecord, ...] | list[RunRecord]) -> list[ClaimVerdict]:
-    """Our verdicts on the claims of Sec. 4, each with whether it holds in each condition and the numbers.
-
-    Thresholds: the 2° claim holds in a run when the largest |error| on every axis is below 2°
-    (strictly); "disturbances well suppressed" when the largest |error| after ``transient_s`` is below
-    ``steady_error_fraction`` × the band half-width on every axis (our threshold: the paper gives none).
-    """
-    conds = [r for r in runs if r.group == "condition"]
-    frac = study.steady_error_fraction
-    out = [
-        _claim_verdict("constraint", "The output satisfies the output constraint all the time (Sec. 4, Figs. 2–4).",
-                       conds, lambda r: r.success and not r.metrics.band_left,
-                       lambda r: f"least distance to the band edge {fmt(min(r.metrics.band_distance_deg), 3)}°"
-                       + _stopped(r)),
-        _claim_verdict("error_2deg", "The tracking errors of the attitude angles are limited within 2° (Sec. 4).",
-                       conds, lambda r: r.success and max(r.metrics.max_error_deg) < 2.0,
-                       lambda r: "max |e|: " + _axes_text(r.metrics.max_error_deg) + _stopped(r)),
-        _claim_verdict("disturbance", "The disturbances are well suppressed (Sec. 4).", conds,
-                       lambda r: r.success and max(r.metrics.max_error_after_transient_deg) < frac * min(r.band_deg),
-                       lambda r: f"max |e| after {fmt(study.transient_s, 3)} s: "
-                       + _axes_text(r.metrics.max_error_after_transient_deg)
-                       + f" (threshold {fmt(frac * min(r.band_deg), 3)}°)" + _stopped(r)),
-        _claim_verdict("tracking", "The states track the desired signals under different working conditions "
-                       "(Sec. 4).", conds, lambda r: r.success, lambda r: r.outcome),
-    ]
-    variants = [r for r in runs if r.group == "variant"]
-    if variants:
-        out.append(_claim_verdict(
-            "as_printed", "The design works with the configuration exactly as printed (g(u) = u tanh u, raw "
-            "square-wave references, band ξ_d ± 2°).", variants,
-            lambda r: r.success and not r.metrics.band_left, lambda r: r.outcome))
-    return out
-
-
-#: The paper's symbols of the three attitude angles, in the project's order (θ pitch, ψ yaw, γ roll).
-AXIS_SYMBOLS = ("θ", "ψ", "γ")
-
-
-def paper_findings(result: PaperResult) -> list[Finding]:
-    """The paper's claims this study answers (:mod:`kkv_analysis.studies.claims`), from the verdicts.
-
-    Rules: a claim tested per condition is ``supported`` when it holds in every condition,
-    ``supported only in`` the conditions where it holds when some, else ``not supported``. Boundedness
-    (``sim.bounded_signals``) is supported when every condition completes its horizon with finite peaks of
-    ω, ‖ΔĜ‖_F, ‖Θ̂‖_F and ‖u‖. Theorem 1's convergence of the error to zero cannot be decided by a
-    finite-horizon run: the study gives it ``not checkable``, with the error after the transient as
-    evidence. Runs that end before the first reference jump (the ``--quick`` run) decide nothing: every
-    finding is then ``not checkable`` (:func:`~kkv_analysis.studies.common.decides_manoeuvre`).
-    """
-    conds = result.conditions
-    # a horizon that ends before the first reference jump (the --quick run) has seen only the start-up transient
-    quick = bool(conds) and not all(decides_manoeuvre(r.t_final, r.scenario) for r in conds)
-
-    def from_verdict(claim_id: str, vid: str) -> Finding | None:
-        v = result.verdict(vid)
-        if v is None:
-            return None
-        ev = tuple(Evidence("paper_reproduction", f"{e.run}", ("holds: " if e.holds else "fails: ") + e.numbers)
-                   for e in v.evidence)
-        held = v.supported_in
-        if quick:
-            return Finding(claim_id, "not checkable", f"The runs end at {fmt(_horizon(result), 3)} s, before the "
-                           "first reference jump: too short to decide.", ev)
-        number = _deciding_number(vid, conds)
-        if len(held) == len(v.evidence):
-            return Finding(claim_id, "supported", f"Holds in all {len(held)} working conditions{number}.", ev)
-        if held:
-            scope = ", ".join(held)
-            return Finding(claim_id, "supported only in", f"Holds in {len(held)} of {len(v.evidence)} working "
-                           f"conditions{number}.", ev, scope=scope)
-        return Finding(claim_id, "not supported", f"Holds in none of the {len(v.evidence)} working "
-                       f"conditions{number}.", ev)
-
-    out = [f for f in (from_verdict("sim.tracking", "tracking"), from_verdict("sim.band", "constraint"),
-                       from_verdict("sim.two_degrees", "error_2deg"), from_verdict("sim.disturbance", "disturbance"),
-                       from_verdict("design.mapping", "constraint")) if f is not None]
-    bounded = [(r, r.success and all(np.isfinite(x) for x in (r.peaks.omega_rad_s, r.peaks.dG_norm,
-                                                                r.peaks.theta_norm, r.peaks.u_norm)))
-               for r in conds]
-    ev = tuple(Evidence("paper_reproduction", r.name,
-                        f"max |ω| {fmt(r.peaks.omega_rad_s, 3)} rad/s, max ‖ΔĜ‖ {fmt(r.peaks.dG_norm, 3)}, "
-                        f"max ‖Θ̂‖ {fmt(r.peaks.theta_norm, 3)} rad/s², max ‖u‖ {fmt(r.peaks.u_norm, 3)} rad/s²"
-                        + _stopped(r)) for r in conds)
-    ok = [r.name for r, b in bounded if b]
-    if quick:
-        out.append(Finding("sim.bounded_signals", "not checkable", "The runs end before the first reference jump: "
-                           "too short to decide.", ev))
-    elif len(ok) == len(bounded):
-        out.append(Finding("sim.bounded_signals", "supported", f"Every signal stays finite in all {len(ok)} "
-                           "conditions over the horizon.", ev))
-    elif ok:
-        out.append(Finding("sim.bounded_signals", "supported only in", f"Bounded in {len(ok)} of {len(bounded)} "
-                           "conditions.", ev, scope=", ".join(ok)))
-    else:
-        out.append(Finding("sim.bounded_signals", "not supported", "No condition completes with finite signals.",
-                           ev))
-    tail = tuple(Evidence("paper_reproduction", r.name,
-                          f"max |e| after {fmt(result.study.transient_s, 3)} s: "
-                          + _axes_text(r.metrics.max_error_after_transient_deg)) for r in conds)
-    out.append(Finding("proof.theorem1", "not checkable", "A finite-horizon simulation cannot show convergence "
-                       "to zero; the error after the transient is given as evidence.", tail))
-    return out
-
-
-def _deciding_number(vid: str, conds: list[RunRecord]) -> str:
-    """The number that decides claim ``vid`` over the completed conditions, as a clause (``""`` when none)."""
-    done = [r for r in conds if r.success]
-    if not done:
-        return ""
-    if vid == "constraint":
-        return f"; least distance to the band edge {fmt(min(min(r.metrics.band_distance_deg) for r in done), 3)}°"
-    if vid == "error_2deg":
-        return f"; largest tracking error {fmt(max(max(r.metrics.max_error_deg) for r in done), 3)}° (bound 2°)"
-    if vid == "disturbance":
-        worst = max(max(r.metrics.max_error_after_transient_deg) for r in done)
-        return f"; largest error after the transient {fmt(worst, 3)}°"
-    return ""
-
-
-def _horizon(result: PaperResult) -> float:
-    return max((r.t_final for r in result.conditions), default=0.0)
 
 
 # ---------------------------------------------------------------------------

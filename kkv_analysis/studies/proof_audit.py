@@ -47,7 +47,7 @@ from ..report import Document, figure_svg, fmt, provenance
 from ..report.typed import Evidence, Finding, Provenance, StudyResult
 from ..report.typst_doc import Math, escape, rich
 from ..scenario import Scenario, scenario_from_mapping
-from .common import check_keys, positive, shortened
+from .common import check_keys, positive, read_toml, shortened
 
 __all__ = [
     "RESULT_TYPE",
@@ -91,7 +91,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", *, directory
     runs: list[tuple[str, Scenario]] = []
     ref = study.get("trajectories")
     if ref is not None:
-        from . import paper_reproduction, read_toml
+        from . import paper_reproduction
 
         if not isinstance(ref, str) or not ref.strip():
             raise ParameterError(f"{source}: study.trajectories must be the path of a study file; got {shown(ref)}")

@@ -1,0 +1,98 @@
+"""The registry of the studies that answer the paper's claims, and the loaders that dispatch on it.
+
+:data:`STUDIES` maps each study kind to the module implementing it, by name
+(imported on first use). The overview study, which runs and combines these
+five, is not in it: it is registered by the package
+(:data:`kkv_analysis.studies.STUDY_KINDS`), whose :func:`~kkv_analysis.studies.load_study`,
+:func:`~kkv_analysis.studies.load_result` and :func:`~kkv_analysis.studies.study_module`
+are these functions with every kind. So the overview imports this module and
+this module never names the overview: no import cycle.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError, SimulationTypeError
+from ..parameters import shown
+from .common import read_toml
+
+__all__ = ["STUDIES", "load_result", "load_study", "study_module"]
+
+#: The five studies, kind -> module (the overview combines their findings).
+STUDIES = {
+    "paper_reproduction": "kkv_analysis.studies.paper_reproduction",
+    "monte_carlo": "kkv_analysis.studies.monte_carlo",
+    "method_comparison": "kkv_analysis.studies.method_comparison",
+    "proof_audit": "kkv_analysis.studies.proof_audit",
+    "margins": "kkv_analysis.studies.margins",
+}
+
+
+def study_module(kind: Any, source: str = "<study>", kinds: Mapping[str, str] = STUDIES):
+    """The module implementing study ``kind`` (``source``: the file name for the message; ``kinds``: the
+    registry, kind -> module name)."""
+    if not isinstance(kind, str) or kind not in kinds:
+        raise ConfigError(f"{source}: study.kind must be one of {sorted(kinds)}; got {shown(kind)}")
+    return importlib.import_module(kinds[kind])
+
+
+def load_study(path: str | Path, kinds: Mapping[str, str] = STUDIES) -> tuple[Any, Any, bytes]:
+    """Read and validate a study file (of one of the ``kinds``).
+
+    Returns
+    -------
+    (module, config, raw_bytes)
+    """
+    if not isinstance(path, (str, os.PathLike)) or (isinstance(path, str) and not path):
+        raise SimulationTypeError(f"load_study: path must be the path of a study file (str or Path); got {shown(path)}")
+    path = Path(path)
+    mapping = read_toml(path)
+    raw = path.read_bytes()
+    study = mapping.get("study")
+    if not isinstance(study, dict) or "kind" not in study:
+        raise ConfigError(f"{path.name}: missing required key 'study.kind'")
+    module = study_module(study["kind"], path.name, kinds)
+    # a study that refers to other files (the proof audit's trajectory study) reads them relative to this one
+    extra = {"directory": path.parent} if "directory" in inspect.signature(module.load).parameters else {}
+    return module, module.load(mapping, path.name, raw, **extra), raw
+
+
+def load_result(path: str | Path, kinds: Mapping[str, str] = STUDIES):
+    """The typed result of a study run, read back from the ``<study>.json`` that ``kkv run`` wrote.
+
+    The study module's ``RESULT_TYPE`` decodes it
+    (:func:`~kkv_analysis.report.typed.result_from_json`); a study that keeps
+    bulk data beside the JSON (the sampled signals of ``<study>-signals/``)
+    reads it back with its ``read_signals(result, json_path)``.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    ReportError
+        Not a study result, a study kind this version does not know, a
+        schema version it does not read, or a malformed field (the message
+        names the JSON path).
+    """
+    from ..errors import ReportError
+    from ..report.typed import read_result_json, result_from_json
+
+    path = Path(path)
+    data = read_result_json(path)
+    kind = data.get("kind")
+    if not isinstance(kind, str) or kind not in kinds:
+        raise ReportError(f"{path}: 'kind' must be one of {sorted(kinds)}; got {shown(kind)}")
+    module = study_module(kind, path.name, kinds)
+    result_type = getattr(module, "RESULT_TYPE", None)
+    if result_type is None:
+        raise ReportError(f"{path}: {kind} results cannot be loaded back yet (the study has no typed result)")
+    result = result_from_json(result_type, data, str(path.name))
+    if hasattr(module, "read_signals"):
+        result = module.read_signals(result, path)
+    return result
