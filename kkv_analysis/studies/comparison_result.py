@@ -1,4 +1,6 @@
-"""The method-comparison study's typed result: runs, their metrics, the verdict matrices, the claim verdicts.
+"""The method-comparison study's typed result: runs, their metrics, the verdict matrices, the claim verdicts,
+and the findings the overview collects from them (:func:`findings`, which :meth:`ComparisonResult.findings`
+calls: in this module, so that the result never imports the verdicts module that builds its parts).
 
 :class:`ComparisonResult` is what :func:`kkv_analysis.studies.method_comparison.run`
 returns, what the report renders and what ``<study>.json`` holds
