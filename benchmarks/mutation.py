@@ -103,7 +103,7 @@ TARGETS: dict[str, Target] = {
     "packing": Target("kkv_analysis/engine/packing.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "driver": Target("kkv_analysis/engine/driver.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "paper_verdicts": Target(
-        "kkv_analysis/studies/paper_reproduction.py", ("tests/test_thresholds.py",), functions=("verdicts",)
+        "kkv_analysis/studies/paper_result.py", ("tests/test_thresholds.py",), functions=("verdicts",)
     ),
     "method_verdicts": Target(
         # the comparison's verdict matrices and claim verdicts (issue 13 moved them out of method_comparison.py)
@@ -112,7 +112,7 @@ TARGETS: dict[str, Target] = {
         keyword="not quick_study",
     ),
     "margins_criteria": Target(
-        "kkv_analysis/studies/margins_result.py", ("tests/test_margins_findings.py", "tests/test_margins_study.py"),
+        "kkv_analysis/linear/criteria.py", ("tests/test_margins_findings.py", "tests/test_margins_study.py"),
         functions=("criteria_of",), keyword="criteria or finding or threshold",
     ),
     "margins_envelope": Target(
