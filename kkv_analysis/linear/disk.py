@@ -21,11 +21,10 @@ from .lti import (
     _static, frequency_grid, stability,
 )
 from .margin_results import DiskMargin, DiskMarginCurve
-from .mu import AB13MD_AVAILABLE
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import mu_upper_grid as _mu_upper_grid
-from .mu import osborne_log_scaling, scaled_sigma
+from .mu import _dscale_search, _grid_bounds, irreducible_blocks
+from .mu import osborne_log_scaling, scaled_sigma  # noqa: F401
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
 EXACT_RTOL = 1e-6
@@ -148,24 +147,45 @@ def _disk_from_M(
     (None for a discrete loop, whose grid ends at its Nyquist frequency)."""
     grid = np.unique(np.concatenate([[0.0], w]))
     Mg = M_of_w(grid)
-    grid_vals, grid_logd = _mu_upper_grid(Mg)
+    grid_vals, grid_logd, grid_hess = _grid_bounds(Mg)
+    log_grid = np.log(np.maximum(grid, 1e-300))
 
     finite_vals = grid_vals[np.isfinite(grid_vals)]
     best = [float(finite_vals.max()) if finite_vals.size else -math.inf]  # largest bound evaluated so far
+    warm: list = []  # the last search of the refinement: (log d, inverse-Hessian estimate)
+    scalings: dict = {}  # frequency -> the log d of a tightened bound there (the mu lower bound starts from it)
+    if grid_hess is not None:
+        for k in np.flatnonzero(np.all(np.isfinite(grid_hess.reshape(grid.size, -1)), axis=1)):
+            scalings[float(grid[k])] = grid_logd[k]
 
     def mu(x: float) -> float:
         Mx = M_of_w(np.array([x]))[0]
-        if grid_logd is None:  # AB13MD (at most three blocks) or SISO: cheap enough as it is
+        if Mx.shape[0] == 1 or grid_logd is None:
+            return _mu_upper(Mx)  # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+        k = int(np.argmin(np.abs(log_grid - math.log(max(x, 1e-300)))))
+        if not np.all(np.isfinite(Mx)):
             return _mu_upper(Mx)
-        # D scaling: as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as
-        # it is -- at the scaling of the nearest grid point or at the Osborne scaling -- and BFGS (warm-started
-        # from the nearest grid point's scaling) runs only where the cheap bound exceeds the best value so far
-        k = int(np.argmin(np.abs(np.log(np.maximum(grid, 1e-300)) - math.log(max(x, 1e-300)))))
-        cheap = float(min(scaled_sigma(Mx[None], grid_logd[k][None])[0],
-                          scaled_sigma(Mx[None], osborne_log_scaling(Mx[None]))[0], np.linalg.norm(Mx, 2)))
+        # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
+        # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
+        # tight bound (AB13MD for at most three blocks; BFGS in log d above, warm-started from the refinement's
+        # last search or from the nearest grid point's) is computed only where the cheap bound exceeds the best
+        # value so far
+        cheap = float(min(scaled_sigma(Mx[None], grid_logd[k][None])[0], np.linalg.norm(Mx, 2)))
         if cheap <= best[0]:
             return cheap
-        val = _mu_upper(Mx, grid_logd[k])
+        if grid_hess is None or len(irreducible_blocks(Mx)) > 1:
+            val = _mu_upper(Mx)  # AB13MD; or a reducible matrix, split into its irreducible blocks
+        else:
+            if warm:
+                start, H0 = warm[0]
+            elif np.all(np.isfinite(grid_hess[k])):
+                start, H0 = grid_logd[k], grid_hess[k]
+            else:
+                start, H0 = grid_logd[k], None
+            v, ld, H = _dscale_search(Mx[None], start[None], None if H0 is None else H0[None])
+            warm[:] = [(ld[0], H[0])]
+            val = float(min(cheap, v[0]))
+            scalings[float(x)] = ld[0]
         best[0] = max(best[0], val)
         return val
 
@@ -182,7 +202,7 @@ def _disk_from_M(
         alpha_upper = alpha
     else:
         Mw = M_inf if math.isinf(w_best) else M_of_w(np.array([w_best]))[0]
-        mlow = _mu_lower(Mw, target=mu_best)
+        mlow = _mu_lower(Mw, target=mu_best, scaling=None if math.isinf(w_best) else scalings.get(float(w_best)))
         alpha_upper = 1.0 / mlow if mlow > 0 else math.inf
         alpha_upper = max(alpha_upper, alpha)
     exact = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
@@ -206,8 +226,8 @@ def _sensitivity(L: control.StateSpace) -> control.StateSpace:
 
 
 def _mimo_method(prefix: str, n: int) -> str:
-    return (prefix + ", mu upper bound by "
-            + ("SLICOT AB13MD (3 channels or fewer), D-scaling above" if AB13MD_AVAILABLE else "D-scaling (scipy)")
+    return (prefix + ", mu upper bound by D-scaling (Osborne scaling, then BFGS in log d where it can raise the "
+            "sup; exact for 3 channels or fewer, as SLICOT AB13MD)"
             + "; reducible M split into its irreducible diagonal blocks")
 
 

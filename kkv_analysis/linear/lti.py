@@ -99,21 +99,119 @@ def _check_sigma(sigma: float) -> float:
     return sigma
 
 
-def _freqresp(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
-    """Frequency response at ``j w`` (continuous) or ``exp(j w dt)`` (discrete), shape (N, p, m)."""
-    w = np.atleast_1d(np.asarray(w, dtype=float))
-    dt = _dt(sys)
-    x = np.exp(1j * w * dt) if dt > 0 else 1j * w
-    with np.errstate(all="ignore"), warnings.catch_warnings():
+#: Bounded memos of :func:`_freqresp`, :func:`stability` and :func:`_characteristic_frequencies`, keyed by the
+#: *content* of a realisation (its matrices' bytes and ``dt``): one operating point builds the same systems
+#: again and again (``S = feedback(I, L)`` for every skew, each channel's loop-at-a-time loop for the
+#: classical and every disk margin), and python-control returns a new object each time. A hit returns what
+#: the computation would return, bit for bit (the same LAPACK calls on the same numbers); a miss computes
+#: it. Arrays handed out from a memo are read-only.
+_MEMO_SIZE = 96
+_HESSENBERG: dict = {}
+_RESPONSES: dict = {}
+_STABILITY: dict = {}
+_ROOTS: dict = {}
+
+
+def _sys_key(sys: control.StateSpace) -> tuple:
+    A, B, C, D = (np.asarray(getattr(sys, k)) for k in "ABCD")
+    return (A.shape, B.shape, C.shape, D.shape, A.dtype.str, A.tobytes(), B.tobytes(), C.tobytes(), D.tobytes(),
+            _dt(sys))
+
+
+def _remember(memo: dict, key, value):
+    if len(memo) >= _MEMO_SIZE:
+        memo.pop(next(iter(memo)))  # the oldest entry (dicts keep insertion order)
+    memo[key] = value
+    return value
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+def _laub(sys: control.StateSpace, key: tuple, x: np.ndarray) -> np.ndarray:
+    """``C (x I - A)^-1 B + D`` at every ``x`` (shape (p, m, N)), as ``StateSpace.horner`` computes it with
+    slycot's TB05AD (Laub's method), but with the Hessenberg form of ``A`` computed once per realisation:
+    python-control reduces ``A`` anew in every call (job ``'NG'`` at its first frequency), which dominates a
+    call at one frequency. TB05AD's ``'NH'`` evaluation from the stored form gives the same numbers, bit for
+    bit (its ``'NG'`` call reduces, then evaluates with the same code). Anything unusual -- no slycot, at
+    most one state, TB05AD raising at a pole -- goes to ``horner`` itself, which then does what it does."""
+    n, m, p = sys.nstates, sys.ninputs, sys.noutputs
+    if n <= 1 or x.size == 0:
+        return _horner(sys, x)
+    try:
+        from slycot import tb05ad
+    except ImportError:  # pragma: no cover
+        return _horner(sys, x)
+    D = np.asarray(sys.D)
+    out = np.empty((p, m, x.size), dtype=complex)
+    try:
+        hess = _HESSENBERG.get(key)
+        start = 0
+        if hess is None:
+            at, bt, ct, g0, _, _ = tb05ad(n, m, p, x[0], sys.A, sys.B, sys.C, job="NG")
+            hess = _remember(_HESSENBERG, key, (at, bt, ct))
+            out[:, :, 0] = g0 + D
+            start = 1
+        at, bt, ct = hess
+        for k in range(start, x.size):
+            out[:, :, k] = tb05ad(n, m, p, x[k], at, bt, ct, job="NH")[0] + D
+    except Exception:  # as horner: its own fallback (numpy solve, inf/nan at a pole) for the whole array
+        return _horner(sys, x)
+    return out
+
+
+def _horner(sys: control.StateSpace, x: np.ndarray) -> np.ndarray:
+    with warnings.catch_warnings():
         # a pole on the imaginary axis (an integrator at w = 0) gives inf/nan,
         # which the callers handle explicitly
         warnings.filterwarnings("ignore", message="singular matrix in frequency response")
-        H = np.asarray(sys.horner(x))
-    return np.moveaxis(H, -1, 0)
+        return np.asarray(sys.horner(x))
+
+
+def _freqresp(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
+    """Frequency response at ``j w`` (continuous) or ``exp(j w dt)`` (discrete), shape (N, p, m).
+
+    Responses on a grid (more than one frequency) are memoised by the realisation's content (read-only
+    result); every call reuses the realisation's Hessenberg form (:func:`_laub`)."""
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    dt = _dt(sys)
+    x = np.exp(1j * w * dt) if dt > 0 else 1j * w
+    x = np.atleast_1d(x).astype(complex, copy=False)
+    key = _sys_key(sys)
+    rkey = (key, x.tobytes()) if x.size > 1 else None
+    if rkey is not None and rkey in _RESPONSES:
+        return _RESPONSES[rkey]
+    with np.errstate(all="ignore"):
+        H = _laub(sys, key, x)
+    H = np.moveaxis(H, -1, 0)
+    if rkey is not None:
+        _remember(_RESPONSES, rkey, _frozen(H))
+    return H
 
 
 def _siso_resp(L: control.StateSpace, w: np.ndarray) -> np.ndarray:
     return _freqresp(L, w)[:, 0, 0]
+
+
+def _system_roots(sys: control.StateSpace) -> list:
+    """Poles (eigenvalues of ``A``) and, for a SISO system, zeros, mapped to ``s`` in discrete time;
+    memoised by content (the same list for the same realisation)."""
+    key = _sys_key(sys)
+    hit = _ROOTS.get(key)
+    if hit is not None:
+        return hit
+    lam = list(np.linalg.eigvals(sys.A)) if sys.nstates else []
+    if sys.ninputs == 1 and sys.noutputs == 1 and sys.nstates:
+        try:
+            lam += list(control.zeros(sys))
+        except Exception:  # pragma: no cover - zeros are only a grid hint
+            pass
+    dt = _dt(sys)
+    if dt > 0:
+        lam = [np.log(complex(z)) / dt for z in lam if np.isfinite(z) and abs(z) > 1e-300]
+    return _remember(_ROOTS, key, tuple(lam))
 
 
 def _characteristic_frequencies(*systems: control.StateSpace, damping: bool = False):
@@ -123,16 +221,7 @@ def _characteristic_frequencies(*systems: control.StateSpace, damping: bool = Fa
     freqs: list[float] = []
     zetas: list[float] = []
     for sys in systems:
-        lam = list(np.linalg.eigvals(sys.A)) if sys.nstates else []
-        if sys.ninputs == 1 and sys.noutputs == 1 and sys.nstates:
-            try:
-                lam += list(control.zeros(sys))
-            except Exception:  # pragma: no cover - zeros are only a grid hint
-                pass
-        dt = _dt(sys)
-        if dt > 0:
-            lam = [np.log(complex(z)) / dt for z in lam if np.isfinite(z) and abs(z) > 1e-300]
-        for z in lam:
+        for z in _system_roots(sys):
             zeta = abs(z.real) / abs(z) if abs(z) > 0 else 1.0
             for f in (abs(z), abs(z.imag)):
                 if np.isfinite(f) and f > 1e-12:
@@ -288,6 +377,15 @@ def stability(L: Any) -> tuple[str, np.ndarray, float]:
     """
     L = _as_ss(L)
     _check_square(L)
+    key = _sys_key(L)
+    hit = _STABILITY.get(key)
+    if hit is None:
+        hit = _remember(_STABILITY, key, _stability(L))
+    status, poles, tol = hit
+    return status, poles.copy(), tol
+
+
+def _stability(L: control.StateSpace) -> tuple[str, np.ndarray, float]:
     Acl = _closed_loop_matrix(L)
     if Acl is None:
         return "unstable", np.zeros(0, dtype=complex), _NAN

@@ -67,9 +67,10 @@ introduction to disk margins", IEEE Control Systems Magazine 40(5), 2020:
 * SISO: ``alpha_max = 1 / || S + (sigma - 1)/2 ||_inf``;
 * multi-loop (an independent ``f_i`` in every channel at once):
   ``alpha_max = 1 / sup_w mu_Delta(S(jw) + (sigma - 1)/2 I)`` with ``Delta``
-  diagonal complex. ``mu`` is bounded above (:mod:`.mu`: SLICOT AB13MD, what
-  :func:`control.disk_margins` uses, for up to three channels; D-scaling by
-  BFGS above), so ``alpha`` is a **lower bound**; a lower bound on ``mu``
+  diagonal complex. ``mu`` is bounded above (:mod:`.mu`: the D-scaling
+  bound, vectorised over the grid, BFGS where it can raise the sup; for up
+  to three channels it is mu itself, the number of SLICOT AB13MD, what
+  :func:`control.disk_margins` uses), so ``alpha`` is a **lower bound**; a lower bound on ``mu``
   (``max_Q rho(Q M)`` over unitary diagonal ``Q``) at the worst frequency
   gives an upper bound ``alpha_upper``, and ``exact`` says whether the two
   met (to ``EXACT_RTOL``), whatever the number of channels. A MIMO loop

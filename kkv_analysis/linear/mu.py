@@ -10,8 +10,11 @@ margin -- and a lower bound at the worst frequency, to say how tight it is.
   (:func:`mu_upper_scaled`): AB13MD was seen never to return (an endless
   loop inside the Fortran routine) on a 6 x 6 matrix of this project's output
   loop at 0.1 rad/s, and above three blocks it is only a bound anyway.
-* Over a grid (:func:`mu_upper_grid`): the cheap bound at the Osborne scaling
-  everywhere, BFGS only where it can raise the sup.
+* Over a grid (:func:`mu_upper_grid`, what the disk margins use at every
+  size): the cheap bound at the Osborne scaling everywhere, vectorised,
+  then BFGS in ``log d`` (:func:`mu_upper_scaled_batch`, many points in one
+  batched search) only where it can raise the sup. With at most three
+  blocks this D-scaling bound is mu itself, the number AB13MD computes.
 * Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q``
   (:func:`mu_lower`), started from the phases that align the top singular
   vectors of the optimally scaled matrix.
@@ -139,36 +142,149 @@ def scaled_sigma(M: np.ndarray, logd: np.ndarray) -> np.ndarray:
     return np.linalg.svd((d[:, :, None] * M) / d[:, None, :], compute_uv=False)[:, 0]
 
 
-def mu_upper_scaled(M: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
-    """D-scaling bound ``min_D sigma_max(D M D^-1)`` by BFGS in ``log d`` from ``start`` (d_0 = 1).
+def _scaled_sigma_grad(M: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Objective and gradient of the D-scaling search for a batch: ``M`` (K, n, n), ``x = log d[1:]`` (K, n-1).
 
-    The gradient is analytic: ``d sigma / d log d_k = sigma (|u_k|^2 -
+    ``f = sigma_max(D M D^-1)`` at the clipped ``x`` plus the distance clipped off (so a step beyond
+    ``+-LOG_SCALE_MAX`` is penalised and the gradient points back inside); ``d f / d log d_k = sigma (|u_k|^2 -
+    |v_k|^2)`` (u, v the top singular vectors). Every operation acts on each matrix of the batch alone, so
+    an item's numbers do not depend on the batch it is in.
+    """
+    clipped = np.clip(x, -LOG_SCALE_MAX, LOG_SCALE_MAX)
+    d = np.exp(np.concatenate([np.zeros((x.shape[0], 1)), clipped], axis=1))
+    U, sv, Vh = np.linalg.svd((d[:, :, None] * M) / d[:, None, :])
+    s0 = sv[:, 0]
+    grad = (s0[:, None] * (np.abs(U[:, :, 0]) ** 2 - np.abs(Vh[:, 0, :]) ** 2))[:, 1:]
+    out = x - clipped
+    return s0 + np.abs(out).sum(axis=1), np.where(out != 0.0, np.sign(out), grad)
+
+
+#: Stopping rule of the D-scaling search: gradient (inf-norm) below ``DSCALE_GTOL``, at most
+#: ``DSCALE_MAX_EVALS`` evaluations per matrix, or a step halved below ``DSCALE_MIN_STEP``.
+DSCALE_GTOL = 1e-9
+DSCALE_MAX_EVALS = 150
+#: ... or ``DSCALE_WINDOW`` evaluations that together lower it by at most ``DSCALE_WINDOW_RTOL`` relative
+#: (at a kink, where ``sigma_max`` is repeated, the gradient never vanishes and the steps only creep).
+DSCALE_WINDOW = 12
+DSCALE_WINDOW_RTOL = 1e-10
+DSCALE_MIN_STEP = 1e-12
+
+
+def mu_upper_scaled_batch(M: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mu_upper_scaled` for a batch: ``M`` (K, n, n), ``start`` (K, n) ``log d`` (``d_0 = 1``).
+
+    BFGS in ``log d[1:]`` with a backtracking (Armijo) line search, run on
+    every matrix of the batch at once (one batched SVD per round): the
+    first step is the gradient scaled by ``1 / sigma`` (a change of ``log
+    d`` of order one), the inverse-Hessian estimate is rescaled once by
+    ``s^T y / y^T y`` (Nocedal and Wright, eq. 6.20) and updated only when
+    ``s^T y > 0``. Each matrix stops on its own: gradient inf-norm below
+    :data:`DSCALE_GTOL`, :data:`DSCALE_WINDOW` evaluations that gain less
+    than :data:`DSCALE_WINDOW_RTOL` relative or a step halved below
+    :data:`DSCALE_MIN_STEP` (at a kink, where ``sigma_max`` is repeated), or
+    :data:`DSCALE_MAX_EVALS` evaluations.
+    Every ``D`` gives a valid bound, so a stop short of the minimum costs
+    tightness only. Returns the bounds (K,) -- never above the value at
+    ``start`` -- and the ``log d`` (K, n) attaining them. An item's result
+    does not depend on the other items of the batch.
+    """
+    vals, logd, _ = _dscale_search(M, start)
+    return vals, logd
+
+
+def _dscale_search(M: np.ndarray, start: np.ndarray, H0: np.ndarray | None = None):
+    """:func:`mu_upper_scaled_batch`, optionally warm-started with the inverse-Hessian estimates ``H0``
+    (K, n-1, n-1) of a neighbouring search; also returns the final estimates."""
+    M = np.asarray(M)
+    K, n, _ = M.shape
+    start = np.asarray(start, dtype=float).reshape(K, n)
+    q = n - 1
+    if n == 1 or K == 0:
+        return (np.abs(M[:, 0, 0]) if n == 1 else np.zeros(0)), np.zeros((K, n)), np.zeros((K, q, q))
+    x = np.clip(start[:, 1:], -LOG_SCALE_MAX, LOG_SCALE_MAX)
+    f, g = _scaled_sigma_grad(M, x)
+    x0, f0 = x.copy(), f.copy()
+    if H0 is None:
+        H = np.broadcast_to(np.eye(q), (K, q, q)) / np.maximum(f, 1e-300)[:, None, None]
+        fresh = np.ones(K, dtype=bool)  # H not yet rescaled by the first curvature pair
+    else:  # warm start: the inverse-Hessian estimate of a neighbouring matrix's search
+        H = np.asarray(H0, dtype=float).reshape(K, q, q)
+        fresh = np.zeros(K, dtype=bool)
+    H = H.copy()
+    p = -np.einsum("kij,kj->ki", H, g)
+    t = np.ones(K)
+    evals = np.ones(K, dtype=int)
+    active = np.max(np.abs(g), axis=1) > DSCALE_GTOL
+    mark, f_mark = evals.copy(), f.copy()
+    while np.any(active):
+        idx = np.flatnonzero(active)
+        xt = x[idx] + t[idx, None] * p[idx]
+        ft, gt = _scaled_sigma_grad(M[idx], xt)
+        evals[idx] += 1
+        gp = np.einsum("ki,ki->k", g[idx], p[idx])
+        ok = ft <= f[idx] + 1e-4 * t[idx] * gp
+        acc, rej = idx[ok], idx[~ok]
+        if acc.size:
+            s_ = xt[ok] - x[acc]
+            y_ = gt[ok] - g[acc]
+            sy = np.einsum("ki,ki->k", s_, y_)
+            yy = np.einsum("ki,ki->k", y_, y_)
+            upd = sy > 1e-300
+            # first curvature pair: rescale the initial estimate (Nocedal and Wright 6.20)
+            rs = upd & fresh[acc]
+            if np.any(rs):
+                H[acc[rs]] = np.eye(q)[None] * (sy[rs] / yy[rs])[:, None, None]
+                fresh[acc[rs]] = False
+            if np.any(upd):
+                a, s1, y1, sy1 = acc[upd], s_[upd], y_[upd], sy[upd]
+                rho = 1.0 / sy1
+                Hy = np.einsum("kij,kj->ki", H[a], y1)
+                yHy = np.einsum("ki,ki->k", y1, Hy)
+                # H+ = (I - rho s y^T) H (I - rho y s^T) + rho s s^T
+                H[a] = (H[a] - rho[:, None, None] * (np.einsum("ki,kj->kij", Hy, s1) + np.einsum("ki,kj->kij", s1, Hy))
+                        + ((rho * rho * yHy + rho)[:, None, None] * np.einsum("ki,kj->kij", s1, s1)))
+            x[acc], f[acc], g[acc] = xt[ok], ft[ok], gt[ok]
+            pn = -np.einsum("kij,kj->ki", H[acc], g[acc])
+            descent = np.einsum("ki,ki->k", pn, g[acc]) < 0.0
+            if not np.all(descent):  # a lost positive definiteness: restart from the scaled gradient
+                bad = acc[~descent]
+                H[bad] = np.eye(q)[None] / np.maximum(f[bad], 1e-300)[:, None, None]
+                fresh[bad] = True
+                pn[~descent] = -np.einsum("kij,kj->ki", H[bad], g[bad])
+            p[acc] = pn
+            t[acc] = 1.0
+            active[acc] = np.max(np.abs(g[acc]), axis=1) > DSCALE_GTOL
+        if rej.size:
+            t[rej] *= 0.5
+            active[rej] = t[rej] >= DSCALE_MIN_STEP
+        active &= evals < DSCALE_MAX_EVALS
+        # a kink: the steps keep being accepted but the bound no longer moves (DSCALE_WINDOW evaluations)
+        check = active & (evals >= mark + DSCALE_WINDOW)
+        if np.any(check):
+            c = np.flatnonzero(check)
+            active[c] = f_mark[c] - f[c] > DSCALE_WINDOW_RTOL * f_mark[c]
+            mark[c], f_mark[c] = evals[c], f[c]
+    x = np.clip(x, -LOG_SCALE_MAX, LOG_SCALE_MAX)
+    fx = _scaled_sigma_grad(M, x)[0]
+    better = fx < f0
+    vals = np.where(better, fx, f0)
+    logd = np.concatenate([np.zeros((K, 1)), np.where(better[:, None], x, x0)], axis=1)
+    return vals, logd, H
+
+
+def mu_upper_scaled(M: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
+    """D-scaling bound ``min_D sigma_max(D M D^-1)`` from ``start`` (``log d``, d_0 = 1).
+
+    BFGS in ``log d`` (:func:`mu_upper_scaled_batch` with one matrix). The
+    gradient is analytic: ``d sigma / d log d_k = sigma (|u_k|^2 -
     |v_k|^2)`` (u, v the top singular vectors; ``d(D M D^-1)/d log d_k = E_k N
     - N E_k``). ``sigma_max`` is not smooth where it is repeated, but every D
     gives a valid bound, so a stop short of the minimum only costs margin,
     never correctness; the study reports the gap to the mu lower bound.
     Returns the bound and the ``log d`` attaining it.
     """
-    def f(logd: np.ndarray) -> tuple[float, np.ndarray]:
-        # a scaling beyond +-LOG_SCALE_MAX is evaluated at the clipped one (still a valid bound), and the
-        # gradient points back inside: the line search of a nearly reducible matrix cannot run off to 1e-150
-        clipped = np.clip(logd, -LOG_SCALE_MAX, LOG_SCALE_MAX)
-        d = np.exp(np.concatenate([[0.0], clipped]))
-        N = (d[:, None] * M) / d[None, :]
-        U, sv, Vh = np.linalg.svd(N)
-        u, v = U[:, 0], Vh[0].conj()
-        grad = (sv[0] * (np.abs(u) ** 2 - np.abs(v) ** 2))[1:]
-        out = logd - clipped
-        return float(sv[0]) + float(np.sum(np.abs(out))), np.where(out != 0.0, np.sign(out), grad)
-
-    x0 = np.clip(np.asarray(start, dtype=float)[1:], -LOG_SCALE_MAX, LOG_SCALE_MAX)
-    f0 = f(x0)[0]
-    res = optimize.minimize(f, x0, jac=True, method="BFGS", options={"gtol": 1e-6, "maxiter": 60})
-    x = np.clip(res.x, -LOG_SCALE_MAX, LOG_SCALE_MAX)
-    fx = f(x)[0]
-    if fx < f0:
-        return float(fx), np.concatenate([[0.0], x])
-    return float(f0), np.concatenate([[0.0], x0])
+    vals, logd = mu_upper_scaled_batch(np.asarray(M)[None], np.asarray(start, dtype=float)[None])
+    return float(vals[0]), logd[0]
 
 
 def mu_upper(M: np.ndarray, start: np.ndarray | None = None) -> float:
@@ -211,51 +327,107 @@ def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tup
 def mu_upper_grid(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """mu upper bounds over a frequency grid (N, n, n); the sup is what the disk margin needs.
 
-    With at most three blocks every grid point gets :func:`mu_upper`
-    (AB13MD). Above three, every point first gets the cheap bound at its
-    Osborne scaling (:func:`osborne_log_scaling`, vectorised); BFGS
-    (:func:`mu_upper_scaled`) then tightens the points in decreasing order
-    of that cheap bound, and stops once the next cheap bound is not above
-    the largest tightened value found: those points cannot raise the sup
-    (each value reported is ``min(cheap, tightened)``, still an upper bound
-    at its frequency). The sup is therefore the same as tightening every
-    point, at a fraction of the cost. Returns the values and the ``log d``
-    per point (None for the AB13MD path), used to warm-start the refinement.
+    Every point first gets the cheap bound at its Osborne scaling
+    (:func:`osborne_log_scaling` and one batched SVD: ``min(sigma_max(D M
+    D^-1), sigma_max(M))``). The points are then tightened by BFGS in ``log
+    d`` (:func:`mu_upper_scaled_batch`, a batch of points at once) in
+    decreasing order of that cheap bound, until the next cheap bound is not
+    above the largest tightened value found: those points cannot raise the
+    sup (each value reported is ``min(cheap, tightened)``, still an upper
+    bound at its frequency). The sup is therefore the same as tightening
+    every point, at a fraction of the cost. For at most three blocks the
+    D-scaling bound is mu itself (Packard and Doyle 1993), the number SLICOT
+    AB13MD computes one matrix at a time (:func:`mu_upper`). Returns the
+    values and the ``log d`` per point (None for a SISO or a reducible grid),
+    used to warm-start the refinement.
     """
-    N, n, _ = Mg.shape
-    if n == 1 or (n <= 3 and _ab13md is not None):
-        return np.array([mu_upper(Mk) for Mk in Mg]), None
-    blocks = irreducible_blocks(Mg[np.all(np.isfinite(Mg.reshape(N, -1)), axis=1)])
-    if len(blocks) > 1:  # exact: mu of a block-triangular M is the largest mu of its diagonal blocks
-        return np.max([mu_upper_grid(Mg[:, b][:, :, b])[0] for b in blocks], axis=0), None
-    finite = np.all(np.isfinite(Mg.reshape(N, -1)), axis=1)
-    vals = np.full(N, math.inf)
-    logd = np.zeros((N, n))
-    if np.any(finite):
-        Mf = Mg[finite]
-        ld = osborne_log_scaling(Mf)
-        cheap = np.minimum(scaled_sigma(Mf, ld), np.linalg.norm(Mf, 2, axis=(1, 2)))
-        vals[finite] = cheap
-        logd[finite] = ld
-    if not np.all(finite):
-        return vals, logd
-    best = -math.inf
-    for k in np.argsort(-vals):
-        if vals[k] <= best:
+    vals, logd, hess = _grid_bounds(Mg)
+    return vals, (None if hess is None else logd)
+
+
+#: :func:`mu_upper_grid` tightens this many points (those of largest cheap bound) in its first batch, and
+#: up to four times as many in each further one.
+GRID_FIRST_BATCH = 8
+
+
+def _grid_bounds(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """:func:`mu_upper_grid`'s values, the ``log d`` of each point (the Osborne scaling, or the tightened
+    one) and the final inverse-Hessian estimate of each tightened point's search (NaN elsewhere), for the
+    refinement's warm starts; ``log d`` and the estimates are None for a SISO or a reducible grid."""
+    return _grid_bounds_many([Mg])[0]
+
+
+def _grid_bounds_many(Mgs: list) -> list:
+    """:func:`_grid_bounds` of several grids (e.g. one per disk-margin skew) with their BFGS searches run
+    in common batches. Each grid is pruned against its own sup; an item's search does not depend on its
+    batch, so each result is the one :func:`_grid_bounds` gives the grid alone."""
+    out: list = [None] * len(Mgs)
+    states = []
+    for g, Mg in enumerate(Mgs):
+        N, n, _ = Mg.shape
+        if n == 1:
+            # abs of each numpy scalar, as mu_upper takes it: numpy's vectorised complex abs may differ by an
+            # ulp, and an ulp can decide a tie between two grid maxima, hence which peaks the refinement visits
+            out[g] = (np.array([float(abs(z)) for z in Mg[:, 0, 0]]), None, None)
+            continue
+        finite = np.all(np.isfinite(Mg.reshape(N, -1)), axis=1)
+        blocks = irreducible_blocks(Mg[finite])
+        if len(blocks) > 1:  # exact: mu of a block-triangular M is the largest mu of its diagonal blocks
+            out[g] = (np.max([mu_upper_grid(Mg[:, b][:, :, b])[0] for b in blocks], axis=0), None, None)
+            continue
+        vals = np.full(N, math.inf)
+        logd = np.zeros((N, n))
+        hess = np.full((N, n - 1, n - 1), np.nan)
+        if np.any(finite):
+            Mf = Mg[finite]
+            ld = osborne_log_scaling(Mf)
+            vals[finite] = np.minimum(scaled_sigma(Mf, ld), np.linalg.norm(Mf, 2, axis=(1, 2)))
+            logd[finite] = ld
+        out[g] = (vals, logd, hess)
+        if np.all(finite):
+            # [grid, order, next position, best so far, batch size]
+            states.append([g, np.argsort(-vals, kind="stable"), 0, -math.inf, GRID_FIRST_BATCH])
+    while True:
+        jobs = []
+        for stt in states:
+            g, order, pos, best, batch = stt
+            vals = out[g][0]
+            stop = pos
+            while stop < order.size and stop - pos < batch and vals[order[stop]] > best:
+                stop += 1
+            if stop > pos:
+                jobs.append((stt, order[pos:stop]))
+        if not jobs:
             break
-        v, ld = mu_upper_scaled(Mg[k], logd[k])
-        if v < vals[k]:
-            vals[k], logd[k] = v, ld
-        best = max(best, vals[k])
-    return vals, logd
+        by_size: dict = {}
+        for job in jobs:  # one batched search per matrix size
+            by_size.setdefault(Mgs[job[0][0]].shape[1], []).append(job)
+        for group in by_size.values():
+            v, ldk, Hk = _dscale_search(np.concatenate([Mgs[stt[0]][ks] for stt, ks in group]),
+                                        np.concatenate([out[stt[0]][1][ks] for stt, ks in group]))
+            i = 0
+            for stt, ks in group:
+                vals, logd, hess = out[stt[0]]
+                j = slice(i, i + ks.size)
+                lower = v[j] < vals[ks]
+                vals[ks[lower]], logd[ks[lower]], hess[ks[lower]] = v[j][lower], ldk[j][lower], Hk[j][lower]
+                stt[3] = max(stt[3], float(vals[ks].max()))
+                stt[2] += ks.size
+                stt[4] = 4 * GRID_FIRST_BATCH
+                i += ks.size
+    return out
 
 
-def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = math.inf) -> float:
+def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = math.inf,
+             scaling: np.ndarray | None = None) -> float:
     """Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q`` (tight for
     complex scalar blocks at the global maximum; local search here).
 
     Stops early once the bound reaches ``target`` (the upper bound) to
     within 1e-9 relative: mu is then known, further starts cannot add.
+    ``scaling``: the ``log d`` of an optimal D-scaling of ``M`` when the
+    caller has one (the disk margins pass the one of their upper bound);
+    default: :func:`mu_upper_scaled` from the Osborne scaling.
     """
     n = M.shape[0]
     if n == 1:
@@ -273,7 +445,7 @@ def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = ma
     # First start: the phases that align the top singular vectors of the optimally D-scaled matrix.
     # With N = D M D^-1, N v = s u and |u_k| = |v_k| at a smooth D-scaling optimum, Q = diag(v_k / u_k)
     # is unitary and Q N v = s v, so rho(Q M) = rho(Q N) >= s: the lower bound meets the upper one.
-    _, logd = mu_upper_scaled(M, osborne_log_scaling(M[None])[0])
+    logd = mu_upper_scaled(M, osborne_log_scaling(M[None])[0])[1] if scaling is None else np.asarray(scaling, float)
     d = np.exp(logd)
     U, _, Vh = np.linalg.svd((d[:, None] * M) / d[None, :])
     ph = np.angle(Vh[0].conj() / np.where(np.abs(U[:, 0]) > 0, U[:, 0], 1.0))
