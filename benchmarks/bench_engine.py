@@ -47,6 +47,11 @@ def compare(label: str, s, repeat: int) -> None:
     print(f"  compiled wall (median) : {t_c * 1e3:.1f} ms over {repeat} runs (min {min(walls) * 1e3:.1f} ms)")
     print(f"  speed-up               : {t_ref / t_c:.1f}x")
     print(f"  max |xi diff|          : {d_xi:.2e} rad; max |state diff| {d_x:.2e}")
+    if res.n_rhs:
+        target = "target <= 25 ms warm, 30 s C1" if label.startswith("RK45") else "target about <= 1 us"
+        head = f"compiled {label}, {s.t_final:g} s"
+        print(f"FIGURE {head}, wall (median): {t_c * 1e3:.1f} ms ({target}); per RHS evaluation "
+              f"{t_c / res.n_rhs * 1e6:.2f} us; steps {res.n_steps} (interconnect {ref.n_steps})")
 
 
 def main() -> None:

@@ -6,8 +6,8 @@ after the other (the machines are noisy: read the ratios, not the seconds).
 
 1. One operating point with the settings of ``studies/margins.toml`` (241
    frequencies, skews 0, +1, -1): trim, linearisation, pole check and the
-   whole margin set, with the time of each stage. The issue asks for at
-   most 2 s.
+   whole margin set, with the time of each stage. Issue 17 asks for at
+   most 0.3 s.
 2. A sweep of ``--points`` pitch values from 0 to 89 deg, in this process
    and on the study's 2-process pool (``[study].workers = 2``): seconds per
    point and the pool's speed-up.
@@ -33,6 +33,12 @@ from kkv_analysis.studies import load_study
 from kkv_analysis.studies import margins as study
 
 
+#: issue 17's targets: one operating point, and the full margins study (122 points) on 2 cores
+ONE_POINT_TARGET_S = 0.3
+STUDY_POINTS = 122
+STUDY_TARGET_S = 25.0
+
+
 def one_point(cfg) -> None:
     settings = cfg.settings(quick=False)
     analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)  # warm caches and imports
@@ -42,8 +48,10 @@ def one_point(cfg) -> None:
         times.append((p.elapsed_s, p.timings_s))
     best = min(times, key=lambda t: t[0])
     print(f"one operating point ({settings.omega.size} frequencies, skews {settings.sigmas}): "
-          f"{best[0]:.3f} s (best of 3; issue budget 2 s)")
+          f"{best[0]:.3f} s (best of 3)")
     print("  stages: " + ", ".join(f"{k} {v:.3f} s" for k, v in best[1].items()))
+    print(f"FIGURE margins, one operating point with the study's settings: {best[0]:.3f} s (best of 3; "
+          f"target <= {ONE_POINT_TARGET_S:g} s)")
 
 
 def sweep(cfg, n: int) -> None:
@@ -63,6 +71,8 @@ def sweep(cfg, n: int) -> None:
     print(f"{n}-point pitch sweep: in this process {t_serial:.1f} s ({t_serial / n:.3f} s/point); "
           f"2-process pool {t_pool:.1f} s ({t_pool / n:.3f} s/point, incl. worker start); "
           f"speed-up {t_serial / t_pool:.2f}x; same reduced margins: {same}")
+    print(f"FIGURE margins study, {STUDY_POINTS} points on the 2-process pool, projected from this {n}-point sweep: "
+          f"{t_pool / n * STUDY_POINTS:.1f} s (target <= {STUDY_TARGET_S:g} s)")
 
 
 def mu_bound(cfg) -> None:

@@ -78,6 +78,8 @@ def main() -> None:
         print(f"{args.workers} workers           : {many['rate']:.2f} samples/s ({many['elapsed']:.2f} s)")
         print(f"speed-up            : {many['rate'] / one['rate']:.2f}x on {args.workers} workers "
               "(measured in this one run)")
+        print(f"FIGURE Monte Carlo, simulations alone, {args.workers} workers: {many['rate']:.2f} runs/s "
+              f"(target >= 80 runs/s, {args.t_final:g} s runs)")
         return
     r = measure(task, args.workers, args.samples, args.chunk_size)
     walls, stats, records = r["walls"], r["stats"], r["records"]
@@ -92,6 +94,8 @@ def main() -> None:
     print(f"throughput          : {rate:.2f} samples/s  (target with the compiled engine, 30 s runs: >= 20)")
     print(f"per-sample wall     : mean {walls.mean():.3f} s, min {walls.min():.3f} s, max {walls.max():.3f} s (inside the worker)")
     print(f"parallel efficiency : {walls.sum() / (stats.elapsed_s * args.workers):.2f} (sum of sample times / (wall x workers))")
+    print(f"FIGURE Monte Carlo, simulations and per-sample margins together, {args.workers} workers: {rate:.2f} "
+          "samples/s (no target: issue 17's >= 80 runs/s is for simulations alone, see --scaling)")
 
 
 def measure(task, workers: int, samples: int, chunk_size: int) -> dict:

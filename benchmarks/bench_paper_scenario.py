@@ -45,6 +45,8 @@ def main() -> None:
     print(f"simulate wall time  : {wall:.3f} s")
     print(f"RHS evaluations     : {res.n_rhs}   steps: {res.n_steps}")
     print(f"wall per RHS        : {wall / max(res.n_rhs, 1) * 1e6:.1f} us (includes output sampling)")
+    print(f"FIGURE interconnect path (the reference model), C1 {s.t_final:g} s {s.solver.method}: {wall:.2f} s "
+          "(no target: the compiled engine's are in bench_engine.py)")
 
     # bare interconnect RHS vs the same maths called directly on the blocks
     x0 = initial_state(loop, s)

@@ -59,6 +59,8 @@ def main() -> None:
     print(f"  the check alone (with x0)    {check * 1e3:9.3f} ms")
     print(f"  ratio with / without         {with_check / without:9.3f}")
     print(f"  check / run without it       {check / without:9.4f}")
+    print(f"FIGURE pre-flight check, share of a compiled {args.t_final:g} s run: {check / without:.4f} "
+          "(no issue-17 target)")
 
 
 if __name__ == "__main__":
