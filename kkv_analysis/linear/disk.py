@@ -23,8 +23,7 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import _dscale_search, _grid_bounds, irreducible_blocks
-from .mu import osborne_log_scaling, scaled_sigma  # noqa: F401
+from .mu import _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
 EXACT_RTOL = 1e-6
@@ -142,12 +141,13 @@ def _disk_from_M(
     status: str = "stable",
     tol: float = _NAN,
     dt: float = 0.0,
+    bounds: tuple | None = None,
 ) -> DiskMargin:
     """``alpha = 1 / sup_w mu(M(jw))`` over the grid ``w`` (with 0), refined, and ``w = inf`` via ``M_inf``
-    (None for a discrete loop, whose grid ends at its Nyquist frequency)."""
+    (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's
+    :func:`~.mu._grid_bounds`, when the caller computed them (:func:`_grid_bounds_for`)."""
     grid = np.unique(np.concatenate([[0.0], w]))
-    Mg = M_of_w(grid)
-    grid_vals, grid_logd, grid_hess = _grid_bounds(Mg)
+    grid_vals, grid_logd, grid_hess = bounds if bounds is not None else _grid_bounds(M_of_w(grid))
     log_grid = np.log(np.maximum(grid, 1e-300))
 
     finite_vals = grid_vals[np.isfinite(grid_vals)]
@@ -167,14 +167,15 @@ def _disk_from_M(
             return _mu_upper(Mx)
         # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
         # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
-        # tight bound (AB13MD for at most three blocks; BFGS in log d above, warm-started from the refinement's
-        # last search or from the nearest grid point's) is computed only where the cheap bound exceeds the best
-        # value so far
-        cheap = float(min(scaled_sigma(Mx[None], grid_logd[k][None])[0], np.linalg.norm(Mx, 2)))
+        # tight bound (BFGS in log d, warm-started from the refinement's last search or from the nearest grid
+        # point's) is computed only where the cheap bound exceeds the best value so far
+        d = np.exp(grid_logd[k])
+        # sigma_max of D M D^-1 and of M (= np.linalg.norm(M, 2)) in one batched SVD
+        cheap = float(np.min(np.linalg.svd(np.stack([(d[:, None] * Mx) / d[None, :], Mx]), compute_uv=False)[:, 0]))
         if cheap <= best[0]:
             return cheap
-        if grid_hess is None or len(irreducible_blocks(Mx)) > 1:
-            val = _mu_upper(Mx)  # AB13MD; or a reducible matrix, split into its irreducible blocks
+        if len(irreducible_blocks(Mx)) > 1:
+            val = _mu_upper(Mx)  # a reducible matrix: split into its irreducible blocks
         else:
             if warm:
                 start, H0 = warm[0]
@@ -341,6 +342,53 @@ def disk_margin(
         M_of_w, M_inf, w, sigma=sigma, refine=refine, loop=lp,
         channel=(channel if m == 1 else None), n_blocks=m, method=method, status=status, tol=tol, dt=_dt(L),
     )
+
+
+def _grid_bounds_for(Ms_of_w: list, w: np.ndarray) -> list:
+    """The grid bounds of several ``M(w)`` on one grid (``w`` with 0, as :func:`_disk_from_M` takes it), their
+    searches batched together (:func:`~.mu._grid_bounds_many`; each result as computed alone)."""
+    grid = np.unique(np.concatenate([[0.0], w]))
+    return _grid_bounds_many([M_of_w(grid) for M_of_w in Ms_of_w])
+
+
+def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
+    """``[disk_margin(L, sigma=s, omega=omega, refine=refine, loop="mimo") for s in sigmas]``, the same
+    numbers, with the mu bounds of every skew's grid computed in common batches."""
+    L = _as_ss(L)
+    m = _check_square(L)
+    sigmas = [_check_sigma(s) for s in sigmas]
+    if m == 1:
+        return [disk_margin(L, sigma=s, omega=omega, refine=refine, loop="mimo") for s in sigmas]
+    status, _, tol = stability(L)
+    if status not in DEFINED_STATUSES:
+        return [DiskMargin(status=status, loop="mimo", channel=None, sigma=s, stability_tolerance=tol, dt=_dt(L))
+                for s in sigmas]
+    parts = [_sensitivity_M(L, s) for s in sigmas]
+    w = frequency_grid(omega, parts[0][0])
+    bounds = _grid_bounds_for([p[1] for p in parts], w)
+    method = _mimo_method("multi-loop: 1 / sup_w mu_upper(S + (sigma-1)/2 I)", m)
+    return [_disk_from_M(M_of_w, M_inf, w, sigma=s, refine=refine, loop="mimo", channel=None, n_blocks=m,
+                         method=method, status=status, tol=tol, dt=_dt(L), bounds=b)
+            for s, (_, M_of_w, M_inf), b in zip(sigmas, parts, bounds)]
+
+
+def simultaneous_disk_margins(P: Any, K: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
+    """``[simultaneous_disk_margin(P, K, sigma=s, omega=omega, refine=refine) for s in sigmas]``, the same
+    numbers, with the mu bounds of every skew's grid computed in common batches."""
+    P, K = _check_pk(P, K)
+    sigmas = [_check_sigma(s) for s in sigmas]
+    status, _, tol = stability(K * P)
+    if status not in DEFINED_STATUSES:
+        return [DiskMargin(status=status, loop="input-output", channel=None, sigma=s, stability_tolerance=tol,
+                           dt=_dt(P)) for s in sigmas]
+    parts = [_input_output_M(P, K, s) for s in sigmas]
+    w = frequency_grid(omega, *parts[0][2])
+    bounds = _grid_bounds_for([p[0] for p in parts], w)
+    n = P.ninputs + P.noutputs
+    method = _mimo_method("input-output: 1 / sup_w mu_upper(M), M as documented", n)
+    return [_disk_from_M(M_of_w, M_inf, w, sigma=s, refine=refine, loop="input-output", channel=None, n_blocks=n,
+                         method=method, status=status, tol=tol, dt=_dt(P), bounds=b)
+            for s, (M_of_w, M_inf, _), b in zip(sigmas, parts, bounds)]
 
 
 def _uniform_disk(M_of_w, M_inf, w, *, sigma, refine, status, tol, dt) -> DiskMargin:

@@ -113,9 +113,21 @@ _ROOTS: dict = {}
 
 
 def _sys_key(sys: control.StateSpace) -> tuple:
+    """The memo key of a realisation: its matrices' bytes and ``dt``. Kept on the object with the ids of the
+    arrays it was made from, so the bytes are read once per object (a matrix *replaced* on the object is
+    seen; python-control's systems are not modified in place by this package)."""
+    ids = (id(sys.A), id(sys.B), id(sys.C), id(sys.D), sys.dt)
+    cached = getattr(sys, "_kkv_memo_key", None)
+    if cached is not None and cached[0] == ids:
+        return cached[1]
     A, B, C, D = (np.asarray(getattr(sys, k)) for k in "ABCD")
-    return (A.shape, B.shape, C.shape, D.shape, A.dtype.str, A.tobytes(), B.tobytes(), C.tobytes(), D.tobytes(),
-            _dt(sys))
+    key = (A.shape, B.shape, C.shape, D.shape, A.dtype.str, A.tobytes(), B.tobytes(), C.tobytes(), D.tobytes(),
+           _dt(sys))
+    try:
+        sys._kkv_memo_key = (ids, key)
+    except AttributeError:  # pragma: no cover - a system class with slots
+        pass
+    return key
 
 
 def _remember(memo: dict, key, value):

@@ -118,7 +118,7 @@ from .classical import (  # noqa: F401
 )
 from .disk import (  # noqa: F401
     EXACT_RTOL, _disk_from_M, _sensitivity, _worst_frequency, disk_gain_phase, disk_margin, disk_margin_curve,
-    simultaneous_disk_margin,
+    disk_margins_mimo, simultaneous_disk_margin, simultaneous_disk_margins,
 )
 from .lti import (  # noqa: F401
     DEFINED_STATUSES, STABILITY_RTOL, STABILITY_STATUSES, ParameterError, _as_ss, _check_grid, _check_siso,
@@ -145,6 +145,8 @@ __all__ = [
     "disk_margin_curve",
     "disk_gain_phase",
     "simultaneous_disk_margin",
+    "disk_margins_mimo",
+    "simultaneous_disk_margins",
     "sigma_plot_data",
     "loop_response",
     "frequency_grid",

@@ -225,10 +225,10 @@ def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSet
     w = settings.omega
     classical = mg.loop_at_a_time_margins(L, omega=w)
     disk: dict[str, dict] = {}
-    for sigma in settings.sigmas:
+    multis = mg.disk_margins_mimo(L, settings.sigmas, omega=w, refine=settings.refine)
+    for sigma, multi in zip(settings.sigmas, multis):
         lat = [mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="siso", channel=i)
                for i in range(L.ninputs)]
-        multi = mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="mimo")
         disk[sigma_key(sigma)] = {
             "loop_at_a_time": [_disk_record(d) for d in lat],
             "multi_loop": _disk_record(multi),
@@ -330,9 +330,9 @@ def analyse_operating_point(
         timings["output"] = time.perf_counter() - t3
         t4 = time.perf_counter()
         point.input_output = {
-            sigma_key(sigma): _disk_record(
-                mg.simultaneous_disk_margin(P, -K, sigma=sigma, omega=settings.omega, refine=settings.refine))
-            for sigma in settings.sigmas
+            sigma_key(sigma): _disk_record(d)
+            for sigma, d in zip(settings.sigmas, mg.simultaneous_disk_margins(
+                P, -K, settings.sigmas, omega=settings.omega, refine=settings.refine))
         }
         timings["input_output"] = time.perf_counter() - t4
         w_worst = float(point.input_output[sigma_key(0.0)]["frequency"])
