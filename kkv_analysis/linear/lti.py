@@ -106,6 +106,8 @@ def _check_sigma(sigma: float) -> float:
 #: the computation would return, bit for bit (the same LAPACK calls on the same numbers); a miss computes
 #: it. Arrays handed out from a memo are read-only.
 _MEMO_SIZE = 96
+#: Grid responses are the large entries (one operating point makes about 25 of them): fewer are kept.
+_RESPONSE_MEMO_SIZE = 40
 _HESSENBERG: dict = {}
 _RESPONSES: dict = {}
 _STABILITY: dict = {}
@@ -130,8 +132,8 @@ def _sys_key(sys: control.StateSpace) -> tuple:
     return key
 
 
-def _remember(memo: dict, key, value):
-    if len(memo) >= _MEMO_SIZE:
+def _remember(memo: dict, key, value, size: int = _MEMO_SIZE):
+    if len(memo) >= size:
         memo.pop(next(iter(memo)))  # the oldest entry (dicts keep insertion order)
     memo[key] = value
     return value
@@ -199,7 +201,7 @@ def _freqresp(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
         H = _laub(sys, key, x)
     H = np.moveaxis(H, -1, 0)
     if rkey is not None:
-        _remember(_RESPONSES, rkey, _frozen(H))
+        _remember(_RESPONSES, rkey, _frozen(H), _RESPONSE_MEMO_SIZE)
     return H
 
 
