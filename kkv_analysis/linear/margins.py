@@ -67,9 +67,10 @@ introduction to disk margins", IEEE Control Systems Magazine 40(5), 2020:
 * SISO: ``alpha_max = 1 / || S + (sigma - 1)/2 ||_inf``;
 * multi-loop (an independent ``f_i`` in every channel at once):
   ``alpha_max = 1 / sup_w mu_Delta(S(jw) + (sigma - 1)/2 I)`` with ``Delta``
-  diagonal complex. ``mu`` is bounded above (:mod:`.mu`: SLICOT AB13MD, what
-  :func:`control.disk_margins` uses, for up to three channels; D-scaling by
-  BFGS above), so ``alpha`` is a **lower bound**; a lower bound on ``mu``
+  diagonal complex. ``mu`` is bounded above (:mod:`.mu`: the D-scaling
+  bound, vectorised over the grid, BFGS where it can raise the sup; for up
+  to three channels it is mu itself, the number of SLICOT AB13MD, what
+  :func:`control.disk_margins` uses), so ``alpha`` is a **lower bound**; a lower bound on ``mu``
   (``max_Q rho(Q M)`` over unitary diagonal ``Q``) at the worst frequency
   gives an upper bound ``alpha_upper``, and ``exact`` says whether the two
   met (to ``EXACT_RTOL``), whatever the number of channels. A MIMO loop
@@ -117,7 +118,7 @@ from .classical import (  # noqa: F401
 )
 from .disk import (  # noqa: F401
     EXACT_RTOL, _disk_from_M, _sensitivity, _worst_frequency, disk_gain_phase, disk_margin, disk_margin_curve,
-    simultaneous_disk_margin,
+    disk_margins_mimo, simultaneous_disk_margin, simultaneous_disk_margins,
 )
 from .lti import (  # noqa: F401
     DEFINED_STATUSES, STABILITY_RTOL, STABILITY_STATUSES, ParameterError, _as_ss, _check_grid, _check_siso,
@@ -144,6 +145,8 @@ __all__ = [
     "disk_margin_curve",
     "disk_gain_phase",
     "simultaneous_disk_margin",
+    "disk_margins_mimo",
+    "simultaneous_disk_margins",
     "sigma_plot_data",
     "loop_response",
     "frequency_grid",
