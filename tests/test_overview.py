@@ -116,7 +116,8 @@ def test_shipped_overview_file_loads_all_five_studies(repo):
     (lambda t: t.replace('margins = "margins.toml"\n', ""), "missing required key 'studies.margins'"),
     (lambda t: t.replace('margins = "margins.toml"', 'margins = "monte_carlo.toml"'),
      "studies.margins = 'monte_carlo.toml' is a study of kind 'monte_carlo', not 'margins'"),
-    (lambda t: t.replace('margins = "margins.toml"', 'margins = "nope.toml"'), "not found"),
+    (lambda t: t.replace('margins = "margins.toml"', 'margins = "nope.toml"'),
+     "studies.margins = 'nope.toml': no such study file"),
     (lambda t: t.replace("reuse = true", 'reuse = "yes"'), "study.reuse must be true or false; got 'yes'"),
     (lambda t: t + "extra = 1\n", "unknown key 'studies.extra'"),
 ])
@@ -127,7 +128,7 @@ def test_bad_overview_files_are_named(repo, tmp_path, edit, message):
         shutil.copy(p, tmp_path / p.name)
     path = tmp_path / "overview.toml"
     path.write_text(edit((repo / "studies" / "overview.toml").read_text()))
-    with pytest.raises((ConfigError, FileNotFoundError), match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
         load_study(path)
 
 

@@ -89,6 +89,9 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: P
         if not isinstance(value, str) or not value:
             raise ConfigError(f"{source}: studies.{kind} must be the path of a study file (a string); got {value!r}")
         path = base / value
+        if not path.exists():  # a value of the overview file, so a ConfigError naming the key (not a bare OSError)
+            raise ConfigError(f"{source}: studies.{kind} = {value!r}: no such study file ({path}); expected the path "
+                              f"of a {kind} study TOML, relative to the overview file's directory")
         inner = read_toml(path, f"studies.{kind} file")
         got = inner.get("study", {}).get("kind") if isinstance(inner.get("study"), Mapping) else None
         if got != kind:
