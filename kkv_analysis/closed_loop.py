@@ -21,19 +21,79 @@ import control as ct
 import numpy as np
 
 from .blocks.actuator import actuator_inverse
-from .blocks.controller import CONTROLLER_OUTPUTS, controller_law, make_controller
+from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT, controller_law, make_controller
 from .blocks.dobc import dobc_law, make_dobc
-from .blocks.ndo import make_ndo, ndo_initial_state
-from .blocks.observer import make_observer
-from .blocks.plant import PLANT_OUTPUTS, make_plant
-from .blocks.reference import REFERENCE_OUTPUTS, make_reference, reference_initial_state, reference_output
+from .blocks.layout import Field, Layout
+from .blocks.ndo import NDO_STATE_LAYOUT, make_ndo, ndo_initial_state
+from .blocks.observer import OBSERVER_OUTPUT_LAYOUT, OBSERVER_STATE_LAYOUT, make_observer
+from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant
+from .blocks.reference import REFERENCE_OUTPUT_LAYOUT, make_reference, reference_initial_state, reference_output
 from .errors import ParameterError, SimulationTypeError
 from .parameters import shown
 from .scenario import Scenario
 
-__all__ = ["ClosedLoop", "build_closed_loop", "initial_state"]
+__all__ = ["ClosedLoop", "build_closed_loop", "initial_state", "LoopLayout", "loop_layout", "LOOP_OUTPUT_LAYOUT",
+           "LOOP_OUTPUT_BLOCKS", "gather"]
 
 BLOCK_ORDER = ("plant", "observer", "controller", "reference")
+
+_BLOCK_OUTPUTS = (PLANT_OUTPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT, REFERENCE_OUTPUT_LAYOUT)
+#: the closed loop's outputs: every block's outputs, blocks in BLOCK_ORDER
+LOOP_OUTPUT_LAYOUT = sum(_BLOCK_OUTPUTS[1:], _BLOCK_OUTPUTS[0])
+#: the same outputs grouped by block (offsets of each block's outputs in LOOP_OUTPUT_LAYOUT)
+LOOP_OUTPUT_BLOCKS = Layout.of(*(Field(name, (lay.size,)) for name, lay in zip(BLOCK_ORDER, _BLOCK_OUTPUTS)))
+
+
+@dataclass(frozen=True)
+class LoopLayout:
+    """The closed loop's state vector: each block's state layout, blocks in :data:`BLOCK_ORDER`.
+
+    python-control names a block's state ``<block>_<state>`` in the
+    interconnect (``plant_xi[0]``, ``controller_u[2]``); :meth:`state_labels`
+    gives exactly those names, :attr:`blocks` the block-level layout (one
+    field per block, for block slices and the kernels' block offsets).
+    """
+
+    parts: tuple[tuple[str, Layout], ...]
+
+    @cached_property
+    def blocks(self) -> Layout:
+        return Layout.of(*(Field(name, (lay.size,)) for name, lay in self.parts))
+
+    def block(self, name: str) -> Layout:
+        return dict(self.parts)[name]
+
+    @property
+    def size(self) -> int:
+        return self.blocks.size
+
+    def state_labels(self) -> list[str]:
+        return [lab for name, lay in self.parts for lab in lay.labels(name + "_")]
+
+    def slice(self, block: str, field: str) -> slice:
+        """Slice of one field of one block in the closed-loop state vector."""
+        b, f = self.blocks.slice(block), self.block(block).slice(field)
+        return slice(b.start + f.start, b.start + f.stop)
+
+
+def loop_layout(scenario: Scenario) -> LoopLayout:
+    """The closed-loop state layout of ``scenario``'s structure."""
+    if scenario.method == "proposed":
+        observer = OBSERVER_STATE_LAYOUT
+    else:
+        observer = NDO_STATE_LAYOUT
+    return LoopLayout((
+        ("plant", PLANT_STATE_LAYOUT), ("observer", observer), ("controller", scenario.active_controller.state_layout),
+        ("reference", scenario.reference.state_layout),
+    ))
+
+
+def gather(target: Layout, **values: np.ndarray) -> np.ndarray:
+    """A vector of layout ``target`` from named parts (every field of ``target`` must be given)."""
+    out = np.zeros(target.size)
+    for f in target.fields:
+        out[target.slice(f.name)] = values[f.name]
+    return out
 
 
 @dataclass
@@ -51,6 +111,11 @@ class ClosedLoop:
     @cached_property
     def output_names(self) -> list[str]:
         return list(self.system.output_labels)
+
+    @cached_property
+    def layout(self) -> LoopLayout:
+        """The declared state layout of this loop (checked against the interconnect in ``tests/test_layouts.py``)."""
+        return loop_layout(self.scenario)
 
     @cached_property
     def block_slices(self) -> dict[str, slice]:
@@ -169,12 +234,7 @@ def build_closed_loop(scenario: Scenario) -> ClosedLoop:
         observer = make_ndo(scenario.ndo, scenario.actuator)
         controller = make_dobc(scenario.dobc, scenario.actuator)
     blocks = [make_plant(scenario.plant, scenario.actuator), observer, controller, make_reference(scenario.reference)]
-    outlist = (
-        PLANT_OUTPUTS
-        + [f"d_hat[{i}]" for i in range(3)]
-        + CONTROLLER_OUTPUTS
-        + REFERENCE_OUTPUTS
-    )
+    outlist = LOOP_OUTPUT_LAYOUT.labels()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # an unused or unconnected signal is a wiring bug
         system = ct.interconnect(blocks, inplist=[], outlist=outlist, outputs=outlist, name="closed_loop")
@@ -203,9 +263,9 @@ def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     ic = scenario.initial
     x = np.zeros(loop.system.nstates)
     sl = loop.block_slices
-    x[sl["plant"]] = np.concatenate([ic.xi, ic.omega, [ic.eta]])
+    x[sl["plant"]] = gather(PLANT_STATE_LAYOUT, xi=ic.xi, omega=ic.omega, eta=ic.eta)
     if scenario.method == "proposed":
-        x[sl["observer"]] = np.concatenate([ic.omega, np.zeros(3)])
+        x[sl["observer"]] = gather(OBSERVER_STATE_LAYOUT, omega_hat=ic.omega, p2=0.0)
         cp = scenario.controller
 
         def law(xc, inp):
@@ -224,7 +284,10 @@ def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     if "r" in cs:
         xc[cs["r"]] = ic.r
     xc[cs["u"]] = ic.u
-    inp = np.concatenate([ic.xi, ic.omega, np.zeros(3), ref])
+    inp = gather(
+        CONTROLLER_INPUT_LAYOUT, xi=ic.xi, omega=ic.omega, d_hat=0.0,
+        **{f.name: ref[REFERENCE_OUTPUT_LAYOUT.slice(f.name)] for f in REFERENCE_OUTPUT_LAYOUT.fields},
+    )
     xc[cs["beta1_f"]] = law(xc, inp).beta1
     beta2 = law(xc, inp).beta2
     xc[cs["beta2_f"]] = beta2

@@ -54,6 +54,7 @@ import scipy.integrate as si
 
 from .blocks.actuator import actuator_slope
 from .blocks.constraint import BAND_EDGE_MARGIN, normalised_position
+from .blocks.reference import REFERENCE_OUTPUT_LAYOUT
 from .errors import ParameterError, SimulationTypeError
 from .parameters import shown
 from .preflight import first_step_check
@@ -73,6 +74,8 @@ DIAGNOSES = (
     "integrator_failure",
     "wall_clock_budget",
 )
+
+_UP, _LOW = REFERENCE_OUTPUT_LAYOUT.slice("y_up"), REFERENCE_OUTPUT_LAYOUT.slice("y_low")
 
 _SOLVERS = {
     "RK45": si.RK45,
@@ -170,10 +173,9 @@ class _Monitor:
     def __init__(self, loop: ClosedLoop, scenario: Scenario):
         self.loop = loop
         self.scenario = scenario
-        sl = loop.block_slices
-        self.i_xi = np.arange(sl["plant"].start, sl["plant"].start + 3)
-        cu = scenario.active_controller.slices["u"]
-        self.i_u = np.arange(sl["controller"].start + cu.start, sl["controller"].start + cu.stop)
+        lay = loop.layout
+        self.i_xi = np.arange(lay.slice("plant", "xi").start, lay.slice("plant", "xi").stop)
+        self.i_u = np.arange(lay.slice("controller", "u").start, lay.slice("controller", "u").stop)
         self.theta_max = np.pi / 2 - np.radians(scenario.solver.singularity_margin_deg)
         self.slope_min = scenario.solver.actuator_slope_min
         # the proposed law is undefined outside the band (Xi of (20)); the DOBC law
@@ -183,7 +185,7 @@ class _Monitor:
     def band_margin(self, t: float, x: np.ndarray) -> float:
         """1 - max|s|: > 0 strictly inside the band, <= 0 outside (the run stops at ``BAND_EDGE_MARGIN``)."""
         ref = self.loop.reference_signals(t, x, self.scenario)
-        s = normalised_position(x[self.i_xi], ref[6:9], ref[9:12])
+        s = normalised_position(x[self.i_xi], ref[_UP], ref[_LOW])
         return float(1.0 - np.max(np.abs(s)))
 
     def singular_margin(self, x: np.ndarray) -> float:
@@ -200,11 +202,11 @@ class _Monitor:
         if self.stop_at_band and self.band_margin(t, x) <= BAND_EDGE_MARGIN:
             ref = self.loop.reference_signals(t, x, self.scenario)
             xi = x[self.i_xi]
-            ax = int(np.argmax(np.abs(normalised_position(xi, ref[6:9], ref[9:12]))))
+            ax = int(np.argmax(np.abs(normalised_position(xi, ref[_UP], ref[_LOW]))))
             where = "left the band" if self.band_margin(t, x) <= 0.0 else "reached the edge of the band"
             return "band_left", (
                 f"output xi[{ax}] = {np.degrees(xi[ax]):.4g} deg {where} "
-                f"[{np.degrees(ref[9 + ax]):.4g}, {np.degrees(ref[6 + ax]):.4g}] deg "
+                f"[{np.degrees(ref[_LOW][ax]):.4g}, {np.degrees(ref[_UP][ax]):.4g}] deg "
                 f"(1 - |s| = {self.band_margin(t, x):.2e} <= {BAND_EDGE_MARGIN:g}); Xi (20) is undefined beyond it"
             )
         if self.singular_margin(x) <= 0.0:
@@ -347,10 +349,10 @@ def locate_band_exit(
         return None
     ref = mon.loop.reference_signals(a, x_a, mon.scenario)
     xi = x_a[mon.i_xi]
-    ax = int(np.argmax(np.abs(normalised_position(xi, ref[6:9], ref[9:12]))))
+    ax = int(np.argmax(np.abs(normalised_position(xi, ref[_UP], ref[_LOW]))))
     message = (
         f"output xi[{ax}] = {np.degrees(xi[ax]):.4g} deg is leaving the band "
-        f"[{np.degrees(ref[9 + ax]):.4g}, {np.degrees(ref[6 + ax]):.4g}] deg (1 - |s| = {edge:.2e} at the last state "
+        f"[{np.degrees(ref[_LOW][ax]):.4g}, {np.degrees(ref[_UP][ax]):.4g}] deg (1 - |s| = {edge:.2e} at the last state "
         f"a {method} step reaches; its stages beyond need Xi (20) outside the band, where it is undefined)"
     )
     return Diagnosis("band_left", b, message), dense, (a, x_a)

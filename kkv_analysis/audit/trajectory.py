@@ -22,7 +22,8 @@ import numpy as np
 
 from ..blocks.actuator import actuator_map
 from ..blocks.kinematics import MODEL_SIGN, kinematic_matrix, nominal_h
-from ..blocks.plant import plant_update
+from ..blocks.plant import PLANT_STATE_LAYOUT, plant_update
+from ..closed_loop import gather
 from ..scenario import Scenario
 from ..simulation import simulate
 from .items import FAILS, INCONCLUSIVE, AuditItem, Curve, Panel, Plot, Row, num
@@ -58,8 +59,8 @@ def lyapunov_along(s: Scenario, *, gamma: float, output_dt: float = 1e-3, engine
     x_plant = res.state("plant_xi"), res.state("plant_omega"), res.state("plant_eta")
     comp = np.empty(len(t))
     for k in range(len(t)):
-        xk = np.concatenate([x_plant[0][k], x_plant[1][k], [x_plant[2][k]]])
-        omega_dot = plant_update(t[k], xk, u[k], s.plant, s.actuator)[3:6]
+        xk = gather(PLANT_STATE_LAYOUT, xi=x_plant[0][k], omega=x_plant[1][k], eta=x_plant[2][k])
+        omega_dot = plant_update(t[k], xk, u[k], s.plant, s.actuator)[PLANT_STATE_LAYOUT.slice("omega")]
         lumped = omega_dot - nominal_h(omega[k], s.observer.J, sign) - actuator_map(u[k], s.actuator)
         G = kinematic_matrix(xi[k])
         dt_err = lumped - d_hat[k]

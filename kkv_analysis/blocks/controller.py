@@ -50,7 +50,8 @@ from .actuator import ActuatorParams, g_map, g_slope
 from .constraint import xi_error, xi_map_jacobian
 from .kernel import dot, kernel, matvec, matvec_t, outer_flat
 from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
-from .rbf import RBFParams, rbf_layer
+from .layout import Field, Layout
+from .rbf import RBF_INPUT_LAYOUT, RBFParams, rbf_layer
 
 __all__ = [
     "ControllerParams",
@@ -65,7 +66,60 @@ __all__ = [
     "make_controller",
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUTS",
+    "CONTROLLER_INPUT_LAYOUT",
+    "CONTROLLER_OUTPUT_LAYOUT",
+    "controller_state_layout",
 ]
+
+#: inputs of the controller block (the proposed law's and the DOBC baseline's)
+CONTROLLER_INPUT_LAYOUT = Layout.of(
+    Field("xi", (3,), "rad", "measured attitude"),
+    Field("omega", (3,), "rad/s", "measured body rates"),
+    Field("d_hat", (3,), "rad/s^2", "disturbance estimate of the observer"),
+    Field("xi_d", (3,), "rad", "attitude reference"),
+    Field("xi_d_dot", (3,), "rad/s", "its rate"),
+    Field("y_up", (3,), "rad", "upper band edge"),
+    Field("y_low", (3,), "rad", "lower band edge"),
+)
+#: outputs of the controller block: the command u and diagnostics
+CONTROLLER_OUTPUT_LAYOUT = Layout.of(
+    Field("u", (3,), "", "command u (a state: the integral control (62))"),
+    Field("e1", (3,), "", "mapped tracking error (21)"),
+    Field("e2", (3,), "rad/s", "virtual-control error"),
+    Field("e3", (3,), "rad/s^2", "actuator error g(u) - beta2 (60)"),
+    Field("v", (3,), "1/s", "u' = v (61), (62)"),
+    Field("dG_norm", (), "", "Frobenius norm of Delta G-hat"),
+    Field("theta_norm", (), "", "Frobenius norm of Theta-hat"),
+    Field("r", (), "", "dynamic signal r (36)"),
+)
+
+
+def controller_state_layout(m: int) -> Layout:
+    """States of the proposed controller with ``m`` RBF nodes, in order (see the module docstring)."""
+    return Layout.of(
+        Field("e0", (3,), "rad s", "integral of e1 (27)"),
+        Field("dG", (3, 3), "1/s", "Delta G-hat (32), row-major"),
+        Field("theta", (m, 3), "rad/s^2", "Theta-hat (56), m x 3 row-major"),
+        Field("r", (), "", "dynamic signal r (36)"),
+        Field("beta1_f", (3,), "rad/s", "filtered beta1"),
+        Field("beta2_f", (3,), "rad/s^2", "filtered beta2"),
+        Field("u", (3,), "", "command u (62)"),
+    )
+
+
+# offsets for the kernels: fixed-size layouts as (start, stop) constants; the state layout's field
+# positions (its sizes depend on m, its order does not) index ControllerParams.state_layout.starts
+_IN = CONTROLLER_INPUT_LAYOUT
+_I_XI, _I_OMEGA, _I_DHAT = _IN.bounds("xi"), _IN.bounds("omega"), _IN.bounds("d_hat")
+_I_XD, _I_XD_DOT, _I_UP, _I_LOW = _IN.bounds("xi_d"), _IN.bounds("xi_d_dot"), _IN.bounds("y_up"), _IN.bounds("y_low")
+_OUT = CONTROLLER_OUTPUT_LAYOUT
+_O_U, _O_E1, _O_E2, _O_E3, _O_V = (_OUT.bounds(n) for n in ("u", "e1", "e2", "e3", "v"))
+_O_DG, _O_TH, _O_R = _OUT.start("dG_norm"), _OUT.start("theta_norm"), _OUT.start("r")
+_N_OUT = _OUT.size
+_SL = controller_state_layout(1)
+_E0, _DG, _TH, _R, _B1, _B2, _U = (_SL.position(n) for n in ("e0", "dG", "theta", "r", "beta1_f", "beta2_f", "u"))
+_Z_XI, _Z_OMEGA, _Z_R = RBF_INPUT_LAYOUT.bounds("xi"), RBF_INPUT_LAYOUT.bounds("omega"), RBF_INPUT_LAYOUT.start("r")
+_N_Z = RBF_INPUT_LAYOUT.size
 
 
 @dataclass(frozen=True)
@@ -109,19 +163,19 @@ class ControllerParams(Validated):
     def n_theta(self) -> int:
         return 3 * self.rbf.n_nodes
 
+    @cached_property
+    def state_layout(self) -> Layout:
+        """The block's state layout (:func:`controller_state_layout` of ``rbf.n_nodes``)."""
+        return controller_state_layout(self.rbf.n_nodes)
+
     @property
     def nstates(self) -> int:
-        return 3 + 9 + self.n_theta + 1 + 3 + 3 + 3
+        return self.state_layout.size
 
-    @cached_property
+    @property
     def slices(self) -> dict[str, slice]:
         """State-vector slices by name, in the order documented above."""
-        sizes = [("e0", 3), ("dG", 9), ("theta", self.n_theta), ("r", 1), ("beta1_f", 3), ("beta2_f", 3), ("u", 3)]
-        out, k = {}, 0
-        for name, n in sizes:
-            out[name] = slice(k, k + n)
-            k += n
-        return out
+        return self.state_layout.slices
 
 
 # scalar gains in the order controller_kernel reads them (ControllerParams.gains)
@@ -130,28 +184,13 @@ GAIN_ORDER = (
     "gamma_0", "Gamma_r", "eps_rho", "filter_tau",
 )
 
-CONTROLLER_INPUTS = [
-    f"{name}[{i}]" for name in ("xi", "omega", "d_hat", "xi_d", "xi_d_dot", "y_up", "y_low") for i in range(3)
-]
-CONTROLLER_OUTPUTS = (
-    [f"u[{i}]" for i in range(3)]
-    + [f"{name}[{i}]" for name in ("e1", "e2", "e3", "v") for i in range(3)]
-    + ["dG_norm", "theta_norm", "r"]
-)
+CONTROLLER_INPUTS = CONTROLLER_INPUT_LAYOUT.labels()
+CONTROLLER_OUTPUTS = CONTROLLER_OUTPUT_LAYOUT.labels()
 
 
 def controller_states(p: ControllerParams) -> list[str]:
     """State names in order (e0, dG, theta, r, beta1_f, beta2_f, u)."""
-    m = p.rbf.n_nodes
-    return (
-        [f"e0[{i}]" for i in range(3)]
-        + [f"dG[{i},{j}]" for i in range(3) for j in range(3)]
-        + [f"theta[{i},{j}]" for i in range(m) for j in range(3)]
-        + ["r"]
-        + [f"beta1_f[{i}]" for i in range(3)]
-        + [f"beta2_f[{i}]" for i in range(3)]
-        + [f"u[{i}]" for i in range(3)]
-    )
+    return p.state_layout.labels()
 
 
 _SMALL = 1e-4
@@ -225,13 +264,14 @@ class ControllerLaw(NamedTuple):
 @kernel
 def controller_kernel(
     x: np.ndarray, inp: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
-    centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float,
+    centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float, starts: np.ndarray,
 ):
     """Kernel of :func:`controller_law`: the law (20)-(62) on arrays and floats.
 
     ``gains`` in :data:`GAIN_ORDER`; ``model_sign`` from
     ``kinematics.MODEL_SIGN``; ``centers`` (m, 7) and ``width`` of the RBF
-    layer; ``act_*`` the actuator map's kernel arguments. Returns the fields
+    layer; ``act_*`` the actuator map's kernel arguments; ``starts`` the
+    state layout's offsets (``ControllerParams.state_layout.starts``). Returns the fields
     of :class:`ControllerLaw` as a tuple, in order. ``v`` divides by dg/du
     without a guard (inf or NaN at a zero slope, which the simulation
     monitor diagnoses).
@@ -240,14 +280,19 @@ def controller_kernel(
     eta_G, sigma_G, eta_Theta, sigma_Theta = gains[4], gains[5], gains[6], gains[7]
     gamma_0, Gamma_r, eps_rho, filter_tau = gains[8], gains[9], gains[10], gains[11]
     m = centers.shape[0]
-    i_th = 12 + 3 * m  # layout: e0 (3), dG (9), theta (3m), r, beta1_f (3), beta2_f (3), u (3)
-    xi, omega, d_hat = inp[0:3], inp[3:6], inp[6:9]
-    xi_d, xi_d_dot, y_up, y_low = inp[9:12], inp[12:15], inp[15:18], inp[18:21]
-    e0 = x[0:3]
-    dG_hat = x[3:12].reshape((3, 3))  # views on the state
-    theta_hat = x[12:i_th].reshape((m, 3))
-    r = x[i_th]
-    beta1_f, beta2_f, u = x[i_th + 1:i_th + 4], x[i_th + 4:i_th + 7], x[i_th + 7:i_th + 10]
+    xi, omega, d_hat = inp[_I_XI[0]:_I_XI[1]], inp[_I_OMEGA[0]:_I_OMEGA[1]], inp[_I_DHAT[0]:_I_DHAT[1]]
+    xi_d, xi_d_dot = inp[_I_XD[0]:_I_XD[1]], inp[_I_XD_DOT[0]:_I_XD_DOT[1]]
+    y_up, y_low = inp[_I_UP[0]:_I_UP[1]], inp[_I_LOW[0]:_I_LOW[1]]
+    s_e0, s_dG, s_th, s_r, s_b1, s_b2, s_u = (
+        starts[_E0], starts[_DG], starts[_TH], starts[_R], starts[_B1], starts[_B2], starts[_U]
+    )
+    e0 = x[s_e0:starts[_E0 + 1]]
+    x_dG = x[s_dG:starts[_DG + 1]]
+    x_th = x[s_th:starts[_TH + 1]]
+    dG_hat = x_dG.reshape((3, 3))  # views on the state
+    theta_hat = x_th.reshape((m, 3))
+    r = x[s_r]
+    beta1_f, beta2_f, u = x[s_b1:starts[_B1 + 1]], x[s_b2:starts[_B2 + 1]], x[s_u:starts[_U + 1]]
 
     G = kinematic_matrix(xi)
     # (20)-(23)
@@ -261,10 +306,10 @@ def controller_kernel(
     rho = dot(xi, xi) + dot(omega, omega)
     phr = phi_rho(e2, rho, Gamma_r, eps_rho)
     # (17), (18): z = [xi, omega, r]
-    z = np.empty(7)
-    z[0:3] = xi
-    z[3:6] = omega
-    z[6] = r
+    z = np.empty(_N_Z)
+    z[_Z_XI[0]:_Z_XI[1]] = xi
+    z[_Z_OMEGA[0]:_Z_OMEGA[1]] = omega
+    z[_Z_R] = r
     phi = rbf_layer(z, centers, width)
     h = nominal_h(omega, J, model_sign)
     # (45)
@@ -276,14 +321,14 @@ def controller_kernel(
     dg = g_slope(u, act_code, act_a, act_b)
     v = (-k_3 * e3 - matvec_t(G, e2) + beta2_dot) / dg
 
-    dx = np.empty(i_th + 10)
-    dx[0:3] = e1
-    dx[3:12] = eta_G * (outer_flat(e1, omega) - sigma_G * x[3:12])  # (32)
-    dx[12:i_th] = eta_Theta * (outer_flat(phi, e2) - sigma_Theta * x[12:i_th])  # (56)
-    dx[i_th] = -gamma_0 * r + rho  # (36)
-    dx[i_th + 1:i_th + 4] = beta1_dot
-    dx[i_th + 4:i_th + 7] = beta2_dot
-    dx[i_th + 7:i_th + 10] = v  # (62)
+    dx = np.empty(x.size)
+    dx[s_e0:starts[_E0 + 1]] = e1
+    dx[s_dG:starts[_DG + 1]] = eta_G * (outer_flat(e1, omega) - sigma_G * x_dG)  # (32)
+    dx[s_th:starts[_TH + 1]] = eta_Theta * (outer_flat(phi, e2) - sigma_Theta * x_th)  # (56)
+    dx[s_r] = -gamma_0 * r + rho  # (36)
+    dx[s_b1:starts[_B1 + 1]] = beta1_dot
+    dx[s_b2:starts[_B2 + 1]] = beta2_dot
+    dx[s_u:starts[_U + 1]] = v  # (62)
     return (
         dx, u, e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, xi_y, phi, phr, rho, dg,
         dG_hat, theta_hat, r,
@@ -304,7 +349,8 @@ def controller_law(x: np.ndarray, inp: np.ndarray, p: ControllerParams, act: Act
     """
     with np.errstate(divide="ignore", invalid="ignore"):
         values = controller_kernel(
-            x, inp, p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, act.code, act.a, act.b
+            x, inp, p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, act.code, act.a, act.b,
+            p.state_layout.starts,
         )
     law = ControllerLaw(*values)
     # u, dG_hat and theta_hat are views on the state x in the kernel; the law owns copies
@@ -317,15 +363,15 @@ def controller_output_values(
     dG_hat: np.ndarray, theta_hat: np.ndarray, r: float,
 ) -> np.ndarray:
     """Kernel: block outputs in the order of CONTROLLER_OUTPUTS (norms are Frobenius)."""
-    out = np.empty(18)
-    out[0:3] = u
-    out[3:6] = e1
-    out[6:9] = e2
-    out[9:12] = e3
-    out[12:15] = v
-    out[15] = np.sqrt(np.sum(dG_hat * dG_hat))
-    out[16] = np.sqrt(np.sum(theta_hat * theta_hat))
-    out[17] = r
+    out = np.empty(_N_OUT)
+    out[_O_U[0]:_O_U[1]] = u
+    out[_O_E1[0]:_O_E1[1]] = e1
+    out[_O_E2[0]:_O_E2[1]] = e2
+    out[_O_E3[0]:_O_E3[1]] = e3
+    out[_O_V[0]:_O_V[1]] = v
+    out[_O_DG] = np.sqrt(np.sum(dG_hat * dG_hat))
+    out[_O_TH] = np.sqrt(np.sum(theta_hat * theta_hat))
+    out[_O_R] = r
     return out
 
 
@@ -363,7 +409,7 @@ def make_controller(p: ControllerParams, act: ActuatorParams, name: str = "contr
     def update(t, x, u, params):
         return cache(x, u, params.get("controller", p), params.get("actuator", act)).dx
 
-    n_diag = len(CONTROLLER_OUTPUTS) - 3
+    i_up, i_low, o_u = _IN.slice("y_up"), _IN.slice("y_low"), _OUT.slice("u")
 
     def output(t, x, u, params):
         # python-control settles the interconnect by fixed-point iteration that
@@ -373,8 +419,10 @@ def make_controller(p: ControllerParams, act: ActuatorParams, name: str = "contr
         # for an empty band the block reports u (a state, always valid) and zero
         # diagnostics. A real run never has an empty band (the reference block
         # guarantees b > 0), so no recorded sample is affected.
-        if not np.all(u[15:18] > u[18:21]):
-            return np.concatenate([x[p.slices["u"]], np.zeros(n_diag)])
+        if not np.all(u[i_up] > u[i_low]):
+            out = np.zeros(_N_OUT)
+            out[o_u] = x[params.get("controller", p).slices["u"]]
+            return out
         return controller_output_vector(cache(x, u, params.get("controller", p), params.get("actuator", act)))
 
     return ct.nlsys(

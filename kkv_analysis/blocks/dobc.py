@@ -49,11 +49,31 @@ import numpy as np
 
 from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map, g_slope
-from .controller import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ControllerParams
+from .controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_INPUTS, CONTROLLER_OUTPUT_LAYOUT, CONTROLLER_OUTPUTS, ControllerParams
 from .kernel import kernel, matvec, matvec_t
 from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
+from .layout import Field, Layout
 
-__all__ = ["DOBCParams", "DOBCLaw", "DOBC_GAIN_ORDER", "dobc_kernel", "dobc_law", "dobc_states", "make_dobc"]
+__all__ = [
+    "DOBCParams", "DOBCLaw", "DOBC_GAIN_ORDER", "dobc_kernel", "dobc_law", "dobc_states", "make_dobc",
+    "dobc_output_values", "DOBC_STATE_LAYOUT",
+]
+
+#: states of the DOBC law (its inputs and outputs are the proposed controller's layouts)
+DOBC_STATE_LAYOUT = Layout.of(
+    Field("e0", (3,), "rad s", "integral of e1"),
+    Field("beta1_f", (3,), "rad/s", "filtered beta1"),
+    Field("beta2_f", (3,), "rad/s^2", "filtered beta2"),
+    Field("u", (3,), "", "command u (u' = v)"),
+)
+_S_E0, _S_B1, _S_B2, _S_U = (DOBC_STATE_LAYOUT.bounds(n) for n in ("e0", "beta1_f", "beta2_f", "u"))
+_N = DOBC_STATE_LAYOUT.size
+_IN = CONTROLLER_INPUT_LAYOUT
+_I_XI, _I_OMEGA, _I_DHAT = _IN.bounds("xi"), _IN.bounds("omega"), _IN.bounds("d_hat")
+_I_XD, _I_XD_DOT = _IN.bounds("xi_d"), _IN.bounds("xi_d_dot")
+_OUT = CONTROLLER_OUTPUT_LAYOUT
+_O_U, _O_E1, _O_E2, _O_E3, _O_V = (_OUT.bounds(n) for n in ("u", "e1", "e2", "e3", "v"))
+_N_OUT = _OUT.size
 
 DOBC_GAIN_ORDER = ("k_xi", "k_xi0", "k_omega", "k_3", "filter_tau")
 
@@ -92,17 +112,21 @@ class DOBCParams(Validated):
         return np.array([float(getattr(self, name)) for name in DOBC_GAIN_ORDER])
 
     @property
-    def nstates(self) -> int:
-        return 12
+    def state_layout(self) -> Layout:
+        return DOBC_STATE_LAYOUT
 
-    @cached_property
+    @property
+    def nstates(self) -> int:
+        return DOBC_STATE_LAYOUT.size
+
+    @property
     def slices(self) -> dict[str, slice]:
-        return {"e0": slice(0, 3), "beta1_f": slice(3, 6), "beta2_f": slice(6, 9), "u": slice(9, 12)}
+        return DOBC_STATE_LAYOUT.slices
 
 
 def dobc_states() -> list[str]:
     """State names in order (e0, beta1_f, beta2_f, u)."""
-    return [f"{name}[{i}]" for name in ("e0", "beta1_f", "beta2_f", "u") for i in range(3)]
+    return DOBC_STATE_LAYOUT.labels()
 
 
 class DOBCLaw(NamedTuple):
@@ -128,9 +152,10 @@ def dobc_kernel(
 ):
     """The DOBC law on arrays and floats; returns the fields of :class:`DOBCLaw` in order."""
     k_xi, k_xi0, k_omega, k_3, tau = gains[0], gains[1], gains[2], gains[3], gains[4]
-    xi, omega, d_hat = inp[0:3], inp[3:6], inp[6:9]
-    xi_d, xi_d_dot = inp[9:12], inp[12:15]
-    e0, beta1_f, beta2_f, u = x[0:3], x[3:6], x[6:9], x[9:12]
+    xi, omega, d_hat = inp[_I_XI[0]:_I_XI[1]], inp[_I_OMEGA[0]:_I_OMEGA[1]], inp[_I_DHAT[0]:_I_DHAT[1]]
+    xi_d, xi_d_dot = inp[_I_XD[0]:_I_XD[1]], inp[_I_XD_DOT[0]:_I_XD_DOT[1]]
+    e0, beta1_f = x[_S_E0[0]:_S_E0[1]], x[_S_B1[0]:_S_B1[1]]
+    beta2_f, u = x[_S_B2[0]:_S_B2[1]], x[_S_U[0]:_S_U[1]]
     G = kinematic_matrix(xi)
     e1 = xi - xi_d
     beta1 = -k_xi * e1 - k_xi0 * e0 + xi_d_dot
@@ -143,11 +168,11 @@ def dobc_kernel(
     e3 = g_map(u, act_code, act_a, act_b) - beta2
     dg = g_slope(u, act_code, act_a, act_b)
     v = (-k_3 * e3 - matvec_t(G, e2) + beta2_dot) / dg
-    dx = np.empty(12)
-    dx[0:3] = e1
-    dx[3:6] = beta1_dot
-    dx[6:9] = beta2_dot
-    dx[9:12] = v
+    dx = np.empty(_N)
+    dx[_S_E0[0]:_S_E0[1]] = e1
+    dx[_S_B1[0]:_S_B1[1]] = beta1_dot
+    dx[_S_B2[0]:_S_B2[1]] = beta2_dot
+    dx[_S_U[0]:_S_U[1]] = v
     return dx, u, e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, dg
 
 
@@ -159,9 +184,21 @@ def dobc_law(x: np.ndarray, inp: np.ndarray, p: DOBCParams, act: ActuatorParams)
     return law._replace(u=law.u.copy())
 
 
+@kernel
+def dobc_output_values(u: np.ndarray, e1: np.ndarray, e2: np.ndarray, e3: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Kernel: block outputs in the order of CONTROLLER_OUTPUTS (dG_norm, theta_norm, r are 0)."""
+    out = np.zeros(_N_OUT)
+    out[_O_U[0]:_O_U[1]] = u
+    out[_O_E1[0]:_O_E1[1]] = e1
+    out[_O_E2[0]:_O_E2[1]] = e2
+    out[_O_E3[0]:_O_E3[1]] = e3
+    out[_O_V[0]:_O_V[1]] = v
+    return out
+
+
 def dobc_output_vector(law: DOBCLaw) -> np.ndarray:
     """Block outputs in the order of CONTROLLER_OUTPUTS (dG_norm, theta_norm, r are 0)."""
-    return np.concatenate([law.u, law.e1, law.e2, law.e3, law.v, np.zeros(3)])
+    return dobc_output_values(law.u, law.e1, law.e2, law.e3, law.v)
 
 
 def make_dobc(p: DOBCParams, act: ActuatorParams, name: str = "controller") -> ct.NonlinearIOSystem:

@@ -30,8 +30,15 @@ from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
 from .kernel import kernel
 from .kinematics import MODEL_SIGN, nominal_h
+from .layout import Field, Layout
+from .observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 
-__all__ = ["NDOParams", "ndo_estimate", "ndo_rhs", "ndo_initial_state", "make_ndo"]
+__all__ = ["NDOParams", "ndo_estimate", "ndo_rhs", "ndo_initial_state", "make_ndo", "NDO_STATE_LAYOUT"]
+
+#: state of the NDO (its inputs and output are the STDO's: OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT)
+NDO_STATE_LAYOUT = Layout.of(Field("z", (3,), "rad/s^2", "internal state z = d_hat - L omega"))
+_Z = NDO_STATE_LAYOUT.bounds("z")
+_IN_OMEGA, _IN_U = OBSERVER_INPUT_LAYOUT.slice("omega"), OBSERVER_INPUT_LAYOUT.slice("u")
 
 
 @dataclass(frozen=True)
@@ -59,7 +66,7 @@ class NDOParams(Validated):
 @kernel
 def ndo_estimate(x: np.ndarray, omega: np.ndarray, L: float) -> np.ndarray:
     """d_hat = z + L omega."""
-    return x[0:3] + L * omega
+    return x[_Z[0]:_Z[1]] + L * omega
 
 
 @kernel
@@ -68,7 +75,7 @@ def ndo_rhs(
     act_code: int, act_a: float, act_b: float,
 ) -> np.ndarray:
     """z' = -L z - L (L omega + h + g(u))."""
-    return -L * x[0:3] - L * (L * omega + nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b))
+    return -L * x[_Z[0]:_Z[1]] - L * (L * omega + nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b))
 
 
 def ndo_initial_state(omega0: np.ndarray, p: NDOParams) -> np.ndarray:
@@ -81,17 +88,17 @@ def make_ndo(p: NDOParams, act: ActuatorParams, name: str = "observer") -> ct.No
 
     def update(t, x, u, params):
         q, a = params.get("ndo", p), params.get("actuator", act)
-        return ndo_rhs(x, u[0:3], u[3:6], q.L, q.J, MODEL_SIGN[q.model], a.code, a.a, a.b)
+        return ndo_rhs(x, u[_IN_OMEGA], u[_IN_U], q.L, q.J, MODEL_SIGN[q.model], a.code, a.a, a.b)
 
     def output(t, x, u, params):
-        return ndo_estimate(x, u[0:3], params.get("ndo", p).L)
+        return ndo_estimate(x, u[_IN_OMEGA], params.get("ndo", p).L)
 
     return ct.nlsys(
         update,
         output,
-        inputs=[f"omega[{i}]" for i in range(3)] + [f"u[{i}]" for i in range(3)],
-        outputs=[f"d_hat[{i}]" for i in range(3)],
-        states=[f"z[{i}]" for i in range(3)],
+        inputs=OBSERVER_INPUT_LAYOUT.labels(),
+        outputs=OBSERVER_OUTPUT_LAYOUT.labels(),
+        states=NDO_STATE_LAYOUT.labels(),
         name=name,
         params={"ndo": p, "actuator": act},
     )

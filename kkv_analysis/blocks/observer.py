@@ -36,6 +36,7 @@ from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
 from .kernel import kernel
 from .kinematics import MODEL_SIGN, nominal_h
+from .layout import Field, Layout
 
 __all__ = [
     "ObserverParams",
@@ -45,7 +46,24 @@ __all__ = [
     "observer_estimate",
     "smooth_sign",
     "make_observer",
+    "OBSERVER_STATE_LAYOUT",
+    "OBSERVER_INPUT_LAYOUT",
+    "OBSERVER_OUTPUT_LAYOUT",
 ]
+
+#: inputs of either disturbance observer (the STDO here, the NDO of the DOBC baseline)
+OBSERVER_INPUT_LAYOUT = Layout.of(
+    Field("omega", (3,), "rad/s", "measured body rates"), Field("u", (3,), "", "command u")
+)
+#: output of either disturbance observer
+OBSERVER_OUTPUT_LAYOUT = Layout.of(Field("d_hat", (3,), "rad/s^2", "lumped-disturbance estimate"))
+#: states of the STDO (46): the rate estimate and the integral term p2
+OBSERVER_STATE_LAYOUT = Layout.of(
+    Field("omega_hat", (3,), "rad/s", "rate estimate"), Field("p2", (3,), "rad/s^2", "integral (twisting) term")
+)
+_W_HAT, _P2 = OBSERVER_STATE_LAYOUT.bounds("omega_hat"), OBSERVER_STATE_LAYOUT.bounds("p2")
+_N = OBSERVER_STATE_LAYOUT.size
+_IN_OMEGA, _IN_U = OBSERVER_INPUT_LAYOUT.slice("omega"), OBSERVER_INPUT_LAYOUT.slice("u")
 
 
 @dataclass(frozen=True)
@@ -83,8 +101,8 @@ def smooth_sign(e: np.ndarray, eps: float) -> np.ndarray:
 @kernel
 def observer_estimate(x: np.ndarray, omega: np.ndarray, k_d: float, k_p1: float, eps: float) -> np.ndarray:
     """Kernel: d_hat = k_d e + p1, p1 = k_p1 |e|^(1/2) sign(e) + p2 (46, reconstructed)."""
-    e = omega - x[0:3]
-    return k_d * e + k_p1 * np.sqrt(np.abs(e)) * smooth_sign(e, eps) + x[3:6]
+    e = omega - x[_W_HAT[0]:_W_HAT[1]]
+    return k_d * e + k_p1 * np.sqrt(np.abs(e)) * smooth_sign(e, eps) + x[_P2[0]:_P2[1]]
 
 
 @kernel
@@ -96,9 +114,9 @@ def observer_rhs(
 
     ``model_sign`` from ``MODEL_SIGN``, ``act_*`` from the actuator.
     """
-    out = np.empty(6)
-    out[0:3] = nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b) + d_hat
-    out[3:6] = k_p2 * smooth_sign(omega - x[0:3], eps)
+    out = np.empty(_N)
+    out[_W_HAT[0]:_W_HAT[1]] = nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b) + d_hat
+    out[_P2[0]:_P2[1]] = k_p2 * smooth_sign(omega - x[_W_HAT[0]:_W_HAT[1]], eps)
     return out
 
 
@@ -119,17 +137,17 @@ def make_observer(p: ObserverParams, act: ActuatorParams, name: str = "observer"
     """The STDO as a ``control.NonlinearIOSystem`` (inputs omega, u; output d_hat)."""
 
     def update(t, x, u, params):
-        return observer_update(x, u[0:3], u[3:6], params.get("observer", p), params.get("actuator", act))
+        return observer_update(x, u[_IN_OMEGA], u[_IN_U], params.get("observer", p), params.get("actuator", act))
 
     def output(t, x, u, params):
-        return observer_output(x, u[0:3], params.get("observer", p))
+        return observer_output(x, u[_IN_OMEGA], params.get("observer", p))
 
     return ct.nlsys(
         update,
         output,
-        inputs=[f"omega[{i}]" for i in range(3)] + [f"u[{i}]" for i in range(3)],
-        outputs=[f"d_hat[{i}]" for i in range(3)],
-        states=[f"omega_hat[{i}]" for i in range(3)] + [f"p2[{i}]" for i in range(3)],
+        inputs=OBSERVER_INPUT_LAYOUT.labels(),
+        outputs=OBSERVER_OUTPUT_LAYOUT.labels(),
+        states=OBSERVER_STATE_LAYOUT.labels(),
         name=name,
         params={"observer": p, "actuator": act},
     )

@@ -38,6 +38,7 @@ from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
 from .kernel import kernel, matvec
 from .kinematics import gyroscopic_euler, kinematic_matrix
+from .layout import Field, Layout
 
 __all__ = [
     "PlantParams",
@@ -49,12 +50,29 @@ __all__ = [
     "make_plant",
     "PLANT_STATES",
     "PLANT_OUTPUTS",
+    "PLANT_STATE_LAYOUT",
+    "PLANT_INPUT_LAYOUT",
+    "PLANT_OUTPUT_LAYOUT",
 ]
 
 _ZERO3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
-PLANT_STATES = [f"xi[{i}]" for i in range(3)] + [f"omega[{i}]" for i in range(3)] + ["eta"]
-PLANT_OUTPUTS = [f"xi[{i}]" for i in range(3)] + [f"omega[{i}]" for i in range(3)]
+_XI = Field("xi", (3,), "rad", "attitude [theta, psi, gamma] (pitch, yaw, roll)")
+_OMEGA = Field("omega", (3,), "rad/s", "body rates [wz, wy, wx]")
+#: states: xi, omega and the unmeasured state eta of Sec. 4
+PLANT_STATE_LAYOUT = Layout.of(_XI, _OMEGA, Field("eta", (), "", "unmeasured dynamics eta (Sec. 4)"))
+#: input: the command u (the actuator map g turns it into an acceleration)
+PLANT_INPUT_LAYOUT = Layout.of(Field("u", (3,), "", "command u (F of the paper)"))
+#: outputs: the measured xi and omega
+PLANT_OUTPUT_LAYOUT = Layout.of(_XI, _OMEGA)
+PLANT_STATES = PLANT_STATE_LAYOUT.labels()
+PLANT_OUTPUTS = PLANT_OUTPUT_LAYOUT.labels()
+_S_XI, _S_OMEGA = PLANT_STATE_LAYOUT.bounds("xi"), PLANT_STATE_LAYOUT.bounds("omega")
+_S_ETA = PLANT_STATE_LAYOUT.start("eta")
+_N = PLANT_STATE_LAYOUT.size
+# the outputs are the leading states (a view, not a copy, on the interconnect's hot path)
+_OUT = slice(0, PLANT_OUTPUT_LAYOUT.size)
+assert PLANT_STATES[_OUT] == PLANT_OUTPUTS, "plant outputs must be the leading states"
 
 
 @dataclass(frozen=True)
@@ -155,7 +173,7 @@ def plant_rhs(
     c_xi, w_chi, c_eta, a_eta, b_xi, b_w, w_d, s_d = (
         coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6], coeffs[7]
     )
-    xi, omega, eta = x[0:3], x[3:6], x[6]
+    xi, omega, eta = x[_S_XI[0]:_S_XI[1]], x[_S_OMEGA[0]:_S_OMEGA[1]], x[_S_ETA]
     xi_dot = matvec(kinematic_matrix(xi) + dG, omega)
     torque = gyroscopic_euler(omega, J_true) + J * g_map(u, act_code, act_a, act_b) + _disturbance(
         t, d_bias, d_amp, d_phase, w_d, s_d
@@ -163,10 +181,10 @@ def plant_rhs(
     delta_h = matvec(A_h, omega) + matvec(B_h, np.sin(xi))
     omega_dot = torque / J_true + delta_h + _chi(t, xi, omega, eta, c_xi, w_chi, c_eta)
     eta_dot = -a_eta * eta + b_xi * xi[0] * xi[1] * xi[2] + b_w * omega[0] * omega[1] * omega[2]
-    out = np.empty(7)
-    out[0:3] = xi_dot
-    out[3:6] = omega_dot
-    out[6] = eta_dot
+    out = np.empty(_N)
+    out[_S_XI[0]:_S_XI[1]] = xi_dot
+    out[_S_OMEGA[0]:_S_OMEGA[1]] = omega_dot
+    out[_S_ETA] = eta_dot
     return out
 
 
@@ -181,7 +199,7 @@ def plant_update(t: float, x: np.ndarray, u: np.ndarray, p: PlantParams, act: Ac
 
 def plant_output(t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Measured outputs [xi, omega] (y = xi in (8); omega is measured too)."""
-    return x[0:6]
+    return x[_OUT]
 
 
 def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.NonlinearIOSystem:
@@ -197,7 +215,7 @@ def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.N
     return ct.nlsys(
         update,
         lambda t, x, u, params: plant_output(t, x, u),
-        inputs=[f"u[{i}]" for i in range(3)],
+        inputs=PLANT_INPUT_LAYOUT.labels(),
         outputs=PLANT_OUTPUTS,
         states=PLANT_STATES,
         name=name,

@@ -17,10 +17,16 @@ import numpy as np
 from ..limits import MAX_RBF_NODES
 from ..parameters import Validated, param
 from .kernel import kernel, row_sq_dist
+from .layout import Field, Layout
 
-__all__ = ["RBFParams", "rbf_layer"]
+__all__ = ["RBFParams", "rbf_layer", "RBF_INPUT_LAYOUT"]
 
-INPUT_SIZE = 7
+#: the network's input z = [xi, omega, r] of (45), (56)
+RBF_INPUT_LAYOUT = Layout.of(
+    Field("xi", (3,), "rad", "attitude"), Field("omega", (3,), "rad/s", "body rates"),
+    Field("r", (), "", "dynamic signal r (36)"),
+)
+INPUT_SIZE = RBF_INPUT_LAYOUT.size
 
 
 @dataclass(frozen=True)

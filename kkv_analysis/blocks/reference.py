@@ -37,6 +37,7 @@ import numpy as np
 from ..limits import MAX_BREAKPOINTS, check_size
 from ..parameters import Validated, param
 from .kernel import kernel
+from .layout import Field, Layout
 
 __all__ = [
     "ReferenceParams",
@@ -50,16 +51,38 @@ __all__ = [
     "command_signal",
     "make_reference",
     "REFERENCE_OUTPUTS",
+    "REFERENCE_OUTPUT_LAYOUT",
+    "REFERENCE_STATE_LAYOUT",
+    "reference_state_layout",
 ]
 
 DEG = np.pi / 180.0
 
-REFERENCE_OUTPUTS = (
-    [f"xi_d[{i}]" for i in range(3)]
-    + [f"xi_d_dot[{i}]" for i in range(3)]
-    + [f"y_up[{i}]" for i in range(3)]
-    + [f"y_low[{i}]" for i in range(3)]
+#: outputs: the (filtered) command, its rate, and the band's upper and lower edges
+REFERENCE_OUTPUT_LAYOUT = Layout.of(
+    Field("xi_d", (3,), "rad", "attitude reference"),
+    Field("xi_d_dot", (3,), "rad/s", "its rate (0 for the raw command)"),
+    Field("y_up", (3,), "rad", "upper band edge xi_d + b"),
+    Field("y_low", (3,), "rad", "lower band edge xi_d - b"),
 )
+REFERENCE_OUTPUTS = REFERENCE_OUTPUT_LAYOUT.labels()
+#: states of the prefiltered form (the raw form has none)
+REFERENCE_STATE_LAYOUT = Layout.of(
+    Field("xr", (3,), "rad", "prefilter output"), Field("xr_dot", (3,), "rad/s", "its rate")
+)
+_NO_STATES = Layout.of()
+
+
+def reference_state_layout(prefiltered: bool) -> Layout:
+    """The reference block's state layout: :data:`REFERENCE_STATE_LAYOUT` when prefiltered, else empty."""
+    return REFERENCE_STATE_LAYOUT if prefiltered else _NO_STATES
+
+
+_XR, _XR_DOT = REFERENCE_STATE_LAYOUT.bounds("xr"), REFERENCE_STATE_LAYOUT.bounds("xr_dot")
+_O_XD, _O_XD_DOT = REFERENCE_OUTPUT_LAYOUT.bounds("xi_d"), REFERENCE_OUTPUT_LAYOUT.bounds("xi_d_dot")
+_O_UP, _O_LOW = REFERENCE_OUTPUT_LAYOUT.bounds("y_up"), REFERENCE_OUTPUT_LAYOUT.bounds("y_low")
+_N_STATES = REFERENCE_STATE_LAYOUT.size
+_N_OUT = REFERENCE_OUTPUT_LAYOUT.size
 
 
 @dataclass(frozen=True)
@@ -107,8 +130,13 @@ class ReferenceParams(Validated):
         return np.asarray(self.period_s)
 
     @property
+    def state_layout(self) -> Layout:
+        """The block's state layout (:func:`reference_state_layout`)."""
+        return reference_state_layout(self.prefilter != "none")
+
+    @property
     def nstates(self) -> int:
-        return 0 if self.prefilter == "none" else 6
+        return self.state_layout.size
 
     def breakpoint_count(self, t_final: float) -> float:
         """How many breakpoints :meth:`breakpoints` would enumerate over ``t_final`` (an upper bound, not enumerated).
@@ -182,9 +210,10 @@ def reference_rhs(
     t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float, zeta: float
 ) -> np.ndarray:
     """Kernel: prefilter ``x1' = x2``, ``x2' = wn^2 (c - x1) - 2 zeta wn x2``."""
-    out = np.empty(6)
-    out[0:3] = x[3:6]
-    out[3:6] = wn * wn * (command_signal(t, offset, amplitude, period) - x[0:3]) - 2.0 * zeta * wn * x[3:6]
+    xr, xr_dot = x[_XR[0]:_XR[1]], x[_XR_DOT[0]:_XR_DOT[1]]
+    out = np.empty(_N_STATES)
+    out[_XR[0]:_XR[1]] = xr_dot
+    out[_XR_DOT[0]:_XR_DOT[1]] = wn * wn * (command_signal(t, offset, amplitude, period) - xr) - 2.0 * zeta * wn * xr_dot
     return out
 
 
@@ -194,15 +223,16 @@ def reference_signals(
     prefiltered: bool,
 ) -> np.ndarray:
     """Kernel: [xi_d, xi_d_dot, y_up, y_low] (12 values) for the raw or prefiltered form."""
-    out = np.empty(12)
+    out = np.empty(_N_OUT)
     if prefiltered:
-        out[0:3] = x[0:3]
-        out[3:6] = x[3:6]
+        out[_O_XD[0]:_O_XD[1]] = x[_XR[0]:_XR[1]]
+        out[_O_XD_DOT[0]:_O_XD_DOT[1]] = x[_XR_DOT[0]:_XR_DOT[1]]
     else:
-        out[0:3] = command_signal(t, offset, amplitude, period)
-        out[3:6] = 0.0
-    out[6:9] = out[0:3] + band
-    out[9:12] = out[0:3] - band
+        out[_O_XD[0]:_O_XD[1]] = command_signal(t, offset, amplitude, period)
+        out[_O_XD_DOT[0]:_O_XD_DOT[1]] = 0.0
+    xi_d = out[_O_XD[0]:_O_XD[1]]
+    out[_O_UP[0]:_O_UP[1]] = xi_d + band
+    out[_O_LOW[0]:_O_LOW[1]] = xi_d - band
     return out
 
 
@@ -215,7 +245,9 @@ def reference_initial_state(p: ReferenceParams) -> np.ndarray:
     """Prefilter at rest on the initial command (no initial transient)."""
     if p.prefilter == "none":
         return np.zeros(0)
-    return np.concatenate([command(0.0, p), np.zeros(3)])
+    x = np.zeros(REFERENCE_STATE_LAYOUT.size)
+    x[REFERENCE_STATE_LAYOUT.slice("xr")] = command(0.0, p)
+    return x
 
 
 def reference_update(t: float, x: np.ndarray, p: ReferenceParams) -> np.ndarray:
@@ -243,7 +275,7 @@ def make_reference(p: ReferenceParams, name: str = "reference") -> ct.NonlinearI
     kwargs = {}
     update = None
     if p.nstates:
-        kwargs["states"] = [f"xr[{i}]" for i in range(3)] + [f"xr_dot[{i}]" for i in range(3)]
+        kwargs["states"] = reference_state_layout(True).labels()
         update = lambda t, x, u, params: reference_update(t, x, _p(params))  # noqa: E731
     return ct.nlsys(
         update,

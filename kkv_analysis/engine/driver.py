@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 import scipy.integrate as si
 
-from ..closed_loop import ClosedLoop, build_closed_loop, initial_state, structure_of
+from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, initial_state, loop_layout, structure_of
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
 from ..scenario import Scenario
@@ -48,8 +48,8 @@ from ..simulation import (
     wall_clock_diagnosis,
 )
 from . import stepper as sp
-from .fused import N_OUTPUTS, actuator_slopes, closed_loop_outputs, closed_loop_rhs
-from .packing import pack_scenario, state_size
+from .fused import actuator_slopes, closed_loop_outputs, closed_loop_rhs
+from .packing import pack_scenario
 
 __all__ = ["simulate_compiled", "COMPILED_METHODS", "CHUNK_STEPS", "loop_for"]
 
@@ -74,11 +74,16 @@ def loop_for(scenario: Scenario) -> ClosedLoop:
 
 
 def _check_layout(loop: ClosedLoop, scenario: Scenario) -> None:
-    if loop.system.nstates != state_size(scenario) or loop.system.noutputs != N_OUTPUTS:
-        raise RuntimeError(
-            f"compiled engine layout ({state_size(scenario)} states, {N_OUTPUTS} outputs) does not match the "
-            f"interconnect ({loop.system.nstates} states, {loop.system.noutputs} outputs)"
-        )
+    """The compiled kernels' offsets come from the declared layouts: they must name the interconnect's
+    states and outputs, in order."""
+    states = loop_layout(scenario).state_labels()
+    outputs = LOOP_OUTPUT_LAYOUT.labels()
+    if loop.state_names != states or loop.output_names != outputs:
+        bad = next((f"state {i}: declared {a!r}, interconnect {b!r}" for i, (a, b) in
+                    enumerate(zip(states + [None], loop.state_names + [None])) if a != b), None)
+        bad = bad or next((f"output {i}: declared {a!r}, interconnect {b!r}" for i, (a, b) in
+                           enumerate(zip(outputs + [None], loop.output_names + [None])) if a != b), "")
+        raise RuntimeError(f"compiled engine layout does not match the interconnect ({bad})")
 
 
 def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_t, out_x, extra_t, extra_x, P):

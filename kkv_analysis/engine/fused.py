@@ -9,7 +9,10 @@ command), and the observer's ``d_hat`` depends only on its state and
 ``omega``. The result is the same function of ``(t, x)`` as the
 python-control interconnect's ``_rhs``, without its per-call overhead.
 
-The argument ``P`` is the tuple of :func:`~kkv_analysis.engine.packing.pack_scenario`.
+The argument ``P`` is the named tuple of :func:`~kkv_analysis.engine.packing.pack_scenario`;
+every offset is derived from the blocks' declared layouts (module constants
+for the fixed-size layouts, ``P.blocks``/``P.ctrl_starts``/``P.u_lo`` for
+those that depend on the loop's structure).
 """
 
 from __future__ import annotations
@@ -19,65 +22,91 @@ from numba import njit
 
 from ..blocks.actuator import g_slope
 from ..blocks.constraint import BAND_EDGE_MARGIN, normalised_position
-from ..blocks.controller import controller_kernel, controller_output_values
+from ..blocks.controller import CONTROLLER_INPUT_LAYOUT, controller_kernel, controller_output_values
 from ..blocks.observer import observer_estimate, observer_rhs
-from ..blocks.plant import plant_rhs
-from ..blocks.reference import reference_rhs, reference_signals
+from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, plant_rhs
+from ..blocks.reference import REFERENCE_OUTPUT_LAYOUT, reference_rhs, reference_signals
+from ..closed_loop import BLOCK_ORDER, LOOP_OUTPUT_BLOCKS, LOOP_OUTPUT_LAYOUT
 
 __all__ = ["closed_loop_rhs", "closed_loop_outputs", "outputs_at", "monitor_code", "actuator_slopes", "N_OUTPUTS"]
 
-N_OUTPUTS = 6 + 3 + 18 + 12  # plant xi, omega; d_hat; CONTROLLER_OUTPUTS; REFERENCE_OUTPUTS
+N_OUTPUTS = LOOP_OUTPUT_LAYOUT.size
 
 # monitor codes (0: no stop condition), in the order _Monitor.check tests them
 NON_FINITE, BAND_LEFT, SINGULAR, SLOPE = 1, 2, 3, 4
 
+# --- offsets, all from the declared layouts
+_PLANT, _OBS, _CTRL, _REF = (BLOCK_ORDER.index(b) for b in ("plant", "observer", "controller", "reference"))
+_XI, _OMEGA = PLANT_STATE_LAYOUT.bounds("xi"), PLANT_STATE_LAYOUT.bounds("omega")
+_R_UP, _R_LOW = REFERENCE_OUTPUT_LAYOUT.bounds("y_up"), REFERENCE_OUTPUT_LAYOUT.bounds("y_low")
+_N_IN = CONTROLLER_INPUT_LAYOUT.size
+_I_DHAT = CONTROLLER_INPUT_LAYOUT.bounds("d_hat")
+# the controller reads the plant's outputs and the reference's outputs as two contiguous runs of its inputs
+_I_PLANT = (CONTROLLER_INPUT_LAYOUT.start("xi"), CONTROLLER_INPUT_LAYOUT.start("xi") + PLANT_OUTPUT_LAYOUT.size)
+_I_REF = (CONTROLLER_INPUT_LAYOUT.start("xi_d"), CONTROLLER_INPUT_LAYOUT.start("xi_d") + REFERENCE_OUTPUT_LAYOUT.size)
+assert CONTROLLER_INPUT_LAYOUT.labels()[slice(*_I_PLANT)] == PLANT_OUTPUT_LAYOUT.labels()
+assert CONTROLLER_INPUT_LAYOUT.labels()[slice(*_I_REF)] == REFERENCE_OUTPUT_LAYOUT.labels()
+_P_OUT = (0, PLANT_OUTPUT_LAYOUT.size)  # the plant's outputs are its leading states (plant.py)
+_O_PLANT, _O_OBS = LOOP_OUTPUT_BLOCKS.bounds("plant"), LOOP_OUTPUT_BLOCKS.bounds("observer")
+_O_CTRL, _O_REF = LOOP_OUTPUT_BLOCKS.bounds("controller"), LOOP_OUTPUT_BLOCKS.bounds("reference")
+
+
+@njit(cache=True)
+def _ref_signals(t, x, P):
+    b = P.blocks
+    return reference_signals(t, x[b[_REF]:b[_REF + 1]], P.offset, P.amplitude, P.period, P.band, P.prefiltered)
+
 
 @njit(cache=True)
 def _law(t, x, P):
-    (J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, pc, act_code, act_a, act_b,
-     obs, obs_J, obs_sign, gains, ctrl_J, ctrl_sign, centers, width,
-     offset, amplitude, period, band, prefiltered, wn, zeta) = P
-    nc = 22 + 3 * centers.shape[0]
-    i_c = 13
-    i_r = i_c + nc
-    omega = x[3:6]
-    ref = reference_signals(t, x[i_r:], offset, amplitude, period, band, prefiltered)
-    d_hat = observer_estimate(x[7:13], omega, obs[0], obs[1], obs[3])
-    inp = np.empty(21)
-    inp[0:6] = x[0:6]
-    inp[6:9] = d_hat
-    inp[9:21] = ref
-    law = controller_kernel(x[i_c:i_r], inp, gains, ctrl_J, ctrl_sign, centers, width, act_code, act_a, act_b)
-    return law, d_hat, ref, i_c, i_r
+    b = P.blocks
+    xp = x[b[_PLANT]:b[_PLANT + 1]]
+    omega = xp[_OMEGA[0]:_OMEGA[1]]
+    ref = _ref_signals(t, x, P)
+    d_hat = observer_estimate(x[b[_OBS]:b[_OBS + 1]], omega, P.obs_k_d, P.obs_k_p1, P.obs_eps)
+    inp = np.empty(_N_IN)
+    inp[_I_PLANT[0]:_I_PLANT[1]] = xp[_P_OUT[0]:_P_OUT[1]]
+    inp[_I_DHAT[0]:_I_DHAT[1]] = d_hat
+    inp[_I_REF[0]:_I_REF[1]] = ref
+    law = controller_kernel(x[b[_CTRL]:b[_CTRL + 1]], inp, P.gains, P.ctrl_J, P.ctrl_sign, P.centers, P.width,
+                            P.act_code, P.act_a, P.act_b, P.ctrl_starts)
+    return law, d_hat, ref
 
 
 @njit(cache=True)
 def closed_loop_rhs(t, x, P):
     """dx/dt of the closed loop at (t, x): plant (8), STDO (46), law (20)-(62), prefilter."""
-    (J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, pc, act_code, act_a, act_b,
-     obs, obs_J, obs_sign, gains, ctrl_J, ctrl_sign, centers, width,
-     offset, amplitude, period, band, prefiltered, wn, zeta) = P
-    law, d_hat, ref, i_c, i_r = _law(t, x, P)
-    u = x[i_r - 3:i_r]
-    omega = x[3:6]
+    b = P.blocks
+    law, d_hat, ref = _law(t, x, P)
+    u = x[P.u_lo:P.u_hi]
+    omega = x[b[_PLANT]:b[_PLANT + 1]][_OMEGA[0]:_OMEGA[1]]
     dx = np.empty(x.size)
-    dx[0:7] = plant_rhs(t, x[0:7], u, J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, pc, act_code, act_a, act_b)
-    dx[7:13] = observer_rhs(x[7:13], omega, u, d_hat, obs[2], obs[3], obs_J, obs_sign, act_code, act_a, act_b)
-    dx[i_c:i_r] = law[0]
-    if prefiltered:
-        dx[i_r:] = reference_rhs(t, x[i_r:], offset, amplitude, period, wn, zeta)
+    dx[b[_PLANT]:b[_PLANT + 1]] = plant_rhs(
+        t, x[b[_PLANT]:b[_PLANT + 1]], u, P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp, P.d_phase,
+        P.plant_coeffs, P.act_code, P.act_a, P.act_b,
+    )
+    dx[b[_OBS]:b[_OBS + 1]] = observer_rhs(
+        x[b[_OBS]:b[_OBS + 1]], omega, u, d_hat, P.obs_k_p2, P.obs_eps, P.obs_J, P.obs_sign, P.act_code, P.act_a,
+        P.act_b,
+    )
+    dx[b[_CTRL]:b[_CTRL + 1]] = law[0]
+    if P.prefiltered:
+        dx[b[_REF]:b[_REF + 1]] = reference_rhs(t, x[b[_REF]:b[_REF + 1]], P.offset, P.amplitude, P.period, P.wn,
+                                                P.zeta)
     return dx
 
 
 @njit(cache=True)
 def outputs_at(t, x, P):
     """Closed-loop outputs at (t, x), in the interconnect's output order (N_OUTPUTS values)."""
-    law, d_hat, ref, i_c, i_r = _law(t, x, P)
+    b = P.blocks
+    law, d_hat, ref = _law(t, x, P)
     out = np.empty(N_OUTPUTS)
-    out[0:6] = x[0:6]
-    out[6:9] = d_hat
-    out[9:27] = controller_output_values(law[1], law[2], law[3], law[4], law[5], law[15], law[16], law[17])
-    out[27:39] = ref
+    out[_O_PLANT[0]:_O_PLANT[1]] = x[b[_PLANT]:b[_PLANT + 1]][_P_OUT[0]:_P_OUT[1]]
+    out[_O_OBS[0]:_O_OBS[1]] = d_hat
+    out[_O_CTRL[0]:_O_CTRL[1]] = controller_output_values(law[1], law[2], law[3], law[4], law[5], law[15], law[16],
+                                                          law[17])
+    out[_O_REF[0]:_O_REF[1]] = ref
     return out
 
 
@@ -93,11 +122,7 @@ def closed_loop_outputs(ts, xs, P):
 @njit(cache=True)
 def actuator_slopes(x, P):
     """dg/du at the controller's state u (the divisor of (61))."""
-    (J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, pc, act_code, act_a, act_b,
-     obs, obs_J, obs_sign, gains, ctrl_J, ctrl_sign, centers, width,
-     offset, amplitude, period, band, prefiltered, wn, zeta) = P
-    i_r = 13 + 22 + 3 * centers.shape[0]
-    return g_slope(x[i_r - 3:i_r], act_code, act_a, act_b)
+    return g_slope(x[P.u_lo:P.u_hi], P.act_code, P.act_a, P.act_b)
 
 
 @njit(cache=True)
@@ -111,15 +136,13 @@ def monitor_code(t, x, P, prev_slope, theta_max, slope_min):
     for i in range(x.size):
         if not np.isfinite(x[i]):
             return NON_FINITE
-    (J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, pc, act_code, act_a, act_b,
-     obs, obs_J, obs_sign, gains, ctrl_J, ctrl_sign, centers, width,
-     offset, amplitude, period, band, prefiltered, wn, zeta) = P
-    i_r = 13 + 22 + 3 * centers.shape[0]
-    ref = reference_signals(t, x[i_r:], offset, amplitude, period, band, prefiltered)
-    s = normalised_position(x[0:3], ref[6:9], ref[9:12])
+    b = P.blocks
+    xi = x[b[_PLANT]:b[_PLANT + 1]][_XI[0]:_XI[1]]
+    ref = _ref_signals(t, x, P)
+    s = normalised_position(xi, ref[_R_UP[0]:_R_UP[1]], ref[_R_LOW[0]:_R_LOW[1]])
     if 1.0 - np.max(np.abs(s)) <= BAND_EDGE_MARGIN:
         return BAND_LEFT
-    if theta_max - abs(x[0]) <= 0.0:
+    if theta_max - abs(xi[0]) <= 0.0:
         return SINGULAR
     sl = actuator_slopes(x, P)
     for i in range(3):

@@ -67,8 +67,10 @@ import numpy as np
 import scipy.optimize as so
 
 from ..blocks.actuator import actuator_inverse, actuator_map, actuator_slope
+from ..blocks.observer import OBSERVER_STATE_LAYOUT
+from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT
 from ..blocks.reference import reference_initial_state
-from ..closed_loop import ClosedLoop, build_closed_loop, initial_state
+from ..closed_loop import ClosedLoop, build_closed_loop, gather, initial_state
 from ..errors import ParameterError, SimulationError
 from ..scenario import InitialCondition, Scenario
 
@@ -192,11 +194,11 @@ class PlantTrim:
 
     @property
     def attitude_deg(self) -> np.ndarray:
-        return np.degrees(self.state[0:3])
+        return np.degrees(self.state[PLANT_STATE_LAYOUT.slice("xi")])
 
     @property
     def eta(self) -> float:
-        return float(self.state[6])
+        return float(self.state[PLANT_STATE_LAYOUT.start("eta")])
 
     @property
     def g_u(self) -> np.ndarray:
@@ -216,10 +218,10 @@ def _required_acceleration(plant, prm: dict, xi: np.ndarray, eta: float, act) ->
     """g(u) that makes omega' = 0 at (xi, omega = 0, eta): omega' is affine in g(u) with slope J / J_true."""
     p = prm["plant"]
     ratio = np.asarray(p.inertia_scale)  # J_true / J
-    x = np.concatenate([xi, np.zeros(3), [eta]])
+    x = gather(PLANT_STATE_LAYOUT, xi=xi, omega=0.0, eta=eta)
     u0 = np.zeros(3)
     plant._update_params(prm)
-    wdot = plant._rhs(0.0, x, u0)[3:6]
+    wdot = plant._rhs(0.0, x, u0)[PLANT_STATE_LAYOUT.slice("omega")]
     return actuator_map(u0, act) - ratio * wdot
 
 
@@ -264,7 +266,10 @@ def trim_plant(
     g_req = _required_acceleration(plant, prm, attitude, eta0, act)
     u_guess = actuator_inverse(g_req, act)
     u_guess = np.where(np.isfinite(u_guess), u_guess, 0.5)
-    x0 = np.concatenate([attitude, np.zeros(3), [0.0]])
+    x0 = gather(PLANT_STATE_LAYOUT, xi=attitude, omega=0.0, eta=0.0)
+    lay = PLANT_STATE_LAYOUT
+    fixed = list(range(lay.start("xi"), lay.slice("omega").stop))  # xi, omega held; eta free
+    at_rest = list(range(lay.start("omega"), lay.slice("eta").stop))  # omega' = eta' = 0
     method, message, nfev = "find_operating_point", "", 0
     x_eq, u_eq = x0.copy(), u_guess.copy()
     try:
@@ -274,7 +279,7 @@ def trim_plant(
             # them ("number of constraints (10) does not match ... (4)"), a spurious warning
             warnings.filterwarnings("ignore", message="number of constraints", category=UserWarning)
             op = ct.find_operating_point(
-                plant, x0, u_guess, params=prm, state_indices=list(range(6)), deriv_indices=[3, 4, 5, 6],
+                plant, x0, u_guess, params=prm, state_indices=fixed, deriv_indices=at_rest,
                 root_method=root_method, return_result=True,
             )
         res = op.result
@@ -354,7 +359,8 @@ class Trim:
     @property
     def measured(self) -> np.ndarray:
         """[xi, omega] at trim: the plant's outputs (the loop-breaking point y)."""
-        return self.block_state("plant")[0:6]
+        xp = self.block_state("plant")
+        return np.concatenate([xp[PLANT_STATE_LAYOUT.slice(f.name)] for f in PLANT_OUTPUT_LAYOUT.fields])
 
     @property
     def u(self) -> np.ndarray:
@@ -414,7 +420,8 @@ def _start_value(loop: ClosedLoop, scenario: Scenario, notes: list[str]) -> np.n
     xc[cs["beta1_f"]] = 0.0
     xc[cs["e0"]] = 0.0
     if "r" in cs:
-        xc[cs["r"]] = float(xp[0:3] @ xp[0:3]) / scenario.controller.gamma_0
+        xi = xp[PLANT_STATE_LAYOUT.slice("xi")]
+        xc[cs["r"]] = float(xi @ xi) / scenario.controller.gamma_0
     if "dG" in cs:
         xc[cs["dG"]] = 0.0
     if "theta" in cs:
@@ -422,7 +429,7 @@ def _start_value(loop: ClosedLoop, scenario: Scenario, notes: list[str]) -> np.n
     x[sl["controller"]] = xc
     if scenario.method == "proposed":
         # STDO at e = 0 with d_hat = p2 = the lumped disturbance = -g(u) (h(0) = 0)
-        x[sl["observer"]] = np.concatenate([np.zeros(3), -g])
+        x[sl["observer"]] = gather(OBSERVER_STATE_LAYOUT, omega_hat=0.0, p2=-g)
     notes.append("start: initial_state at the reference, warmed with the plant trim (u, g(u), eta, d_hat)")
     return x
 
