@@ -10,10 +10,11 @@ step for step, with the inner loop compiled:
   between chunks the driver checks the wall-clock budget and the step
   budget and reports progress, so a run that cannot succeed still ends in
   bounded time with a named diagnosis;
-* a stop condition flagged inside a step is handed to the reference path's
-  own helpers (``_Monitor``, ``event_diagnosis``, ``_post_mortem``), which
-  locate it by bisection on the step's dense output and word the diagnosis,
-  so both engines report the same codes with the same messages.
+* a stop condition flagged inside a step is handed to the shared helpers of
+  :mod:`kkv_analysis.stops` (``Monitor``, ``event_diagnosis``,
+  ``post_mortem``), which locate it by bisection on the step's dense output
+  and word the diagnosis, so both engines report the same codes with the
+  same messages.
 
 Outputs are evaluated at the samples by the compiled
 :func:`~kkv_analysis.engine.fused.closed_loop_outputs`, in the interconnect's
@@ -31,19 +32,16 @@ import scipy.integrate as si
 from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, initial_state, loop_layout, structure_of
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
+from ..runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from ..scenario import Scenario
-from ..simulation import (
+from ..stops import (
+    STOP_BY_NUMBER,
     Diagnosis,
-    SimulationResult,
-    _Monitor,
-    _post_mortem,
-    append_stop_sample,
+    Monitor,
     event_diagnosis,
     fixed_step_exit,
     jump_check,
-    output_grid,
-    sample_grid,
-    segments,
+    post_mortem,
     step_budget_diagnosis,
     wall_clock_diagnosis,
 )
@@ -96,8 +94,12 @@ def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_
     t_old, t_new, h = float(st[sp.T_OLD]), float(st[sp.T]), float(st[sp.H_PREV])
     x_new = y.copy()
     found = mon.check(t_new, x_new, prev_slope)
-    if found is None:  # the compiled and Python monitors evaluate the same kernels
-        raise RuntimeError(f"compiled monitor flagged code {int(st[sp.CODE])} at t = {t_new!r}; the reference monitor did not")
+    flagged = STOP_BY_NUMBER[int(st[sp.CODE])].code
+    if found is None or found[0] != flagged:  # the compiled and Python monitors evaluate the same conditions
+        raise RuntimeError(
+            f"compiled monitor flagged {flagged!r} at t = {t_new!r}; the reference monitor found "
+            f"{found[0] if found else 'nothing'!r}"
+        )
     y0, f0, f1 = y_old.copy(), f_old.copy(), f.copy()
     if adaptive:
         Q = K.T @ Pd
@@ -156,7 +158,7 @@ def simulate_compiled(
         loop.params_for(scenario)  # raises if the structure differs
     _check_layout(loop, scenario)
     P = pack_scenario(scenario)
-    mon = _Monitor(loop, scenario)
+    mon = Monitor(loop, scenario)
     deadline = wall0 + sv.wall_clock_s
     t_final = scenario.t_final
     t_out = output_grid(scenario)
@@ -210,7 +212,7 @@ def simulate_compiled(
                 )
             t_now = float(st[sp.T])
             if status == sp.FAILED:
-                diagnosis = _post_mortem(mon, t_now, y.copy(), _TOO_SMALL, prev_slope)
+                diagnosis = post_mortem(mon, t_now, y.copy(), _TOO_SMALL, prev_slope)
                 break
             if status == sp.EVENT:
                 diagnosis = _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_t, out_x,

@@ -26,14 +26,17 @@ from ..blocks.controller import CONTROLLER_INPUT_LAYOUT, controller_kernel, cont
 from ..blocks.observer import observer_estimate, observer_rhs
 from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, plant_rhs
 from ..blocks.reference import REFERENCE_OUTPUT_LAYOUT, reference_rhs, reference_signals
+from .. import stops
 from ..closed_loop import BLOCK_ORDER, LOOP_OUTPUT_BLOCKS, LOOP_OUTPUT_LAYOUT
 
 __all__ = ["closed_loop_rhs", "closed_loop_outputs", "outputs_at", "monitor_code", "actuator_slopes", "N_OUTPUTS"]
 
 N_OUTPUTS = LOOP_OUTPUT_LAYOUT.size
 
-# monitor codes (0: no stop condition), in the order _Monitor.check tests them
-NON_FINITE, BAND_LEFT, SINGULAR, SLOPE = 1, 2, 3, 4
+# monitor codes (0: no stop condition): the numbers of the shared stop conditions (kkv_analysis.stops)
+NON_FINITE, BAND_LEFT, SINGULAR, SLOPE = (c.number for c in (stops.NON_FINITE, stops.BAND_LEFT, stops.SINGULAR,
+                                                             stops.SLOPE))
+assert (stops.NON_FINITE, stops.BAND_LEFT, stops.SINGULAR, stops.SLOPE) == stops.STOPS, "monitor_code's order"
 
 # --- offsets, all from the declared layouts
 _PLANT, _OBS, _CTRL, _REF = (BLOCK_ORDER.index(b) for b in ("plant", "observer", "controller", "reference"))
@@ -129,7 +132,7 @@ def actuator_slopes(x, P):
 def monitor_code(t, x, P, prev_slope, theta_max, slope_min):
     """First stop condition violated at (t, x), as a code (0 = none).
 
-    The same tests, in the same order, as ``simulation._Monitor.check``:
+    The conditions of :data:`kkv_analysis.stops.STOPS`, in their order (as ``stops.Monitor.check``):
     non-finite state, band left (1 - max|s| <= BAND_EDGE_MARGIN), |theta| beyond
     ``theta_max``, and |dg/du| below ``slope_min`` or of changed sign.
     """
