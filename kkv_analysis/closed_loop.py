@@ -3,9 +3,10 @@
 ``control.interconnect`` joins the four blocks by signal name (``u[i]``,
 ``xi[i]``, ``omega[i]``, ``d_hat[i]``, ``xi_d[i]``, ...); every block output
 is also a closed-loop output, so no signal is left unused. The loop's
-structure depends only on the control method (``Scenario.method``: the
-proposed STDO + law, or the DOBC baseline's NDO + backstepping law, which
-have the same signal interface and are swapped by configuration), the
+structure depends only on the control method (``Scenario.method``, a record
+of :data:`kkv_analysis.methods.METHODS`: the proposed STDO + law, or the
+DOBC baseline's NDO + backstepping law, which have the same signal
+interface and are swapped by configuration), the
 reference form (prefiltered or raw) and the RBF node count; every numerical
 value is a run-time parameter (``params``), so one built loop serves a whole
 sweep (:meth:`ClosedLoop.params_for`).
@@ -21,14 +22,13 @@ import control as ct
 import numpy as np
 
 from .blocks.actuator import actuator_inverse
-from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT, controller_law, make_controller
-from .blocks.dobc import dobc_law, make_dobc
+from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
 from .blocks.layout import Field, Layout
-from .blocks.ndo import NDO_STATE_LAYOUT, make_ndo, ndo_initial_state
-from .blocks.observer import OBSERVER_OUTPUT_LAYOUT, OBSERVER_STATE_LAYOUT, make_observer
+from .blocks.observer import OBSERVER_OUTPUT_LAYOUT
 from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant
 from .blocks.reference import REFERENCE_OUTPUT_LAYOUT, make_reference, reference_initial_state, reference_output
 from .errors import ParameterError, SimulationTypeError
+from .methods import METHODS, method_of
 from .parameters import shown
 from .scenario import Scenario
 
@@ -77,14 +77,11 @@ class LoopLayout:
 
 
 def loop_layout(scenario: Scenario) -> LoopLayout:
-    """The closed-loop state layout of ``scenario``'s structure."""
-    if scenario.method == "proposed":
-        observer = OBSERVER_STATE_LAYOUT
-    else:
-        observer = NDO_STATE_LAYOUT
+    """The closed-loop state layout of ``scenario``'s structure (the method's blocks from its record)."""
+    method = method_of(scenario)
     return LoopLayout((
-        ("plant", PLANT_STATE_LAYOUT), ("observer", observer), ("controller", scenario.active_controller.state_layout),
-        ("reference", scenario.reference.state_layout),
+        ("plant", PLANT_STATE_LAYOUT), ("observer", method.observer_state_layout),
+        ("controller", method.controller_state_layout(scenario)), ("reference", scenario.reference.state_layout),
     ))
 
 
@@ -140,16 +137,12 @@ class ClosedLoop:
                 f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
                 f"(method, reference.prefilter, controller.rbf.n_nodes) but this loop was built for {self.structure}"
             )
-        return {
-            "plant": scenario.plant,
-            "plant_actuator": scenario.actuator,
-            "actuator": scenario.actuator,
-            "observer": scenario.observer,
-            "controller": scenario.controller,
-            "ndo": scenario.ndo,
-            "dobc": scenario.dobc,
-            "reference": scenario.reference,
-        }
+        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator}
+        for m in METHODS.values():  # every registered method's sections, keyed as its blocks read them
+            prm[m.observer_section] = m.observer_params(scenario)
+            prm[m.controller_section] = m.controller_params(scenario)
+        prm["reference"] = scenario.reference
+        return prm
 
     @cached_property
     def _gather(self) -> tuple[np.ndarray, np.ndarray]:
@@ -227,12 +220,9 @@ def build_closed_loop(scenario: Scenario) -> ClosedLoop:
             f"build_closed_loop: scenario must be a kkv_analysis.scenario.Scenario; got {shown(scenario)} "
             f"of type {type(scenario).__name__}"
         )
-    if scenario.method == "proposed":
-        observer = make_observer(scenario.observer, scenario.actuator)
-        controller = make_controller(scenario.controller, scenario.actuator)
-    else:
-        observer = make_ndo(scenario.ndo, scenario.actuator)
-        controller = make_dobc(scenario.dobc, scenario.actuator)
+    method = method_of(scenario)
+    observer = method.build_observer(scenario)
+    controller = method.build_controller(scenario)
     blocks = [make_plant(scenario.plant, scenario.actuator), observer, controller, make_reference(scenario.reference)]
     outlist = LOOP_OUTPUT_LAYOUT.labels()
     with warnings.catch_warnings():
@@ -264,25 +254,19 @@ def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     x = np.zeros(loop.system.nstates)
     sl = loop.block_slices
     x[sl["plant"]] = gather(PLANT_STATE_LAYOUT, xi=ic.xi, omega=ic.omega, eta=ic.eta)
-    if scenario.method == "proposed":
-        x[sl["observer"]] = gather(OBSERVER_STATE_LAYOUT, omega_hat=ic.omega, p2=0.0)
-        cp = scenario.controller
+    method = method_of(scenario)
+    x[sl["observer"]] = method.observer_initial(ic.omega, method.observer_params(scenario))
+    cp = method.controller_params(scenario)
 
-        def law(xc, inp):
-            return controller_law(xc, inp, cp, scenario.actuator)
-    else:
-        x[sl["observer"]] = ndo_initial_state(ic.omega, scenario.ndo)
-        cp = scenario.dobc
-
-        def law(xc, inp):
-            return dobc_law(xc, inp, cp, scenario.actuator)
+    def law(xc, inp):
+        return method.law(xc, inp, cp, scenario.actuator)
 
     x[sl["reference"]] = reference_initial_state(scenario.reference)
     ref = reference_output(0.0, x[sl["reference"]], scenario.reference)
     cs = cp.slices
     xc = np.zeros(cp.nstates)
-    if "r" in cs:
-        xc[cs["r"]] = ic.r
+    for name, value in method.controller_initial(scenario).items():
+        xc[cs[name]] = value
     xc[cs["u"]] = ic.u
     inp = gather(
         CONTROLLER_INPUT_LAYOUT, xi=ic.xi, omega=ic.omega, d_hat=0.0,

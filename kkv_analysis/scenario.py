@@ -23,13 +23,15 @@ from .blocks.observer import ObserverParams
 from .blocks.plant import PlantParams
 from .blocks.reference import DEG, ReferenceParams, command
 from .errors import ConfigError
+from .methods import METHODS as _CONTROL_METHODS
+from .methods import method_of
 from .limits import BYTES_PER_SAMPLE_VALUE, MAX_BREAKPOINTS, MAX_OUTPUT_SAMPLES, check_size
 from .parameters import Validated, from_mapping, param
 
 __all__ = ["InitialCondition", "SolverParams", "Scenario", "scenario_from_mapping", "apply_overrides", "deep_merge"]
 
 METHODS = ("RK45", "DOP853", "RK23", "LSODA", "Radau", "BDF", "RK4")
-CONTROL_METHODS = ("proposed", "dobc")
+CONTROL_METHODS = tuple(_CONTROL_METHODS)  # the registered control methods (kkv_analysis.methods)
 
 
 @dataclass(frozen=True)
@@ -104,7 +106,7 @@ class Scenario(Validated):
     @property
     def active_controller(self) -> ControllerParams | DOBCParams:
         """The parameters of the controller block that ``method`` selects (``slices``, ``nstates``)."""
-        return self.controller if self.method == "proposed" else self.dobc
+        return method_of(self).controller_params(self)
 
     def _check(self) -> None:
         xd0 = command(0.0, self.reference)

@@ -27,6 +27,7 @@ from .blocks.constraint import BAND_EDGE_MARGIN, normalised_position
 from .blocks.reference import REFERENCE_OUTPUT_LAYOUT
 from .closed_loop import ClosedLoop
 from .integrators import rk4_single_step
+from .methods import method_of
 from .scenario import Scenario
 
 __all__ = [
@@ -183,7 +184,7 @@ class Monitor:
         self.slope_min = scenario.solver.actuator_slope_min
         # the proposed law is undefined outside the band (Xi of (20)); the DOBC law
         # does not use the band, so its runs continue and violations are measured
-        self.stop_at_band = scenario.method == "proposed"
+        self.stop_at_band = method_of(scenario).stops_at_band
 
     def band_margin(self, t: float, x: np.ndarray) -> float:
         """1 - max|s|: > 0 strictly inside the band, <= 0 outside (the run stops at ``BAND_EDGE_MARGIN``)."""

@@ -130,5 +130,5 @@ def test_dobc_run_continues_outside_the_band_and_compiled_engine_refuses_it():
     xi = np.degrees(res.signal("xi")[:, 0])
     up = np.degrees(res.signal("y_up")[:, 0])
     assert np.any(xi > up)  # just after the jump the output is above the new band
-    with pytest.raises(ParameterError, match="method must be 'proposed' for engine 'compiled'"):
+    with pytest.raises(ParameterError, match="method 'dobc' has no compiled kernel"):
         simulate(s, engine="compiled")

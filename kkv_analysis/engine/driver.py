@@ -32,6 +32,7 @@ import scipy.integrate as si
 from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, initial_state, loop_layout, structure_of
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
+from ..methods import METHODS, method_of
 from ..runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from ..scenario import Scenario
 from ..stops import (
@@ -141,10 +142,12 @@ def simulate_compiled(
         ``solver.method`` is not one of :data:`COMPILED_METHODS`.
     """
     sv = scenario.solver
-    if scenario.method != "proposed":
+    method = method_of(scenario)
+    if method.kernel is None:
+        compiled = sorted(name for name, m in METHODS.items() if m.kernel is not None)
         raise ParameterError(
-            f"method must be 'proposed' for engine 'compiled' (the fused kernels are the proposed law's); "
-            f"got {scenario.method!r}: use engine 'interconnect'"
+            f"method {scenario.method!r} has no compiled kernel (the compiled engine needs a registered kernel: "
+            f"methods with one are {compiled}); use engine 'interconnect'"
         )
     if sv.method not in COMPILED_METHODS:
         raise ParameterError(

@@ -67,11 +67,11 @@ import numpy as np
 import scipy.optimize as so
 
 from ..blocks.actuator import actuator_inverse, actuator_map, actuator_slope
-from ..blocks.observer import OBSERVER_STATE_LAYOUT
 from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT
 from ..blocks.reference import reference_initial_state
 from ..closed_loop import ClosedLoop, build_closed_loop, gather, initial_state
 from ..errors import ParameterError, SimulationError
+from ..methods import method_of
 from ..scenario import InitialCondition, Scenario
 
 __all__ = [
@@ -419,17 +419,12 @@ def _start_value(loop: ClosedLoop, scenario: Scenario, notes: list[str]) -> np.n
     xc[cs["beta2_f"]] = g
     xc[cs["beta1_f"]] = 0.0
     xc[cs["e0"]] = 0.0
-    if "r" in cs:
-        xi = xp[PLANT_STATE_LAYOUT.slice("xi")]
-        xc[cs["r"]] = float(xi @ xi) / scenario.controller.gamma_0
-    if "dG" in cs:
-        xc[cs["dG"]] = 0.0
-    if "theta" in cs:
-        xc[cs["theta"]] = 0.0
+    method = method_of(scenario)
+    for name, value in method.trim_controller(scenario, xp[PLANT_STATE_LAYOUT.slice("xi")]).items():
+        xc[cs[name]] = value
     x[sl["controller"]] = xc
-    if scenario.method == "proposed":
-        # STDO at e = 0 with d_hat = p2 = the lumped disturbance = -g(u) (h(0) = 0)
-        x[sl["observer"]] = gather(OBSERVER_STATE_LAYOUT, omega_hat=0.0, p2=-g)
+    if method.trim_observer is not None:
+        x[sl["observer"]] = method.trim_observer(g)
     notes.append("start: initial_state at the reference, warmed with the plant trim (u, g(u), eta, d_hat)")
     return x
 
@@ -614,13 +609,11 @@ def trim_closed_loop(
 
 
 def observer_fd_bias(scenario: Scenario, eps: float = LINEARIZE_EPS) -> float:
-    """Spurious gain ``k_p1 sqrt(eps) tanh(eps/eps_s)/eps`` a forward difference adds at e = 0 (exact: 0)."""
-    if scenario.method != "proposed":
-        return 0.0
-    o = scenario.observer
-    if o.sign_smoothing == 0.0:
-        return float(o.k_p1 / np.sqrt(eps))
-    return float(o.k_p1 * np.sqrt(eps) * np.tanh(eps / o.sign_smoothing) / eps)
+    """Spurious gain a forward difference of step ``eps`` adds at the trim (the method's ``fd_bias``).
+
+    The STDO's: ``k_p1 sqrt(eps) tanh(eps/eps_s)/eps`` at e = 0 (exact: 0); the NDO's: 0 (smooth).
+    """
+    return method_of(scenario).fd_bias(scenario, eps)
 
 
 def linearize(sys, x, u, *, params: dict, eps: float = LINEARIZE_EPS, **kwargs) -> ct.StateSpace:

@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from ..blocks.dobc import DOBCParams
 from ..blocks.reference import command
 from ..errors import ConfigError, ParameterError, ReportError
+from ..methods import method_of
 from ..metrics import band_violations, control_effort, iae, ise, max_abs, settling_times
 from ..parameters import shown
 from ..report import provenance
@@ -132,16 +132,16 @@ def _entries(mapping: Mapping[str, Any], key: str, source: str) -> list[Mapping[
 def apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, Any], source: str) -> Scenario:
     """The DOBC gains of a ``method = \"dobc\"`` scenario by ``rule`` (\"matched\": from the proposed law's, with the
     NDO bandwidth L = k_omega + 3/4; \"explicit\": as given). A matched rule with explicit dobc/ndo overrides is an error."""
-    if s.method != "dobc" or rule == "explicit":
+    method = method_of(s)
+    if method.matched is None or rule == "explicit":
         return s
-    for section in ("dobc", "ndo"):
+    for section in (method.controller_section, method.observer_section):
         if section in overrides:
             raise ConfigError(
                 f"{source}: {where}.{section} is set, but study.dobc_gain_rule = 'matched' derives the DOBC gains "
                 f"from the proposed law's; remove it or set study.dobc_gain_rule = 'explicit'"
             )
-    cp = s.controller
-    return dataclasses.replace(s, dobc=DOBCParams.matched_to(cp), ndo=dataclasses.replace(s.ndo, L=cp.k_omega + 0.75))
+    return method.matched(s)
 
 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> ComparisonConfig:
@@ -269,18 +269,11 @@ def error_dynamics_poles(s: Scenario) -> ErrorDynamics:
     ``e2' = -k_omega e2 - e1``. Both have the outer polynomial
     ``s^2 + k_xi s + k_xi0`` when e2 = 0; the coupling differs (Xi against 1).
     """
-    if s.method == "proposed":
-        c = s.controller
-        k, k0, k2 = c.k_xi, c.k_xi0, c.k_omega + 0.75
-        coupling = 1.0 / float(np.min(s.reference.band))
-    else:
-        c = s.dobc
-        k, k0, k2 = c.k_xi, c.k_xi0, c.k_omega
-        coupling = 1.0
+    k, k0, k2, k3, coupling = method_of(s).error_gains(s)
     A = np.array([[0.0, 1.0, 0.0], [-k0, -k, coupling], [0.0, -coupling, -k2]])
     poles = np.linalg.eigvals(A)
     poles = poles[np.argsort(-poles.real)]
-    return ErrorDynamics(float(k), float(k0), float(k2), float(c.k_3), float(coupling),
+    return ErrorDynamics(float(k), float(k0), float(k2), float(k3), float(coupling),
                          tuple((float(p.real), float(p.imag)) for p in poles))
 
 
