@@ -85,7 +85,8 @@ class ControlMethod:
         ``matched(scenario) -> scenario`` with this method's gains set by the
         matching rule from the proposed law's (None: the method has none).
     kernel : str or None
-        The name of the method's compiled kernel, or None (interconnect
+        The name of the method's compiled kernel
+        (:data:`kkv_analysis.engine.packing.PACKERS`), or None (interconnect
         engine only).
     """
 
@@ -230,5 +231,5 @@ DOBC = register(ControlMethod(
     fd_bias=lambda scenario, eps: 0.0,  # the NDO is smooth
     error_gains=_dobc_gains,
     matched=_dobc_matched,
-    kernel=None,
+    kernel="dobc",
 ))

@@ -121,7 +121,7 @@ def test_dobc_initial_state_is_consistent():
     np.testing.assert_allclose(ndo_estimate(x0[sl["observer"]], x0[3:6], s.ndo.L), 0.0, atol=1e-15)
 
 
-def test_dobc_run_continues_outside_the_band_and_compiled_engine_refuses_it():
+def test_dobc_run_continues_outside_the_band_and_a_method_without_kernel_is_refused_compiled(monkeypatch):
     # raw square waves: the band jumps 20 deg at t = 5 s; the proposed law stops there
     # (Xi undefined), the DOBC law does not use the band and keeps running
     s = scenario_from_mapping({"method": "dobc", "t_final": 5.5, "reference": {"prefilter": "none"}})
@@ -130,5 +130,9 @@ def test_dobc_run_continues_outside_the_band_and_compiled_engine_refuses_it():
     xi = np.degrees(res.signal("xi")[:, 0])
     up = np.degrees(res.signal("y_up")[:, 0])
     assert np.any(xi > up)  # just after the jump the output is above the new band
-    with pytest.raises(ParameterError, match="method 'dobc' has no compiled kernel"):
+    # every registered method has a compiled kernel; one without (a user's own controller) is refused clearly
+    from kkv_analysis import methods
+
+    monkeypatch.setitem(methods.METHODS, "dobc", dataclasses.replace(methods.METHODS["dobc"], kernel=None))
+    with pytest.raises(ParameterError, match=r"method 'dobc' has no compiled kernel .*\['proposed'\].*interconnect"):
         simulate(s, engine="compiled")

@@ -316,3 +316,84 @@ def test_step_budget_spent_on_the_last_step_same_in_both(short_scenario):
     ref, res = _both(_solver(short_scenario, max_steps=n))
     assert ref.diagnosis.code == res.diagnosis.code == "integrator_failure"
     assert res.diagnosis.time == ref.diagnosis.time == short_scenario.t_final
+
+
+# --------------------------------------------------------------------------- the DOBC baseline, compiled
+# The same agreement tests for the second registered method: its own kernels (ndo_estimate/ndo_rhs,
+# dobc_kernel) in the same fused loop, a second compiled specialisation of every engine function.
+
+
+def _dobc(s: Scenario) -> Scenario:
+    return dataclasses.replace(s, method="dobc")
+
+
+def test_dobc_rk45_agrees_with_interconnect_across_a_breakpoint():
+    plant = PlantParams(
+        disturbance_scale=3.0, disturbance_phase=(0.0, 1.0, 2.0), chi_xi_gain=1.5, chi_eta_gain=3.0,
+        eta_decay=1.0, delta_h_xi=((0.5, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 0.5)),
+        delta_G=((0.05, 0.025, 0.0), (-0.025, 0.05, 0.025), (0.0, -0.025, 0.05)),
+        inertia_scale=(1.2, 0.85, 1.15),
+    )
+    ref, res = _both(Scenario(t_final=5.5, plant=plant, method="dobc"))
+    assert ref.success and res.success
+    _assert_agree(ref, res)
+
+
+def test_dobc_rk4_and_other_models_agree(short_scenario):
+    s = _solver(_dobc(short_scenario), method="RK4", fixed_step=2e-3)
+    s = dataclasses.replace(
+        s, actuator=ActuatorParams(kind="linear", b=1.5), dobc=dataclasses.replace(s.dobc, model="euler"),
+        ndo=dataclasses.replace(s.ndo, model="euler", L=7.0),
+    )
+    ref, res = _both(s)
+    assert ref.success and res.success
+    assert res.n_steps == 250 and res.n_rhs == 1 + 4 * 250
+    _assert_agree(ref, res)
+
+
+def test_dobc_runs_on_past_the_band_jump_in_both_engines():
+    # raw square waves: the band jumps at t = 5 s; the DOBC law does not use the band, so neither engine stops
+    # there (the record's band check does not apply) and both measure the same excursion
+    s = Scenario(t_final=5.5, method="dobc", reference=ReferenceParams(prefilter="none"))
+    ref, res = _both(s)
+    assert ref.success and res.success
+    assert np.any(np.degrees(res.signal("xi")[:, 0]) > np.degrees(res.signal("y_up")[:, 0]))
+    _assert_agree(ref, res)
+
+
+@pytest.mark.parametrize("code", ["actuator_not_invertible", "kinematic_singularity", "integrator_failure"])
+def test_dobc_same_diagnosis_as_reference(code):
+    s = _dobc(DIAGNOSIS_CASES[code])
+    if code == "actuator_not_invertible":
+        # the DOBC's u crosses 0 so steeply that with the default threshold 1e-6 the located stop time (the same to
+        # round-off) falls on either side of the sign change, so one message says "below" and the other
+        # "crossed zero"; a threshold of 1e-2 is crossed well before the sign change, so both say "below"
+        s = _solver(s, actuator_slope_min=1e-2)
+    ref, res = _both(s)
+    assert ref.diagnosis is not None and ref.diagnosis.code == code
+    assert res.diagnosis is not None and res.diagnosis.code == code
+    assert res.diagnosis.time == pytest.approx(ref.diagnosis.time, rel=1e-9, abs=1e-12)
+    assert _words(res.diagnosis.message) == _words(ref.diagnosis.message)
+    assert res.t.shape == ref.t.shape
+    np.testing.assert_allclose(res.t, ref.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.signal("xi"), ref.signal("xi"), rtol=0, atol=ANGLE_TOL)
+
+
+def test_dobc_compiled_rhs_equals_the_interconnect_at_perturbed_states(short_scenario):
+    from kkv_analysis.closed_loop import initial_state
+    from kkv_analysis.engine.fused import closed_loop_rhs, outputs_at
+    from kkv_analysis.engine.packing import DobcPack, pack_scenario
+
+    s = _dobc(short_scenario)
+    loop = build_closed_loop(s)
+    loop.system._update_params(loop.params_for(s))
+    P = pack_scenario(s)
+    assert isinstance(P, DobcPack)
+    rng = np.random.default_rng(11)
+    x0 = initial_state(loop, s)
+    for _ in range(5):
+        x = x0 + rng.uniform(-0.01, 0.01, x0.size)
+        t = float(rng.uniform(0.0, 0.5))
+        want = loop.system._rhs(t, x, np.zeros(0))
+        np.testing.assert_allclose(closed_loop_rhs(t, x, P), want, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(outputs_at(t, x, P), loop.outputs(t, x), rtol=1e-12, atol=1e-12)

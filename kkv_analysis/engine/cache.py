@@ -30,7 +30,8 @@ _PACKAGE = Path(__file__).resolve().parent.parent
 
 def _sources() -> list[Path]:
     files = sorted((_PACKAGE / "blocks").glob("*.py")) + sorted((_PACKAGE / "engine").glob("*.py"))
-    return [*files, _PACKAGE / "integrators.py"]
+    # closed_loop.py (loop layouts) and stops.py (monitor codes) give constants frozen into the machine code
+    return [*files, _PACKAGE / "integrators.py", _PACKAGE / "closed_loop.py", _PACKAGE / "stops.py"]
 
 
 def source_digest() -> str:

@@ -10,10 +10,13 @@ cannot read different numbers. The tuple's numba type depends only on the
 loop structure (the RBF node count fixes an array length, not a type), so
 one compilation serves every scenario.
 
+The DOBC baseline has its own pack, :class:`DobcPack` (:data:`DOBC_PACK_FIELDS`);
+:data:`PACKERS` maps a method record's ``kernel`` name to its pack function.
+
 The offsets come from the declared layouts (:mod:`kkv_analysis.blocks.layout`):
-``blocks`` holds the start of each block's states in the closed-loop state
-(blocks in :data:`kkv_analysis.closed_loop.BLOCK_ORDER`) and the total,
-``ctrl_starts`` the controller's field starts
+``plant_lo``/``plant_hi``, ``obs_*``, ``ctrl_*``, ``ref_*`` bound each block's
+states in the closed-loop state (ints, so the kernels take one view per
+signal), ``ctrl_starts`` the controller's field starts
 (``ControllerParams.state_layout.starts``), ``u_lo``/``u_hi`` the absolute
 bounds of the controller's state ``u``.
 """
@@ -25,10 +28,12 @@ from collections import namedtuple
 import numpy as np
 
 from ..blocks.kinematics import MODEL_SIGN
-from ..closed_loop import loop_layout
+from ..closed_loop import BLOCK_ORDER, loop_layout
+from ..methods import method_of
 from ..scenario import Scenario
 
-__all__ = ["PACK_FIELDS", "ProposedPack", "pack_scenario", "state_size", "layout_fields"]
+__all__ = ["PACK_FIELDS", "DOBC_PACK_FIELDS", "ProposedPack", "DobcPack", "PACKERS", "pack_scenario",
+           "pack_proposed", "pack_dobc", "state_size", "layout_fields"]
 
 PACK_FIELDS = (
     # plant (plant_rhs)
@@ -42,11 +47,29 @@ PACK_FIELDS = (
     # reference
     "offset", "amplitude", "period", "band", "prefiltered", "wn", "zeta",
     # layout offsets (from the declared layouts)
-    "blocks", "ctrl_starts", "u_lo", "u_hi",
+    "plant_lo", "plant_hi", "obs_lo", "obs_hi", "ctrl_lo", "ctrl_hi", "ref_lo", "ref_hi", "ctrl_starts",
+    "u_lo", "u_hi",
+    # checks of the method's record
+    "band_stop",
 )
 
 #: the proposed law's pack (numba reads it as a named tuple: one type per loop structure)
 ProposedPack = namedtuple("ProposedPack", PACK_FIELDS)
+
+_SHARED = (
+    "J", "J_true", "dG", "A_h", "B_h", "d_bias", "d_amp", "d_phase", "plant_coeffs", "act_code", "act_a", "act_b",
+    "offset", "amplitude", "period", "band", "prefiltered", "wn", "zeta",
+)
+DOBC_PACK_FIELDS = _SHARED + (
+    # NDO: bandwidth, nominal inertia, model sign
+    "ndo_L", "ndo_J", "ndo_sign",
+    # DOBC law: gains (DOBC_GAIN_ORDER), nominal inertia, model sign
+    "dobc_gains", "dobc_J", "dobc_sign",
+    "plant_lo", "plant_hi", "obs_lo", "obs_hi", "ctrl_lo", "ctrl_hi", "ref_lo", "ref_hi", "u_lo", "u_hi",
+    "band_stop",
+)
+#: the DOBC baseline's pack
+DobcPack = namedtuple("DobcPack", DOBC_PACK_FIELDS)
 
 
 def _f64(a) -> np.ndarray:
@@ -68,17 +91,16 @@ def plant_fields(scenario: Scenario) -> dict:
 
 
 def layout_fields(scenario: Scenario) -> dict:
-    """The layout offsets of ``scenario``'s loop (block starts, the controller's fields, u)."""
+    """The layout offsets of ``scenario``'s loop (block starts, u) and the record's checks."""
     lay = loop_layout(scenario)
     u = lay.slice("controller", "u")
-    return dict(
-        blocks=np.ascontiguousarray(lay.blocks.starts, dtype=np.int64),
-        ctrl_starts=np.ascontiguousarray(lay.block("controller").starts, dtype=np.int64),
-        u_lo=int(u.start), u_hi=int(u.stop),
-    )
+    out = {}
+    for block, key in zip(BLOCK_ORDER, ("plant", "obs", "ctrl", "ref")):
+        out[f"{key}_lo"], out[f"{key}_hi"] = (int(i) for i in lay.blocks.bounds(block))
+    return dict(out, u_lo=int(u.start), u_hi=int(u.stop), band_stop=bool(method_of(scenario).stops_at_band))
 
 
-def pack_scenario(scenario: Scenario) -> ProposedPack:
+def pack_proposed(scenario: Scenario) -> ProposedPack:
     """The :class:`ProposedPack` for ``scenario`` (float64 arrays, floats, ints, bool)."""
     ob = scenario.observer
     cp = scenario.controller
@@ -88,8 +110,33 @@ def pack_scenario(scenario: Scenario) -> ProposedPack:
         obs_J=_f64(ob.J), obs_sign=float(MODEL_SIGN[ob.model]),
         gains=_f64(cp.gains), ctrl_J=_f64(cp.J), ctrl_sign=float(MODEL_SIGN[cp.model]), centers=_f64(cp.rbf.centers),
         width=float(cp.rbf.width),
+        ctrl_starts=np.ascontiguousarray(cp.state_layout.starts, dtype=np.int64),
         **layout_fields(scenario),
     )
+
+
+def pack_dobc(scenario: Scenario) -> DobcPack:
+    """The :class:`DobcPack` for ``scenario``."""
+    shared = plant_fields(scenario)
+    nd, dp = scenario.ndo, scenario.dobc
+    return DobcPack(
+        **{k: shared[k] for k in _SHARED},
+        ndo_L=float(nd.L), ndo_J=_f64(nd.J), ndo_sign=float(MODEL_SIGN[nd.model]),
+        dobc_gains=_f64(dp.gains), dobc_J=_f64(dp.J), dobc_sign=float(MODEL_SIGN[dp.model]),
+        **layout_fields(scenario),
+    )
+
+
+#: the compiled kernels by name (``ControlMethod.kernel``): the pack function of each
+PACKERS = {"proposed": pack_proposed, "dobc": pack_dobc}
+
+
+def pack_scenario(scenario: Scenario):
+    """The pack of ``scenario``'s method (:data:`PACKERS` by the record's ``kernel``)."""
+    kernel = method_of(scenario).kernel
+    if kernel not in PACKERS:
+        raise KeyError(f"method {scenario.method!r} has no compiled kernel (kernels: {sorted(PACKERS)})")
+    return PACKERS[kernel](scenario)
 
 
 def state_size(scenario: Scenario) -> int:

@@ -177,6 +177,9 @@ _STUDY = {
            "the proposed law 'wins' on precision when its error is below (1 - margin) x the comparator's"),
         _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
            "'matched': the DOBC baseline's gains follow the proposed law's; 'explicit': as given"),
+        _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
+           "simulation engine for every method ('compiled' runs each registered method's block functions fused "
+           "and compiled, equal to round-off; 'interconnect' steps the python-control interconnect itself)"),
         _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
         *_entries("scenarios", "scenarios (each run with every method)"),
         *_entries("methods", "control methods (each run in every scenario)"),

@@ -17,7 +17,10 @@ Study file keys (``studies/method_comparison.toml``):
   ``precision_margin`` (relative difference below which two methods count
   as equally precise), ``dobc_gain_rule`` (``"matched"``: the DOBC takes the
   proposed law's gains, :meth:`DOBCParams.matched_to`, and the NDO bandwidth
-  L = k_omega + 3/4; ``"explicit"``: the ``dobc``/``ndo`` values of the file).
+  L = k_omega + 3/4; ``"explicit"``: the ``dobc``/``ndo`` values of the file),
+  ``engine`` (``"compiled"``, the default, or ``"interconnect"``: every
+  registered method has a compiled kernel, and the two engines' runs agree
+  to round-off, see ``tests/test_engine.py``).
 * ``[base]``: one scenario (:class:`kkv_analysis.scenario.Scenario`).
 * ``[[scenarios]]`` and ``[[methods]]``: ``name``, ``description``,
   ``overrides`` (a partial scenario). The method named ``reference_method``
@@ -42,7 +45,7 @@ from ..parameters import shown
 from ..report import provenance
 from ..report.jsonio import to_jsonable
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
-from ..simulation import SimulationResult
+from ..simulation import ENGINES, SimulationResult
 from .common import (
     check_file_names,
     check_keys,
@@ -76,7 +79,10 @@ __all__ = [
 _TOP_KEYS = {"study", "base", "scenarios", "methods"}
 _STUDY_KEYS = {
     "kind", "title", "quick_t_final", "transient_s", "settling_tolerance_deg", "precision_margin", "dobc_gain_rule",
+    "engine",
 }
+#: The default engine: the compiled one (every registered method has a kernel; same runs to round-off).
+DEFAULT_ENGINE = "compiled"
 _ENTRY_KEYS = {"name", "description", "overrides"}
 GAIN_RULES = ("matched", "explicit")
 
@@ -110,6 +116,7 @@ class ComparisonConfig:
     runs: tuple[Run, ...]
     source: str
     raw: bytes = b""
+    engine: str = DEFAULT_ENGINE
 
 
 def _entries(mapping: Mapping[str, Any], key: str, source: str) -> list[Mapping[str, Any]]:
@@ -186,6 +193,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> Compariso
         runs=tuple(runs),
         source=source,
         raw=raw,
+        engine=choice(study.get("engine", DEFAULT_ENGINE), "study.engine", source, ENGINES),
     )
 
 
@@ -296,7 +304,7 @@ def run(
     specs = {spec.name: spec for spec in config.runs}
     for name, s, res in simulate_runs(
         [(spec.name, spec.scenario) for spec in config.runs], source=config.source,
-        quick_t_final=config.quick_t_final if quick else None, progress=progress,
+        quick_t_final=config.quick_t_final if quick else None, progress=progress, engine=config.engine,
     ):
         spec = specs[name]
         d = res.diagnosis
