@@ -3,9 +3,10 @@
 ``control.interconnect`` joins the four blocks by signal name (``u[i]``,
 ``xi[i]``, ``omega[i]``, ``d_hat[i]``, ``xi_d[i]``, ...); every block output
 is also a closed-loop output, so no signal is left unused. The loop's
-structure depends only on the control method (``Scenario.method``: the
-proposed STDO + law, or the DOBC baseline's NDO + backstepping law, which
-have the same signal interface and are swapped by configuration), the
+structure depends only on the control method (``Scenario.method``, a record
+of :data:`kkv_analysis.methods.METHODS`: the proposed STDO + law, or the
+DOBC baseline's NDO + backstepping law, which have the same signal
+interface and are swapped by configuration), the
 reference form (prefiltered or raw) and the RBF node count; every numerical
 value is a run-time parameter (``params``), so one built loop serves a whole
 sweep (:meth:`ClosedLoop.params_for`).
@@ -21,19 +22,75 @@ import control as ct
 import numpy as np
 
 from .blocks.actuator import actuator_inverse
-from .blocks.controller import CONTROLLER_OUTPUTS, controller_law, make_controller
-from .blocks.dobc import dobc_law, make_dobc
-from .blocks.ndo import make_ndo, ndo_initial_state
-from .blocks.observer import make_observer
-from .blocks.plant import PLANT_OUTPUTS, make_plant
-from .blocks.reference import REFERENCE_OUTPUTS, make_reference, reference_initial_state, reference_output
+from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
+from .blocks.layout import Field, Layout
+from .blocks.observer import OBSERVER_OUTPUT_LAYOUT
+from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant
+from .blocks.reference import REFERENCE_OUTPUT_LAYOUT, make_reference, reference_initial_state, reference_output
 from .errors import ParameterError, SimulationTypeError
+from .methods import METHODS, method_of
 from .parameters import shown
 from .scenario import Scenario
 
-__all__ = ["ClosedLoop", "build_closed_loop", "initial_state"]
+__all__ = ["ClosedLoop", "build_closed_loop", "initial_state", "LoopLayout", "loop_layout", "LOOP_OUTPUT_LAYOUT",
+           "LOOP_OUTPUT_BLOCKS", "gather"]
 
 BLOCK_ORDER = ("plant", "observer", "controller", "reference")
+
+_BLOCK_OUTPUTS = (PLANT_OUTPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT, REFERENCE_OUTPUT_LAYOUT)
+#: the closed loop's outputs: every block's outputs, blocks in BLOCK_ORDER
+LOOP_OUTPUT_LAYOUT = sum(_BLOCK_OUTPUTS[1:], _BLOCK_OUTPUTS[0])
+#: the same outputs grouped by block (offsets of each block's outputs in LOOP_OUTPUT_LAYOUT)
+LOOP_OUTPUT_BLOCKS = Layout.of(*(Field(name, (lay.size,)) for name, lay in zip(BLOCK_ORDER, _BLOCK_OUTPUTS)))
+
+
+@dataclass(frozen=True)
+class LoopLayout:
+    """The closed loop's state vector: each block's state layout, blocks in :data:`BLOCK_ORDER`.
+
+    python-control names a block's state ``<block>_<state>`` in the
+    interconnect (``plant_xi[0]``, ``controller_u[2]``); :meth:`state_labels`
+    gives exactly those names, :attr:`blocks` the block-level layout (one
+    field per block, for block slices and the kernels' block offsets).
+    """
+
+    parts: tuple[tuple[str, Layout], ...]
+
+    @cached_property
+    def blocks(self) -> Layout:
+        return Layout.of(*(Field(name, (lay.size,)) for name, lay in self.parts))
+
+    def block(self, name: str) -> Layout:
+        return dict(self.parts)[name]
+
+    @property
+    def size(self) -> int:
+        return self.blocks.size
+
+    def state_labels(self) -> list[str]:
+        return [lab for name, lay in self.parts for lab in lay.labels(name + "_")]
+
+    def slice(self, block: str, field: str) -> slice:
+        """Slice of one field of one block in the closed-loop state vector."""
+        b, f = self.blocks.slice(block), self.block(block).slice(field)
+        return slice(b.start + f.start, b.start + f.stop)
+
+
+def loop_layout(scenario: Scenario) -> LoopLayout:
+    """The closed-loop state layout of ``scenario``'s structure (the method's blocks from its record)."""
+    method = method_of(scenario)
+    return LoopLayout((
+        ("plant", PLANT_STATE_LAYOUT), ("observer", method.observer_state_layout),
+        ("controller", method.controller_state_layout(scenario)), ("reference", scenario.reference.state_layout),
+    ))
+
+
+def gather(target: Layout, **values: np.ndarray) -> np.ndarray:
+    """A vector of layout ``target`` from named parts (every field of ``target`` must be given)."""
+    out = np.zeros(target.size)
+    for f in target.fields:
+        out[target.slice(f.name)] = values[f.name]
+    return out
 
 
 @dataclass
@@ -51,6 +108,11 @@ class ClosedLoop:
     @cached_property
     def output_names(self) -> list[str]:
         return list(self.system.output_labels)
+
+    @cached_property
+    def layout(self) -> LoopLayout:
+        """The declared state layout of this loop (checked against the interconnect in ``tests/test_layouts.py``)."""
+        return loop_layout(self.scenario)
 
     @cached_property
     def block_slices(self) -> dict[str, slice]:
@@ -75,16 +137,12 @@ class ClosedLoop:
                 f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
                 f"(method, reference.prefilter, controller.rbf.n_nodes) but this loop was built for {self.structure}"
             )
-        return {
-            "plant": scenario.plant,
-            "plant_actuator": scenario.actuator,
-            "actuator": scenario.actuator,
-            "observer": scenario.observer,
-            "controller": scenario.controller,
-            "ndo": scenario.ndo,
-            "dobc": scenario.dobc,
-            "reference": scenario.reference,
-        }
+        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator}
+        for m in METHODS.values():  # every registered method's sections, keyed as its blocks read them
+            prm[m.observer_section] = m.observer_params(scenario)
+            prm[m.controller_section] = m.controller_params(scenario)
+        prm["reference"] = scenario.reference
+        return prm
 
     @cached_property
     def _gather(self) -> tuple[np.ndarray, np.ndarray]:
@@ -162,19 +220,11 @@ def build_closed_loop(scenario: Scenario) -> ClosedLoop:
             f"build_closed_loop: scenario must be a kkv_analysis.scenario.Scenario; got {shown(scenario)} "
             f"of type {type(scenario).__name__}"
         )
-    if scenario.method == "proposed":
-        observer = make_observer(scenario.observer, scenario.actuator)
-        controller = make_controller(scenario.controller, scenario.actuator)
-    else:
-        observer = make_ndo(scenario.ndo, scenario.actuator)
-        controller = make_dobc(scenario.dobc, scenario.actuator)
+    method = method_of(scenario)
+    observer = method.build_observer(scenario)
+    controller = method.build_controller(scenario)
     blocks = [make_plant(scenario.plant, scenario.actuator), observer, controller, make_reference(scenario.reference)]
-    outlist = (
-        PLANT_OUTPUTS
-        + [f"d_hat[{i}]" for i in range(3)]
-        + CONTROLLER_OUTPUTS
-        + REFERENCE_OUTPUTS
-    )
+    outlist = LOOP_OUTPUT_LAYOUT.labels()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # an unused or unconnected signal is a wiring bug
         system = ct.interconnect(blocks, inplist=[], outlist=outlist, outputs=outlist, name="closed_loop")
@@ -203,28 +253,25 @@ def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     ic = scenario.initial
     x = np.zeros(loop.system.nstates)
     sl = loop.block_slices
-    x[sl["plant"]] = np.concatenate([ic.xi, ic.omega, [ic.eta]])
-    if scenario.method == "proposed":
-        x[sl["observer"]] = np.concatenate([ic.omega, np.zeros(3)])
-        cp = scenario.controller
+    x[sl["plant"]] = gather(PLANT_STATE_LAYOUT, xi=ic.xi, omega=ic.omega, eta=ic.eta)
+    method = method_of(scenario)
+    x[sl["observer"]] = method.observer_initial(ic.omega, method.observer_params(scenario))
+    cp = method.controller_params(scenario)
 
-        def law(xc, inp):
-            return controller_law(xc, inp, cp, scenario.actuator)
-    else:
-        x[sl["observer"]] = ndo_initial_state(ic.omega, scenario.ndo)
-        cp = scenario.dobc
-
-        def law(xc, inp):
-            return dobc_law(xc, inp, cp, scenario.actuator)
+    def law(xc, inp):
+        return method.law(xc, inp, cp, scenario.actuator)
 
     x[sl["reference"]] = reference_initial_state(scenario.reference)
     ref = reference_output(0.0, x[sl["reference"]], scenario.reference)
     cs = cp.slices
     xc = np.zeros(cp.nstates)
-    if "r" in cs:
-        xc[cs["r"]] = ic.r
+    for name, value in method.controller_initial(scenario).items():
+        xc[cs[name]] = value
     xc[cs["u"]] = ic.u
-    inp = np.concatenate([ic.xi, ic.omega, np.zeros(3), ref])
+    inp = gather(
+        CONTROLLER_INPUT_LAYOUT, xi=ic.xi, omega=ic.omega, d_hat=0.0,
+        **{f.name: ref[REFERENCE_OUTPUT_LAYOUT.slice(f.name)] for f in REFERENCE_OUTPUT_LAYOUT.fields},
+    )
     xc[cs["beta1_f"]] = law(xc, inp).beta1
     beta2 = law(xc, inp).beta2
     xc[cs["beta2_f"]] = beta2

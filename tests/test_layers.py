@@ -12,8 +12,10 @@ module: a deferred import hides a dependency, it does not remove it.
 L0    base        ``errors``, ``limits``, ``parameters``, ``progress``, the package
                   root (``kkv_analysis/__init__.py``: the version) and ``report/``
 L1    blocks      ``blocks/``
-L2    loop        ``scenario``, ``closed_loop``, ``preflight``, ``integrators``
-L3    run         ``simulation``, ``engine/``, ``metrics``
+L2    loop        ``scenario``, ``closed_loop``, ``preflight``, ``integrators``,
+                  ``methods`` (the registry of control methods)
+L3    run         ``simulation``, ``engine/``, ``metrics``, ``stops`` (stop conditions),
+                  ``runs`` (the result of a run)
 L4    analysis    ``linear/``, ``audit/``, ``montecarlo/``
 L5    studies     ``studies/``
 L6    cli         ``cli``
@@ -86,8 +88,8 @@ REPO = PACKAGE_DIR.parent
 LAYERS: dict[str, int] = {
     "": 0, "errors": 0, "limits": 0, "parameters": 0, "progress": 0, "report": 0,
     "blocks": 1,
-    "scenario": 2, "closed_loop": 2, "preflight": 2, "integrators": 2,
-    "simulation": 3, "engine": 3, "metrics": 3,
+    "scenario": 2, "closed_loop": 2, "preflight": 2, "integrators": 2, "methods": 2,
+    "simulation": 3, "engine": 3, "metrics": 3, "stops": 3, "runs": 3,
     "linear": 4, "audit": 4, "montecarlo": 4,
     "studies": 5,
     "cli": 6,
@@ -97,11 +99,7 @@ LAYER_NAMES = ("base", "blocks", "loop", "run", "analysis", "studies", "cli")
 #: Import cycles allowed today: (the modules of the cycle, exactly, and why). Delete an entry when its cycle is gone
 #: (the test says so).
 KNOWN_CYCLES: list[tuple[frozenset[str], str]] = [
-    # engine/driver.py imports simulation's private _Monitor / _post_mortem (and more), while simulation imports the
-    # engine to dispatch to it; the package __init__ of engine re-exports the driver. Issue 14's loop-core branch
-    # (issue-14-core) removes it: the lead deletes this entry after merging that branch.
-    (frozenset({"kkv_analysis.engine", "kkv_analysis.engine.driver", "kkv_analysis.simulation"}),
-     "issue 14 loop core: engine/driver.py <-> simulation.py, fixed on branch issue-14-core"),
+    # none today (the engine/driver.py <-> simulation.py cycle went with issue 14's stops.py and runs.py)
 ]
 
 #: python-control private attributes that are used on its systems whatever the object's name.

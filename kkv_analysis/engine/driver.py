@@ -10,10 +10,11 @@ step for step, with the inner loop compiled:
   between chunks the driver checks the wall-clock budget and the step
   budget and reports progress, so a run that cannot succeed still ends in
   bounded time with a named diagnosis;
-* a stop condition flagged inside a step is handed to the reference path's
-  own helpers (``_Monitor``, ``event_diagnosis``, ``_post_mortem``), which
-  locate it by bisection on the step's dense output and word the diagnosis,
-  so both engines report the same codes with the same messages.
+* a stop condition flagged inside a step is handed to the shared helpers of
+  :mod:`kkv_analysis.stops` (``Monitor``, ``event_diagnosis``,
+  ``post_mortem``), which locate it by bisection on the step's dense output
+  and word the diagnosis, so both engines report the same codes with the
+  same messages.
 
 Outputs are evaluated at the samples by the compiled
 :func:`~kkv_analysis.engine.fused.closed_loop_outputs`, in the interconnect's
@@ -28,28 +29,26 @@ from typing import Callable
 import numpy as np
 import scipy.integrate as si
 
-from ..closed_loop import ClosedLoop, build_closed_loop, initial_state, structure_of
+from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, initial_state, loop_layout, structure_of
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
+from ..methods import METHODS, method_of
+from ..runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from ..scenario import Scenario
-from ..simulation import (
+from ..stops import (
+    STOP_BY_NUMBER,
     Diagnosis,
-    SimulationResult,
-    _Monitor,
-    _post_mortem,
-    append_stop_sample,
+    Monitor,
     event_diagnosis,
     fixed_step_exit,
     jump_check,
-    output_grid,
-    sample_grid,
-    segments,
+    post_mortem,
     step_budget_diagnosis,
     wall_clock_diagnosis,
 )
 from . import stepper as sp
-from .fused import N_OUTPUTS, actuator_slopes, closed_loop_outputs, closed_loop_rhs
-from .packing import pack_scenario, state_size
+from .fused import actuator_slopes, closed_loop_outputs, closed_loop_rhs
+from .packing import pack_scenario
 
 __all__ = ["simulate_compiled", "COMPILED_METHODS", "CHUNK_STEPS", "loop_for"]
 
@@ -74,11 +73,16 @@ def loop_for(scenario: Scenario) -> ClosedLoop:
 
 
 def _check_layout(loop: ClosedLoop, scenario: Scenario) -> None:
-    if loop.system.nstates != state_size(scenario) or loop.system.noutputs != N_OUTPUTS:
-        raise RuntimeError(
-            f"compiled engine layout ({state_size(scenario)} states, {N_OUTPUTS} outputs) does not match the "
-            f"interconnect ({loop.system.nstates} states, {loop.system.noutputs} outputs)"
-        )
+    """The compiled kernels' offsets come from the declared layouts: they must name the interconnect's
+    states and outputs, in order."""
+    states = loop_layout(scenario).state_labels()
+    outputs = LOOP_OUTPUT_LAYOUT.labels()
+    if loop.state_names != states or loop.output_names != outputs:
+        bad = next((f"state {i}: declared {a!r}, interconnect {b!r}" for i, (a, b) in
+                    enumerate(zip(states + [None], loop.state_names + [None])) if a != b), None)
+        bad = bad or next((f"output {i}: declared {a!r}, interconnect {b!r}" for i, (a, b) in
+                           enumerate(zip(outputs + [None], loop.output_names + [None])) if a != b), "")
+        raise RuntimeError(f"compiled engine layout does not match the interconnect ({bad})")
 
 
 def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_t, out_x, extra_t, extra_x, P):
@@ -91,8 +95,12 @@ def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_
     t_old, t_new, h = float(st[sp.T_OLD]), float(st[sp.T]), float(st[sp.H_PREV])
     x_new = y.copy()
     found = mon.check(t_new, x_new, prev_slope)
-    if found is None:  # the compiled and Python monitors evaluate the same kernels
-        raise RuntimeError(f"compiled monitor flagged code {int(st[sp.CODE])} at t = {t_new!r}; the reference monitor did not")
+    flagged = STOP_BY_NUMBER[int(st[sp.CODE])].code
+    if found is None or found[0] != flagged:  # the compiled and Python monitors evaluate the same conditions
+        raise RuntimeError(
+            f"compiled monitor flagged {flagged!r} at t = {t_new!r}; the reference monitor found "
+            f"{found[0] if found else 'nothing'!r}"
+        )
     y0, f0, f1 = y_old.copy(), f_old.copy(), f.copy()
     if adaptive:
         Q = K.T @ Pd
@@ -134,10 +142,12 @@ def simulate_compiled(
         ``solver.method`` is not one of :data:`COMPILED_METHODS`.
     """
     sv = scenario.solver
-    if scenario.method != "proposed":
+    method = method_of(scenario)
+    if method.kernel is None:
+        compiled = sorted(name for name, m in METHODS.items() if m.kernel is not None)
         raise ParameterError(
-            f"method must be 'proposed' for engine 'compiled' (the fused kernels are the proposed law's); "
-            f"got {scenario.method!r}: use engine 'interconnect'"
+            f"method {scenario.method!r} has no compiled kernel (the compiled engine needs a registered kernel: "
+            f"methods with one are {compiled}); use engine 'interconnect'"
         )
     if sv.method not in COMPILED_METHODS:
         raise ParameterError(
@@ -151,7 +161,7 @@ def simulate_compiled(
         loop.params_for(scenario)  # raises if the structure differs
     _check_layout(loop, scenario)
     P = pack_scenario(scenario)
-    mon = _Monitor(loop, scenario)
+    mon = Monitor(loop, scenario)
     deadline = wall0 + sv.wall_clock_s
     t_final = scenario.t_final
     t_out = output_grid(scenario)
@@ -205,7 +215,7 @@ def simulate_compiled(
                 )
             t_now = float(st[sp.T])
             if status == sp.FAILED:
-                diagnosis = _post_mortem(mon, t_now, y.copy(), _TOO_SMALL, prev_slope)
+                diagnosis = post_mortem(mon, t_now, y.copy(), _TOO_SMALL, prev_slope)
                 break
             if status == sp.EVENT:
                 diagnosis = _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_t, out_x,

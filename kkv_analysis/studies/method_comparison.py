@@ -17,7 +17,10 @@ Study file keys (``studies/method_comparison.toml``):
   ``precision_margin`` (relative difference below which two methods count
   as equally precise), ``dobc_gain_rule`` (``"matched"``: the DOBC takes the
   proposed law's gains, :meth:`DOBCParams.matched_to`, and the NDO bandwidth
-  L = k_omega + 3/4; ``"explicit"``: the ``dobc``/``ndo`` values of the file).
+  L = k_omega + 3/4; ``"explicit"``: the ``dobc``/``ndo`` values of the file),
+  ``engine`` (``"compiled"``, the default, or ``"interconnect"``: every
+  registered method has a compiled kernel, and the two engines' runs agree
+  to round-off, see ``tests/test_engine.py``).
 * ``[base]``: one scenario (:class:`kkv_analysis.scenario.Scenario`).
 * ``[[scenarios]]`` and ``[[methods]]``: ``name``, ``description``,
   ``overrides`` (a partial scenario). The method named ``reference_method``
@@ -34,15 +37,15 @@ from typing import Any
 
 import numpy as np
 
-from ..blocks.dobc import DOBCParams
 from ..blocks.reference import command
 from ..errors import ConfigError, ParameterError, ReportError
+from ..methods import method_of
 from ..metrics import band_violations, control_effort, iae, ise, max_abs, settling_times
 from ..parameters import shown
 from ..report import provenance
 from ..report.jsonio import to_jsonable
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
-from ..simulation import SimulationResult
+from ..simulation import ENGINES, SimulationResult
 from .common import (
     check_file_names,
     check_keys,
@@ -76,7 +79,10 @@ __all__ = [
 _TOP_KEYS = {"study", "base", "scenarios", "methods"}
 _STUDY_KEYS = {
     "kind", "title", "quick_t_final", "transient_s", "settling_tolerance_deg", "precision_margin", "dobc_gain_rule",
+    "engine",
 }
+#: The default engine: the compiled one (every registered method has a kernel; same runs to round-off).
+DEFAULT_ENGINE = "compiled"
 _ENTRY_KEYS = {"name", "description", "overrides"}
 GAIN_RULES = ("matched", "explicit")
 
@@ -110,6 +116,7 @@ class ComparisonConfig:
     runs: tuple[Run, ...]
     source: str
     raw: bytes = b""
+    engine: str = DEFAULT_ENGINE
 
 
 def _entries(mapping: Mapping[str, Any], key: str, source: str) -> list[Mapping[str, Any]]:
@@ -132,16 +139,16 @@ def _entries(mapping: Mapping[str, Any], key: str, source: str) -> list[Mapping[
 def apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, Any], source: str) -> Scenario:
     """The DOBC gains of a ``method = \"dobc\"`` scenario by ``rule`` (\"matched\": from the proposed law's, with the
     NDO bandwidth L = k_omega + 3/4; \"explicit\": as given). A matched rule with explicit dobc/ndo overrides is an error."""
-    if s.method != "dobc" or rule == "explicit":
+    method = method_of(s)
+    if method.matched is None or rule == "explicit":
         return s
-    for section in ("dobc", "ndo"):
+    for section in (method.controller_section, method.observer_section):
         if section in overrides:
             raise ConfigError(
                 f"{source}: {where}.{section} is set, but study.dobc_gain_rule = 'matched' derives the DOBC gains "
                 f"from the proposed law's; remove it or set study.dobc_gain_rule = 'explicit'"
             )
-    cp = s.controller
-    return dataclasses.replace(s, dobc=DOBCParams.matched_to(cp), ndo=dataclasses.replace(s.ndo, L=cp.k_omega + 0.75))
+    return method.matched(s)
 
 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> ComparisonConfig:
@@ -186,6 +193,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> Compariso
         runs=tuple(runs),
         source=source,
         raw=raw,
+        engine=choice(study.get("engine", DEFAULT_ENGINE), "study.engine", source, ENGINES),
     )
 
 
@@ -269,18 +277,11 @@ def error_dynamics_poles(s: Scenario) -> ErrorDynamics:
     ``e2' = -k_omega e2 - e1``. Both have the outer polynomial
     ``s^2 + k_xi s + k_xi0`` when e2 = 0; the coupling differs (Xi against 1).
     """
-    if s.method == "proposed":
-        c = s.controller
-        k, k0, k2 = c.k_xi, c.k_xi0, c.k_omega + 0.75
-        coupling = 1.0 / float(np.min(s.reference.band))
-    else:
-        c = s.dobc
-        k, k0, k2 = c.k_xi, c.k_xi0, c.k_omega
-        coupling = 1.0
+    k, k0, k2, k3, coupling = method_of(s).error_gains(s)
     A = np.array([[0.0, 1.0, 0.0], [-k0, -k, coupling], [0.0, -coupling, -k2]])
     poles = np.linalg.eigvals(A)
     poles = poles[np.argsort(-poles.real)]
-    return ErrorDynamics(float(k), float(k0), float(k2), float(c.k_3), float(coupling),
+    return ErrorDynamics(float(k), float(k0), float(k2), float(k3), float(coupling),
                          tuple((float(p.real), float(p.imag)) for p in poles))
 
 
@@ -303,7 +304,7 @@ def run(
     specs = {spec.name: spec for spec in config.runs}
     for name, s, res in simulate_runs(
         [(spec.name, spec.scenario) for spec in config.runs], source=config.source,
-        quick_t_final=config.quick_t_final if quick else None, progress=progress,
+        quick_t_final=config.quick_t_final if quick else None, progress=progress, engine=config.engine,
     ):
         spec = specs[name]
         d = res.diagnosis
