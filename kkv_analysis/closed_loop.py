@@ -10,6 +10,34 @@ interface and are swapped by configuration), the
 reference form (prefiltered or raw) and the RBF node count; every numerical
 value is a run-time parameter (``params``), so one built loop serves a whole
 sweep (:meth:`ClosedLoop.params_for`).
+
+The user's own blocks
+---------------------
+``build_closed_loop(scenario, controller=..., observer=...)`` puts any
+``control.NonlinearIOSystem`` (a ``control.nlsys``, or a ``control.ss``) in
+place of the method's controller or observer. The signal *names* are the
+contract (:func:`check_user_block`):
+
+* a controller reads any of ``xi, omega, d_hat, xi_d, xi_d_dot, y_up,
+  y_low`` (each ``[0..2]``; it need not read them all) and must output
+  ``u[0..2]``; the proposed law's diagnostic outputs ``e1, e2, e3, v,
+  dG_norm, theta_norm, r`` are optional, and any other output it has is kept
+  as a loop output under its own name (a name another block outputs is an
+  error);
+* an observer reads any of ``omega, u`` and must output ``d_hat[0..2]``.
+
+A block is renamed ``"controller"`` / ``"observer"`` in the loop (its states
+are ``controller_<state>``). Its initial state is ``controller_x0`` /
+``observer_x0`` (default zeros): the loop fills in nothing else, and it does
+not derive a user block's state from the initial condition. The block's own
+``params`` are its defaults; their keys must differ from the loop's
+run-time parameter keys (:meth:`ClosedLoop.params_for`). With the paper's
+controller and a user observer, ``u(0)`` is still made consistent with
+``d_hat(0) = 0``. Stops (:mod:`kkv_analysis.stops`): a user controller's
+run stops on a non-finite state or the kinematic singularity; the band is
+measured, not a stop, and the actuator slope is not checked (a user law
+need not divide by dg/du). A user loop runs on the interconnect engine only:
+the compiled engine needs a registered kernel.
 """
 
 from __future__ import annotations
@@ -23,17 +51,22 @@ import numpy as np
 
 from .blocks.actuator import actuator_inverse
 from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
+from .blocks.external import ExternalInputs, no_external_params
 from .blocks.layout import Field, Layout
-from .blocks.observer import OBSERVER_OUTPUT_LAYOUT
+from .blocks.observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant
-from .blocks.reference import REFERENCE_OUTPUT_LAYOUT, make_reference, reference_initial_state, reference_output
-from .errors import ParameterError, SimulationTypeError
+from .blocks.reference import (
+    REFERENCE_OUTPUT_LAYOUT, make_reference, reference_initial_state, reference_output, series_reference_initial_state,
+    series_reference_output,
+)
+from .errors import BlockInterfaceError, ParameterError, SimulationTypeError
 from .methods import METHODS, method_of
 from .parameters import shown
 from .scenario import Scenario
 
 __all__ = ["ClosedLoop", "build_closed_loop", "initial_state", "LoopLayout", "loop_layout", "LOOP_OUTPUT_LAYOUT",
-           "LOOP_OUTPUT_BLOCKS", "gather"]
+           "LOOP_OUTPUT_BLOCKS", "gather", "UserBlocks", "check_user_block", "layout_of_labels",
+           "CONTROLLER_REQUIRED_OUTPUTS", "OBSERVER_REQUIRED_OUTPUTS"]
 
 BLOCK_ORDER = ("plant", "observer", "controller", "reference")
 
@@ -85,6 +118,154 @@ def loop_layout(scenario: Scenario) -> LoopLayout:
     ))
 
 
+# --------------------------------------------------------------------------- the user's own blocks
+
+#: what a user's controller must output (the plant's and the observer's input u)
+CONTROLLER_REQUIRED_OUTPUTS = tuple(CONTROLLER_OUTPUT_LAYOUT.field("u").labels())
+#: what a user's observer must output (the controller's input d_hat)
+OBSERVER_REQUIRED_OUTPUTS = tuple(OBSERVER_OUTPUT_LAYOUT.labels())
+_ROLES = {
+    # role: (inputs it may read, outputs it must give, the loop's outputs of the other blocks it must not give)
+    "controller": (CONTROLLER_INPUT_LAYOUT, CONTROLLER_REQUIRED_OUTPUTS,
+                   PLANT_OUTPUT_LAYOUT + OBSERVER_OUTPUT_LAYOUT + REFERENCE_OUTPUT_LAYOUT),
+    "observer": (OBSERVER_INPUT_LAYOUT, OBSERVER_REQUIRED_OUTPUTS,
+                 PLANT_OUTPUT_LAYOUT + CONTROLLER_OUTPUT_LAYOUT + REFERENCE_OUTPUT_LAYOUT),
+}
+#: run-time parameter keys of the loop (a user block's own params must use other keys)
+LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", *no_external_params()})
+
+
+def _groups(labels) -> str:
+    """``['xi[0]', 'xi[1]', 'xi[2]', 'r']`` -> ``'xi[0..2], r'``."""
+    out: list[str] = []
+    for f in layout_of_labels(list(labels)).fields:
+        out.append(f"{f.name}[0..{f.shape[0] - 1}]" if len(f.shape) == 1 else f.name)
+    return ", ".join(out)
+
+
+def _listed(labels) -> str:
+    labels = list(labels)
+    lay = _try_layout(labels)
+    return _groups(labels) if lay is not None else ", ".join(map(repr, labels))
+
+
+def check_user_block(block: object, role: str, param_keys=LOOP_PARAM_KEYS) -> None:
+    """``block`` fits the loop as its ``role`` (``"controller"`` or ``"observer"``), by signal name.
+
+    Raises
+    ------
+    SimulationTypeError
+        ``block`` is not a ``control.NonlinearIOSystem``.
+    BlockInterfaceError
+        It reads a signal the loop does not have for that role (extra), lacks
+        a required output (missing), outputs a signal another block outputs,
+        or has a ``params`` key that the loop's run-time parameters use. The
+        message names the signals and what was expected.
+    """
+    allowed, required, others = _ROLES[role]
+    if not isinstance(block, ct.NonlinearIOSystem):
+        raise SimulationTypeError(
+            f"build_closed_loop: {role} must be a control.NonlinearIOSystem (control.nlsys or control.ss) with the "
+            f"{role}'s signal names; got {shown(block)} of type {type(block).__name__}"
+        )
+    name = f"{role} block {block.name!r}"
+    ins, outs = list(block.input_labels), list(block.output_labels)
+    extra = [s for s in ins if s not in set(allowed.labels())]
+    missing = [s for s in required if s not in outs]
+    problems = []
+    if extra:
+        problems.append(f"reads {', '.join(map(repr, extra))}, which the loop does not give a {role}")
+    if missing:
+        problems.append(f"lacks the output(s) {', '.join(map(repr, missing))}")
+    clash = [s for s in outs if s in set(others.labels())]
+    if clash:
+        problems.append(f"outputs {', '.join(map(repr, clash))}, which another block of the loop outputs")
+    dup = sorted({s for s in ins if ins.count(s) > 1} | {s for s in outs if outs.count(s) > 1})
+    if dup:
+        problems.append(f"names {', '.join(map(repr, dup))} twice")
+    if problems:
+        optional = ""
+        if role == "controller":
+            optional = (f"; optional outputs: {_groups([s for s in CONTROLLER_OUTPUT_LAYOUT.labels() if s not in required])}"
+                        " (or any name no other block outputs)")
+        raise BlockInterfaceError(
+            f"{name} does not fit the loop: it {'; it '.join(problems)}. A {role} may read {_groups(allowed.labels())} "
+            f"(any of them) and must output {_groups(required)}{optional}; it has inputs [{_listed(ins)}] and outputs "
+            f"[{_listed(outs)}]"
+        )
+    taken = sorted(set(block.params) & set(param_keys))
+    if taken:
+        raise BlockInterfaceError(
+            f"{name}: its params key(s) {taken} are run-time parameter keys of the loop, which would override them; "
+            f"rename them (the loop uses {sorted(param_keys)})"
+        )
+
+
+def _try_layout(labels: list[str]) -> Layout | None:
+    fields: list[Field] = []
+    k = 0
+    while k < len(labels):
+        lab = labels[k]
+        if lab.isidentifier():
+            fields.append(Field(lab, ()))
+            k += 1
+            continue
+        base, sep, rest = lab.partition("[")
+        if not (sep and base.isidentifier() and rest == "0]"):
+            return None
+        n = 1
+        while k + n < len(labels) and labels[k + n] == f"{base}[{n}]":
+            n += 1
+        fields.append(Field(base, (n,)))
+        k += n
+    try:
+        return Layout(tuple(fields))
+    except ValueError:
+        return None
+
+
+def layout_of_labels(labels: list[str]) -> Layout:
+    """The layout of a user block's signals or states from its python-control labels.
+
+    ``x[0], x[1], ...`` (numbered from 0, consecutive) is a vector field ``x``,
+    a plain identifier a scalar field; labels of another form make one
+    vector field ``"states"`` of the whole size (its labels then differ from
+    the block's, which stay the loop's names).
+    """
+    lay = _try_layout(list(labels))
+    return lay if lay is not None else Layout.of(Field("states", (len(labels),)))
+
+
+@dataclass(frozen=True)
+class UserBlocks:
+    """The user's own blocks of a loop (None: the method's block) and their initial states."""
+
+    controller: ct.NonlinearIOSystem | None = None
+    observer: ct.NonlinearIOSystem | None = None
+    controller_x0: np.ndarray | None = None
+    observer_x0: np.ndarray | None = None
+
+    @property
+    def roles(self) -> tuple[str, ...]:
+        return tuple(r for r in ("controller", "observer") if getattr(self, r) is not None)
+
+
+def _x0(block, x0, role: str) -> np.ndarray | None:
+    if block is None:
+        if x0 is not None:
+            raise ParameterError(f"build_closed_loop: {role}_x0 is only used with a user {role} block; got {shown(x0)}")
+        return None
+    if x0 is None:
+        return np.zeros(block.nstates)
+    v = np.asarray(x0, dtype=float).reshape(-1)
+    if v.size != block.nstates or not np.all(np.isfinite(v)):
+        raise ParameterError(
+            f"build_closed_loop: {role}_x0 must be {block.nstates} finite values (the states "
+            f"{list(block.state_labels)} of {role} block {block.name!r}); got {shown(x0)}"
+        )
+    return v
+
+
 def gather(target: Layout, **values: np.ndarray) -> np.ndarray:
     """A vector of layout ``target`` from named parts (every field of ``target`` must be given)."""
     out = np.zeros(target.size)
@@ -100,6 +281,26 @@ class ClosedLoop:
     system: ct.InterconnectedSystem
     structure: tuple
     scenario: Scenario
+    user: UserBlocks | None = None
+
+    def user_block(self, role: str) -> ct.NonlinearIOSystem | None:
+        """The user's own block in ``role`` (``"controller"``, ``"observer"``), or None for the method's."""
+        return None if self.user is None else getattr(self.user, role)
+
+    @property
+    def stops_at_band(self) -> bool:
+        """Whether a run stops at the band edge: the method's law is undefined beyond it (a user law: no)."""
+        return self.user_block("controller") is None and method_of(self.scenario).stops_at_band
+
+    @property
+    def checks_actuator_slope(self) -> bool:
+        """Whether a run stops where dg/du vanishes: the method's laws divide by it (61); a user law need not."""
+        return self.user_block("controller") is None
+
+    @cached_property
+    def u_outputs(self) -> np.ndarray:
+        """Indices of ``u[0..2]`` in the loop's outputs."""
+        return np.array([self.output_names.index(n) for n in CONTROLLER_REQUIRED_OUTPUTS])
 
     @cached_property
     def state_names(self) -> list[str]:
@@ -112,7 +313,13 @@ class ClosedLoop:
     @cached_property
     def layout(self) -> LoopLayout:
         """The declared state layout of this loop (checked against the interconnect in ``tests/test_layouts.py``)."""
-        return loop_layout(self.scenario)
+        lay = loop_layout(self.scenario)
+        if self.user is None:
+            return lay
+        parts = dict(lay.parts)
+        for role in self.user.roles:
+            parts[role] = layout_of_labels(list(getattr(self.user, role).state_labels))
+        return LoopLayout(tuple((name, parts[name]) for name, _ in lay.parts))
 
     @cached_property
     def block_slices(self) -> dict[str, slice]:
@@ -130,8 +337,12 @@ class ClosedLoop:
         except ValueError:
             raise KeyError(f"no state named {name!r}; states are e.g. {self.state_names[:4]}") from None
 
-    def params_for(self, scenario: Scenario) -> dict:
-        """Run-time parameter dict for ``scenario`` (checked against the structure)."""
+    def params_for(self, scenario: Scenario, external: ExternalInputs | None = None) -> dict:
+        """Run-time parameter dict for ``scenario`` (checked against the structure) and the run's external inputs.
+
+        The keys of the external inputs (:mod:`kkv_analysis.blocks.external`) are always set (None without them),
+        so that a run never inherits the series of an earlier one.
+        """
         if structure_of(scenario) != self.structure:
             raise ParameterError(
                 f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
@@ -142,6 +353,9 @@ class ClosedLoop:
             prm[m.observer_section] = m.observer_params(scenario)
             prm[m.controller_section] = m.controller_params(scenario)
         prm["reference"] = scenario.reference
+        if external is not None:
+            external.check(scenario.reference)
+        prm.update(no_external_params() if external is None else external.params())
         return prm
 
     @cached_property
@@ -186,9 +400,14 @@ class ClosedLoop:
             ulist = new
         return ylist[out_src].copy()
 
-    def reference_signals(self, t: float, x: np.ndarray, scenario: Scenario) -> np.ndarray:
-        """[xi_d, xi_d_dot, y_up, y_low] at (t, x), from the reference block's function."""
-        return reference_output(t, x[self.block_slices["reference"]], scenario.reference)
+    def reference_signals(
+        self, t: float, x: np.ndarray, scenario: Scenario, external: ExternalInputs | None = None
+    ) -> np.ndarray:
+        """[xi_d, xi_d_dot, y_up, y_low] at (t, x), from the reference block's function (on the series, if given)."""
+        xr = x[self.block_slices["reference"]]
+        if external is not None and external.reference is not None:
+            return series_reference_output(t, xr, scenario.reference, external)
+        return reference_output(t, xr, scenario.reference)
 
 
 def structure_of(scenario: Scenario) -> tuple:
@@ -196,24 +415,39 @@ def structure_of(scenario: Scenario) -> tuple:
     return (scenario.method, scenario.reference.prefilter, scenario.controller.rbf.n_nodes)
 
 
-def build_closed_loop(scenario: Scenario) -> ClosedLoop:
+def build_closed_loop(
+    scenario: Scenario,
+    *,
+    controller: ct.NonlinearIOSystem | None = None,
+    observer: ct.NonlinearIOSystem | None = None,
+    controller_x0=None,
+    observer_x0=None,
+) -> ClosedLoop:
     """Interconnect the four blocks of ``scenario`` by signal name.
 
     Parameters
     ----------
     scenario : Scenario
         Supplies the structure and the default parameter values.
+    controller, observer : control.NonlinearIOSystem, optional
+        The user's own block in place of the method's (module docstring:
+        the signal names it may read and must output).
+    controller_x0, observer_x0 : array_like, optional
+        Initial state of the user's block (default zeros).
 
     Returns
     -------
     ClosedLoop
         ``.system`` is the ``control.InterconnectedSystem`` (no inputs; all
-        block outputs as outputs).
+        block outputs as outputs, blocks in :data:`BLOCK_ORDER`).
 
     Raises
     ------
     SimulationTypeError
-        ``scenario`` is not a :class:`~kkv_analysis.scenario.Scenario`.
+        ``scenario`` is not a :class:`~kkv_analysis.scenario.Scenario`, or a
+        user block is not a ``control.NonlinearIOSystem``.
+    BlockInterfaceError
+        A user block does not fit (:func:`check_user_block`).
     """
     if not isinstance(scenario, Scenario):
         raise SimulationTypeError(
@@ -221,18 +455,41 @@ def build_closed_loop(scenario: Scenario) -> ClosedLoop:
             f"of type {type(scenario).__name__}"
         )
     method = method_of(scenario)
-    observer = method.build_observer(scenario)
-    controller = method.build_controller(scenario)
+    user = None
+    if controller is not None or observer is not None or controller_x0 is not None or observer_x0 is not None:
+        keys = set(LOOP_PARAM_KEYS)
+        for m in METHODS.values():
+            keys |= {m.observer_section, m.controller_section}
+        for role, block in (("controller", controller), ("observer", observer)):
+            if block is not None:
+                check_user_block(block, role, keys)
+        user = UserBlocks(
+            controller=_renamed(controller, "controller"), observer=_renamed(observer, "observer"),
+            controller_x0=_x0(controller, controller_x0, "controller"), observer_x0=_x0(observer, observer_x0, "observer"),
+        )
+    observer = user.observer if user is not None and user.observer is not None else method.build_observer(scenario)
+    controller = user.controller if user is not None and user.controller is not None else method.build_controller(scenario)
     blocks = [make_plant(scenario.plant, scenario.actuator), observer, controller, make_reference(scenario.reference)]
-    outlist = LOOP_OUTPUT_LAYOUT.labels()
+    outlist = LOOP_OUTPUT_LAYOUT.labels() if user is None else [lab for b in blocks for lab in b.output_labels]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # an unused or unconnected signal is a wiring bug
         system = ct.interconnect(blocks, inplist=[], outlist=outlist, outputs=outlist, name="closed_loop")
-    return ClosedLoop(system=system, structure=structure_of(scenario), scenario=scenario)
+    return ClosedLoop(system=system, structure=structure_of(scenario), scenario=scenario, user=user)
 
 
-def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
-    """Consistent initial state of the closed loop for ``scenario``.
+def _renamed(block, role: str):
+    """``block`` named ``role`` (a copy when its name differs), so its states are ``<role>_<state>``."""
+    if block is None or block.name == role:
+        return block
+    return block.copy(name=role)
+
+
+def initial_state(loop: ClosedLoop, scenario: Scenario, external: ExternalInputs | None = None) -> np.ndarray:
+    """Consistent initial state of the closed loop for ``scenario`` (and the run's external inputs).
+
+    A user block starts at its ``controller_x0`` / ``observer_x0`` (see
+    :func:`build_closed_loop`); with an external reference series the
+    prefilter starts at rest on the series' ``c(0)``.
 
     * plant: ``[xi0, omega0, eta0]`` of the scenario;
     * observer: the estimate starts at d_hat(0) = 0 (STDO: ``omega_hat(0) =
@@ -255,14 +512,24 @@ def initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     sl = loop.block_slices
     x[sl["plant"]] = gather(PLANT_STATE_LAYOUT, xi=ic.xi, omega=ic.omega, eta=ic.eta)
     method = method_of(scenario)
-    x[sl["observer"]] = method.observer_initial(ic.omega, method.observer_params(scenario))
+    user = loop.user or UserBlocks()
+    if user.observer is not None:
+        x[sl["observer"]] = user.observer_x0
+    else:
+        x[sl["observer"]] = method.observer_initial(ic.omega, method.observer_params(scenario))
+    if external is not None and external.reference is not None:
+        x[sl["reference"]] = series_reference_initial_state(scenario.reference, external)
+    else:
+        x[sl["reference"]] = reference_initial_state(scenario.reference)
+    if user.controller is not None:
+        x[sl["controller"]] = user.controller_x0
+        return x
     cp = method.controller_params(scenario)
 
     def law(xc, inp):
         return method.law(xc, inp, cp, scenario.actuator)
 
-    x[sl["reference"]] = reference_initial_state(scenario.reference)
-    ref = reference_output(0.0, x[sl["reference"]], scenario.reference)
+    ref = loop.reference_signals(0.0, x, scenario, external)
     cs = cp.slices
     xc = np.zeros(cp.nstates)
     for name, value in method.controller_initial(scenario).items():

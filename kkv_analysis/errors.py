@@ -35,3 +35,7 @@ class StoreIntegrityError(RuntimeError):
 
 class ClusterError(RuntimeError):
     """The dask cluster cannot do the work (no worker left for too long); what was done is kept."""
+
+
+class BlockInterfaceError(ParameterError):
+    """A user's block does not fit the loop's signal interface (message names the missing and extra signals)."""

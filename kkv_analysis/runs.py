@@ -89,15 +89,17 @@ def output_grid(scenario: Scenario) -> np.ndarray:
     return t_out
 
 
-def segments(scenario: Scenario) -> list[tuple[float, float, float]]:
-    """Integration segments ``(t_a, t_end, t_b)`` between the reference breakpoints.
+def segments(scenario: Scenario, extra=()) -> list[tuple[float, float, float]]:
+    """Integration segments ``(t_a, t_end, t_b)`` between the reference breakpoints (and ``extra`` ones in (0, t_final)).
 
     Each segment but the last ends one ulp before its breakpoint ``t_b``
     (``t_end``): the raw reference takes its new value at exactly ``t_b``,
-    which belongs to the next segment.
+    which belongs to the next segment. ``extra``: e.g. the jumps of a run's
+    external input series.
     """
     t_final = scenario.t_final
-    bounds = [0.0, *scenario.reference.breakpoints(t_final), t_final]
+    inner = sorted({*scenario.reference.breakpoints(t_final), *(float(b) for b in extra if 0.0 < b < t_final)})
+    bounds = [0.0, *inner, t_final]
     out = []
     for seg in range(len(bounds) - 1):
         t_a, t_b = bounds[seg], bounds[seg + 1]

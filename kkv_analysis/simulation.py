@@ -51,6 +51,7 @@ from typing import Callable
 import numpy as np
 import scipy.integrate as si
 
+from .blocks.external import ExternalInputs
 from .closed_loop import ClosedLoop, build_closed_loop, initial_state
 from .errors import ParameterError, SimulationTypeError
 from .integrators import FixedStepRK4
@@ -128,6 +129,8 @@ def simulate(
     loop: ClosedLoop | None = None,
     progress: Callable[[float, float], None] | None = None,
     engine: str = "interconnect",
+    disturbance=None,
+    reference=None,
 ) -> SimulationResult:
     """Simulate ``scenario`` on the interconnected closed loop.
 
@@ -137,12 +140,26 @@ def simulate(
         What to run (blocks, initial condition, horizon, solver).
     loop : ClosedLoop, optional
         A loop built earlier with the same structure; built when omitted.
+        A loop with the user's own blocks
+        (``build_closed_loop(scenario, controller=..., observer=...)``)
+        runs on the interconnect engine only.
     progress : callable, optional
         ``progress(t, t_final)``, called about 200 times over the horizon.
     engine : {"interconnect", "compiled"}
         ``"interconnect"`` (the reference model) steps the python-control
         interconnect; ``"compiled"`` runs the fused, numba-compiled engine
-        of :mod:`kkv_analysis.engine` on the same block functions.
+        of :mod:`kkv_analysis.engine` on the same block functions (the
+        registered methods' kernels: no user blocks, no external inputs).
+    disturbance : (t, d), optional
+        An external disturbance torque [N m], ``d`` of shape (N, 3)
+        ordered [z, y, x], added to the plant's own ``d0(t)``; linearly
+        interpolated, held outside the samples (see
+        :mod:`kkv_analysis.blocks.external`).
+    reference : (t, c) or (t, c, c_dot), optional
+        The attitude command [rad], shape (N, 3), in place of the square
+        wave: the prefilter's input when ``reference.prefilter`` is
+        ``"second_order"``; else ``xi_d = c`` and ``xi_d' = c_dot``, or the
+        slope of the linear interpolant when ``c_dot`` is not given.
 
     Returns
     -------
@@ -154,8 +171,20 @@ def simulate(
         :class:`Diagnosis`.
     """
     check_arguments(scenario, loop, progress, engine)
+    external = ExternalInputs.of(disturbance=disturbance, reference=reference)
     wall0 = time.perf_counter()
     if engine == "compiled":
+        if loop is not None and loop.user is not None:
+            raise ParameterError(
+                f"simulate: engine 'compiled' needs a registered kernel for every block, and this loop has the user's "
+                f"own {' and '.join(loop.user.roles)} block(s), which have none: use engine='interconnect' (the default) "
+                f"for a user loop"
+            )
+        if external is not None:
+            raise ParameterError(
+                "simulate: external inputs (disturbance=, reference=) run on engine 'interconnect' only; the compiled "
+                "kernels generate d0(t) and the square wave themselves: use engine='interconnect' (the default)"
+            )
         from .engine import simulate_compiled
         from .engine.driver import loop_for
 
@@ -164,14 +193,14 @@ def simulate(
             return degenerate
         return simulate_compiled(scenario, loop=loop, progress=progress)
     loop = loop or build_closed_loop(scenario)
-    degenerate = _degenerate_start(scenario, loop, wall0)
+    degenerate = _degenerate_start(scenario, loop, wall0, external)
     if degenerate is not None:
         return degenerate
     sysm = loop.system
-    sysm._update_params(loop.params_for(scenario))
+    sysm._update_params(loop.params_for(scenario, external))
     sv = scenario.solver
-    mon = Monitor(loop, scenario)
-    x0 = initial_state(loop, scenario)
+    mon = Monitor(loop, scenario, external)
+    x0 = initial_state(loop, scenario) if external is None else initial_state(loop, scenario, external)
     t_final = scenario.t_final
     t_out = output_grid(scenario)
     samples_t: list[float] = []
@@ -216,7 +245,7 @@ def simulate(
         solver_options = {"rtol": sv.rtol, "atol": sv.atol, "max_step": sv.max_step}
     next_report = 0.0
     try:
-        for t_a, t_end, t_b in segments(scenario):
+        for t_a, t_end, t_b in segments(scenario, external.breakpoints(t_final) if external is not None else ()):
             if diagnosis is not None:
                 break
             solver = _SOLVERS[sv.method](rhs, t_a, x, t_end, **solver_options)
@@ -270,10 +299,12 @@ def simulate(
     return SimulationResult.of_run(scenario, loop, ts, xs, ys, diagnosis, n_rhs, n_steps, wall0)
 
 
-def _degenerate_start(scenario: Scenario, loop: ClosedLoop, wall0: float) -> SimulationResult | None:
+def _degenerate_start(
+    scenario: Scenario, loop: ClosedLoop, wall0: float, external: ExternalInputs | None = None
+) -> SimulationResult | None:
     """The run ended at t = 0 with ``integrator_failure`` when :func:`~.preflight.first_step_check` finds it degenerate."""
-    loop.params_for(scenario)  # a loop of another structure is a ParameterError first
-    x0 = initial_state(loop, scenario)
+    loop.params_for(scenario, external)  # a loop of another structure is a ParameterError first
+    x0 = initial_state(loop, scenario) if external is None else initial_state(loop, scenario, external)
     found = first_step_check(scenario, loop, x0)
     if found is None:
         return None

@@ -90,7 +90,7 @@ def _non_finite_message(mon: Monitor, t: float, x: np.ndarray, prev_slope) -> st
 
 
 def _band_message(mon: Monitor, t: float, x: np.ndarray, prev_slope) -> str:
-    ref = mon.loop.reference_signals(t, x, mon.scenario)
+    ref = mon.reference(t, x)
     xi = x[mon.i_xi]
     ax = int(np.argmax(np.abs(normalised_position(xi, ref[_UP], ref[_LOW]))))
     margin = mon.band_margin(t, x)
@@ -158,6 +158,7 @@ SINGULAR = StopCondition(
 SLOPE = StopCondition(
     "actuator_not_invertible", 4, "|dg/du| below solver.actuator_slope_min on an axis, or of changed sign",
     violated=_slope_violated, scalar=_slope_scalar, message=_slope_message,
+    applies=lambda mon: mon.checks_slope,
 )
 #: the stop conditions, in the order both engines test them
 STOPS = (NON_FINITE, BAND_LEFT, SINGULAR, SLOPE)
@@ -174,21 +175,31 @@ class Monitor:
     flagged, with the same code (``StopCondition.number``).
     """
 
-    def __init__(self, loop: ClosedLoop, scenario: Scenario):
+    def __init__(self, loop: ClosedLoop, scenario: Scenario, external=None):
         self.loop = loop
         self.scenario = scenario
+        self.external = external  # the run's ExternalInputs (kkv_analysis.blocks.external), or None
         lay = loop.layout
         self.i_xi = np.arange(lay.slice("plant", "xi").start, lay.slice("plant", "xi").stop)
-        self.i_u = np.arange(lay.slice("controller", "u").start, lay.slice("controller", "u").stop)
+        # the registered laws divide by dg/du (61) and hold u as a state; a user's law need not do either
+        self.checks_slope = loop.checks_actuator_slope
+        if self.checks_slope:
+            self.i_u = np.arange(lay.slice("controller", "u").start, lay.slice("controller", "u").stop)
+        else:
+            self.i_u = None
         self.theta_max = np.pi / 2 - np.radians(scenario.solver.singularity_margin_deg)
         self.slope_min = scenario.solver.actuator_slope_min
-        # the proposed law is undefined outside the band (Xi of (20)); the DOBC law
+        # the proposed law is undefined outside the band (Xi of (20)); the DOBC law (and a user's)
         # does not use the band, so its runs continue and violations are measured
-        self.stop_at_band = method_of(scenario).stops_at_band
+        self.stop_at_band = loop.stops_at_band and method_of(scenario).stops_at_band
+
+    def reference(self, t: float, x: np.ndarray) -> np.ndarray:
+        """[xi_d, xi_d_dot, y_up, y_low] at (t, x) of this run (on its external reference, if any)."""
+        return self.loop.reference_signals(t, x, self.scenario, self.external)
 
     def band_margin(self, t: float, x: np.ndarray) -> float:
         """1 - max|s|: > 0 strictly inside the band, <= 0 outside (the run stops at ``BAND_EDGE_MARGIN``)."""
-        ref = self.loop.reference_signals(t, x, self.scenario)
+        ref = self.reference(t, x)
         s = normalised_position(x[self.i_xi], ref[_UP], ref[_LOW])
         return float(1.0 - np.max(np.abs(s)))
 
@@ -196,6 +207,9 @@ class Monitor:
         return float(self.theta_max - abs(x[self.i_xi[0]]))
 
     def slope(self, x: np.ndarray) -> np.ndarray:
+        """dg/du at the controller's state u; ones when the slope is not checked (a user's law)."""
+        if self.i_u is None:
+            return np.ones(3)
         return actuator_slope(x[self.i_u], self.scenario.actuator)
 
     def active(self) -> tuple[StopCondition, ...]:
@@ -322,7 +336,7 @@ def locate_band_exit(
     result_crosses = bool(np.all(np.isfinite(x_b)) and mon.band_margin(b, x_b) <= BAND_EDGE_MARGIN)
     if not (result_crosses or (heading_out and stage_left_band(b))):
         return None
-    ref = mon.loop.reference_signals(a, x_a, mon.scenario)
+    ref = mon.reference(a, x_a)
     xi = x_a[mon.i_xi]
     ax = int(np.argmax(np.abs(normalised_position(xi, ref[_UP], ref[_LOW]))))
     message = (
@@ -391,7 +405,7 @@ def post_mortem(mon: Monitor, t: float, x: np.ndarray, msg: str | None, prev_slo
     if found is not None:
         return Diagnosis(found[0], t, found[1] + f" (integrator: {msg})")
     sl = mon.slope(x)
-    if np.min(np.abs(sl)) < 1e-2:
+    if mon.checks_slope and np.min(np.abs(sl)) < 1e-2:
         ax = int(np.argmin(np.abs(sl)))
         return Diagnosis(
             "actuator_not_invertible", t,

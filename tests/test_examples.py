@@ -25,7 +25,21 @@ def _run(name: str, tmp_path: Path) -> str:
 def test_every_example_is_tested():
     shipped = {p.name for p in (REPO / "examples").glob("*.py")}
     assert shipped == {"simulate_and_plot.py", "margins_of_your_own_loop.py", "sweep_a_gain.py",
-                       "small_monte_carlo.py"}
+                       "small_monte_carlo.py", "own_controller.py"}
+
+
+def test_own_controller_margins_are_the_double_integrators(tmp_path):
+    out = _run("own_controller.py", tmp_path)
+    assert "PD: completed 10 s" in out
+    assert "operating point at rest: stable" in out
+    # L = (K_D s + K_P) / s^2 per axis (K_P = 4, K_D = 5): |L(j w)| = 1 at w^2 = (K_D^2 + sqrt(K_D^4 + 4 K_P^2)) / 2,
+    # PM = atan(K_D w / K_P)
+    wc = math.sqrt((25 + math.sqrt(625 + 64)) / 2)
+    pm = math.degrees(math.atan(5 * wc / 4))
+    got = [float(v) for v in re.findall(r"plant input u\[\d\] .*: phase margin ([0-9.]+) deg", out)]
+    assert got == pytest.approx([pm] * 3, abs=1e-3)
+    # the closed loop's slowest poles at rest: the STDO's -k_d / 2 = -0.05 1/s (s^2 + k_d s + k_p2 / eps_s)
+    assert "largest closed-loop pole real part -0.0500 1/s" in out
 
 
 def test_margins_of_your_own_loop_match_the_hand_values(tmp_path):

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
+from .external import DISTURBANCE_KEY
 from .kernel import kernel, matvec
 from .kinematics import gyroscopic_euler, kinematic_matrix
 from .layout import Field, Layout
@@ -206,11 +207,20 @@ def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.N
     """The plant as a ``control.NonlinearIOSystem`` (input u, outputs xi, omega).
 
     ``params['plant']`` / ``params['plant_actuator']`` override the values at
-    run time, so one built loop serves a sweep.
+    run time, so one built loop serves a sweep. An external disturbance
+    torque series ``params[DISTURBANCE_KEY]`` (a
+    :class:`~.external.TimeSeries` [N m], see :mod:`.external`) is added to
+    ``d0(t)``: ``omega'`` gains ``J_true^-1 d(t)``.
     """
+    i_omega = PLANT_STATE_LAYOUT.slice("omega")
 
     def update(t, x, u, params):
-        return plant_update(t, x, u, params.get("plant", p), params.get("plant_actuator", act))
+        pp = params.get("plant", p)
+        dx = plant_update(t, x, u, pp, params.get("plant_actuator", act))
+        ext = params.get(DISTURBANCE_KEY)
+        if ext is not None:
+            dx[i_omega] += ext.value(t) / pp.arrays.J_true
+        return dx
 
     return ct.nlsys(
         update,

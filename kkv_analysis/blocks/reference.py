@@ -36,6 +36,7 @@ import numpy as np
 
 from ..limits import MAX_BREAKPOINTS, check_size
 from ..parameters import Validated, param
+from .external import REFERENCE_KEY, ExternalInputs
 from .kernel import kernel
 from .layout import Field, Layout
 
@@ -54,6 +55,9 @@ __all__ = [
     "REFERENCE_OUTPUT_LAYOUT",
     "REFERENCE_STATE_LAYOUT",
     "reference_state_layout",
+    "series_reference_output",
+    "series_reference_update",
+    "series_reference_initial_state",
 ]
 
 DEG = np.pi / 180.0
@@ -262,24 +266,84 @@ def reference_output(t: float, x: np.ndarray, p: ReferenceParams) -> np.ndarray:
     return reference_signals(t, x, p.offset, p.amplitude, p.period, p.band, p.prefilter != "none")
 
 
+# ----------------------------------------------------------------- the same block on an external command series
+
+
+def series_reference_initial_state(p: ReferenceParams, ext: ExternalInputs) -> np.ndarray:
+    """The prefilter at rest on the series command ``c(0)`` (empty for the raw reference)."""
+    if p.prefilter == "none":
+        return np.zeros(0)
+    x = np.zeros(REFERENCE_STATE_LAYOUT.size)
+    x[REFERENCE_STATE_LAYOUT.slice("xr")] = ext.reference.value(0.0)
+    return x
+
+
+def series_reference_update(t: float, x: np.ndarray, p: ReferenceParams, ext: ExternalInputs) -> np.ndarray:
+    """The prefilter of :func:`reference_rhs` driven by the series command ``c(t)`` instead of the square wave."""
+    wn, zeta = p.natural_frequency, p.damping
+    xr, xr_dot = x[_XR[0]:_XR[1]], x[_XR_DOT[0]:_XR_DOT[1]]
+    out = np.empty(_N_STATES)
+    out[_XR[0]:_XR[1]] = xr_dot
+    out[_XR_DOT[0]:_XR_DOT[1]] = wn * wn * (ext.reference.value(t) - xr) - 2.0 * zeta * wn * xr_dot
+    return out
+
+
+def series_reference_output(t: float, x: np.ndarray, p: ReferenceParams, ext: ExternalInputs) -> np.ndarray:
+    """[xi_d, xi_d_dot, y_up, y_low] on the series command (see :mod:`.external`).
+
+    Prefiltered: ``xi_d, xi_d'`` are the prefilter's states. Raw: ``xi_d =
+    c(t)``, ``xi_d' =`` the given rate series, else the interpolant's slope.
+    """
+    out = np.empty(_N_OUT)
+    if p.prefilter != "none":
+        out[_O_XD[0]:_O_XD[1]] = x[_XR[0]:_XR[1]]
+        out[_O_XD_DOT[0]:_O_XD_DOT[1]] = x[_XR_DOT[0]:_XR_DOT[1]]
+    else:
+        out[_O_XD[0]:_O_XD[1]] = ext.reference.value(t)
+        rate = ext.reference_rate.value(t) if ext.reference_rate is not None else ext.reference.slope(t)
+        out[_O_XD_DOT[0]:_O_XD_DOT[1]] = rate
+    xi_d = out[_O_XD[0]:_O_XD[1]]
+    out[_O_UP[0]:_O_UP[1]] = xi_d + p.band
+    out[_O_LOW[0]:_O_LOW[1]] = xi_d - p.band
+    return out
+
+
 def make_reference(p: ReferenceParams, name: str = "reference") -> ct.NonlinearIOSystem:
     """The reference block as a ``control.NonlinearIOSystem``.
 
     Parameter values are read from ``params['reference']`` at run time when
-    given, so one built block serves a sweep.
+    given, so one built block serves a sweep; an external command series
+    (``params[REFERENCE_KEY]``, an :class:`~.external.ExternalInputs` with a
+    ``reference``) replaces the square wave for that run.
     """
 
     def _p(params):
         return params.get("reference", p) if params else p
 
+    def _ext(params):
+        ext = params.get(REFERENCE_KEY) if params else None
+        return ext if ext is not None and ext.reference is not None else None
+
+    def output(t, x, u, params):
+        ext = _ext(params)
+        if ext is None:
+            return reference_output(t, x, _p(params))
+        return series_reference_output(t, x, _p(params), ext)
+
+    def prefilter(t, x, u, params):
+        ext = _ext(params)
+        if ext is None:
+            return reference_update(t, x, _p(params))
+        return series_reference_update(t, x, _p(params), ext)
+
     kwargs = {}
     update = None
     if p.nstates:
         kwargs["states"] = reference_state_layout(True).labels()
-        update = lambda t, x, u, params: reference_update(t, x, _p(params))  # noqa: E731
+        update = prefilter
     return ct.nlsys(
         update,
-        lambda t, x, u, params: reference_output(t, x, _p(params)),
+        output,
         inputs=0,
         outputs=REFERENCE_OUTPUTS,
         name=name,

@@ -329,6 +329,7 @@ class Trim:
     nfev: int
     notes: list[str] = field(default_factory=list)  # why a fallback was used, start value, warnings
     elapsed_s: float = 0.0
+    u_value: np.ndarray | None = None  # u[0..2] at the trim, from the loop's outputs (a user law need not hold u as a state)
 
     def value(self, name: str) -> float:
         """One state by name, e.g. ``'plant_xi[0]'``."""
@@ -364,6 +365,9 @@ class Trim:
 
     @property
     def u(self) -> np.ndarray:
+        """The command u at the trim: the loop's outputs ``u[0..2]`` (the registered laws' state ``controller_u``)."""
+        if self.u_value is not None:
+            return np.asarray(self.u_value, dtype=float)
         return self.values("controller_u")
 
     @property
@@ -392,10 +396,12 @@ class Trim:
 
 
 def _start_value(loop: ClosedLoop, scenario: Scenario, notes: list[str]) -> np.ndarray:
-    """``initial_state`` at the reference, warmed with the plant trim (see the module docstring)."""
+    """``initial_state`` at the reference, warmed with the plant trim (see the module docstring).
+
+    A user's block keeps its own initial state (``controller_x0`` / ``observer_x0``); the method's
+    observer, when in the loop, is set at rest on the plant trim's g(u) as for the method's controller.
+    """
     sl = loop.block_slices
-    cp = scenario.active_controller
-    cs = cp.slices
     try:
         x = initial_state(loop, scenario)
     except ParameterError as exc:
@@ -413,19 +419,24 @@ def _start_value(loop: ClosedLoop, scenario: Scenario, notes: list[str]) -> np.n
         x[sl["reference"]] = reference_initial_state(scenario.reference)
     xp = pt.state
     x[sl["plant"]] = xp
-    xc = x[sl["controller"]].copy()
     g = pt.g_u
-    xc[cs["u"]] = pt.u
-    xc[cs["beta2_f"]] = g
-    xc[cs["beta1_f"]] = 0.0
-    xc[cs["e0"]] = 0.0
     method = method_of(scenario)
-    for name, value in method.trim_controller(scenario, xp[PLANT_STATE_LAYOUT.slice("xi")]).items():
-        xc[cs[name]] = value
-    x[sl["controller"]] = xc
-    if method.trim_observer is not None:
+    warmed = ["eta"]
+    if loop.user_block("controller") is None:
+        cs = scenario.active_controller.slices
+        xc = x[sl["controller"]].copy()
+        xc[cs["u"]] = pt.u
+        xc[cs["beta2_f"]] = g
+        xc[cs["beta1_f"]] = 0.0
+        xc[cs["e0"]] = 0.0
+        for name, value in method.trim_controller(scenario, xp[PLANT_STATE_LAYOUT.slice("xi")]).items():
+            xc[cs[name]] = value
+        x[sl["controller"]] = xc
+        warmed[:0] = ["u", "g(u)"]
+    if loop.user_block("observer") is None and method.trim_observer is not None:
         x[sl["observer"]] = method.trim_observer(g)
-    notes.append("start: initial_state at the reference, warmed with the plant trim (u, g(u), eta, d_hat)")
+        warmed.append("d_hat")
+    notes.append(f"start: initial_state at the reference, warmed with the plant trim ({', '.join(warmed)})")
     return x
 
 
@@ -537,9 +548,10 @@ def trim_closed_loop(
     tried: list[str] = []
 
     def done(x, method, message, nfev, residual):
-        slope = actuator_slope(np.asarray(x)[loop.block_slices["controller"]][scenario.active_controller.slices["u"]],
-                               scenario.actuator)
-        if np.any(~(np.abs(slope) >= scenario.solver.actuator_slope_min)):
+        loop.system._update_params(prm)
+        u = np.asarray(loop.outputs(0.0, np.asarray(x, dtype=float)))[loop.u_outputs]
+        slope = actuator_slope(u, scenario.actuator)
+        if loop.checks_actuator_slope and np.any(~(np.abs(slope) >= scenario.solver.actuator_slope_min)):
             i = int(np.argmin(np.abs(slope)))
             raise TrimError(
                 f"closed-loop trim ({method}, residual {residual:.3e}, tol = {tol:.3e}) lies where dg/du[{i}] = "
@@ -550,7 +562,7 @@ def trim_closed_loop(
         return Trim(
             scenario=scenario, state=np.asarray(x, dtype=float).copy(), state_names=list(loop.state_names),
             block_slices=dict(loop.block_slices), residual=residual, tol=tol, method=method, message=message,
-            nfev=nfev, notes=notes, elapsed_s=time.perf_counter() - wall0,
+            nfev=nfev, notes=notes, elapsed_s=time.perf_counter() - wall0, u_value=u,
         )
 
     # 1. control.find_operating_point
