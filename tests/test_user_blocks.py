@@ -133,6 +133,21 @@ def test_pd_loop_tracks_a_step_as_its_characteristic_polynomial_says():
     assert np.max(np.abs(e[-1])) < 0.01 * 0.5
 
 
+def test_a_user_law_is_not_stopped_by_the_band_or_the_actuator_slope():
+    # soft gains leave the 2 deg band, and u of u tanh u crosses 0, where dg/du = 0: the registered laws stop
+    # there (Xi (20) undefined beyond the band; (61) divides by dg/du), a user's law is measured instead
+    s = pd_scenario(t_final=3.0, actuator=ActuatorParams(kind="u_tanh_u"))
+    run = simulate(s, loop=build_closed_loop(s, controller=pd_block(kp=np.full(3, 0.5), kd=np.full(3, 0.5), b=1.0)))
+    assert run.success
+    half = (run.signal("y_up") - run.signal("y_low")) / 2
+    centre = (run.signal("y_up") + run.signal("y_low")) / 2
+    assert np.max(np.abs(run.signal("xi") - centre) / half) > 2.0  # far outside the band
+    u = run.signal("u")
+    assert np.any(u[1:] * u[:-1] < 0)  # u crossed 0
+    paper = simulate(replace_path(replace_path(s, "initial.u_mode", "given"), "initial.u", (0.0, 0.0, 0.0)))
+    assert paper.diagnosis.code == "actuator_not_invertible" and paper.diagnosis.time == 0.0
+
+
 # --------------------------------------------------------------------------- the paper's blocks, as user blocks
 
 
@@ -160,6 +175,17 @@ def test_the_paper_blocks_as_user_blocks_give_the_same_run():
     np.testing.assert_array_equal(run.outputs, base.outputs)
 
 
+def test_a_user_observer_goes_through_the_trim_to_the_methods_operating_point():
+    s = Scenario()
+    ts = trim_scenario(s, reference_deg=(2.0, -1.0, 0.5), disturbance="constant")
+    expected = trim_closed_loop(ts, loop=build_closed_loop(ts))
+    obs = _as_user(make_observer(s.observer, s.actuator), "my_stdo")
+    trim = trim_closed_loop(ts, loop=build_closed_loop(ts, observer=obs))  # starts from observer_x0 = 0
+    assert trim.residual < trim.tol and trim.state_names == expected.state_names
+    np.testing.assert_allclose(trim.state, expected.state, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(trim.u, expected.u, rtol=0, atol=1e-12)
+
+
 def test_user_block_initial_state_defaults_to_zeros_and_is_checked():
     s = pd_scenario()
     integ = ct.nlsys(lambda t, x, u, p: u[0:3] - u[3:6], lambda t, x, u, p: -x,
@@ -169,6 +195,7 @@ def test_user_block_initial_state_defaults_to_zeros_and_is_checked():
     loop = build_closed_loop(s, controller=integ, controller_x0=[1.0, 2.0, 3.0])
     np.testing.assert_array_equal(initial_state(loop, s)[loop.block_slices["controller"]], [1.0, 2.0, 3.0])
     assert loop.layout.block("controller").names == ("z",)
+    assert loop.layout.state_labels() == loop.state_names  # the declared layout names the interconnect's states
     with pytest.raises(ParameterError, match=r"controller_x0 must be 3 finite values .*'z\[0\]'"):
         build_closed_loop(s, controller=integ, controller_x0=[1.0, 2.0])
     with pytest.raises(ParameterError, match="observer_x0 is only used with a user observer"):
