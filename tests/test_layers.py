@@ -132,6 +132,9 @@ PRIVATE_CONTROL_USES: dict[tuple[str, str, str], str] = {
     ("kkv_analysis/linear/trim.py", "closed_loop_residual", "_update_params"): _INTERCONNECT_PARAMS,
     ("kkv_analysis/linear/trim.py", "closed_loop_residual", "_rhs"): (
         "the residual f(x) the trim drives to zero (" + _INTERCONNECT_RHS + ")"),
+    ("kkv_analysis/linear/trim.py", "trim_closed_loop.done", "_update_params"): (
+        "the trim's outputs (u and every signal at the operating point) read with ClosedLoop.outputs, which needs "
+        "the run's parameters on the interconnect: " + _INTERCONNECT_PARAMS),
     ("kkv_analysis/linear/trim.py", "_required_acceleration", "_update_params"): (
         "NonlinearIOSystem._update_params of the plant alone: the scenario's mass properties, before its omega'"),
     ("kkv_analysis/linear/trim.py", "_required_acceleration", "_rhs"): (
