@@ -134,6 +134,18 @@ TARGETS: dict[str, Target] = {
     # test (10 s); the rest of both files takes about 45 s
     "sampling": Target("kkv_analysis/montecarlo/sampling.py", MONTE_CARLO, keyword=MONTE_CARLO_KEYWORD),
     "store": Target("kkv_analysis/montecarlo/store.py", MONTE_CARLO, keyword=MONTE_CARLO_KEYWORD),
+    # stop conditions and the band-exit location (issue 14 moved them out of simulation.py), and the run results
+    "stops": Target(
+        "kkv_analysis/stops.py",
+        ("tests/test_stops.py", "tests/test_band_exit_location.py", "tests/test_band_exit.py", "tests/test_simulation.py",
+         "tests/test_degenerate_runs.py"),
+        timeout_s=300.0,
+    ),
+    "runs": Target("kkv_analysis/runs.py", ("tests/test_simulation.py", "tests/test_python_control_types.py",
+                                            "tests/test_engine.py"), keyword="not compiled"),
+    "methods": Target("kkv_analysis/methods.py", ("tests/test_methods.py", "tests/test_baselines.py",
+                                                  "tests/test_trim_loops.py")),
+    "layout": Target("kkv_analysis/blocks/layout.py", ("tests/test_layouts.py",)),
     "simulation": Target(
         "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py", "tests/test_degenerate_runs.py"),
         timeout_s=300.0,
