@@ -20,7 +20,6 @@ the next run).
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
 import time
 from pathlib import Path
@@ -45,6 +44,7 @@ _Progress = ConsoleProgress
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .studies import load_study
+    from .studies.protocol import hooks_of
     from .studies.runner import run_study
 
     study_path = Path(args.study)
@@ -52,7 +52,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     module, config, _raw = load_study(study_path)
     scheduler = None
     if args.scheduler is not None:
-        if "scheduler" in inspect.signature(module.run).parameters:
+        if hooks_of(module).run_takes_scheduler:
             from .montecarlo.runner import check_scheduler_address
 
             scheduler = check_scheduler_address(args.scheduler, "--scheduler")
@@ -66,8 +66,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                                     scheduler=scheduler)
     finally:
         progress.close()  # no bar left open under the summary or the error message
-    if hasattr(module, "summary_lines"):
-        lines = module.summary_lines(result)
+    summary = hooks_of(module).summary_lines
+    if summary is not None:
+        lines = summary(result)
     else:
         lines = [f"  {r['name']}: {r['outcome']}" for r in result.get("runs", [])]
     for line in lines:

@@ -109,6 +109,7 @@ from .margins_result import (
     point_table,
 )
 from .method_comparison import GAIN_RULES, apply_gain_rule
+from .protocol import StudyHooks
 
 __all__ = [
     "AMPLITUDE_PARAMETER",
@@ -779,3 +780,7 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     from .margins_report import render as render_report
 
     return render_report(result, path)
+
+
+# the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
+HOOKS = StudyHooks(table_names=table_names, write_tables=write_tables, summary_lines=summary_lines)

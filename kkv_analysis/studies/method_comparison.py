@@ -70,6 +70,7 @@ from .comparison_result import (
     nums,
 )
 from .comparison_verdicts import claim_verdicts, disturbance_verdict
+from .protocol import StudyHooks
 
 __all__ = [
     "RESULT_TYPE", "ComparisonConfig", "Run", "error_dynamics_poles", "load", "read_signals", "render", "run",
@@ -397,3 +398,7 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
 
 
 RESULT_TYPE = ComparisonResult
+
+
+# the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
+HOOKS = StudyHooks(write_signals=write_signals, read_signals=read_signals, summary_lines=summary_lines)

@@ -88,6 +88,7 @@ from .monte_carlo_result import (
     StudyInfo,
     ThresholdRow,
 )
+from .protocol import StudyHooks
 
 __all__ = [
     "RESULT_TYPE", "MonteCarloConfig", "MonteCarloResult", "MonteCarloSettings", "load", "pending_indices", "render", "run", "store_names", "summary_lines",
@@ -467,3 +468,8 @@ def render(result: MonteCarloResult, path: str | Path) -> Path:
     from .monte_carlo_report import render as render_report
 
     return render_report(result, path)
+
+
+# the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
+HOOKS = StudyHooks(run_takes_output_dir=True, run_takes_scheduler=True, table_names=table_names,
+                   write_tables=write_tables, store_names=store_names, summary_lines=summary_lines)

@@ -43,6 +43,7 @@ from ..report.typed import Evidence, Finding
 from .claims import CLAIMS, Claim
 from .common import check_keys, read_toml
 from .overview_result import STUDY_NAMES, ClaimRow, OverviewResult, StudyUsed
+from .protocol import StudyHooks
 
 __all__ = ["OverviewConfig", "OverviewResult", "ClaimRow", "StudyUsed", "RESULT_TYPE", "load", "run", "render",
            "combine", "STUDY_ORDER", "STUDY_NAMES"]
@@ -192,3 +193,8 @@ def render(result: OverviewResult, path: str | Path) -> Path:
     from .overview_report import render as _render
 
     return _render(result, path)
+
+
+# the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
+HOOKS = StudyHooks(load_takes_directory=True, run_takes_output_dir=True, run_takes_scheduler=True,
+                   summary_lines=summary_lines)

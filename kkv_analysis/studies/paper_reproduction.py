@@ -49,6 +49,7 @@ from .paper_result import (  # noqa: F401 (re-exported: the result types, verdic
 from .reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
 from .common import (as_saved, check_file_names, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
                      tracking_signals, write_signals)  # noqa: F401 (write_signals: study API)
+from .protocol import StudyHooks
 
 __all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
            "verdicts", "read_signals", "write_signals"]
@@ -249,3 +250,7 @@ def render(result: PaperResult, path: str | Path) -> Path:
 def summary_lines(result: PaperResult) -> list[str]:
     """What the CLI prints at the end: each run's outcome."""
     return [f"  {r.name}: {r.outcome}" for r in result.runs]
+
+
+# the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
+HOOKS = StudyHooks(write_signals=write_signals, read_signals=read_signals, summary_lines=summary_lines)

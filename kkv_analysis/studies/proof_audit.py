@@ -48,6 +48,7 @@ from ..report.typed import Evidence, Finding, Provenance, StudyResult
 from ..report.typst_doc import Math, escape, rich
 from ..scenario import Scenario, scenario_from_mapping
 from .common import check_keys, positive, read_toml, shortened
+from .protocol import StudyHooks
 
 __all__ = [
     "RESULT_TYPE",
@@ -519,3 +520,7 @@ def summary_lines(result: ProofAuditResult) -> list[str]:
     lines = ["  " + ", ".join(f"{n} {v}" for v in SEVERITY if (n := counts[v]))]
     lines += [f"  {reference(it.id)}: {it.verdict}" for it in result.items if it.verdict == FAILS]
     return lines
+
+
+# the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
+HOOKS = StudyHooks(load_takes_directory=True, summary_lines=summary_lines)

@@ -12,7 +12,6 @@ this module never names the overview: no import cycle.
 from __future__ import annotations
 
 import importlib
-import inspect
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 from ..errors import ConfigError, SimulationTypeError
 from ..parameters import shown
 from .common import read_toml
+from .protocol import hooks_of
 
 __all__ = ["STUDIES", "load_result", "load_study", "study_module"]
 
@@ -59,7 +59,7 @@ def load_study(path: str | Path, kinds: Mapping[str, str] = STUDIES) -> tuple[An
         raise ConfigError(f"{path.name}: missing required key 'study.kind'")
     module = study_module(study["kind"], path.name, kinds)
     # a study that refers to other files (the proof audit's trajectory study) reads them relative to this one
-    extra = {"directory": path.parent} if "directory" in inspect.signature(module.load).parameters else {}
+    extra = {"directory": path.parent} if hooks_of(module).load_takes_directory else {}
     return module, module.load(mapping, path.name, raw, **extra), raw
 
 
@@ -93,6 +93,7 @@ def load_result(path: str | Path, kinds: Mapping[str, str] = STUDIES):
     if result_type is None:
         raise ReportError(f"{path}: {kind} results cannot be loaded back yet (the study has no typed result)")
     result = result_from_json(result_type, data, str(path.name))
-    if hasattr(module, "read_signals"):
-        result = module.read_signals(result, path)
+    read_signals = hooks_of(module).read_signals
+    if read_signals is not None:
+        result = read_signals(result, path)
     return result

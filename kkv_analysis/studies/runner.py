@@ -8,9 +8,10 @@ replaces a full one (:func:`output_stem`).
 
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
 from typing import Any
+
+from .protocol import hooks_of
 
 __all__ = ["output_set", "output_stem", "public_json", "has_signals", "run_study", "study_extras"]
 
@@ -24,11 +25,12 @@ def output_set(module, config, out_dir: Path, stem: str):
     """The :class:`~kkv_analysis.report.outputs.OutputSet` of one study run: the names it will write, by kind."""
     from ..report.outputs import OutputSet
 
+    hooks = hooks_of(module)
     files = [f"{stem}.pdf", f"{stem}.json"]
-    if hasattr(module, "table_names"):
-        files += list(module.table_names(stem))
-    folders = [f"{stem}-signals"] if hasattr(module, "write_signals") else []
-    kept = list(module.store_names(config)) if hasattr(module, "store_names") else []
+    if hooks.table_names is not None:
+        files += list(hooks.table_names(stem))
+    folders = [f"{stem}-signals"] if hooks.write_signals is not None else []
+    kept = list(hooks.store_names(config)) if hooks.store_names is not None else []
     return OutputSet(out_dir, stem, files=files, folders=folders, kept=kept)
 
 
@@ -51,10 +53,10 @@ def has_signals(result) -> bool:
 
 
 def study_extras(module, out_dir: Path, scheduler: str | None) -> dict[str, Any]:
-    """The keywords ``module.run`` declares among ``output_dir`` and ``scheduler``, with their values."""
-    accepted = inspect.signature(module.run).parameters
-    extra: dict[str, Any] = {"output_dir": out_dir} if "output_dir" in accepted else {}
-    if scheduler is not None and "scheduler" in accepted:
+    """The keywords among ``output_dir`` and ``scheduler`` that the study declares its ``run`` takes, with values."""
+    hooks = hooks_of(module)
+    extra: dict[str, Any] = {"output_dir": out_dir} if hooks.run_takes_output_dir else {}
+    if scheduler is not None and hooks.run_takes_scheduler:
         extra["scheduler"] = scheduler
     return extra
 
@@ -77,10 +79,11 @@ def run_study(module, config, study_path: str | Path, out_dir: str | Path, *, qu
         public = public_json(result)  # fails before writing anything if the result cannot be saved
         module.render(result, outputs.path(f"{stem}.pdf"))
         write_json(outputs.path(f"{stem}.json"), public)
-        if hasattr(module, "write_signals") and has_signals(result):
-            module.write_signals(result, outputs.path(f"{stem}-signals"))
-        if hasattr(module, "write_tables"):
-            module.write_tables(result, outputs.staging, stem)
+        hooks = hooks_of(module)
+        if hooks.write_signals is not None and has_signals(result):
+            hooks.write_signals(result, outputs.path(f"{stem}-signals"))
+        if hooks.write_tables is not None:
+            hooks.write_tables(result, outputs.staging, stem)
         written = outputs.commit()
     except BaseException:
         outputs.abandon()
