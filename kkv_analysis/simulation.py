@@ -174,12 +174,9 @@ def simulate(
     external = ExternalInputs.of(disturbance=disturbance, reference=reference)
     wall0 = time.perf_counter()
     if engine == "compiled":
-        if loop is not None and loop.user is not None:
-            raise ParameterError(
-                f"simulate: engine 'compiled' needs a registered kernel for every block, and this loop has the user's "
-                f"own {' and '.join(loop.user.roles)} block(s), which have none: use engine='interconnect' (the default) "
-                f"for a user loop"
-            )
+        from .engine.driver import refuse_user_blocks
+
+        refuse_user_blocks(loop)
         if external is not None:
             raise ParameterError(
                 "simulate: external inputs (disturbance=, reference=) run on engine 'interconnect' only; the compiled "

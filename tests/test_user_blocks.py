@@ -248,6 +248,11 @@ def test_the_compiled_engine_refuses_a_user_loop_and_external_inputs():
     loop = build_closed_loop(s, controller=pd_block())
     with pytest.raises(ParameterError, match="engine 'compiled' needs a registered kernel .* own controller block"):
         simulate(s, loop=loop, engine="compiled")
+    # the engine's own entry point says the same (not a layout mismatch)
+    from kkv_analysis.engine import simulate_compiled
+
+    with pytest.raises(ParameterError, match="engine 'compiled' needs a registered kernel .* own controller block"):
+        simulate_compiled(s, loop=loop)
     with pytest.raises(ParameterError, match="external inputs .* engine 'interconnect' only"):
         simulate(Scenario(t_final=0.1), engine="compiled", disturbance=([0.0], [[0.0, 0.0, 0.0]]))
 

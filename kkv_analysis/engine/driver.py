@@ -72,6 +72,16 @@ def loop_for(scenario: Scenario) -> ClosedLoop:
     return _LOOPS[key]
 
 
+def refuse_user_blocks(loop: ClosedLoop | None) -> None:
+    """A ``ParameterError`` for a loop with the user's own blocks: they have no compiled kernel."""
+    if loop is not None and loop.user is not None:
+        raise ParameterError(
+            f"simulate: engine 'compiled' needs a registered kernel for every block, and this loop has the user's "
+            f"own {' and '.join(loop.user.roles)} block(s), which have none: use engine='interconnect' (the default) "
+            f"for a user loop"
+        )
+
+
 def _check_layout(loop: ClosedLoop, scenario: Scenario) -> None:
     """The compiled kernels' offsets come from the declared layouts: they must name the interconnect's
     states and outputs, in order."""
@@ -142,6 +152,7 @@ def simulate_compiled(
         ``solver.method`` is not one of :data:`COMPILED_METHODS`.
     """
     sv = scenario.solver
+    refuse_user_blocks(loop)
     method = method_of(scenario)
     if method.kernel is None:
         compiled = sorted(name for name, m in METHODS.items() if m.kernel is not None)
