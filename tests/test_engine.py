@@ -520,3 +520,20 @@ def test_dobc_compiled_rhs_equals_the_interconnect_at_perturbed_states(short_sce
         want = loop.system._rhs(t, x, np.zeros(0))
         np.testing.assert_allclose(closed_loop_rhs(t, x, P), want, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(outputs_at(t, x, P), loop.outputs(t, x), rtol=1e-12, atol=1e-12)
+
+
+def test_compiled_wall_clock_stop_waits_for_its_budget(short_scenario):
+    """Warm engine, a 0.2 s budget on a 30 s RK4 run: the run keeps stepping past its first chunk of 256
+    steps (0.256 s of simulated time), which the warm engine takes in a few ms (about 100x inside the
+    budget), and stops after the budget. A deadline computed wrongly in the past would stop it at the
+    first chunk. Without numba's JIT (the mutation runs) a chunk takes longer than the budget, so only the
+    lower bound on the wall time is checked there."""
+    import numba
+
+    s = _solver(Scenario(t_final=30.0), method="RK4", fixed_step=1e-3, wall_clock_s=0.2)
+    simulate(dataclasses.replace(s, t_final=0.01), engine="compiled")  # warm: RK4 compiled or loaded in this process
+    res = simulate(s, engine="compiled")
+    assert res.diagnosis is not None and res.diagnosis.code == "wall_clock_budget"
+    assert res.wall_s >= 0.2
+    if not numba.config.DISABLE_JIT:
+        assert res.diagnosis.time > 256 * 1e-3
