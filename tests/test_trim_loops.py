@@ -193,3 +193,17 @@ def test_check_loop_poles_off_axis_trim():
     res = check_loop_poles(ts, tr)
     assert res["input"].passed and res["output"].passed
     assert res["input"].max_error < 1e-6
+
+
+@pytest.mark.parametrize("eps_s", [0.0, 0.05])
+def test_observer_fd_bias_is_the_difference_quotient_of_the_sqrt_term(eps_s):
+    """The spurious gain a forward difference of step eps gets from k_p1 |e|^(1/2) sgn(e) at e = 0 is
+    [k_p1 sqrt(eps) s(eps) - 0] / eps, with s the sign (eps_s = 0: 1, so k_p1 / sqrt(eps)) or its smoothing
+    tanh(e / eps_s) of (46) as reconstructed."""
+    import dataclasses as dc
+
+    s = Scenario()
+    s = dc.replace(s, observer=dc.replace(s.observer, k_p1=1.7, sign_smoothing=eps_s))
+    eps = 1e-6
+    sign = 1.0 if eps_s == 0.0 else np.tanh(eps / eps_s)
+    assert observer_fd_bias(s, eps) == pytest.approx(1.7 * np.sqrt(eps) * sign / eps, rel=1e-12)
