@@ -107,3 +107,42 @@ def test_nan_of_another_cause_far_from_the_edge_is_no_band_exit():
 def test_a_start_at_or_beyond_the_stop_margin_or_an_empty_step_is_not_located():
     assert _locate(_toy(), [1.0 - EDGE / 2, 0, 0, 1.0, 0.0], 0.2) is None  # m0 < 0: already within the margin
     assert _locate(_toy(), [0.9, 0, 0, 1.0, 0.0], 0.0) is None
+
+
+# ---------------------------------------------------------------- naming a solver failure (stops.post_mortem)
+
+from types import SimpleNamespace  # noqa: E402
+
+from kkv_analysis.stops import post_mortem  # noqa: E402
+
+JUST = 1e-6
+
+
+def _failed_at(slope: float, band_margin: float = 0.5, singular_margin: float = 1.0, checks_slope: bool = True):
+    """post_mortem on a monitor whose in-run checks pass, with the given |dg/du| (all axes), distance to the
+    band edge and to the kinematic singularity [rad]."""
+    mon = SimpleNamespace(
+        check=lambda t, x, prev: None, checks_slope=checks_slope, slope=lambda x: np.full(3, slope),
+        i_u=np.arange(3), scenario=SimpleNamespace(actuator=SimpleNamespace(kind="u_tanh_u")), stop_at_band=True,
+        band_margin=lambda t, x: band_margin, singular_margin=lambda x: singular_margin,
+    )
+    return post_mortem(mon, 1.5, np.zeros(5), "step size too small", np.ones(3)).code
+
+
+@pytest.mark.parametrize("slope, code", [(1e-2 * (1 - JUST), "actuator_not_invertible"),
+                                         (1e-2 * (1 + JUST), "integrator_failure")])
+def test_post_mortem_slope_threshold(slope, code):
+    """The solver gave up with |dg/du| below 1e-2 (looser than the in-run stop): the actuator map is blamed."""
+    assert _failed_at(slope) == code
+    assert _failed_at(slope, checks_slope=False) == "integrator_failure"  # a user law: the slope is not checked
+
+
+@pytest.mark.parametrize("margin, code", [(1e-3 * (1 - JUST), "band_left"), (1e-3 * (1 + JUST), "integrator_failure")])
+def test_post_mortem_band_threshold(margin, code):
+    assert _failed_at(1.0, band_margin=margin) == code
+
+
+@pytest.mark.parametrize("margin, code", [(np.radians(1.0) * (1 - JUST), "kinematic_singularity"),
+                                          (np.radians(1.0) * (1 + JUST), "integrator_failure")])
+def test_post_mortem_singularity_threshold(margin, code):
+    assert _failed_at(1.0, singular_margin=margin) == code
