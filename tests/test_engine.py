@@ -117,9 +117,7 @@ DIAGNOSIS_CASES = {
 }
 
 
-@pytest.mark.parametrize("code", sorted(DIAGNOSIS_CASES))
-def test_same_diagnosis_as_reference(code):
-    ref, res = _both(DIAGNOSIS_CASES[code])
+def _assert_same_diagnosis(ref, res, code: str) -> None:
     assert ref.diagnosis is not None and ref.diagnosis.code == code
     assert res.diagnosis is not None and res.diagnosis.code == code
     assert res.diagnosis.time == pytest.approx(ref.diagnosis.time, rel=1e-9, abs=1e-12)
@@ -131,6 +129,11 @@ def test_same_diagnosis_as_reference(code):
     assert res.t.shape == ref.t.shape
     np.testing.assert_allclose(res.t, ref.t, rtol=0, atol=1e-9)
     np.testing.assert_allclose(res.signal("xi"), ref.signal("xi"), rtol=0, atol=ANGLE_TOL)
+
+
+@pytest.mark.parametrize("code", sorted(DIAGNOSIS_CASES))
+def test_same_diagnosis_as_reference(code):
+    _assert_same_diagnosis(*_both(DIAGNOSIS_CASES[code]), code)
 
 
 def test_slope_stop_with_another_number_of_rbf_nodes():
@@ -492,14 +495,7 @@ def test_dobc_same_diagnosis_as_reference(code):
         # round-off) falls on either side of the sign change, so one message says "below" and the other
         # "crossed zero"; a threshold of 1e-2 is crossed well before the sign change, so both say "below"
         s = _solver(s, actuator_slope_min=1e-2)
-    ref, res = _both(s)
-    assert ref.diagnosis is not None and ref.diagnosis.code == code
-    assert res.diagnosis is not None and res.diagnosis.code == code
-    assert res.diagnosis.time == pytest.approx(ref.diagnosis.time, rel=1e-9, abs=1e-12)
-    assert _words(res.diagnosis.message) == _words(ref.diagnosis.message)
-    assert res.t.shape == ref.t.shape
-    np.testing.assert_allclose(res.t, ref.t, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(res.signal("xi"), ref.signal("xi"), rtol=0, atol=ANGLE_TOL)
+    _assert_same_diagnosis(*_both(s), code)
 
 
 def test_dobc_compiled_rhs_equals_the_interconnect_at_perturbed_states(short_scenario):
