@@ -195,3 +195,16 @@ def test_scipy_methods_take_scipys_own_steps(method):
     # ``DOP853._dense_output_impl``); the other methods' dense outputs cost none
     assert res.n_rhs == sol.nfev + (3 * res.n_steps if method == "DOP853" else 0)
     assert res.n_steps == sol.t.size - 1  # scipy's accepted steps (its t holds every step's end)
+
+
+@pytest.mark.parametrize("engine", ["interconnect", "compiled"])
+def test_samples_are_the_output_grid_from_t0(engine):
+    """A completed run is sampled at 0, dt, 2 dt, ... t_final exactly (dt = solver.output_dt), the initial
+    state first: 0.3 s at dt = 0.02 s is 16 samples."""
+    s = _with_solver(Scenario(t_final=0.3), output_dt=0.02)
+    res = simulate(s, engine=engine)
+    assert res.success
+    np.testing.assert_allclose(res.t, np.linspace(0.0, 0.3, 16), rtol=0, atol=1e-15)
+    from kkv_analysis.closed_loop import build_closed_loop, initial_state
+
+    np.testing.assert_array_equal(res.states[0], initial_state(build_closed_loop(s), s))
