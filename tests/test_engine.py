@@ -533,3 +533,16 @@ def test_compiled_wall_clock_stop_waits_for_its_budget(short_scenario):
     assert res.wall_s >= 0.2
     if not numba.config.DISABLE_JIT:
         assert res.diagnosis.time > 256 * 1e-3
+
+
+def test_compiled_progress_skips_chunks_shorter_than_its_spacing():
+    """Chunks shorter than t_final/200 are not each reported: RK4 at 15 us over 1 s is 66,667 steps, chunks
+    of 256 steps span 3.84 ms < 5 ms = t_final/200, so reports come every second chunk (7.68 ms apart) and
+    never closer than 5 ms (a spacing computed from t alone would report every chunk)."""
+    s = _solver(dataclasses.replace(Scenario(), t_final=1.0), method="RK4", fixed_step=1.5e-5)
+    seen = []
+    simulate(s, engine="compiled", progress=lambda t, tf: seen.append(t))
+    gaps = np.diff(seen[:-1])
+    assert gaps.size > 50
+    assert np.all(gaps >= 1.0 / 200 - 1e-12)
+    assert np.max(gaps) <= 2 * 256 * 1.5e-5 + 1e-9
