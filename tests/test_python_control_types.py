@@ -87,3 +87,17 @@ def test_trim_exposes_an_operating_point_python_control_accepts():
     # a copy: editing the operating point does not move the trim
     op.states[0] = 99.0
     assert tr.state[0] != 99.0
+
+
+def test_a_stop_on_a_grid_time_is_not_sampled_twice():
+    """The stop state is kept as a last, off-grid sample only when it lies after the last grid sample: a stop
+    exactly on a grid time would otherwise repeat that time (the samples' times must increase strictly)."""
+    from kkv_analysis.runs import append_stop_sample
+
+    ts, xs = [0.0, 0.01], [np.zeros(2), np.ones(2)]
+    append_stop_sample((0.01, np.full(2, 7.0)), ts, xs)
+    assert ts == [0.0, 0.01] and len(xs) == 2
+    append_stop_sample((np.nextafter(0.01, 1.0), np.full(2, 7.0)), ts, xs)
+    assert ts == [0.0, 0.01, np.nextafter(0.01, 1.0)] and xs[-1][0] == 7.0
+    append_stop_sample(None, ts, xs)
+    assert len(ts) == 3
