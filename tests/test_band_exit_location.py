@@ -89,6 +89,40 @@ def test_a_stage_beyond_the_band_with_the_result_inside_is_located_at_that_stage
     assert x_a[0] < 1.0 - EDGE
 
 
+# the grazing rule: a stage beyond the band with the result far from the edge, just either side of "heading out"
+# (derivation): from s0 = 0.9, v0 = 0, w0 = W, jerk j, one RK4 step of length tau has its last stage at
+# q = 0.9 + W tau^2/2 + j tau^3/4 and its result (exact: a cubic) at r = 0.9 + W tau^2/2 + j tau^3/6. With
+# W = 0.8 - j/4 the stage meets the edge (q = 1) at tau = 0.5, where the result has moved by
+# dr = 0.1 - j tau^3/12 = 0.1 - j/96. The margin there is gap = D - dr (D = 0.1 - EDGE the start margin);
+# falling at its mean rate dr/tau it reaches 0 within one more step iff gap <= dr, i.e. dr >= D/2, i.e.
+# j <= J_TURN = 96 (0.1 - D/2). Below J_TURN the output is heading out (a band exit at the stage's time);
+# above it, it is grazing: the stage's overshoot is the scheme's, not the output's, and no exit is located.
+J_TURN = 96.0 * (0.1 - (0.1 - EDGE) / 2.0)
+
+
+@pytest.mark.parametrize("jerk, exit_", [(J_TURN * (1 - 1e-3), True), (J_TURN * (1 + 1e-3), False),
+                                         (7.2, False)])
+def test_a_stage_beyond_the_band_is_an_exit_only_when_the_output_heads_out(jerk, exit_):
+    res = _locate(_toy(jerk=jerk), [0.9, 0, 0, 0.0, 0.8 - jerk / 4.0], 0.8)
+    if exit_:
+        assert res is not None and res[0].code == "band_left"
+        assert res[0].time - T0 == pytest.approx(0.5, abs=1e-10)
+    else:
+        assert res is None
+
+
+def test_the_bisection_stops_as_soon_as_the_bracket_is_within_its_relative_tolerance():
+    """``stops._bracket`` halves [t0, t1] until b - a <= 1e-12 max(1, |b|): at t ~ 10.3 s that is reached
+    with b - a in (tol/2, tol] (one more halving would be below tol/2), and the root stays bracketed."""
+    from kkv_analysis.stops import _bracket
+
+    root = 10.3
+    a, b = _bracket(lambda t: root - t, 10.0, 11.0)
+    tol = 1e-12 * abs(b)
+    assert a < root <= b
+    assert tol / 2 < b - a <= tol
+
+
 def test_a_step_that_stays_inside_is_no_exit():
     assert _locate(_toy(), [0.9, 0, 0, 1.0, 0.0], 0.05) is None
 
