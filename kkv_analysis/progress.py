@@ -8,7 +8,7 @@ One object serves every study (the CLI passes it as ``progress``), with a meanin
 * ``progress.samples(done, total, failed, rate)`` — sampled studies (Monte Carlo): samples;
 * ``progress.points(label, done, total, rate)`` — independent points (the margins study): points;
 * ``progress.items(label, done, total)`` — the proof audit's items;
-* ``progress.note(text)`` — a one-off line (e.g. the compiled engine's first-use compilation).
+* ``progress.note(text)`` — a one-off line above any open bar.
 
 On a terminal the bars are tqdm's (rate, elapsed time and ETA; tqdm is well kept and handles terminals
 and notebooks). When stderr is not a terminal (CI logs, a file, a pipe) there are no carriage returns: a

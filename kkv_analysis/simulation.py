@@ -182,13 +182,14 @@ def simulate(
                 "simulate: external inputs (disturbance=, reference=) run on engine 'interconnect' only; the compiled "
                 "kernels generate d0(t) and the square wave themselves: use engine='interconnect' (the default)"
             )
-        from .engine import simulate_compiled
+        from .engine import COMPILE_NOTICE, simulate_compiled
         from .engine.driver import loop_for
 
         degenerate = _degenerate_start(scenario, loop or loop_for(scenario), wall0)
         if degenerate is not None:
             return degenerate
-        return simulate_compiled(scenario, loop=loop, progress=progress)
+        with COMPILE_NOTICE.collect():  # a first-use compilation is one notice on stderr, with its time
+            return simulate_compiled(scenario, loop=loop, progress=progress)
     loop = loop or build_closed_loop(scenario)
     degenerate = _degenerate_start(scenario, loop, wall0, external)
     if degenerate is not None:

@@ -7,23 +7,25 @@ and driven by :mod:`.driver` with the reference path's diagnoses. The
 python-control interconnect stays the reference model; the two are held
 together by ``tests/test_engine.py``.
 
-Compilation takes about 20 s once; the machine code is cached on disk
+Compilation takes about 30 s once; the machine code is cached on disk
 (:mod:`.cache` keeps that cache in step with the kernel sources), so later
-processes start in well under a second.
+processes start in well under a second. When numba does compile, a line on
+stderr says so and another gives the time it took (:mod:`.notice`).
 """
 
 from numba.core.registry import CPUDispatcher
 
-from . import fused, stepper
+from . import fused, notice, stepper
 from .cache import invalidate_stale
 from .driver import COMPILED_METHODS, simulate_compiled
 
-__all__ = ["simulate_compiled", "COMPILED_METHODS", "DISPATCHERS", "is_cached", "warm_up"]
+__all__ = ["simulate_compiled", "COMPILED_METHODS", "DISPATCHERS", "is_cached", "warm_up", "COMPILE_NOTICE"]
 
 DISPATCHERS = [
     obj for mod in (fused, stepper) for obj in vars(mod).values() if isinstance(obj, CPUDispatcher)
 ]
 invalidate_stale(DISPATCHERS)
+COMPILE_NOTICE = notice.install()  # a line on stderr whenever numba compiles the engine (a cold cache)
 
 
 def is_cached() -> bool:
@@ -36,18 +38,32 @@ def is_cached() -> bool:
         return False
 
 
-def warm_up(scenario) -> float:
-    """Compile (or load) the engine by a 10 ms run of ``scenario``; returns the wall time [s].
+def warm_up(scenario, solvers: tuple[str, ...] = ("RK45",)) -> float:
+    """Compile (or load) the engine by a 10 ms run of ``scenario`` per solver; returns the wall time [s].
 
     Studies that start worker processes call this first, so that the workers
     load the cache written here instead of each compiling for about 30 s.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run to shorten (its control method chooses the kernels compiled).
+    solvers : tuple of str
+        The integrators to compile, each one of :data:`COMPILED_METHODS` (default: RK45 only).
     """
     import dataclasses
     import time
 
+    from ..errors import ParameterError
+
+    bad = [m for m in solvers if m not in COMPILED_METHODS]
+    if bad or not solvers:
+        raise ParameterError(f"warm_up: solvers must be a non-empty tuple of {COMPILED_METHODS}; got {solvers!r}")
     t0 = time.perf_counter()
-    short = dataclasses.replace(
-        scenario, t_final=0.01, solver=dataclasses.replace(scenario.solver, output_dt=0.01, method="RK45")
-    )
-    simulate_compiled(short)
+    with COMPILE_NOTICE.collect():
+        for method in solvers:
+            short = dataclasses.replace(
+                scenario, t_final=0.01, solver=dataclasses.replace(scenario.solver, output_dt=0.01, method=method)
+            )
+            simulate_compiled(short)
     return time.perf_counter() - t0

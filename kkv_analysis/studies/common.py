@@ -258,8 +258,7 @@ def simulate_runs(runs, *, source: str, quick_t_final: float | None = None, prog
     from ..closed_loop import build_closed_loop, structure_of
     from ..simulation import simulate
 
-    runs = list(runs)
-    announce_compilation(engine, progress)
+    runs = list(runs)  # a first-use compilation of the compiled engine is announced by the engine itself
     loops: dict[tuple, Any] = {}
     for k, (name, scenario) in enumerate(runs):
         s = shortened(scenario, quick_t_final) if quick_t_final is not None else scenario
@@ -274,17 +273,6 @@ def simulate_runs(runs, *, source: str, quick_t_final: float | None = None, prog
         except ParameterError as exc:
             raise ParameterError(f"{source}: run {name!r}: {exc}") from None
         yield name, s, res
-
-
-def announce_compilation(engine: str, progress: Any) -> None:
-    """Say so on the console (``progress.note``) before the compiled engine's first-use compilation (about
-    30 s with nothing else on screen); later processes load numba's on-disk cache and say nothing."""
-    if engine != "compiled" or progress is None or not hasattr(progress, "note"):
-        return
-    from .. import engine as compiled
-
-    if not compiled.is_cached():
-        progress.note("kkv: compiling the simulation engine on first use (about 30 s; cached for later runs)")
 
 
 def tracking_signals(res) -> dict[str, np.ndarray]:
