@@ -26,11 +26,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 SKIP = {"mutation.py", "run_all.py", "_common.py"}
 
-#: Arguments of each script in this run (full / --quick). Monte Carlo runs its simulations-only comparison,
-#: the figure issue 17 sets a target for.
+#: Arguments of each script in this run (full / --quick). Monte Carlo measures simulations alone and the
+#: per-sample margin analyses alone (two figures: issue 17 sets the simulations' target).
 ARGS = {
     "bench_margins.py": (["--points", "50"], ["--points", "10"]),
-    "bench_monte_carlo.py": (["--scaling", "--samples", "40"], ["--scaling", "--samples", "10"]),
+    "bench_monte_carlo.py": ([], ["--quick"]),
     "bench_engine.py": (["--repeat", "5"], ["--repeat", "2"]),
     "bench_preflight.py": (["--repeat", "15"], ["--repeat", "3"]),
     "bench_paper_scenario.py": ([], []),
