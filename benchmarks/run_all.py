@@ -29,11 +29,12 @@ SKIP = {"mutation.py", "run_all.py", "_common.py"}
 #: Arguments of each script in this run (full / --quick). Monte Carlo measures simulations alone and the
 #: per-sample margin analyses alone (two figures: issue 17 sets the simulations' target).
 ARGS = {
-    "bench_margins.py": (["--points", "50"], ["--points", "10"]),
+    "bench_margins.py": (["--points", "50"], ["--points", "4"]),
     "bench_monte_carlo.py": ([], ["--quick"]),
-    "bench_engine.py": (["--repeat", "5"], ["--repeat", "2"]),
+    # --quick: a 5 s horizon (the interconnect's RK4 reference alone takes minutes at 30 s on a loaded machine)
+    "bench_engine.py": (["--repeat", "5"], ["--repeat", "2", "--t-final", "5"]),
     "bench_preflight.py": (["--repeat", "15"], ["--repeat", "3"]),
-    "bench_paper_scenario.py": ([], []),
+    "bench_paper_scenario.py": ([], ["--t-final", "10", "--rhs-calls", "1000"]),
     "bench_proof_audit.py": ([], []),
     "fused_yardstick.py": (["--repeat", "5"], ["--repeat", "2"]),
 }
