@@ -9,8 +9,9 @@ after the other (the machines are noisy: read the ratios, not the seconds).
    whole margin set, with the time of each stage. Issue 17 asks for at
    most 0.3 s.
 2. A sweep of ``--points`` pitch values from 0 to 89 deg, in this process
-   and on the study's 2-process pool (``[study].workers = 2``): seconds per
-   point and the pool's speed-up.
+   and on the study's local dask cluster of 2 worker processes
+   (``[study].workers = 2``, the Monte Carlo study's cluster): seconds per
+   point (cluster start included) and the speed-up.
 3. The multi-loop mu upper bound of the 9-block input-output margin at the
    nominal point: BFGS D-scaling at every grid point (the reference the
    pruned bound must equal) against :func:`_mu_upper_grid` (Osborne bound
@@ -69,9 +70,9 @@ def sweep(cfg, n: int) -> None:
         a.to_dict()["worst"] == b.to_dict()["worst"] for a, b in zip(serial, pooled)
     )
     print(f"{n}-point pitch sweep: in this process {t_serial:.1f} s ({t_serial / n:.3f} s/point); "
-          f"2-process pool {t_pool:.1f} s ({t_pool / n:.3f} s/point, incl. worker start); "
+          f"local dask cluster of 2 workers {t_pool:.1f} s ({t_pool / n:.3f} s/point, incl. cluster start); "
           f"speed-up {t_serial / t_pool:.2f}x; same reduced margins: {same}")
-    print(f"FIGURE margins study, {STUDY_POINTS} points on the 2-process pool, projected from this {n}-point sweep: "
+    print(f"FIGURE margins study, {STUDY_POINTS} points on a local dask cluster of 2 workers, projected from this {n}-point sweep: "
           f"{t_pool / n * STUDY_POINTS:.1f} s (target <= {STUDY_TARGET_S:g} s)")
 
 

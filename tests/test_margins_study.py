@@ -199,6 +199,66 @@ def serial_result():
     return study.run(_load(SMALL.format(workers=1)), quick=True)
 
 
+TINY = """
+[study]
+kind = "margins"
+title = "tiny margins study"
+workers = 1
+nominal_deg = [10.0, 10.0, 0.0]
+[study.frequency]
+min = 1e-3
+max = 1e3
+points = 41
+quick_points = 21
+
+[[sweeps]]
+name = "observer k_d"
+parameter = "observer.k_d"
+values = [0.3, 3.0]
+"""
+
+
+def _public(result, tmp_path, name: str) -> dict:
+    """The result as its JSON file says it (wall times are not in it)."""
+    from kkv_analysis.report import write_json
+    from kkv_analysis.studies.runner import public_json
+
+    path = tmp_path / f"{name}.json"
+    write_json(path, public_json(result))
+    return json.loads(path.read_text())
+
+
+def _records(res: dict) -> dict:
+    return {k: res[k] for k in ("nominal", "sweeps", "maps", "alternatives", "settings", "thresholds")}
+
+
+def test_the_local_cluster_run_gives_the_serial_run_records_exactly(small_run, serial_result, tmp_path):
+    """workers = 2 runs the points on a local dask cluster (the CLI run); every record, every margin and its
+    frequency, is the serial run's to the last bit."""
+    pooled = json.loads((small_run / "small-quick.json").read_text())
+    assert _records(pooled) == _records(_public(serial_result, tmp_path, "serial"))
+
+
+def test_an_existing_scheduler_runs_the_points(tmp_path):
+    """``scheduler=`` (``kkv run --scheduler``): the points run on that cluster, even with workers = 1, and the
+    records are those of the run in this process."""
+    from distributed import Client, LocalCluster
+
+    cfg = _load(TINY)
+    serial = study.run(cfg, quick=True)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        remote = study.run(cfg, quick=True, scheduler=cluster.scheduler.address)
+        ran = client.run_on_scheduler(lambda dask_scheduler: sorted(dask_scheduler.task_prefixes))
+    assert "analyse_remote" in ran  # (dask drops the leading underscore) the sweep's two points were tasks of that scheduler
+    assert _records(_public(remote, tmp_path, "remote")) == _records(_public(serial, tmp_path, "serial"))
+
+
+def test_a_malformed_scheduler_address_is_a_named_error():
+    with pytest.raises(ParameterError, match="--scheduler"):
+        study.run(_load(TINY), quick=True, scheduler="not an address!")
+
+
 def test_serial_and_pool_runs_agree(small_run, serial_result):
     pooled = json.loads((small_run / "small-quick.json").read_text())
     serial = serial_result

@@ -205,7 +205,9 @@ _STUDY = {
         _k("study.sigmas", "array of numbers", "[0]", "each in [-2, 2]", "disk-margin skews σ"),
         _k("study.refine", "boolean", "true", "true or false", "refine the worst disk-margin frequency beyond "
            "the grid"),
-        _k("study.workers", "integer", "2", "an integer in [1, 256]", "worker processes for the sweeps"),
+        _k("study.workers", "integer", "2", "an integer in [1, 256]",
+           "worker processes of the local dask cluster for the points (1: in this process; --scheduler: a running "
+           "cluster)"),
         _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
            "gains of the DOBC alternative (as in the comparison study)"),
         _k("study.frequency.min", "number", "0.001", "finite and > 0", "lowest frequency of the grid", "rad/s"),

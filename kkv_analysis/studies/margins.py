@@ -54,8 +54,12 @@ Study file keys (``studies/margins.toml``):
   ``[study].dobc_gain_rule`` (``"matched"``, default, or ``"explicit"``) sets
   a DOBC's gains as in the method-comparison study
   (:func:`kkv_analysis.studies.method_comparison.apply_gain_rule`);
-* ``[study].workers``: processes the operating points are spread over
-  (default 2, this project's CI machine; 1 runs them in this process).
+* ``[study].workers``: worker processes of the local dask cluster the
+  operating points are spread over (default 2, this project's CI machine;
+  1 runs them in this process). The cluster is the Monte Carlo study's
+  (:func:`kkv_analysis.montecarlo.runner.dask_client`): local by default, a
+  running scheduler with ``kkv run ... --scheduler tcp://host:8786`` (or
+  ``DASK_SCHEDULER_ADDRESS``), whatever ``workers`` says.
 
 ``--quick`` keeps the balanced skew only, ``frequency.quick_points``
 frequencies and ``quick_values`` values per sweep.
@@ -516,15 +520,23 @@ def _analyse_remote(job: tuple[Scenario, tuple[float, float, float], MarginSetti
     return point
 
 
-def _analyse_all(jobs: list, labels: list[str], workers: int, progress) -> list[OperatingPoint]:
-    """Every job, in order: in this process (``workers = 1``) or on a pool of ``workers`` processes.
+def _analyse_all(jobs: list, labels: list[str], workers: int, progress,
+                 scheduler: str | None = None) -> list[OperatingPoint]:
+    """Every job, in order: in this process (``workers = 1``, no scheduler) or on a dask cluster.
 
-    The pool uses the ``spawn`` start method (no fork of a process that may
-    hold threads); each worker builds its own loops. On an interrupt or an
-    error the pending points are cancelled before the exception propagates.
+    The cluster is that of the Monte Carlo study (:func:`~kkv_analysis.montecarlo.runner.dask_client`):
+    a running scheduler when ``scheduler`` (or ``DASK_SCHEDULER_ADDRESS``) names one, else a local cluster
+    of ``workers`` processes on the loopback interface. Each worker builds its own loops; a task whose
+    worker died is retried on another. On an interrupt or an error the pending points are cancelled before
+    the exception propagates.
     """
+    from ..montecarlo.runner import dask_client, scheduler_address
+
     n = len(jobs)
-    if workers <= 1 or n <= 1:
+    address = scheduler_address(scheduler)  # a malformed address is a named error, even with no point to run
+    if n == 0:
+        return []
+    if not address and (workers <= 1 or n <= 1):
         out = []
         for k, job in enumerate(jobs):
             if progress is not None:
@@ -533,32 +545,19 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress) -> list[
             if progress is not None:
                 progress(labels[k], k, n, 1.0, 1.0)
         return out
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
+    from distributed import as_completed
 
     results: list[OperatingPoint | None] = [None] * n
-    pool = ProcessPoolExecutor(max_workers=min(workers, n), mp_context=multiprocessing.get_context("spawn"))
-    try:
-        futures = {pool.submit(_analyse_remote, job): k for k, job in enumerate(jobs)}
-        for done, fut in enumerate(as_completed(futures)):
-            k = futures[fut]
-            results[k] = fut.result()
-            if progress is not None:
-                progress(labels[k], done, n, 1.0, 1.0)
-    except BrokenProcessPool as exc:
-        # e.g. a script without an `if __name__ == "__main__":` guard (spawn re-imports it), or a killed worker
-        import sys
-
-        todo = [k for k in range(n) if results[k] is None]
-        print(f"kkv: the worker pool failed ({exc}); analysing the {len(todo)} remaining points in this process",
-              file=sys.stderr)
-        for k in todo:
-            results[k] = _analyse(jobs[k])
-            if progress is not None:
-                progress(labels[k], k, n, 1.0, 1.0)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    with dask_client(address, workers=min(workers, n)) as client:
+        futures = {client.submit(_analyse_remote, job, pure=False, retries=2): k for k, job in enumerate(jobs)}
+        try:
+            for done, fut in enumerate(as_completed(futures)):
+                k = futures[fut]
+                results[k] = fut.result()
+                if progress is not None:
+                    progress(labels[k], done, n, 1.0, 1.0)
+        finally:
+            client.cancel([f for f in futures if not f.done()])
     return results  # type: ignore[return-value]
 
 
@@ -582,14 +581,21 @@ def _point_progress(progress: Any, total: int) -> Callable[[str, int, int, float
 
 
 def run(config: MarginsConfig, *, quick: bool = False,
-        progress: Callable[[str, int, int, float, float], None] | None = None) -> MarginsResult:
+        progress: Callable[[str, int, int, float, float], None] | None = None,
+        scheduler: str | None = None) -> MarginsResult:
     """The nominal point, every sweep, map and alternative, as a :class:`~.margins_result.MarginsResult`
     (with the nominal point's linear models, for the figures and the ``.mat`` export).
 
     ``progress(name, k, n, t, t_final)`` is called before (``t = 0``) and
     after (``t = t_final = 1``) each point; a progress object with a
     ``points(label, done, total, rate)`` method (the CLI's) gets that instead.
+    ``scheduler`` is the address of a running dask scheduler (``kkv run --scheduler``) to run the points
+    on; default: ``DASK_SCHEDULER_ADDRESS``, else a local cluster of ``[study].workers`` processes (see
+    :func:`_analyse_all`).
     """
+    from ..montecarlo.runner import scheduler_address
+
+    scheduler_address(scheduler)  # a malformed address is a named error before any point is analysed
     t0 = time.perf_counter()
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
@@ -614,7 +620,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
     if progress is not None:
         progress(labels[0], 0, len(jobs), 1.0, 1.0)
     shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
-    done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift)
+    done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift, scheduler)
     th = Thresholds.from_mapping(config.thresholds)
     sweeps_out, pos = [], 1
     for sweep in config.sweeps:
@@ -783,4 +789,5 @@ def render(result: MarginsResult, path: str | Path) -> Path:
 
 
 # the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
-HOOKS = StudyHooks(table_names=table_names, write_tables=write_tables, summary_lines=summary_lines)
+HOOKS = StudyHooks(table_names=table_names, write_tables=write_tables, summary_lines=summary_lines,
+                   run_takes_scheduler=True)
