@@ -338,9 +338,14 @@ def _toml_str(s: str) -> str:
 
 
 def _env() -> dict:
+    """The test commands' environment: this one, without the test session's engine warm-up (conftest.py).
+
+    The selections leave the compiled engine out; the warm-up would compile it (all four specialisations,
+    minutes on a loaded machine) for every mutant of a kernel the engine is built from.
+    """
     import os
 
-    return dict(os.environ)
+    return {**os.environ, "KKV_ENGINE_WARM_UP": "0"}
 
 
 def report(r: dict) -> None:

@@ -5,12 +5,15 @@ after an edit of a kernel). :func:`pytest_collection_finish` warms it once, afte
 first test, so that no test's timing (``--durations``) carries the compile; the terminal shows how long
 the warm-up took (a load of the on-disk cache takes well under a second) and whether it compiled. It is
 skipped when no collected test module imports the simulation or the engine (nothing can run the engine) and under
-``NUMBA_DISABLE_JIT=1`` (nothing to compile).
+``NUMBA_DISABLE_JIT=1`` (nothing to compile), and when ``KKV_ENGINE_WARM_UP=0`` (``benchmarks/mutation.py``
+sets it: its selections leave the compiled engine out, and a mutated kernel would otherwise recompile all four
+specialisations for every mutant).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -31,6 +34,8 @@ def _warm_up_engine() -> dict:
 
     if numba.config.DISABLE_JIT:
         return {"skipped": "NUMBA_DISABLE_JIT is set"}
+    if os.environ.get("KKV_ENGINE_WARM_UP") == "0":
+        return {"skipped": "KKV_ENGINE_WARM_UP=0"}
     from kkv_analysis import engine
     from kkv_analysis.methods import METHODS
 

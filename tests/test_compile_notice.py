@@ -101,7 +101,10 @@ def test_the_engine_registers_one_listener():
 
 
 def test_the_session_warm_up_ran_before_the_tests(engine_warm_up):
-    """conftest warms the engine after collection: this module imports the engine, so it ran."""
+    """conftest warms the engine after collection: this module imports the engine, so it ran (unless the
+    warm-up was turned off on purpose: NUMBA_DISABLE_JIT=1 or KKV_ENGINE_WARM_UP=0, as the mutation tool does)."""
+    if engine_warm_up.get("skipped") in ("NUMBA_DISABLE_JIT is set", "KKV_ENGINE_WARM_UP=0"):
+        pytest.skip(f"warm-up turned off: {engine_warm_up['skipped']}")
     assert "skipped" not in engine_warm_up, engine_warm_up
     assert engine_warm_up["seconds"] > 0.0
 
