@@ -377,16 +377,6 @@ def test_compiled_progress_after_every_chunk_and_spaced():
     assert np.max(gaps) <= 256 * 1e-3 + 1e-9
 
 
-def test_interconnect_progress_spaced_by_a_two_hundredth_of_the_horizon(short_scenario):
-    seen = []
-    res = simulate(short_scenario, engine="interconnect", progress=lambda t, tf: seen.append(t))
-    gaps = np.diff(seen[:-1])
-    assert np.all(gaps >= 0.5 / 200 - 1e-12)
-    # RK45 steps of this run are shorter than 0.05 s, so no gap exceeds a step plus the spacing
-    assert np.max(gaps) <= 0.05 + 0.5 / 200
-    assert len(seen) >= min(res.n_steps, 200) // 2
-
-
 def _edited(labels: list[str], how: str) -> list[str]:
     if how == "swapped":  # same count, another order: what a count-only guard misses
         return [labels[1], labels[0], *labels[2:]]

@@ -152,6 +152,16 @@ def test_progress_reported(short_scenario):
     assert all(b >= a for (a, _), (b, _) in zip(seen, seen[1:]))
 
 
+def test_interconnect_progress_spaced_by_a_two_hundredth_of_the_horizon(short_scenario):
+    seen = []
+    res = simulate(short_scenario, engine="interconnect", progress=lambda t, tf: seen.append(t))
+    gaps = np.diff(seen[:-1])
+    assert np.all(gaps >= 0.5 / 200 - 1e-12)
+    # RK45 steps of this run are shorter than 0.05 s, so no gap exceeds a step plus the spacing
+    assert np.max(gaps) <= 0.05 + 0.5 / 200
+    assert len(seen) >= min(res.n_steps, 200) // 2
+
+
 def test_controller_model_choice_changes_the_law(short_scenario):
     # Eq. (5) prints f with the sign opposite to (1); both models must run, and
     # they must differ (the gyroscopic term is non-zero at the initial rates).

@@ -245,3 +245,40 @@ def test_plant_trim_residual_equal_to_tol_is_refused(monkeypatch):
     with pytest.raises(TrimError, match=r"not below tol"):
         trim_plant(scen, tol=residual)
     assert trim_plant(scen, tol=float(np.nextafter(residual, np.inf))).residual == residual
+
+
+def test_fallback_keeps_a_settled_state_when_the_refinement_raises(monkeypatch, trim_case):
+    """The simulated state is below tol and scipy.optimize.root raises: the simulated state is the trim,
+    with no root evaluations counted (nfev = 0) and the exception named in the message."""
+    scen, loop, x, residual = trim_case
+
+    def raising(*a, **k):
+        raise RuntimeError("first method disabled by the test")
+
+    def refine_raises(*a, **k):
+        raise ValueError("refinement broken by the test")
+
+    monkeypatch.setattr(ct, "find_operating_point", raising)
+    monkeypatch.setattr(
+        "kkv_analysis.simulation.simulate",
+        lambda *a, **k: SimpleNamespace(success=True, states=np.array([x]), outcome="completed"),
+    )
+    monkeypatch.setattr(trim_mod, "_refine", refine_raises)
+    t = trim_closed_loop(scen, loop=loop, x0=x, tol=residual * (1 + JUST))
+    assert t.method == "simulate+refine" and t.residual == residual
+    assert t.nfev == 0
+    assert "scipy.optimize.root raised ValueError: refinement broken by the test" in t.message
+
+
+def test_a_failed_plant_trim_names_the_attitude_to_a_micro_degree(monkeypatch):
+    """The error states the trim attitude rounded to 1e-6 deg (10.1234567 deg -> 10.123457)."""
+    scen = trim_scenario(Scenario(), reference_deg=(10.0, 10.0, 0.0), disturbance="constant")
+    x = np.concatenate([np.radians([10.0, 10.0, 0.0]), np.zeros(3), [0.0]])
+
+    def fake(sys, x0, u0, **kw):
+        return SimpleNamespace(states=x, inputs=np.array([0.01, 0.02, 0.03]),
+                               result=SimpleNamespace(message="fake", nfev=1))
+
+    monkeypatch.setattr(ct, "find_operating_point", fake)
+    with pytest.raises(TrimError, match=r"attitude \[10\.123457, 10\.0, 0\.0\] deg failed"):
+        trim_plant(scen, attitude_deg=(10.1234567, 10.0, 0.0), tol=1e-300)
