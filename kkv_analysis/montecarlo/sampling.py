@@ -339,15 +339,21 @@ def _nested(values: Mapping[str, np.ndarray]) -> dict[str, Any]:
     return out
 
 
-def scenario_for_sample(base_mapping: Mapping[str, Any], values: Mapping[str, np.ndarray], index: int) -> Scenario:
+def scenario_for_sample(base_mapping: Mapping[str, Any], values: Mapping[str, np.ndarray], index: int,
+                        *, label: str | None = None) -> Scenario:
     """The validated scenario of sample ``index``: ``[base]`` with the sampled values.
+
+    ``label`` (default ``"sample <index>"``) names the scenario and starts
+    the messages: the worst-case search applies its parameter vectors with
+    this same function under labels of its own.
 
     Raises
     ------
     ParameterError, ConfigError
         The sampled values make an invalid scenario; the message starts with
-        ``sample <index>:`` and names the parameter, its value and its domain.
+        ``sample <index>:`` (or the label) and names the parameter, its value and its domain.
     """
+    name = f"sample {index}" if label is None else label
     merged = apply_overrides(base_mapping, _nested(values))
-    merged["name"] = f"sample {index}"
-    return scenario_from_mapping(merged, source=f"sample {index}")
+    merged["name"] = name
+    return scenario_from_mapping(merged, source=name)

@@ -54,7 +54,7 @@ from .sampling import (
     scenario_for_sample,
 )
 
-__all__ = ["METRIC_COLUMNS", "OUTCOMES", "RECORD_KEYS", "SIMULATED_OUTCOMES", "SampleTask", "run_chunk", "run_sample"]
+__all__ = ["METRIC_COLUMNS", "OUTCOMES", "RECORD_KEYS", "SIMULATED_OUTCOMES", "SampleTask", "run_chunk", "run_sample", "run_values"]
 
 #: Outcomes of a sample that was simulated (it has metrics).
 SIMULATED_OUTCOMES = ("completed",) + tuple(DIAGNOSES)
@@ -187,36 +187,60 @@ def run_sample(task: SampleTask, index: int) -> dict[str, Any]:
         ``params`` (``{element name: sampled value}``), ``margins`` (the
         entry of :func:`~.margins.sample_margins`, or ``None``) and ``wall_s``.
     """
+    return run_values(task, lambda: sample_values(task.distributions, task.seed, index), index)
+
+
+def run_values(task: SampleTask, values: Any, index: int, *, label: str | None = None,
+               margins: bool | None = None) -> dict[str, Any]:
+    """The record of the scenario ``[base]`` + ``values``, exactly as :func:`run_sample` makes one.
+
+    Parameters
+    ----------
+    task : SampleTask
+    values : mapping or callable
+        ``{path: value}`` of the uncertain parameters (as
+        :func:`~.sampling.sample_values` returns), or a callable returning it
+        (called inside the error guard).
+    index : int
+        The record's ``index``.
+    label : str, optional
+        Name of the scenario and start of its messages (default ``"sample <index>"``).
+    margins : bool, optional
+        Compute the margin entry (needs ``task.margins``); default: when the
+        task's plan selects ``index``.
+    """
     import time
 
     t0 = time.perf_counter()
     rec = _empty_record(index)
     scenario = None
     try:
-        values = sample_values(task.distributions, task.seed, index)
-        rec["params"] = flatten_values(values)
+        vals = values() if callable(values) else values
+        rec["params"] = flatten_values(vals)
         try:
-            scenario = scenario_for_sample(task.base.to_dict(), values, index)
+            scenario = scenario_for_sample(task.base.to_dict(), vals, index, label=label)
         except (ParameterError, ConfigError) as exc:
             rec.update(outcome="invalid_scenario", message=str(exc))
         else:
-            _simulate_into(rec, task, scenario, index)
+            _simulate_into(rec, task, scenario, index, label)
     except Exception as exc:  # noqa: BLE001 -- a failing sample is recorded, never fatal
         tb = "".join(traceback.format_exception(exc)[-6:])
         rec.update(outcome="error", message=f"{type(exc).__name__}: {exc}\n{tb}".strip())
-    if scenario is not None and task.margins is not None and task.margins.selects(index):
+    wanted = task.margins is not None and (task.margins.selects(index) if margins is None else margins)
+    if scenario is not None and wanted:
         rec["margins"] = sample_margins(scenario, task.margins, loop_for=_loop_for)
     rec["wall_s"] = time.perf_counter() - t0
     return rec
 
 
-def _simulate_into(rec: dict[str, Any], task: SampleTask, scenario: Scenario, index: int) -> None:
+def _simulate_into(rec: dict[str, Any], task: SampleTask, scenario: Scenario, index: int,
+                   label: str | None = None) -> None:
     """Simulate the sample's scenario and put the outcome and metrics into ``rec``."""
     loop = _loop_for(scenario) if task.engine == "interconnect" else None
     try:
         res = simulate(scenario, loop=loop, engine=task.engine)
     except ParameterError as exc:  # e.g. no consistent u(0) for this sample
-        rec.update(outcome="invalid_scenario", message=f"sample {index}: {exc}")
+        rec.update(outcome="invalid_scenario", message=f"{label or f'sample {index}'}: {exc}")
         return
     rec.update(_metrics(res, task.transient_s))
     rec["outcome"] = "completed" if res.diagnosis is None else res.diagnosis.code
