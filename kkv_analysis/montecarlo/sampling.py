@@ -71,6 +71,7 @@ __all__ = [
     "sample_generator",
     "sample_values",
     "scenario_for_sample",
+    "value_domain",
 ]
 
 DIST_KINDS = ("uniform", "normal")
@@ -191,6 +192,26 @@ def _field_meta(path: str) -> Mapping[str, Any]:
             raise ConfigError(f"unknown parameter '{path}'; '{'.'.join(parts[:k + 1])}' is a value, not a table")
         cls = nested
     raise ConfigError(f"unknown parameter '{path}'")  # pragma: no cover - empty path caught by the caller
+
+
+def value_domain(path: str) -> tuple[float, float, bool]:
+    """The domain of the scenario parameter at ``path``: ``(lo, hi, open)``, ``open`` when ``lo`` is excluded
+    (a ``positive`` parameter: ``(0, inf, True)``; ``finite``: ``(-inf, inf, False)``).
+
+    Raises
+    ------
+    ConfigError
+        Not a real-valued scenario parameter.
+    """
+    meta = _field_meta(path)
+    d, lo, hi = meta["domain"], meta.get("lo"), meta.get("hi")
+    if d == "positive":
+        return 0.0, math.inf, True
+    if d == "nonneg":
+        return 0.0, math.inf, False
+    if d in ("range", "open_range"):
+        return (-math.inf if lo is None else float(lo)), (math.inf if hi is None else float(hi)), d == "open_range"
+    return -math.inf, math.inf, False
 
 
 def _nominal(base: Validated, path: str) -> np.ndarray:

@@ -26,9 +26,11 @@ Scaling (:meth:`Box.scaled`) shrinks or grows the box about the nominal
 draw ``x0`` (the draw that gives the ``[base]`` value: the nominal itself
 for ``set``, 0 for ``add``, 1 for ``scale``): ``lo_s = x0 + s (lo - x0)``,
 ``hi_s = x0 + s (hi - x0)``. Scale 1 is the box, 0 the nominal plant. A
-member of a scaled box outside a parameter's domain (an inertia scale below
-0, say) is not a plant: its scenario is invalid, and it scores as
-"not a member" (:data:`NOT_A_MEMBER`).
+scaled bound beyond the parameter's domain is clipped to the domain (a
+positive parameter, such as an inertia scale, to 1 % of its nominal value;
+a non-negative one, such as the disturbance amplitude, to 0), so that a
+scaled box holds only plants; :attr:`Box.scaled_prefixes` limits the scaling
+to some entries (the others keep their box).
 
 Objectives
 ----------
@@ -83,7 +85,7 @@ import numpy as np
 
 from ..errors import ConfigError, StoreIntegrityError
 from ..report.jsonio import dumps
-from .sampling import ParameterDistribution, element_names
+from .sampling import ParameterDistribution, element_names, value_domain
 from .task import SIMULATED_OUTCOMES, SampleTask, run_values
 
 __all__ = [
@@ -162,6 +164,26 @@ def _draw_bounds(d: ParameterDistribution, normal_k: float) -> tuple[np.ndarray,
     return lo, hi
 
 
+def _domain_draw_limits(d: ParameterDistribution) -> tuple[np.ndarray, np.ndarray]:
+    """Per element, the draws whose value lies in the parameter's domain (module notes: a positive parameter is
+    kept at or above 1 % of its nominal value, a lower bound excluded from the domain is kept 1e-9 inside)."""
+    vlo, vhi, open_lo = value_domain(d.path)
+    nominal = np.asarray(d.nominal, dtype=float)
+    lo = np.full(d.size, vlo)
+    if open_lo:
+        lo = np.where(vlo == 0.0, 0.01 * np.abs(nominal), vlo + 1e-9 * max(1.0, abs(vlo)))
+    hi = np.full(d.size, vhi)
+    if d.mode == "add":
+        return lo - nominal, hi - nominal
+    if d.mode == "scale":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = lo / nominal, hi / nominal
+        a = np.where(nominal == 0, -np.inf, a)
+        b = np.where(nominal == 0, np.inf, b)
+        return np.where(nominal < 0, b, a), np.where(nominal < 0, a, b)
+    return lo, hi
+
+
 @dataclass(frozen=True)
 class Box:
     """The uncertainty box of a tuple of distribution entries (module notes), at a scale about the nominal.
@@ -173,11 +195,18 @@ class Box:
         Half-width of a normal entry's bound in standard deviations where it is not truncated.
     scale : float
         Scale of the box about the nominal draw (1: the box itself).
+    scaled_prefixes : tuple of str
+        Only the entries whose path starts with one of these are scaled (the others keep their box);
+        default: every entry.
+
+    A scaled bound beyond the parameter's domain is clipped to the domain (a
+    positive parameter to 1 % of its nominal value): a scaled box holds only plants.
     """
 
     distributions: tuple[ParameterDistribution, ...]
     normal_k: float = 3.0
     scale: float = 1.0
+    scaled_prefixes: tuple[str, ...] = ("",)
     coordinates: tuple[Coordinate, ...] = field(init=False, repr=False)
     fixed: dict[str, tuple[float, ...]] = field(init=False, repr=False)
 
@@ -191,7 +220,10 @@ class Box:
         for d in self.distributions:
             lo, hi = _draw_bounds(d, self.normal_k)
             x0 = _nominal_draw(d)
-            lo, hi = x0 + self.scale * (lo - x0), x0 + self.scale * (hi - x0)
+            if self.scale != 1.0 and any(d.path.startswith(p) for p in self.scaled_prefixes):
+                lo, hi = x0 + self.scale * (lo - x0), x0 + self.scale * (hi - x0)
+                dlo, dhi = _domain_draw_limits(d)
+                lo, hi = np.clip(lo, dlo, dhi), np.clip(hi, dlo, dhi)
             names = element_names(d.path, d.shape)
             base = lo.copy()
             if d.shared:
@@ -213,9 +245,30 @@ class Box:
         """Number of coordinates (the optimiser's dimension)."""
         return len(self.coordinates)
 
-    def scaled(self, scale: float) -> Box:
-        """The same box at another scale about the nominal."""
-        return Box(self.distributions, self.normal_k, scale)
+    def scaled(self, scale: float, prefixes: tuple[str, ...] | None = None) -> Box:
+        """The same box at another scale about the nominal (of the entries under ``prefixes``; default: as now)."""
+        return Box(self.distributions, self.normal_k, scale, self.scaled_prefixes if prefixes is None else prefixes)
+
+    def unit_point(self, params: Mapping[str, float]) -> np.ndarray | None:
+        """The unit-cube point of a member given by its parameter values (element names, as a Monte Carlo
+        sample's ``params``), or None when it lies outside the box (or a value is missing)."""
+        by_path = {d.path: d for d in self.distributions}
+        q = np.empty(self.dimension)
+        for j, c in enumerate(self.coordinates):
+            d = by_path[c.path]
+            names = element_names(d.path, d.shape)
+            k = next((e for e, lo, hi in zip(c.elements, c.lo, c.hi) if hi > lo), c.elements[0])
+            i = c.elements.index(k)
+            value = params.get(names[k])
+            if value is None or not math.isfinite(value):
+                return None
+            nominal = d.nominal[k]
+            draw = value - nominal if d.mode == "add" else (value / nominal if d.mode == "scale" else value)
+            qj = (draw - c.lo[i]) / (c.hi[i] - c.lo[i])
+            if not -1e-9 <= qj <= 1.0 + 1e-9:
+                return None
+            q[j] = min(max(qj, 0.0), 1.0)
+        return q
 
     def draws(self, q: Sequence[float]) -> dict[str, np.ndarray]:
         """The draw of every element of every entry (flat per entry) at unit-cube point ``q``."""
@@ -646,7 +699,8 @@ class SearchOutcome:
 
 def search(evaluator: Evaluator, *, population: int, generations: int, seed: int,
            mutation: tuple[float, float] = (0.5, 1.0), recombination: float = 0.7,
-           stop: Callable[[Evaluator], bool] | None = None) -> SearchOutcome:
+           stop: Callable[[Evaluator], bool] | None = None,
+           start_points: Sequence[Sequence[float]] = ()) -> SearchOutcome:
     """Differential evolution (:func:`scipy.optimize.differential_evolution`) over the evaluator's unit cube.
 
     The initial population is a seeded Latin hypercube of ``population``
@@ -656,7 +710,9 @@ def search(evaluator: Evaluator, *, population: int, generations: int, seed: int
     the evaluator (``workers``, ``updating="deferred"``). No polishing (the
     objectives are not smooth), no tolerance stop: the budget is exactly
     ``population * (generations + 1)`` evaluations unless ``stop(evaluator)``
-    ends the search after a generation.
+    ends the search after a generation. ``start_points`` (unit-cube points, at
+    most ``population``) replace the first members of the initial population:
+    a search seeded with the worst sample found so far is at least as bad.
     """
     from scipy.optimize import differential_evolution
     from scipy.stats import qmc
@@ -667,6 +723,8 @@ def search(evaluator: Evaluator, *, population: int, generations: int, seed: int
     if population < 5:
         raise ValueError(f"search: population must be >= 5 (scipy's least); got {population}")
     init = qmc.LatinHypercube(d=n, rng=np.random.default_rng([int(seed), 1])).random(population)
+    for k, q in enumerate(list(start_points)[:population]):
+        init[k] = np.clip(np.asarray(q, dtype=float), 0.0, 1.0)
     stopped = False
 
     def callback(intermediate_result: Any) -> bool:

@@ -2,7 +2,9 @@
 
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
-Monte Carlo study's ``[study]`` keys (:class:`~kkv_analysis.studies.monte_carlo_config.MonteCarloSettings`). The
+Monte Carlo study's and the worst-case study's ``[study]`` keys
+(:class:`~kkv_analysis.studies.monte_carlo_config.MonteCarloSettings`,
+:class:`~kkv_analysis.studies.worst_case_config.WorstCaseSettings`). The
 other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
 checks this catalogue against each study's own set of accepted keys and against the defaults its
 ``load`` applies (so the two cannot drift apart).
@@ -62,6 +64,8 @@ KINDS_TEXT = {
     "margins": "trim, linearisation and stability margins (classical, delay, disk, multi-loop) across the envelope",
     "monte_carlo": "Monte Carlo robustness over an uncertainty set, on dask (local by default)",
     "overview": "every claim of the paper with a verdict and its evidence, from the five studies",
+    "worst_case": "worst case of the Monte Carlo uncertainty set by differential evolution on dask (band distance, "
+                  "tracking error, disk margin, failing scale of the set), against sampling",
 }
 
 
@@ -288,6 +292,10 @@ def keys_of(kind: str) -> list[KeyDoc]:
             _k("distributions.<key>.shared", "boolean", "false", "true or false",
                "one draw for every element of a vector or matrix"),
         ]
+    elif kind == "worst_case":
+        from .worst_case_config import WorstCaseSettings
+
+        own = validated_keys(WorstCaseSettings, "study")
     else:
         own = list(_STUDY[kind])
     at = _SCENARIO_AT.get(kind)

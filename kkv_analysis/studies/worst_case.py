@@ -31,7 +31,16 @@ the same horizon and engine as the search, also for ``--quick``; with the
 same seed the samples are the Monte Carlo study's first samples. Each worst
 case is re-simulated (and re-analysed) from its parameters in this process,
 and compared with the worst comparison sample on the same objective: the
-result says whether the search is at least as bad and by how much.
+result says whether the search is at least as bad and by how much. With
+``start_from_comparison`` (the default) that worst sample is a member of the
+search's initial population, so the search starts where sampling ended and
+the difference is what the search adds; without it the two are independent.
+
+The scale search (d) scales the plant's entries by default
+(``[study.scale].entries = "plant"``): the initial attitude's box reaches the
+band edge by construction at a small scale (the roll starts at
+``1 + 0.8 s`` deg against a band of 2 deg about 0), which says nothing about
+the plant; ``entries = "all"`` scales every entry.
 
 Study file keys (``studies/worst_case.toml``): ``[study]`` (the fields of
 :class:`WorstCaseSettings`: ``monte_carlo`` names the Monte Carlo study file
@@ -55,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationTypeError
+from ..errors import ConfigError, ParameterError, SimulationTypeError
 from ..montecarlo.margins import MarginPlan
 from ..montecarlo.runner import dask_client, run_pending, scheduler_address
 from ..montecarlo.sampling import flatten_values
@@ -134,17 +143,28 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: s
         raise ConfigError(f"{source}: missing required table 'study'")
     settings = from_mapping(WorstCaseSettings, mapping["study"], source=source, prefix="study")
     folder = Path(directory) if directory is not None else Path("studies")
-    mc_path = folder / settings.monte_carlo
+    where = f"{source}: study.monte_carlo = {shown(settings.monte_carlo)}"
     try:
+        mc_path = folder / settings.monte_carlo
         mc_mapping = read_toml(mc_path, what="study.monte_carlo file")
+        raw_mc = mc_path.read_bytes()
     except FileNotFoundError:
-        raise ConfigError(f"{source}: study.monte_carlo = {settings.monte_carlo!r}: no such file {mc_path} (a path "
-                          "relative to this study file)") from None
-    kind = mc_mapping.get("study", {}).get("kind") if isinstance(mc_mapping.get("study"), Mapping) else None
+        raise ConfigError(f"{where}: no such file {folder / settings.monte_carlo} (a path relative to this study "
+                          "file)") from None
+    except (ValueError, OSError) as exc:  # an embedded NUL, a name too long for the file system
+        raise ConfigError(f"{where}: not a readable file name ({exc})") from None
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    study = mc_mapping.get("study")
+    kind = study.get("kind") if isinstance(study, Mapping) else None
     if kind != "monte_carlo":
-        raise ConfigError(f"{source}: study.monte_carlo = {settings.monte_carlo!r} must be a monte_carlo study file; "
-                          f"its study.kind is {shown(kind)}")
-    mc = load_monte_carlo(mc_mapping, mc_path.name, mc_path.read_bytes())
+        raise ConfigError(f"{where} must be a monte_carlo study file; its study.kind is {shown(kind)}")
+    try:
+        mc = load_monte_carlo(mc_mapping, mc_path.name, raw_mc)
+    except ParameterError as exc:
+        raise ParameterError(f"{where}: {exc}") from None
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     return WorstCaseConfig(settings=settings, monte_carlo=mc, source=source, raw=raw)
 
 
@@ -258,7 +278,7 @@ def _scale_search(config: WorstCaseConfig, box: Box, task: SampleTask, store: Ev
 
     def trial(scale: float) -> bool:
         nonlocal new
-        ev = Evaluator(box.scaled(scale), objective, task, store, submit, chunk_size=s.chunk_size)
+        ev = Evaluator(box.scaled(scale, sc.prefixes()), objective, task, store, submit, chunk_size=s.chunk_size)
         if scale == 0.0 or ev.box.dimension == 0:
             ev.evaluate([np.zeros(ev.box.dimension)])
         else:
@@ -300,7 +320,7 @@ def _scale_search(config: WorstCaseConfig, box: Box, task: SampleTask, store: Ev
             else:
                 lo = mid
     passing = [st.scale for st in steps if not st.failed and (hi is None or st.scale < hi)]
-    return ScaleResult(steps=tuple(steps), smallest_failing_scale=hi,
+    return ScaleResult(entries=sc.entries, steps=tuple(steps), smallest_failing_scale=hi,
                        largest_passing_scale=max(passing) if passing else None, max_scale=sc.max,
                        evaluations=sum(st.evaluations for st in steps)), new
 
@@ -386,8 +406,15 @@ def run(
                 budget = s.margin_search if objective.margins else s.search
                 population, generations = budget.budget(quick)
                 ev = Evaluator(box, objective, task, store, submit, chunk_size=s.chunk_size)
+                start = []
+                if s.start_from_comparison:
+                    _, worst_index, _ = _worst_sample(objective, records)
+                    worst = next((r for r in records if r["index"] == worst_index), None)
+                    q = box.unit_point(worst["params"]) if worst is not None else None
+                    start = [q] if q is not None else []
                 out = search(ev, population=population, generations=generations, seed=s.seed,
-                             mutation=(budget.mutation_lo, budget.mutation_hi), recombination=budget.recombination)
+                             mutation=(budget.mutation_lo, budget.mutation_hi), recombination=budget.recombination,
+                             start_points=start)
                 new += ev.new
                 result = _objective_result(objective, box, task, out, records)
                 objectives.append(result)
@@ -405,7 +432,7 @@ def run(
         monte_carlo_seed=mc.settings.seed, engine=s.engine, t_final=task.base.t_final,
         transient_s=mc.settings.transient_s, normal_k=s.normal_k, reference_deg=tuple(m.reference_deg),
         disturbance=m.disturbance, frequency_points=m.frequency_points, comparison_samples=n_cmp,
-        comparison_margin_every=ctask.margins.every, store=spath.name, comparison_store=cpath.name,
+        comparison_margin_every=ctask.margins.every, start_from_comparison=s.start_from_comparison, store=spath.name, comparison_store=cpath.name,
         settings=to_jsonable(s.to_dict()))
     return WorstCaseResult(
         study=info, provenance=Provenance.of(prov),

@@ -66,6 +66,8 @@ class ScaleSearch(Validated):
 
     section = "study.scale"
     enabled: bool = param(True, domain="bool", doc="run the scale search (d)")
+    entries: str = param("plant", domain="choice", choices=("plant", "all"),
+                         doc="which entries are scaled: 'plant' (plant.*; the initial state keeps its box) or 'all'")
     max: float = param(4.0, domain="range", lo=1.0, hi=1000.0, doc="largest scale tried; no failure up to it is "
                        "reported as 'above max'")
     steps: int = param(4, domain="int", lo=0, hi=50, doc="bisection steps after the bracket")
@@ -74,6 +76,10 @@ class ScaleSearch(Validated):
     generations: int = param(4, domain="int", lo=0, hi=10_000, doc="generations of each scale's search")
     quick_population: int = param(5, domain="int", lo=5, hi=10_000, doc="population of --quick")
     quick_generations: int = param(1, domain="int", lo=0, hi=10_000, doc="generations of --quick")
+
+    def prefixes(self) -> tuple[str, ...]:
+        """The path prefixes of the scaled entries."""
+        return ("plant.",) if self.entries == "plant" else ("",)
 
     def budget(self, quick: bool) -> tuple[int, int]:
         """``(population, generations)`` of each scale's search."""
@@ -112,6 +118,9 @@ class WorstCaseSettings(Validated):
                                              "comparison)")
     quick_comparison_margin_every: int = param(2, domain="int", lo=1, hi=MAX_SAMPLES,
                                                doc="comparison_margin_every of --quick")
+    start_from_comparison: bool = param(True, domain="bool",
+                                        doc="each search's initial population holds the worst comparison sample on "
+                                            "its objective (so the search starts where sampling ended)")
     search: SearchBudget = param(SearchBudget(), doc="the band-distance and tracking-error searches")
     margin_search: MarginSearchBudget = param(MarginSearchBudget(), doc="the disk-margin search")
     scale: ScaleSearch = param(ScaleSearch(), doc="the smallest failing scale of the box")

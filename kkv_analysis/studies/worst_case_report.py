@@ -192,7 +192,12 @@ def _scale(doc: Document, result: WorstCaseResult) -> None:
     doc.paragraph(rich("The box is scaled about the nominal draw ", Math("x_0"), ": ",
                        Math("[x_0 + s (l - x_0), x_0 + s (h - x_0)]"), " for each coordinate with bounds ",
                        Math("[l, h]"), "; scale ", Math("s = 1"), " is the box, ", Math("s = 0"),
-                       " the nominal plant. At each scale a band-distance search runs until it meets a member that "
+                       " the nominal plant. "
+                       + ("Only the plant's entries are scaled; the initial state keeps its box (its attitude box "
+                          "reaches the band edge by construction at a small scale). " if sc.entries == "plant" else
+                          "Every entry is scaled, the initial state's too. ")
+                       + "A scaled bound beyond a parameter's domain is clipped to it (a positive parameter to 1 % "
+                       "of its nominal value). At each scale a band-distance search runs until it meets a member that "
                        "leaves the band or is stopped by a diagnosis; the scale is bracketed (1, 2, 4, ... up to the "
                        "maximum) and then bisected."))
     rows = [[fmt(st.scale, 4), "yes" if st.failed else "no", str(st.evaluations),
@@ -222,7 +227,12 @@ def _method(doc: Document, result: WorstCaseResult) -> None:
         "'not a member'.",
         rich("Optimiser: scipy's differential evolution, seeded (seed ", str(st.seed), "), starting from a Latin "
              "hypercube of the population size, no polishing; each generation's members are evaluated as a batch on "
-             "dask and stored, keyed by their parameters, so a rerun reuses them."),
+             "dask and stored, keyed by their parameters, so a rerun reuses them. "
+             + ("The worst comparison sample on each objective is a member of that search's initial population: the "
+                "search starts where sampling ended, and 'worse by' is what the search adds to sampling."
+                if st.start_from_comparison else
+                "The initial population does not contain the comparison samples: search and sampling are "
+                "independent.")),
         f"Comparison: {st.comparison_samples} samples drawn as the Monte Carlo study draws them (seed "
         f"{st.monte_carlo_seed}, the same distributions, horizon and engine as the search), one in "
         f"{st.comparison_margin_every} with margins; its worst sample on each objective is compared with the "

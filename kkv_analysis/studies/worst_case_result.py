@@ -38,6 +38,7 @@ class StudyInfo:
     frequency_points: int
     comparison_samples: int
     comparison_margin_every: int
+    start_from_comparison: bool
     store: str
     comparison_store: str
     settings: dict[str, Any]
@@ -133,11 +134,15 @@ class ScaleStep:
 class ScaleResult:
     """(d): the smallest scale of the box about the nominal at which a member leaves the band or is stopped.
 
+    ``entries`` says which entries were scaled (``"plant"``: the plant's, the initial state keeping its box;
+    ``"all"``).
+
     ``smallest_failing_scale`` is the least scale at which a failing member was found (``None``: none up
     to ``max_scale``); ``largest_passing_scale`` the greatest scale below it whose search found none (a
     search that finds no failure is evidence, not proof, that there is none).
     """
 
+    entries: str
     steps: tuple[ScaleStep, ...]
     smallest_failing_scale: float | None
     largest_passing_scale: float | None
