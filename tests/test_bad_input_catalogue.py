@@ -36,6 +36,7 @@ from kkv_analysis.parameters import Validated, _nested_type, replace_path
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies import STUDY_KINDS
 from kkv_analysis.studies.monte_carlo import MonteCarloSettings
+from kkv_analysis.studies.worst_case_config import WorstCaseSettings
 from tests.toml_literals import toml_value
 
 HANG_GUARD_S = 60
@@ -169,6 +170,11 @@ def generated_cases():
                 file = _mc_file(study=study)
                 cases.append(pytest.param(file, [f"{prefix}." + _message_key(key, meta, value), text],
                                           id=f"{prefix}.{key}={text}"))
+    for key, meta, default in _fields(WorstCaseSettings, ""):  # rejected before its Monte Carlo file is read
+        for value, text in out_of_domain(meta, default):
+            file = {"study": {"kind": "worst_case", **_set({}, key, value)}}
+            cases.append(pytest.param(file, ["study." + _message_key(key, meta, value), text],
+                                      id=f"worst_case study.{key}={text}"))
     return cases
 
 

@@ -406,11 +406,11 @@ class Objective:
 #: The objectives, by name (module notes).
 OBJECTIVES: dict[str, Objective] = {
     o.name: o for o in (
-        Objective("band_distance", "least distance to the band edge over the run", "deg", "min", False,
+        Objective("band_distance", "least distance to the band edge", "deg", "min", False,
                   _band_value, _band_cost),
-        Objective("tracking_error", "largest |xi - xi_d| after the transient", "deg", "max", False,
+        Objective("tracking_error", "largest tracking error after the transient", "deg", "max", False,
                   _tracking_value, _tracking_cost),
-        Objective("disk_margin", "input-output disk margin alpha at the trim", "", "min", True,
+        Objective("disk_margin", "simultaneous input-output disk margin at the trim", "", "min", True,
                   _disk_value, _disk_cost),
     )
 }
@@ -552,8 +552,8 @@ class Evaluator:
         likes: e.g. :func:`dask_submitter` of a client, or an in-process map.
     chunk_size : int
         Members per task.
-    stop_on_failure : bool
-        Note whether a failing member (:func:`is_failure`) was met (:attr:`failure`), for the scale search.
+    after_batch : callable, optional
+        ``after_batch(evaluator)`` after each batch (a generation): progress reports.
 
     Attributes
     ----------
@@ -565,13 +565,14 @@ class Evaluator:
         Evaluations computed by this evaluator (not found in the store).
     best : (cost, q, record) or None
     failure : dict or None
-        The first failing record met.
+        The first failing record met (a record that leaves the band or is stopped, :func:`is_failure`).
     """
 
     def __init__(self, box: Box, objective: Objective, task: SampleTask, store: EvaluationStore,
                  submit: Callable[[SampleTask, list[list[tuple[str, dict]]], bool], list[list[dict]]],
-                 chunk_size: int = 4) -> None:
+                 chunk_size: int = 4, after_batch: Callable[[Evaluator], None] | None = None) -> None:
         self.box, self.objective, self.task, self.store = box, objective, task, store
+        self.after_batch = after_batch
         self.submit, self.chunk_size = submit, int(chunk_size)
         self.history: list[float] = []
         self.costs: list[float] = []
@@ -626,6 +627,8 @@ class Evaluator:
             if self.failure is None and is_failure(rec):
                 self.failure, self.failure_q = rec, q
             out.append(cost)
+        if self.after_batch is not None:
+            self.after_batch(self)
         return out
 
     def convergence(self) -> list[float]:

@@ -218,6 +218,14 @@ def _note(progress: Any, text: str) -> None:
         progress.note(text)
 
 
+def _reporter(progress: Any, label: str, total: int):
+    """``after_batch`` of an evaluator: the CLI's progress line (``progress.items``), or nothing."""
+    items = getattr(progress, "items", None) if progress is not None else None
+    if not callable(items):
+        return None
+    return lambda ev: items(f"{label} (worst {fmt(ev.convergence()[-1], 4)})", min(len(ev.history), total), total)
+
+
 def _worst_sample(objective: Objective, records: list[dict]) -> tuple[float | None, int | None, int]:
     """The worst comparison sample on ``objective``: (value, index, how many samples have a value)."""
     worst, index, n = None, None, 0
@@ -395,8 +403,10 @@ def run(
             pending = [i for i in range(n_cmp) if i not in done]
             cmp_new = 0
             if pending:
+                samples = getattr(progress, "samples", None) if progress is not None else None
                 stats = run_pending(c, ctask, pending, cstore, chunk_size=s.chunk_size, retries=s.retries,
-                                    worker_wait_s=s.worker_wait_s)
+                                    worker_wait_s=s.worker_wait_s, progress=samples if callable(samples) else None,
+                                    total=n_cmp, done_before=len(done))
                 cmp_new = stats.written
             records = cstore.records(limit=n_cmp)
             _note(progress, f"kkv: comparison sample: {len(records)} Monte Carlo samples ({cmp_new} new)")
@@ -405,7 +415,8 @@ def run(
             for objective in OBJECTIVES.values():
                 budget = s.margin_search if objective.margins else s.search
                 population, generations = budget.budget(quick)
-                ev = Evaluator(box, objective, task, store, submit, chunk_size=s.chunk_size)
+                ev = Evaluator(box, objective, task, store, submit, chunk_size=s.chunk_size,
+                               after_batch=_reporter(progress, objective.name, budget.evaluations(quick)))
                 start = []
                 if s.start_from_comparison:
                     _, worst_index, _ = _worst_sample(objective, records)
