@@ -257,6 +257,16 @@ def _objective_result(objective: Objective, box: Box, task: SampleTask, out, rec
     searched = objective.value(out.record) if out.best_cost < NOT_A_MEMBER else None
     agrees = (value is None and searched is None) or (
         value is not None and searched is not None and abs(value - searched) <= RESIMULATION_TOL * max(1.0, abs(value)))
+    # what sets the worst case: the same member with the initial state at its nominal value
+    nominal_initial = dict(values)
+    for d in box.distributions:
+        if d.path.startswith("initial."):
+            nominal_initial[d.path] = np.asarray(d.nominal, dtype=float).reshape(d.shape)
+    if any(d.path.startswith("initial.") for d in box.distributions):
+        plant_only = objective.value(run_values(task, nominal_initial, 0, label=f"worst case {objective.name}, "
+                                                "nominal initial state", margins=objective.margins))
+    else:
+        plant_only = value
     mc_worst, mc_index, n = _worst_sample(objective, records)
     if value is not None and mc_worst is not None:
         by = objective.badness(value, mc_worst)
@@ -266,7 +276,7 @@ def _objective_result(objective: Objective, box: Box, task: SampleTask, out, rec
     outcome, message = _outcome_text(objective, again)
     return ObjectiveResult(
         name=objective.name, label=objective.label, unit=objective.unit, sense=objective.sense, worst_value=value,
-        searched_value=searched, resimulation_agrees=bool(agrees), worst_outcome=outcome, worst_message=message,
+        searched_value=searched, resimulation_agrees=bool(agrees), value_with_nominal_initial=plant_only, worst_outcome=outcome, worst_message=message,
         parameters=flatten_values(values),
         draws=flatten_values({d.path: np.asarray(draws[d.path]).reshape(d.shape) for d in box.distributions}),
         evaluations=out.evaluations, not_members=out.not_members,
@@ -287,8 +297,8 @@ def _scale_search(config: WorstCaseConfig, box: Box, task: SampleTask, store: Ev
     def trial(scale: float) -> bool:
         nonlocal new
         ev = Evaluator(box.scaled(scale, sc.prefixes()), objective, task, store, submit, chunk_size=s.chunk_size)
-        if scale == 0.0 or ev.box.dimension == 0:
-            ev.evaluate([np.zeros(ev.box.dimension)])
+        if ev.box.dimension == 0:  # scale 0 of every entry: the nominal member alone
+            ev.evaluate([np.zeros(0)])
         else:
             search(ev, population=population, generations=generations, seed=s.seed,
                    mutation=(s.search.mutation_lo, s.search.mutation_hi), recombination=s.search.recombination,

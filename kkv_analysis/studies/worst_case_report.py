@@ -57,6 +57,19 @@ def bottom_line(result: WorstCaseResult) -> list[Any]:
         parts.append(piece)
     for k, p in enumerate(parts):
         out += p + [("; " if k < len(parts) - 1 else ". ")]
+    for o in result.objectives:
+        if o.worst_value is None or o.value_with_nominal_initial is None:
+            continue
+        if o.name == "disk_margin" and "unstable" in o.worst_outcome:
+            out.append(f"The disk-margin search found a member whose linearised loop at the trim is not stable "
+                       f"(α = 0 by convention): {o.worst_message}. ")
+        elif o.name != "disk_margin":
+            from_start = (o.monte_carlo_worst_value is not None
+                          and _worse(o, o.monte_carlo_worst_value, o.value_with_nominal_initial))
+            out += rich(f"Started from the nominal initial state, the plant of the worst {o.label} gives ",
+                        _q(o, o.value_with_nominal_initial, 3),
+                        (": this worst case is set by where the run starts (the initial-state box), not by the "
+                         "plant. " if from_start else ". "))
     sc = result.scale
     if sc is not None:
         if sc.smallest_failing_scale is None:
@@ -75,6 +88,11 @@ def bottom_line(result: WorstCaseResult) -> list[Any]:
         out.append("This is a --quick smoke run: short horizon and small budgets; its numbers do not answer the "
                    "question. ")
     return out
+
+
+def _worse(o: ObjectiveResult, a: float, b: float) -> bool:
+    """Whether value ``a`` of objective ``o`` is worse than ``b``."""
+    return a < b if o.sense == "min" else a > b
 
 
 def _verdict_table(doc: Document, result: WorstCaseResult) -> None:
@@ -146,6 +164,7 @@ def _worst_cases(doc: Document, result: WorstCaseResult) -> None:
             ("worst value (re-simulated)", _q(o, o.worst_value)),
             ("value in the search", _q(o, o.searched_value)),
             ("re-simulation agrees (to 1e-9)", "yes" if o.resimulation_agrees else "NO"),
+            ("the same plant from the nominal initial state", _q(o, o.value_with_nominal_initial)),
             ("outcome", o.worst_outcome), ("worst Monte Carlo sample",
                                            rich(_q(o, o.monte_carlo_worst_value),
                                                 f" (sample {o.monte_carlo_worst_index} of {o.monte_carlo_samples})")),

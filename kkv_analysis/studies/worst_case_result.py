@@ -71,6 +71,9 @@ class ObjectiveResult:
         The objective at the worst case, as re-simulated from its parameters.
     searched_value : float or None
         The value the search's own evaluation gave (``resimulation_agrees``: equal to 1e-9).
+    value_with_nominal_initial : float or None
+        The objective of the same member with the initial state (the ``initial.*`` entries) at its nominal
+        value: whether the worst case comes from the plant or from where the run starts.
     worst_outcome, worst_message : str
         The re-simulation's outcome (``completed`` or the diagnosis) and its message; with the margin
         status for the disk margin.
@@ -104,6 +107,7 @@ class ObjectiveResult:
     worst_value: float | None
     searched_value: float | None
     resimulation_agrees: bool
+    value_with_nominal_initial: float | None
     worst_outcome: str
     worst_message: str
     parameters: dict[str, float]
