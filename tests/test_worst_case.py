@@ -107,14 +107,16 @@ def test_a_scaled_box_grows_about_the_nominal_and_stays_in_each_domain():
     box = Box(config().monte_carlo.distributions)
     big = box.scaled(3.0)
     by = {c.name: c for c in big.coordinates}
-    assert by["plant.inertia_scale[0]"].lo == pytest.approx((0.4,)) and by["plant.inertia_scale[0]"].hi == pytest.approx((1.6,))
+    inertia = by["plant.inertia_scale[0]"]
+    assert inertia.lo == pytest.approx((0.4,)) and inertia.hi == pytest.approx((1.6,))
     # disturbance_scale in [0, 3] about its nominal 1: scale 3 gives [-2, 7], clipped to its domain (>= 0)
     assert by["plant.disturbance_scale"].lo == (0.0,) and by["plant.disturbance_scale"].hi == pytest.approx((7.0,))
     # a positive parameter stops at 1 % of its nominal value
     assert {c.name: c for c in box.scaled(10.0).coordinates}["plant.inertia_scale[0]"].lo == pytest.approx((0.01,))
     # only the plant's entries when asked
     plant_only = {c.name: c for c in box.scaled(3.0, ("plant.",)).coordinates}
-    assert plant_only["initial.xi_deg[0]"].hi == (0.8,) and plant_only["plant.inertia_scale[0]"].hi == pytest.approx((1.6,))
+    assert plant_only["initial.xi_deg[0]"].hi == (0.8,)
+    assert plant_only["plant.inertia_scale[0]"].hi == pytest.approx((1.6,))
     assert box.scaled(0.0).dimension == 0  # the nominal plant only
 
 
@@ -334,9 +336,12 @@ def test_the_shipped_study_file_loads_with_its_monte_carlo_set():
 
 @pytest.fixture(scope="module")
 def threads_client():
+    """An in-process cluster of ONE thread worker: two margin analyses in threads of one process race on the
+    process-wide warning filters (python-control's trim warning then surfaces as a margin status "error" in
+    one of them), so the threaded tests run them one at a time; the study's default cluster is processes."""
     from kkv_analysis.montecarlo.runner import dask_client
 
-    with dask_client(workers=2, processes=False) as client:
+    with dask_client(workers=1, processes=False) as client:
         yield client
 
 
@@ -350,6 +355,7 @@ def test_small_study_end_to_end_writes_json_and_pdf_and_resumes_from_its_stores(
         assert o.worst_value is not None and o.monte_carlo_worst_value is not None
         assert o.at_least_as_bad is True and o.worse_by >= 0  # started from the worst sample: at least as bad
         assert len(o.convergence) == o.evaluations
+        assert o.value_with_nominal_initial is not None  # the same plant from the nominal initial state
     assert res.objective("band_distance").evaluations == 6 * 3
     assert res.objective("disk_margin").evaluations == 5
     assert res.objective("disk_margin").monte_carlo_samples == 2  # samples 0 and 3 of 6 have margins
@@ -378,7 +384,8 @@ def test_small_study_end_to_end_writes_json_and_pdf_and_resumes_from_its_stores(
 
 
 def test_without_the_comparison_start_the_search_and_sampling_are_independent(tmp_path, threads_client):
-    cfg = config({"start_from_comparison": False, "scale": {"enabled": False}})
+    cfg = config({"start_from_comparison": False, "scale": {"enabled": False}, "comparison_samples": 3,
+                  "search": {"population": 5, "generations": 1}})
     res = wc.run(cfg, output_dir=tmp_path, client=threads_client)
     assert res.scale is None and not res.study.start_from_comparison
     for o in res.objectives:

@@ -302,8 +302,8 @@ class Box:
 
 def member_key(draws: Mapping[str, np.ndarray]) -> str:
     """The store key of a member: SHA-256 of its draws written exactly (sorted paths, ``repr`` of each float)."""
-    text = json.dumps({p: [repr(float(x)) for x in np.asarray(v, dtype=float).ravel()] for p, v in sorted(draws.items())},
-                      sort_keys=True)
+    exact = {p: [repr(float(x)) for x in np.asarray(v, dtype=float).ravel()] for p, v in sorted(draws.items())}
+    text = json.dumps(exact, sort_keys=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 

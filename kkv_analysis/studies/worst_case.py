@@ -276,7 +276,8 @@ def _objective_result(objective: Objective, box: Box, task: SampleTask, out, rec
     outcome, message = _outcome_text(objective, again)
     return ObjectiveResult(
         name=objective.name, label=objective.label, unit=objective.unit, sense=objective.sense, worst_value=value,
-        searched_value=searched, resimulation_agrees=bool(agrees), value_with_nominal_initial=plant_only, worst_outcome=outcome, worst_message=message,
+        searched_value=searched, resimulation_agrees=bool(agrees), value_with_nominal_initial=plant_only,
+        worst_outcome=outcome, worst_message=message,
         parameters=flatten_values(values),
         draws=flatten_values({d.path: np.asarray(draws[d.path]).reshape(d.shape) for d in box.distributions}),
         evaluations=out.evaluations, not_members=out.not_members,
@@ -286,7 +287,11 @@ def _objective_result(objective: Objective, box: Box, task: SampleTask, out, rec
 
 def _scale_search(config: WorstCaseConfig, box: Box, task: SampleTask, store: EvaluationStore, submit, *,
                   quick: bool, progress: Any) -> tuple[ScaleResult, int]:
-    """(d): bracket, then bisect, the least scale at which a search finds a failing member."""
+    """(d): bracket, then bisect, the least scale at which a search finds a failing member.
+
+    Each scale's search starts from the worst members found at the scales before it that lie in its box, so
+    that a larger box is found at least as bad as a smaller one.
+    """
     s = config.settings
     sc = s.scale
     population, generations = sc.budget(quick)
@@ -300,9 +305,12 @@ def _scale_search(config: WorstCaseConfig, box: Box, task: SampleTask, store: Ev
         if ev.box.dimension == 0:  # scale 0 of every entry: the nominal member alone
             ev.evaluate([np.zeros(0)])
         else:
+            # the worst members of the scales tried so far that lie in this box start the search: a larger box
+            # is then at least as bad as a smaller one
+            start = [q for q in (ev.box.unit_point(st.parameters) for st in steps) if q is not None]
             search(ev, population=population, generations=generations, seed=s.seed,
                    mutation=(s.search.mutation_lo, s.search.mutation_hi), recombination=s.search.recombination,
-                   stop=lambda e: e.failure is not None)
+                   stop=lambda e: e.failure is not None, start_points=start[:population])
         new += ev.new
         failed = ev.failure is not None
         rec = ev.failure if failed else ev.best[2]
@@ -453,7 +461,8 @@ def run(
         monte_carlo_seed=mc.settings.seed, engine=s.engine, t_final=task.base.t_final,
         transient_s=mc.settings.transient_s, normal_k=s.normal_k, reference_deg=tuple(m.reference_deg),
         disturbance=m.disturbance, frequency_points=m.frequency_points, comparison_samples=n_cmp,
-        comparison_margin_every=ctask.margins.every, start_from_comparison=s.start_from_comparison, store=spath.name, comparison_store=cpath.name,
+        comparison_margin_every=ctask.margins.every, start_from_comparison=s.start_from_comparison,
+        store=spath.name, comparison_store=cpath.name,
         settings=to_jsonable(s.to_dict()))
     return WorstCaseResult(
         study=info, provenance=Provenance.of(prov),

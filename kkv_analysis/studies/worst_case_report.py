@@ -216,11 +216,13 @@ def _scale(doc: Document, result: WorstCaseResult) -> None:
                           "reaches the band edge by construction at a small scale). " if sc.entries == "plant" else
                           "Every entry is scaled, the initial state's too. ")
                        + "A scaled bound beyond a parameter's domain is clipped to it (a positive parameter to 1 % "
-                       "of its nominal value). At each scale a band-distance search runs until it meets a member that "
+                       "of its nominal value). At each scale a band-distance search, started from the worst "
+                       "members of the scales before that lie in its box, runs until it meets a member that "
                        "leaves the band or is stopped by a diagnosis; the scale is bracketed (1, 2, 4, ... up to the "
                        "maximum) and then bisected."))
     rows = [[fmt(st.scale, 4), "yes" if st.failed else "no", str(st.evaluations),
-             Math(f"{mnum(st.least_band_distance_deg, 3)} degree") if st.least_band_distance_deg is not None else "none",
+             Math(f"{mnum(st.least_band_distance_deg, 3)} degree") if st.least_band_distance_deg is not None
+             else "none",
              st.outcome] for st in sc.steps]
     doc.table(["scale s", "failing member found", "evaluations", "least band distance", "outcome"], rows,
               caption="Scale search, in the order run. Look at the first 'yes': the smallest failing scale; the "
