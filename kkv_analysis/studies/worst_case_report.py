@@ -66,8 +66,8 @@ def bottom_line(result: WorstCaseResult) -> list[Any]:
         elif o.name != "disk_margin":
             from_start = (o.monte_carlo_worst_value is not None
                           and _worse(o, o.monte_carlo_worst_value, o.value_with_nominal_initial))
-            out += rich(f"Started from the nominal initial state, the plant of the worst {o.label} gives ",
-                        _q(o, o.value_with_nominal_initial, 3),
+            out += rich("Started from the nominal initial state, the plant of that worst case gives ", _sym(o),
+                        " = ", _q(o, o.value_with_nominal_initial, 3),
                         (": this worst case is set by where the run starts (the initial-state box), not by the "
                          "plant. " if from_start else ". "))
     sc = result.scale
