@@ -670,3 +670,30 @@ def test_osborne_scaling_balances_a_two_by_two_exactly(a, b):
     logd = mu.osborne_log_scaling(M[None])[0]
     np.testing.assert_allclose(logd, [0.0, 0.5 * np.log(abs(a) / abs(b))], rtol=0, atol=1e-12)
     assert mu.scaled_sigma(M[None], logd[None])[0] == pytest.approx(np.sqrt(abs(a) * abs(b)), rel=1e-12)
+
+
+@pytest.mark.parametrize("alpha, sigma, gmin, gmax, pm", [
+    # the outside of a circle whose excluded interval lies below 1: sigma = 1, f = 1/(1 - d), alpha = 1.5:
+    # intercepts f(-1.5) = 0.4 and f(1.5) = -2; the positive gains in the disk are g > 0.4; the unit circle
+    # e^{j phi} is in it iff |1 - e^{-j phi}| = 2 |sin(phi/2)| < 1.5: PM = 2 asin(0.75) = acos(-0.125)
+    (1.5, 1.0, 0.4, math.inf, math.degrees(2 * math.asin(0.75))),
+    # ... above 1: sigma = -3, f = (1 + 2d)/(1 + d), alpha = 1.5: f(-1.5) = 4, f(1.5) = 1.6; the positive gains
+    # around 1 are g < 1.6; the whole unit circle lies outside the excluded disk through 1.6 and 4: PM 180
+    (1.5, -3.0, 0.0, 1.6, 180.0),
+    # the inside of a circle that contains the unit circle: sigma = -1, f = 1 + d, alpha = 2.5: the disk
+    # |g - 1| < 2.5 holds every |g| = 1 (their distance from 1 is at most 2): gains (0, 3.5], PM 180
+    (2.5, -1.0, 0.0, 3.5, 180.0),
+])
+def test_disk_gain_phase_of_disks_beyond_the_unit_circle(alpha, sigma, gmin, gmax, pm):
+    got = mg.disk_gain_phase(alpha, sigma)
+    assert got == pytest.approx((gmin, gmax, pm), abs=1e-12)
+
+
+@pytest.mark.parametrize("k_shape", [(2, 1), (1, 2), (2, 3), (3, 2)])
+def test_simultaneous_disk_margin_refuses_a_controller_of_the_wrong_size(k_shape):
+    """K must be m x p for a p x m plant (here 2 x 2); one input or output fewer or more is an error."""
+    P = control.ss(-np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)))
+    n_out, n_in = k_shape
+    K = control.ss([], [], [], np.ones(k_shape))
+    with pytest.raises(ParameterError, match=rf"K: must be 2x2 for a 2x2 plant, got {n_out}x{n_in}"):
+        mg.simultaneous_disk_margin(P, K)
