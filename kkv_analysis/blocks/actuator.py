@@ -35,6 +35,8 @@ __all__ = [
     "slope_bounds",
     "g_map",
     "g_slope",
+    "g_scalar",
+    "g_slope_scalar",
     "KIND_CODE",
 ]
 
@@ -83,6 +85,28 @@ def g_slope(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
         t = np.tanh(u)
         return 1.0 + a * (1.0 - t * t)
     return b * np.ones_like(u)
+
+
+@kernel
+def g_scalar(u: float, code: int, a: float, b: float) -> float:
+    """:func:`g_map` of one command (the same operations; no array): for the compiled engine's loops."""
+    if code == 0:
+        return u * np.tanh(u)
+    if code == 1:
+        return u + a * np.tanh(u)
+    return b * u
+
+
+@kernel
+def g_slope_scalar(u: float, code: int, a: float, b: float) -> float:
+    """:func:`g_slope` of one command (the same operations; no array): for the compiled engine's loops."""
+    if code == 0:
+        t = np.tanh(u)
+        return t + u * (1.0 - t * t)
+    if code == 1:
+        t = np.tanh(u)
+        return 1.0 + a * (1.0 - t * t)
+    return b * 1.0
 
 
 def actuator_map(u: np.ndarray, p: ActuatorParams) -> np.ndarray:

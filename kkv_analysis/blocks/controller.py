@@ -46,7 +46,7 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_slope
+from .actuator import ActuatorParams, g_map, g_scalar, g_slope, g_slope_scalar
 from .constraint import xi_error, xi_map_jacobian
 from .kernel import dot, kernel, matvec, matvec_t, outer_flat
 from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
@@ -58,6 +58,9 @@ __all__ = [
     "ControllerLaw",
     "controller_law",
     "controller_kernel",
+    "controller_rhs_into",
+    "controller_norms_into",
+    "CONTROLLER_WORKSPACE_LAYOUT",
     "controller_output_values",
     "GAIN_ORDER",
     "controller_states",
@@ -333,6 +336,173 @@ def controller_kernel(
         dx, u, e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, xi_y, phi, phr, rho, dg,
         dG_hat, theta_hat, r,
     )
+
+
+#: scratch of :func:`controller_rhs_into` (the caller's preallocated workspace)
+CONTROLLER_WORKSPACE_LAYOUT = Layout.of(
+    Field("G", (3, 3), "", "G(xi) of (4), row-major"),
+    Field("G_inv", (3, 3), "", "G(xi)^-1, row-major"),
+    Field("xi_y", (3,), "1/rad", "Xi_y of (23)"),
+    Field("inner", (3,), "rad/s^2", "the bracket of (45)"),
+    Field("z", (RBF_INPUT_LAYOUT.size,), "", "RBF input z = [xi, omega, r] (17)"),
+)
+_W_G, _W_GI = CONTROLLER_WORKSPACE_LAYOUT.start("G"), CONTROLLER_WORKSPACE_LAYOUT.start("G_inv")
+_W_XY, _W_IN = CONTROLLER_WORKSPACE_LAYOUT.start("xi_y"), CONTROLLER_WORKSPACE_LAYOUT.start("inner")
+_W_Z = CONTROLLER_WORKSPACE_LAYOUT.start("z")
+
+
+@kernel
+def controller_rhs_into(
+    x: np.ndarray, xi: np.ndarray, omega: np.ndarray, d_hat: np.ndarray, xi_d: np.ndarray, xi_d_dot: np.ndarray,
+    y_up: np.ndarray, y_low: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
+    centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float, starts: np.ndarray,
+    dx: np.ndarray, out: np.ndarray, ws: np.ndarray,
+) -> None:
+    """:func:`controller_kernel` with no temporary array: the compiled engine's form of the law (20)-(62).
+
+    The same formulas in the same order of operations, axis by axis (the
+    matrix products summed from 0.0 in column order, as the compiled
+    ``matvec``/``matvec_t``/``dot``), so the values equal
+    :func:`controller_kernel`'s to round-off (``tests/test_blocks.py``).
+    Writes the state derivative into ``dx`` (the controller's states) and
+    the block outputs ``u, e1, e2, e3, v, r`` into ``out``
+    (:data:`CONTROLLER_OUTPUT_LAYOUT`; the two norms are
+    :func:`controller_norms_into`'s). ``ws`` is scratch of at least
+    ``CONTROLLER_WORKSPACE_LAYOUT.size``. The inputs are the signals of
+    :data:`CONTROLLER_INPUT_LAYOUT` as separate arrays.
+    """
+    k_xi, k_xi0, k_omega, k_3 = gains[0], gains[1], gains[2], gains[3]
+    eta_G, sigma_G, eta_Theta, sigma_Theta = gains[4], gains[5], gains[6], gains[7]
+    gamma_0, Gamma_r, eps_rho, filter_tau = gains[8], gains[9], gains[10], gains[11]
+    m = centers.shape[0]
+    s_e0, s_dG, s_th, s_r, s_b1, s_b2, s_u = (
+        starts[_E0], starts[_DG], starts[_TH], starts[_R], starts[_B1], starts[_B2], starts[_U]
+    )
+    r = x[s_r]
+    # G(xi) (4) and its inverse, as kinematic_matrix and kinematic_matrix_inverse
+    th, gm = xi[0], xi[2]
+    c, s = np.cos(gm), np.sin(gm)
+    ct, tt, st = np.cos(th), np.tan(th), np.sin(th)
+    G = ws[_W_G:_W_G + 9]
+    G[0], G[1], G[2] = c, s, 0.0
+    G[3], G[4], G[5] = -s / ct, c / ct, 0.0
+    G[6], G[7], G[8] = tt * s, -tt * c, 1.0
+    Gi = ws[_W_GI:_W_GI + 9]
+    Gi[0], Gi[1], Gi[2] = c, -s * ct, 0.0
+    Gi[3], Gi[4], Gi[5] = s, c * ct, 0.0
+    Gi[6], Gi[7], Gi[8] = 0.0, st, 1.0
+    for i in range(3):
+        # (20)-(23), as xi_map_jacobian and xi_error
+        width_i = y_up[i] - y_low[i]
+        s_i = (2.0 * xi[i] - y_up[i] - y_low[i]) / width_i
+        s_d = (2.0 * xi_d[i] - y_up[i] - y_low[i]) / width_i
+        xy = 2.0 / ((y_up[i] - y_low[i]) * (1.0 - s_i * s_i)) if abs(s_i) < 1.0 else np.nan
+        e1 = math.atanh(s_i) - math.atanh(s_d) if abs(s_i) < 1.0 and abs(s_d) < 1.0 else np.nan
+        ws[_W_XY + i] = xy
+        out[_O_E1[0] + i] = e1
+        # (25)
+        mg = 0.0
+        for j in range(3):
+            mg += x[s_dG + 3 * i + j] * omega[j]
+        beta1 = (-k_xi * e1 - k_xi0 * x[s_e0 + i] - mg) / xy + xi_d_dot[i]
+        dx[s_b1 + i] = (beta1 - x[s_b1 + i]) / filter_tau  # beta1'
+        g_om = 0.0
+        for j in range(3):
+            g_om += G[3 * i + j] * omega[j]
+        out[_O_E2[0] + i] = g_om - beta1  # e2
+    e2_0, e2_1, e2_2 = out[_O_E2[0]], out[_O_E2[0] + 1], out[_O_E2[0] + 2]
+    # (36), (37)
+    rho_xi = 0.0
+    rho_om = 0.0
+    for i in range(3):
+        rho_xi += xi[i] * xi[i]
+    for i in range(3):
+        rho_om += omega[i] * omega[i]
+    rho = rho_xi + rho_om
+    # (51), as phi_rho: phi_rho = k_rho e2 (0 at e2 = 0)
+    n2 = 0.0 + e2_0 * e2_0 + e2_1 * e2_1 + e2_2 * e2_2
+    zero_phr = n2 == 0.0
+    k_rho = 0.0
+    if not zero_phr:
+        num = 0.0
+        for i in range(3):
+            e2_i = out[_O_E2[0] + i]
+            w = _tanh_ratio_scalar(e2_i / eps_rho)
+            num += w * w * e2_i * e2_i
+        ratio = num / (eps_rho * eps_rho * n2)
+        k_rho = 16.0 * rho / Gamma_r * ratio
+    # (17), (18): z = [xi, omega, r]; Theta-hat^T Phi and (56) in one pass over the nodes
+    z = ws[_W_Z:_W_Z + _N_Z]
+    for i in range(3):
+        z[_Z_XI[0] + i] = xi[i]
+        z[_Z_OMEGA[0] + i] = omega[i]
+    z[_Z_R] = r
+    ww = width * width
+    tp0 = 0.0
+    tp1 = 0.0
+    tp2 = 0.0
+    for k in range(m):
+        acc = 0.0
+        for j in range(_N_Z):
+            d = z[j] - centers[k, j]
+            acc += d * d
+        phi_k = np.exp(-acc / ww)
+        o = s_th + 3 * k
+        tp0 += x[o] * phi_k
+        tp1 += x[o + 1] * phi_k
+        tp2 += x[o + 2] * phi_k
+        dx[o] = eta_Theta * (phi_k * e2_0 - sigma_Theta * x[o])  # (56)
+        dx[o + 1] = eta_Theta * (phi_k * e2_1 - sigma_Theta * x[o + 1])
+        dx[o + 2] = eta_Theta * (phi_k * e2_2 - sigma_Theta * x[o + 2])
+    # (45): the bracket, then beta2 = G^-1 [...] - h - Theta-hat^T Phi - d_hat
+    for i in range(3):
+        e2_i = out[_O_E2[0] + i]
+        phr = 0.0 if zero_phr else k_rho * e2_i
+        ws[_W_IN + i] = -k_omega * e2_i - ws[_W_XY + i] * out[_O_E1[0] + i] - 0.75 * e2_i + dx[s_b1 + i] - phr
+    wz, wy, wx = omega[0], omega[1], omega[2]
+    jz, jy, jx = J[0], J[1], J[2]
+    for i in range(3):
+        if i == 0:
+            h, tp = model_sign * ((jx - jy) * wx * wy) / jz, tp0
+        elif i == 1:
+            h, tp = model_sign * ((jz - jx) * wz * wx) / jy, tp1
+        else:
+            h, tp = model_sign * ((jy - jz) * wy * wz) / jx, tp2
+        gi_in = 0.0
+        for j in range(3):
+            gi_in += Gi[3 * i + j] * ws[_W_IN + j]
+        beta2 = gi_in - h - tp - d_hat[i]
+        beta2_dot = (beta2 - x[s_b2 + i]) / filter_tau
+        dx[s_b2 + i] = beta2_dot
+        # (60)-(62)
+        u_i = x[s_u + i]
+        e3 = g_scalar(u_i, act_code, act_a, act_b) - beta2
+        gt_e2 = 0.0 + G[i] * e2_0 + G[3 + i] * e2_1 + G[6 + i] * e2_2
+        v = (-k_3 * e3 - gt_e2 + beta2_dot) / g_slope_scalar(u_i, act_code, act_a, act_b)
+        dx[s_u + i] = v  # (62)
+        out[_O_U[0] + i] = u_i
+        out[_O_E3[0] + i] = e3
+        out[_O_V[0] + i] = v
+    for i in range(3):
+        e1 = out[_O_E1[0] + i]
+        dx[s_e0 + i] = e1  # (27)
+        for j in range(3):
+            dx[s_dG + 3 * i + j] = eta_G * (e1 * omega[j] - sigma_G * x[s_dG + 3 * i + j])  # (32)
+    dx[s_r] = -gamma_0 * r + rho  # (36)
+    out[_O_R] = r
+
+
+@kernel
+def controller_norms_into(x: np.ndarray, starts: np.ndarray, out: np.ndarray) -> None:
+    """The outputs ``dG_norm`` and ``theta_norm`` (Frobenius, summed in state order) into ``out``."""
+    acc = 0.0
+    for i in range(starts[_DG], starts[_DG + 1]):
+        acc += x[i] * x[i]
+    out[_O_DG] = np.sqrt(acc)
+    acc = 0.0
+    for i in range(starts[_TH], starts[_TH + 1]):
+        acc += x[i] * x[i]
+    out[_O_TH] = np.sqrt(acc)
 
 
 def controller_law(x: np.ndarray, inp: np.ndarray, p: ControllerParams, act: ActuatorParams) -> ControllerLaw:

@@ -49,6 +49,8 @@ __all__ = [
     "reference_initial_state",
     "reference_signals",
     "reference_rhs",
+    "reference_signals_into",
+    "reference_rhs_into",
     "command_signal",
     "make_reference",
     "REFERENCE_OUTPUTS",
@@ -238,6 +240,44 @@ def reference_signals(
     out[_O_UP[0]:_O_UP[1]] = xi_d + band
     out[_O_LOW[0]:_O_LOW[1]] = xi_d - band
     return out
+
+
+@kernel
+def _square_scalar(t: float, period: float) -> float:
+    return 1.0 if np.mod(t / period, 1.0) < 0.5 else -1.0
+
+
+@kernel
+def reference_rhs_into(
+    t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float, zeta: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`reference_rhs` written into ``out``, with no temporary array (the compiled engine's form; the same
+    operations in the same order as ``command_signal`` and ``square_wave``)."""
+    for i in range(3):
+        xr, xr_dot = x[_XR[0] + i], x[_XR_DOT[0] + i]
+        c = offset[i] + amplitude[i] * _square_scalar(t, period[i])
+        out[_XR[0] + i] = xr_dot
+        out[_XR_DOT[0] + i] = wn * wn * (c - xr) - 2.0 * zeta * wn * xr_dot
+
+
+@kernel
+def reference_signals_into(
+    t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, band: np.ndarray,
+    prefiltered: bool, out: np.ndarray,
+) -> None:
+    """:func:`reference_signals` written into ``out`` (12 values), with no temporary array (the compiled
+    engine's form)."""
+    for i in range(3):
+        if prefiltered:
+            xi_d = x[_XR[0] + i]
+            out[_O_XD_DOT[0] + i] = x[_XR_DOT[0] + i]
+        else:
+            xi_d = offset[i] + amplitude[i] * _square_scalar(t, period[i])
+            out[_O_XD_DOT[0] + i] = 0.0
+        out[_O_XD[0] + i] = xi_d
+        out[_O_UP[0] + i] = xi_d + band[i]
+        out[_O_LOW[0] + i] = xi_d - band[i]
 
 
 def command(t: float, p: ReferenceParams) -> np.ndarray:

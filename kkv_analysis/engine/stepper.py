@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..integrators import fixed_step_end, hermite_eval, rk4_combine, rk_dense_eval
-from .fused import actuator_slopes, closed_loop_rhs, monitor_code
+from ..integrators import fixed_step_end, hermite_eval, rk_dense_eval
+from .fused import WS_SIZE, actuator_slopes_into, closed_loop_rhs, closed_loop_rhs_into, monitor_code_into
 
 __all__ = [
     "rk45_segment",
@@ -153,7 +153,7 @@ def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, 
 
 
 @njit(cache=True)
-def _accepted(t, t_new, h, t_bound, y, P, st, prev_slope, theta_max, slope_min,
+def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
               t_out, out_t, out_x, dense_kind, y_old, K, Pd, f_old, f_new):
     """Bookkeeping after an accepted step from t to t_new (y already holds the new state).
 
@@ -165,12 +165,12 @@ def _accepted(t, t_new, h, t_bound, y, P, st, prev_slope, theta_max, slope_min,
     st[T_OLD] = t
     st[T] = t_new
     st[H_PREV] = h
-    code = monitor_code(t_new, y, P, prev_slope, theta_max, slope_min)
+    code = monitor_code_into(t_new, y, P, ws, prev_slope, theta_max, slope_min)
     if code != 0:
         st[CODE] = code
         return EVENT
     _sample(t_out, out_t, out_x, st, t, t_new, y, dense_kind, h, y_old, K, Pd, f_old, f_new)
-    prev_slope[:] = actuator_slopes(y, P)
+    actuator_slopes_into(y, P, prev_slope)
     if t_new >= t_bound:
         return FINISHED
     return RUNNING
@@ -192,6 +192,7 @@ def rk45_segment(
     n = y.size
     ys = np.empty(n)  # stage argument
     y_new = np.empty(n)
+    ws = np.empty(WS_SIZE)  # the fused right-hand side's scratch
     for _ in range(step_budget):
         t = st[T]
         if t == t_bound:
@@ -221,13 +222,13 @@ def rk45_segment(
                     for j in range(s):
                         acc += A[s, j] * K[j, i]
                     ys[i] = y[i] + acc * h
-                K[s] = closed_loop_rhs(t + C[s] * h, ys, P)
+                closed_loop_rhs_into(t + C[s] * h, ys, P, ws, K[s])
             for i in range(n):
                 acc = 0.0
                 for j in range(n_stages):
                     acc += B[j] * K[j, i]
                 y_new[i] = y[i] + h * acc
-            K[n_stages] = closed_loop_rhs(t + h, y_new, P)
+            closed_loop_rhs_into(t + h, y_new, P, ws, K[n_stages])
             st[N_RHS] += n_stages
             err2 = 0.0
             for i in range(n):
@@ -259,7 +260,7 @@ def rk45_segment(
         y[:] = y_new
         f[:] = K[n_stages]
         st[H_ABS] = h_abs
-        status = _accepted(t, t_new, h, t_bound, y, P, st, prev_slope, theta_max, slope_min,
+        status = _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
                            t_out, out_t, out_x, 0, y_old, K, Pd, f, f)
         if status != RUNNING:
             return status
@@ -277,6 +278,12 @@ def rk4_segment(
     the index of the last step taken in this segment.
     """
     no_stages = np.empty((0, 0))  # the Hermite dense output needs no RK stages
+    n = y.size
+    ws = np.empty(WS_SIZE)  # the fused right-hand side's scratch
+    ys = np.empty(n)  # stage argument
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
     for _ in range(step_budget):
         t = st[T]
         if t == t_bound:
@@ -285,17 +292,24 @@ def rk4_segment(
         st[N_STEPS] += 1
         t_new = fixed_step_end(t_start, int(st[K_FIXED]), h_fixed, t_bound)
         h = t_new - t
-        k2 = closed_loop_rhs(t + 0.5 * h, y + 0.5 * h * f, P)
-        k3 = closed_loop_rhs(t + 0.5 * h, y + 0.5 * h * k2, P)
-        k4 = closed_loop_rhs(t + h, y + h * k3, P)
-        y_new = rk4_combine(y, h, f, k2, k3, k4)
-        f_new = closed_loop_rhs(t_new, y_new, P)
+        # the stages of rk4_single_step (FixedStepRK4), element by element with no temporary array
+        for i in range(n):
+            ys[i] = y[i] + 0.5 * h * f[i]
+        closed_loop_rhs_into(t + 0.5 * h, ys, P, ws, k2)
+        for i in range(n):
+            ys[i] = y[i] + 0.5 * h * k2[i]
+        closed_loop_rhs_into(t + 0.5 * h, ys, P, ws, k3)
+        for i in range(n):
+            ys[i] = y[i] + h * k3[i]
+        closed_loop_rhs_into(t + h, ys, P, ws, k4)
+        h6 = h / 6.0  # rk4_combine: y + h/6 (k1 + 2 k2 + 2 k3 + k4)
+        for i in range(n):
+            y_old[i] = y[i]
+            f_old[i] = f[i]
+            y[i] = y[i] + h6 * (f[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        closed_loop_rhs_into(t_new, y, P, ws, f)
         st[N_RHS] += 4
-        y_old[:] = y
-        f_old[:] = f
-        y[:] = y_new
-        f[:] = f_new
-        status = _accepted(t, t_new, h, t_bound, y, P, st, prev_slope, theta_max, slope_min,
+        status = _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
                            t_out, out_t, out_x, 1, y_old, no_stages, no_stages, f_old, f)
         if status != RUNNING:
             return status

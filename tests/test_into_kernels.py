@@ -1,0 +1,179 @@
+"""The compiled engine's allocation-free kernels (``*_into``) against the blocks' array kernels.
+
+Each block module has its array kernel (``plant_rhs``, ``controller_kernel``, ...: what the python-control
+blocks call) and an ``_into`` form that the compiled engine calls: the same formulas in the same order of
+operations, written axis by axis into preallocated arrays. Called from Python here (both are plain Python
+there), they must agree to round-off on random inputs, for every actuator kind, both nominal models, with
+and without sign smoothing and prefilter, at e2 = 0 (phi_rho's guarded limit) and outside the band (NaN
+in the same places).
+
+Tolerance: rtol = atol = 1e-12. The two forms differ only in the summation of the 3x3 (and 7-node)
+products (numpy's matmul against the compiled loops' column order), a few ulps on values of order 1-1e3
+after about 30 operations, far below 1e-12; a changed formula or operand order would show at 1e-3 or
+worse (the smallest gain ratio in the inputs is 1e-2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kkv_analysis.blocks.actuator import KINDS, ActuatorParams, g_map, g_scalar, g_slope, g_slope_scalar
+from kkv_analysis.blocks.controller import (
+    CONTROLLER_OUTPUT_LAYOUT,
+    CONTROLLER_WORKSPACE_LAYOUT,
+    ControllerParams,
+    controller_kernel,
+    controller_norms_into,
+    controller_output_values,
+    controller_rhs_into,
+)
+from kkv_analysis.blocks.dobc import DOBCParams, dobc_kernel, dobc_output_values, dobc_rhs_into
+from kkv_analysis.blocks.kinematics import MODEL_SIGN
+from kkv_analysis.blocks.ndo import ndo_estimate, ndo_estimate_into, ndo_rhs, ndo_rhs_into
+from kkv_analysis.blocks.observer import observer_estimate, observer_estimate_into, observer_rhs, observer_rhs_into
+from kkv_analysis.blocks.plant import PlantParams, plant_rhs, plant_rhs_into
+from kkv_analysis.blocks.rbf import RBFParams
+from kkv_analysis.blocks.reference import ReferenceParams, reference_rhs, reference_rhs_into, reference_signals, \
+    reference_signals_into
+
+TOL = dict(rtol=1e-12, atol=1e-12)
+ACTS = [ActuatorParams(kind=k) for k in KINDS]
+
+
+def _band_inputs(rng, inside=True):
+    """xi, xi_d, xi_d_dot, y_up, y_low with xi inside the band (or the first axis outside)."""
+    xi_d = rng.uniform(-0.2, 0.2, 3)
+    b = rng.uniform(0.02, 0.05, 3)
+    xi = xi_d + rng.uniform(-0.9, 0.9, 3) * b
+    if not inside:
+        xi[0] = xi_d[0] + 1.5 * b[0]
+    return xi, xi_d, rng.uniform(-0.3, 0.3, 3), xi_d + b, xi_d - b
+
+
+@pytest.mark.parametrize("act", ACTS, ids=KINDS)
+def test_scalar_actuator_maps_equal_the_array_maps(act):
+    u = np.linspace(-3.0, 3.0, 13)
+    g = np.array([g_scalar(v, act.code, act.a, act.b) for v in u])
+    sl = np.array([g_slope_scalar(v, act.code, act.a, act.b) for v in u])
+    np.testing.assert_array_equal(g, g_map(u, act.code, act.a, act.b))
+    np.testing.assert_array_equal(sl, g_slope(u, act.code, act.a, act.b))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("act", ACTS, ids=KINDS)
+def test_plant_rhs_into_equals_plant_rhs(seed, act):
+    rng = np.random.default_rng(seed)
+    p = PlantParams(
+        inertia_scale=tuple(rng.uniform(0.7, 1.3, 3)),
+        delta_G=tuple(map(tuple, rng.uniform(-0.1, 0.1, (3, 3)))),
+        delta_h_omega=tuple(map(tuple, rng.uniform(-0.3, 0.3, (3, 3)))),
+        delta_h_xi=tuple(map(tuple, rng.uniform(-0.3, 0.3, (3, 3)))),
+        disturbance_phase=tuple(rng.uniform(-3, 3, 3)),
+    )
+    a = p.arrays
+    args = (a.J, a.J_true, a.dG, a.A_h, a.B_h, a.d_bias, a.d_amp, a.d_phase, a.coeffs, act.code, act.a, act.b)
+    for _ in range(5):
+        t, x, u = float(rng.uniform(0, 30)), rng.uniform(-0.5, 0.5, 7), rng.uniform(-2, 2, 3)
+        out = np.full(7, np.nan)
+        plant_rhs_into(t, x, u, *args, out)
+        np.testing.assert_allclose(out, plant_rhs(t, x, u, *args), **TOL)
+
+
+@pytest.mark.parametrize("eps", [1e-3, 0.0])
+@pytest.mark.parametrize("act", ACTS, ids=KINDS)
+def test_observer_and_ndo_into_equal_their_kernels(eps, act):
+    rng = np.random.default_rng(5)
+    for model in ("paper", "euler"):
+        J, sign = rng.uniform(0.2, 1.0, 3), MODEL_SIGN[model]
+        for _ in range(5):
+            x, omega, u = rng.uniform(-0.2, 0.2, 6), rng.uniform(-0.5, 0.5, 3), rng.uniform(-2, 2, 3)
+            d_hat = observer_estimate(x, omega, 0.1, 0.2, eps)
+            got = np.full(3, np.nan)
+            observer_estimate_into(x, omega, 0.1, 0.2, eps, got)
+            np.testing.assert_allclose(got, d_hat, **TOL)
+            got = np.full(6, np.nan)
+            observer_rhs_into(x, omega, u, d_hat, 0.3, eps, J, sign, act.code, act.a, act.b, got)
+            np.testing.assert_allclose(got, observer_rhs(x, omega, u, d_hat, 0.3, eps, J, sign, act.code, act.a,
+                                                         act.b), **TOL)
+            z = x[:3]
+            got = np.full(3, np.nan)
+            ndo_estimate_into(z, omega, 20.75, got)
+            np.testing.assert_allclose(got, ndo_estimate(z, omega, 20.75), **TOL)
+            ndo_rhs_into(z, omega, u, 20.75, J, sign, act.code, act.a, act.b, got)
+            np.testing.assert_allclose(got, ndo_rhs(z, omega, u, 20.75, J, sign, act.code, act.a, act.b), **TOL)
+
+
+@pytest.mark.parametrize("prefilter", ["second_order", "none"])
+def test_reference_into_equals_its_kernels(prefilter):
+    p = ReferenceParams(prefilter=prefilter, offset_deg=(1.0, -2.0, 0.5), amplitude_deg=(10.0, 10.0, 3.0))
+    rng = np.random.default_rng(3)
+    pre = prefilter != "none"
+    for t in [0.0, 2.5, 4.999, 5.0, 7.5, 13.0, *rng.uniform(0, 30, 5)]:
+        x = rng.uniform(-0.2, 0.2, 6)
+        got = np.full(12, np.nan)
+        reference_signals_into(t, x, p.offset, p.amplitude, p.period, p.band, pre, got)
+        np.testing.assert_array_equal(got, reference_signals(t, x, p.offset, p.amplitude, p.period, p.band, pre))
+        got = np.full(6, np.nan)
+        reference_rhs_into(t, x, p.offset, p.amplitude, p.period, 3.0, 0.8, got)
+        np.testing.assert_allclose(got, reference_rhs(t, x, p.offset, p.amplitude, p.period, 3.0, 0.8), **TOL)
+
+
+def _controller_case(rng, p: ControllerParams, act: ActuatorParams, inside=True, e2_zero=False):
+    xi, xi_d, xi_d_dot, y_up, y_low = _band_inputs(rng, inside)
+    omega, d_hat = rng.uniform(-0.5, 0.5, 3), rng.uniform(-0.3, 0.3, 3)
+    x = rng.uniform(-0.3, 0.3, p.nstates)
+    x[p.slices["r"]] = abs(x[p.slices["r"]])
+    if e2_zero:  # at rest on the reference: e1 = beta1 = e2 = 0 exactly (u != 0: dg/du of u tanh u vanishes at 0)
+        xi, xi_d, xi_d_dot, omega = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+        y_up, y_low = np.full(3, 0.03), np.full(3, -0.03)
+        x[:] = 0.0
+        x[p.slices["u"]] = 0.5
+    inp = np.concatenate([xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low])
+    return x, inp
+
+
+@pytest.mark.parametrize("case", ["inside", "outside", "e2_zero"])
+@pytest.mark.parametrize("act", ACTS, ids=KINDS)
+def test_controller_rhs_into_equals_controller_kernel(case, act):
+    rng = np.random.default_rng(7)
+    for model, n_nodes in (("paper", 7), ("euler", 3)):
+        p = ControllerParams(model=model, rbf=RBFParams(n_nodes=n_nodes), eta_G=2.0, sigma_Theta=0.3)
+        for _ in range(4):
+            x, inp = _controller_case(rng, p, act, inside=case != "outside", e2_zero=case == "e2_zero")
+            args = (p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, act.code, act.a, act.b,
+                    p.state_layout.starts)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                law = controller_kernel(x, inp, *args)
+                dx = np.full(x.size, -1.0)
+                out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
+                ws = np.full(CONTROLLER_WORKSPACE_LAYOUT.size, -1.0)
+                controller_rhs_into(x, *(inp[3 * k:3 * k + 3] for k in range(7)), *args, dx, out, ws)
+                controller_norms_into(x, p.state_layout.starts, out)
+            want_out = controller_output_values(law[1], law[2], law[3], law[4], law[5], law[15], law[16], law[17])
+            np.testing.assert_allclose(dx, law[0], **TOL)
+            np.testing.assert_allclose(out, want_out, **TOL)
+            if case == "outside":
+                assert np.isnan(dx).any()  # the band left: the law is NaN there, in both forms
+            if case == "e2_zero":
+                assert not np.isnan(dx).any()
+
+
+@pytest.mark.parametrize("act", ACTS, ids=KINDS)
+def test_dobc_rhs_into_equals_dobc_kernel(act):
+    rng = np.random.default_rng(9)
+    for model in ("paper", "euler"):
+        p = DOBCParams(model=model)
+        for _ in range(5):
+            xi, xi_d, xi_d_dot, y_up, y_low = _band_inputs(rng)
+            omega, d_hat = rng.uniform(-0.5, 0.5, 3), rng.uniform(-0.3, 0.3, 3)
+            x = rng.uniform(-0.3, 0.3, p.nstates)
+            inp = np.concatenate([xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low])
+            args = (p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                law = dobc_kernel(x, inp, *args)
+                dx = np.full(x.size, -1.0)
+                out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
+                dobc_rhs_into(x, xi, omega, d_hat, xi_d, xi_d_dot, *args, dx, out)
+            np.testing.assert_allclose(dx, law[0], **TOL)
+            np.testing.assert_allclose(out, dobc_output_values(law[1], law[2], law[3], law[4], law[5]), **TOL)
