@@ -22,7 +22,7 @@ from numba.extending import register_jitable
 from scipy.integrate import DenseOutput, OdeSolver
 
 __all__ = [
-    "FixedStepRK4", "rk4_combine", "hermite_eval", "rk_dense_eval", "fixed_step_end", "rk4_single_step",
+    "FixedStepRK4", "rk4_combine", "hermite_eval", "hermite_eval_into", "rk_dense_eval", "fixed_step_end", "rk4_single_step",
 ]
 
 
@@ -57,6 +57,21 @@ def hermite_eval(t: float, t_old: float, h: float, y0: np.ndarray, f0: np.ndarra
         + (-2.0 * s3 + 3.0 * s2) * y1
         + (s3 - s2) * h * f1
     )
+
+
+@register_jitable
+def hermite_eval_into(
+    out: np.ndarray, t: float, t_old: float, h: float, y0: np.ndarray, f0: np.ndarray, y1: np.ndarray, f1: np.ndarray
+) -> None:
+    """:func:`hermite_eval` written into ``out``, element by element with no temporary array (the same
+    operations in the same order: the compiled engine's sampling)."""
+    s = (t - t_old) / h
+    s2 = s * s
+    s3 = s2 * s
+    a0, b0 = 2.0 * s3 - 3.0 * s2 + 1.0, (s3 - 2.0 * s2 + s) * h
+    a1, b1 = -2.0 * s3 + 3.0 * s2, (s3 - s2) * h
+    for i in range(out.shape[0]):
+        out[i] = a0 * y0[i] + b0 * f0[i] + a1 * y1[i] + b1 * f1[i]
 
 
 @register_jitable

@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kkv_analysis.blocks.actuator import KINDS, ActuatorParams, g_map, g_scalar, g_slope, g_slope_scalar
+from kkv_analysis.blocks.actuator import KINDS, ActuatorParams, actuator_into, g_map, g_scalar, g_slope, \
+    g_slope_scalar
 from kkv_analysis.blocks.controller import (
     CONTROLLER_OUTPUT_LAYOUT,
     CONTROLLER_WORKSPACE_LAYOUT,
@@ -29,9 +30,9 @@ from kkv_analysis.blocks.controller import (
     controller_rhs_into,
 )
 from kkv_analysis.blocks.dobc import DOBCParams, dobc_kernel, dobc_output_values, dobc_rhs_into
-from kkv_analysis.blocks.kinematics import MODEL_SIGN
-from kkv_analysis.blocks.ndo import ndo_estimate, ndo_estimate_into, ndo_rhs, ndo_rhs_into
-from kkv_analysis.blocks.observer import observer_estimate, observer_estimate_into, observer_rhs, observer_rhs_into
+from kkv_analysis.blocks.kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, kinematics_into
+from kkv_analysis.blocks.ndo import ndo_estimate, ndo_into, ndo_rhs
+from kkv_analysis.blocks.observer import observer_estimate, observer_into, observer_rhs
 from kkv_analysis.blocks.plant import PlantParams, plant_rhs, plant_rhs_into
 from kkv_analysis.blocks.rbf import RBFParams
 from kkv_analysis.blocks.reference import ReferenceParams, reference_rhs, reference_rhs_into, reference_signals, \
@@ -58,6 +59,28 @@ def test_scalar_actuator_maps_equal_the_array_maps(act):
     sl = np.array([g_slope_scalar(v, act.code, act.a, act.b) for v in u])
     np.testing.assert_array_equal(g, g_map(u, act.code, act.a, act.b))
     np.testing.assert_array_equal(sl, g_slope(u, act.code, act.a, act.b))
+    g2, sl2 = np.full(u.size, np.nan), np.full(u.size, np.nan)
+    actuator_into(u, act.code, act.a, act.b, g2, sl2)
+    np.testing.assert_array_equal(g2, g)
+    np.testing.assert_array_equal(sl2, sl)
+
+
+def _shared(xi, u, act):
+    """g(u), dg/du, G(xi), G(xi)^-1 (row-major) as the engine computes them once per evaluation."""
+    g, dg, G, Gi = np.empty(3), np.empty(3), np.empty(9), np.empty(9)
+    actuator_into(u, act.code, act.a, act.b, g, dg)
+    kinematics_into(xi, G, Gi)
+    return g, dg, G, Gi
+
+
+def test_kinematics_into_equals_the_matrices():
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        xi = rng.uniform(-1.2, 1.2, 3)
+        G, Gi = np.empty(9), np.empty(9)
+        kinematics_into(xi, G, Gi)
+        np.testing.assert_array_equal(G, kinematic_matrix(xi).ravel())
+        np.testing.assert_array_equal(Gi, kinematic_matrix_inverse(xi).ravel())
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -72,12 +95,13 @@ def test_plant_rhs_into_equals_plant_rhs(seed, act):
         disturbance_phase=tuple(rng.uniform(-3, 3, 3)),
     )
     a = p.arrays
-    args = (a.J, a.J_true, a.dG, a.A_h, a.B_h, a.d_bias, a.d_amp, a.d_phase, a.coeffs, act.code, act.a, act.b)
+    args = (a.J, a.J_true, a.dG, a.A_h, a.B_h, a.d_bias, a.d_amp, a.d_phase, a.coeffs)
     for _ in range(5):
         t, x, u = float(rng.uniform(0, 30)), rng.uniform(-0.5, 0.5, 7), rng.uniform(-2, 2, 3)
+        g, _, G, _ = _shared(x[:3], u, act)
         out = np.full(7, np.nan)
-        plant_rhs_into(t, x, u, *args, out)
-        np.testing.assert_allclose(out, plant_rhs(t, x, u, *args), **TOL)
+        plant_rhs_into(t, x, g, G, *args, out)
+        np.testing.assert_allclose(out, plant_rhs(t, x, u, *args, act.code, act.a, act.b), **TOL)
 
 
 @pytest.mark.parametrize("eps", [1e-3, 0.0])
@@ -88,19 +112,17 @@ def test_observer_and_ndo_into_equal_their_kernels(eps, act):
         J, sign = rng.uniform(0.2, 1.0, 3), MODEL_SIGN[model]
         for _ in range(5):
             x, omega, u = rng.uniform(-0.2, 0.2, 6), rng.uniform(-0.5, 0.5, 3), rng.uniform(-2, 2, 3)
+            g = g_map(u, act.code, act.a, act.b)
             d_hat = observer_estimate(x, omega, 0.1, 0.2, eps)
-            got = np.full(3, np.nan)
-            observer_estimate_into(x, omega, 0.1, 0.2, eps, got)
-            np.testing.assert_allclose(got, d_hat, **TOL)
-            got = np.full(6, np.nan)
-            observer_rhs_into(x, omega, u, d_hat, 0.3, eps, J, sign, act.code, act.a, act.b, got)
+            got_d, got = np.full(3, np.nan), np.full(6, np.nan)
+            observer_into(x, omega, g, 0.1, 0.2, 0.3, eps, J, sign, got_d, got)
+            np.testing.assert_allclose(got_d, d_hat, **TOL)
             np.testing.assert_allclose(got, observer_rhs(x, omega, u, d_hat, 0.3, eps, J, sign, act.code, act.a,
                                                          act.b), **TOL)
             z = x[:3]
-            got = np.full(3, np.nan)
-            ndo_estimate_into(z, omega, 20.75, got)
-            np.testing.assert_allclose(got, ndo_estimate(z, omega, 20.75), **TOL)
-            ndo_rhs_into(z, omega, u, 20.75, J, sign, act.code, act.a, act.b, got)
+            got_d, got = np.full(3, np.nan), np.full(3, np.nan)
+            ndo_into(z, omega, g, 20.75, J, sign, got_d, got)
+            np.testing.assert_allclose(got_d, ndo_estimate(z, omega, 20.75), **TOL)
             np.testing.assert_allclose(got, ndo_rhs(z, omega, u, 20.75, J, sign, act.code, act.a, act.b), **TOL)
 
 
@@ -141,14 +163,15 @@ def test_controller_rhs_into_equals_controller_kernel(case, act):
         p = ControllerParams(model=model, rbf=RBFParams(n_nodes=n_nodes), eta_G=2.0, sigma_Theta=0.3)
         for _ in range(4):
             x, inp = _controller_case(rng, p, act, inside=case != "outside", e2_zero=case == "e2_zero")
-            args = (p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, act.code, act.a, act.b,
-                    p.state_layout.starts)
+            starts = p.state_layout.starts
             with np.errstate(divide="ignore", invalid="ignore"):
-                law = controller_kernel(x, inp, *args)
+                law = controller_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width,
+                                        act.code, act.a, act.b, starts)
                 dx = np.full(x.size, -1.0)
                 out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
                 ws = np.full(CONTROLLER_WORKSPACE_LAYOUT.size, -1.0)
-                controller_rhs_into(x, *(inp[3 * k:3 * k + 3] for k in range(7)), *args, dx, out, ws)
+                controller_rhs_into(x, *(inp[3 * k:3 * k + 3] for k in range(7)), *_shared(inp[:3], x[p.slices["u"]], act),
+                                    p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, starts, dx, out, ws)
                 controller_norms_into(x, p.state_layout.starts, out)
             want_out = controller_output_values(law[1], law[2], law[3], law[4], law[5], law[15], law[16], law[17])
             np.testing.assert_allclose(dx, law[0], **TOL)
@@ -169,11 +192,11 @@ def test_dobc_rhs_into_equals_dobc_kernel(act):
             omega, d_hat = rng.uniform(-0.5, 0.5, 3), rng.uniform(-0.3, 0.3, 3)
             x = rng.uniform(-0.3, 0.3, p.nstates)
             inp = np.concatenate([xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low])
-            args = (p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
             with np.errstate(divide="ignore", invalid="ignore"):
-                law = dobc_kernel(x, inp, *args)
+                law = dobc_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
                 dx = np.full(x.size, -1.0)
                 out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
-                dobc_rhs_into(x, xi, omega, d_hat, xi_d, xi_d_dot, *args, dx, out)
+                dobc_rhs_into(x, xi, omega, d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), p.gains, p.J,
+                              MODEL_SIGN[p.model], dx, out)
             np.testing.assert_allclose(dx, law[0], **TOL)
             np.testing.assert_allclose(out, dobc_output_values(law[1], law[2], law[3], law[4], law[5]), **TOL)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..parameters import Validated, param
-from .kernel import kernel
+from .kernel import inline_kernel, kernel
 
 __all__ = [
     "ActuatorParams",
@@ -37,6 +37,7 @@ __all__ = [
     "g_slope",
     "g_scalar",
     "g_slope_scalar",
+    "actuator_into",
     "KIND_CODE",
 ]
 
@@ -107,6 +108,25 @@ def g_slope_scalar(u: float, code: int, a: float, b: float) -> float:
         t = np.tanh(u)
         return 1.0 + a * (1.0 - t * t)
     return b * 1.0
+
+
+@inline_kernel
+def actuator_into(u: np.ndarray, code: int, a: float, b: float, g: np.ndarray, dg: np.ndarray) -> None:
+    """:func:`g_map` and :func:`g_slope` of ``u`` written into ``g`` and ``dg``, one ``tanh`` per axis (the
+    compiled engine's form; the same operations as :func:`g_scalar` and :func:`g_slope_scalar`)."""
+    for i in range(u.shape[0]):
+        v = u[i]
+        if code == 0:
+            t = np.tanh(v)
+            g[i] = v * t
+            dg[i] = t + v * (1.0 - t * t)
+        elif code == 1:
+            t = np.tanh(v)
+            g[i] = v + a * t
+            dg[i] = 1.0 + a * (1.0 - t * t)
+        else:
+            g[i] = b * v
+            dg[i] = b * 1.0
 
 
 def actuator_map(u: np.ndarray, p: ActuatorParams) -> np.ndarray:

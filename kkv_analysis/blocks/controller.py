@@ -46,9 +46,9 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_scalar, g_slope, g_slope_scalar
+from .actuator import ActuatorParams, g_map, g_slope
 from .constraint import xi_error, xi_map_jacobian
-from .kernel import dot, kernel, matvec, matvec_t, outer_flat
+from .kernel import dot, inline_kernel, kernel, matvec, matvec_t, outer_flat
 from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
 from .layout import Field, Layout
 from .rbf import RBF_INPUT_LAYOUT, RBFParams, rbf_layer
@@ -340,22 +340,19 @@ def controller_kernel(
 
 #: scratch of :func:`controller_rhs_into` (the caller's preallocated workspace)
 CONTROLLER_WORKSPACE_LAYOUT = Layout.of(
-    Field("G", (3, 3), "", "G(xi) of (4), row-major"),
-    Field("G_inv", (3, 3), "", "G(xi)^-1, row-major"),
     Field("xi_y", (3,), "1/rad", "Xi_y of (23)"),
     Field("inner", (3,), "rad/s^2", "the bracket of (45)"),
     Field("z", (RBF_INPUT_LAYOUT.size,), "", "RBF input z = [xi, omega, r] (17)"),
 )
-_W_G, _W_GI = CONTROLLER_WORKSPACE_LAYOUT.start("G"), CONTROLLER_WORKSPACE_LAYOUT.start("G_inv")
 _W_XY, _W_IN = CONTROLLER_WORKSPACE_LAYOUT.start("xi_y"), CONTROLLER_WORKSPACE_LAYOUT.start("inner")
 _W_Z = CONTROLLER_WORKSPACE_LAYOUT.start("z")
 
 
-@kernel
+@inline_kernel
 def controller_rhs_into(
     x: np.ndarray, xi: np.ndarray, omega: np.ndarray, d_hat: np.ndarray, xi_d: np.ndarray, xi_d_dot: np.ndarray,
-    y_up: np.ndarray, y_low: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
-    centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float, starts: np.ndarray,
+    y_up: np.ndarray, y_low: np.ndarray, g_u: np.ndarray, dg_u: np.ndarray, G: np.ndarray, Gi: np.ndarray,
+    gains: np.ndarray, J: np.ndarray, model_sign: float, centers: np.ndarray, width: float, starts: np.ndarray,
     dx: np.ndarray, out: np.ndarray, ws: np.ndarray,
 ) -> None:
     """:func:`controller_kernel` with no temporary array: the compiled engine's form of the law (20)-(62).
@@ -369,7 +366,10 @@ def controller_rhs_into(
     (:data:`CONTROLLER_OUTPUT_LAYOUT`; the two norms are
     :func:`controller_norms_into`'s). ``ws`` is scratch of at least
     ``CONTROLLER_WORKSPACE_LAYOUT.size``. The inputs are the signals of
-    :data:`CONTROLLER_INPUT_LAYOUT` as separate arrays.
+    :data:`CONTROLLER_INPUT_LAYOUT` as separate arrays, with what the loop
+    computes once per evaluation for every block: ``g_u = g(u)``,
+    ``dg_u = dg/du`` (:func:`~.actuator.actuator_into`) and ``G``, ``Gi``
+    (G(xi) and its inverse, row-major, :func:`~.kinematics.kinematics_into`).
     """
     k_xi, k_xi0, k_omega, k_3 = gains[0], gains[1], gains[2], gains[3]
     eta_G, sigma_G, eta_Theta, sigma_Theta = gains[4], gains[5], gains[6], gains[7]
@@ -379,18 +379,6 @@ def controller_rhs_into(
         starts[_E0], starts[_DG], starts[_TH], starts[_R], starts[_B1], starts[_B2], starts[_U]
     )
     r = x[s_r]
-    # G(xi) (4) and its inverse, as kinematic_matrix and kinematic_matrix_inverse
-    th, gm = xi[0], xi[2]
-    c, s = np.cos(gm), np.sin(gm)
-    ct, tt, st = np.cos(th), np.tan(th), np.sin(th)
-    G = ws[_W_G:_W_G + 9]
-    G[0], G[1], G[2] = c, s, 0.0
-    G[3], G[4], G[5] = -s / ct, c / ct, 0.0
-    G[6], G[7], G[8] = tt * s, -tt * c, 1.0
-    Gi = ws[_W_GI:_W_GI + 9]
-    Gi[0], Gi[1], Gi[2] = c, -s * ct, 0.0
-    Gi[3], Gi[4], Gi[5] = s, c * ct, 0.0
-    Gi[6], Gi[7], Gi[8] = 0.0, st, 1.0
     for i in range(3):
         # (20)-(23), as xi_map_jacobian and xi_error
         width_i = y_up[i] - y_low[i]
@@ -476,9 +464,9 @@ def controller_rhs_into(
         dx[s_b2 + i] = beta2_dot
         # (60)-(62)
         u_i = x[s_u + i]
-        e3 = g_scalar(u_i, act_code, act_a, act_b) - beta2
+        e3 = g_u[i] - beta2
         gt_e2 = 0.0 + G[i] * e2_0 + G[3 + i] * e2_1 + G[6 + i] * e2_2
-        v = (-k_3 * e3 - gt_e2 + beta2_dot) / g_slope_scalar(u_i, act_code, act_a, act_b)
+        v = (-k_3 * e3 - gt_e2 + beta2_dot) / dg_u[i]
         dx[s_u + i] = v  # (62)
         out[_O_U[0] + i] = u_i
         out[_O_E3[0] + i] = e3
@@ -492,7 +480,7 @@ def controller_rhs_into(
     out[_O_R] = r
 
 
-@kernel
+@inline_kernel
 def controller_norms_into(x: np.ndarray, starts: np.ndarray, out: np.ndarray) -> None:
     """The outputs ``dG_norm`` and ``theta_norm`` (Frobenius, summed in state order) into ``out``."""
     acc = 0.0

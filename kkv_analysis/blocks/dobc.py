@@ -48,9 +48,9 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_scalar, g_slope, g_slope_scalar
+from .actuator import ActuatorParams, g_map, g_slope
 from .controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_INPUTS, CONTROLLER_OUTPUT_LAYOUT, CONTROLLER_OUTPUTS, ControllerParams
-from .kernel import kernel, matvec, matvec_t
+from .kernel import inline_kernel, kernel, matvec, matvec_t
 from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
 from .layout import Field, Layout
 
@@ -178,68 +178,53 @@ def dobc_kernel(
     return dx, u, e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, dg
 
 
-@kernel
+@inline_kernel
 def dobc_rhs_into(
     x: np.ndarray, xi: np.ndarray, omega: np.ndarray, d_hat: np.ndarray, xi_d: np.ndarray, xi_d_dot: np.ndarray,
-    gains: np.ndarray, J: np.ndarray, model_sign: float, act_code: int, act_a: float, act_b: float,
-    dx: np.ndarray, out: np.ndarray,
+    g_u: np.ndarray, dg_u: np.ndarray, G: np.ndarray, Gi: np.ndarray, gains: np.ndarray, J: np.ndarray,
+    model_sign: float, dx: np.ndarray, out: np.ndarray,
 ) -> None:
     """:func:`dobc_kernel` with no temporary array (the compiled engine's form).
 
-    The same formulas in the same order of operations, axis by axis (the
-    matrix products summed from 0.0 in column order, as the compiled
-    ``matvec``/``matvec_t``). Writes the state derivative into ``dx`` and
-    the block outputs into ``out`` (CONTROLLER_OUTPUT_LAYOUT; ``dG_norm``,
-    ``theta_norm``, ``r`` are 0, as :func:`dobc_output_values`).
+    ``g_u = g(u)``, ``dg_u = dg/du`` and ``G``, ``Gi`` (G(xi) and its
+    inverse, row-major) are given, as for
+    :func:`~.controller.controller_rhs_into`; the same formulas in the same
+    order of operations, axis by axis (the matrix products summed from 0.0
+    in column order, as the compiled ``matvec``/``matvec_t``). Writes the
+    state derivative into ``dx`` and the block outputs into ``out``
+    (CONTROLLER_OUTPUT_LAYOUT; ``dG_norm``, ``theta_norm``, ``r`` are 0, as
+    :func:`dobc_output_values`).
     """
     k_xi, k_xi0, k_omega, k_3, tau = gains[0], gains[1], gains[2], gains[3], gains[4]
-    th, gm = xi[0], xi[2]
-    c, s = np.cos(gm), np.sin(gm)
-    ct, tt, st = np.cos(th), np.tan(th), np.sin(th)
-    g00, g01, g02 = c, s, 0.0
-    g10, g11, g12 = -s / ct, c / ct, 0.0
-    g20, g21, g22 = tt * s, -tt * c, 1.0
-    wz, wy, wx = omega[0], omega[1], omega[2]
     for i in range(3):
         e1 = xi[i] - xi_d[i]
         beta1 = -k_xi * e1 - k_xi0 * x[_S_E0[0] + i] + xi_d_dot[i]
-        beta1_dot = (beta1 - x[_S_B1[0] + i]) / tau
-        if i == 0:
-            g_om = 0.0 + g00 * wz + g01 * wy + g02 * wx
-        elif i == 1:
-            g_om = 0.0 + g10 * wz + g11 * wy + g12 * wx
-        else:
-            g_om = 0.0 + g20 * wz + g21 * wy + g22 * wx
+        g_om = 0.0 + G[3 * i] * omega[0] + G[3 * i + 1] * omega[1] + G[3 * i + 2] * omega[2]
         out[_O_E1[0] + i] = e1
         out[_O_E2[0] + i] = g_om - beta1
         dx[_S_E0[0] + i] = e1
-        dx[_S_B1[0] + i] = beta1_dot
+        dx[_S_B1[0] + i] = (beta1 - x[_S_B1[0] + i]) / tau  # beta1'
     e2_0, e2_1, e2_2 = out[_O_E2[0]], out[_O_E2[0] + 1], out[_O_E2[0] + 2]
     in0 = -k_omega * e2_0 - out[_O_E1[0]] + dx[_S_B1[0]]
     in1 = -k_omega * e2_1 - out[_O_E1[0] + 1] + dx[_S_B1[0] + 1]
     in2 = -k_omega * e2_2 - out[_O_E1[0] + 2] + dx[_S_B1[0] + 2]
+    wz, wy, wx = omega[0], omega[1], omega[2]
     jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
         if i == 0:
-            gi_in = 0.0 + c * in0 + (-s * ct) * in1 + 0.0 * in2
             h = model_sign * ((jx - jy) * wx * wy) / jz
-            gt_e2 = 0.0 + g00 * e2_0 + g10 * e2_1 + g20 * e2_2
         elif i == 1:
-            gi_in = 0.0 + s * in0 + (c * ct) * in1 + 0.0 * in2
             h = model_sign * ((jz - jx) * wz * wx) / jy
-            gt_e2 = 0.0 + g01 * e2_0 + g11 * e2_1 + g21 * e2_2
         else:
-            gi_in = 0.0 + 0.0 * in0 + st * in1 + 1.0 * in2
             h = model_sign * ((jy - jz) * wy * wz) / jx
-            gt_e2 = 0.0 + g02 * e2_0 + g12 * e2_1 + g22 * e2_2
-        beta2 = gi_in - h - d_hat[i]
+        beta2 = (0.0 + Gi[3 * i] * in0 + Gi[3 * i + 1] * in1 + Gi[3 * i + 2] * in2) - h - d_hat[i]
         beta2_dot = (beta2 - x[_S_B2[0] + i]) / tau
-        u_i = x[_S_U[0] + i]
-        e3 = g_scalar(u_i, act_code, act_a, act_b) - beta2
-        v = (-k_3 * e3 - gt_e2 + beta2_dot) / g_slope_scalar(u_i, act_code, act_a, act_b)
+        e3 = g_u[i] - beta2
+        gt_e2 = 0.0 + G[i] * e2_0 + G[3 + i] * e2_1 + G[6 + i] * e2_2
+        v = (-k_3 * e3 - gt_e2 + beta2_dot) / dg_u[i]
         dx[_S_B2[0] + i] = beta2_dot
         dx[_S_U[0] + i] = v
-        out[_O_U[0] + i] = u_i
+        out[_O_U[0] + i] = x[_S_U[0] + i]
         out[_O_E3[0] + i] = e3
         out[_O_V[0] + i] = v
     for o in _O_ZERO:

@@ -24,9 +24,22 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import overload, register_jitable
 
-__all__ = ["kernel", "dot", "matvec", "matvec_t", "outer_flat", "row_sq_dist"]
+__all__ = ["kernel", "inline_kernel", "dot", "matvec", "matvec_t", "outer_flat", "row_sq_dist"]
 
 kernel = register_jitable(error_model="numpy")
+
+
+def inline_kernel(fn):
+    """:data:`kernel`, inlined into its compiled caller at numba's IR level (``inline="always"``).
+
+    For the compiled engine's allocation-free ``_into`` kernels: inlined,
+    the array views their caller passes are visible to numba's reference
+    count pruning, which removes their increments and decrements (a
+    separately compiled kernel costs two atomic operations per view and
+    call). A new decorator per function: numba's ``register_jitable``
+    consumes its ``inline`` option on first use.
+    """
+    return register_jitable(error_model="numpy", inline="always")(fn)
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> float:

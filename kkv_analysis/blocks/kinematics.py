@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernel import kernel
+from .kernel import inline_kernel, kernel
 
 __all__ = [
     "kinematic_matrix",
@@ -39,6 +39,7 @@ __all__ = [
     "gyroscopic",
     "gyroscopic_signed",
     "nominal_h",
+    "kinematics_into",
     "MODEL_SIGN",
 ]
 
@@ -84,6 +85,22 @@ def kinematic_matrix_inverse(xi: np.ndarray) -> np.ndarray:
     Gi[1, 0], Gi[1, 1], Gi[1, 2] = s, c * ct, 0.0
     Gi[2, 0], Gi[2, 1], Gi[2, 2] = 0.0, st, 1.0
     return Gi
+
+
+@inline_kernel
+def kinematics_into(xi: np.ndarray, G: np.ndarray, G_inv: np.ndarray) -> None:
+    """:func:`kinematic_matrix` and :func:`kinematic_matrix_inverse` of ``xi`` written row-major into ``G`` and
+    ``G_inv`` (9 each) from one evaluation of the trigonometric functions (the compiled engine's form; the
+    same values)."""
+    th, gm = xi[0], xi[2]
+    c, s = np.cos(gm), np.sin(gm)
+    ct, tt, st = np.cos(th), np.tan(th), np.sin(th)
+    G[0], G[1], G[2] = c, s, 0.0
+    G[3], G[4], G[5] = -s / ct, c / ct, 0.0
+    G[6], G[7], G[8] = tt * s, -tt * c, 1.0
+    G_inv[0], G_inv[1], G_inv[2] = c, -s * ct, 0.0
+    G_inv[3], G_inv[4], G_inv[5] = s, c * ct, 0.0
+    G_inv[6], G_inv[7], G_inv[8] = 0.0, st, 1.0
 
 
 @kernel

@@ -27,13 +27,13 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_scalar
-from .kernel import kernel
+from .actuator import ActuatorParams, g_map
+from .kernel import inline_kernel, kernel
 from .kinematics import MODEL_SIGN, nominal_h
 from .layout import Field, Layout
 from .observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 
-__all__ = ["NDOParams", "ndo_estimate", "ndo_rhs", "ndo_estimate_into", "ndo_rhs_into", "ndo_initial_state", "make_ndo", "NDO_STATE_LAYOUT"]
+__all__ = ["NDOParams", "ndo_estimate", "ndo_rhs", "ndo_into", "ndo_initial_state", "make_ndo", "NDO_STATE_LAYOUT"]
 
 #: state of the NDO (its inputs and output are the STDO's: OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT)
 NDO_STATE_LAYOUT = Layout.of(Field("z", (3,), "rad/s^2", "internal state z = d_hat - L omega"))
@@ -78,30 +78,24 @@ def ndo_rhs(
     return -L * x[_Z[0]:_Z[1]] - L * (L * omega + nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b))
 
 
-@kernel
-def ndo_estimate_into(x: np.ndarray, omega: np.ndarray, L: float, out: np.ndarray) -> None:
-    """:func:`ndo_estimate` written into ``out`` (3), with no temporary array (the compiled engine's form)."""
-    for i in range(3):
-        out[i] = x[_Z[0] + i] + L * omega[i]
-
-
-@kernel
-def ndo_rhs_into(
-    x: np.ndarray, omega: np.ndarray, u: np.ndarray, L: float, J: np.ndarray, model_sign: float,
-    act_code: int, act_a: float, act_b: float, out: np.ndarray,
+@inline_kernel
+def ndo_into(
+    x: np.ndarray, omega: np.ndarray, g_u: np.ndarray, L: float, J: np.ndarray, model_sign: float,
+    d_hat: np.ndarray, out: np.ndarray,
 ) -> None:
-    """:func:`ndo_rhs` written into ``out``, with no temporary array (the compiled engine's form; the same
-    operations in the same order as ``nominal_h`` and ``g_map``)."""
+    """:func:`ndo_estimate` into ``d_hat`` (3) and :func:`ndo_rhs` into ``out``, with no temporary array (the
+    compiled engine's form; ``g_u = g(u)`` given; the same operations in the same order as ``nominal_h``)."""
     wz, wy, wx = omega[0], omega[1], omega[2]
     jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
+        d_hat[i] = x[_Z[0] + i] + L * omega[i]
         if i == 0:
             h = model_sign * ((jx - jy) * wx * wy) / jz
         elif i == 1:
             h = model_sign * ((jz - jx) * wz * wx) / jy
         else:
             h = model_sign * ((jy - jz) * wy * wz) / jx
-        out[_Z[0] + i] = -L * x[_Z[0] + i] - L * (L * omega[i] + h + g_scalar(u[i], act_code, act_a, act_b))
+        out[_Z[0] + i] = -L * x[_Z[0] + i] - L * (L * omega[i] + h + g_u[i])
 
 
 def ndo_initial_state(omega0: np.ndarray, p: NDOParams) -> np.ndarray:

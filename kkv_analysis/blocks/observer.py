@@ -33,8 +33,8 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_scalar
-from .kernel import kernel
+from .actuator import ActuatorParams, g_map
+from .kernel import inline_kernel, kernel
 from .kinematics import MODEL_SIGN, nominal_h
 from .layout import Field, Layout
 
@@ -44,8 +44,7 @@ __all__ = [
     "observer_output",
     "observer_rhs",
     "observer_estimate",
-    "observer_rhs_into",
-    "observer_estimate_into",
+    "observer_into",
     "smooth_sign",
     "make_observer",
     "OBSERVER_STATE_LAYOUT",
@@ -129,30 +128,33 @@ def _smooth_sign_scalar(e: float, eps: float) -> float:
     return np.sign(e)
 
 
-@kernel
-def observer_estimate_into(x: np.ndarray, omega: np.ndarray, k_d: float, k_p1: float, eps: float,
-                           out: np.ndarray) -> None:
-    """:func:`observer_estimate` written into ``out`` (3), axis by axis with no temporary array (the compiled
-    engine's form; the same operations in the same order)."""
-    for i in range(3):
-        e = omega[i] - x[_W_HAT[0] + i]
-        out[i] = k_d * e + k_p1 * np.sqrt(np.abs(e)) * _smooth_sign_scalar(e, eps) + x[_P2[0] + i]
-
-
-@kernel
-def observer_rhs_into(
-    x: np.ndarray, omega: np.ndarray, u: np.ndarray, d_hat: np.ndarray, k_p2: float, eps: float,
-    J: np.ndarray, model_sign: float, act_code: int, act_a: float, act_b: float, out: np.ndarray,
+@inline_kernel
+def observer_into(
+    x: np.ndarray, omega: np.ndarray, g_u: np.ndarray, k_d: float, k_p1: float, k_p2: float, eps: float,
+    J: np.ndarray, model_sign: float, d_hat: np.ndarray, out: np.ndarray,
 ) -> None:
-    """:func:`observer_rhs` written into ``out`` (the STDO's state derivative), with no temporary array (the
-    compiled engine's form; the same operations in the same order as ``nominal_h``, ``g_map``, ``smooth_sign``)."""
+    """:func:`observer_estimate` into ``d_hat`` (3) and :func:`observer_rhs` into ``out`` in one pass.
+
+    The compiled engine's form: the actuator's output ``g_u = g(u)`` is
+    given, ``sign(e)`` (or its smoothing) is evaluated once per axis for
+    both, and nothing is allocated; the same operations in the same order
+    as ``observer_estimate``, ``nominal_h`` and ``observer_rhs``.
+    """
     wz, wy, wx = omega[0], omega[1], omega[2]
     jz, jy, jx = J[0], J[1], J[2]
-    out[_W_HAT[0]] = model_sign * ((jx - jy) * wx * wy) / jz + g_scalar(u[0], act_code, act_a, act_b) + d_hat[0]
-    out[_W_HAT[0] + 1] = model_sign * ((jz - jx) * wz * wx) / jy + g_scalar(u[1], act_code, act_a, act_b) + d_hat[1]
-    out[_W_HAT[0] + 2] = model_sign * ((jy - jz) * wy * wz) / jx + g_scalar(u[2], act_code, act_a, act_b) + d_hat[2]
     for i in range(3):
-        out[_P2[0] + i] = k_p2 * _smooth_sign_scalar(omega[i] - x[_W_HAT[0] + i], eps)
+        e = omega[i] - x[_W_HAT[0] + i]
+        sg = _smooth_sign_scalar(e, eps)
+        d = k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + x[_P2[0] + i]
+        d_hat[i] = d
+        if i == 0:
+            h = model_sign * ((jx - jy) * wx * wy) / jz
+        elif i == 1:
+            h = model_sign * ((jz - jx) * wz * wx) / jy
+        else:
+            h = model_sign * ((jy - jz) * wy * wz) / jx
+        out[_W_HAT[0] + i] = h + g_u[i] + d
+        out[_P2[0] + i] = k_p2 * sg
 
 
 def observer_output(x: np.ndarray, omega: np.ndarray, p: ObserverParams) -> np.ndarray:

@@ -35,9 +35,9 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_scalar
+from .actuator import ActuatorParams, g_map
 from .external import DISTURBANCE_KEY
-from .kernel import kernel, matvec
+from .kernel import inline_kernel, kernel, matvec
 from .kinematics import gyroscopic_euler, kinematic_matrix
 from .layout import Field, Layout
 
@@ -190,36 +190,28 @@ def plant_rhs(
     return out
 
 
-@kernel
+@inline_kernel
 def plant_rhs_into(
-    t: float, x: np.ndarray, u: np.ndarray, J: np.ndarray, J_true: np.ndarray, dG: np.ndarray,
+    t: float, x: np.ndarray, g_u: np.ndarray, G: np.ndarray, J: np.ndarray, J_true: np.ndarray, dG: np.ndarray,
     A_h: np.ndarray, B_h: np.ndarray, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray,
-    coeffs: np.ndarray, act_code: int, act_a: float, act_b: float, out: np.ndarray,
+    coeffs: np.ndarray, out: np.ndarray,
 ) -> None:
     """:func:`plant_rhs` written into ``out`` (the plant's state derivative), with no temporary array.
 
-    The compiled engine's form of the kernel: the same formulas in the same
-    order of operations, axis by axis (the matrix products summed from 0.0
-    in column order, as the compiled ``matvec``), so its values equal
-    :func:`plant_rhs`'s to round-off (``tests/test_blocks.py``).
+    The compiled engine's form of the kernel: the actuator's output
+    ``g_u = g(u)`` and ``G = G(xi)`` (row-major, :func:`~.kinematics.kinematics_into`)
+    are given, computed once per evaluation for every block that reads them;
+    the same formulas in the same order of operations, axis by axis (the
+    matrix products summed from 0.0 in column order, as the compiled
+    ``matvec``), so the values equal :func:`plant_rhs`'s to round-off
+    (``tests/test_into_kernels.py``).
     """
     c_xi, w_chi, c_eta, a_eta, b_xi, b_w, w_d, s_d = (
         coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6], coeffs[7]
     )
     i_xi, i_om = _S_XI[0], _S_OMEGA[0]
-    th, gm = x[i_xi], x[i_xi + 2]
     wz, wy, wx = x[i_om], x[i_om + 1], x[i_om + 2]
     eta = x[_S_ETA]
-    # G(xi) (4), as kinematic_matrix
-    c, s = np.cos(gm), np.sin(gm)
-    ct, tt = np.cos(th), np.tan(th)
-    g00, g01, g02 = c, s, 0.0
-    g10, g11, g12 = -s / ct, c / ct, 0.0
-    g20, g21, g22 = tt * s, -tt * c, 1.0
-    # xi' = (G + Delta G) omega
-    out[i_xi] = 0.0 + (g00 + dG[0, 0]) * wz + (g01 + dG[0, 1]) * wy + (g02 + dG[0, 2]) * wx
-    out[i_xi + 1] = 0.0 + (g10 + dG[1, 0]) * wz + (g11 + dG[1, 1]) * wy + (g12 + dG[1, 2]) * wx
-    out[i_xi + 2] = 0.0 + (g20 + dG[2, 0]) * wz + (g21 + dG[2, 1]) * wy + (g22 + dG[2, 2]) * wx
     # torque = f_euler(omega; J_true) + J g(u) + d0(t), as gyroscopic_euler and _disturbance
     jz, jy, jx = J_true[0], J_true[1], J_true[2]
     f0 = (jx - jy) * wx * wy
@@ -229,17 +221,18 @@ def plant_rhs_into(
     sw = np.sin(w_chi * t)
     ce = c_eta * eta
     for i in range(3):
+        # xi' = (G + Delta G) omega
+        out[i_xi + i] = (0.0 + (G[3 * i] + dG[i, 0]) * wz + (G[3 * i + 1] + dG[i, 1]) * wy
+                         + (G[3 * i + 2] + dG[i, 2]) * wx)
         f = f0 if i == 0 else (f1 if i == 1 else f2)
-        torque = f + J[i] * g_scalar(u[i], act_code, act_a, act_b) + s_d * (
-            d_bias[i] + d_amp[i] * np.sin(w_d * t + d_phase[i])
-        )
+        torque = f + J[i] * g_u[i] + s_d * (d_bias[i] + d_amp[i] * np.sin(w_d * t + d_phase[i]))
         delta_h = (0.0 + A_h[i, 0] * wz + A_h[i, 1] * wy + A_h[i, 2] * wx) + (
             0.0 + B_h[i, 0] * sx0 + B_h[i, 1] * sx1 + B_h[i, 2] * sx2
         )
         xi_i = x[i_xi + i]
         chi = c_xi * xi_i * sw + ce * (xi_i + x[i_om + i])
         out[i_om + i] = torque / J_true[i] + delta_h + chi
-    out[_S_ETA] = -a_eta * eta + b_xi * th * x[i_xi + 1] * gm + b_w * wz * wy * wx
+    out[_S_ETA] = -a_eta * eta + b_xi * x[i_xi] * x[i_xi + 1] * x[i_xi + 2] + b_w * wz * wy * wx
 
 
 def plant_update(t: float, x: np.ndarray, u: np.ndarray, p: PlantParams, act: ActuatorParams) -> np.ndarray:

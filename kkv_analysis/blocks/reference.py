@@ -37,7 +37,7 @@ import numpy as np
 from ..limits import MAX_BREAKPOINTS, check_size
 from ..parameters import Validated, param
 from .external import REFERENCE_KEY, ExternalInputs
-from .kernel import kernel
+from .kernel import inline_kernel, kernel
 from .layout import Field, Layout
 
 __all__ = [
@@ -247,7 +247,7 @@ def _square_scalar(t: float, period: float) -> float:
     return 1.0 if np.mod(t / period, 1.0) < 0.5 else -1.0
 
 
-@kernel
+@inline_kernel
 def reference_rhs_into(
     t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float, zeta: float,
     out: np.ndarray,
@@ -261,7 +261,7 @@ def reference_rhs_into(
         out[_XR_DOT[0] + i] = wn * wn * (c - xr) - 2.0 * zeta * wn * xr_dot
 
 
-@kernel
+@inline_kernel
 def reference_signals_into(
     t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, band: np.ndarray,
     prefiltered: bool, out: np.ndarray,

@@ -2,10 +2,11 @@
 
 Each function composes the blocks' own allocation-free kernels (the ``_into``
 forms, which write into arrays the caller preallocated: ``plant_rhs_into``,
-the method's observer and law: ``observer_estimate_into``/``observer_rhs_into``
-and ``controller_rhs_into`` for the proposed law, ``ndo_estimate_into``/
-``ndo_rhs_into`` and ``dobc_rhs_into`` for the DOBC baseline;
-``reference_signals_into``/``reference_rhs_into``) in the order of the
+the method's observer and law: ``observer_into`` and ``controller_rhs_into``
+for the proposed law, ``ndo_into`` and ``dobc_rhs_into`` for the DOBC
+baseline; ``reference_signals_into``/``reference_rhs_into``; and what several
+blocks read, computed once per evaluation: ``actuator_into`` (g(u), dg/du)
+and ``kinematics_into`` (G(xi), its inverse)) in the order of the
 interconnect's signal flow, which has no algebraic loop: the plant outputs its
 state, the controller outputs its state ``u``, the reference its state (or the
 raw command), and the observer's ``d_hat`` depends only on its state and
@@ -23,11 +24,15 @@ same with their own arrays (for Python callers and tests).
 
 The argument ``P`` is the named tuple of :func:`~kkv_analysis.engine.packing.pack_scenario`
 (a ``ProposedPack`` or a ``DobcPack``). The method-specific parts are chosen
-by the pack's type at compile time (``loop_law_into``, ``loop_observer_rhs_into``,
+by the pack's type at compile time (``loop_law_into``, ``loop_observer_into``,
 ``loop_outputs_into``, overloaded on it), so every function here and in
 :mod:`.stepper` has one compiled specialisation per method, each kept in
 numba's on-disk cache (a jitted function passed as an argument, or a
 closure, would not be cached);
+every function here is compiled with the kernels' error model
+(``error_model="numpy"``: a division by zero gives inf or NaN, as in numpy,
+which the stop conditions then diagnose), since the ``_into`` kernels are
+inlined into them (:func:`~kkv_analysis.blocks.kernel.inline_kernel`);
 every offset is derived from the blocks' declared layouts (module constants
 for the fixed-size layouts, ``P.plant_lo``, ``P.ctrl_starts``, ``P.u_lo``, ... for
 those that depend on the loop's structure).
@@ -39,7 +44,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from ..blocks.actuator import g_slope_scalar
+from ..blocks.actuator import actuator_into, g_slope_scalar
 from ..blocks.constraint import BAND_EDGE_MARGIN
 from ..blocks.controller import (
     CONTROLLER_OUTPUT_LAYOUT,
@@ -48,9 +53,10 @@ from ..blocks.controller import (
     controller_rhs_into,
 )
 from ..blocks.dobc import dobc_rhs_into
+from ..blocks.kinematics import kinematics_into
 from ..blocks.layout import Field, Layout
-from ..blocks.ndo import ndo_estimate_into, ndo_rhs_into
-from ..blocks.observer import OBSERVER_OUTPUT_LAYOUT, observer_estimate_into, observer_rhs_into
+from ..blocks.ndo import ndo_into
+from ..blocks.observer import OBSERVER_OUTPUT_LAYOUT, observer_into
 from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, plant_rhs_into
 from ..blocks.reference import REFERENCE_OUTPUT_LAYOUT, reference_rhs_into, reference_signals_into
 from .. import stops
@@ -58,7 +64,7 @@ from ..closed_loop import LOOP_OUTPUT_BLOCKS, LOOP_OUTPUT_LAYOUT
 from .packing import DobcPack, ProposedPack
 
 __all__ = ["closed_loop_rhs", "closed_loop_rhs_into", "closed_loop_outputs", "outputs_at", "outputs_at_into",
-           "monitor_code", "monitor_code_into", "actuator_slopes", "actuator_slopes_into", "N_OUTPUTS",
+           "monitor_code", "monitor_code_into", "monitored_slopes", "actuator_slopes", "actuator_slopes_into", "N_OUTPUTS",
            "WORKSPACE_LAYOUT", "WS_SIZE"]
 
 N_OUTPUTS = LOOP_OUTPUT_LAYOUT.size
@@ -72,6 +78,10 @@ assert (stops.NON_FINITE, stops.BAND_LEFT, stops.SINGULAR, stops.SLOPE) == stops
 #: controller's own scratch
 WORKSPACE_LAYOUT = Layout.of(
     Field("reference", (REFERENCE_OUTPUT_LAYOUT.size,), "", "the reference block's outputs"),
+    Field("g", (3,), "rad/s^2", "the actuator's output g(u) (plant, observer and law read it)"),
+    Field("dg", (3,), "", "its slope dg/du (the divisor of (61))"),
+    Field("G", (3, 3), "", "G(xi) of (4), row-major (plant and law read it)"),
+    Field("G_inv", (3, 3), "", "its inverse, row-major"),
     Field("d_hat", (OBSERVER_OUTPUT_LAYOUT.size,), "rad/s^2", "the observer's output"),
     Field("controller", (CONTROLLER_OUTPUT_LAYOUT.size,), "", "the controller block's outputs"),
     Field("law", (CONTROLLER_WORKSPACE_LAYOUT.size,), "", "the proposed law's scratch"),
@@ -87,42 +97,51 @@ _O_PLANT, _O_OBS = LOOP_OUTPUT_BLOCKS.bounds("plant"), LOOP_OUTPUT_BLOCKS.bounds
 _O_CTRL, _O_REF = LOOP_OUTPUT_BLOCKS.bounds("controller"), LOOP_OUTPUT_BLOCKS.bounds("reference")
 _W_REF, _W_DHAT = WORKSPACE_LAYOUT.bounds("reference"), WORKSPACE_LAYOUT.bounds("d_hat")
 _W_CTRL, _W_LAW = WORKSPACE_LAYOUT.bounds("controller"), WORKSPACE_LAYOUT.bounds("law")
+_W_G, _W_DG = WORKSPACE_LAYOUT.bounds("g"), WORKSPACE_LAYOUT.bounds("dg")
+_W_K, _W_KI = WORKSPACE_LAYOUT.bounds("G"), WORKSPACE_LAYOUT.bounds("G_inv")
 assert LOOP_OUTPUT_LAYOUT.size == (PLANT_OUTPUT_LAYOUT.size + OBSERVER_OUTPUT_LAYOUT.size
                                    + CONTROLLER_OUTPUT_LAYOUT.size + REFERENCE_OUTPUT_LAYOUT.size)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _ref_signals_into(t, x, P, ws):
     reference_signals_into(t, x[P.ref_lo:P.ref_hi], P.offset, P.amplitude, P.period, P.band, P.prefiltered,
                            ws[_W_REF[0]:_W_REF[1]])
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _shared_into(x, P, ws):
+    """What several blocks read, once per evaluation: g(u), dg/du and G(xi), G(xi)^-1 into ``ws``."""
+    actuator_into(x[P.u_lo:P.u_hi], P.act_code, P.act_a, P.act_b, ws[_W_G[0]:_W_G[1]], ws[_W_DG[0]:_W_DG[1]])
+    kinematics_into(x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]], ws[_W_K[0]:_W_K[1]], ws[_W_KI[0]:_W_KI[1]])
+
+
 # --- the proposed law's kernels (ProposedPack)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
+def _stdo_into(x, P, ws, dx):
+    """The STDO (46): d_hat into ``ws``, its derivative into ``dx``."""
+    observer_into(x[P.obs_lo:P.obs_hi], x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_G[0]:_W_G[1]],
+                  P.obs_k_d, P.obs_k_p1, P.obs_k_p2, P.obs_eps, P.obs_J, P.obs_sign, ws[_W_DHAT[0]:_W_DHAT[1]],
+                  dx[P.obs_lo:P.obs_hi])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _proposed_law_into(x, P, ws, dx):
-    """d_hat (STDO (46)) into ``ws``, then the law: dx of the controller, its outputs into ``ws``."""
-    omega = x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]]
-    d_hat = ws[_W_DHAT[0]:_W_DHAT[1]]
-    observer_estimate_into(x[P.obs_lo:P.obs_hi], omega, P.obs_k_d, P.obs_k_p1, P.obs_eps, d_hat)
+    """The law (20)-(62): dx of the controller, its outputs into ``ws``."""
     controller_rhs_into(
-        x[P.ctrl_lo:P.ctrl_hi], x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]], omega, d_hat,
+        x[P.ctrl_lo:P.ctrl_hi], x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]],
+        x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_DHAT[0]:_W_DHAT[1]],
         ws[_W_REF[0] + _R_XD[0]:_W_REF[0] + _R_XD[1]], ws[_W_REF[0] + _R_XD_DOT[0]:_W_REF[0] + _R_XD_DOT[1]],
         ws[_W_REF[0] + _R_UP[0]:_W_REF[0] + _R_UP[1]], ws[_W_REF[0] + _R_LOW[0]:_W_REF[0] + _R_LOW[1]],
-        P.gains, P.ctrl_J, P.ctrl_sign, P.centers, P.width, P.act_code, P.act_a, P.act_b, P.ctrl_starts,
+        ws[_W_G[0]:_W_G[1]], ws[_W_DG[0]:_W_DG[1]], ws[_W_K[0]:_W_K[1]], ws[_W_KI[0]:_W_KI[1]],
+        P.gains, P.ctrl_J, P.ctrl_sign, P.centers, P.width, P.ctrl_starts,
         dx[P.ctrl_lo:P.ctrl_hi], ws[_W_CTRL[0]:_W_CTRL[1]], ws[_W_LAW[0]:_W_LAW[1]],
     )
 
 
-@njit(cache=True, inline="always")
-def _proposed_observer_rhs_into(x, P, ws, dx):
-    observer_rhs_into(x[P.obs_lo:P.obs_hi], x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], x[P.u_lo:P.u_hi],
-                      ws[_W_DHAT[0]:_W_DHAT[1]], P.obs_k_p2, P.obs_eps, P.obs_J, P.obs_sign, P.act_code, P.act_a,
-                      P.act_b, dx[P.obs_lo:P.obs_hi])
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _proposed_outputs_into(x, P, ws):
     controller_norms_into(x[P.ctrl_lo:P.ctrl_hi], P.ctrl_starts, ws[_W_CTRL[0]:_W_CTRL[1]])
 
@@ -130,36 +149,34 @@ def _proposed_outputs_into(x, P, ws):
 # --- the DOBC baseline's kernels (DobcPack)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
+def _ndo_into(x, P, ws, dx):
+    ndo_into(x[P.obs_lo:P.obs_hi], x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_G[0]:_W_G[1]],
+             P.ndo_L, P.ndo_J, P.ndo_sign, ws[_W_DHAT[0]:_W_DHAT[1]], dx[P.obs_lo:P.obs_hi])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _dobc_law_into(x, P, ws, dx):
-    omega = x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]]
-    d_hat = ws[_W_DHAT[0]:_W_DHAT[1]]
-    ndo_estimate_into(x[P.obs_lo:P.obs_hi], omega, P.ndo_L, d_hat)
     dobc_rhs_into(
-        x[P.ctrl_lo:P.ctrl_hi], x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]], omega, d_hat,
+        x[P.ctrl_lo:P.ctrl_hi], x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]],
+        x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_DHAT[0]:_W_DHAT[1]],
         ws[_W_REF[0] + _R_XD[0]:_W_REF[0] + _R_XD[1]], ws[_W_REF[0] + _R_XD_DOT[0]:_W_REF[0] + _R_XD_DOT[1]],
-        P.dobc_gains, P.dobc_J, P.dobc_sign, P.act_code, P.act_a, P.act_b,
-        dx[P.ctrl_lo:P.ctrl_hi], ws[_W_CTRL[0]:_W_CTRL[1]],
+        ws[_W_G[0]:_W_G[1]], ws[_W_DG[0]:_W_DG[1]], ws[_W_K[0]:_W_K[1]], ws[_W_KI[0]:_W_KI[1]],
+        P.dobc_gains, P.dobc_J, P.dobc_sign, dx[P.ctrl_lo:P.ctrl_hi], ws[_W_CTRL[0]:_W_CTRL[1]],
     )
 
 
-@njit(cache=True, inline="always")
-def _ndo_rhs_into(x, P, ws, dx):
-    ndo_rhs_into(x[P.obs_lo:P.obs_hi], x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], x[P.u_lo:P.u_hi],
-                 P.ndo_L, P.ndo_J, P.ndo_sign, P.act_code, P.act_a, P.act_b, dx[P.obs_lo:P.obs_hi])
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _dobc_outputs_into(x, P, ws):
     pass  # dobc_rhs_into wrote every output (the norms and r are 0)
 
 
 # --- dispatch on the pack's type (one compiled specialisation per method; numba's cache keeps each)
 
-#: pack class -> (law, observer_rhs, outputs)
+#: pack class -> (law, observer, outputs)
 KERNELS_BY_PACK = {
-    ProposedPack: (_proposed_law_into, _proposed_observer_rhs_into, _proposed_outputs_into),
-    DobcPack: (_dobc_law_into, _ndo_rhs_into, _dobc_outputs_into),
+    ProposedPack: (_proposed_law_into, _stdo_into, _proposed_outputs_into),
+    DobcPack: (_dobc_law_into, _ndo_into, _dobc_outputs_into),
 }
 
 
@@ -171,13 +188,13 @@ def _kernel(P, i):
 
 
 def loop_law_into(x, P, ws, dx):
-    """The method's observer output (into ``ws``) and control law (dx of the controller; its outputs into
-    ``ws``); the reference's signals must be in ``ws`` already."""
+    """The method's control law: dx of the controller, its outputs into ``ws`` (which must hold the
+    reference's signals, the shared values and d_hat already)."""
     return KERNELS_BY_PACK[type(P)][0](x, P, ws, dx)
 
 
-def loop_observer_rhs_into(x, P, ws, dx):
-    """The method's observer dynamics into ``dx`` (d_hat read from ``ws``)."""
+def loop_observer_into(x, P, ws, dx):
+    """The method's observer: d_hat into ``ws``, its dynamics into ``dx`` (the shared values in ``ws``)."""
     return KERNELS_BY_PACK[type(P)][1](x, P, ws, dx)
 
 
@@ -196,8 +213,8 @@ def _loop_law_into(x, P, ws, dx):
     return impl
 
 
-@overload(loop_observer_rhs_into, inline="always")
-def _loop_observer_rhs_into(x, P, ws, dx):
+@overload(loop_observer_into, inline="always")
+def _loop_observer_into(x, P, ws, dx):
     k = _kernel(P, 1)
 
     def impl(x, P, ws, dx):
@@ -216,27 +233,34 @@ def _loop_outputs_into(x, P, ws):
     return impl
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _signals_into(t, x, P, ws, dx):
+    """Every signal between the blocks at (t, x) into ``ws`` (reference, shared values, d_hat, controller
+    outputs), with the observer's and the controller's derivatives into ``dx``."""
+    _ref_signals_into(t, x, P, ws)
+    _shared_into(x, P, ws)
+    loop_observer_into(x, P, ws, dx)
+    loop_law_into(x, P, ws, dx)
+
+
+@njit(cache=True, error_model="numpy")
 def closed_loop_rhs_into(t, x, P, ws, dx):
     """dx/dt of the closed loop at (t, x) into ``dx``: plant (8), the method's observer and law, prefilter.
 
     ``ws`` is scratch of :data:`WS_SIZE` (after the call it holds the
-    signals between the blocks at (t, x): reference, d_hat, controller
-    outputs). No array is allocated.
+    signals between the blocks at (t, x)). No array is allocated.
     """
-    _ref_signals_into(t, x, P, ws)
-    loop_law_into(x, P, ws, dx)
+    _signals_into(t, x, P, ws, dx)
     plant_rhs_into(
-        t, x[P.plant_lo:P.plant_hi], x[P.u_lo:P.u_hi], P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp,
-        P.d_phase, P.plant_coeffs, P.act_code, P.act_a, P.act_b, dx[P.plant_lo:P.plant_hi],
+        t, x[P.plant_lo:P.plant_hi], ws[_W_G[0]:_W_G[1]], ws[_W_K[0]:_W_K[1]], P.J, P.J_true, P.dG, P.A_h, P.B_h,
+        P.d_bias, P.d_amp, P.d_phase, P.plant_coeffs, dx[P.plant_lo:P.plant_hi],
     )
-    loop_observer_rhs_into(x, P, ws, dx)
     if P.prefiltered:
         reference_rhs_into(t, x[P.ref_lo:P.ref_hi], P.offset, P.amplitude, P.period, P.wn, P.zeta,
                            dx[P.ref_lo:P.ref_hi])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def closed_loop_rhs(t, x, P):
     """dx/dt of the closed loop at (t, x) (a new array; :func:`closed_loop_rhs_into` without one)."""
     dx = np.empty(x.size)
@@ -244,11 +268,11 @@ def closed_loop_rhs(t, x, P):
     return dx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def outputs_at_into(t, x, P, ws, dx, out):
     """Closed-loop outputs at (t, x) into ``out``, in the interconnect's output order (N_OUTPUTS values);
     ``ws`` and ``dx`` (the state's size) are scratch."""
-    closed_loop_rhs_into(t, x, P, ws, dx)
+    _signals_into(t, x, P, ws, dx)
     loop_outputs_into(x, P, ws)
     for i in range(_P_OUT[1] - _P_OUT[0]):
         out[_O_PLANT[0] + i] = x[P.plant_lo + _P_OUT[0] + i]
@@ -260,7 +284,7 @@ def outputs_at_into(t, x, P, ws, dx, out):
         out[_O_REF[0] + i] = ws[_W_REF[0] + i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def outputs_at(t, x, P):
     """Closed-loop outputs at (t, x), in the interconnect's output order (N_OUTPUTS values)."""
     out = np.empty(N_OUTPUTS)
@@ -268,7 +292,7 @@ def outputs_at(t, x, P):
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, error_model="numpy", nogil=True)
 def closed_loop_outputs(ts, xs, P):
     """Outputs at every sample: (N,) times and (N, n) states -> (N, N_OUTPUTS)."""
     out = np.empty((ts.size, N_OUTPUTS))
@@ -279,14 +303,14 @@ def closed_loop_outputs(ts, xs, P):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def actuator_slopes_into(x, P, out):
     """dg/du at the controller's state u (the divisor of (61)) into ``out`` (3)."""
     for i in range(P.u_hi - P.u_lo):
         out[i] = g_slope_scalar(x[P.u_lo + i], P.act_code, P.act_a, P.act_b)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def actuator_slopes(x, P):
     """dg/du at the controller's state u (the divisor of (61))."""
     out = np.empty(P.u_hi - P.u_lo)
@@ -294,14 +318,15 @@ def actuator_slopes(x, P):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def monitor_code_into(t, x, P, ws, prev_slope, theta_max, slope_min):
     """First stop condition violated at (t, x), as a code (0 = none); ``ws`` is scratch of :data:`WS_SIZE`.
 
     The conditions of :data:`kkv_analysis.stops.STOPS`, in their order (as ``stops.Monitor.check``):
     non-finite state, band left (1 - max|s| <= BAND_EDGE_MARGIN, s the normalised position of
     ``constraint.normalised_position``; a NaN s propagates through the max, as ``np.max``), |theta| beyond
-    ``theta_max``, and |dg/du| below ``slope_min`` or of changed sign.
+    ``theta_max``, and |dg/du| below ``slope_min`` or of changed sign. When it returns 0, ``ws`` holds
+    dg/du at x (:func:`monitored_slopes` reads it).
     """
     for i in range(x.size):
         if not np.isfinite(x[i]):
@@ -325,10 +350,18 @@ def monitor_code_into(t, x, P, ws, prev_slope, theta_max, slope_min):
         sl = g_slope_scalar(x[P.u_lo + i], P.act_code, P.act_a, P.act_b)
         if abs(sl) < slope_min or np.sign(sl) != np.sign(prev_slope[i]):
             return SLOPE
+        ws[_W_DG[0] + i] = sl
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def monitored_slopes(P, ws, out):
+    """dg/du as :func:`monitor_code_into` left it in ``ws`` (after a 0 return) into ``out``."""
+    for i in range(P.u_hi - P.u_lo):
+        out[i] = ws[_W_DG[0] + i]
+
+
+@njit(cache=True, error_model="numpy")
 def monitor_code(t, x, P, prev_slope, theta_max, slope_min):
     """:func:`monitor_code_into` with its own scratch."""
     return monitor_code_into(t, x, P, np.empty(WS_SIZE), prev_slope, theta_max, slope_min)

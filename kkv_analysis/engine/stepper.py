@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..integrators import fixed_step_end, hermite_eval, rk_dense_eval
-from .fused import WS_SIZE, actuator_slopes_into, closed_loop_rhs, closed_loop_rhs_into, monitor_code_into
+from ..integrators import fixed_step_end, hermite_eval_into, rk_dense_eval
+from .fused import WS_SIZE, closed_loop_rhs, closed_loop_rhs_into, monitor_code_into, monitored_slopes
 
 __all__ = [
     "rk45_segment",
@@ -118,12 +118,12 @@ def rk45_dense(t, t_old, h, y_old, K, Pd):
 
 
 @njit(cache=True)
-def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, K, Pd, f_old, f_new):
-    """Store the dense output at every output time in [t_old, t_new] not yet passed."""
+def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, K, Pd, f_old, f_new, w):
+    """Store the dense output at every output time in [t_old, t_new] not yet passed (``w``: scratch of
+    ``K.shape[0]``)."""
     k = int(st[K_OUT])
     ns = int(st[N_SAMPLES])
     n_st = K.shape[0]
-    w = np.empty(n_st)
     while k < t_out.size and t_out[k] <= t_new:
         tk = t_out[k]
         if tk >= t_old:
@@ -145,7 +145,7 @@ def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, 
                         acc += w[s_] * K[s_, i]
                     out_x[ns, i] = y_old[i] + h * acc
             else:
-                out_x[ns] = hermite_eval(tk, t_old, h, y_old, f_old, y_new, f_new)
+                hermite_eval_into(out_x[ns], tk, t_old, h, y_old, f_old, y_new, f_new)
             ns += 1
         k += 1
     st[K_OUT] = k
@@ -154,7 +154,7 @@ def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, 
 
 @njit(cache=True)
 def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
-              t_out, out_t, out_x, dense_kind, y_old, K, Pd, f_old, f_new):
+              t_out, out_t, out_x, dense_kind, y_old, K, Pd, f_old, f_new, w):
     """Bookkeeping after an accepted step from t to t_new (y already holds the new state).
 
     Records the step, evaluates the stop conditions (EVENT, without sampling
@@ -169,8 +169,8 @@ def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_m
     if code != 0:
         st[CODE] = code
         return EVENT
-    _sample(t_out, out_t, out_x, st, t, t_new, y, dense_kind, h, y_old, K, Pd, f_old, f_new)
-    actuator_slopes_into(y, P, prev_slope)
+    _sample(t_out, out_t, out_x, st, t, t_new, y, dense_kind, h, y_old, K, Pd, f_old, f_new, w)
+    monitored_slopes(P, ws, prev_slope)  # dg/du at y, as monitor_code_into left it
     if t_new >= t_bound:
         return FINISHED
     return RUNNING
@@ -193,6 +193,7 @@ def rk45_segment(
     ys = np.empty(n)  # stage argument
     y_new = np.empty(n)
     ws = np.empty(WS_SIZE)  # the fused right-hand side's scratch
+    w = np.empty(K.shape[0])  # the dense output's scratch
     for _ in range(step_budget):
         t = st[T]
         if t == t_bound:
@@ -261,7 +262,7 @@ def rk45_segment(
         f[:] = K[n_stages]
         st[H_ABS] = h_abs
         status = _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
-                           t_out, out_t, out_x, 0, y_old, K, Pd, f, f)
+                           t_out, out_t, out_x, 0, y_old, K, Pd, f, f, w)
         if status != RUNNING:
             return status
     return RUNNING
@@ -278,6 +279,7 @@ def rk4_segment(
     the index of the last step taken in this segment.
     """
     no_stages = np.empty((0, 0))  # the Hermite dense output needs no RK stages
+    no_w = np.empty(0)
     n = y.size
     ws = np.empty(WS_SIZE)  # the fused right-hand side's scratch
     ys = np.empty(n)  # stage argument
@@ -310,7 +312,7 @@ def rk4_segment(
         closed_loop_rhs_into(t_new, y, P, ws, f)
         st[N_RHS] += 4
         status = _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
-                           t_out, out_t, out_x, 1, y_old, no_stages, no_stages, f_old, f)
+                           t_out, out_t, out_x, 1, y_old, no_stages, no_stages, f_old, f, no_w)
         if status != RUNNING:
             return status
     return RUNNING
