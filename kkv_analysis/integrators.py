@@ -22,7 +22,8 @@ from numba.extending import register_jitable
 from scipy.integrate import DenseOutput, OdeSolver
 
 __all__ = [
-    "FixedStepRK4", "rk4_combine", "hermite_eval", "hermite_eval_into", "rk_dense_eval", "fixed_step_end", "rk4_single_step",
+    "FixedStepRK4", "rk4_combine", "hermite_eval", "hermite_eval_into", "rk_dense_eval", "fixed_step_end",
+    "rk4_single_step",
 ]
 
 

@@ -170,8 +170,9 @@ def test_controller_rhs_into_equals_controller_kernel(case, act):
                 dx = np.full(x.size, -1.0)
                 out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
                 ws = np.full(CONTROLLER_WORKSPACE_LAYOUT.size, -1.0)
-                controller_rhs_into(x, *(inp[3 * k:3 * k + 3] for k in range(7)), *_shared(inp[:3], x[p.slices["u"]], act),
-                                    p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, starts, dx, out, ws)
+                signals = (inp[3 * k:3 * k + 3] for k in range(7))
+                controller_rhs_into(x, *signals, *_shared(inp[:3], x[p.slices["u"]], act), p.gains, p.J,
+                                    MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, starts, dx, out, ws)
                 controller_norms_into(x, p.state_layout.starts, out)
             want_out = controller_output_values(law[1], law[2], law[3], law[4], law[5], law[15], law[16], law[17])
             np.testing.assert_allclose(dx, law[0], **TOL)

@@ -64,7 +64,8 @@ from ..closed_loop import LOOP_OUTPUT_BLOCKS, LOOP_OUTPUT_LAYOUT
 from .packing import DobcPack, ProposedPack
 
 __all__ = ["closed_loop_rhs", "closed_loop_rhs_into", "closed_loop_outputs", "outputs_at", "outputs_at_into",
-           "monitor_code", "monitor_code_into", "monitored_slopes", "actuator_slopes", "actuator_slopes_into", "N_OUTPUTS",
+           "monitor_code", "monitor_code_into", "monitored_slopes", "actuator_slopes", "actuator_slopes_into",
+           "N_OUTPUTS",
            "WORKSPACE_LAYOUT", "WS_SIZE"]
 
 N_OUTPUTS = LOOP_OUTPUT_LAYOUT.size
