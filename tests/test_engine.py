@@ -519,20 +519,22 @@ def test_dobc_compiled_rhs_equals_the_interconnect_at_perturbed_states(short_sce
 
 
 def test_compiled_wall_clock_stop_waits_for_its_budget(short_scenario):
-    """Warm engine, a 0.2 s budget on a 30 s RK4 run: the run keeps stepping past its first chunk of 256
-    steps (0.256 s of simulated time), which the warm engine takes in a few ms (about 100x inside the
-    budget), and stops after the budget. A deadline computed wrongly in the past would stop it at the
-    first chunk. Without numba's JIT (the mutation runs) a chunk takes longer than the budget, so only the
-    lower bound on the wall time is checked there."""
+    """Warm engine, a 0.2 s budget on a 30 s RK4 run at 0.1 ms (300,000 steps, about 1 s warm here, so it
+    cannot finish inside the budget): the run keeps stepping past its first chunk of 256 steps (25.6 ms of
+    simulated time), which the warm engine takes in about a millisecond (about 100x inside the budget), and
+    stops after the budget. A deadline computed wrongly in the past would stop it at the first chunk.
+    Without numba's JIT (the mutation runs) a chunk takes longer than the budget, so only the lower bound on
+    the wall time is checked there."""
     import numba
 
-    s = _solver(Scenario(t_final=30.0), method="RK4", fixed_step=1e-3, wall_clock_s=0.2)
+    step = 1e-4
+    s = _solver(Scenario(t_final=30.0), method="RK4", fixed_step=step, wall_clock_s=0.2)
     simulate(dataclasses.replace(s, t_final=0.01), engine="compiled")  # warm: RK4 compiled or loaded in this process
     res = simulate(s, engine="compiled")
     assert res.diagnosis is not None and res.diagnosis.code == "wall_clock_budget"
     assert res.wall_s >= 0.2
     if not numba.config.DISABLE_JIT:
-        assert res.diagnosis.time > 256 * 1e-3
+        assert res.diagnosis.time > 256 * step
 
 
 def test_compiled_progress_skips_chunks_shorter_than_its_spacing():

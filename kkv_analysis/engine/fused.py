@@ -57,7 +57,7 @@ from ..blocks.kinematics import kinematics_into
 from ..blocks.layout import Field, Layout
 from ..blocks.ndo import ndo_into
 from ..blocks.observer import OBSERVER_OUTPUT_LAYOUT, observer_into
-from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, plant_rhs_into
+from ..blocks.plant import PLANT_INPUT_LAYOUT, PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, plant_rhs_into
 from ..blocks.reference import REFERENCE_OUTPUT_LAYOUT, reference_rhs_into, reference_signals_into
 from .. import stops
 from ..closed_loop import LOOP_OUTPUT_BLOCKS, LOOP_OUTPUT_LAYOUT
@@ -65,8 +65,7 @@ from .packing import DobcPack, ProposedPack
 
 __all__ = ["closed_loop_rhs", "closed_loop_rhs_into", "closed_loop_outputs", "outputs_at", "outputs_at_into",
            "monitor_code", "monitor_code_into", "monitored_slopes", "actuator_slopes", "actuator_slopes_into",
-           "N_OUTPUTS",
-           "WORKSPACE_LAYOUT", "WS_SIZE"]
+           "N_OUTPUTS", "WORKSPACE_LAYOUT", "WS_SIZE"]
 
 N_OUTPUTS = LOOP_OUTPUT_LAYOUT.size
 
@@ -75,14 +74,15 @@ NON_FINITE, BAND_LEFT, SINGULAR, SLOPE = (c.number for c in (stops.NON_FINITE, s
                                                              stops.SLOPE))
 assert (stops.NON_FINITE, stops.BAND_LEFT, stops.SINGULAR, stops.SLOPE) == stops.STOPS, "monitor_code's order"
 
+_KIN_SHAPE = (PLANT_STATE_LAYOUT.field("xi").size, PLANT_STATE_LAYOUT.field("omega").size)  # G maps omega to xi'
 #: the fused functions' scratch (one preallocated array, passed down): the signals between the blocks and the
 #: controller's own scratch
 WORKSPACE_LAYOUT = Layout.of(
     Field("reference", (REFERENCE_OUTPUT_LAYOUT.size,), "", "the reference block's outputs"),
-    Field("g", (3,), "rad/s^2", "the actuator's output g(u) (plant, observer and law read it)"),
-    Field("dg", (3,), "", "its slope dg/du (the divisor of (61))"),
-    Field("G", (3, 3), "", "G(xi) of (4), row-major (plant and law read it)"),
-    Field("G_inv", (3, 3), "", "its inverse, row-major"),
+    Field("g", (PLANT_INPUT_LAYOUT.size,), "rad/s^2", "the actuator's output g(u) (plant, observer and law read it)"),
+    Field("dg", (PLANT_INPUT_LAYOUT.size,), "", "its slope dg/du (the divisor of (61))"),
+    Field("G", _KIN_SHAPE, "", "G(xi) of (4), row-major (plant and law read it)"),
+    Field("G_inv", _KIN_SHAPE, "", "its inverse, row-major"),
     Field("d_hat", (OBSERVER_OUTPUT_LAYOUT.size,), "rad/s^2", "the observer's output"),
     Field("controller", (CONTROLLER_OUTPUT_LAYOUT.size,), "", "the controller block's outputs"),
     Field("law", (CONTROLLER_WORKSPACE_LAYOUT.size,), "", "the proposed law's scratch"),
