@@ -420,11 +420,12 @@ def test_layout_mismatch_is_refused(monkeypatch, short_scenario, which, how):
 
 @pytest.mark.parametrize("engine", ["interconnect", "compiled"])
 def test_wall_clock_budget_is_spent_before_the_stop(engine):
-    """The wall-clock stop comes after the budget, not before: a 30 s fixed-step run (120,000 evaluations,
-    far longer than 0.05 s on any machine) with a 0.05 s budget stops with ``wall_clock_budget`` having run
-    at least 0.05 s. (A lower bound only: a loaded machine makes the run slower, never faster.)"""
+    """The wall-clock stop comes after the budget, not before: a 30 s fixed-step run at 0.1 ms (1,200,000
+    evaluations, about 1 s on the warm compiled engine, far longer than 0.05 s on any machine) with a 0.05 s
+    budget stops with ``wall_clock_budget`` having run at least 0.05 s. (A lower bound only: a loaded machine
+    makes the run slower, never faster.)"""
     budget = 0.05
-    s = _solver(Scenario(t_final=30.0), method="RK4", fixed_step=1e-3, wall_clock_s=budget)
+    s = _solver(Scenario(t_final=30.0), method="RK4", fixed_step=1e-4, wall_clock_s=budget)
     res = simulate(s, engine=engine)
     assert res.diagnosis is not None and res.diagnosis.code == "wall_clock_budget"
     assert res.wall_s >= budget
