@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..parameters import Validated, param
-from .kernel import kernel
+from .kernel import inline_kernel, kernel
 
 __all__ = [
     "ActuatorParams",
@@ -35,6 +35,9 @@ __all__ = [
     "slope_bounds",
     "g_map",
     "g_slope",
+    "g_scalar",
+    "g_slope_scalar",
+    "actuator_into",
     "KIND_CODE",
 ]
 
@@ -83,6 +86,47 @@ def g_slope(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
         t = np.tanh(u)
         return 1.0 + a * (1.0 - t * t)
     return b * np.ones_like(u)
+
+
+@kernel
+def g_scalar(u: float, code: int, a: float, b: float) -> float:
+    """:func:`g_map` of one command (the same operations; no array): for the compiled engine's loops."""
+    if code == 0:
+        return u * np.tanh(u)
+    if code == 1:
+        return u + a * np.tanh(u)
+    return b * u
+
+
+@kernel
+def g_slope_scalar(u: float, code: int, a: float, b: float) -> float:
+    """:func:`g_slope` of one command (the same operations; no array): for the compiled engine's loops."""
+    if code == 0:
+        t = np.tanh(u)
+        return t + u * (1.0 - t * t)
+    if code == 1:
+        t = np.tanh(u)
+        return 1.0 + a * (1.0 - t * t)
+    return b * 1.0
+
+
+@inline_kernel
+def actuator_into(u: np.ndarray, code: int, a: float, b: float, g: np.ndarray, dg: np.ndarray) -> None:
+    """:func:`g_map` and :func:`g_slope` of ``u`` written into ``g`` and ``dg``, one ``tanh`` per axis (the
+    compiled engine's form; the same operations as :func:`g_scalar` and :func:`g_slope_scalar`)."""
+    for i in range(u.shape[0]):
+        v = u[i]
+        if code == 0:
+            t = np.tanh(v)
+            g[i] = v * t
+            dg[i] = t + v * (1.0 - t * t)
+        elif code == 1:
+            t = np.tanh(v)
+            g[i] = v + a * t
+            dg[i] = 1.0 + a * (1.0 - t * t)
+        else:
+            g[i] = b * v
+            dg[i] = b * 1.0
 
 
 def actuator_map(u: np.ndarray, p: ActuatorParams) -> np.ndarray:

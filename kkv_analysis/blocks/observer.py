@@ -34,7 +34,7 @@ import numpy as np
 
 from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
-from .kernel import kernel
+from .kernel import inline_kernel, kernel
 from .kinematics import MODEL_SIGN, nominal_h
 from .layout import Field, Layout
 
@@ -44,6 +44,7 @@ __all__ = [
     "observer_output",
     "observer_rhs",
     "observer_estimate",
+    "observer_into",
     "smooth_sign",
     "make_observer",
     "OBSERVER_STATE_LAYOUT",
@@ -118,6 +119,42 @@ def observer_rhs(
     out[_W_HAT[0]:_W_HAT[1]] = nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b) + d_hat
     out[_P2[0]:_P2[1]] = k_p2 * smooth_sign(omega - x[_W_HAT[0]:_W_HAT[1]], eps)
     return out
+
+
+@kernel
+def _smooth_sign_scalar(e: float, eps: float) -> float:
+    if eps > 0.0:
+        return np.tanh(e / eps)
+    return np.sign(e)
+
+
+@inline_kernel
+def observer_into(
+    x: np.ndarray, omega: np.ndarray, g_u: np.ndarray, k_d: float, k_p1: float, k_p2: float, eps: float,
+    J: np.ndarray, model_sign: float, d_hat: np.ndarray, out: np.ndarray,
+) -> None:
+    """:func:`observer_estimate` into ``d_hat`` (3) and :func:`observer_rhs` into ``out`` in one pass.
+
+    The compiled engine's form: the actuator's output ``g_u = g(u)`` is
+    given, ``sign(e)`` (or its smoothing) is evaluated once per axis for
+    both, and nothing is allocated; the same operations in the same order
+    as ``observer_estimate``, ``nominal_h`` and ``observer_rhs``.
+    """
+    wz, wy, wx = omega[0], omega[1], omega[2]
+    jz, jy, jx = J[0], J[1], J[2]
+    for i in range(3):
+        e = omega[i] - x[_W_HAT[0] + i]
+        sg = _smooth_sign_scalar(e, eps)
+        d = k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + x[_P2[0] + i]
+        d_hat[i] = d
+        if i == 0:
+            h = model_sign * ((jx - jy) * wx * wy) / jz
+        elif i == 1:
+            h = model_sign * ((jz - jx) * wz * wx) / jy
+        else:
+            h = model_sign * ((jy - jz) * wy * wz) / jx
+        out[_W_HAT[0] + i] = h + g_u[i] + d
+        out[_P2[0] + i] = k_p2 * sg
 
 
 def observer_output(x: np.ndarray, omega: np.ndarray, p: ObserverParams) -> np.ndarray:
