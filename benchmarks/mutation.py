@@ -73,6 +73,8 @@ class Target:
 
 PAPER = "tests/test_paper_equations.py"
 BLOCKS = "tests/test_blocks.py"
+# the _into kernels of the compiled engine against the array kernels (plain Python, no compilation)
+INTO = "tests/test_into_kernels.py"
 
 MARGINS = ("tests/test_margins.py", "tests/test_margins_references.py")
 # the engine's own modules: numba's JIT off, so that a mutant costs no recompilation (about 30 s); the
@@ -85,18 +87,21 @@ MONTE_CARLO = ("tests/test_monte_carlo.py", "tests/test_monte_carlo_store.py")
 MONTE_CARLO_KEYWORD = "not compiled and not quick_study_through_the_cli and not worker_that_dies"
 
 TARGETS: dict[str, Target] = {
-    "kinematics": Target("kkv_analysis/blocks/kinematics.py", (PAPER, BLOCKS)),
-    "constraint": Target("kkv_analysis/blocks/constraint.py", (PAPER, BLOCKS, "tests/test_band_exit.py")),
+    # every block has its array kernel (the python-control blocks) and an ``_into`` form (the compiled engine):
+    # the selections hold the array kernel to the paper's equations and the ``_into`` form to the array kernel
+    "kinematics": Target("kkv_analysis/blocks/kinematics.py", (PAPER, BLOCKS, INTO)),
+    "constraint": Target("kkv_analysis/blocks/constraint.py", (PAPER, BLOCKS, "tests/test_band_exit.py", INTO)),
     # the law and the plant: the independent reference alone (each mutant then costs ~3-5 s)
-    "controller": Target("kkv_analysis/blocks/controller.py", (PAPER,)),
-    "plant": Target("kkv_analysis/blocks/plant.py", (PAPER,)),
-    "observer": Target("kkv_analysis/blocks/observer.py", (PAPER,)),
-    "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS)),
-    "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER,)),
-    "reference": Target("kkv_analysis/blocks/reference.py", (BLOCKS, "tests/test_baselines.py")),
+    "controller": Target("kkv_analysis/blocks/controller.py", (PAPER, INTO)),
+    "plant": Target("kkv_analysis/blocks/plant.py", (PAPER, INTO)),
+    "observer": Target("kkv_analysis/blocks/observer.py", (PAPER, INTO)),
+    "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS, INTO)),
+    "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER, INTO)),
+    "reference": Target("kkv_analysis/blocks/reference.py", (BLOCKS, "tests/test_baselines.py", INTO)),
     # the DOBC baseline: its own line-by-line reference (tests/test_dobc_equations.py) and the baseline tests
-    "ndo": Target("kkv_analysis/blocks/ndo.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py")),
-    "dobc": Target("kkv_analysis/blocks/dobc.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py")),
+    "ndo": Target("kkv_analysis/blocks/ndo.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py", INTO)),
+    "dobc": Target("kkv_analysis/blocks/dobc.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py",
+                                                   INTO)),
     "lmi": Target("kkv_analysis/audit/lmi.py", ("tests/test_audit_lmi.py",)),
     "stepper": Target("kkv_analysis/engine/stepper.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "fused": Target("kkv_analysis/engine/fused.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
