@@ -90,3 +90,18 @@ def short_scenario() -> Scenario:
 @pytest.fixture
 def repo() -> Path:
     return REPO
+
+
+@pytest.fixture(scope="session")
+def overview_quick_run(tmp_path_factory) -> Path:
+    """One ``kkv run studies/overview.toml --quick`` for the session: the folder holding every quick study's files.
+
+    Shared by the determinism test (its first run) and the repository studies' quick smoke tests, which only
+    read the files: each quick study then runs once for them all instead of once per test (about 75 s for
+    the margins study alone on this 2-core machine).
+    """
+    from kkv_analysis.cli import main
+
+    out = tmp_path_factory.mktemp("overview-quick")
+    assert main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(out)]) == 0
+    return out

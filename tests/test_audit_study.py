@@ -93,14 +93,14 @@ def test_trajectory_item_counts_the_reference_jumps_it_meets():
     assert "start-up transient only" not in it.summary and "start-up" not in it.headline
 
 
-def test_audit_study_quick_end_to_end(tmp_path, repo):
+def test_audit_study_quick_end_to_end(tmp_path, overview_quick_run):
     from kkv_analysis.report.jsonio import dumps
     from kkv_analysis.report.typed import result_to_json
     from kkv_analysis.studies import load_result
     from kkv_analysis.studies import proof_audit as pa
 
-    assert main(["run", str(repo / "studies" / "proof_audit.toml"), "--quick", "--output", str(tmp_path)]) == 0
-    result = json.loads((tmp_path / "proof_audit-quick.json").read_text())
+    out = overview_quick_run  # the repository study's quick run, as the session's overview run made it
+    result = json.loads((out / "proof_audit-quick.json").read_text())
     assert result["kind"] == "proof_audit" and result["schema_version"] == 1
     ids = [it["id"] for it in result["items"]]
     for required in ("lemma1", "lemma2", "lemma3", "lemma4", "lemma5", "eq12", "assumption1", "assumption2",
@@ -110,7 +110,7 @@ def test_audit_study_quick_end_to_end(tmp_path, repo):
     for it in result["items"]:
         assert set(it) >= {"id", "claim", "method", "verdict", "evidence", "rows", "title"}
         assert it["verdict"] in VERDICTS and 1 <= len(it["rows"]) <= 8 and it["title"]
-    pdf = tmp_path / "proof_audit-quick.pdf"
+    pdf = out / "proof_audit-quick.pdf"
     text = pypdf.PdfReader(pdf).pages[0].extract_text()
     # page 1: the bottom line, then the verdict table with what fails first
     assert "Bottom line" in text and "Every audited item, what fails first" in text
@@ -118,9 +118,9 @@ def test_audit_study_quick_end_to_end(tmp_path, repo):
     first_row = text.split("item verdict finding", 1)[1]
     # the first item listed is a failing one: its verdict comes before any "holds"
     assert "fails" in first_row and "holds" not in first_row.split("fails", 1)[0]
-    assert "wall_s" not in (tmp_path / "proof_audit-quick.json").read_text()
+    assert "wall_s" not in (out / "proof_audit-quick.json").read_text()
     # the saved JSON is the whole result: loaded back it is equal, and renders to the same bytes
-    loaded = load_result(tmp_path / "proof_audit-quick.json")
+    loaded = load_result(out / "proof_audit-quick.json")
     assert isinstance(loaded, pa.ProofAuditResult)
     assert json.loads(dumps(result_to_json(loaded))) == result
     again = tmp_path / "again.pdf"

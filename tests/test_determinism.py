@@ -28,9 +28,8 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    first = tmp_path_factory.mktemp("first")
-    assert main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(first)]) == 0
+def runs(tmp_path_factory, overview_quick_run):
+    first = overview_quick_run  # the session's overview run (conftest.py): no test writes into it
     second = tmp_path_factory.mktemp("second")
     for name in STUDIES:
         assert main(["run", str(REPO / "studies" / f"{name}.toml"), "--quick", "--output", str(second)]) in (0, 1)

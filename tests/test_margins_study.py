@@ -292,9 +292,18 @@ def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_res
     assert "Bode plots" in "".join(p.extract_text() for p in pypdf.PdfReader(tmp_path / "b.pdf").pages)
 
 
-def test_kkv_render_of_the_saved_json_writes_the_run_pdf_bytes(small_run, tmp_path):
-    assert main(["render", str(small_run / "small-quick.json"), "--pdf", str(tmp_path / "again.pdf")]) == 0
-    assert (tmp_path / "again.pdf").read_bytes() == (small_run / "small-quick.pdf").read_bytes()
+@pytest.fixture(scope="module")
+def rendered_again(small_run, tmp_path_factory):
+    """``kkv render`` of the small run's saved JSON (the JSON alone, through the CLI): the PDF's path."""
+    pdf = tmp_path_factory.mktemp("again") / "again.pdf"
+    assert main(["render", str(small_run / "small-quick.json"), "--pdf", str(pdf)]) == 0
+    return pdf
+
+
+def test_kkv_render_of_the_saved_json_writes_the_run_pdf_bytes(small_run, rendered_again):
+    # rendered again from its JSON, the report has the bytes of the run's (so two renders agree, and the run's
+    # render used nothing the JSON does not hold)
+    assert rendered_again.read_bytes() == (small_run / "small-quick.pdf").read_bytes()
 
 
 def test_nominal_models_rebuild_the_loops_of_the_analysis(serial_result):
@@ -315,8 +324,9 @@ def test_nominal_models_rebuild_the_loops_of_the_analysis(serial_result):
     assert np.max(models.poles().real) == serial_result.nominal.max_real_pole
 
 
-def test_repository_study_quick_smoke(tmp_path):
-    assert main(["run", str(REPO / "studies" / "margins.toml"), "--quick", "--output", str(tmp_path)]) == 0
+def test_repository_study_quick_smoke(overview_quick_run):
+    # the repository study's quick run, as the session's overview run made it (conftest.py)
+    tmp_path = overview_quick_run
     res = json.loads((tmp_path / "margins-quick.json").read_text())
     assert res["nominal"]["status"] == "stable"
     assert len(res["sweeps"]) >= 7 and all(s["points"] for s in res["sweeps"])
@@ -346,14 +356,10 @@ def test_full_repository_study(tmp_path):
     assert len(rows) == len(every)
 
 
-def test_report_renders_from_the_saved_json(small_run, tmp_path):
+def test_report_renders_from_the_saved_json(rendered_again):
     # the JSON alone makes the report, and its statements do not depend on the key order a JSON round trip
     # imposes (the mode's blocks are ranked by share)
-    from kkv_analysis.studies import load_result
-
-    res = load_result(small_run / "small-quick.json")
-    pdf = study.render(res, tmp_path / "again.pdf")
-    text = "".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
+    text = "".join(p.extract_text() for p in pypdf.PdfReader(rendered_again).pages)
     assert "participation factors lie in observer" in text
     assert "(observer)" in text  # the alternatives table's mode column
 
@@ -405,9 +411,9 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run):
     assert n_fail == len(res["nominal"]["failing"]) + page1.count('"fails"')  # the caption quotes the word once
 
 
-def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small_run, tmp_path):
+def test_report_has_no_raw_values_or_timings(small_run):
     # no Python literals, raw non-finite numbers, plain-text operators or "see the JSON" in the PDF; no wall times
-    # in the PDF or the JSON; the saved JSON renders to the bytes of the run
+    # in the PDF or the JSON (that the saved JSON renders to the run's bytes: the kkv render test above)
     import re
 
     text = " ".join(_pdf_text(small_run / "small-quick.pdf"))
@@ -422,14 +428,8 @@ def test_report_has_no_raw_values_or_timings_and_renders_to_the_same_bytes(small
     names = (text[:start] + text[end:]).replace("observer k_d", "").replace("k_d and roll", "")
     ids = set(re.findall(r"\b[A-Za-z]+(?:_[A-Za-z0-9]+)+\b|\b[A-Za-z]+\.[A-Za-z_]+\b", names))
     assert ids <= {"e.g", "small.toml"}, ids
-    from kkv_analysis.studies import load_result
-
     src = (small_run / "small-quick.json").read_text()
     assert not re.search(r'"(elapsed_s|wall_s|timings_s|point_s_mean|point_s_max|timings)"', src)
-    res = load_result(small_run / "small-quick.json")
-    # rendered again from its JSON, the report has the bytes of the run's (so two renders agree, and the run's
-    # render used nothing the JSON does not hold)
-    assert study.render(res, tmp_path / "a.pdf").read_bytes() == (small_run / "small-quick.pdf").read_bytes()
 
 
 @pytest.mark.parametrize("factor, meets", [(1.0, True), (1.0 + 1e-9, True), (1.0 - 1e-9, False)])
