@@ -97,7 +97,9 @@ TARGETS: dict[str, Target] = {
     "observer": Target("kkv_analysis/blocks/observer.py", (PAPER, INTO)),
     "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS, INTO)),
     "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER, INTO)),
-    "reference": Target("kkv_analysis/blocks/reference.py", (BLOCKS, "tests/test_baselines.py", INTO)),
+    # the reference also outputs a user's command series (series_reference_output): the external-input tests
+    "reference": Target("kkv_analysis/blocks/reference.py", (BLOCKS, "tests/test_baselines.py", INTO,
+                                                             "tests/test_user_blocks.py")),
     # the DOBC baseline: its own line-by-line reference (tests/test_dobc_equations.py) and the baseline tests
     "ndo": Target("kkv_analysis/blocks/ndo.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py", INTO)),
     "dobc": Target("kkv_analysis/blocks/dobc.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py",
