@@ -51,7 +51,7 @@ from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map, g_slope
 from .controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_INPUTS, CONTROLLER_OUTPUT_LAYOUT, CONTROLLER_OUTPUTS, ControllerParams
 from .kernel import inline_kernel, kernel, matvec, matvec_t
-from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
+from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h, nominal_h_axis
 from .layout import Field, Layout
 
 __all__ = [
@@ -208,15 +208,8 @@ def dobc_rhs_into(
     in0 = -k_omega * e2_0 - out[_O_E1[0]] + dx[_S_B1[0]]
     in1 = -k_omega * e2_1 - out[_O_E1[0] + 1] + dx[_S_B1[0] + 1]
     in2 = -k_omega * e2_2 - out[_O_E1[0] + 2] + dx[_S_B1[0] + 2]
-    wz, wy, wx = omega[0], omega[1], omega[2]
-    jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
-        if i == 0:
-            h = model_sign * ((jx - jy) * wx * wy) / jz
-        elif i == 1:
-            h = model_sign * ((jz - jx) * wz * wx) / jy
-        else:
-            h = model_sign * ((jy - jz) * wy * wz) / jx
+        h = nominal_h_axis(i, omega, J, model_sign)
         beta2 = (0.0 + Gi[3 * i] * in0 + Gi[3 * i + 1] * in1 + Gi[3 * i + 2] * in2) - h - d_hat[i]
         beta2_dot = (beta2 - x[_S_B2[0] + i]) / tau
         e3 = g_u[i] - beta2

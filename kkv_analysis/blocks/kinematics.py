@@ -137,14 +137,27 @@ def gyroscopic_signed(omega: np.ndarray, inertia: np.ndarray, sign: float) -> np
 
 
 @kernel
-def nominal_h(omega: np.ndarray, inertia: np.ndarray, sign: float) -> np.ndarray:
-    """h = J^-1 f of (5) (``sign = -1``) or of (1) (``sign = +1``), in one pass."""
+def nominal_h_axis(i: int, omega: np.ndarray, inertia: np.ndarray, sign: float) -> float:
+    """Element ``i`` (order [z, y, x]) of h = J^-1 f of (5) (``sign = -1``) or of (1) (``sign = +1``).
+
+    The one place the formula is written: :func:`nominal_h` and the compiled
+    engine's allocation-free observer, NDO and DOBC kernels call it per axis.
+    """
     wz, wy, wx = omega[0], omega[1], omega[2]
     jz, jy, jx = inertia[0], inertia[1], inertia[2]
+    if i == 0:
+        return sign * ((jx - jy) * wx * wy) / jz
+    if i == 1:
+        return sign * ((jz - jx) * wz * wx) / jy
+    return sign * ((jy - jz) * wy * wz) / jx
+
+
+@kernel
+def nominal_h(omega: np.ndarray, inertia: np.ndarray, sign: float) -> np.ndarray:
+    """h = J^-1 f of (5) (``sign = -1``) or of (1) (``sign = +1``), as a vector ([z, y, x])."""
     h = np.empty(3)
-    h[0] = sign * ((jx - jy) * wx * wy) / jz
-    h[1] = sign * ((jz - jx) * wz * wx) / jy
-    h[2] = sign * ((jy - jz) * wy * wz) / jx
+    for i in range(3):
+        h[i] = nominal_h_axis(i, omega, inertia, sign)
     return h
 
 

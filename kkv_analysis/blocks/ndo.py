@@ -29,7 +29,7 @@ import numpy as np
 from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
 from .kernel import inline_kernel, kernel
-from .kinematics import MODEL_SIGN, nominal_h
+from .kinematics import MODEL_SIGN, nominal_h, nominal_h_axis
 from .layout import Field, Layout
 from .observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 
@@ -85,16 +85,9 @@ def ndo_into(
 ) -> None:
     """:func:`ndo_estimate` into ``d_hat`` (3) and :func:`ndo_rhs` into ``out``, with no temporary array (the
     compiled engine's form; ``g_u = g(u)`` given; the same operations in the same order as ``nominal_h``)."""
-    wz, wy, wx = omega[0], omega[1], omega[2]
-    jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
         d_hat[i] = x[_Z[0] + i] + L * omega[i]
-        if i == 0:
-            h = model_sign * ((jx - jy) * wx * wy) / jz
-        elif i == 1:
-            h = model_sign * ((jz - jx) * wz * wx) / jy
-        else:
-            h = model_sign * ((jy - jz) * wy * wz) / jx
+        h = nominal_h_axis(i, omega, J, model_sign)
         out[_Z[0] + i] = -L * x[_Z[0] + i] - L * (L * omega[i] + h + g_u[i])
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from ..parameters import Validated, param
 from .actuator import ActuatorParams, g_map
 from .kernel import inline_kernel, kernel
-from .kinematics import MODEL_SIGN, nominal_h
+from .kinematics import MODEL_SIGN, nominal_h, nominal_h_axis
 from .layout import Field, Layout
 
 __all__ = [
@@ -140,19 +140,12 @@ def observer_into(
     both, and nothing is allocated; the same operations in the same order
     as ``observer_estimate``, ``nominal_h`` and ``observer_rhs``.
     """
-    wz, wy, wx = omega[0], omega[1], omega[2]
-    jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
         e = omega[i] - x[_W_HAT[0] + i]
         sg = _smooth_sign_scalar(e, eps)
         d = k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + x[_P2[0] + i]
         d_hat[i] = d
-        if i == 0:
-            h = model_sign * ((jx - jy) * wx * wy) / jz
-        elif i == 1:
-            h = model_sign * ((jz - jx) * wz * wx) / jy
-        else:
-            h = model_sign * ((jy - jz) * wy * wz) / jx
+        h = nominal_h_axis(i, omega, J, model_sign)
         out[_W_HAT[0] + i] = h + g_u[i] + d
         out[_P2[0] + i] = k_p2 * sg
 
