@@ -186,7 +186,7 @@ def _test_command(target: Target) -> str:
     k = f" -k '{target.keyword}'" if target.keyword else ""
     # through env(1): cosmic-ray splits the command with shlex and runs it without a shell
     env = ("env " + "".join(f"{name}={value} " for name, value in target.env)) if target.env else ""
-    return f"{env}{sys.executable} -m pytest -x -q -p no:cacheprovider{k} {sel}"
+    return f"{env}{sys.executable} -m pytest -x -q -n 0 -p no:cacheprovider{k} {sel}"
 
 
 def _function_lines(path: Path, names: tuple[str, ...]) -> list[tuple[int, int]]:

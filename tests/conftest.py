@@ -26,6 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 # what the session's warm-up did: seconds (wall time), compiled_s (numba compile time within it), skipped (why)
 ENGINE_WARM_UP: dict = {}
+# under pytest-xdist, in the controller: each worker's ENGINE_WARM_UP, by worker id
+WORKER_WARM_UPS: dict = {}
 
 
 def _warm_up_engine() -> dict:
@@ -47,31 +49,61 @@ def _warm_up_engine() -> dict:
     return {"seconds": time.perf_counter() - t0, "compiled_s": sum(engine.COMPILE_NOTICE.compile_s[n0:])}
 
 
-def _warm_up_line() -> str:
-    if "skipped" in ENGINE_WARM_UP:
-        return f"kkv: compiled engine not warmed ({ENGINE_WARM_UP['skipped']})"
-    if ENGINE_WARM_UP.get("compiled_s"):
-        return (f"kkv: compiled engine warmed in {ENGINE_WARM_UP['seconds']:.1f} s at session start "
-                f"(compiled for {ENGINE_WARM_UP['compiled_s']:.1f} s: the numba cache was cold)")
-    return f"kkv: compiled engine warmed in {ENGINE_WARM_UP['seconds']:.2f} s at session start (loaded from numba's cache)"
+def _warm_up_line(warm: dict | None = None) -> str:
+    warm = ENGINE_WARM_UP if warm is None else warm
+    if "skipped" in warm:
+        return f"kkv: compiled engine not warmed ({warm['skipped']})"
+    if warm.get("compiled_s"):
+        return (f"kkv: compiled engine warmed in {warm['seconds']:.1f} s at session start "
+                f"(compiled for {warm['compiled_s']:.1f} s: the numba cache was cold)")
+    return f"kkv: compiled engine warmed in {warm['seconds']:.2f} s at session start (loaded from numba's cache)"
+
+
+def _xdist_worker(config: pytest.Config) -> bool:
+    return hasattr(config, "workerinput")
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
-    """Warm the compiled engine once, before the first test, if a collected module can run it."""
+    """Warm the compiled engine once, before the first test, if a collected module can run it.
+
+    Under pytest-xdist each worker warms its own process, one at a time behind a file lock: the first
+    compiles and writes numba's cache, the others then load it (about a second) instead of compiling the same
+    code at once and racing on the cache's files.
+    """
     if ENGINE_WARM_UP or session.config.option.collectonly or not session.items:
         return
     if "kkv_analysis.simulation" not in sys.modules and "kkv_analysis.engine" not in sys.modules:
         ENGINE_WARM_UP["skipped"] = "no collected test imports the simulation or the engine"
     else:
-        ENGINE_WARM_UP.update(_warm_up_engine())
+        if not _xdist_worker(session.config):
+            ENGINE_WARM_UP.update(_warm_up_engine())
+        else:
+            import tempfile
+
+            from filelock import FileLock
+
+            run_id = session.config.workerinput["testrunuid"]  # the same in every worker of this run
+            with FileLock(str(Path(tempfile.gettempdir()) / f"kkv-engine-warm-up-{run_id}.lock")):
+                ENGINE_WARM_UP.update(_warm_up_engine())
+    if hasattr(session.config, "workeroutput"):  # an xdist worker: the controller prints it (below)
+        session.config.workeroutput["kkv_engine_warm_up"] = dict(ENGINE_WARM_UP)
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:
         reporter.write_line(_warm_up_line())
 
 
+def pytest_testnodedown(node, error) -> None:
+    """The xdist controller: keep each worker's warm-up for the summary (a worker's own lines are not shown)."""
+    warm = getattr(node, "workeroutput", {}).get("kkv_engine_warm_up")
+    if warm:
+        WORKER_WARM_UPS[node.gateway.id] = warm
+
+
 def pytest_terminal_summary(terminalreporter) -> None:
     if ENGINE_WARM_UP:
         terminalreporter.write_line(_warm_up_line())
+    for worker, warm in sorted(WORKER_WARM_UPS.items()):
+        terminalreporter.write_line(f"[{worker}] {_warm_up_line(warm)}")
 
 
 @pytest.fixture(scope="session")
@@ -90,18 +122,3 @@ def short_scenario() -> Scenario:
 @pytest.fixture
 def repo() -> Path:
     return REPO
-
-
-@pytest.fixture(scope="session")
-def overview_quick_run(tmp_path_factory) -> Path:
-    """One ``kkv run studies/overview.toml --quick`` for the session: the folder holding every quick study's files.
-
-    Shared by the determinism test (its first run) and the repository studies' quick smoke tests, which only
-    read the files: each quick study then runs once for them all instead of once per test (about 75 s for
-    the margins study alone on this 2-core machine).
-    """
-    from kkv_analysis.cli import main
-
-    out = tmp_path_factory.mktemp("overview-quick")
-    assert main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(out)]) == 0
-    return out

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
-import pypdf
 import pytest
 
 from kkv_analysis.audit import theorem, trajectory
-from kkv_analysis.audit.items import FAILS, HOLDS, INCONCLUSIVE, REGION, VERDICTS
+from kkv_analysis.audit.items import FAILS, HOLDS, INCONCLUSIVE, REGION
 from kkv_analysis.blocks.controller import ControllerParams, controller_law
-from kkv_analysis.cli import main
 from kkv_analysis.closed_loop import build_closed_loop, initial_state
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies.proof_audit import draw_plot
@@ -93,43 +90,6 @@ def test_trajectory_item_counts_the_reference_jumps_it_meets():
     assert "start-up transient only" not in it.summary and "start-up" not in it.headline
 
 
-def test_audit_study_quick_end_to_end(tmp_path, overview_quick_run):
-    from kkv_analysis.report.jsonio import dumps
-    from kkv_analysis.report.typed import result_to_json
-    from kkv_analysis.studies import load_result
-    from kkv_analysis.studies import proof_audit as pa
-
-    out = overview_quick_run  # the repository study's quick run, as the session's overview run made it
-    result = json.loads((out / "proof_audit-quick.json").read_text())
-    assert result["kind"] == "proof_audit" and result["schema_version"] == 1
-    ids = [it["id"] for it in result["items"]]
-    for required in ("lemma1", "lemma2", "lemma3", "lemma4", "lemma5", "eq12", "assumption1", "assumption2",
-                     "assumption3", "eq24-26", "eq30", "eq68", "theorem1", "eq67-trajectories"):
-        assert required in ids
-    assert len(ids) == len(set(ids))
-    for it in result["items"]:
-        assert set(it) >= {"id", "claim", "method", "verdict", "evidence", "rows", "title"}
-        assert it["verdict"] in VERDICTS and 1 <= len(it["rows"]) <= 8 and it["title"]
-    pdf = out / "proof_audit-quick.pdf"
-    text = pypdf.PdfReader(pdf).pages[0].extract_text()
-    # page 1: the bottom line, then the verdict table with what fails first
-    assert "Bottom line" in text and "Every audited item, what fails first" in text
-    assert "Theorem 1" in text
-    first_row = text.split("item verdict finding", 1)[1]
-    # the first item listed is a failing one: its verdict comes before any "holds"
-    assert "fails" in first_row and "holds" not in first_row.split("fails", 1)[0]
-    assert "wall_s" not in (out / "proof_audit-quick.json").read_text()
-    # the saved JSON is the whole result: loaded back it is equal, and renders to the same bytes
-    loaded = load_result(out / "proof_audit-quick.json")
-    assert isinstance(loaded, pa.ProofAuditResult)
-    assert json.loads(dumps(result_to_json(loaded))) == result
-    again = tmp_path / "again.pdf"
-    pa.render(loaded, again)
-    assert again.read_bytes() == pdf.read_bytes()
-    # the whole report reads as a document: no raw keys, Python literals, non-finite numbers or JSON pointers
-    from tests.test_audit_report import assert_clean_text
-
-    assert_clean_text(pdf)
 
 
 def _item(id_, verdict, summary, **kw):

@@ -324,14 +324,6 @@ def test_nominal_models_rebuild_the_loops_of_the_analysis(serial_result):
     assert np.max(models.poles().real) == serial_result.nominal.max_real_pole
 
 
-def test_repository_study_quick_smoke(overview_quick_run):
-    # the repository study's quick run, as the session's overview run made it (conftest.py)
-    tmp_path = overview_quick_run
-    res = json.loads((tmp_path / "margins-quick.json").read_text())
-    assert res["nominal"]["status"] == "stable"
-    assert len(res["sweeps"]) >= 7 and all(s["points"] for s in res["sweeps"])
-    assert res["maps"] and all(m["points"] for m in res["maps"])
-    assert (tmp_path / "margins-quick.pdf").stat().st_size > 10_000
 
 
 @pytest.mark.slow

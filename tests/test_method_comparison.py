@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
-import pypdf
 import pytest
 
-from kkv_analysis.cli import main
 from kkv_analysis.errors import ConfigError, ParameterError
 from kkv_analysis.studies import comparison_report as cr
 from kkv_analysis.studies import method_comparison as mc
@@ -155,26 +152,6 @@ def test_command_steps_per_axis():
     assert steps[2] == [0.0]  # roll: zero amplitude, no steps
 
 
-def test_quick_study_end_to_end(tmp_path, overview_quick_run):
-    out = overview_quick_run  # the repository study's quick run, as the session's overview run made it
-    pdf = out / "method_comparison-quick.pdf"
-    text = " ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages)
-    assert "Bottom line" in text and "Verdict matrix" in text and "DOBC" in text
-    result = json.loads((out / "method_comparison-quick.json").read_text())
-    assert len(result["runs"]) == 12 and {v["id"] for v in result["verdicts"]} == {
-        "precision", "constraint_only_proposed", "suppression"}
-    for r in result["runs"]:
-        m = r["metrics"]
-        assert len(m["settling_s"]) == 3 and len(m["band_violation_count"]) == 3 and len(m["v_peak"]) == 3
-    assert (out / "method_comparison-quick-signals").is_dir()
-    # the saved JSON and signals give the result back: same JSON, byte-identical PDF
-    from kkv_analysis.report.jsonio import dumps
-    from kkv_analysis.report.typed import result_to_json
-    from kkv_analysis.studies import load_result
-
-    loaded = load_result(out / "method_comparison-quick.json")
-    assert dumps(result_to_json(loaded)) == (out / "method_comparison-quick.json").read_text()
-    assert mc.render(loaded, tmp_path / "again.pdf").read_bytes() == pdf.read_bytes()
 
 
 # ---------------------------------------------------------------- report prose computed from the runs

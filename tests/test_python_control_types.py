@@ -7,7 +7,6 @@ zero, and the closed loop's right-hand side, evaluated by python-control's publi
 
 from __future__ import annotations
 
-import dataclasses
 
 import control as ct
 import matplotlib
