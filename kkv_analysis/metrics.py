@@ -19,6 +19,7 @@ from scipy.integrate import trapezoid
 from .simulation import SimulationResult
 
 __all__ = [
+    "TRACKING_SIGNALS",
     "AXES",
     "band_distance",
     "band_violations",
@@ -336,8 +337,14 @@ def control_effort(t, u) -> dict:
     }
 
 
+#: the output signals :func:`tracking_metrics` reads (a run that keeps only these can be scored)
+TRACKING_SIGNALS = ("xi", "xi_d", "u", "y_up", "y_low")
+
+
 def tracking_metrics(res: SimulationResult, *, transient_s: float = 1.0) -> dict:
     """Per-axis metrics of a run, in degrees, plus control-effort metrics.
+
+    Reads the signals :data:`TRACKING_SIGNALS` of ``res`` (and its times and diagnosis).
 
     Returns
     -------

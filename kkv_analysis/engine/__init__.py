@@ -3,7 +3,9 @@
 ``simulate(scenario, engine="compiled")`` runs here. The right-hand side is
 composed from the blocks' own kernels (:mod:`.fused`), integrated by a
 compiled replica of scipy's RK45 or by fixed-step RK4 (:mod:`.stepper`),
-and driven by :mod:`.driver` with the reference path's diagnoses. The
+and driven by :mod:`.driver` with the reference path's diagnoses;
+:func:`simulate_batch` (:mod:`.batch`) runs many scenarios in one call (a
+Monte Carlo chunk), each exactly as ``simulate`` runs it. The
 python-control interconnect stays the reference model; the two are held
 together by ``tests/test_engine.py``.
 
@@ -17,9 +19,10 @@ from numba.core.registry import CPUDispatcher
 
 from . import fused, notice, stepper
 from .cache import invalidate_stale
+from .batch import simulate_batch
 from .driver import COMPILED_METHODS, simulate_compiled
 
-__all__ = ["simulate_compiled", "COMPILED_METHODS", "DISPATCHERS", "is_cached", "warm_up", "COMPILE_NOTICE"]
+__all__ = ["simulate_compiled", "simulate_batch", "COMPILED_METHODS", "DISPATCHERS", "is_cached", "warm_up", "COMPILE_NOTICE"]
 
 DISPATCHERS = [
     obj for mod in (fused, stepper) for obj in vars(mod).values() if isinstance(obj, CPUDispatcher)

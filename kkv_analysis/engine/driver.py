@@ -24,7 +24,7 @@ output order, and the result is the same :class:`SimulationResult`.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.integrate as si
@@ -47,10 +47,11 @@ from ..stops import (
     wall_clock_diagnosis,
 )
 from . import stepper as sp
-from .fused import actuator_slopes, closed_loop_outputs, closed_loop_rhs
+from .fused import actuator_slopes, closed_loop_outputs, closed_loop_rhs, monitor_code
 from .packing import pack_scenario
 
-__all__ = ["simulate_compiled", "COMPILED_METHODS", "CHUNK_STEPS", "loop_for"]
+__all__ = ["simulate_compiled", "integrate", "Trajectory", "check_compiled", "COMPILED_METHODS", "CHUNK_STEPS",
+           "loop_for"]
 
 COMPILED_METHODS = ("RK45", "RK4")
 CHUNK_STEPS = 256
@@ -138,6 +139,24 @@ def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_
     return diagnosis
 
 
+def check_compiled(scenario: Scenario, loop: ClosedLoop | None) -> None:
+    """A ``ParameterError`` when ``scenario`` (on ``loop``) cannot run on the compiled engine: a user block,
+    a method without a compiled kernel, or a solver other than :data:`COMPILED_METHODS`."""
+    refuse_user_blocks(loop)
+    method = method_of(scenario)
+    if method.kernel is None:
+        compiled = sorted(name for name, m in METHODS.items() if m.kernel is not None)
+        raise ParameterError(
+            f"method {scenario.method!r} has no compiled kernel (the compiled engine needs a registered kernel: "
+            f"methods with one are {compiled}); use engine 'interconnect'"
+        )
+    if scenario.solver.method not in COMPILED_METHODS:
+        raise ParameterError(
+            f"solver.method must be one of {COMPILED_METHODS} for engine 'compiled'; got {scenario.solver.method!r} "
+            "(use engine 'interconnect' for the other scipy solvers)"
+        )
+
+
 def simulate_compiled(
     scenario: Scenario,
     *,
@@ -151,20 +170,7 @@ def simulate_compiled(
     ParameterError
         ``solver.method`` is not one of :data:`COMPILED_METHODS`.
     """
-    sv = scenario.solver
-    refuse_user_blocks(loop)
-    method = method_of(scenario)
-    if method.kernel is None:
-        compiled = sorted(name for name, m in METHODS.items() if m.kernel is not None)
-        raise ParameterError(
-            f"method {scenario.method!r} has no compiled kernel (the compiled engine needs a registered kernel: "
-            f"methods with one are {compiled}); use engine 'interconnect'"
-        )
-    if sv.method not in COMPILED_METHODS:
-        raise ParameterError(
-            f"solver.method must be one of {COMPILED_METHODS} for engine 'compiled'; got {sv.method!r} "
-            "(use engine 'interconnect' for the other scipy solvers)"
-        )
+    check_compiled(scenario, loop)
     wall0 = time.perf_counter()
     if loop is None:
         loop = loop_for(scenario)
@@ -172,6 +178,38 @@ def simulate_compiled(
         loop.params_for(scenario)  # raises if the structure differs
     _check_layout(loop, scenario)
     P = pack_scenario(scenario)
+    run = integrate(scenario, loop, P, initial_state(loop, scenario), wall0, progress)
+    ys = closed_loop_outputs(np.ascontiguousarray(run.t), np.ascontiguousarray(run.states), P)
+    return SimulationResult.of_run(scenario, loop, run.t, run.states, ys, run.diagnosis, run.n_rhs, run.n_steps,
+                                   wall0)
+
+
+class Trajectory(NamedTuple):
+    """What :func:`integrate` returns: the sampled states of a run, its end and its effort."""
+
+    t: np.ndarray
+    states: np.ndarray
+    diagnosis: Diagnosis | None
+    n_rhs: int
+    n_steps: int
+
+
+def integrate(
+    scenario: Scenario,
+    loop: ClosedLoop,
+    P,
+    x0: np.ndarray,
+    wall0: float,
+    progress: Callable[[float, float], None] | None = None,
+) -> Trajectory:
+    """Integrate ``scenario`` from ``x0`` (its consistent initial state) on the compiled kernels.
+
+    The body of :func:`simulate_compiled` without the checks and the outputs:
+    ``loop`` is of the scenario's structure and matches the declared layouts,
+    ``P`` is ``pack_scenario(scenario)``, ``wall0`` the start of the run's
+    wall-clock budget.
+    """
+    sv = scenario.solver
     mon = Monitor(loop, scenario)
     deadline = wall0 + sv.wall_clock_s
     t_final = scenario.t_final
@@ -179,7 +217,6 @@ def simulate_compiled(
     n = loop.system.nstates
     out_x = np.empty((t_out.size, n))
     out_t = np.empty(t_out.size)
-    x0 = initial_state(loop, scenario)
     out_x[0] = x0
     out_t[0] = 0.0
     st = np.zeros(sp.ST_SIZE)
@@ -252,7 +289,11 @@ def simulate_compiled(
         if time.perf_counter() > deadline:
             diagnosis = wall_clock_diagnosis(st[sp.T], sv)
             break
-        diagnosis = jump_check(mon, t_b, y, prev_slope, t_final)
+        # at a breakpoint a raw reference jumps: the compiled monitor checks the state against the band after
+        # the jump; only a flagged condition goes to the reference path's helper, which words it (and has the
+        # last word: it returns None when it finds no stop)
+        if t_b < t_final and monitor_code(t_b, y, P, prev_slope, theta_max, sv.actuator_slope_min) != 0:
+            diagnosis = jump_check(mon, t_b, y, prev_slope, t_final)
 
     ns = int(st[sp.N_SAMPLES])
     ts = out_t[:ns]
@@ -262,5 +303,4 @@ def simulate_compiled(
         xs = np.vstack([xs, np.asarray(extra_x)])
     if progress is not None:
         progress(float(ts[-1]) if ts.size else 0.0, t_final)
-    ys = closed_loop_outputs(np.ascontiguousarray(ts), np.ascontiguousarray(xs), P)
-    return SimulationResult.of_run(scenario, loop, ts, xs, ys, diagnosis, st[sp.N_RHS], st[sp.N_STEPS], wall0)
+    return Trajectory(ts, xs, diagnosis, int(st[sp.N_RHS]), int(st[sp.N_STEPS]))

@@ -65,7 +65,7 @@ from .packing import DobcPack, ProposedPack
 
 __all__ = ["closed_loop_rhs", "closed_loop_rhs_into", "closed_loop_outputs", "outputs_at", "outputs_at_into",
            "monitor_code", "monitor_code_into", "monitored_slopes", "actuator_slopes", "actuator_slopes_into",
-           "N_OUTPUTS", "WORKSPACE_LAYOUT", "WS_SIZE"]
+           "state_reference_outputs", "STATE_REFERENCE_OUTPUTS", "N_OUTPUTS", "WORKSPACE_LAYOUT", "WS_SIZE"]
 
 N_OUTPUTS = LOOP_OUTPUT_LAYOUT.size
 
@@ -301,6 +301,35 @@ def closed_loop_outputs(ts, xs, P):
     dx = np.empty(xs.shape[1])
     for k in range(ts.size):
         outputs_at_into(ts[k], xs[k], P, ws, dx, out[k])
+    return out
+
+
+#: the outputs :func:`state_reference_outputs` computes: the plant's (its leading states), the controller's ``u``
+#: (its state u, the integral control (62)) and the reference block's, as offsets in the loop's output order
+_O_U = tuple(_O_CTRL[0] + b for b in CONTROLLER_OUTPUT_LAYOUT.bounds("u"))
+STATE_REFERENCE_OUTPUTS = (tuple(range(*_O_PLANT)) + tuple(range(*_O_U)) + tuple(range(*_O_REF)))
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def state_reference_outputs(ts, xs, P):
+    """The outputs :data:`STATE_REFERENCE_OUTPUTS` at every sample, as :func:`closed_loop_outputs` gives them:
+    (N,) times and (N, n) states -> (N, N_OUTPUTS), every other column NaN.
+
+    They need no block but the reference to be evaluated (the plant's outputs and ``u`` are states), so a
+    caller that reads only these (the Monte Carlo metrics: ``xi``, ``u``, ``xi_d``, ``y_up``, ``y_low``)
+    skips the observer and the law at every sample.
+    """
+    out = np.full((ts.size, N_OUTPUTS), np.nan)
+    ws = np.empty(WS_SIZE)
+    for k in range(ts.size):
+        x = xs[k]
+        _ref_signals_into(ts[k], x, P, ws)
+        for i in range(_P_OUT[1] - _P_OUT[0]):
+            out[k, _O_PLANT[0] + i] = x[P.plant_lo + _P_OUT[0] + i]
+        for i in range(_O_U[1] - _O_U[0]):
+            out[k, _O_U[0] + i] = x[P.u_lo + i]
+        for i in range(_O_REF[1] - _O_REF[0]):
+            out[k, _O_REF[0] + i] = ws[_W_REF[0] + i]
     return out
 
 

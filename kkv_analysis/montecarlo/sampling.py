@@ -58,7 +58,7 @@ import numpy as np
 from scipy import stats
 
 from ..errors import ConfigError, ParameterError
-from ..parameters import Validated, _nested_type, check_value
+from ..parameters import Validated, _nested_type, check_value, from_mapping
 from ..scenario import Scenario, apply_overrides, scenario_from_mapping
 
 __all__ = [
@@ -70,6 +70,7 @@ __all__ = [
     "parse_distributions",
     "sample_generator",
     "sample_values",
+    "sample_values_many",
     "scenario_for_sample",
     "value_domain",
 ]
@@ -120,26 +121,41 @@ class ParameterDistribution:
     def size(self) -> int:
         return int(np.prod(self.shape, dtype=int))
 
-    def quantile(self, q: np.ndarray) -> np.ndarray:
-        """The draw ``x`` for standard uniforms ``q`` (flat, one per element)."""
+    def quantile(self, q: np.ndarray, repeat: int = 1) -> np.ndarray:
+        """The draw ``x`` for standard uniforms ``q`` (flat, one per element; ``repeat`` values of the
+        parameter one after the other)."""
         if self.dist == "uniform":
-            lo, hi = np.asarray(self.lo), np.asarray(self.hi)
+            lo, hi = np.tile(np.asarray(self.lo), repeat), np.tile(np.asarray(self.hi), repeat)
             return lo + q * (hi - lo)
-        mean, std = np.asarray(self.mean), np.asarray(self.std)
-        lo = np.asarray(self.lo) if self.lo is not None else np.full(self.size, -np.inf)
-        hi = np.asarray(self.hi) if self.hi is not None else np.full(self.size, np.inf)
+        mean, std = np.tile(np.asarray(self.mean), repeat), np.tile(np.asarray(self.std), repeat)
+        lo = np.tile(np.asarray(self.lo), repeat) if self.lo is not None else np.full(self.size * repeat, -np.inf)
+        hi = np.tile(np.asarray(self.hi), repeat) if self.hi is not None else np.full(self.size * repeat, np.inf)
         return stats.truncnorm.ppf(q, (lo - mean) / std, (hi - mean) / std, loc=mean, scale=std)
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         """One value of the parameter (array of :attr:`shape`; a 0-d array for a scalar)."""
-        q = rng.random(1 if self.shared else self.size)
-        x = self.quantile(np.broadcast_to(q, (self.size,)))
-        nominal = np.asarray(self.nominal)
+        return self.sample_many([rng])[0]
+
+    def sample_many(self, rngs: list[np.random.Generator]) -> list[np.ndarray]:
+        """One value per generator, as :meth:`sample` draws it from each, mapped in one vectorised call.
+
+        The quantile function, the mode and the reshape act element by
+        element, so each value is the one :meth:`sample` gives for its
+        generator alone (``tests/test_monte_carlo_batch.py`` checks it).
+        """
+        n = len(rngs)
+        if n == 0:
+            return []
+        q = np.stack([rng.random(1 if self.shared else self.size) for rng in rngs])
+        q = np.broadcast_to(q, (n, self.size)).reshape(n * self.size)
+        x = self.quantile(q, repeat=n)
+        nominal = np.tile(np.asarray(self.nominal), n)
         if self.mode == "add":
             x = nominal + x
         elif self.mode == "scale":
             x = nominal * x
-        return np.asarray(x, dtype=float).reshape(self.shape)
+        x = np.asarray(x, dtype=float).reshape((n, *self.shape))
+        return [x[k] for k in range(n)]
 
     def describe(self) -> dict[str, Any]:
         """Plain data (JSON) of the entry: what the study file said, resolved."""
@@ -333,6 +349,13 @@ def sample_values(distributions: tuple[ParameterDistribution, ...], seed: int, i
     return {d.path: d.sample(sample_generator(seed, index, d.path)) for d in distributions}
 
 
+def sample_values_many(distributions: tuple[ParameterDistribution, ...], seed: int,
+                       indices: list[int]) -> list[dict[str, np.ndarray]]:
+    """:func:`sample_values` of every sample in ``indices`` (the same values), each distribution mapped once."""
+    per_path = {d.path: d.sample_many([sample_generator(seed, i, d.path) for i in indices]) for d in distributions}
+    return [{path: per_path[path][k] for path in per_path} for k in range(len(indices))]
+
+
 def element_names(path: str, shape: tuple[int, ...]) -> list[str]:
     """Names of the elements of a parameter: ``p``, ``p[0]``, ``p[0][1]`` (row-major)."""
     if shape == ():
@@ -360,13 +383,32 @@ def _nested(values: Mapping[str, np.ndarray]) -> dict[str, Any]:
     return out
 
 
+def _overlay(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``apply_overrides(base, over)`` without its deep copy: new tables along ``over``'s paths, ``base``'s
+    values shared (``from_mapping`` reads a table and never changes it)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _overlay(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
 def scenario_for_sample(base_mapping: Mapping[str, Any], values: Mapping[str, np.ndarray], index: int,
-                        *, label: str | None = None) -> Scenario:
+                        *, label: str | None = None, base: Scenario | None = None) -> Scenario:
     """The validated scenario of sample ``index``: ``[base]`` with the sampled values.
 
     ``label`` (default ``"sample <index>"``) names the scenario and starts
     the messages: the worst-case search applies its parameter vectors with
     this same function under labels of its own.
+
+    ``base``, when given, is the validated scenario of ``base_mapping``
+    (``base.to_dict() == base_mapping``): only the sections the values change
+    (``plant``, ``initial``, ...) are then built and validated again, from
+    ``base_mapping`` merged with the values, and the others are ``base``'s own
+    (frozen) objects. The scenario, and the message of an invalid one, are
+    the same as without ``base`` (``from_mapping`` of the whole merged table
+    builds each section from its table in field order, then the scenario:
+    equal sections, the same first error); values for a top-level field
+    (not a section) take that path.
 
     Raises
     ------
@@ -375,6 +417,19 @@ def scenario_for_sample(base_mapping: Mapping[str, Any], values: Mapping[str, np
         ``sample <index>:`` (or the label) and names the parameter, its value and its domain.
     """
     name = f"sample {index}" if label is None else label
-    merged = apply_overrides(base_mapping, _nested(values))
+    overrides = _nested(values)
+    sections = {k: _nested_type(Scenario, k) for k in overrides}
+    if base is not None and all(t is not None and isinstance(overrides[k], Mapping) and isinstance(base_mapping.get(k), Mapping)
+                                for k, t in sections.items()):
+        changed = {}
+        for f in dataclasses.fields(Scenario):  # from_mapping's order
+            if f.name in overrides:
+                table = _overlay(base_mapping[f.name], overrides[f.name])
+                changed[f.name] = from_mapping(sections[f.name], table, source=name, prefix=f.name)
+        try:
+            return dataclasses.replace(base, name=name, **changed)
+        except ParameterError as exc:  # as from_mapping words an error of the scenario itself
+            raise ParameterError(f"{name}: {exc}") from None
+    merged = apply_overrides(base_mapping, overrides)
     merged["name"] = name
     return scenario_from_mapping(merged, source=name)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..closed_loop import build_closed_loop, structure_of
 from ..errors import ConfigError, ParameterError
-from ..metrics import tracking_metrics
+from ..metrics import TRACKING_SIGNALS, tracking_metrics
 from ..scenario import Scenario
 from ..simulation import DIAGNOSES, simulate
 from .margins import MarginPlan, sample_margins
@@ -51,6 +51,7 @@ from .sampling import (
     ParameterDistribution,
     flatten_values,
     sample_values,
+    sample_values_many,
     scenario_for_sample,
 )
 
@@ -209,44 +210,104 @@ def run_values(task: SampleTask, values: Any, index: int, *, label: str | None =
         Compute the margin entry (needs ``task.margins``); default: when the
         task's plan selects ``index``.
     """
+    return _run_many(task, [(values, index, label, margins)])[0]
+
+
+class _Pending:
+    """One sample on its way through :func:`_run_many`: its record, its scenario and the time spent on it."""
+
+    __slots__ = ("rec", "scenario", "index", "label", "margins", "wall")
+
+    def __init__(self, index: int, label: str | None, margins: bool | None):
+        self.rec = _empty_record(index)
+        self.scenario: Scenario | None = None
+        self.index, self.label, self.margins = index, label, margins
+        self.wall = 0.0
+
+
+def _record_error(rec: dict[str, Any], exc: BaseException) -> None:
+    tb = "".join(traceback.format_exception(exc)[-6:])
+    rec.update(outcome="error", message=f"{type(exc).__name__}: {exc}\n{tb}".strip())
+
+
+def _run_many(task: SampleTask, items: list[tuple[Any, int, str | None, bool | None]]) -> list[dict[str, Any]]:
+    """The records of several samples ``(values, index, label, margins)`` (as :func:`run_values` takes them).
+
+    Each sample is sampled and built, then every valid scenario is simulated
+    (on the compiled engine in one :func:`~kkv_analysis.engine.simulate_batch`
+    call that keeps only the outputs the metrics read), then each is scored
+    and, when selected, analysed for margins. A sample's record and its
+    error handling are those of one sample run alone: a failing sample is
+    recorded (``invalid_scenario`` or ``error``), never fatal.
+    """
     import time
 
-    t0 = time.perf_counter()
-    rec = _empty_record(index)
-    scenario = None
-    try:
-        vals = values() if callable(values) else values
-        rec["params"] = flatten_values(vals)
+    base_mapping = task.base.to_dict()
+    pending = []
+    for values, index, label, margins in items:
+        t0 = time.perf_counter()
+        p = _Pending(index, label, margins)
         try:
-            scenario = scenario_for_sample(task.base.to_dict(), vals, index, label=label)
-        except (ParameterError, ConfigError) as exc:
-            rec.update(outcome="invalid_scenario", message=str(exc))
+            vals = values() if callable(values) else values
+            p.rec["params"] = flatten_values(vals)
+            try:
+                p.scenario = scenario_for_sample(base_mapping, vals, index, label=label, base=task.base)
+            except (ParameterError, ConfigError) as exc:
+                p.rec.update(outcome="invalid_scenario", message=str(exc))
+        except Exception as exc:  # noqa: BLE001 -- a failing sample is recorded, never fatal
+            _record_error(p.rec, exc)
+        p.wall = time.perf_counter() - t0
+        pending.append(p)
+    runs = [p for p in pending if p.scenario is not None]
+    for p, res in zip(runs, _simulate_all(task, [p.scenario for p in runs])):
+        t0 = time.perf_counter()
+        if isinstance(res, ParameterError):  # e.g. no consistent u(0) for this sample
+            p.rec.update(outcome="invalid_scenario", message=f"{p.label or f'sample {p.index}'}: {res}")
+        elif isinstance(res, Exception):
+            _record_error(p.rec, res)
         else:
-            _simulate_into(rec, task, scenario, index, label)
-    except Exception as exc:  # noqa: BLE001 -- a failing sample is recorded, never fatal
-        tb = "".join(traceback.format_exception(exc)[-6:])
-        rec.update(outcome="error", message=f"{type(exc).__name__}: {exc}\n{tb}".strip())
-    wanted = task.margins is not None and (task.margins.selects(index) if margins is None else margins)
-    if scenario is not None and wanted:
-        rec["margins"] = sample_margins(scenario, task.margins, loop_for=_loop_for)
-    rec["wall_s"] = time.perf_counter() - t0
-    return rec
+            try:
+                p.rec.update(_metrics(res, task.transient_s))
+                p.rec["outcome"] = "completed" if res.diagnosis is None else res.diagnosis.code
+                p.rec["message"] = "" if res.diagnosis is None else str(res.diagnosis)
+            except Exception as exc:  # noqa: BLE001 -- a failing sample is recorded, never fatal
+                _record_error(p.rec, exc)
+            p.wall += res.wall_s
+        p.wall += time.perf_counter() - t0
+    for p in pending:
+        t0 = time.perf_counter()
+        wanted = task.margins is not None and (task.margins.selects(p.index) if p.margins is None else p.margins)
+        if p.scenario is not None and wanted:
+            p.rec["margins"] = sample_margins(p.scenario, task.margins, loop_for=_loop_for)
+        p.rec["wall_s"] = p.wall + time.perf_counter() - t0
+    return [p.rec for p in pending]
 
 
-def _simulate_into(rec: dict[str, Any], task: SampleTask, scenario: Scenario, index: int,
-                   label: str | None = None) -> None:
-    """Simulate the sample's scenario and put the outcome and metrics into ``rec``."""
-    loop = _loop_for(scenario) if task.engine == "interconnect" else None
-    try:
-        res = simulate(scenario, loop=loop, engine=task.engine)
-    except ParameterError as exc:  # e.g. no consistent u(0) for this sample
-        rec.update(outcome="invalid_scenario", message=f"{label or f'sample {index}'}: {exc}")
-        return
-    rec.update(_metrics(res, task.transient_s))
-    rec["outcome"] = "completed" if res.diagnosis is None else res.diagnosis.code
-    rec["message"] = "" if res.diagnosis is None else str(res.diagnosis)
+def _simulate_all(task: SampleTask, scenarios: list[Scenario]) -> list[Any]:
+    """Each scenario's run (a result keeping the outputs the metrics read) or the exception it raised."""
+    if task.engine == "compiled":
+        from ..engine import simulate_batch
+
+        return simulate_batch(scenarios, signals=TRACKING_SIGNALS)
+    out: list[Any] = []
+    for scenario in scenarios:
+        try:
+            out.append(simulate(scenario, loop=_loop_for(scenario), engine=task.engine))
+        except Exception as exc:  # noqa: BLE001 -- one sample's failure is its record
+            out.append(exc)
+    return out
 
 
 def run_chunk(task: SampleTask, indices: list[int]) -> list[dict[str, Any]]:
-    """Run several samples in one task (cuts scheduler overhead); one record each."""
-    return [run_sample(task, i) for i in indices]
+    """Run several samples in one task (cuts scheduler overhead); one record each, as :func:`run_sample`'s.
+
+    The chunk's scenarios are simulated in one batch (see :func:`_run_many`).
+    """
+    def draw(index: int):
+        return lambda: sample_values(task.distributions, task.seed, index)
+
+    try:  # every distribution mapped once for the chunk (the same values as sample by sample)
+        drawn: list[Any] = sample_values_many(task.distributions, task.seed, list(indices))
+    except Exception:  # noqa: BLE001 -- then each sample draws alone, and records its own failure
+        drawn = [draw(i) for i in indices]
+    return _run_many(task, [(values, i, None, None) for values, i in zip(drawn, indices)])
