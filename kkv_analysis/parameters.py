@@ -181,6 +181,9 @@ def _convert(path: str, value: Any, meta: Mapping[str, Any]) -> Any:
     shape = meta["shape"]
     if shape == ():
         return _check_scalar(path, value, meta)
+    fast = _plain_floats(value, shape, meta)
+    if fast is not None:
+        return fast
     arr = _object_array(value, len(shape))
     if arr is None or arr.shape != shape:
         raise ParameterError(
@@ -195,6 +198,40 @@ def _convert(path: str, value: Any, meta: Mapping[str, Any]) -> Any:
     if len(shape) == 1:
         return tuple(float(v) for v in out)
     return tuple(tuple(float(v) for v in row) for row in out)
+
+
+def _in_domain(v: float, meta: Mapping[str, Any]) -> bool:
+    """``_check_scalar``'s domain test of a float."""
+    if not math.isfinite(v):
+        return False
+    d, lo, hi = meta["domain"], meta["lo"], meta["hi"]
+    if d == "positive":
+        return v > 0
+    if d == "nonneg":
+        return v >= 0
+    if d == "range":
+        return (lo is None or v >= lo) and (hi is None or v <= hi)
+    if d == "open_range":
+        return (lo is None or v > lo) and (hi is None or v < hi)
+    return True
+
+
+def _plain_floats(value: Any, shape: tuple[int, ...], meta: Mapping[str, Any]) -> tuple | None:
+    """What ``_convert`` returns for a vector or matrix of ``shape`` given as lists/tuples of Python floats,
+    every one in its domain; None for anything else (which then takes the element-by-element path and its
+    messages). A sampled scenario's tables are of this kind (a Monte Carlo chunk builds one per sample)."""
+    if not isinstance(value, (list, tuple)) or len(value) != shape[0]:
+        return None
+    if len(shape) == 1:
+        if all(type(x) is float and _in_domain(x, meta) for x in value):
+            return tuple(value)
+        return None
+    if len(shape) == 2:
+        n = shape[1]
+        if all(isinstance(row, (list, tuple)) and len(row) == n and all(type(x) is float and _in_domain(x, meta)
+                                                                          for x in row) for row in value):
+            return tuple(tuple(row) for row in value)
+    return None
 
 
 def _object_array(value: Any, ndim: int) -> np.ndarray | None:
