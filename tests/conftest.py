@@ -1,6 +1,6 @@
 """Shared fixtures: short scenarios that run in a fraction of a second; the compiled engine warmed once.
 
-The compiled engine compiles for about 30 s on its first use with a cold numba cache (a fresh clone, or
+The compiled engine compiles for about a minute on its first use with a cold numba cache (a fresh clone, or
 after an edit of a kernel). :func:`pytest_collection_finish` warms it once, after collection and before the
 first test, so that no test's timing (``--durations``) carries the compile; the terminal shows how long
 the warm-up took (a load of the on-disk cache takes well under a second) and whether it compiled. It is

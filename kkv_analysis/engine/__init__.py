@@ -9,7 +9,8 @@ Monte Carlo chunk), each exactly as ``simulate`` runs it. The
 python-control interconnect stays the reference model; the two are held
 together by ``tests/test_engine.py``.
 
-Compilation takes about 30 s once; the machine code is cached on disk
+Compilation takes about a minute once (82 s for all four control-method
+specialisations on the 2-core CI machine, 2026-12-21); the machine code is cached on disk
 (:mod:`.cache` keeps that cache in step with the kernel sources), so later
 processes start in well under a second. When numba does compile, a line on
 stderr says so and another gives the time it took (:mod:`.notice`).
@@ -45,7 +46,7 @@ def warm_up(scenario, solvers: tuple[str, ...] = ("RK45",)) -> float:
     """Compile (or load) the engine by a 10 ms run of ``scenario`` per solver; returns the wall time [s].
 
     Studies that start worker processes call this first, so that the workers
-    load the cache written here instead of each compiling for about 30 s.
+    load the cache written here instead of each compiling for about a minute.
 
     Parameters
     ----------

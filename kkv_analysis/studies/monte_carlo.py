@@ -278,7 +278,7 @@ def _prepare_engine(base: Scenario) -> None:
     """Compile the engine here once so that the local workers load it from the cache.
 
     Without this, each worker process of a fresh checkout would compile for
-    about 30 s on its own. A compilation is announced on stderr by the engine
+    about a minute on its own. A compilation is announced on stderr by the engine
     (:mod:`kkv_analysis.engine.notice`).
     """
     from .. import engine

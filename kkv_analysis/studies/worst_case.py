@@ -403,7 +403,7 @@ def run(
             from .. import engine
 
             if not engine.is_cached():
-                _note(progress, "kkv: compiling the simulation engine (first use only, about 30 s; cached afterwards)")
+                _note(progress, "kkv: compiling the simulation engine (first use only, about a minute; cached afterwards)")
             engine.warm_up(task.base)
         if client is not None:
             where = f"given client ({client.scheduler.address})"
