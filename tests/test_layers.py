@@ -144,6 +144,16 @@ PRIVATE_CONTROL_USES: dict[tuple[str, str, str], str] = {
         "find_operating_point"),
     ("kkv_analysis/linear/trim.py", "trim_plant", "_rhs"): (
         "NonlinearIOSystem._rhs of the plant alone: the residual of the plant trim find_operating_point returned"),
+    # the linearisation: control.linearize's forward differences, each block evaluated once per distinct argument
+    ("kkv_analysis/linear/jacobian.py", "forward_difference", "_update_params"): (
+        "the linearisation's parameter values pushed into the system exactly as control.linearize does it "
+        "first: " + _INTERCONNECT_PARAMS),
+    ("kkv_analysis/linear/jacobian.py", "BlockMemo.evaluate", "_out"): (
+        "NonlinearIOSystem._out of one block: the output function control.linearize evaluates through the "
+        "interconnect's _compute_static_io, here once per distinct (x, u) of the block"),
+    ("kkv_analysis/linear/jacobian.py", "BlockMemo.evaluate", "_rhs"): (
+        "NonlinearIOSystem._rhs of one block: the vector field control.linearize differences, here once per "
+        "distinct (x, u) of the block"),
     # the benchmark compares the interconnect's own vector field with the compiled one
     ("benchmarks/bench_paper_scenario.py", "main", "_update_params"): (
         "the benchmark times the interconnect's own vector field: " + _INTERCONNECT_PARAMS),

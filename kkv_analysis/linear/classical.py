@@ -16,7 +16,8 @@ from scipy import optimize
 from kkv_analysis.errors import ParameterError
 
 from .lti import (
-    _NAN, DEFINED_STATUSES, _as_ss, _check_siso, _check_square, _closed_loop_matrix, _db, _dt, _growth, _max_real,
+    _NAN, DEFINED_STATUSES, _as_ss, _check_siso, _check_square, _closed_loop_matrix, _db, _derived, _dt, _growth,
+    _max_real,
     _nyquist, _siso_resp, _static, frequency_grid, stability,
 )
 from .margin_results import ClassicalMargins, UniformGainMargin
@@ -61,14 +62,46 @@ def _wrap180(deg: float) -> float:
 def _python_control_crossovers(L: control.StateSpace) -> tuple[list[float], list[float]]:
     """Gain and phase crossovers from :func:`control.stability_margins`
     (``returnall=True``), or empty lists if it fails (it converts to a
-    transfer function, which can be inaccurate for stiff loops)."""
+    transfer function, which can be inaccurate for stiff loops).
+
+    In continuous time only the two outputs used here are computed
+    (:func:`_polynomial_crossovers`, python-control's 'poly' method line for
+    line); python-control's third answer, the stability-margin frequencies,
+    costs a polynomial root-finding of twice the degree and is not needed."""
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            out = control.stability_margins(L, returnall=True)
-        return [float(x) for x in np.atleast_1d(out[4])], [float(x) for x in np.atleast_1d(out[3])]
+            if _dt(L) == 0:
+                wgc, wpc = _polynomial_crossovers(L)
+            else:
+                out = control.stability_margins(L, returnall=True)
+                wgc, wpc = out[4], out[3]
+        return [float(x) for x in np.atleast_1d(wgc)], [float(x) for x in np.atleast_1d(wpc)]
     except Exception:  # pragma: no cover - only a cross-check
         return [], []
+
+
+def _polynomial_crossovers(L: control.StateSpace) -> tuple[np.ndarray, np.ndarray]:
+    """``(wgc, wpc)`` of ``control.stability_margins(L, returnall=True)`` for a continuous-time SISO ``L``, the
+    same numbers: python-control 0.10's 'poly' method (``margins._poly_iw``, ``_poly_iw_real_crossing``,
+    ``_poly_iw_mag1_crossing`` with ``epsw = 0``, then its filter and sorts), written out here with the same
+    numpy operations in the same order (tests/test_margins_speed.py checks the equality on the KKV loops)."""
+    sys = control.ss2tf(L)
+    num, den = sys.num[0][0], sys.den[0][0]
+    num_iw = (1j) ** np.arange(len(num) - 1, -1, -1) * num  # G(s) at s = j w: real and imaginary parts in w
+    den_iw = (1j) ** np.arange(len(den) - 1, -1, -1) * den
+    # phase crossovers: Im H(j w) = 0, real w >= 0, where H(j w) <= 0
+    test_w = np.polysub(np.polymul(num_iw.imag, den_iw.real), np.polymul(num_iw.real, den_iw.imag))
+    w = np.roots(test_w)
+    w = np.real(w[np.isreal(w)])
+    w_180 = w[w >= 0.0]
+    w180_resp = sys(1j * w_180, warn_infinite=False)
+    # gain crossovers: |num(j w)|^2 - |den(j w)|^2 = 0, real w > 0
+    w = np.roots(np.polysub(np.real(np.polymul(num_iw, num_iw.conj())), np.real(np.polymul(den_iw, den_iw.conj()))))
+    w = np.real(w[np.isreal(w)])
+    wc = w[w > 0.0]
+    w_180 = w_180[w180_resp <= 0.0]
+    return wc[np.argsort(wc)], w_180[np.argsort(w_180)]
 
 
 def _resolvable(h: complex) -> bool:
@@ -271,10 +304,13 @@ def loop_at_a_time(L: Any, channel: int) -> control.StateSpace:
         raise ParameterError(f"channel: must be an int in [0, {m - 1}], got {channel!r}")
     if m == 1:
         return L
-    K = np.eye(m)
-    K[channel, channel] = 0.0
-    cl = control.feedback(L, _static(K, L), sign=-1)
-    return cl[channel, channel]
+    def build() -> control.StateSpace:
+        K = np.eye(m)
+        K[channel, channel] = 0.0
+        cl = control.feedback(L, _static(K, L), sign=-1)
+        return cl[channel, channel]
+
+    return _derived("loop_at_a_time", build, L, extra=int(channel))
 
 
 def loop_at_a_time_margins(L: Any, *, omega: Any = None) -> list[ClassicalMargins]:

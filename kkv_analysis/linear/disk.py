@@ -17,7 +17,7 @@ from kkv_analysis.errors import ParameterError
 
 from .classical import loop_at_a_time
 from .lti import (
-    _NAN, DEFINED_STATUSES, _as_ss, _check_grid, _check_sigma, _check_square, _db, _dt, _freqresp, _nyquist,
+    _NAN, DEFINED_STATUSES, _as_ss, _check_grid, _check_sigma, _check_square, _db, _derived, _dt, _freqresp, _nyquist,
     _static, frequency_grid, stability,
 )
 from .margin_results import DiskMargin, DiskMarginCurve
@@ -222,8 +222,9 @@ def _disk_numbers(alpha: float, sigma: float) -> dict[str, float]:
 
 
 def _sensitivity(L: control.StateSpace) -> control.StateSpace:
+    """``S = feedback(I, L) = (I + L)^-1`` (memoised by the content of ``L``: the same ``S`` for every skew)."""
     m = L.ninputs
-    return control.feedback(_static(np.eye(m), L), L, sign=-1)
+    return _derived("sensitivity", lambda: control.feedback(_static(np.eye(m), L), L, sign=-1), L)
 
 
 def _mimo_method(prefix: str, n: int) -> str:
@@ -431,10 +432,10 @@ def _input_output_M(P: control.StateSpace, K: control.StateSpace, sigma: float):
     """The matrix ``M(w)`` of :func:`simultaneous_disk_margin`, ``M(j inf)`` (None in discrete time) and the
     systems whose poles shape it."""
     nu, ny = P.ninputs, P.noutputs
-    Si = _sensitivity(K * P)
-    So = _sensitivity(P * K)
-    KSo = control.feedback(K, P, sign=-1)
-    SoP = control.feedback(P, K, sign=-1)
+    Si = _sensitivity(_derived("series", lambda: K * P, K, P))
+    So = _sensitivity(_derived("series", lambda: P * K, P, K))
+    KSo = _derived("feedback", lambda: control.feedback(K, P, sign=-1), K, P)
+    SoP = _derived("feedback", lambda: control.feedback(P, K, sign=-1), P, K)
     c = (sigma - 1.0) / 2.0
 
     def M_of_w(x: np.ndarray) -> np.ndarray:

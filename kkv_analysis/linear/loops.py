@@ -57,6 +57,7 @@ from scipy.optimize import linear_sum_assignment
 from ..closed_loop import ClosedLoop, build_closed_loop
 from ..errors import ParameterError
 from ..scenario import Scenario
+from .jacobian import BlockMemo
 from .trim import LINEARIZE_EPS, Trim, linearize, linearize_closed_loop
 
 __all__ = [
@@ -93,13 +94,17 @@ def controller_side_system(loop: ClosedLoop) -> ct.InterconnectedSystem:
 
 
 def plant_and_controller(
-    scenario: Scenario, trim: Trim, *, eps: float = LINEARIZE_EPS, loop: ClosedLoop | None = None
+    scenario: Scenario, trim: Trim, *, eps: float = LINEARIZE_EPS, loop: ClosedLoop | None = None,
+    memo: BlockMemo | None = None,
 ) -> tuple[ct.StateSpace, ct.StateSpace]:
     """(P, K) linearised at ``trim`` (:func:`~.trim.linearize`: ``control.linearize``, steps ``eps`` and ``4 eps``, extrapolated).
 
     ``P``: u -> [xi, omega] (3 in, 6 out, 7 states); ``K``: [xi, omega] -> u
     (6 in, 3 out; observer, controller and reference states), each at the
-    trim's sub-state and at the trim's values of its inputs.
+    trim's sub-state and at the trim's values of its inputs. ``memo``: a
+    :class:`~.jacobian.BlockMemo` shared with the closed loop's linearisation
+    (:func:`~.trim.linearize_closed_loop`) of the same loop, whose block
+    evaluations then serve both (the same numbers, computed once).
     """
     loop = loop or build_closed_loop(scenario)
     if list(trim.state_names) != loop.state_names:
@@ -109,13 +114,13 @@ def plant_and_controller(
     plant = _block(loop, "plant")
     xp = trim.block_state("plant")
     P = linearize(
-        plant, xp, trim.u, params=prm, eps=eps, name="P", inputs=U_NAMES, outputs=Y_NAMES,
+        plant, xp, trim.u, params=prm, eps=eps, memo=memo, name="P", inputs=U_NAMES, outputs=Y_NAMES,
         states=[names[i] for i in range(*loop.block_slices["plant"].indices(len(names)))],
     )
     ksys = controller_side_system(loop)
     idx = [names.index(n) for n in ksys.state_labels]
     K = linearize(
-        ksys, trim.state[idx], trim.measured, params=prm, eps=eps, name="K", inputs=Y_NAMES, outputs=U_NAMES,
+        ksys, trim.state[idx], trim.measured, params=prm, eps=eps, memo=memo, name="K", inputs=Y_NAMES, outputs=U_NAMES,
         states=list(ksys.state_labels),
     )
     return P, K

@@ -110,6 +110,9 @@ _MEMO_SIZE = 96
 _RESPONSE_MEMO_SIZE = 40
 _HESSENBERG: dict = {}
 _RESPONSES: dict = {}
+#: Systems derived from a realisation by python-control's block algebra (``S = feedback(I, L)``, each channel's
+#: loop-at-a-time loop, ...), memoised by the content of the realisation they come from (:func:`_derived`).
+_DERIVED: dict = {}
 _STABILITY: dict = {}
 _ROOTS: dict = {}
 
@@ -137,6 +140,18 @@ def _remember(memo: dict, key, value, size: int = _MEMO_SIZE):
         memo.pop(next(iter(memo)))  # the oldest entry (dicts keep insertion order)
     memo[key] = value
     return value
+
+
+def _derived(tag: str, build, *systems: control.StateSpace, extra=()) -> control.StateSpace:
+    """``build()`` -- a system made from ``systems`` by python-control's interconnection algebra (``feedback``,
+    products) -- memoised by the content of ``systems`` (:func:`_sys_key`), ``tag`` and ``extra``: the same
+    operations on the same numbers give the same realisation, so a hit is what ``build()`` would return, matrix
+    for matrix (the object is shared; this package never modifies a system in place)."""
+    key = (tag, extra, *(_sys_key(s) for s in systems))
+    hit = _DERIVED.get(key)
+    if hit is None:
+        hit = _remember(_DERIVED, key, build())
+    return hit
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

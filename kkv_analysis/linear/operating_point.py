@@ -62,6 +62,7 @@ from ..errors import ParameterError
 from ..report.jsonio import to_jsonable
 from ..scenario import Scenario
 from . import margins as mg
+from .jacobian import BlockMemo
 from .loops import U_NAMES, Y_NAMES, compare_poles, closed_loop_poles_from_loop, input_loop, output_loop, plant_and_controller
 from .trim import (
     DISTURBANCE_MODES, LINEARIZE_EPS, TrimError, linearize_closed_loop, trim_closed_loop, trim_plant, trim_scenario,
@@ -220,8 +221,10 @@ def _disk_record(d: mg.DiskMargin) -> dict:
     return rec
 
 
-def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSettings) -> dict:
-    """Margins at one loop-breaking point (the nominal loop is known to be stable)."""
+def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSettings,
+                uniform: mg.UniformGainMargin | None = None) -> dict:
+    """Margins at one loop-breaking point (the nominal loop is known to be stable); ``uniform``: the loop's
+    :func:`~.margins.uniform_gain_margin` when the caller has it (computed here otherwise)."""
     w = settings.omega
     classical = mg.loop_at_a_time_margins(L, omega=w)
     disk: dict[str, dict] = {}
@@ -237,7 +240,7 @@ def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSet
     return {
         "channels": list(channels),
         "classical": [c.to_dict() for c in classical],
-        "uniform_gain": mg.uniform_gain_margin(L).to_dict(),
+        "uniform_gain": (uniform if uniform is not None else mg.uniform_gain_margin(L)).to_dict(),
         "disk": disk,
         "peak_sigma_S": sv.peak_S, "peak_sigma_S_frequency": sv.peak_S_frequency,
         "peak_sigma_T": sv.peak_T, "peak_sigma_T_frequency": sv.peak_T_frequency,
@@ -288,8 +291,9 @@ def analyse_operating_point(
                               elapsed_s=time.perf_counter() - t0)
     timings["trim"] = time.perf_counter() - t0
     t1 = time.perf_counter()
-    lin = linearize_closed_loop(s, trim, eps=settings.eps, loop=loop)
-    P, K = plant_and_controller(s, trim, eps=settings.eps, loop=loop)
+    memo = BlockMemo()  # the closed loop's block evaluations serve P's and K's linearisations too
+    lin = linearize_closed_loop(s, trim, eps=settings.eps, loop=loop, memo=memo)
+    P, K = plant_and_controller(s, trim, eps=settings.eps, loop=loop, memo=memo)
     K, frozen = without_frozen_states(K)
     frozen_set = set(frozen)
     keep = [i for i, n in enumerate(loop.state_names) if n not in frozen_set]
@@ -323,10 +327,13 @@ def analyse_operating_point(
         )
     else:
         t2 = time.perf_counter()
-        point.input = _loop_point(Li, INPUT_CHANNELS, settings)
+        # one gain k on every channel: det(I + k K P) = det(I + k P K), so k at the plant input and k at the
+        # plant output close the same loop (the scalar commutes round it) and have the same stable range
+        uniform = mg.uniform_gain_margin(Li)
+        point.input = _loop_point(Li, INPUT_CHANNELS, settings, uniform)
         timings["input"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        point.output = _loop_point(Lo, OUTPUT_CHANNELS, settings)
+        point.output = _loop_point(Lo, OUTPUT_CHANNELS, settings, uniform)
         timings["output"] = time.perf_counter() - t3
         t4 = time.perf_counter()
         point.input_output = {

@@ -73,6 +73,7 @@ from ..closed_loop import ClosedLoop, build_closed_loop, gather, initial_state
 from ..errors import ParameterError, SimulationError
 from ..methods import method_of
 from ..scenario import InitialCondition, Scenario
+from .jacobian import BlockMemo, forward_difference
 
 __all__ = [
     "TrimError",
@@ -643,25 +644,33 @@ def observer_fd_bias(scenario: Scenario, eps: float = LINEARIZE_EPS) -> float:
     return method_of(scenario).fd_bias(scenario, eps)
 
 
-def linearize(sys, x, u, *, params: dict, eps: float = LINEARIZE_EPS, **kwargs) -> ct.StateSpace:
+def linearize(sys, x, u, *, params: dict, eps: float = LINEARIZE_EPS, memo: BlockMemo | None = None,
+              **kwargs) -> ct.StateSpace:
     """``control.linearize`` with the ``sqrt(eps)`` bias of a non-smooth term extrapolated away.
 
     A Jacobian entry that a forward difference of step ``h`` gets as ``J0 +
     c sqrt(h) + O(h)`` (the observer's ``|e|^(1/2)`` term at ``e = 0``, see
     the module docstring; ``c = 0`` for smooth terms) is recovered as ``2
     J(eps) - J(4 eps) = J0 + O(eps)``: one Richardson step in ``sqrt(h)``.
-    Every matrix (A, B, C, D) is combined the same way. ``kwargs`` go to
-    ``control.linearize`` (names). The cost is two linearisations.
+    Every matrix (A, B, C, D) is combined the same way. ``kwargs`` name the
+    result (``name``, ``inputs``, ``outputs``, ``states``, as for
+    ``control.linearize``). The cost is two linearisations, each the matrices
+    ``control.linearize`` returns, bit for bit, with every block evaluated
+    once per distinct argument (:func:`~.jacobian.forward_difference`;
+    ``memo``: a :class:`~.jacobian.BlockMemo` shared with other
+    linearisations of the same blocks).
     """
+    memo = memo if memo is not None else BlockMemo()
     with np.errstate(all="ignore"):
-        one = ct.linearize(sys, x, u, params=params, eps=eps, **kwargs)
-        four = ct.linearize(sys, x, u, params=params, eps=4.0 * eps, **kwargs)
-    mats = [2.0 * np.asarray(a) - np.asarray(b) for a, b in zip((one.A, one.B, one.C, one.D), (four.A, four.B, four.C, four.D))]
-    return ct.ss(*mats, name=one.name, inputs=one.input_labels, outputs=one.output_labels, states=one.state_labels)
+        one = forward_difference(sys, x, u, params=params, eps=eps, memo=memo)
+        four = forward_difference(sys, x, u, params=params, eps=4.0 * eps, memo=memo)
+    mats = [2.0 * a - b for a, b in zip(one, four)]
+    return ct.ss(*mats, **kwargs)
 
 
 def linearize_closed_loop(
-    scenario: Scenario, trim: Trim, *, eps: float = LINEARIZE_EPS, loop: ClosedLoop | None = None
+    scenario: Scenario, trim: Trim, *, eps: float = LINEARIZE_EPS, loop: ClosedLoop | None = None,
+    memo: BlockMemo | None = None,
 ) -> ct.StateSpace:
     """The closed loop linearised at ``trim`` (:func:`linearize`): all states, no inputs, all outputs.
 
@@ -674,7 +683,7 @@ def linearize_closed_loop(
     if list(trim.state_names) != loop.state_names:
         raise ParameterError("linearize_closed_loop: the trim's states do not match this loop's states")
     prm = _params(loop, scenario)
-    lin = linearize(loop.system, trim.state, [], params=prm, eps=eps, name="closed_loop_lin",
+    lin = linearize(loop.system, trim.state, [], params=prm, eps=eps, memo=memo, name="closed_loop_lin",
                     states=loop.state_names, outputs=loop.output_names)
     if not np.all(np.isfinite(lin.A)):
         bad = sorted({loop.state_names[j] for j in np.flatnonzero(~np.all(np.isfinite(lin.A), axis=0))})

@@ -1,0 +1,119 @@
+"""The shortcuts of the margins pipeline give the numbers of the long way (issue 17), bit for bit.
+
+* :func:`kkv_analysis.linear.jacobian.forward_difference` against ``control.linearize`` on the loops of
+  every registered method, their plant and controller sides, and a user's own controller;
+* the polynomial crossovers of the classical margins against ``control.stability_margins``;
+* the memoised loop-at-a-time loops and sensitivities against freshly built ones;
+* one gain at the plant input and at the plant output: the same stable range (det(I + kKP) = det(I + kPK)).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+
+from kkv_analysis.blocks.actuator import ActuatorParams
+from kkv_analysis.closed_loop import build_closed_loop
+from kkv_analysis.linear import classical, disk
+from kkv_analysis.linear import margins as mg
+from kkv_analysis.linear.jacobian import BlockMemo, forward_difference
+from kkv_analysis.linear.loops import controller_side_system, input_loop, output_loop, plant_and_controller
+from kkv_analysis.linear.trim import LINEARIZE_EPS, trim_closed_loop, trim_scenario
+from kkv_analysis.methods import METHODS
+from kkv_analysis.scenario import Scenario
+
+
+def _bits(a) -> bytes:
+    return np.ascontiguousarray(np.asarray(a, dtype=float)).tobytes()
+
+
+def _same(lin: ct.StateSpace, mats) -> bool:
+    return all(_bits(getattr(lin, k)) == _bits(m) for k, m in zip("ABCD", mats))
+
+
+@pytest.fixture(scope="module", params=sorted(METHODS))
+def trimmed(request):
+    ts = trim_scenario(Scenario(method=request.param), reference_deg=(10.0, 10.0, 0.0), disturbance="constant")
+    loop = build_closed_loop(ts)
+    return ts, loop, trim_closed_loop(ts, loop=loop)
+
+
+def test_forward_difference_is_control_linearize_bit_for_bit(trimmed):
+    ts, loop, tr = trimmed
+    prm = loop.params_for(ts)
+    ksys = controller_side_system(loop)
+    idx = [loop.state_names.index(n) for n in ksys.state_labels]
+    plant = next(s for s in loop.system.syslist if s.name == "plant")
+    cases = [(loop.system, tr.state, []), (ksys, tr.state[idx], tr.measured), (plant, tr.block_state("plant"), tr.u)]
+    memo = BlockMemo()  # shared, as the operating point shares it: a hit must be what a call would return
+    for eps in (LINEARIZE_EPS, 4.0 * LINEARIZE_EPS, 1e-6):
+        for sys, x, u in cases:
+            with np.errstate(all="ignore"):
+                ref = ct.linearize(sys, x, u, params=prm, eps=eps)
+                got = forward_difference(sys, x, u, params=prm, eps=eps, memo=memo)
+            assert _same(ref, got), (sys.name, eps)
+    assert memo.hits > memo.misses  # the controller side re-uses the closed loop's evaluations
+
+
+def test_forward_difference_of_a_users_controller():
+    def pd_law(t, x, u, params):
+        return -4.0 * (u[0:3] - u[6:9]) - 5.0 * u[3:6]
+
+    names = lambda base: [f"{base}[{i}]" for i in range(3)]  # noqa: E731
+    pd = ct.nlsys(None, pd_law, inputs=names("xi") + names("omega") + names("xi_d"), outputs=names("u"), name="pd")
+    ts = trim_scenario(Scenario(actuator=ActuatorParams(kind="linear")), reference_deg=(5.0, -3.0, 2.0),
+                       disturbance="none")
+    loop = build_closed_loop(ts, controller=pd)
+    x = np.linspace(-0.1, 0.1, loop.system.nstates)
+    prm = loop.params_for(ts)
+    with np.errstate(all="ignore"):
+        ref = ct.linearize(loop.system, x, [], params=prm, eps=1e-7)
+        got = forward_difference(loop.system, x, [], params=prm, eps=1e-7)
+    assert _same(ref, got)
+
+
+def test_forward_difference_checks_sizes(trimmed):
+    ts, loop, tr = trimmed
+    with pytest.raises(ValueError, match="states"):
+        forward_difference(loop.system, tr.state[:-1], [], params=loop.params_for(ts), eps=1e-9)
+
+
+@pytest.fixture(scope="module")
+def kkv_loops(trimmed):
+    ts, loop, tr = trimmed
+    P, K = plant_and_controller(ts, tr, loop=loop)
+    return P, K, input_loop(P, K), output_loop(P, K)
+
+
+def test_polynomial_crossovers_are_stability_margins(kkv_loops):
+    s = ct.tf("s")
+    loops = [ct.ss(25 / (s**3 + 10 * s**2 + 10 * s + 10)), ct.ss((2 * s + 1) / (s + 3)),
+             ct.ss(4 / (s * (s + 1) * (s + 2)))]
+    for L in kkv_loops[2:]:
+        loops += [mg.loop_at_a_time(L, i) for i in range(L.ninputs)]
+    for L in loops:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            out = ct.stability_margins(L, returnall=True)
+            wgc, wpc = classical._polynomial_crossovers(L)
+        assert _bits(wgc) == _bits(np.atleast_1d(out[4])) and _bits(wpc) == _bits(np.atleast_1d(out[3]))
+
+
+def test_memoised_loops_are_freshly_built_ones(kkv_loops):
+    for L in kkv_loops[2:]:
+        for i in range(L.ninputs):
+            K = np.eye(L.ninputs)
+            K[i, i] = 0.0
+            fresh = ct.feedback(L, ct.ss([], [], [], K), sign=-1)[i, i]
+            assert all(_bits(getattr(mg.loop_at_a_time(L, i), k)) == _bits(getattr(fresh, k)) for k in "ABCD")
+        fresh = ct.feedback(ct.ss([], [], [], np.eye(L.ninputs)), L, sign=-1)
+        assert all(_bits(getattr(disk._sensitivity(L), k)) == _bits(getattr(fresh, k)) for k in "ABCD")
+
+
+def test_one_gain_at_the_input_or_the_output_has_one_range(kkv_loops):
+    _, _, Li, Lo = kkv_loops
+    a, b = mg.uniform_gain_margin(Li), mg.uniform_gain_margin(Lo)
+    assert a.to_dict() == b.to_dict()
