@@ -127,6 +127,152 @@ def _worst_frequency(
     return best_mu, best_w, mu_grid, w_grid
 
 
+def _bounded_brent(x1: float, x2: float, xatol: float, maxiter: int = 500):
+    """scipy's bounded Brent minimisation (``minimize_scalar(method="bounded")``, scipy 1.17's
+    ``_minimize_scalar_bounded``), operation for operation, as a generator: it yields each point ``x`` where
+    it needs the function and is sent ``f(x)``; it returns ``(x_min, f_min)``, what scipy's result holds in
+    ``x`` and ``fun``. Written out so that several refinements can run side by side and have their mu
+    searches batched (:func:`_run_lockstep`); tests/test_margins_speed.py checks the points and the result
+    against scipy's."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    x = xf
+    fx = yield x
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * np.abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while np.abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = 1
+        if np.abs(e) > tol1:  # parabolic fit
+            golden = 0
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = np.abs(q)
+            r = e
+            e = rat
+            if (np.abs(p) < np.abs(0.5 * q * r)) and (p > q * (a - xf)) and (p < q * (b - xf)):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if ((x - a) < tol2) or ((b - x) < tol2):
+                    si = np.sign(xm - xf) + ((xm - xf) == 0)
+                    rat = tol1 * si
+            else:
+                golden = 1
+        if golden:  # golden-section step
+            if xf >= xm:
+                e = a - xf
+            else:
+                e = b - xf
+            rat = golden_mean * e
+        si = np.sign(rat) + (rat == 0)
+        x = xf + si * np.maximum(np.abs(rat), tol1)
+        fu = yield x
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if (fu <= fnfc) or (nfc == xf):
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif (fu <= ffulc) or (fulc == xf) or (fulc == nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * np.abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxiter:
+            break
+    return np.asarray(xf)[()], np.asarray(fx)[()]
+
+
+def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3):
+    """:func:`_worst_frequency` with ``mu_steps(x)`` a generator (it may yield mu searches to batch, see
+    :func:`_run_lockstep`; its return value is mu at ``x``): the same grid candidates, the same bounded Brent
+    refinement (:func:`_bounded_brent`), the same numbers."""
+    vals = np.where(np.isnan(vals), math.inf, vals)
+    k0 = int(np.argmax(vals))
+    mu_grid, w_grid = float(vals[k0]), float(w[k0])
+    best_mu, best_w = mu_grid, w_grid
+    if not refine or not math.isfinite(mu_grid):
+        return best_mu, best_w, mu_grid, w_grid
+    interior = [k for k in range(len(w)) if (k == 0 or vals[k] >= vals[k - 1]) and (k == len(w) - 1 or vals[k] >= vals[k + 1])]
+    interior.sort(key=lambda k: -vals[k])
+    for k in interior[:n_candidates]:
+        lo = w[max(k - 1, 0)]
+        hi = w[min(k + 1, len(w) - 1)]
+        if lo <= 0.0:
+            lo = hi * 1e-3 if hi > 0 else 0.0
+        if hi <= lo or lo <= 0.0:
+            continue
+        brent = _bounded_brent(math.log10(lo), math.log10(hi), 1e-6)
+        t = next(brent)
+        try:
+            while True:
+                f = -(yield from mu_steps(10.0**t))
+                t = brent.send(f)
+        except StopIteration as stop:
+            x_min, f_min = stop.value
+        if -f_min > best_mu:
+            best_mu, best_w = float(-f_min), float(10.0**x_min)
+    return best_mu, best_w, mu_grid, w_grid
+
+
+def _run_lockstep(processes: list) -> list:
+    """Run disk-margin generators (:func:`_disk_steps`) side by side; returns their results in order.
+
+    Each process yields a D-scaling search it needs, ``(M, start, H0)`` for one matrix (``H0`` None for a
+    fresh search), and is sent the result, ``(values, log d, estimates)`` of a batch of one. The searches
+    waiting at one time are run together, one batch per matrix size (:func:`~.mu._dscale_search`: an item's
+    search does not depend on its batch), so each process gets the numbers it would get alone.
+    """
+    results: list = [None] * len(processes)
+    waiting: dict = {}
+
+    def advance(i: int, value) -> None:
+        try:
+            waiting[i] = processes[i].send(value)
+        except StopIteration as stop:
+            results[i] = stop.value
+
+    for i in range(len(processes)):
+        advance(i, None)
+    while waiting:
+        requests = dict(waiting)
+        waiting.clear()
+        by_size: dict = {}
+        for i, req in requests.items():
+            by_size.setdefault(req[0].shape[0], []).append(i)
+        for idx in by_size.values():
+            Ms = np.stack([requests[i][0] for i in idx])
+            starts = np.stack([requests[i][1] for i in idx])
+            q = Ms.shape[1] - 1
+            warm = np.array([requests[i][2] is not None for i in idx])
+            H0 = np.stack([requests[i][2] if requests[i][2] is not None else np.zeros((q, q)) for i in idx])
+            v, ld, H = _dscale_search(Ms, starts, H0, warm=warm)
+            for j, i in enumerate(idx):
+                advance(i, (v[j:j + 1], ld[j:j + 1], H[j:j + 1]))
+    return results
+
+
 def _disk_from_M(
     M_of_w,
     M_inf: np.ndarray | None,
@@ -146,6 +292,29 @@ def _disk_from_M(
     """``alpha = 1 / sup_w mu(M(jw))`` over the grid ``w`` (with 0), refined, and ``w = inf`` via ``M_inf``
     (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's
     :func:`~.mu._grid_bounds`, when the caller computed them (:func:`_grid_bounds_for`)."""
+    return _run_lockstep([_disk_steps(
+        M_of_w, M_inf, w, sigma=sigma, refine=refine, loop=loop, channel=channel, n_blocks=n_blocks, method=method,
+        status=status, tol=tol, dt=dt, bounds=bounds)])[0]
+
+
+def _disk_steps(
+    M_of_w,
+    M_inf: np.ndarray | None,
+    w: np.ndarray,
+    *,
+    sigma: float,
+    refine: bool,
+    loop: str,
+    channel: int | None,
+    n_blocks: int,
+    method: str,
+    status: str = "stable",
+    tol: float = _NAN,
+    dt: float = 0.0,
+    bounds: tuple | None = None,
+):
+    """:func:`_disk_from_M` as a generator for :func:`_run_lockstep`: it yields the refinement's D-scaling
+    searches and returns the :class:`DiskMargin`."""
     grid = np.unique(np.concatenate([[0.0], w]))
     grid_vals, grid_logd, grid_hess = bounds if bounds is not None else _grid_bounds(M_of_w(grid))
     log_grid = np.log(np.maximum(grid, 1e-300))
@@ -158,7 +327,7 @@ def _disk_from_M(
         for k in np.flatnonzero(np.all(np.isfinite(grid_hess.reshape(grid.size, -1)), axis=1)):
             scalings[float(grid[k])] = grid_logd[k]
 
-    def mu(x: float) -> float:
+    def mu(x: float):
         Mx = M_of_w(np.array([x]))[0]
         if Mx.shape[0] == 1 or grid_logd is None:
             return _mu_upper(Mx)  # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
@@ -183,14 +352,14 @@ def _disk_from_M(
                 start, H0 = grid_logd[k], grid_hess[k]
             else:
                 start, H0 = grid_logd[k], None
-            v, ld, H = _dscale_search(Mx[None], start[None], None if H0 is None else H0[None])
+            v, ld, H = yield (Mx, start, H0)  # _dscale_search(Mx[None], start[None], H0[None]), batched
             warm[:] = [(ld[0], H[0])]
             val = float(min(cheap, v[0]))
             scalings[float(x)] = ld[0]
         best[0] = max(best[0], val)
         return val
 
-    mu_best, w_best, mu_grid, w_grid = _worst_frequency(mu, grid, grid_vals, refine)
+    mu_best, w_best, mu_grid, w_grid = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
     if M_inf is not None:
         mu_inf = _mu_upper(M_inf)
         if mu_inf > mu_best:
@@ -354,7 +523,8 @@ def _grid_bounds_for(Ms_of_w: list, w: np.ndarray) -> list:
 
 def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
     """``[disk_margin(L, sigma=s, omega=omega, refine=refine, loop="mimo") for s in sigmas]``, the same
-    numbers, with the mu bounds of every skew's grid computed in common batches."""
+    numbers, with the mu bounds of every skew's grid computed in common batches, and the skews' refinements
+    run side by side with their D-scaling searches batched (:func:`_run_lockstep`)."""
     L = _as_ss(L)
     m = _check_square(L)
     sigmas = [_check_sigma(s) for s in sigmas]
@@ -368,14 +538,16 @@ def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True)
     w = frequency_grid(omega, parts[0][0])
     bounds = _grid_bounds_for([p[1] for p in parts], w)
     method = _mimo_method("multi-loop: 1 / sup_w mu_upper(S + (sigma-1)/2 I)", m)
-    return [_disk_from_M(M_of_w, M_inf, w, sigma=s, refine=refine, loop="mimo", channel=None, n_blocks=m,
-                         method=method, status=status, tol=tol, dt=_dt(L), bounds=b)
-            for s, (_, M_of_w, M_inf), b in zip(sigmas, parts, bounds)]
+    return _run_lockstep([
+        _disk_steps(M_of_w, M_inf, w, sigma=s, refine=refine, loop="mimo", channel=None, n_blocks=m, method=method,
+                    status=status, tol=tol, dt=_dt(L), bounds=b)
+        for s, (_, M_of_w, M_inf), b in zip(sigmas, parts, bounds)])
 
 
 def simultaneous_disk_margins(P: Any, K: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
     """``[simultaneous_disk_margin(P, K, sigma=s, omega=omega, refine=refine) for s in sigmas]``, the same
-    numbers, with the mu bounds of every skew's grid computed in common batches."""
+    numbers, with the mu bounds of every skew's grid computed in common batches, and the skews' refinements
+    run side by side with their D-scaling searches batched (:func:`_run_lockstep`)."""
     P, K = _check_pk(P, K)
     sigmas = [_check_sigma(s) for s in sigmas]
     status, _, tol = stability(K * P)
@@ -387,9 +559,10 @@ def simultaneous_disk_margins(P: Any, K: Any, sigmas, *, omega: Any = None, refi
     bounds = _grid_bounds_for([p[0] for p in parts], w)
     n = P.ninputs + P.noutputs
     method = _mimo_method("input-output: 1 / sup_w mu_upper(M), M as documented", n)
-    return [_disk_from_M(M_of_w, M_inf, w, sigma=s, refine=refine, loop="input-output", channel=None, n_blocks=n,
-                         method=method, status=status, tol=tol, dt=_dt(P), bounds=b)
-            for s, (M_of_w, M_inf, _), b in zip(sigmas, parts, bounds)]
+    return _run_lockstep([
+        _disk_steps(M_of_w, M_inf, w, sigma=s, refine=refine, loop="input-output", channel=None, n_blocks=n,
+                    method=method, status=status, tol=tol, dt=_dt(P), bounds=b)
+        for s, (M_of_w, M_inf, _), b in zip(sigmas, parts, bounds)])
 
 
 def _uniform_disk(M_of_w, M_inf, w, *, sigma, refine, status, tol, dt) -> DiskMargin:

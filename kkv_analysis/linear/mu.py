@@ -192,9 +192,10 @@ def mu_upper_scaled_batch(M: np.ndarray, start: np.ndarray) -> tuple[np.ndarray,
     return vals, logd
 
 
-def _dscale_search(M: np.ndarray, start: np.ndarray, H0: np.ndarray | None = None):
+def _dscale_search(M: np.ndarray, start: np.ndarray, H0: np.ndarray | None = None, warm: np.ndarray | None = None):
     """:func:`mu_upper_scaled_batch`, optionally warm-started with the inverse-Hessian estimates ``H0``
-    (K, n-1, n-1) of a neighbouring search; also returns the final estimates."""
+    (K, n-1, n-1) of a neighbouring search (``warm``: a mask (K,) of the items that are; default all when
+    ``H0`` is given); also returns the final estimates. An item's search is the one it gets alone."""
     M = np.asarray(M)
     K, n, _ = M.shape
     start = np.asarray(start, dtype=float).reshape(K, n)
@@ -207,9 +208,14 @@ def _dscale_search(M: np.ndarray, start: np.ndarray, H0: np.ndarray | None = Non
     if H0 is None:
         H = np.broadcast_to(np.eye(q), (K, q, q)) / np.maximum(f, 1e-300)[:, None, None]
         fresh = np.ones(K, dtype=bool)  # H not yet rescaled by the first curvature pair
-    else:  # warm start: the inverse-Hessian estimate of a neighbouring matrix's search
+    elif warm is None:  # warm start: the inverse-Hessian estimate of a neighbouring matrix's search
         H = np.asarray(H0, dtype=float).reshape(K, q, q)
         fresh = np.zeros(K, dtype=bool)
+    else:  # some items warm, the others fresh
+        warm = np.asarray(warm, dtype=bool).reshape(K)
+        fresh_H = np.broadcast_to(np.eye(q), (K, q, q)) / np.maximum(f, 1e-300)[:, None, None]
+        H = np.where(warm[:, None, None], np.asarray(H0, dtype=float).reshape(K, q, q), fresh_H)
+        fresh = ~warm
     H = H.copy()
     p = -np.einsum("kij,kj->ki", H, g)
     t = np.ones(K)
