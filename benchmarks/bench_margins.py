@@ -6,8 +6,10 @@ after the other (the machines are noisy: read the ratios, not the seconds).
 
 1. One operating point with the settings of ``studies/margins.toml`` (241
    frequencies, skews 0, +1, -1): trim, linearisation, pole check and the
-   whole margin set, with the time of each stage. Issue 17 asks for at
-   most 0.3 s.
+   whole margin set, with the time of each stage and of each part of the
+   input and output stages (classical, uniform gain, multi-loop disk,
+   loop-at-a-time disk, singular values), and its ratio to issue 17's target
+   of 0.3 s.
 2. A sweep of ``--points`` pitch values from 0 to 89 deg, in this process
    and on the study's local dask cluster of 2 worker processes
    (``[study].workers = 2``, the Monte Carlo study's cluster): seconds per
@@ -40,19 +42,22 @@ STUDY_POINTS = 122
 STUDY_TARGET_S = 25.0
 
 
-def one_point(cfg) -> None:
+def one_point(cfg, repeats: int = 5) -> None:
     settings = cfg.settings(quick=False)
     analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)  # warm caches and imports
     times = []
-    for _ in range(3):
+    for _ in range(repeats):
         p = analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)
-        times.append((p.elapsed_s, p.timings_s))
+        times.append((p.elapsed_s, p.timings_s, p.timings_parts_s))
     best = min(times, key=lambda t: t[0])
     print(f"one operating point ({settings.omega.size} frequencies, skews {settings.sigmas}): "
-          f"{best[0]:.3f} s (best of 3)")
-    print("  stages: " + ", ".join(f"{k} {v:.3f} s" for k, v in best[1].items()))
-    print(f"FIGURE margins, one operating point with the study's settings: {best[0]:.3f} s (best of 3; "
-          f"target <= {ONE_POINT_TARGET_S:g} s)")
+          f"{best[0]:.3f} s (best of {repeats})")
+    print("  stages [ms]: " + ", ".join(f"{k} {1e3 * v:.0f}" for k, v in best[1].items()))
+    for side, parts in best[2].items():
+        print(f"  {side} [ms]: " + ", ".join(f"{k} {1e3 * v:.0f}" for k, v in parts.items()))
+    print(f"FIGURE margins, one operating point with the study's settings: {best[0]:.3f} s (best of {repeats}); "
+          f"target <= {ONE_POINT_TARGET_S:g} s: {best[0] / ONE_POINT_TARGET_S:.2f}x the target "
+          f"({'met' if best[0] <= ONE_POINT_TARGET_S else 'not met'})")
 
 
 def sweep(cfg, n: int) -> None:

@@ -117,3 +117,42 @@ def test_one_gain_at_the_input_or_the_output_has_one_range(kkv_loops):
     _, _, Li, Lo = kkv_loops
     a, b = mg.uniform_gain_margin(Li), mg.uniform_gain_margin(Lo)
     assert a.to_dict() == b.to_dict()
+
+
+@pytest.mark.parametrize("f, bounds", [
+    (lambda t: (t - 0.3) ** 2, (-1.0, 2.0)),
+    (lambda t: -abs(np.sin(3.0 * t)) + 0.01 * t, (-2.0, 1.5)),
+    (lambda t: 1.0 if t < 0.2 else 0.0, (0.0, 1.0)),  # a plateau: golden-section steps only
+    (lambda t: -np.exp(-(t + 1.7) ** 2 / 1e-6), (-2.0, -1.0)),  # a needle
+    (lambda t: float(np.cos(t)), (np.log10(0.31), np.log10(7.9))),
+])
+def test_bounded_brent_is_scipys_step_for_step(f, bounds):
+    from scipy import optimize
+
+    seen = []
+    res = optimize.minimize_scalar(lambda t: seen.append(t) or f(t), bounds=bounds, method="bounded",
+                                   options={"xatol": 1e-6})
+    gen, ours = disk._bounded_brent(*bounds, 1e-6), []
+    x = next(gen)
+    try:
+        while True:
+            ours.append(x)
+            x = gen.send(f(x))
+    except StopIteration as stop:
+        x_min, f_min = stop.value
+    assert [float(a) for a in ours] == [float(a) for a in seen]
+    assert float(x_min) == float(res.x) and float(f_min) == float(res.fun)
+
+
+def test_batched_refinements_are_the_refinements_alone(trimmed, kkv_loops):
+    if trimmed[0].method != "proposed":
+        pytest.skip("one method is enough here (the DOBC loop's margins take half a minute alone)")
+    P, K, Li, Lo = kkv_loops
+    w = np.logspace(-3, 3, 31)
+    for L in (Lo,):
+        together = mg.disk_margins_mimo(L, (0.0, 1.0, -1.0), omega=w)
+        alone = [mg.disk_margin(L, sigma=s, omega=w, loop="mimo") for s in (0.0, 1.0, -1.0)]
+        assert [d.to_dict() for d in together] == [d.to_dict() for d in alone]
+    together = mg.simultaneous_disk_margins(P, -K, (0.0, 1.0), omega=w)
+    alone = [mg.simultaneous_disk_margin(P, -K, sigma=s, omega=w) for s in (0.0, 1.0)]
+    assert [d.to_dict() for d in together] == [d.to_dict() for d in alone]

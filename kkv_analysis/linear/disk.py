@@ -23,7 +23,8 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks
+from .mu import AB13MD_AVAILABLE, _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, osborne_log_scaling
+from .mu import _ab13md
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
 EXACT_RTOL = 1e-6
@@ -236,13 +237,62 @@ def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bo
     return best_mu, best_w, mu_grid, w_grid
 
 
+def _all_steps(steps: list):
+    """Run several step generators (each yields a list of D-scaling searches ``(M, start, H0)`` and is sent
+    the list of their results) as one: yields their waiting searches together, returns their return values
+    in order."""
+    results: list = [None] * len(steps)
+    waiting: dict = {}
+    for i, g in enumerate(steps):
+        try:
+            waiting[i] = next(g)
+        except StopIteration as stop:
+            results[i] = stop.value
+    while waiting:
+        order = list(waiting)
+        answers = yield [r for i in order for r in waiting[i]]
+        pos, now = 0, {}
+        for i in order:
+            k = len(waiting[i])
+            try:
+                now[i] = steps[i].send(answers[pos:pos + k])
+            except StopIteration as stop:
+                results[i] = stop.value
+            pos += k
+        waiting = now
+    return results
+
+
+def _mu_upper_steps(M: np.ndarray):
+    """:func:`~.mu.mu_upper` of one matrix as steps (see :func:`_all_steps`), the same number: its D-scaling
+    search -- one per irreducible diagonal block of a reducible ``M`` (SLICOT AB13MD, run here, for blocks of
+    up to three) -- is yielded to be batched with others."""
+    n = M.shape[0]
+    if n == 1:
+        return float(abs(M[0, 0]))
+    if not np.all(np.isfinite(M)):
+        return math.inf
+    blocks = irreducible_blocks(M)
+    if len(blocks) > 1:
+        return max((yield from _all_steps([_mu_upper_steps(M[np.ix_(b, b)]) for b in blocks])))
+    if AB13MD_AVAILABLE and n <= 3:
+        try:
+            return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0])
+        except Exception:  # pragma: no cover - fall back to D scaling, as mu_upper does
+            pass
+    start = osborne_log_scaling(M[None])[0]
+    (v, _, _), = yield [(M, start, None)]
+    return float(min(float(v[0]), np.linalg.norm(M, 2)))
+
+
 def _run_lockstep(processes: list) -> list:
     """Run disk-margin generators (:func:`_disk_steps`) side by side; returns their results in order.
 
-    Each process yields a D-scaling search it needs, ``(M, start, H0)`` for one matrix (``H0`` None for a
-    fresh search), and is sent the result, ``(values, log d, estimates)`` of a batch of one. The searches
-    waiting at one time are run together, one batch per matrix size (:func:`~.mu._dscale_search`: an item's
-    search does not depend on its batch), so each process gets the numbers it would get alone.
+    Each process yields the D-scaling searches it needs, a list of ``(M, start, H0)`` (one matrix each;
+    ``H0`` None for a fresh search), and is sent their results, ``(values, log d, estimates)`` of a batch of
+    one each. The searches waiting at one time are run together, one batch per matrix size
+    (:func:`~.mu._dscale_search`: an item's search does not depend on its batch), so each process gets the
+    numbers it would get alone.
     """
     results: list = [None] * len(processes)
     waiting: dict = {}
@@ -256,20 +306,23 @@ def _run_lockstep(processes: list) -> list:
     for i in range(len(processes)):
         advance(i, None)
     while waiting:
-        requests = dict(waiting)
+        requests = [(i, j, req) for i, reqs in waiting.items() for j, req in enumerate(reqs)]
+        answers = {i: [None] * len(reqs) for i, reqs in waiting.items()}
         waiting.clear()
         by_size: dict = {}
-        for i, req in requests.items():
-            by_size.setdefault(req[0].shape[0], []).append(i)
-        for idx in by_size.values():
-            Ms = np.stack([requests[i][0] for i in idx])
-            starts = np.stack([requests[i][1] for i in idx])
+        for item in requests:
+            by_size.setdefault(item[2][0].shape[0], []).append(item)
+        for group in by_size.values():
+            Ms = np.stack([req[0] for _, _, req in group])
+            starts = np.stack([req[1] for _, _, req in group])
             q = Ms.shape[1] - 1
-            warm = np.array([requests[i][2] is not None for i in idx])
-            H0 = np.stack([requests[i][2] if requests[i][2] is not None else np.zeros((q, q)) for i in idx])
+            warm = np.array([req[2] is not None for _, _, req in group])
+            H0 = np.stack([req[2] if req[2] is not None else np.zeros((q, q)) for _, _, req in group])
             v, ld, H = _dscale_search(Ms, starts, H0, warm=warm)
-            for j, i in enumerate(idx):
-                advance(i, (v[j:j + 1], ld[j:j + 1], H[j:j + 1]))
+            for k, (i, j, _) in enumerate(group):
+                answers[i][j] = (v[k:k + 1], ld[k:k + 1], H[k:k + 1])
+        for i, ans in answers.items():
+            advance(i, ans)
     return results
 
 
@@ -330,10 +383,11 @@ def _disk_steps(
     def mu(x: float):
         Mx = M_of_w(np.array([x]))[0]
         if Mx.shape[0] == 1 or grid_logd is None:
-            return _mu_upper(Mx)  # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+            # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+            return (yield from _mu_upper_steps(Mx))
         k = int(np.argmin(np.abs(log_grid - math.log(max(x, 1e-300)))))
         if not np.all(np.isfinite(Mx)):
-            return _mu_upper(Mx)
+            return (yield from _mu_upper_steps(Mx))
         # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
         # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
         # tight bound (BFGS in log d, warm-started from the refinement's last search or from the nearest grid
@@ -344,7 +398,7 @@ def _disk_steps(
         if cheap <= best[0]:
             return cheap
         if len(irreducible_blocks(Mx)) > 1:
-            val = _mu_upper(Mx)  # a reducible matrix: split into its irreducible blocks
+            val = yield from _mu_upper_steps(Mx)  # a reducible matrix: split into its irreducible blocks
         else:
             if warm:
                 start, H0 = warm[0]
@@ -352,7 +406,7 @@ def _disk_steps(
                 start, H0 = grid_logd[k], grid_hess[k]
             else:
                 start, H0 = grid_logd[k], None
-            v, ld, H = yield (Mx, start, H0)  # _dscale_search(Mx[None], start[None], H0[None]), batched
+            (v, ld, H), = yield [(Mx, start, H0)]  # _dscale_search(Mx[None], start[None], H0[None]), batched
             warm[:] = [(ld[0], H[0])]
             val = float(min(cheap, v[0]))
             scalings[float(x)] = ld[0]

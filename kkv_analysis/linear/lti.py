@@ -18,6 +18,15 @@ import numpy as np
 
 from kkv_analysis.errors import ParameterError
 
+try:  # slycot is a declared dependency (TB05AD, Laub's frequency response); python-control's horner otherwise
+    from slycot import tb05ad as _tb05ad
+except ImportError:  # pragma: no cover
+    _tb05ad = None
+try:  # the Fortran wrapper slycot's tb05ad(job="NH") calls (its own check of info skipped when info == 0)
+    from slycot._wrapper import tb05ad_nh as _tb05ad_nh
+except ImportError:  # pragma: no cover
+    _tb05ad_nh = None
+
 #: Relative tolerance of the stability test. With ``tol = STABILITY_RTOL * max(1, ||A_cl||_2)``, a
 #: continuous-time closed loop is *stable* when every pole has ``Re(p) < -tol``, *unstable* when some pole
 #: has ``Re(p) > tol`` and *marginal* otherwise (a pole within ``tol`` of the imaginary axis: an integrator
@@ -167,11 +176,7 @@ def _laub(sys: control.StateSpace, key: tuple, x: np.ndarray) -> np.ndarray:
     bit (its ``'NG'`` call reduces, then evaluates with the same code). Anything unusual -- no slycot, at
     most one state, TB05AD raising at a pole -- goes to ``horner`` itself, which then does what it does."""
     n, m, p = sys.nstates, sys.ninputs, sys.noutputs
-    if n <= 1 or x.size == 0:
-        return _horner(sys, x)
-    try:
-        from slycot import tb05ad
-    except ImportError:  # pragma: no cover
+    if n <= 1 or x.size == 0 or _tb05ad is None:
         return _horner(sys, x)
     D = np.asarray(sys.D)
     out = np.empty((p, m, x.size), dtype=complex)
@@ -179,13 +184,18 @@ def _laub(sys: control.StateSpace, key: tuple, x: np.ndarray) -> np.ndarray:
         hess = _HESSENBERG.get(key)
         start = 0
         if hess is None:
-            at, bt, ct, g0, _, _ = tb05ad(n, m, p, x[0], sys.A, sys.B, sys.C, job="NG")
+            at, bt, ct, g0, _, _ = _tb05ad(n, m, p, x[0], sys.A, sys.B, sys.C, job="NG")
             hess = _remember(_HESSENBERG, key, (at, bt, ct))
             out[:, :, 0] = g0 + D
             start = 1
         at, bt, ct = hess
         for k in range(start, x.size):
-            out[:, :, k] = tb05ad(n, m, p, x[k], at, bt, ct, job="NH")[0] + D
+            # slycot's tb05ad(..., job="NH") is this call of its Fortran wrapper plus the check of info; on
+            # info != 0 the public function runs again and raises or warns as it does
+            g, _, info = _tb05ad_nh(n, m, p, x[k], at, bt, ct) if _tb05ad_nh is not None else (None, None, -1)
+            if info != 0:
+                g = _tb05ad(n, m, p, x[k], at, bt, ct, job="NH")[0]
+            out[:, :, k] = g + D
     except Exception:  # as horner: its own fallback (numpy solve, inf/nan at a pole) for the whole array
         return _horner(sys, x)
     return out
@@ -214,7 +224,7 @@ def _freqresp(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
         return _RESPONSES[rkey]
     with np.errstate(all="ignore"):
         H = _laub(sys, key, x)
-    H = np.moveaxis(H, -1, 0)
+    H = H.transpose(2, 0, 1)  # (p, m, N) -> (N, p, m), the view np.moveaxis(H, -1, 0) gives
     if rkey is not None:
         _remember(_RESPONSES, rkey, _frozen(H), _RESPONSE_MEMO_SIZE)
     return H

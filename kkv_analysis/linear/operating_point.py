@@ -162,7 +162,10 @@ class OperatingPoint:
     closed loop, :func:`~.margins.stability`; margins only when stable) or
     ``"trim_failed"`` (``diagnosis`` says why; nothing else).
     ``P``, ``K``, ``L_i``, ``L_o`` are kept for figures and are not in
-    :meth:`to_dict`.
+    :meth:`to_dict`; nor are the wall times: ``elapsed_s``, ``timings_s`` (per
+    stage: trim, linearise, input, output, input_output) and
+    ``timings_parts_s`` (per part of the input and output stages: classical,
+    uniform_gain, disk_multi_loop, disk_loop_at_a_time, sigma).
     """
 
     reference_deg: tuple[float, float, float]
@@ -180,6 +183,7 @@ class OperatingPoint:
     worst_mode: dict = field(default_factory=dict)
     elapsed_s: float = 0.0
     timings_s: dict = field(default_factory=dict)
+    timings_parts_s: dict = field(default_factory=dict)
     P: Any = None
     K: Any = None
     L_i: Any = None
@@ -222,13 +226,24 @@ def _disk_record(d: mg.DiskMargin) -> dict:
 
 
 def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSettings,
-                uniform: mg.UniformGainMargin | None = None) -> dict:
+                uniform: mg.UniformGainMargin | None = None, timings: dict | None = None) -> dict:
     """Margins at one loop-breaking point (the nominal loop is known to be stable); ``uniform``: the loop's
-    :func:`~.margins.uniform_gain_margin` when the caller has it (computed here otherwise)."""
+    :func:`~.margins.uniform_gain_margin` when the caller has it (computed here otherwise); ``timings``: a
+    dict that gets the wall time [s] of each part (``classical``, ``uniform_gain``, ``disk_multi_loop``,
+    ``disk_loop_at_a_time``, ``sigma``)."""
+    clock = {} if timings is None else timings
     w = settings.omega
+    t = time.perf_counter()
     classical = mg.loop_at_a_time_margins(L, omega=w)
-    disk: dict[str, dict] = {}
+    clock["classical"] = time.perf_counter() - t
+    t = time.perf_counter()
+    uniform = uniform if uniform is not None else mg.uniform_gain_margin(L)
+    clock["uniform_gain"] = time.perf_counter() - t
+    t = time.perf_counter()
     multis = mg.disk_margins_mimo(L, settings.sigmas, omega=w, refine=settings.refine)
+    clock["disk_multi_loop"] = time.perf_counter() - t
+    t = time.perf_counter()
+    disk: dict[str, dict] = {}
     for sigma, multi in zip(settings.sigmas, multis):
         lat = [mg.disk_margin(L, sigma=sigma, omega=w, refine=settings.refine, loop="siso", channel=i)
                for i in range(L.ninputs)]
@@ -236,11 +251,14 @@ def _loop_point(L: ct.StateSpace, channels: tuple[str, ...], settings: MarginSet
             "loop_at_a_time": [_disk_record(d) for d in lat],
             "multi_loop": _disk_record(multi),
         }
+    clock["disk_loop_at_a_time"] = time.perf_counter() - t
+    t = time.perf_counter()
     sv = mg.sigma_plot_data(L, w)
+    clock["sigma"] = time.perf_counter() - t
     return {
         "channels": list(channels),
         "classical": [c.to_dict() for c in classical],
-        "uniform_gain": (uniform if uniform is not None else mg.uniform_gain_margin(L)).to_dict(),
+        "uniform_gain": uniform.to_dict(),
         "disk": disk,
         "peak_sigma_S": sv.peak_S, "peak_sigma_S_frequency": sv.peak_S_frequency,
         "peak_sigma_T": sv.peak_T, "peak_sigma_T_frequency": sv.peak_T_frequency,
@@ -327,13 +345,17 @@ def analyse_operating_point(
         )
     else:
         t2 = time.perf_counter()
+        parts: dict[str, dict] = {"input": {}, "output": {}}
         # one gain k on every channel: det(I + k K P) = det(I + k P K), so k at the plant input and k at the
         # plant output close the same loop (the scalar commutes round it) and have the same stable range
         uniform = mg.uniform_gain_margin(Li)
-        point.input = _loop_point(Li, INPUT_CHANNELS, settings, uniform)
+        t_uniform = time.perf_counter() - t2
+        point.input = _loop_point(Li, INPUT_CHANNELS, settings, uniform, timings=parts["input"])
+        parts["input"]["uniform_gain"] = t_uniform
         timings["input"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        point.output = _loop_point(Lo, OUTPUT_CHANNELS, settings, uniform)
+        point.output = _loop_point(Lo, OUTPUT_CHANNELS, settings, uniform, timings=parts["output"])
+        parts["output"]["uniform_gain"] = 0.0  # the input's (same loop)
         timings["output"] = time.perf_counter() - t3
         t4 = time.perf_counter()
         point.input_output = {
@@ -342,6 +364,7 @@ def analyse_operating_point(
                 P, -K, settings.sigmas, omega=settings.omega, refine=settings.refine))
         }
         timings["input_output"] = time.perf_counter() - t4
+        point.timings_parts_s = parts
         w_worst = float(point.input_output[sigma_key(0.0)]["frequency"])
         point.worst_mode = mode_at(np.asarray(lin.A)[np.ix_(keep, keep)], [loop.state_names[i] for i in keep], w_worst)
     point.timings_s = timings
