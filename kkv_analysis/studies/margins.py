@@ -63,13 +63,31 @@ Study file keys (``studies/margins.toml``):
 
 ``--quick`` keeps the balanced skew only, ``frequency.quick_points``
 frequencies and ``quick_values`` values per sweep.
+
+Resumable store: run with an output directory (``kkv run``), each point's
+record is committed to ``<study>.sqlite`` (``<study>-quick.sqlite`` for
+``--quick``) in that directory as it arrives (the Monte Carlo study's
+:class:`~kkv_analysis.montecarlo.store.SampleStore`: SQLite, one transaction
+per point, a digest per record), so an interrupted run resumes with the
+points not yet stored. A record is keyed by its position and by the SHA-256
+of its scenario and reference attitude; the store's fingerprint covers the
+study's settings (frequencies, skews, trim, refinement, step) and every
+point's key, so a store of another configuration is refused with what to do,
+as the Monte Carlo study's is. The nominal point always runs again (its
+linear models are drawn). A stored point gives the numbers it gave when it was
+computed: the record is its :meth:`OperatingPoint.to_dict`, which is all the
+study reads of it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import hashlib
+import json
 import math
+import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -88,8 +106,10 @@ from ..linear.operating_point import (
     analyse_operating_point,
 )
 from ..linear.trim import DISTURBANCE_MODES, trim_scenario
+from ..montecarlo.store import SampleStore, fingerprint
 from ..parameters import shown
 from ..report import fmt, provenance
+from ..report.jsonio import dumps, to_jsonable
 from ..scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
 from .common import check_keys, choice, csv_cell, positive
 from .margins_result import (
@@ -499,6 +519,60 @@ def _dg_du_min(point: OperatingPoint) -> float | None:
 # --------------------------------------------------------------------------- run
 
 
+#: Keys every stored point record holds (besides ``index`` and ``outcome``): the point's key, its record
+#: (:meth:`OperatingPoint.to_dict` as JSON text, key order kept) and its wall time [s] (console only).
+STORE_RECORD_KEYS = ("key", "point", "elapsed_s")
+
+
+def store_path(config: MarginsConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
+    """``<output_dir>/<study>.sqlite`` (``<study>-quick.sqlite`` for ``--quick``): the resumable store."""
+    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+
+
+def store_names(config: MarginsConfig) -> list[str]:
+    """The store files this study keeps in the output directory (full and --quick)."""
+    return [store_path(config, ".", quick=q).name for q in (False, True)]
+
+
+def point_key(scenario: Scenario, reference_deg) -> str:
+    """SHA-256 of the canonical JSON of a point's scenario and reference attitude [deg]."""
+    text = dumps({"scenario": scenario.to_dict(), "reference_deg": [float(v) for v in reference_deg]})
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def store_identity(settings: MarginSettings, keys: list[str]) -> dict[str, Any]:
+    """What fixes every record of a run (the store's fingerprint): the settings and each point's key."""
+    return {"study": "margins", "settings": to_jsonable(dataclasses.asdict(settings)), "points": list(keys)}
+
+
+@dataclass(frozen=True)
+class StoredPoint:
+    """An operating point read back from the store: its record (:meth:`OperatingPoint.to_dict`) and its wall
+    time; what :func:`run` reads of a point (``to_dict``, ``trim``, ``elapsed_s``)."""
+
+    record: dict
+    elapsed_s: float
+
+    @property
+    def trim(self) -> dict:
+        return self.record["trim"]
+
+    def to_dict(self) -> dict:
+        return copy.deepcopy(self.record)
+
+
+def _remove_store(path: Path) -> None:
+    """Delete a store file this run created and left empty (with SQLite's WAL and shared-memory files)."""
+    for p in (path, path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")):
+        with contextlib.suppress(FileNotFoundError):
+            p.unlink()
+
+
+def _stored_record(index: int, key: str, point: OperatingPoint) -> dict[str, Any]:
+    return {"index": int(index), "outcome": point.status, "key": key, "elapsed_s": float(point.elapsed_s),
+            "point": json.dumps(point.to_dict(), allow_nan=False)}
+
+
 _LOOPS: dict[tuple, Any] = {}  # per process: one python-control loop per structure
 
 
@@ -521,8 +595,10 @@ def _analyse_remote(job: tuple[Scenario, tuple[float, float, float], MarginSetti
 
 
 def _analyse_all(jobs: list, labels: list[str], workers: int, progress,
-                 scheduler: str | None = None) -> list[OperatingPoint]:
-    """Every job, in order: in this process (``workers = 1``, no scheduler) or on a dask cluster.
+                 scheduler: str | None = None, sink: Callable[[int, OperatingPoint], None] | None = None,
+                 ) -> list[OperatingPoint]:
+    """Every job, in order: in this process (``workers = 1``, no scheduler) or on a dask cluster;
+    ``sink(k, point)`` is called with each point as it arrives (the store's writer).
 
     The cluster is that of the Monte Carlo study (:func:`~kkv_analysis.montecarlo.runner.dask_client`):
     a running scheduler when ``scheduler`` (or ``DASK_SCHEDULER_ADDRESS``) names one, else a local cluster
@@ -542,6 +618,8 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress,
             if progress is not None:
                 progress(labels[k], k, n, 0.0, 1.0)
             out.append(_analyse(job))
+            if sink is not None:
+                sink(k, out[-1])
             if progress is not None:
                 progress(labels[k], k, n, 1.0, 1.0)
         return out
@@ -554,6 +632,8 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress,
             for done, fut in enumerate(as_completed(futures)):
                 k = futures[fut]
                 results[k] = fut.result()
+                if sink is not None:
+                    sink(k, results[k])
                 if progress is not None:
                     progress(labels[k], done, n, 1.0, 1.0)
         finally:
@@ -580,9 +660,59 @@ def _point_progress(progress: Any, total: int) -> Callable[[str, int, int, float
     return cb
 
 
+def _open_store(config: MarginsConfig, quick: bool, settings: MarginSettings, jobs: list,
+                output_dir: str | Path) -> tuple[SampleStore, list[str], bool]:
+    """The run's store in ``output_dir`` (refused for another configuration, before any work), the points'
+    keys, and whether the file is new."""
+    keys = [point_key(scenario, ref) for scenario, ref, _ in jobs]
+    path = store_path(config, output_dir, quick=quick)
+    created = not path.exists()
+    store = SampleStore(path, fingerprint(store_identity(settings, keys)), study=config.source,
+                        required=STORE_RECORD_KEYS)
+    return store, keys, created
+
+
+def _analyse_stored(store: SampleStore, keys: list[str], created: bool, config: MarginsConfig, jobs: list,
+                    labels: list[str], progress, scheduler: str | None) -> list:
+    """``_analyse_all(jobs[1:], ...)`` through the resumable store (module docstring): the stored points are
+    read back, the others run and are stored as they arrive."""
+    path = store.path
+    with store:
+        stored = store.records()
+        if store.damaged:  # a damaged record is never used: reported, deleted, and its point runs again
+            store.discard(d["index"] for d in store.damaged)
+            for d in store.damaged:
+                print(f"kkv: {path.name}: point {d['index']} is damaged ({d['reason']}); it runs again", file=sys.stderr)
+        out: dict[int, Any] = {}
+        for r in stored:
+            k = r["index"]
+            if 0 < k < len(jobs) and r["key"] == keys[k]:
+                out[k] = StoredPoint(record=json.loads(r["point"]), elapsed_s=float(r["elapsed_s"]))
+        if out:
+            print(f"kkv: {path.name}: {len(out)} of {len(jobs) - 1} points resumed from the store", file=sys.stderr)
+        for n_done, k in enumerate(sorted(out)):
+            if progress is not None:
+                progress(labels[k], n_done, len(jobs) - 1, 1.0, 1.0)
+        pending = [k for k in range(1, len(jobs)) if k not in out]
+
+        def sink(i: int, point: OperatingPoint) -> None:
+            store.write([_stored_record(pending[i], keys[pending[i]], point)])
+
+        try:
+            fresh = _analyse_all([jobs[k] for k in pending], [labels[k] for k in pending], config.workers,
+                                 progress, scheduler, sink=sink)
+        except BaseException:
+            if created and len(store) == 0:  # nothing stored yet: leave no store behind
+                store.close()
+                _remove_store(path)
+            raise
+        out.update(zip(pending, fresh))
+    return [out[k] for k in range(1, len(jobs))]
+
+
 def run(config: MarginsConfig, *, quick: bool = False,
         progress: Callable[[str, int, int, float, float], None] | None = None,
-        scheduler: str | None = None) -> MarginsResult:
+        scheduler: str | None = None, output_dir: str | Path | None = None) -> MarginsResult:
     """The nominal point, every sweep, map and alternative, as a :class:`~.margins_result.MarginsResult`
     (with the nominal point's linear models, for the figures and the ``.mat`` export).
 
@@ -591,7 +721,13 @@ def run(config: MarginsConfig, *, quick: bool = False,
     ``points(label, done, total, rate)`` method (the CLI's) gets that instead.
     ``scheduler`` is the address of a running dask scheduler (``kkv run --scheduler``) to run the points
     on; default: ``DASK_SCHEDULER_ADDRESS``, else a local cluster of ``[study].workers`` processes (see
-    :func:`_analyse_all`).
+    :func:`_analyse_all`). ``output_dir``: the directory of the resumable store (module docstring); none by
+    default (every point runs).
+
+    Raises
+    ------
+    ConfigError
+        The store in ``output_dir`` belongs to another configuration.
     """
     from ..montecarlo.runner import scheduler_address
 
@@ -614,13 +750,25 @@ def run(config: MarginsConfig, *, quick: bool = False,
         jobs.append((scenario, config.nominal_deg, settings))
         labels.append(name)
     progress = _point_progress(progress, len(jobs))
+    opened = None if output_dir is None else _open_store(config, quick, settings, jobs, output_dir)
     if progress is not None:
         progress(labels[0], 0, len(jobs), 0.0, 1.0)
-    nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
+    try:
+        nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
+    except BaseException:
+        if opened is not None:
+            empty = len(opened[0]) == 0
+            opened[0].close()
+            if opened[2] and empty:  # nothing stored yet: leave no store behind
+                _remove_store(opened[0].path)
+        raise
     if progress is not None:
         progress(labels[0], 0, len(jobs), 1.0, 1.0)
     shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
-    done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift, scheduler)
+    if opened is None:
+        done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift, scheduler)
+    else:
+        done = [nominal] + _analyse_stored(*opened, config, jobs, labels, shift, scheduler)
     th = Thresholds.from_mapping(config.thresholds)
     sweeps_out, pos = [], 1
     for sweep in config.sweeps:
@@ -790,4 +938,4 @@ def render(result: MarginsResult, path: str | Path) -> Path:
 
 # the study protocol (kkv_analysis.studies.protocol): what this module offers beyond load, run and render
 HOOKS = StudyHooks(table_names=table_names, write_tables=write_tables, summary_lines=summary_lines,
-                   run_takes_scheduler=True)
+                   run_takes_scheduler=True, run_takes_output_dir=True, store_names=store_names)
