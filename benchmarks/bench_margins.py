@@ -45,13 +45,16 @@ STUDY_TARGET_S = 25.0
 def one_point(cfg, repeats: int = 5) -> None:
     settings = cfg.settings(quick=False)
     analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)  # warm caches and imports
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
+        c0 = time.process_time()
         p = analyse_operating_point(cfg.base, reference_deg=cfg.nominal_deg, settings=settings)
+        cpu.append(time.process_time() - c0)
         times.append((p.elapsed_s, p.timings_s, p.timings_parts_s))
     best = min(times, key=lambda t: t[0])
     print(f"one operating point ({settings.omega.size} frequencies, skews {settings.sigmas}): "
-          f"{best[0]:.3f} s (best of {repeats})")
+          f"{best[0]:.3f} s (best of {repeats}; CPU time of this process {min(cpu):.3f} s, best of {repeats}: "
+          "on a loaded machine the wall time is the longer one)")
     print("  stages [ms]: " + ", ".join(f"{k} {1e3 * v:.0f}" for k, v in best[1].items()))
     for side, parts in best[2].items():
         print(f"  {side} [ms]: " + ", ".join(f"{k} {1e3 * v:.0f}" for k, v in parts.items()))
