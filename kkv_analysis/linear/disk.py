@@ -17,13 +17,14 @@ from kkv_analysis.errors import ParameterError
 
 from .classical import loop_at_a_time
 from .lti import (
-    _NAN, DEFINED_STATUSES, _as_ss, _check_grid, _check_sigma, _check_square, _db, _dt, _freqresp, _nyquist,
+    _NAN, DEFINED_STATUSES, _as_ss, _check_grid, _check_sigma, _check_square, _db, _derived, _dt, _freqresp, _nyquist,
     _static, frequency_grid, stability,
 )
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks
+from .mu import AB13MD_AVAILABLE, _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, osborne_log_scaling
+from .mu import _ab13md
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
 EXACT_RTOL = 1e-6
@@ -127,6 +128,204 @@ def _worst_frequency(
     return best_mu, best_w, mu_grid, w_grid
 
 
+def _bounded_brent(x1: float, x2: float, xatol: float, maxiter: int = 500):
+    """scipy's bounded Brent minimisation (``minimize_scalar(method="bounded")``, scipy 1.17's
+    ``_minimize_scalar_bounded``), operation for operation, as a generator: it yields each point ``x`` where
+    it needs the function and is sent ``f(x)``; it returns ``(x_min, f_min)``, what scipy's result holds in
+    ``x`` and ``fun``. Written out so that several refinements can run side by side and have their mu
+    searches batched (:func:`_run_lockstep`); tests/test_margins_speed.py checks the points and the result
+    against scipy's."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    x = xf
+    fx = yield x
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * np.abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while np.abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = 1
+        if np.abs(e) > tol1:  # parabolic fit
+            golden = 0
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = np.abs(q)
+            r = e
+            e = rat
+            if (np.abs(p) < np.abs(0.5 * q * r)) and (p > q * (a - xf)) and (p < q * (b - xf)):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if ((x - a) < tol2) or ((b - x) < tol2):
+                    si = np.sign(xm - xf) + ((xm - xf) == 0)
+                    rat = tol1 * si
+            else:
+                golden = 1
+        if golden:  # golden-section step
+            if xf >= xm:
+                e = a - xf
+            else:
+                e = b - xf
+            rat = golden_mean * e
+        si = np.sign(rat) + (rat == 0)
+        x = xf + si * np.maximum(np.abs(rat), tol1)
+        fu = yield x
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if (fu <= fnfc) or (nfc == xf):
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif (fu <= ffulc) or (fulc == xf) or (fulc == nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * np.abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxiter:
+            break
+    return np.asarray(xf)[()], np.asarray(fx)[()]
+
+
+def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3):
+    """:func:`_worst_frequency` with ``mu_steps(x)`` a generator (it may yield mu searches to batch, see
+    :func:`_run_lockstep`; its return value is mu at ``x``): the same grid candidates, the same bounded Brent
+    refinement (:func:`_bounded_brent`), the same numbers."""
+    vals = np.where(np.isnan(vals), math.inf, vals)
+    k0 = int(np.argmax(vals))
+    mu_grid, w_grid = float(vals[k0]), float(w[k0])
+    best_mu, best_w = mu_grid, w_grid
+    if not refine or not math.isfinite(mu_grid):
+        return best_mu, best_w, mu_grid, w_grid
+    interior = [k for k in range(len(w)) if (k == 0 or vals[k] >= vals[k - 1]) and (k == len(w) - 1 or vals[k] >= vals[k + 1])]
+    interior.sort(key=lambda k: -vals[k])
+    for k in interior[:n_candidates]:
+        lo = w[max(k - 1, 0)]
+        hi = w[min(k + 1, len(w) - 1)]
+        if lo <= 0.0:
+            lo = hi * 1e-3 if hi > 0 else 0.0
+        if hi <= lo or lo <= 0.0:
+            continue
+        brent = _bounded_brent(math.log10(lo), math.log10(hi), 1e-6)
+        t = next(brent)
+        try:
+            while True:
+                f = -(yield from mu_steps(10.0**t))
+                t = brent.send(f)
+        except StopIteration as stop:
+            x_min, f_min = stop.value
+        if -f_min > best_mu:
+            best_mu, best_w = float(-f_min), float(10.0**x_min)
+    return best_mu, best_w, mu_grid, w_grid
+
+
+def _all_steps(steps: list):
+    """Run several step generators (each yields a list of D-scaling searches ``(M, start, H0)`` and is sent
+    the list of their results) as one: yields their waiting searches together, returns their return values
+    in order."""
+    results: list = [None] * len(steps)
+    waiting: dict = {}
+    for i, g in enumerate(steps):
+        try:
+            waiting[i] = next(g)
+        except StopIteration as stop:
+            results[i] = stop.value
+    while waiting:
+        order = list(waiting)
+        answers = yield [r for i in order for r in waiting[i]]
+        pos, now = 0, {}
+        for i in order:
+            k = len(waiting[i])
+            try:
+                now[i] = steps[i].send(answers[pos:pos + k])
+            except StopIteration as stop:
+                results[i] = stop.value
+            pos += k
+        waiting = now
+    return results
+
+
+def _mu_upper_steps(M: np.ndarray):
+    """:func:`~.mu.mu_upper` of one matrix as steps (see :func:`_all_steps`), the same number: its D-scaling
+    search -- one per irreducible diagonal block of a reducible ``M`` (SLICOT AB13MD, run here, for blocks of
+    up to three) -- is yielded to be batched with others."""
+    n = M.shape[0]
+    if n == 1:
+        return float(abs(M[0, 0]))
+    if not np.all(np.isfinite(M)):
+        return math.inf
+    blocks = irreducible_blocks(M)
+    if len(blocks) > 1:
+        return max((yield from _all_steps([_mu_upper_steps(M[np.ix_(b, b)]) for b in blocks])))
+    if AB13MD_AVAILABLE and n <= 3:
+        try:
+            return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0])
+        except Exception:  # pragma: no cover - fall back to D scaling, as mu_upper does
+            pass
+    start = osborne_log_scaling(M[None])[0]
+    (v, _, _), = yield [(M, start, None)]
+    return float(min(float(v[0]), np.linalg.norm(M, 2)))
+
+
+def _run_lockstep(processes: list) -> list:
+    """Run disk-margin generators (:func:`_disk_steps`) side by side; returns their results in order.
+
+    Each process yields the D-scaling searches it needs, a list of ``(M, start, H0)`` (one matrix each;
+    ``H0`` None for a fresh search), and is sent their results, ``(values, log d, estimates)`` of a batch of
+    one each. The searches waiting at one time are run together, one batch per matrix size
+    (:func:`~.mu._dscale_search`: an item's search does not depend on its batch), so each process gets the
+    numbers it would get alone.
+    """
+    results: list = [None] * len(processes)
+    waiting: dict = {}
+
+    def advance(i: int, value) -> None:
+        try:
+            waiting[i] = processes[i].send(value)
+        except StopIteration as stop:
+            results[i] = stop.value
+
+    for i in range(len(processes)):
+        advance(i, None)
+    while waiting:
+        requests = [(i, j, req) for i, reqs in waiting.items() for j, req in enumerate(reqs)]
+        answers = {i: [None] * len(reqs) for i, reqs in waiting.items()}
+        waiting.clear()
+        by_size: dict = {}
+        for item in requests:
+            by_size.setdefault(item[2][0].shape[0], []).append(item)
+        for group in by_size.values():
+            Ms = np.stack([req[0] for _, _, req in group])
+            starts = np.stack([req[1] for _, _, req in group])
+            q = Ms.shape[1] - 1
+            warm = np.array([req[2] is not None for _, _, req in group])
+            H0 = np.stack([req[2] if req[2] is not None else np.zeros((q, q)) for _, _, req in group])
+            v, ld, H = _dscale_search(Ms, starts, H0, warm=warm)
+            for k, (i, j, _) in enumerate(group):
+                answers[i][j] = (v[k:k + 1], ld[k:k + 1], H[k:k + 1])
+        for i, ans in answers.items():
+            advance(i, ans)
+    return results
+
+
 def _disk_from_M(
     M_of_w,
     M_inf: np.ndarray | None,
@@ -146,6 +345,29 @@ def _disk_from_M(
     """``alpha = 1 / sup_w mu(M(jw))`` over the grid ``w`` (with 0), refined, and ``w = inf`` via ``M_inf``
     (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's
     :func:`~.mu._grid_bounds`, when the caller computed them (:func:`_grid_bounds_for`)."""
+    return _run_lockstep([_disk_steps(
+        M_of_w, M_inf, w, sigma=sigma, refine=refine, loop=loop, channel=channel, n_blocks=n_blocks, method=method,
+        status=status, tol=tol, dt=dt, bounds=bounds)])[0]
+
+
+def _disk_steps(
+    M_of_w,
+    M_inf: np.ndarray | None,
+    w: np.ndarray,
+    *,
+    sigma: float,
+    refine: bool,
+    loop: str,
+    channel: int | None,
+    n_blocks: int,
+    method: str,
+    status: str = "stable",
+    tol: float = _NAN,
+    dt: float = 0.0,
+    bounds: tuple | None = None,
+):
+    """:func:`_disk_from_M` as a generator for :func:`_run_lockstep`: it yields the refinement's D-scaling
+    searches and returns the :class:`DiskMargin`."""
     grid = np.unique(np.concatenate([[0.0], w]))
     grid_vals, grid_logd, grid_hess = bounds if bounds is not None else _grid_bounds(M_of_w(grid))
     log_grid = np.log(np.maximum(grid, 1e-300))
@@ -158,13 +380,14 @@ def _disk_from_M(
         for k in np.flatnonzero(np.all(np.isfinite(grid_hess.reshape(grid.size, -1)), axis=1)):
             scalings[float(grid[k])] = grid_logd[k]
 
-    def mu(x: float) -> float:
+    def mu(x: float):
         Mx = M_of_w(np.array([x]))[0]
         if Mx.shape[0] == 1 or grid_logd is None:
-            return _mu_upper(Mx)  # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+            # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+            return (yield from _mu_upper_steps(Mx))
         k = int(np.argmin(np.abs(log_grid - math.log(max(x, 1e-300)))))
         if not np.all(np.isfinite(Mx)):
-            return _mu_upper(Mx)
+            return (yield from _mu_upper_steps(Mx))
         # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
         # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
         # tight bound (BFGS in log d, warm-started from the refinement's last search or from the nearest grid
@@ -175,7 +398,7 @@ def _disk_from_M(
         if cheap <= best[0]:
             return cheap
         if len(irreducible_blocks(Mx)) > 1:
-            val = _mu_upper(Mx)  # a reducible matrix: split into its irreducible blocks
+            val = yield from _mu_upper_steps(Mx)  # a reducible matrix: split into its irreducible blocks
         else:
             if warm:
                 start, H0 = warm[0]
@@ -183,14 +406,14 @@ def _disk_from_M(
                 start, H0 = grid_logd[k], grid_hess[k]
             else:
                 start, H0 = grid_logd[k], None
-            v, ld, H = _dscale_search(Mx[None], start[None], None if H0 is None else H0[None])
+            (v, ld, H), = yield [(Mx, start, H0)]  # _dscale_search(Mx[None], start[None], H0[None]), batched
             warm[:] = [(ld[0], H[0])]
             val = float(min(cheap, v[0]))
             scalings[float(x)] = ld[0]
         best[0] = max(best[0], val)
         return val
 
-    mu_best, w_best, mu_grid, w_grid = _worst_frequency(mu, grid, grid_vals, refine)
+    mu_best, w_best, mu_grid, w_grid = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
     if M_inf is not None:
         mu_inf = _mu_upper(M_inf)
         if mu_inf > mu_best:
@@ -222,8 +445,9 @@ def _disk_numbers(alpha: float, sigma: float) -> dict[str, float]:
 
 
 def _sensitivity(L: control.StateSpace) -> control.StateSpace:
+    """``S = feedback(I, L) = (I + L)^-1`` (memoised by the content of ``L``: the same ``S`` for every skew)."""
     m = L.ninputs
-    return control.feedback(_static(np.eye(m), L), L, sign=-1)
+    return _derived("sensitivity", lambda: control.feedback(_static(np.eye(m), L), L, sign=-1), L)
 
 
 def _mimo_method(prefix: str, n: int) -> str:
@@ -353,7 +577,8 @@ def _grid_bounds_for(Ms_of_w: list, w: np.ndarray) -> list:
 
 def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
     """``[disk_margin(L, sigma=s, omega=omega, refine=refine, loop="mimo") for s in sigmas]``, the same
-    numbers, with the mu bounds of every skew's grid computed in common batches."""
+    numbers, with the mu bounds of every skew's grid computed in common batches, and the skews' refinements
+    run side by side with their D-scaling searches batched (:func:`_run_lockstep`)."""
     L = _as_ss(L)
     m = _check_square(L)
     sigmas = [_check_sigma(s) for s in sigmas]
@@ -367,14 +592,16 @@ def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True)
     w = frequency_grid(omega, parts[0][0])
     bounds = _grid_bounds_for([p[1] for p in parts], w)
     method = _mimo_method("multi-loop: 1 / sup_w mu_upper(S + (sigma-1)/2 I)", m)
-    return [_disk_from_M(M_of_w, M_inf, w, sigma=s, refine=refine, loop="mimo", channel=None, n_blocks=m,
-                         method=method, status=status, tol=tol, dt=_dt(L), bounds=b)
-            for s, (_, M_of_w, M_inf), b in zip(sigmas, parts, bounds)]
+    return _run_lockstep([
+        _disk_steps(M_of_w, M_inf, w, sigma=s, refine=refine, loop="mimo", channel=None, n_blocks=m, method=method,
+                    status=status, tol=tol, dt=_dt(L), bounds=b)
+        for s, (_, M_of_w, M_inf), b in zip(sigmas, parts, bounds)])
 
 
 def simultaneous_disk_margins(P: Any, K: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
     """``[simultaneous_disk_margin(P, K, sigma=s, omega=omega, refine=refine) for s in sigmas]``, the same
-    numbers, with the mu bounds of every skew's grid computed in common batches."""
+    numbers, with the mu bounds of every skew's grid computed in common batches, and the skews' refinements
+    run side by side with their D-scaling searches batched (:func:`_run_lockstep`)."""
     P, K = _check_pk(P, K)
     sigmas = [_check_sigma(s) for s in sigmas]
     status, _, tol = stability(K * P)
@@ -386,9 +613,10 @@ def simultaneous_disk_margins(P: Any, K: Any, sigmas, *, omega: Any = None, refi
     bounds = _grid_bounds_for([p[0] for p in parts], w)
     n = P.ninputs + P.noutputs
     method = _mimo_method("input-output: 1 / sup_w mu_upper(M), M as documented", n)
-    return [_disk_from_M(M_of_w, M_inf, w, sigma=s, refine=refine, loop="input-output", channel=None, n_blocks=n,
-                         method=method, status=status, tol=tol, dt=_dt(P), bounds=b)
-            for s, (M_of_w, M_inf, _), b in zip(sigmas, parts, bounds)]
+    return _run_lockstep([
+        _disk_steps(M_of_w, M_inf, w, sigma=s, refine=refine, loop="input-output", channel=None, n_blocks=n,
+                    method=method, status=status, tol=tol, dt=_dt(P), bounds=b)
+        for s, (M_of_w, M_inf, _), b in zip(sigmas, parts, bounds)])
 
 
 def _uniform_disk(M_of_w, M_inf, w, *, sigma, refine, status, tol, dt) -> DiskMargin:
@@ -431,10 +659,10 @@ def _input_output_M(P: control.StateSpace, K: control.StateSpace, sigma: float):
     """The matrix ``M(w)`` of :func:`simultaneous_disk_margin`, ``M(j inf)`` (None in discrete time) and the
     systems whose poles shape it."""
     nu, ny = P.ninputs, P.noutputs
-    Si = _sensitivity(K * P)
-    So = _sensitivity(P * K)
-    KSo = control.feedback(K, P, sign=-1)
-    SoP = control.feedback(P, K, sign=-1)
+    Si = _sensitivity(_derived("series", lambda: K * P, K, P))
+    So = _sensitivity(_derived("series", lambda: P * K, P, K))
+    KSo = _derived("feedback", lambda: control.feedback(K, P, sign=-1), K, P)
+    SoP = _derived("feedback", lambda: control.feedback(P, K, sign=-1), P, K)
     c = (sigma - 1.0) / 2.0
 
     def M_of_w(x: np.ndarray) -> np.ndarray:
