@@ -24,7 +24,7 @@ Each study module exposes
 
 The five studies that answer the paper's claims are registered in
 :mod:`kkv_analysis.studies.registry` (which the overview study, combining
-them, uses); this package adds the overview and the worst-case study to :data:`STUDY_KINDS`.
+them, uses); this package adds the overview, the worst-case and the retune study to :data:`STUDY_KINDS`.
 
 ``kkv run`` (:func:`kkv_analysis.studies.runner.run_study`) checks the output
 location before any work and writes the files of one run into a staging
@@ -42,9 +42,10 @@ from .common import read_toml
 __all__ = ["STUDY_KINDS", "load_result", "load_study", "read_toml", "study_module"]
 
 #: Every study kind, kind -> module: the five of :data:`~kkv_analysis.studies.registry.STUDIES`, the overview and
-#: the worst-case study (which searches the Monte Carlo study's uncertainty set; it answers no claim of its own).
+#: the worst-case study (which searches the Monte Carlo study's uncertainty set) and the retune study (which searches
+#: the gains); neither answers a claim of its own.
 STUDY_KINDS = {**registry.STUDIES, "overview": "kkv_analysis.studies.overview",
-               "worst_case": "kkv_analysis.studies.worst_case"}
+               "worst_case": "kkv_analysis.studies.worst_case", "retune": "kkv_analysis.studies.retune"}
 
 
 def study_module(kind: Any, source: str = "<study>"):

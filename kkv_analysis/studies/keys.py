@@ -66,6 +66,8 @@ KINDS_TEXT = {
     "overview": "every claim of the paper with a verdict and its evidence, from the five studies",
     "worst_case": "worst case of the Monte Carlo uncertainty set by differential evolution on dask (band distance, "
                   "tracking error, disk margin, failing scale of the set), against sampling",
+    "retune": "retuned observer and controller gains by NSGA-II on dask: the Pareto front of the input-output disk "
+              "margin against the tracking error, under the margin thresholds, the band and a tracking limit",
 }
 
 
@@ -298,6 +300,15 @@ def keys_of(kind: str) -> list[KeyDoc]:
         from .worst_case_config import WorstCaseSettings
 
         own = validated_keys(WorstCaseSettings, "study")
+    elif kind == "retune":
+        from .retune_config import GainEntry, RetuneSettings
+
+        own = validated_keys(RetuneSettings, "study") + [
+            _k("gains", "array of tables", "required", "one table per decision variable",
+               "the gains searched: [[gains]] parameter, lo, hi, scale")] + [
+            KeyDoc(f"gains[].{f.name}", _type_of(dict(f.metadata)), f.metadata.get("unit", ""),
+                   _toml(f.default) if f.default is not dataclasses.MISSING else "required",
+                   _domain_text(dict(f.metadata)), f.metadata.get("doc", "")) for f in dataclasses.fields(GainEntry)]
     else:
         own = list(_STUDY[kind])
     at = _SCENARIO_AT.get(kind)
