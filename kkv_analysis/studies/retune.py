@@ -158,7 +158,7 @@ def _read_study(folder: Path, name: str, kind: str, key: str, source: str) -> tu
     return mapping, raw, path.name
 
 
-def _gain_entries(entries: Any, base, source: str) -> tuple[GainEntry, ...]:
+def _gain_entries(entries: Any, source: str) -> tuple[GainEntry, ...]:
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"{source}: 'gains' must be a non-empty array of tables ([[gains]]: parameter, lo, hi, "
                           f"scale); got {shown(entries)}")
@@ -227,6 +227,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: s
     if "gains" not in mapping:
         raise ConfigError(f"{source}: missing required array of tables 'gains' ([[gains]])")
     settings = from_mapping(RetuneSettings, mapping["study"], source=source, prefix="study")
+    gains = _gain_entries(mapping["gains"], source)
     folder = Path(directory) if directory is not None else Path("studies")
     m_map, m_raw, m_name = _read_study(folder, settings.margins, "margins", "study.margins", source)
     p_map, p_raw, p_name = _read_study(folder, settings.paper, "paper_reproduction", "study.paper", source)
@@ -254,7 +255,6 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: s
                           f"{sorted(ATTITUDE_PARAMETERS)})")
     envelope = tuple(emap.point(i, j)[1] for i, j in emap.selected(False))
     quick_envelope = tuple(emap.point(i, j)[1] for i, j in emap.selected(True))
-    gains = _gain_entries(mapping["gains"], paper.base, source)
     paper_gains = {}
     for k, g in enumerate(gains):
         v = _value_at(paper.base, g.parameter)
@@ -599,14 +599,25 @@ def run(
         settings=to_jsonable(s.to_dict()))
     gains = tuple(GainInfo(parameter=g.parameter, unit=gain_meta(g.parameter)["unit"], lo=g.lo, hi=g.hi,
                            scale=g.scale, paper=config.paper_gains[g.parameter]) for g in config.gains)
+    prov = provenance(config.raw)
+    prov["packages"] = {**prov["packages"], "pymoo": _version("pymoo")}
     return RetuneResult(
-        study=info, provenance=Provenance.of(provenance(config.raw)), gains=gains, designs=tuple(designs),
+        study=info, provenance=Provenance.of(prov), gains=gains, designs=tuple(designs),
         paper=0, front=tuple(front), best=best, all_met=any(d.feasible for d in designs), binding=tuple(binding),
         paper_points=tuple(points_of[0]), best_points=tuple(best_points), rerun=rerun_rows, rerun_gains=rerun_gains,
         run_info=RunInfo(new_units=new_units, stored_units=stored_before, elapsed_s=time.perf_counter() - t0,
                          design_cpu_s_mean=float(np.mean(cpu)) if cpu else 0.0,
                          unit_cpu_s={k: float(np.mean(v)) if v else 0.0 for k, v in unit_cpu.items()},
                          rerun_s=t_rerun, scheduler=where))
+
+
+def _version(name: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return "not installed"
 
 
 def summary_lines(result: RetuneResult) -> list[str]:

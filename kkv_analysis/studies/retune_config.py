@@ -25,7 +25,7 @@ class GainEntry(Validated):
 
     def _check(self) -> None:
         if not self.lo < self.hi:
-            self._fail("lo", f"must be < {self.section}.hi (= {self.hi:g}) for '{self.parameter}'; got {self.lo:g}")
+            self._fail("lo", f"must be < hi (= {self.hi:g}) for '{self.parameter}'; got {self.lo:g}")
         if self.scale == "log" and not self.lo > 0:
             self._fail("lo", f"must be > 0 on a log scale (scale = 'log') for '{self.parameter}'; got {self.lo:g}")
 
