@@ -36,6 +36,7 @@ from kkv_analysis.parameters import Validated, _nested_type, replace_path
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies import STUDY_KINDS
 from kkv_analysis.studies.monte_carlo import MonteCarloSettings
+from kkv_analysis.studies.retune_config import GainEntry, RetuneSettings
 from kkv_analysis.studies.worst_case_config import WorstCaseSettings
 from tests.toml_literals import toml_value
 
@@ -175,6 +176,16 @@ def generated_cases():
             file = {"study": {"kind": "worst_case", **_set({}, key, value)}}
             cases.append(pytest.param(file, ["study." + _message_key(key, meta, value), text],
                                       id=f"worst_case study.{key}={text}"))
+    gain = {"parameter": "observer.k_d", "lo": 0.05, "hi": 5.0}
+    for key, meta, default in _fields(RetuneSettings, ""):  # rejected before its margins and paper files are read
+        for value, text in out_of_domain(meta, default):
+            file = {"study": {"kind": "retune", **_set({}, key, value)}, "gains": [gain]}
+            cases.append(pytest.param(file, ["study." + _message_key(key, meta, value), text],
+                                      id=f"retune study.{key}={text}"))
+    for key, meta, default in _fields(GainEntry, ""):
+        for value, text in out_of_domain(meta, default):
+            file = {"study": {"kind": "retune"}, "gains": [{**gain, key: value}]}
+            cases.append(pytest.param(file, ["gains[0]." + key, text], id=f"retune gains[0].{key}={text}"))
     return cases
 
 
@@ -303,6 +314,23 @@ HAND = [
     pytest.param({"study": {"kind": "margins"}, "sweeps": [{"name": "s", "parameter": "controller.k_xi",
                   "values": {"start": 1.0, "stop": BIG, "num": 3}}]},
                  ["sweeps[0].values.start/stop", "must be numbers"], id="margins sweep 400-digit stop"),
+    # the retune study's gains: each a named error before its margins and paper files are read
+    pytest.param({"study": {"kind": "retune"}, "gains": [{"parameter": "observer.nope", "lo": 1.0, "hi": 2.0}]},
+                 ["gains[0].parameter = 'observer.nope'", "unknown parameter"], id="retune unknown gain"),
+    pytest.param({"study": {"kind": "retune"}, "gains": [{"parameter": "plant.inertia", "lo": 1.0, "hi": 2.0}]},
+                 ["gains[0].parameter = 'plant.inertia'", "a gain must be a scalar"], id="retune vector gain"),
+    pytest.param({"study": {"kind": "retune"}, "gains": [{"parameter": "observer.k_d", "lo": 2.0, "hi": 1.0}]},
+                 ["gains[0].lo must be < hi (= 1)", "got 2"], id="retune lo above hi"),
+    pytest.param({"study": {"kind": "retune"}, "gains": [{"parameter": "observer.k_d", "lo": 0.0, "hi": 1.0}]},
+                 ["gains[0].lo must be > 0 on a log scale", "got 0"], id="retune log lo 0"),
+    pytest.param({"study": {"kind": "retune"}, "gains": [{"parameter": "controller.k_xi", "lo": -1.0, "hi": 1.0,
+                                                          "scale": "linear"}]},
+                 ["gains[0].lo must lie in the domain of controller.k_xi", "(0, inf]", "got -1.0"],
+                 id="retune lo outside the domain"),
+    pytest.param({"study": {"kind": "retune"}, "gains": []}, ["'gains' must be a non-empty array of tables"],
+                 id="retune no gains"),
+    pytest.param({"study": {"kind": "retune"}, "gains": [{"parameter": "observer.k_d", "lo": 0.01, "hi": 1.0}] * 2},
+                 ["'observer.k_d' is given twice"], id="retune gain twice"),
 ]
 
 

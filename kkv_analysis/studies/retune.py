@@ -107,6 +107,7 @@ __all__ = ["RESULT_TYPE", "RetuneConfig", "RetuneResult", "RetuneSettings", "loa
            "store_names", "summary_lines"]
 
 _TOP_KEYS = {"study", "gains"}
+_STUDY_KEYS = {f.name for f in dataclasses.fields(RetuneSettings)}
 
 #: The typed result of this study (:func:`kkv_analysis.studies.load_result` decodes ``retune.json`` with it).
 RESULT_TYPE = RetuneResult

@@ -228,8 +228,9 @@ def _binding(doc: Document, result: RetuneResult) -> None:
     doc.heading("Which criteria bind")
     doc.paragraph("For each margin criterion: its threshold, its least value over the operating points for the "
                   "paper's gains and for the best compromise, the best least value any design reached, and how many "
-                  "designs meet it at every point. A criterion no design meets binds the search: within these "
-                  "bounds it cannot be met together with the others' best.")
+                  "designs meet it at every point. A criterion no design meets binds the search: no design within "
+                  "the searched bounds met it at every point. The best compromise is chosen by the criteria it "
+                  "meets (then the least violation), so it need not lie on the front of the figure above.")
     rows = []
     for c in sorted(result.binding, key=lambda c: (c.designs_meeting > 0, c.key)):
         rows.append([_MARGIN_LABEL[c.key], _q(c.threshold, c.unit), _q(c.paper_value, c.unit),
