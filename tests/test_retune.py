@@ -26,7 +26,6 @@ from kkv_analysis.montecarlo.design import (
     Gain,
     UnitSpec,
     design_key,
-    local_unit_submitter,
     nsga2,
 )
 from kkv_analysis.montecarlo.margins import MarginPlan

@@ -460,8 +460,8 @@ class EvaluationStore:
                 if row is None:
                     self._db.execute("INSERT INTO meta (key, value) VALUES ('fingerprint', ?)", (fingerprint,))
         except sqlite3.DatabaseError as exc:
-            raise ConfigError(f"{self.path}: not a worst-case evaluation store ({exc}); delete it or choose "
-                              "another --output directory") from None
+            raise ConfigError(f"{self.path}: not an evaluation store of the worst-case or retune study ({exc}); "
+                              "delete it or choose another --output directory") from None
         if row is not None and row[0] != fingerprint:
             self._db.close()
             raise ConfigError(f"{self.path} holds evaluations of a different configuration (store {row[0][:12]}..., "

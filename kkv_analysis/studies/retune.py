@@ -61,7 +61,6 @@ Study file keys (``studies/retune.toml``): ``[study]`` (the fields of
 from __future__ import annotations
 
 import contextlib
-import copy
 import dataclasses
 import math
 import tempfile
@@ -543,7 +542,7 @@ def run(
             paper_records = evaluator.evaluate([config.paper_gains])[0]
             ref_design, _, _, _ = score_design(config, unit_specs, paper_records, None, index=0, generation=0,
                                                gains=config.paper_gains)
-            reference = {c.name: c.max_error_after_transient_deg for c in ref_design.conditions}
+            reference = {cond.name: cond.max_error_after_transient_deg for cond in ref_design.conditions}
             generation = [0]
 
             def score(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -570,23 +569,24 @@ def run(
 
             nsga2(score, space.dimension, n_obj=2, n_constr=3, population=population, generations=generations,
                   seed=s.seed, start_points=[paper_q])
-            new_units, found_units = evaluator.new, evaluator.found
-    front = pareto_front(designs)
-    best = best_compromise(designs)
-    designs = [dataclasses.replace(d, on_front=d.index in front) for d in designs]
-    paper_design = designs[0]
-    best_design = designs[best] if best is not None else None
-    best_points = points_of[best] if best is not None else []
-    binding = bindings(config, designs, paper_design, best_design, best_points)
-    rerun_rows: tuple[RerunRow, ...] = ()
-    rerun_gains: dict[str, float] = {}
-    t_rerun = time.perf_counter()
-    if s.rerun.enabled and best_design is not None:
-        from .retune_rerun import rerun_studies
+            new_units = evaluator.new
+            front = pareto_front(designs)
+            best = best_compromise(designs)
+            designs = [dataclasses.replace(d, on_front=d.index in front) for d in designs]
+            paper_design = designs[0]
+            best_design = designs[best] if best is not None else None
+            best_points = points_of[best] if best is not None else []
+            binding = bindings(config, designs, paper_design, best_design, best_points)
+            rerun_rows: tuple[RerunRow, ...] = ()
+            rerun_gains: dict[str, float] = {}
+            t_rerun = time.perf_counter()
+            if s.rerun.enabled and best_design is not None:
+                from .retune_rerun import rerun_studies
 
-        rerun_gains = dict(best_design.gains)
-        rerun_rows = tuple(rerun_studies(config, rerun_gains, quick=quick or s.rerun.quick, progress=progress,
-                                         scheduler=scheduler, client=client, processes=processes))
+                # the other studies run on this study's cluster (no second cluster is started)
+                rerun_gains = dict(best_design.gains)
+                rerun_rows = tuple(rerun_studies(config, rerun_gains, quick=quick or s.rerun.quick, progress=progress,
+                                                 client=c))
     t_rerun = time.perf_counter() - t_rerun
     m = config.margins
     _, _, n, nq = m.frequency

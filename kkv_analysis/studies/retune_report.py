@@ -35,7 +35,8 @@ _MARGIN_LABEL = {
     "delay_margin_s_input": "delay margin, input", "delay_margin_s_output": "delay margin, output",
     "disk_alpha_lat_input": "disk margin loop-at-a-time, input",
     "disk_alpha_lat_output": "disk margin loop-at-a-time, output",
-    "disk_alpha_multi_input": "disk margin multi-loop, input", "disk_alpha_multi_output": "disk margin multi-loop, output",
+    "disk_alpha_multi_input": "disk margin multi-loop, input",
+    "disk_alpha_multi_output": "disk margin multi-loop, output",
     "disk_alpha_input_output": "disk margin input and output at once",
 }
 _UNIT_MATH = {"dB": " \"dB\"", "deg": " degree", "s": " \"s\"", "": "", "1/s": " \"1/s\""}
