@@ -104,7 +104,7 @@ def _mc_numbers(res) -> dict[str, float | None]:
     out: dict[str, float | None] = {"rate": bv.rate, "least": least, "alpha": None, "all": None}
     if res.margins is not None:
         out["alpha"] = res.margins.stats("disk_alpha_input_output").median
-        out["all"] = res.margins.every_threshold().fraction
+        out["all"] = res.margins.every_threshold.fraction
     return out
 
 
