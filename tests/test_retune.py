@@ -166,6 +166,23 @@ def test_the_evaluator_stores_every_unit_and_a_rerun_finds_them_all(tmp_path):
         DesignEvaluator(_units() + _units()[:1], None, again)
 
 
+def test_an_interrupted_batch_keeps_the_chunks_it_finished(tmp_path):
+    def interrupted(chunks):
+        yield from Counting()(chunks[:2])
+        raise KeyboardInterrupt
+
+    designs = [{"observer.k_d": 0.1 * k} for k in range(1, 4)]
+    with EvaluationStore(tmp_path / "r.sqlite", "test") as store:
+        with pytest.raises(KeyboardInterrupt):
+            DesignEvaluator(_units(), store, interrupted, chunk_size=2).evaluate(designs)
+        assert len(store) == 4  # two chunks of two units were stored before the interrupt
+    again = Counting()
+    with EvaluationStore(tmp_path / "r.sqlite", "test") as store:
+        ev = DesignEvaluator(_units(), store, again, chunk_size=2)
+        ev.evaluate(designs)
+    assert again.calls == 9 - 4 and ev.found == 4
+
+
 def test_a_search_through_the_evaluator_resumes_from_the_store(tmp_path):
     """The same seeded search twice: the second computes nothing; a longer one computes only its new generations."""
     space = DesignSpace((Gain("observer.k_d", 0.01, 1.0, log=True), Gain("observer.k_p1", 0.01, 1.0, log=True)))

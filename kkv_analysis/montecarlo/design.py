@@ -48,7 +48,7 @@ violation, so no constraint is hidden in a weighted cost.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -253,23 +253,29 @@ def evaluate_units(jobs: list[tuple[UnitSpec, str, dict[str, float]]]) -> list[d
     return [_run_unit(spec, key, values) for spec, key, values in jobs]
 
 
-def dask_unit_submitter(client: Any, retries: int = 2) -> Callable[[list[list[tuple]]], list[list[dict]]]:
-    """``submit`` for :class:`DesignEvaluator`: one dask task per chunk of jobs (``pure=False``), in order."""
+def dask_unit_submitter(client: Any, retries: int = 2) -> Callable[[list[list[tuple]]], Iterator[list[dict]]]:
+    """``submit`` for :class:`DesignEvaluator`: one dask task per chunk of jobs (``pure=False``), each chunk's
+    records yielded as its task completes (so the evaluator stores them as they arrive); the tasks still pending
+    are cancelled when the caller stops early (an interrupt, an error)."""
 
-    def submit(chunks: list[list[tuple]]) -> list[list[dict]]:
+    def submit(chunks: list[list[tuple]]) -> Iterator[list[dict]]:
+        from distributed import as_completed
+
         futures = [client.submit(evaluate_units, chunk, retries=retries, pure=False) for chunk in chunks]
         try:
-            return client.gather(futures)
+            for fut in as_completed(futures):
+                yield fut.result()
+                fut.release()
         finally:
-            for f in futures:
-                f.release()
+            client.cancel([f for f in futures if not f.done()])
 
     return submit
 
 
-def local_unit_submitter(chunks: list[list[tuple]]) -> list[list[dict]]:
+def local_unit_submitter(chunks: list[list[tuple]]) -> Iterator[list[dict]]:
     """``submit`` for :class:`DesignEvaluator` in this process (tests, small searches)."""
-    return [evaluate_units(chunk) for chunk in chunks]
+    for chunk in chunks:
+        yield evaluate_units(chunk)
 
 
 class DesignEvaluator:
@@ -280,7 +286,9 @@ class DesignEvaluator:
     units : sequence of UnitSpec
     store : EvaluationStore
     submit : callable
-        ``submit(chunks) -> records per chunk`` (:func:`dask_unit_submitter`, :func:`local_unit_submitter`).
+        ``submit(chunks)``: an iterable of each chunk's records, in any order (:func:`dask_unit_submitter`,
+        :func:`local_unit_submitter`); each chunk is stored as it arrives, so an interrupted batch keeps what
+        it finished.
     chunk_size : int
         Jobs per task (the margin units take about a second each, the simulations a tenth of it).
     after_batch : callable, optional
@@ -297,7 +305,7 @@ class DesignEvaluator:
     """
 
     def __init__(self, units: Sequence[UnitSpec], store: EvaluationStore,
-                 submit: Callable[[list[list[tuple]]], list[list[dict]]], chunk_size: int = 2,
+                 submit: Callable[[list[list[tuple]]], Iterable[list[dict]]], chunk_size: int = 2,
                  after_batch: Callable[[DesignEvaluator], None] | None = None) -> None:
         names = [u.store_kind for u in units]
         if len(set(names)) != len(names):
@@ -326,10 +334,10 @@ class DesignEvaluator:
             # margin units first: they are the slow ones, so the cluster starts on them
             jobs.sort(key=lambda j: j[0].kind != "margins")
             chunks = [jobs[i:i + self.chunk_size] for i in range(0, len(jobs), self.chunk_size)]
-            new = [rec for chunk in self.submit(chunks) for rec in chunk]
-            self.store.write((rec["key"], rec["unit"], rec) for rec in new)
-            self.new += len(new)
-            have.update({(rec["key"], rec["unit"]): rec for rec in new})
+            for chunk in self.submit(chunks):
+                self.store.write((rec["key"], rec["unit"], rec) for rec in chunk)
+                self.new += len(chunk)
+                have.update({(rec["key"], rec["unit"]): rec for rec in chunk})
         out = [{u.name: have[(k, u.store_kind)] for u in self.units} for k, _ in keyed]
         if self.after_batch is not None:
             self.after_batch(self)
