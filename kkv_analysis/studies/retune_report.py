@@ -276,12 +276,16 @@ def _rerun(doc: Document, result: RetuneResult) -> None:
                        "These re-runs used the full studies",
                        ". In the comparison the DOBC baseline's gains follow the proposed law's (the matched gain "
                        "rule of that study), so its row moves with the retuning too."))
-    rows = [[r.study, r.quantity, _q(r.paper, r.unit, 4), _q(r.retuned, r.unit, 4), _better(r), r.note]
-            for r in result.rerun]
-    doc.table(["study", "quantity", "paper's gains", "retuned gains", "better", "note"], rows,
-              caption="The paper's gains and the retuned gains in every study, side by side. Look at the 'better' "
-                      "column: where the retuning pays (margins, the certificate's rate) and where it costs.",
-              keep_together=False)
+    studies = list(dict.fromkeys(r.study for r in result.rerun))
+    for k, study in enumerate(studies):
+        rows = [[r.quantity, _q(r.paper, r.unit, 4), _q(r.retuned, r.unit, 4), _better(r), r.note]
+                for r in result.rerun if r.study == study]
+        caption = f"{study[0].upper() + study[1:]}: the paper's gains and the retuned gains."
+        if k == 0:
+            caption += (" Look at the 'better' column: where the retuning pays (margins, the certificate's rate) and "
+                        "where it costs.")
+        doc.table(["quantity", "paper's gains", "retuned gains", "better", "note"], rows, caption=caption,
+                  widths=["3fr", "1fr", "1fr", "auto", "1.4fr"])
 
 
 def _quick_rerun(result: RetuneResult) -> bool:
