@@ -142,7 +142,7 @@ def _worst_case_rows(config, gains, quick: bool, progress: Any, scheduler, clien
     wmap = read_toml(folder / name)
     settings = from_mapping(WorstCaseSettings, wmap["study"], source=name, prefix="study")
     mc_name = settings.monte_carlo
-    mc_map = read_toml(folder / mc_name)
+    mc_map = read_toml((folder / name).parent / mc_name)  # relative to the worst-case file
     got = {}
     for label, m in (("paper", mc_map), ("retuned", with_gains(mc_map, gains))):
         cfg = wc.WorstCaseConfig(settings=settings, monte_carlo=mc.load(m, mc_name), source=name)
@@ -171,7 +171,7 @@ def _audit_rows(config, gains, progress: Any) -> list[RerunRow]:
     mapping = read_toml(folder / name)
     got = {}
     for label, m in (("paper", mapping), ("retuned", with_gains(mapping, gains))):
-        cfg = pa.load(m, name, directory=folder)
+        cfg = pa.load(m, name, directory=(folder / name).parent)  # its trajectory study is relative to it
         items = {it.id: it for it in theorem.theorem_items(cfg.base, grid=cfg.grid)}
         rec = items["eq68-recomputed"]
         lmi = rec.evidence.get("lmi", {})
