@@ -241,7 +241,7 @@ def _binding(doc: Document, result: RetuneResult) -> None:
                "points the compromise fails"], rows,
               caption="Criteria across the search, those no design meets first. Look at the gap between the best of "
                       "any design and the threshold: it measures how far the bounds are from meeting it.",
-              keep_together=False)
+              keep_together=False, widths=["2.4fr", "auto", "auto", "auto", "auto", "auto", "1fr"])
 
 
 def _points(doc: Document, result: RetuneResult) -> None:
