@@ -238,10 +238,10 @@ def _binding(doc: Document, result: RetuneResult) -> None:
                      _q(c.compromise_value, c.unit), _q(c.best_value, c.unit),
                      f"{c.designs_meeting} of {len(result.designs)}", str(c.compromise_failing_points)])
     doc.table(["criterion", "threshold", "paper", "best compromise", "best of any design", "designs meeting it",
-               "points the compromise fails"], rows,
+               "points where the compromise fails it"], rows,
               caption="Criteria across the search, those no design meets first. Look at the gap between the best of "
                       "any design and the threshold: it measures how far the bounds are from meeting it.",
-              keep_together=False, widths=["2.4fr", "auto", "auto", "auto", "auto", "auto", "1fr"])
+              keep_together=False, widths=["2.4fr", "1fr", "1fr", "1.3fr", "1.3fr", "1.2fr", "1.2fr"])
 
 
 def _points(doc: Document, result: RetuneResult) -> None:
