@@ -111,7 +111,7 @@ def bottom_line(result: RetuneResult) -> list[Any]:
     binding = [c for c in result.binding if c.designs_meeting == 0]
     if binding and not result.all_met:
         names = ", ".join(_MARGIN_LABEL[c.key] for c in binding)
-        out.append(f"No design meets these criteria at every point, so they bind: {names}. ")
+        out.append(f"Binding (no design meets it at every point): {names}. ")
     if st.quick:
         out.append("This is a --quick smoke run (short horizon, a few designs, the envelope's corners only): its "
                    "numbers do not answer the question. ")
