@@ -84,7 +84,7 @@ def test_reference_page_and_schemas_in_the_repository_are_current(repo):
 
 
 @pytest.mark.parametrize("name", ["paper_reproduction", "method_comparison", "proof_audit", "margins",
-                                  "monte_carlo", "overview"])
+                                  "monte_carlo", "overview", "worst_case", "retune"])
 def test_shipped_study_files_validate_against_their_schema_and_a_typo_does_not(repo, name):
     data = tomllib.loads((repo / "studies" / f"{name}.toml").read_text())
     schema = json_schema(data["study"]["kind"])

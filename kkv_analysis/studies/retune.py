@@ -586,7 +586,7 @@ def run(
                 # the other studies run on this study's cluster (no second cluster is started)
                 rerun_gains = dict(best_design.gains)
                 rerun_rows = tuple(rerun_studies(config, rerun_gains, quick=quick or s.rerun.quick, progress=progress,
-                                                 client=c))
+                                                 client=c, quick_short=quick))
     t_rerun = time.perf_counter() - t_rerun
     m = config.margins
     _, _, n, nq = m.frequency

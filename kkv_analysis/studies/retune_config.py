@@ -58,8 +58,9 @@ class RerunSettings(Validated):
     section = "study.rerun"
     enabled: bool = param(True, domain="bool", doc="re-run the studies below with the best compromise's gains "
                           "(and with the paper's, for the side-by-side table)")
-    quick: bool = param(True, domain="bool", doc="run their --quick versions (a full run of the retune study "
-                        "then takes their quick budgets too; false: their full versions)")
+    quick: bool = param(True, domain="bool", doc="run the Monte Carlo and worst-case studies' --quick versions "
+                        "(false: their full versions); the paper study and the comparison run in full unless the "
+                        "retune study itself runs --quick")
     method_comparison: str = param("method_comparison.toml", domain="text",
                                    doc="the method-comparison study file (relative to this one); '' skips it")
     monte_carlo: str = param("monte_carlo.toml", domain="text", doc="the Monte Carlo study file; '' skips it")

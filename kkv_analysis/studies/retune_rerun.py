@@ -187,12 +187,20 @@ def _audit_rows(config, gains, progress: Any) -> list[RerunRow]:
 
 
 def rerun_studies(config, gains: Mapping[str, float], *, quick: bool, progress: Any = None,
-                  scheduler: str | None = None, client: Any = None, processes: bool = True) -> list[RerunRow]:
-    """The side-by-side rows of every study named in ``[study.rerun]`` (module notes)."""
+                  scheduler: str | None = None, client: Any = None, processes: bool = True,
+                  quick_short: bool | None = None) -> list[RerunRow]:
+    """The side-by-side rows of every study named in ``[study.rerun]`` (module notes).
+
+    ``quick`` chooses the quick versions of the Monte Carlo and worst-case studies; ``quick_short`` (default:
+    ``quick``) that of the paper study and the comparison. Those two take seconds at full length (30 s
+    runs), and their post-transient errors mean little over the 2 s of a quick run, so the retune study runs
+    them in full unless it is itself run ``--quick``.
+    """
     r = config.settings.rerun
-    rows = _paper_rows(config, gains, quick, progress)
+    short = quick if quick_short is None else quick_short
+    rows = _paper_rows(config, gains, short, progress)
     if r.method_comparison:
-        rows += _comparison_rows(config, gains, quick, progress)
+        rows += _comparison_rows(config, gains, short, progress)
     if r.monte_carlo:
         rows += _monte_carlo_rows(config, gains, quick, progress, scheduler, client, processes)
     if r.worst_case:
