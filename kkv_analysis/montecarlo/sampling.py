@@ -73,6 +73,7 @@ __all__ = [
     "sample_values_many",
     "scenario_for_sample",
     "value_domain",
+    "domain_of",
 ]
 
 DIST_KINDS = ("uniform", "normal")
@@ -219,7 +220,11 @@ def value_domain(path: str) -> tuple[float, float, bool]:
     ConfigError
         Not a real-valued scenario parameter.
     """
-    meta = _field_meta(path)
+    return domain_of(_field_meta(path))
+
+
+def domain_of(meta: Mapping[str, Any]) -> tuple[float, float, bool]:
+    """:func:`value_domain` from a parameter's metadata (its ``domain``, ``lo``, ``hi``)."""
     d, lo, hi = meta["domain"], meta.get("lo"), meta.get("hi")
     if d == "positive":
         return 0.0, math.inf, True

@@ -78,6 +78,7 @@ from ..linear.operating_point import WORST_KEYS
 from ..montecarlo.design import DesignEvaluator, DesignSpace, Gain, UnitSpec, dask_unit_submitter, gain_meta, nsga2
 from ..montecarlo.margins import FREQUENCY_RANGE, MarginPlan
 from ..montecarlo.runner import dask_client, scheduler_address
+from ..montecarlo.sampling import domain_of
 from ..montecarlo.search import EvaluationStore, store_fingerprint
 from ..parameters import from_mapping, shown
 from ..report import fmt, provenance
@@ -172,7 +173,7 @@ def _gain_entries(entries: Any, source: str) -> tuple[GainEntry, ...]:
             meta = gain_meta(g.parameter)
         except ConfigError as exc:
             raise ConfigError(f"{source}: {where}.parameter = {g.parameter!r}: {exc}") from None
-        lo, hi, open_lo = _domain(meta)
+        lo, hi, open_lo = domain_of(meta)
         unit = f" [{meta['unit']}]" if meta.get("unit") else ""
         for name, v in (("lo", g.lo), ("hi", g.hi)):
             if v < lo or v > hi or (open_lo and v == lo):
@@ -185,17 +186,6 @@ def _gain_entries(entries: Any, source: str) -> tuple[GainEntry, ...]:
     if dup:
         raise ConfigError(f"{source}: gains[].parameter must be distinct; {dup[0]!r} is given twice")
     return tuple(out)
-
-
-def _domain(meta: Mapping[str, Any]) -> tuple[float, float, bool]:
-    d, lo, hi = meta["domain"], meta.get("lo"), meta.get("hi")
-    if d == "positive":
-        return 0.0, math.inf, True
-    if d == "nonneg":
-        return 0.0, math.inf, False
-    if d in ("range", "open_range"):
-        return (-math.inf if lo is None else float(lo)), (math.inf if hi is None else float(hi)), d == "open_range"
-    return -math.inf, math.inf, False
 
 
 def _value_at(scenario, path: str) -> float:
