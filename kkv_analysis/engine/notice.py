@@ -7,7 +7,7 @@ listener, registered once when :mod:`kkv_analysis.engine` is imported, writes
 one line on stderr when numba starts compiling one of the package's functions
 and one with the wall time when that compilation is over::
 
-    kkv: compiling the simulation engine (rk45_segment; first use, about a minute; cached in ... for later runs)
+    kkv: compiling the simulation engine (rk45_segment; first use, up to about a minute; cached in ... for later runs)
     kkv: compiled the simulation engine in 27.4 s
 
 numba raises its ``numba:compile`` event only on a cache miss (a function
@@ -106,7 +106,7 @@ class CompileNotice(event.Listener):
         name = getattr(d.py_func, "__name__", "?")
         where = getattr(getattr(d, "_cache", None), "_cache_path", None)
         cached = f"cached in {where} for later runs" if where else "not cached on disk"
-        self._write(f"{PREFIX} ({name}; first use, about a minute; {cached})")
+        self._write(f"{PREFIX} ({name}; first use, up to about a minute; {cached})")
 
     def on_end(self, ev) -> None:
         if self._dispatcher(ev) is None:
