@@ -272,8 +272,7 @@ def _rerun(doc: Document, result: RetuneResult) -> None:
         return
     doc.paragraph(rich("Each study was run twice from its own file: as it is (the paper's gains) and with the "
                        "retuned gains merged into its [base] (the Monte Carlo study's for the worst-case study). ",
-                       "These re-runs used the --quick versions of the studies" if _quick_rerun(result) else
-                       "These re-runs used the full studies",
+                       _rerun_lengths(result),
                        ". In the comparison the DOBC baseline's gains follow the proposed law's (the matched gain "
                        "rule of that study), so its row moves with the retuning too."))
     studies = list(dict.fromkeys(r.study for r in result.rerun))
@@ -288,9 +287,16 @@ def _rerun(doc: Document, result: RetuneResult) -> None:
                   widths=["3fr", "1fr", "1fr", "auto", "1.4fr"])
 
 
-def _quick_rerun(result: RetuneResult) -> bool:
-    s = result.study.settings.get("rerun", {})
-    return bool(result.study.quick or s.get("quick", True))
+def _rerun_lengths(result: RetuneResult) -> str:
+    """Which versions the re-runs were: the paper study and the comparison run in full unless this study ran
+    --quick; the Monte Carlo and worst-case studies follow [study.rerun].quick (``retune_rerun.rerun_studies``)."""
+    if result.study.quick:
+        return "These re-runs used the --quick versions of the studies (this is a --quick run)"
+    if result.study.settings.get("rerun", {}).get("quick", True):
+        return ("The paper study and the comparison were re-run in full (30 s runs); the Monte Carlo and worst-case "
+                "studies in their --quick versions ([study.rerun].quick = true), so their rows compare small samples "
+                "and budgets")
+    return "These re-runs used the full studies"
 
 
 def _better(r: RerunRow) -> str:
