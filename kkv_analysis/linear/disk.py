@@ -95,21 +95,19 @@ def disk_gain_phase(alpha: float, sigma: float = 0.0) -> tuple[float, float, flo
     return gmin, gmax, pm
 
 
-def _worst_frequency(
-    mu_of_w, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3
-) -> tuple[float, float, float, float]:
-    """Maximise ``mu_of_w`` over ``w`` (grid values ``vals``, then refine in
-    log10 w). Returns (mu_best, w_best, mu_grid, w_grid).
-    """
+def _grid_candidates(w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int):
+    """The grid's largest value (NaN counted as +inf) and its frequency, and the brackets ``(lo, hi)`` of
+    the ``n_candidates`` largest local maxima to refine (largest first; none when ``refine`` is false or the
+    largest value is not finite). Shared by :func:`_worst_frequency` and :func:`_worst_frequency_steps`."""
     vals = np.where(np.isnan(vals), math.inf, vals)
     k0 = int(np.argmax(vals))
     mu_grid, w_grid = float(vals[k0]), float(w[k0])
-    best_mu, best_w = mu_grid, w_grid
     if not refine or not math.isfinite(mu_grid):
-        return best_mu, best_w, mu_grid, w_grid
+        return mu_grid, w_grid, []
     # local maxima of the grid values, largest first
     interior = [k for k in range(len(w)) if (k == 0 or vals[k] >= vals[k - 1]) and (k == len(w) - 1 or vals[k] >= vals[k + 1])]
     interior.sort(key=lambda k: -vals[k])
+    brackets = []
     for k in interior[:n_candidates]:
         lo = w[max(k - 1, 0)]
         hi = w[min(k + 1, len(w) - 1)]
@@ -117,6 +115,19 @@ def _worst_frequency(
             lo = hi * 1e-3 if hi > 0 else 0.0
         if hi <= lo or lo <= 0.0:
             continue
+        brackets.append((lo, hi))
+    return mu_grid, w_grid, brackets
+
+
+def _worst_frequency(
+    mu_of_w, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3
+) -> tuple[float, float, float, float]:
+    """Maximise ``mu_of_w`` over ``w`` (grid values ``vals``, then refine in
+    log10 w). Returns (mu_best, w_best, mu_grid, w_grid).
+    """
+    mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
+    best_mu, best_w = mu_grid, w_grid
+    for lo, hi in brackets:
         res = optimize.minimize_scalar(
             lambda t: -mu_of_w(10.0**t),
             bounds=(math.log10(lo), math.log10(hi)),
@@ -209,21 +220,9 @@ def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bo
     """:func:`_worst_frequency` with ``mu_steps(x)`` a generator (it may yield mu searches to batch, see
     :func:`_run_lockstep`; its return value is mu at ``x``): the same grid candidates, the same bounded Brent
     refinement (:func:`_bounded_brent`), the same numbers."""
-    vals = np.where(np.isnan(vals), math.inf, vals)
-    k0 = int(np.argmax(vals))
-    mu_grid, w_grid = float(vals[k0]), float(w[k0])
+    mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
     best_mu, best_w = mu_grid, w_grid
-    if not refine or not math.isfinite(mu_grid):
-        return best_mu, best_w, mu_grid, w_grid
-    interior = [k for k in range(len(w)) if (k == 0 or vals[k] >= vals[k - 1]) and (k == len(w) - 1 or vals[k] >= vals[k + 1])]
-    interior.sort(key=lambda k: -vals[k])
-    for k in interior[:n_candidates]:
-        lo = w[max(k - 1, 0)]
-        hi = w[min(k + 1, len(w) - 1)]
-        if lo <= 0.0:
-            lo = hi * 1e-3 if hi > 0 else 0.0
-        if hi <= lo or lo <= 0.0:
-            continue
+    for lo, hi in brackets:
         brent = _bounded_brent(math.log10(lo), math.log10(hi), 1e-6)
         t = next(brent)
         try:
