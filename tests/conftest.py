@@ -12,6 +12,7 @@ specialisations for every mutant).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -63,6 +64,18 @@ def _xdist_worker(config: pytest.Config) -> bool:
     return hasattr(config, "workerinput")
 
 
+def _one_worker_at_a_time(config: pytest.Config):
+    """A lock shared by the xdist workers of this run (keyed by its ``testrunuid``); no lock in a plain run."""
+    if not _xdist_worker(config):
+        return contextlib.nullcontext()
+    import tempfile
+
+    from filelock import FileLock
+
+    run_id = config.workerinput["testrunuid"]  # the same in every worker of this run
+    return FileLock(str(Path(tempfile.gettempdir()) / f"kkv-engine-warm-up-{run_id}.lock"))
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Warm the compiled engine once, before the first test, if a collected module can run it.
 
@@ -75,17 +88,9 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     if "kkv_analysis.simulation" not in sys.modules and "kkv_analysis.engine" not in sys.modules:
         ENGINE_WARM_UP["skipped"] = "no collected test imports the simulation or the engine"
     else:
-        if not _xdist_worker(session.config):
+        with _one_worker_at_a_time(session.config):
             ENGINE_WARM_UP.update(_warm_up_engine())
-        else:
-            import tempfile
-
-            from filelock import FileLock
-
-            run_id = session.config.workerinput["testrunuid"]  # the same in every worker of this run
-            with FileLock(str(Path(tempfile.gettempdir()) / f"kkv-engine-warm-up-{run_id}.lock")):
-                ENGINE_WARM_UP.update(_warm_up_engine())
-    if hasattr(session.config, "workeroutput"):  # an xdist worker: the controller prints it (below)
+    if _xdist_worker(session.config):  # the controller prints it (below)
         session.config.workeroutput["kkv_engine_warm_up"] = dict(ENGINE_WARM_UP)
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:
