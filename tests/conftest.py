@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from kkv_analysis.scenario import Scenario
@@ -32,7 +33,10 @@ WORKER_WARM_UPS: dict = {}
 
 
 def _warm_up_engine() -> dict:
-    """Run every compiled method on both compiled integrators for 10 ms; returns what it took."""
+    """Run every compiled method on both compiled integrators for 10 ms, and the audit's per-sample loop.
+
+    Returns what it took.
+    """
     import numba
 
     if numba.config.DISABLE_JIT:
@@ -47,6 +51,12 @@ def _warm_up_engine() -> dict:
     for name, method in METHODS.items():
         if method.kernel is not None:
             engine.warm_up(Scenario(method=name), solvers=engine.COMPILED_METHODS)
+    # the proof audit's per-sample loop of the plant's kernels (about 10 s cold), with the argument types it uses
+    from kkv_analysis.engine.samples import plant_terms_along
+
+    s = Scenario()
+    with engine.COMPILE_NOTICE.collect():
+        plant_terms_along(np.zeros(1), np.zeros((1, 7)), np.zeros((1, 3)), s.plant, s.actuator, s.observer.J, -1.0)
     return {"seconds": time.perf_counter() - t0, "compiled_s": sum(engine.COMPILE_NOTICE.compile_s[n0:])}
 
 

@@ -20,10 +20,9 @@ import dataclasses
 
 import numpy as np
 
-from ..blocks.actuator import actuator_map
-from ..blocks.kinematics import MODEL_SIGN, kinematic_matrix, nominal_h
-from ..blocks.plant import PLANT_STATE_LAYOUT, plant_update
-from ..closed_loop import gather
+from ..blocks.kinematics import MODEL_SIGN
+from ..blocks.plant import PLANT_STATE_LAYOUT
+from ..engine.samples import plant_terms_along
 from ..scenario import Scenario
 from ..simulation import simulate
 from .items import FAILS, INCONCLUSIVE, AuditItem, Curve, Panel, Plot, Row, num
@@ -56,15 +55,12 @@ def lyapunov_along(s: Scenario, *, gamma: float, output_dt: float = 1e-3, engine
     # the computable part of eps_f: sigma_G/2 ||dG||^2 + 1/2 lambda_max(G^T G) ||d~||^2
     sign = MODEL_SIGN[s.observer.model]
     d_hat = res.signal("d_hat")
-    x_plant = res.state("plant_xi"), res.state("plant_omega"), res.state("plant_eta")
-    comp = np.empty(len(t))
-    for k in range(len(t)):
-        xk = gather(PLANT_STATE_LAYOUT, xi=x_plant[0][k], omega=x_plant[1][k], eta=x_plant[2][k])
-        omega_dot = plant_update(t[k], xk, u[k], s.plant, s.actuator)[PLANT_STATE_LAYOUT.slice("omega")]
-        lumped = omega_dot - nominal_h(omega[k], s.observer.J, sign) - actuator_map(u[k], s.actuator)
-        G = kinematic_matrix(xi[k])
-        dt_err = lumped - d_hat[k]
-        comp[k] = 0.5 * c.sigma_G * np.sum(dG * dG) + 0.5 * np.linalg.eigvalsh(G.T @ G).max() * dt_err @ dt_err
+    x_plant = np.column_stack([res.state(f"plant_{f.name}").reshape(len(t), -1) for f in PLANT_STATE_LAYOUT.fields])
+    terms = plant_terms_along(t, x_plant, u, s.plant, s.actuator, s.observer.J, sign)
+    dt_err = terms["omega_dot"] - terms["h"] - terms["g_u"] - d_hat
+    G = terms["G"]
+    lam = np.linalg.eigvalsh(np.matmul(np.swapaxes(G, 1, 2), G)).max(axis=1)
+    comp = 0.5 * c.sigma_G * np.sum(dG * dG) + 0.5 * lam * np.einsum("ki,ki->k", dt_err, dt_err)
     k_max = int(np.argmax(required))
     late = t >= 1.0
     k_late = int(np.argmax(np.where(late, required, -np.inf))) if np.any(late) else k_max

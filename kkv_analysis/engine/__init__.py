@@ -18,7 +18,7 @@ stderr says so and another gives the time it took (:mod:`.notice`).
 
 from numba.core.registry import CPUDispatcher
 
-from . import fused, notice, stepper
+from . import fused, notice, samples, stepper
 from .cache import invalidate_stale
 from .batch import simulate_batch
 from .driver import COMPILED_METHODS, simulate_compiled
@@ -26,7 +26,7 @@ from .driver import COMPILED_METHODS, simulate_compiled
 __all__ = ["simulate_compiled", "simulate_batch", "COMPILED_METHODS", "DISPATCHERS", "is_cached", "warm_up", "COMPILE_NOTICE"]
 
 DISPATCHERS = [
-    obj for mod in (fused, stepper) for obj in vars(mod).values() if isinstance(obj, CPUDispatcher)
+    obj for mod in (fused, stepper, samples) for obj in vars(mod).values() if isinstance(obj, CPUDispatcher)
 ]
 invalidate_stale(DISPATCHERS)
 COMPILE_NOTICE = notice.install()  # a line on stderr whenever numba compiles the engine (a cold cache)
