@@ -21,6 +21,7 @@ Conventions the checks had to fix, because the paper leaves them open:
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 
 import numpy as np
@@ -53,7 +54,23 @@ def samples(n: int = N_SAMPLES, seed: int = 0) -> Iterator[dict]:
     width b in [0.5, 5] deg around a reference, the output strictly inside
     it, gains in ranges around the paper's, Delta G, Delta G^ with entries in
     +-0.2, network weights and errors of order 1.
+
+    The same ``(n, seed)`` always gives the same samples; they are drawn once
+    per process (:func:`_drawn`: about 0.14 ms of ``rng`` calls per sample,
+    about 1 s of the audit when each of the ~18 checks drew its own) and each
+    caller gets fresh copies of the arrays, so no check can change another's.
     """
+    for d in _drawn(n, seed):
+        yield {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+
+
+@functools.lru_cache(maxsize=16)
+def _drawn(n: int, seed: int) -> tuple[dict, ...]:
+    """The samples of :func:`samples` (drawn in its order from ``default_rng(seed)``)."""
+    return tuple(_draw(n, seed))
+
+
+def _draw(n: int, seed: int) -> Iterator[dict]:
     rng = np.random.default_rng(seed)
     deg = np.pi / 180
     for _ in range(n):
