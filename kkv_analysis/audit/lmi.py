@@ -396,17 +396,32 @@ def _spectral(As: list[np.ndarray]) -> dict[str, Any]:
     return {"bound": worst[0], "index": worst[1], "eigenvalue": worst[2], "eigenvector": worst[3], "per_matrix": per}
 
 
-def _rate_problem(As: list[np.ndarray], alpha: float) -> tuple[cp.Problem, cp.Variable]:
-    """Feasibility SDP: I <= P <= kappa I, sym(A_i^T P + P A_i + 2 alpha P) <= 0; minimise kappa (cond P)."""
-    n = As[0].shape[0]
-    P = cp.Variable((n, n), symmetric=True, name="P")
-    kappa = cp.Variable(name="kappa")
-    I = np.eye(n)
-    cons = [P >> I, P << kappa * I]
-    for A in As:
-        M = A.T @ P + P @ A + 2.0 * alpha * P
-        cons.append(0.5 * (M + M.T) << 0)
-    return cp.Problem(cp.Minimize(kappa), cons), P
+class _RateProblem:
+    """Feasibility SDP: I <= P <= kappa I, sym(A_i^T P + P A_i + 2 alpha P) <= 0; minimise kappa (cond P).
+
+    ``alpha`` is a cvxpy ``Parameter``: the problem is built once per set of
+    matrices and cvxpy canonicalises it once (its DPP cache), so each rate of
+    a bisection costs the solver's time only (measured on the audit's
+    problems: 0.3 s of cvxpy set-up per rate before, most of the audit's LMI
+    time after the solver's own).
+    """
+
+    def __init__(self, As: list[np.ndarray]):
+        n = As[0].shape[0]
+        self.P = cp.Variable((n, n), symmetric=True, name="P")
+        kappa = cp.Variable(name="kappa")
+        self.alpha = cp.Parameter(name="alpha")
+        I = np.eye(n)
+        cons = [self.P >> I, self.P << kappa * I]
+        for A in As:
+            M = A.T @ self.P + self.P @ A + 2.0 * self.alpha * self.P
+            cons.append(0.5 * (M + M.T) << 0)
+        self.problem = cp.Problem(cp.Minimize(kappa), cons)
+
+    def at(self, alpha: float) -> tuple[cp.Problem, cp.Variable]:
+        """The problem for rate ``alpha`` and its variable P."""
+        self.alpha.value = float(alpha)
+        return self.problem, self.P
 
 
 def _check_certificate(As: list[np.ndarray], alpha: float, P: np.ndarray, margin: float) -> dict[str, Any]:
@@ -458,9 +473,11 @@ def _infeasibility_certificate(As: list[np.ndarray], alpha: float, solvers: Sequ
     return res
 
 
-def _rate_attempt(As: list[np.ndarray], alpha: float, margin: float,
-                  solvers: Sequence[str]) -> tuple[SolveOutcome, np.ndarray | None, dict[str, Any]]:
-    prob, P = _rate_problem(As, alpha)
+def _rate_attempt(As: list[np.ndarray], alpha: float, margin: float, solvers: Sequence[str],
+                  problem: _RateProblem | None = None
+                  ) -> tuple[SolveOutcome, np.ndarray | None, dict[str, Any]]:
+    """Solve the rate SDP at ``alpha`` (on ``problem``, built for ``As``, when given) and check its P with numpy."""
+    prob, P = (problem or _RateProblem(As)).at(alpha)
     out = solve(prob, solvers=solvers)
     if P.value is None or out.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         return out, None, {"alpha": alpha, "passed": False, "margin": margin}
@@ -611,13 +628,14 @@ def best_decay_rate(A_or_list: Any, *, alpha_max: float | None = None, tol: floa
     best: tuple[SolveOutcome, np.ndarray, dict[str, Any]] | None = None
     last_fail: tuple[float, SolveOutcome, np.ndarray | None, dict[str, Any]] | None = None
     history = []
+    problem = _RateProblem(As)  # one canonicalisation for the whole bisection
 
     def attempt(a: float) -> bool:
         nonlocal best, last_fail
         # bisection probes use the first solver only: a probe it cannot answer cleanly counts as
         # not certified (the result stays a certified lower bound) instead of a slow fallback run
         # near the feasibility boundary (SCS took 6-15 s there on the audit's 12-matrix problems)
-        out, P, chk = _rate_attempt(As, a, margin, tuple(solvers)[:1])
+        out, P, chk = _rate_attempt(As, a, margin, tuple(solvers)[:1], problem)
         history.append({"alpha": a, "status": out.status, "solver": out.solver, "passed": chk["passed"]})
         if chk["passed"]:
             best = (out, P, chk)
@@ -647,7 +665,7 @@ def best_decay_rate(A_or_list: Any, *, alpha_max: float | None = None, tol: floa
                        f"with round-off = {chk['alpha_certified']:.6g}; solver {out.solver} optimal", details)
     a, out, P, chk = last_fail
     if len(tuple(solvers)) > 1:  # nothing certified: the smallest rate again, now with every solver in turn
-        out, P, chk = _rate_attempt(As, a, margin, solvers)
+        out, P, chk = _rate_attempt(As, a, margin, solvers, problem)
         if out.optimal and chk["passed"]:
             return _result(out, a, {"P": P}, chk, HOLDS,
                            f"decay rate alpha = {a:.6g} certified by the fallback solver {out.solver}; P checked "
