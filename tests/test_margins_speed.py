@@ -4,7 +4,8 @@
   every registered method, their plant and controller sides, and a user's own controller;
 * the polynomial crossovers of the classical margins against ``control.stability_margins``;
 * the memoised loop-at-a-time loops and sensitivities against freshly built ones;
-* one gain at the plant input and at the plant output: the same stable range (det(I + kKP) = det(I + kPK)).
+* one gain at the plant input and at the plant output: the same stable range (det(I + kKP) = det(I + kPK));
+* the batched mu upper bound of the disk-margin curves against the one-matrix-at-a-time bound.
 """
 
 from __future__ import annotations
@@ -156,3 +157,30 @@ def test_batched_refinements_are_the_refinements_alone(trimmed, kkv_loops):
     together = mg.simultaneous_disk_margins(P, -K, (0.0, 1.0), omega=w)
     alone = [mg.simultaneous_disk_margin(P, -K, sigma=s, omega=w) for s in (0.0, 1.0)]
     assert [d.to_dict() for d in together] == [d.to_dict() for d in alone]
+
+
+def test_batched_mu_upper_is_the_one_at_a_time_bound_bit_for_bit(kkv_loops):
+    """``mu_upper_many`` (the disk-margin curves' bound) against ``mu_upper`` matrix by matrix: every path of
+    ``mu_upper_with_scaling`` (SISO, non-finite, reducible, AB13MD for <= 3 blocks, D-scaling search for
+    more) in one list, so a batched search that let one item's numbers depend on another's would show."""
+    from kkv_analysis.linear.mu import mu_upper, mu_upper_many
+
+    rng = np.random.default_rng(5)
+
+    def cplx(*shape):
+        return rng.normal(size=shape) + 1j * rng.normal(size=shape)
+
+    reducible = cplx(5, 5)
+    reducible[3:, :3] = 0.0  # block triangular: blocks {0, 1, 2} and {3, 4}
+    with_nan = cplx(4, 4)
+    with_nan[1, 2] = np.nan
+    Ms = [cplx(1, 1), cplx(2, 2), cplx(3, 3), *[cplx(4, 4) for _ in range(3)], *[cplx(6, 6) for _ in range(4)],
+          reducible, with_nan, cplx(6, 6) * 1e-3]
+    P, K = kkv_loops[:2]
+    Pc, Kc = disk._check_pk(P, -K)
+    M_of_w, _, _ = disk._input_output_M(Pc, Kc, 0.0)  # the project's own 6 x 6 input-output M
+    Ms += list(M_of_w(np.logspace(-2, 2, 12)))
+    got = mu_upper_many(Ms)
+    want = np.array([mu_upper(M) for M in Ms])
+    assert _bits(got) == _bits(want)
+    assert got.shape == (len(Ms),) and np.isinf(got[11]) and np.all(np.isfinite(np.delete(got, 11)))

@@ -23,6 +23,7 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
+from .mu import mu_upper_many
 from .mu import AB13MD_AVAILABLE, _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, osborne_log_scaling
 from .mu import _ab13md
 
@@ -816,7 +817,7 @@ def disk_margin_curve(
         return DiskMarginCurve(status=status, loop=lp, sigma=sigma, omega=w, alpha=nanv, gain_margin_min=nanv,
                                gain_margin_max=nanv, phase_margin_deg=nanv)
     Mg = M_of_w(w)
-    mus = np.array([_mu_upper(Mk) for Mk in Mg])
+    mus = mu_upper_many(Mg)
     with np.errstate(divide="ignore"):
         alpha = np.where(mus > 0, 1.0 / mus, math.inf)
     gp = np.array([disk_gain_phase(a, sigma) for a in alpha]).reshape(-1, 3)
