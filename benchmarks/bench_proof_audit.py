@@ -28,7 +28,8 @@ def main() -> None:
     result = module.run(config, progress=progress)
     t_end = time.perf_counter()
     print(f"load study (imports, paper study) : {t_load:.2f} s")
-    for (name, a), (_, b) in zip(marks, [*marks[1:], ("end", t_end)]):
+    # each mark is made when its step finishes: a step took the time since the previous mark
+    for (name, b), a in zip(marks, [t1, *(t for _, t in marks[:-1])]):
         if b - a > 0.05:
             print(f"  {name:<30} {b - a:6.2f} s")
     print(f"audit run ({len(result.items)} items)        : {t_end - t1:.2f} s")
