@@ -22,7 +22,7 @@ def fake_chunk(task, indices):
 def test_no_worker_at_all_ends_with_a_named_error_after_the_wait(tmp_path):
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, Client(cluster) as client, \
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster, Client(cluster) as client, \
             SampleStore(tmp_path / "s.sqlite", "fp") as store:
         t0 = time.perf_counter()
         with pytest.raises(ClusterError) as exc:
@@ -39,7 +39,7 @@ def test_every_worker_killed_mid_study_keeps_what_was_done(tmp_path):
     # the workers disappear after the first chunk is stored: the client must not wait forever
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster, \
             Client(cluster) as client, SampleStore(tmp_path / "s.sqlite", "fp") as store:
         killed = threading.Event()
 

@@ -246,7 +246,7 @@ def test_an_existing_scheduler_runs_the_points(tmp_path):
 
     cfg = _load(TINY)
     serial = study.run(cfg, quick=True)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         remote = study.run(cfg, quick=True, scheduler=cluster.scheduler.address)
         ran = client.run_on_scheduler(lambda dask_scheduler: sorted(dask_scheduler.task_prefixes))
