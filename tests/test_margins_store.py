@@ -90,7 +90,7 @@ def test_a_store_of_another_configuration_is_refused_before_any_work(tmp_path, m
     monkeypatch.setattr(study, "_analyse", lambda job: pytest.fail("a point ran"))
     for edit in (lambda t: t.replace("points = 21\nquick_points = 21", "points = 21\nquick_points = 23"),
                  lambda t: t.replace("[0.0, 40.0]", "[0.0, 45.0]")):
-        with pytest.raises(ConfigError, match="different study configuration"):
+        with pytest.raises(ConfigError, match="holds points of a different study configuration"):
             study.run(_config(edit(TINY)), quick=True, output_dir=tmp_path)
 
 

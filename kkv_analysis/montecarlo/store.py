@@ -79,6 +79,9 @@ class SampleStore:
     required : iterable of str, optional
         Keys every record must hold (besides ``index`` and ``outcome``); a
         stored record without one is damaged.
+    records : str, optional
+        What the records are, as the messages name them (``"samples"``; the
+        margins study's store holds ``"points"``).
 
     Raises
     ------
@@ -88,7 +91,8 @@ class SampleStore:
         SQLite reports the file damaged (``PRAGMA quick_check``).
     """
 
-    def __init__(self, path: str | Path, fingerprint: str, study: str = "", required: Iterable[str] = ()) -> None:
+    def __init__(self, path: str | Path, fingerprint: str, study: str = "", required: Iterable[str] = (),
+                 records: str = "samples") -> None:
         self.path = Path(path)
         self.fingerprint = fingerprint
         self.required = frozenset(required) | {"index", "outcome"}
@@ -133,7 +137,7 @@ class SampleStore:
         if row is not None and row[0] != fingerprint:
             self._db.close()
             raise ConfigError(
-                f"{self.path} holds samples of a different study configuration (store {row[0][:12]}..., "
+                f"{self.path} holds {records} of a different study configuration (store {row[0][:12]}..., "
                 f"this study {fingerprint[:12]}...): delete it to start afresh, or choose another --output directory"
             )
         if "digest" not in columns:

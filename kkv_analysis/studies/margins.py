@@ -668,7 +668,7 @@ def _open_store(config: MarginsConfig, quick: bool, settings: MarginSettings, jo
     path = store_path(config, output_dir, quick=quick)
     created = not path.exists()
     store = SampleStore(path, fingerprint(store_identity(settings, keys)), study=config.source,
-                        required=STORE_RECORD_KEYS)
+                        required=STORE_RECORD_KEYS, records="points")
     return store, keys, created
 
 
