@@ -201,6 +201,8 @@ def plant_rhs_into(
     The compiled engine's form of the kernel: the actuator's output
     ``g_u = g(u)`` and ``G = G(xi)`` (row-major, :func:`~.kinematics.kinematics_into`)
     are given, computed once per evaluation for every block that reads them;
+    ``dG``, ``A_h``, ``B_h`` are read row by row (``dG[i][j]``), so they may be
+    3 x 3 arrays or, as the compiled engine's pack holds them, tuples of rows;
     the same formulas in the same order of operations, axis by axis (the
     matrix products summed from 0.0 in column order, as the compiled
     ``matvec``), so the values equal :func:`plant_rhs`'s to round-off
@@ -222,12 +224,13 @@ def plant_rhs_into(
     ce = c_eta * eta
     for i in range(3):
         # xi' = (G + Delta G) omega
-        out[i_xi + i] = (0.0 + (G[3 * i] + dG[i, 0]) * wz + (G[3 * i + 1] + dG[i, 1]) * wy
-                         + (G[3 * i + 2] + dG[i, 2]) * wx)
+        dG_i, A_h_i, B_h_i = dG[i], A_h[i], B_h[i]
+        out[i_xi + i] = (0.0 + (G[3 * i] + dG_i[0]) * wz + (G[3 * i + 1] + dG_i[1]) * wy
+                         + (G[3 * i + 2] + dG_i[2]) * wx)
         f = f0 if i == 0 else (f1 if i == 1 else f2)
         torque = f + J[i] * g_u[i] + s_d * (d_bias[i] + d_amp[i] * np.sin(w_d * t + d_phase[i]))
-        delta_h = (0.0 + A_h[i, 0] * wz + A_h[i, 1] * wy + A_h[i, 2] * wx) + (
-            0.0 + B_h[i, 0] * sx0 + B_h[i, 1] * sx1 + B_h[i, 2] * sx2
+        delta_h = (0.0 + A_h_i[0] * wz + A_h_i[1] * wy + A_h_i[2] * wx) + (
+            0.0 + B_h_i[0] * sx0 + B_h_i[1] * sx1 + B_h_i[2] * sx2
         )
         xi_i = x[i_xi + i]
         chi = c_xi * xi_i * sw + ce * (xi_i + x[i_om + i])

@@ -1,9 +1,17 @@
 """Flatten a :class:`~kkv_analysis.scenario.Scenario` into the argument of the fused kernels.
 
 numba cannot take the frozen parameter dataclasses, so the engine passes one
-named tuple of float arrays, scalars and layout offsets, :data:`PACK_FIELDS`
-(a :class:`ProposedPack`). The kernels read it by field name (``P.J``,
-``P.act_code``), so its order is declared here only. Every value comes from
+named tuple of parameter values, scalars and layout offsets, :data:`PACK_FIELDS`
+(a :class:`ProposedPack`). Every fixed-size vector or matrix (inertias, gains,
+Delta G, the plant's coefficients, the reference's values, the controller's
+field starts) is a tuple of floats (nested row by row for a matrix, indexed
+``dG[i][j]``): numba passes a tuple by value, so reading it costs no atomic
+reference count in the right-hand side (an array field costs an increment
+and a decrement per evaluation, since its live range spans the kernels'
+branches and loops, where numba's reference count pruning cannot reach it).
+Only the RBF centres, whose row count is the node count m, stay an array.
+The kernels read the pack by field name (``P.J``, ``P.act_code``), so its
+order is declared here only. Every value comes from
 the same cached views the python-control blocks use
 (``PlantParams.arrays``, ``ControllerParams.gains``, ...), so the two paths
 cannot read different numbers. The tuple's numba type depends only on the
@@ -17,7 +25,7 @@ The offsets come from the declared layouts (:mod:`kkv_analysis.blocks.layout`):
 ``plant_lo``/``plant_hi``, ``obs_*``, ``ctrl_*``, ``ref_*`` bound each block's
 states in the closed-loop state (ints, so the kernels take one view per
 signal), ``ctrl_starts`` the controller's field starts
-(``ControllerParams.state_layout.starts``), ``u_lo``/``u_hi`` the absolute
+(``ControllerParams.state_layout.starts``, as a tuple of ints), ``u_lo``/``u_hi`` the absolute
 bounds of the controller's state ``u``.
 """
 
@@ -76,16 +84,27 @@ def _f64(a) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64))
 
 
+def _values(a) -> tuple:
+    """The float64 values of a 1-D or 2-D array as a tuple of floats (of rows, for a matrix)."""
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        return tuple(float(v) for v in a)
+    if a.ndim == 2:
+        return tuple(_values(row) for row in a)
+    raise ValueError(f"_values: a must be 1-D or 2-D; got shape {a.shape}")
+
+
 def plant_fields(scenario: Scenario) -> dict:
     """Plant, actuator and reference values (the part every method's pack shares)."""
     pa = scenario.plant.arrays
     act = scenario.actuator
     ref = scenario.reference
     return dict(
-        J=_f64(pa.J), J_true=_f64(pa.J_true), dG=_f64(pa.dG), A_h=_f64(pa.A_h), B_h=_f64(pa.B_h),
-        d_bias=_f64(pa.d_bias), d_amp=_f64(pa.d_amp), d_phase=_f64(pa.d_phase), plant_coeffs=_f64(pa.coeffs),
-        act_code=int(act.code), act_a=float(act.a), act_b=float(act.b),
-        offset=_f64(ref.offset), amplitude=_f64(ref.amplitude), period=_f64(ref.period), band=_f64(ref.band),
+        J=_values(pa.J), J_true=_values(pa.J_true), dG=_values(pa.dG), A_h=_values(pa.A_h), B_h=_values(pa.B_h),
+        d_bias=_values(pa.d_bias), d_amp=_values(pa.d_amp), d_phase=_values(pa.d_phase),
+        plant_coeffs=_values(pa.coeffs), act_code=int(act.code), act_a=float(act.a), act_b=float(act.b),
+        offset=_values(ref.offset), amplitude=_values(ref.amplitude), period=_values(ref.period),
+        band=_values(ref.band),
         prefiltered=ref.prefilter != "none", wn=float(ref.natural_frequency), zeta=float(ref.damping),
     )
 
@@ -101,16 +120,17 @@ def layout_fields(scenario: Scenario) -> dict:
 
 
 def pack_proposed(scenario: Scenario) -> ProposedPack:
-    """The :class:`ProposedPack` for ``scenario`` (float64 arrays, floats, ints, bool)."""
+    """The :class:`ProposedPack` for ``scenario`` (tuples of floats, the centres' float64 array, floats, ints,
+    bool)."""
     ob = scenario.observer
     cp = scenario.controller
     return ProposedPack(
         **plant_fields(scenario),
         obs_k_d=float(ob.k_d), obs_k_p1=float(ob.k_p1), obs_k_p2=float(ob.k_p2), obs_eps=float(ob.sign_smoothing),
-        obs_J=_f64(ob.J), obs_sign=float(MODEL_SIGN[ob.model]),
-        gains=_f64(cp.gains), ctrl_J=_f64(cp.J), ctrl_sign=float(MODEL_SIGN[cp.model]), centers=_f64(cp.rbf.centers),
-        width=float(cp.rbf.width),
-        ctrl_starts=np.ascontiguousarray(cp.state_layout.starts, dtype=np.int64),
+        obs_J=_values(ob.J), obs_sign=float(MODEL_SIGN[ob.model]),
+        gains=_values(cp.gains), ctrl_J=_values(cp.J), ctrl_sign=float(MODEL_SIGN[cp.model]),
+        centers=_f64(cp.rbf.centers), width=float(cp.rbf.width),
+        ctrl_starts=tuple(int(i) for i in cp.state_layout.starts),
         **layout_fields(scenario),
     )
 
@@ -121,8 +141,8 @@ def pack_dobc(scenario: Scenario) -> DobcPack:
     nd, dp = scenario.ndo, scenario.dobc
     return DobcPack(
         **{k: shared[k] for k in _SHARED},
-        ndo_L=float(nd.L), ndo_J=_f64(nd.J), ndo_sign=float(MODEL_SIGN[nd.model]),
-        dobc_gains=_f64(dp.gains), dobc_J=_f64(dp.J), dobc_sign=float(MODEL_SIGN[dp.model]),
+        ndo_L=float(nd.L), ndo_J=_values(nd.J), ndo_sign=float(MODEL_SIGN[nd.model]),
+        dobc_gains=_values(dp.gains), dobc_J=_values(dp.J), dobc_sign=float(MODEL_SIGN[dp.model]),
         **layout_fields(scenario),
     )
 
