@@ -5,7 +5,9 @@ blocks call) and an ``_into`` form that the compiled engine calls: the same form
 operations, written axis by axis into preallocated arrays. Called from Python here (both are plain Python
 there), they must agree to round-off on random inputs, for every actuator kind, both nominal models, with
 and without sign smoothing and prefilter, at e2 = 0 (phi_rho's guarded limit) and outside the band (NaN
-in the same places).
+in the same places). The ``_into`` kernels take whole arrays and offsets into them (the engine's state and
+workspace): here every input sits at a non-zero offset between pad values that no kernel may read
+(:func:`_embed`), so a wrong offset shows as a wrong value.
 
 Tolerance: rtol = atol = 1e-12. The two forms differ only in the summation of the 3x3 (and 7-node)
 products (numpy's matmul against the compiled loops' column order), a few ulps on values of order 1-1e3
@@ -40,6 +42,19 @@ from kkv_analysis.blocks.reference import ReferenceParams, reference_rhs, refere
 
 TOL = dict(rtol=1e-12, atol=1e-12)
 ACTS = [ActuatorParams(kind=k) for k in KINDS]
+PAD = 1.0e6  # between the parts of an embedded array: read by mistake, it changes every result
+
+
+def _embed(*parts):
+    """The parts (arrays, or an int n for n NaN to be written) one after the other in one array, each after
+    a pad value, and their offsets."""
+    chunks, offsets, k = [], [], 0
+    for p in parts:
+        p = np.full(p, np.nan) if isinstance(p, int) else np.atleast_1d(np.asarray(p, dtype=float))
+        chunks += [np.array([PAD]), p]
+        offsets.append(k + 1)
+        k += 1 + p.size
+    return np.concatenate(chunks), offsets
 
 
 def _band_inputs(rng, inside=True):
@@ -59,28 +74,31 @@ def test_scalar_actuator_maps_equal_the_array_maps(act):
     sl = np.array([g_slope_scalar(v, act.code, act.a, act.b) for v in u])
     np.testing.assert_array_equal(g, g_map(u, act.code, act.a, act.b))
     np.testing.assert_array_equal(sl, g_slope(u, act.code, act.a, act.b))
-    g2, sl2 = np.full(u.size, np.nan), np.full(u.size, np.nan)
-    actuator_into(u, act.code, act.a, act.b, g2, sl2)
-    np.testing.assert_array_equal(g2, g)
-    np.testing.assert_array_equal(sl2, sl)
+    x, (i_u,) = _embed(u)
+    out, (i_g, i_dg) = _embed(u.size, u.size)
+    actuator_into(x, i_u, u.size, act.code, act.a, act.b, out, i_g, i_dg)
+    np.testing.assert_array_equal(out[i_g:i_g + u.size], g)
+    np.testing.assert_array_equal(out[i_dg:i_dg + u.size], sl)
 
 
 def _shared(xi, u, act):
     """g(u), dg/du, G(xi), G(xi)^-1 (row-major) as the engine computes them once per evaluation."""
-    g, dg, G, Gi = np.empty(3), np.empty(3), np.empty(9), np.empty(9)
-    actuator_into(u, act.code, act.a, act.b, g, dg)
-    kinematics_into(xi, G, Gi)
-    return g, dg, G, Gi
+    x, (i_xi, i_u) = _embed(xi, u)
+    out, (i_g, i_dg, i_G, i_Gi) = _embed(3, 3, 9, 9)
+    actuator_into(x, i_u, 3, act.code, act.a, act.b, out, i_g, i_dg)
+    kinematics_into(x, i_xi, out, i_G, i_Gi)
+    return out[i_g:i_g + 3], out[i_dg:i_dg + 3], out[i_G:i_G + 9], out[i_Gi:i_Gi + 9]
 
 
 def test_kinematics_into_equals_the_matrices():
     rng = np.random.default_rng(1)
     for _ in range(10):
         xi = rng.uniform(-1.2, 1.2, 3)
-        G, Gi = np.empty(9), np.empty(9)
-        kinematics_into(xi, G, Gi)
-        np.testing.assert_array_equal(G, kinematic_matrix(xi).ravel())
-        np.testing.assert_array_equal(Gi, kinematic_matrix_inverse(xi).ravel())
+        x, (i_xi,) = _embed(xi)
+        out, (i_G, i_Gi) = _embed(9, 9)
+        kinematics_into(x, i_xi, out, i_G, i_Gi)
+        np.testing.assert_array_equal(out[i_G:i_G + 9], kinematic_matrix(xi).ravel())
+        np.testing.assert_array_equal(out[i_Gi:i_Gi + 9], kinematic_matrix_inverse(xi).ravel())
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -99,9 +117,11 @@ def test_plant_rhs_into_equals_plant_rhs(seed, act):
     for _ in range(5):
         t, x, u = float(rng.uniform(0, 30)), rng.uniform(-0.5, 0.5, 7), rng.uniform(-2, 2, 3)
         g, _, G, _ = _shared(x[:3], u, act)
-        out = np.full(7, np.nan)
-        plant_rhs_into(t, x, g, G, *args, out)
-        np.testing.assert_allclose(out, plant_rhs(t, x, u, *args, act.code, act.a, act.b), **TOL)
+        xs, (i_x,) = _embed(x)
+        ws, (i_g, i_G) = _embed(g, G)
+        dx, (i_dx,) = _embed(7)
+        plant_rhs_into(t, xs, i_x, ws, i_g, i_G, *args, dx, i_dx)
+        np.testing.assert_allclose(dx[i_dx:], plant_rhs(t, x, u, *args, act.code, act.a, act.b), **TOL)
 
 
 @pytest.mark.parametrize("eps", [1e-3, 0.0])
@@ -114,16 +134,21 @@ def test_observer_and_ndo_into_equal_their_kernels(eps, act):
             x, omega, u = rng.uniform(-0.2, 0.2, 6), rng.uniform(-0.5, 0.5, 3), rng.uniform(-2, 2, 3)
             g = g_map(u, act.code, act.a, act.b)
             d_hat = observer_estimate(x, omega, 0.1, 0.2, eps)
-            got_d, got = np.full(3, np.nan), np.full(6, np.nan)
-            observer_into(x, omega, g, 0.1, 0.2, 0.3, eps, J, sign, got_d, got)
-            np.testing.assert_allclose(got_d, d_hat, **TOL)
-            np.testing.assert_allclose(got, observer_rhs(x, omega, u, d_hat, 0.3, eps, J, sign, act.code, act.a,
-                                                         act.b), **TOL)
+            xs, (i_x, i_om) = _embed(x, omega)
+            ws, (i_g, i_d) = _embed(g, 3)
+            dx, (i_dx,) = _embed(6)
+            observer_into(xs, i_x, i_om, 0.1, 0.2, 0.3, eps, J, sign, ws, i_g, i_d, dx, i_dx)
+            np.testing.assert_allclose(ws[i_d:i_d + 3], d_hat, **TOL)
+            np.testing.assert_allclose(dx[i_dx:], observer_rhs(x, omega, u, d_hat, 0.3, eps, J, sign, act.code,
+                                                               act.a, act.b), **TOL)
             z = x[:3]
-            got_d, got = np.full(3, np.nan), np.full(3, np.nan)
-            ndo_into(z, omega, g, 20.75, J, sign, got_d, got)
-            np.testing.assert_allclose(got_d, ndo_estimate(z, omega, 20.75), **TOL)
-            np.testing.assert_allclose(got, ndo_rhs(z, omega, u, 20.75, J, sign, act.code, act.a, act.b), **TOL)
+            xs, (i_x, i_om) = _embed(z, omega)
+            ws, (i_g, i_d) = _embed(g, 3)
+            dx, (i_dx,) = _embed(3)
+            ndo_into(xs, i_x, i_om, 20.75, J, sign, ws, i_g, i_d, dx, i_dx)
+            np.testing.assert_allclose(ws[i_d:i_d + 3], ndo_estimate(z, omega, 20.75), **TOL)
+            np.testing.assert_allclose(dx[i_dx:], ndo_rhs(z, omega, u, 20.75, J, sign, act.code, act.a, act.b),
+                                       **TOL)
 
 
 @pytest.mark.parametrize("prefilter", ["second_order", "none"])
@@ -133,12 +158,14 @@ def test_reference_into_equals_its_kernels(prefilter):
     pre = prefilter != "none"
     for t in [0.0, 2.5, 4.999, 5.0, 7.5, 13.0, *rng.uniform(0, 30, 5)]:
         x = rng.uniform(-0.2, 0.2, 6)
-        got = np.full(12, np.nan)
-        reference_signals_into(t, x, p.offset, p.amplitude, p.period, p.band, pre, got)
-        np.testing.assert_array_equal(got, reference_signals(t, x, p.offset, p.amplitude, p.period, p.band, pre))
-        got = np.full(6, np.nan)
-        reference_rhs_into(t, x, p.offset, p.amplitude, p.period, 3.0, 0.8, got)
-        np.testing.assert_allclose(got, reference_rhs(t, x, p.offset, p.amplitude, p.period, 3.0, 0.8), **TOL)
+        xs, (i_x,) = _embed(x)
+        got, (i_out,) = _embed(12)
+        reference_signals_into(t, xs, i_x, p.offset, p.amplitude, p.period, p.band, pre, got, i_out)
+        np.testing.assert_array_equal(got[i_out:], reference_signals(t, x, p.offset, p.amplitude, p.period, p.band,
+                                                                     pre))
+        got, (i_dx,) = _embed(6)
+        reference_rhs_into(t, xs, i_x, p.offset, p.amplitude, p.period, 3.0, 0.8, got, i_dx)
+        np.testing.assert_allclose(got[i_dx:], reference_rhs(t, x, p.offset, p.amplitude, p.period, 3.0, 0.8), **TOL)
 
 
 def _controller_case(rng, p: ControllerParams, act: ActuatorParams, inside=True, e2_zero=False):
@@ -167,14 +194,18 @@ def test_controller_rhs_into_equals_controller_kernel(case, act):
             with np.errstate(divide="ignore", invalid="ignore"):
                 law = controller_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width,
                                         act.code, act.a, act.b, starts)
-                dx = np.full(x.size, -1.0)
-                out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
-                ws = np.full(CONTROLLER_WORKSPACE_LAYOUT.size, -1.0)
-                signals = (inp[3 * k:3 * k + 3] for k in range(7))
-                controller_rhs_into(x, *signals, *_shared(inp[:3], x[p.slices["u"]], act), p.gains, p.J,
-                                    MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, starts, dx, out, ws)
-                controller_norms_into(x, p.state_layout.starts, out)
+                xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low = (inp[3 * k:3 * k + 3] for k in range(7))
+                xs, (i_xi, i_om, i_x) = _embed(xi, omega, x)
+                n_out = CONTROLLER_OUTPUT_LAYOUT.size
+                ws, offsets = _embed(d_hat, xi_d, xi_d_dot, y_up, y_low, *_shared(xi, x[p.slices["u"]], act), n_out,
+                                     CONTROLLER_WORKSPACE_LAYOUT.size)
+                i_out = offsets[-2]
+                dx, (i_dx,) = _embed(x.size)
+                controller_rhs_into(xs, i_x, i_xi, i_om, ws, *offsets[:9], p.gains, p.J, MODEL_SIGN[p.model],
+                                    p.rbf.centers, p.rbf.width, starts, dx, i_dx, i_out, offsets[-1])
+                controller_norms_into(xs, i_x, p.state_layout.starts, ws, i_out)
             want_out = controller_output_values(law[1], law[2], law[3], law[4], law[5], law[15], law[16], law[17])
+            dx, out = dx[i_dx:], ws[i_out:i_out + n_out]
             np.testing.assert_allclose(dx, law[0], **TOL)
             np.testing.assert_allclose(out, want_out, **TOL)
             if case == "outside":
@@ -195,9 +226,12 @@ def test_dobc_rhs_into_equals_dobc_kernel(act):
             inp = np.concatenate([xi, omega, d_hat, xi_d, xi_d_dot, y_up, y_low])
             with np.errstate(divide="ignore", invalid="ignore"):
                 law = dobc_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
-                dx = np.full(x.size, -1.0)
-                out = np.full(CONTROLLER_OUTPUT_LAYOUT.size, -1.0)
-                dobc_rhs_into(x, xi, omega, d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), p.gains, p.J,
-                              MODEL_SIGN[p.model], dx, out)
-            np.testing.assert_allclose(dx, law[0], **TOL)
-            np.testing.assert_allclose(out, dobc_output_values(law[1], law[2], law[3], law[4], law[5]), **TOL)
+                xs, (i_xi, i_om, i_x) = _embed(xi, omega, x)
+                n_out = CONTROLLER_OUTPUT_LAYOUT.size
+                ws, offsets = _embed(d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), n_out)
+                dx, (i_dx,) = _embed(x.size)
+                dobc_rhs_into(xs, i_x, i_xi, i_om, ws, *offsets[:7], p.gains, p.J, MODEL_SIGN[p.model], dx, i_dx,
+                              offsets[-1])
+            np.testing.assert_allclose(dx[i_dx:], law[0], **TOL)
+            np.testing.assert_allclose(ws[offsets[-1]:offsets[-1] + n_out],
+                                       dobc_output_values(law[1], law[2], law[3], law[4], law[5]), **TOL)

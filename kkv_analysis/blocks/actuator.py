@@ -111,22 +111,24 @@ def g_slope_scalar(u: float, code: int, a: float, b: float) -> float:
 
 
 @inline_kernel
-def actuator_into(u: np.ndarray, code: int, a: float, b: float, g: np.ndarray, dg: np.ndarray) -> None:
-    """:func:`g_map` and :func:`g_slope` of ``u`` written into ``g`` and ``dg``, one ``tanh`` per axis (the
-    compiled engine's form; the same operations as :func:`g_scalar` and :func:`g_slope_scalar`)."""
-    for i in range(u.shape[0]):
-        v = u[i]
+def actuator_into(x: np.ndarray, i_u: int, n: int, code: int, a: float, b: float, out: np.ndarray, i_g: int,
+                  i_dg: int) -> None:
+    """:func:`g_map` and :func:`g_slope` of ``u = x[i_u:i_u + n]`` written into ``out[i_g:i_g + n]`` and
+    ``out[i_dg:i_dg + n]``, one ``tanh`` per axis (the compiled engine's form, on whole arrays and offsets;
+    the same operations as :func:`g_scalar` and :func:`g_slope_scalar`)."""
+    for i in range(n):
+        v = x[i_u + i]
         if code == 0:
             t = np.tanh(v)
-            g[i] = v * t
-            dg[i] = t + v * (1.0 - t * t)
+            out[i_g + i] = v * t
+            out[i_dg + i] = t + v * (1.0 - t * t)
         elif code == 1:
             t = np.tanh(v)
-            g[i] = v + a * t
-            dg[i] = 1.0 + a * (1.0 - t * t)
+            out[i_g + i] = v + a * t
+            out[i_dg + i] = 1.0 + a * (1.0 - t * t)
         else:
-            g[i] = b * v
-            dg[i] = b * 1.0
+            out[i_g + i] = b * v
+            out[i_dg + i] = b * 1.0
 
 
 def actuator_map(u: np.ndarray, p: ActuatorParams) -> np.ndarray:

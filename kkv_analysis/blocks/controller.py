@@ -350,26 +350,33 @@ _W_Z = CONTROLLER_WORKSPACE_LAYOUT.start("z")
 
 @inline_kernel
 def controller_rhs_into(
-    x: np.ndarray, xi: np.ndarray, omega: np.ndarray, d_hat: np.ndarray, xi_d: np.ndarray, xi_d_dot: np.ndarray,
-    y_up: np.ndarray, y_low: np.ndarray, g_u: np.ndarray, dg_u: np.ndarray, G: np.ndarray, Gi: np.ndarray,
-    gains: np.ndarray, J: np.ndarray, model_sign: float, centers: np.ndarray, width: float, starts: np.ndarray,
-    dx: np.ndarray, out: np.ndarray, ws: np.ndarray,
+    x: np.ndarray, i_x: int, i_xi: int, i_omega: int, ws: np.ndarray, i_d_hat: int, i_xi_d: int, i_xi_d_dot: int,
+    i_y_up: int, i_y_low: int, i_g_u: int, i_dg_u: int, i_G: int, i_Gi: int, gains: np.ndarray, J: np.ndarray,
+    model_sign: float, centers: np.ndarray, width: float, starts: np.ndarray, dx: np.ndarray, i_dx: int,
+    i_out: int, i_ws: int,
 ) -> None:
     """:func:`controller_kernel` with no temporary array: the compiled engine's form of the law (20)-(62).
 
     The same formulas in the same order of operations, axis by axis (the
     matrix products summed from 0.0 in column order, as the compiled
     ``matvec``/``matvec_t``/``dot``), so the values equal
-    :func:`controller_kernel`'s to round-off (``tests/test_blocks.py``).
-    Writes the state derivative into ``dx`` (the controller's states) and
-    the block outputs ``u, e1, e2, e3, v, r`` into ``out``
-    (:data:`CONTROLLER_OUTPUT_LAYOUT`; the two norms are
-    :func:`controller_norms_into`'s). ``ws`` is scratch of at least
-    ``CONTROLLER_WORKSPACE_LAYOUT.size``. The inputs are the signals of
-    :data:`CONTROLLER_INPUT_LAYOUT` as separate arrays, with what the loop
-    computes once per evaluation for every block: ``g_u = g(u)``,
-    ``dg_u = dg/du`` (:func:`~.actuator.actuator_into`) and ``G``, ``Gi``
-    (G(xi) and its inverse, row-major, :func:`~.kinematics.kinematics_into`).
+    :func:`controller_kernel`'s to round-off (``tests/test_into_kernels.py``).
+    It takes whole arrays and integer offsets into them, no slices (inlined
+    into the engine's right-hand side, each slice would be an array view with
+    its own atomic reference count): the controller's states are ``x[i_x:]``
+    (offsets ``starts``, ``ControllerParams.state_layout.starts``) and the
+    plant's ``xi``, ``omega`` are ``x[i_xi:i_xi + 3]``, ``x[i_omega:i_omega + 3]``;
+    the other inputs of :data:`CONTROLLER_INPUT_LAYOUT` (``d_hat``, ``xi_d``,
+    ``xi_d_dot``, ``y_up``, ``y_low``) are read from ``ws`` at their offsets,
+    with what the loop computes once per evaluation for every block:
+    ``g_u = g(u)``, ``dg_u = dg/du`` (:func:`~.actuator.actuator_into`) and
+    ``G``, ``Gi`` (G(xi) and its inverse, row-major,
+    :func:`~.kinematics.kinematics_into`). Writes the state derivative into
+    ``dx[i_dx:]`` (the controller's states) and the block outputs ``u, e1,
+    e2, e3, v, r`` into ``ws[i_out:]`` (:data:`CONTROLLER_OUTPUT_LAYOUT`; the
+    two norms are :func:`controller_norms_into`'s); ``ws[i_ws:]`` is scratch
+    of ``CONTROLLER_WORKSPACE_LAYOUT.size``. ``v`` divides by dg/du without a
+    guard, as :func:`controller_kernel`.
     """
     k_xi, k_xi0, k_omega, k_3 = gains[0], gains[1], gains[2], gains[3]
     eta_G, sigma_G, eta_Theta, sigma_Theta = gains[4], gains[5], gains[6], gains[7]
@@ -378,34 +385,34 @@ def controller_rhs_into(
     s_e0, s_dG, s_th, s_r, s_b1, s_b2, s_u = (
         starts[_E0], starts[_DG], starts[_TH], starts[_R], starts[_B1], starts[_B2], starts[_U]
     )
-    r = x[s_r]
+    r = x[i_x + s_r]
     for i in range(3):
         # (20)-(23), as xi_map_jacobian and xi_error
-        width_i = y_up[i] - y_low[i]
-        s_i = (2.0 * xi[i] - y_up[i] - y_low[i]) / width_i
-        s_d = (2.0 * xi_d[i] - y_up[i] - y_low[i]) / width_i
-        xy = 2.0 / ((y_up[i] - y_low[i]) * (1.0 - s_i * s_i)) if abs(s_i) < 1.0 else np.nan
+        width_i = ws[i_y_up + i] - ws[i_y_low + i]
+        s_i = (2.0 * x[i_xi + i] - ws[i_y_up + i] - ws[i_y_low + i]) / width_i
+        s_d = (2.0 * ws[i_xi_d + i] - ws[i_y_up + i] - ws[i_y_low + i]) / width_i
+        xy = 2.0 / ((ws[i_y_up + i] - ws[i_y_low + i]) * (1.0 - s_i * s_i)) if abs(s_i) < 1.0 else np.nan
         e1 = math.atanh(s_i) - math.atanh(s_d) if abs(s_i) < 1.0 and abs(s_d) < 1.0 else np.nan
-        ws[_W_XY + i] = xy
-        out[_O_E1[0] + i] = e1
+        ws[i_ws + _W_XY + i] = xy
+        ws[i_out + _O_E1[0] + i] = e1
         # (25)
         mg = 0.0
         for j in range(3):
-            mg += x[s_dG + 3 * i + j] * omega[j]
-        beta1 = (-k_xi * e1 - k_xi0 * x[s_e0 + i] - mg) / xy + xi_d_dot[i]
-        dx[s_b1 + i] = (beta1 - x[s_b1 + i]) / filter_tau  # beta1'
+            mg += x[i_x + s_dG + 3 * i + j] * x[i_omega + j]
+        beta1 = (-k_xi * e1 - k_xi0 * x[i_x + s_e0 + i] - mg) / xy + ws[i_xi_d_dot + i]
+        dx[i_dx + s_b1 + i] = (beta1 - x[i_x + s_b1 + i]) / filter_tau  # beta1'
         g_om = 0.0
         for j in range(3):
-            g_om += G[3 * i + j] * omega[j]
-        out[_O_E2[0] + i] = g_om - beta1  # e2
-    e2_0, e2_1, e2_2 = out[_O_E2[0]], out[_O_E2[0] + 1], out[_O_E2[0] + 2]
+            g_om += ws[i_G + 3 * i + j] * x[i_omega + j]
+        ws[i_out + _O_E2[0] + i] = g_om - beta1  # e2
+    e2_0, e2_1, e2_2 = ws[i_out + _O_E2[0]], ws[i_out + _O_E2[0] + 1], ws[i_out + _O_E2[0] + 2]
     # (36), (37)
     rho_xi = 0.0
     rho_om = 0.0
     for i in range(3):
-        rho_xi += xi[i] * xi[i]
+        rho_xi += x[i_xi + i] * x[i_xi + i]
     for i in range(3):
-        rho_om += omega[i] * omega[i]
+        rho_om += x[i_omega + i] * x[i_omega + i]
     rho = rho_xi + rho_om
     # (51), as phi_rho: phi_rho = k_rho e2 (0 at e2 = 0)
     n2 = 0.0 + e2_0 * e2_0 + e2_1 * e2_1 + e2_2 * e2_2
@@ -414,17 +421,17 @@ def controller_rhs_into(
     if not zero_phr:
         num = 0.0
         for i in range(3):
-            e2_i = out[_O_E2[0] + i]
+            e2_i = ws[i_out + _O_E2[0] + i]
             w = _tanh_ratio_scalar(e2_i / eps_rho)
             num += w * w * e2_i * e2_i
         ratio = num / (eps_rho * eps_rho * n2)
         k_rho = 16.0 * rho / Gamma_r * ratio
     # (17), (18): z = [xi, omega, r]; Theta-hat^T Phi and (56) in one pass over the nodes
-    z = ws[_W_Z:_W_Z + _N_Z]
+    i_z = i_ws + _W_Z
     for i in range(3):
-        z[_Z_XI[0] + i] = xi[i]
-        z[_Z_OMEGA[0] + i] = omega[i]
-    z[_Z_R] = r
+        ws[i_z + _Z_XI[0] + i] = x[i_xi + i]
+        ws[i_z + _Z_OMEGA[0] + i] = x[i_omega + i]
+    ws[i_z + _Z_R] = r
     ww = width * width
     tp0 = 0.0
     tp1 = 0.0
@@ -432,22 +439,23 @@ def controller_rhs_into(
     for k in range(m):
         acc = 0.0
         for j in range(_N_Z):
-            d = z[j] - centers[k, j]
+            d = ws[i_z + j] - centers[k, j]
             acc += d * d
         phi_k = np.exp(-acc / ww)
         o = s_th + 3 * k
-        tp0 += x[o] * phi_k
-        tp1 += x[o + 1] * phi_k
-        tp2 += x[o + 2] * phi_k
-        dx[o] = eta_Theta * (phi_k * e2_0 - sigma_Theta * x[o])  # (56)
-        dx[o + 1] = eta_Theta * (phi_k * e2_1 - sigma_Theta * x[o + 1])
-        dx[o + 2] = eta_Theta * (phi_k * e2_2 - sigma_Theta * x[o + 2])
+        tp0 += x[i_x + o] * phi_k
+        tp1 += x[i_x + o + 1] * phi_k
+        tp2 += x[i_x + o + 2] * phi_k
+        dx[i_dx + o] = eta_Theta * (phi_k * e2_0 - sigma_Theta * x[i_x + o])  # (56)
+        dx[i_dx + o + 1] = eta_Theta * (phi_k * e2_1 - sigma_Theta * x[i_x + o + 1])
+        dx[i_dx + o + 2] = eta_Theta * (phi_k * e2_2 - sigma_Theta * x[i_x + o + 2])
     # (45): the bracket, then beta2 = G^-1 [...] - h - Theta-hat^T Phi - d_hat
     for i in range(3):
-        e2_i = out[_O_E2[0] + i]
+        e2_i = ws[i_out + _O_E2[0] + i]
         phr = 0.0 if zero_phr else k_rho * e2_i
-        ws[_W_IN + i] = -k_omega * e2_i - ws[_W_XY + i] * out[_O_E1[0] + i] - 0.75 * e2_i + dx[s_b1 + i] - phr
-    wz, wy, wx = omega[0], omega[1], omega[2]
+        e1_i = ws[i_out + _O_E1[0] + i]
+        ws[i_ws + _W_IN + i] = -k_omega * e2_i - ws[i_ws + _W_XY + i] * e1_i - 0.75 * e2_i + dx[i_dx + s_b1 + i] - phr
+    wz, wy, wx = x[i_omega + 0], x[i_omega + 1], x[i_omega + 2]
     jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
         if i == 0:
@@ -458,39 +466,40 @@ def controller_rhs_into(
             h, tp = model_sign * ((jy - jz) * wy * wz) / jx, tp2
         gi_in = 0.0
         for j in range(3):
-            gi_in += Gi[3 * i + j] * ws[_W_IN + j]
-        beta2 = gi_in - h - tp - d_hat[i]
-        beta2_dot = (beta2 - x[s_b2 + i]) / filter_tau
-        dx[s_b2 + i] = beta2_dot
+            gi_in += ws[i_Gi + 3 * i + j] * ws[i_ws + _W_IN + j]
+        beta2 = gi_in - h - tp - ws[i_d_hat + i]
+        beta2_dot = (beta2 - x[i_x + s_b2 + i]) / filter_tau
+        dx[i_dx + s_b2 + i] = beta2_dot
         # (60)-(62)
-        u_i = x[s_u + i]
-        e3 = g_u[i] - beta2
-        gt_e2 = 0.0 + G[i] * e2_0 + G[3 + i] * e2_1 + G[6 + i] * e2_2
-        v = (-k_3 * e3 - gt_e2 + beta2_dot) / dg_u[i]
-        dx[s_u + i] = v  # (62)
-        out[_O_U[0] + i] = u_i
-        out[_O_E3[0] + i] = e3
-        out[_O_V[0] + i] = v
+        u_i = x[i_x + s_u + i]
+        e3 = ws[i_g_u + i] - beta2
+        gt_e2 = 0.0 + ws[i_G + i] * e2_0 + ws[i_G + 3 + i] * e2_1 + ws[i_G + 6 + i] * e2_2
+        v = (-k_3 * e3 - gt_e2 + beta2_dot) / ws[i_dg_u + i]
+        dx[i_dx + s_u + i] = v  # (62)
+        ws[i_out + _O_U[0] + i] = u_i
+        ws[i_out + _O_E3[0] + i] = e3
+        ws[i_out + _O_V[0] + i] = v
     for i in range(3):
-        e1 = out[_O_E1[0] + i]
-        dx[s_e0 + i] = e1  # (27)
+        e1 = ws[i_out + _O_E1[0] + i]
+        dx[i_dx + s_e0 + i] = e1  # (27)
         for j in range(3):
-            dx[s_dG + 3 * i + j] = eta_G * (e1 * omega[j] - sigma_G * x[s_dG + 3 * i + j])  # (32)
-    dx[s_r] = -gamma_0 * r + rho  # (36)
-    out[_O_R] = r
+            dx[i_dx + s_dG + 3 * i + j] = eta_G * (e1 * x[i_omega + j] - sigma_G * x[i_x + s_dG + 3 * i + j])  # (32)
+    dx[i_dx + s_r] = -gamma_0 * r + rho  # (36)
+    ws[i_out + _O_R] = r
 
 
 @inline_kernel
-def controller_norms_into(x: np.ndarray, starts: np.ndarray, out: np.ndarray) -> None:
-    """The outputs ``dG_norm`` and ``theta_norm`` (Frobenius, summed in state order) into ``out``."""
+def controller_norms_into(x: np.ndarray, i_x: int, starts: np.ndarray, out: np.ndarray, i_out: int) -> None:
+    """The outputs ``dG_norm`` and ``theta_norm`` (Frobenius, summed in state order) of the controller's states
+    ``x[i_x:]`` into ``out[i_out:]`` (:data:`CONTROLLER_OUTPUT_LAYOUT`)."""
     acc = 0.0
-    for i in range(starts[_DG], starts[_DG + 1]):
+    for i in range(i_x + starts[_DG], i_x + starts[_DG + 1]):
         acc += x[i] * x[i]
-    out[_O_DG] = np.sqrt(acc)
+    out[i_out + _O_DG] = np.sqrt(acc)
     acc = 0.0
-    for i in range(starts[_TH], starts[_TH + 1]):
+    for i in range(i_x + starts[_TH], i_x + starts[_TH + 1]):
         acc += x[i] * x[i]
-    out[_O_TH] = np.sqrt(acc)
+    out[i_out + _O_TH] = np.sqrt(acc)
 
 
 def controller_law(x: np.ndarray, inp: np.ndarray, p: ControllerParams, act: ActuatorParams) -> ControllerLaw:

@@ -180,48 +180,52 @@ def dobc_kernel(
 
 @inline_kernel
 def dobc_rhs_into(
-    x: np.ndarray, xi: np.ndarray, omega: np.ndarray, d_hat: np.ndarray, xi_d: np.ndarray, xi_d_dot: np.ndarray,
-    g_u: np.ndarray, dg_u: np.ndarray, G: np.ndarray, Gi: np.ndarray, gains: np.ndarray, J: np.ndarray,
-    model_sign: float, dx: np.ndarray, out: np.ndarray,
+    x: np.ndarray, i_x: int, i_xi: int, i_omega: int, ws: np.ndarray, i_d_hat: int, i_xi_d: int, i_xi_d_dot: int,
+    i_g_u: int, i_dg_u: int, i_G: int, i_Gi: int, gains: np.ndarray, J: np.ndarray, model_sign: float,
+    dx: np.ndarray, i_dx: int, i_out: int,
 ) -> None:
     """:func:`dobc_kernel` with no temporary array (the compiled engine's form).
 
-    ``g_u = g(u)``, ``dg_u = dg/du`` and ``G``, ``Gi`` (G(xi) and its
-    inverse, row-major) are given, as for
-    :func:`~.controller.controller_rhs_into`; the same formulas in the same
-    order of operations, axis by axis (the matrix products summed from 0.0
-    in column order, as the compiled ``matvec``/``matvec_t``). Writes the
-    state derivative into ``dx`` and the block outputs into ``out``
-    (CONTROLLER_OUTPUT_LAYOUT; ``dG_norm``, ``theta_norm``, ``r`` are 0, as
-    :func:`dobc_output_values`).
+    On whole arrays and offsets, as :func:`~.controller.controller_rhs_into`:
+    the law's states are ``x[i_x:]`` and ``xi``, ``omega`` are
+    ``x[i_xi:i_xi + 3]``, ``x[i_omega:i_omega + 3]``; ``d_hat``, ``xi_d``,
+    ``xi_d_dot``, ``g_u = g(u)``, ``dg_u = dg/du`` and ``G``, ``Gi`` (G(xi)
+    and its inverse, row-major) are read from ``ws`` at their offsets; the
+    same formulas in the same order of operations, axis by axis (the matrix
+    products summed from 0.0 in column order, as the compiled
+    ``matvec``/``matvec_t``). Writes the state derivative into ``dx[i_dx:]``
+    and the block outputs into ``ws[i_out:]`` (CONTROLLER_OUTPUT_LAYOUT;
+    ``dG_norm``, ``theta_norm``, ``r`` are 0, as :func:`dobc_output_values`).
     """
     k_xi, k_xi0, k_omega, k_3, tau = gains[0], gains[1], gains[2], gains[3], gains[4]
+    wz, wy, wx = x[i_omega], x[i_omega + 1], x[i_omega + 2]
     for i in range(3):
-        e1 = xi[i] - xi_d[i]
-        beta1 = -k_xi * e1 - k_xi0 * x[_S_E0[0] + i] + xi_d_dot[i]
-        g_om = 0.0 + G[3 * i] * omega[0] + G[3 * i + 1] * omega[1] + G[3 * i + 2] * omega[2]
-        out[_O_E1[0] + i] = e1
-        out[_O_E2[0] + i] = g_om - beta1
-        dx[_S_E0[0] + i] = e1
-        dx[_S_B1[0] + i] = (beta1 - x[_S_B1[0] + i]) / tau  # beta1'
-    e2_0, e2_1, e2_2 = out[_O_E2[0]], out[_O_E2[0] + 1], out[_O_E2[0] + 2]
-    in0 = -k_omega * e2_0 - out[_O_E1[0]] + dx[_S_B1[0]]
-    in1 = -k_omega * e2_1 - out[_O_E1[0] + 1] + dx[_S_B1[0] + 1]
-    in2 = -k_omega * e2_2 - out[_O_E1[0] + 2] + dx[_S_B1[0] + 2]
+        e1 = x[i_xi + i] - ws[i_xi_d + i]
+        beta1 = -k_xi * e1 - k_xi0 * x[i_x + _S_E0[0] + i] + ws[i_xi_d_dot + i]
+        g_om = 0.0 + ws[i_G + 3 * i] * wz + ws[i_G + 3 * i + 1] * wy + ws[i_G + 3 * i + 2] * wx
+        ws[i_out + _O_E1[0] + i] = e1
+        ws[i_out + _O_E2[0] + i] = g_om - beta1
+        dx[i_dx + _S_E0[0] + i] = e1
+        dx[i_dx + _S_B1[0] + i] = (beta1 - x[i_x + _S_B1[0] + i]) / tau  # beta1'
+    e2_0, e2_1, e2_2 = ws[i_out + _O_E2[0]], ws[i_out + _O_E2[0] + 1], ws[i_out + _O_E2[0] + 2]
+    in0 = -k_omega * e2_0 - ws[i_out + _O_E1[0]] + dx[i_dx + _S_B1[0]]
+    in1 = -k_omega * e2_1 - ws[i_out + _O_E1[0] + 1] + dx[i_dx + _S_B1[0] + 1]
+    in2 = -k_omega * e2_2 - ws[i_out + _O_E1[0] + 2] + dx[i_dx + _S_B1[0] + 2]
     for i in range(3):
-        h = nominal_h_axis(i, omega, J, model_sign)
-        beta2 = (0.0 + Gi[3 * i] * in0 + Gi[3 * i + 1] * in1 + Gi[3 * i + 2] * in2) - h - d_hat[i]
-        beta2_dot = (beta2 - x[_S_B2[0] + i]) / tau
-        e3 = g_u[i] - beta2
-        gt_e2 = 0.0 + G[i] * e2_0 + G[3 + i] * e2_1 + G[6 + i] * e2_2
-        v = (-k_3 * e3 - gt_e2 + beta2_dot) / dg_u[i]
-        dx[_S_B2[0] + i] = beta2_dot
-        dx[_S_U[0] + i] = v
-        out[_O_U[0] + i] = x[_S_U[0] + i]
-        out[_O_E3[0] + i] = e3
-        out[_O_V[0] + i] = v
+        h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
+        gi_in = 0.0 + ws[i_Gi + 3 * i] * in0 + ws[i_Gi + 3 * i + 1] * in1 + ws[i_Gi + 3 * i + 2] * in2
+        beta2 = gi_in - h - ws[i_d_hat + i]
+        beta2_dot = (beta2 - x[i_x + _S_B2[0] + i]) / tau
+        e3 = ws[i_g_u + i] - beta2
+        gt_e2 = 0.0 + ws[i_G + i] * e2_0 + ws[i_G + 3 + i] * e2_1 + ws[i_G + 6 + i] * e2_2
+        v = (-k_3 * e3 - gt_e2 + beta2_dot) / ws[i_dg_u + i]
+        dx[i_dx + _S_B2[0] + i] = beta2_dot
+        dx[i_dx + _S_U[0] + i] = v
+        ws[i_out + _O_U[0] + i] = x[i_x + _S_U[0] + i]
+        ws[i_out + _O_E3[0] + i] = e3
+        ws[i_out + _O_V[0] + i] = v
     for o in _O_ZERO:
-        out[o] = 0.0
+        ws[i_out + o] = 0.0
 
 
 def dobc_law(x: np.ndarray, inp: np.ndarray, p: DOBCParams, act: ActuatorParams) -> DOBCLaw:

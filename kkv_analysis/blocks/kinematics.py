@@ -88,19 +88,24 @@ def kinematic_matrix_inverse(xi: np.ndarray) -> np.ndarray:
 
 
 @inline_kernel
-def kinematics_into(xi: np.ndarray, G: np.ndarray, G_inv: np.ndarray) -> None:
-    """:func:`kinematic_matrix` and :func:`kinematic_matrix_inverse` of ``xi`` written row-major into ``G`` and
-    ``G_inv`` (9 each) from one evaluation of the trigonometric functions (the compiled engine's form; the
-    same values)."""
-    th, gm = xi[0], xi[2]
+def kinematics_into(x: np.ndarray, i_xi: int, out: np.ndarray, i_G: int, i_Gi: int) -> None:
+    """:func:`kinematic_matrix` and :func:`kinematic_matrix_inverse` of ``xi = x[i_xi:i_xi + 3]`` written
+    row-major into ``out[i_G:i_G + 9]`` (G) and ``out[i_Gi:i_Gi + 9]`` (its inverse) from one evaluation of the
+    trigonometric functions (the compiled engine's form; the same values).
+
+    Like every ``_into`` kernel, it takes whole arrays and integer offsets
+    into them, no slices: inlined into the engine's right-hand side, a slice
+    would be a new array view with its own reference count.
+    """
+    th, gm = x[i_xi], x[i_xi + 2]
     c, s = np.cos(gm), np.sin(gm)
     ct, tt, st = np.cos(th), np.tan(th), np.sin(th)
-    G[0], G[1], G[2] = c, s, 0.0
-    G[3], G[4], G[5] = -s / ct, c / ct, 0.0
-    G[6], G[7], G[8] = tt * s, -tt * c, 1.0
-    G_inv[0], G_inv[1], G_inv[2] = c, -s * ct, 0.0
-    G_inv[3], G_inv[4], G_inv[5] = s, c * ct, 0.0
-    G_inv[6], G_inv[7], G_inv[8] = 0.0, st, 1.0
+    out[i_G], out[i_G + 1], out[i_G + 2] = c, s, 0.0
+    out[i_G + 3], out[i_G + 4], out[i_G + 5] = -s / ct, c / ct, 0.0
+    out[i_G + 6], out[i_G + 7], out[i_G + 8] = tt * s, -tt * c, 1.0
+    out[i_Gi], out[i_Gi + 1], out[i_Gi + 2] = c, -s * ct, 0.0
+    out[i_Gi + 3], out[i_Gi + 4], out[i_Gi + 5] = s, c * ct, 0.0
+    out[i_Gi + 6], out[i_Gi + 7], out[i_Gi + 8] = 0.0, st, 1.0
 
 
 @kernel
@@ -137,13 +142,14 @@ def gyroscopic_signed(omega: np.ndarray, inertia: np.ndarray, sign: float) -> np
 
 
 @kernel
-def nominal_h_axis(i: int, omega: np.ndarray, inertia: np.ndarray, sign: float) -> float:
-    """Element ``i`` (order [z, y, x]) of h = J^-1 f of (5) (``sign = -1``) or of (1) (``sign = +1``).
+def nominal_h_axis(i: int, wz: float, wy: float, wx: float, inertia: np.ndarray, sign: float) -> float:
+    """Element ``i`` (order [z, y, x]) of h = J^-1 f of (5) (``sign = -1``) or of (1) (``sign = +1``) at
+    omega = [wz, wy, wx].
 
     The one place the formula is written: :func:`nominal_h` and the compiled
-    engine's allocation-free observer, NDO and DOBC kernels call it per axis.
+    engine's allocation-free observer, NDO and DOBC kernels call it per axis
+    (with the rates as floats, so that the compiled kernels pass no array).
     """
-    wz, wy, wx = omega[0], omega[1], omega[2]
     jz, jy, jx = inertia[0], inertia[1], inertia[2]
     if i == 0:
         return sign * ((jx - jy) * wx * wy) / jz
@@ -157,7 +163,7 @@ def nominal_h(omega: np.ndarray, inertia: np.ndarray, sign: float) -> np.ndarray
     """h = J^-1 f of (5) (``sign = -1``) or of (1) (``sign = +1``), as a vector ([z, y, x])."""
     h = np.empty(3)
     for i in range(3):
-        h[i] = nominal_h_axis(i, omega, inertia, sign)
+        h[i] = nominal_h_axis(i, omega[0], omega[1], omega[2], inertia, sign)
     return h
 
 

@@ -80,15 +80,20 @@ def ndo_rhs(
 
 @inline_kernel
 def ndo_into(
-    x: np.ndarray, omega: np.ndarray, g_u: np.ndarray, L: float, J: np.ndarray, model_sign: float,
-    d_hat: np.ndarray, out: np.ndarray,
+    x: np.ndarray, i_x: int, i_omega: int, L: float, J: np.ndarray, model_sign: float, ws: np.ndarray,
+    i_g_u: int, i_d_hat: int, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`ndo_estimate` into ``d_hat`` (3) and :func:`ndo_rhs` into ``out``, with no temporary array (the
-    compiled engine's form; ``g_u = g(u)`` given; the same operations in the same order as ``nominal_h``)."""
+    """:func:`ndo_estimate` into ``d_hat`` (3) and :func:`ndo_rhs` into ``dx``, with no temporary array (the
+    compiled engine's form, on whole arrays and offsets as :func:`~.observer.observer_into`: states
+    ``x[i_x:]``, omega ``x[i_omega:i_omega + 3]``, ``g_u = g(u)`` given in ``ws[i_g_u:]``, d_hat into
+    ``ws[i_d_hat:]``, the derivative into ``dx[i_dx:]``; the same operations in the same order as
+    ``nominal_h``)."""
+    wz, wy, wx = x[i_omega], x[i_omega + 1], x[i_omega + 2]
     for i in range(3):
-        d_hat[i] = x[_Z[0] + i] + L * omega[i]
-        h = nominal_h_axis(i, omega, J, model_sign)
-        out[_Z[0] + i] = -L * x[_Z[0] + i] - L * (L * omega[i] + h + g_u[i])
+        w_i = x[i_omega + i]
+        ws[i_d_hat + i] = x[i_x + _Z[0] + i] + L * w_i
+        h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
+        dx[i_dx + _Z[0] + i] = -L * x[i_x + _Z[0] + i] - L * (L * w_i + h + ws[i_g_u + i])
 
 
 def ndo_initial_state(omega0: np.ndarray, p: NDOParams) -> np.ndarray:

@@ -130,24 +130,29 @@ def _smooth_sign_scalar(e: float, eps: float) -> float:
 
 @inline_kernel
 def observer_into(
-    x: np.ndarray, omega: np.ndarray, g_u: np.ndarray, k_d: float, k_p1: float, k_p2: float, eps: float,
-    J: np.ndarray, model_sign: float, d_hat: np.ndarray, out: np.ndarray,
+    x: np.ndarray, i_x: int, i_omega: int, k_d: float, k_p1: float, k_p2: float, eps: float, J: np.ndarray,
+    model_sign: float, ws: np.ndarray, i_g_u: int, i_d_hat: int, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`observer_estimate` into ``d_hat`` (3) and :func:`observer_rhs` into ``out`` in one pass.
+    """:func:`observer_estimate` into ``d_hat`` (3) and :func:`observer_rhs` into ``dx`` in one pass.
 
-    The compiled engine's form: the actuator's output ``g_u = g(u)`` is
-    given, ``sign(e)`` (or its smoothing) is evaluated once per axis for
-    both, and nothing is allocated; the same operations in the same order
-    as ``observer_estimate``, ``nominal_h`` and ``observer_rhs``.
+    The compiled engine's form, on whole arrays and offsets (no slices): the
+    observer's states are ``x[i_x:]`` (:data:`OBSERVER_STATE_LAYOUT`) and
+    omega is ``x[i_omega:i_omega + 3]``; the actuator's output ``g_u = g(u)``
+    is given in ``ws[i_g_u:i_g_u + 3]``, d_hat is written to
+    ``ws[i_d_hat:i_d_hat + 3]`` and the state derivative to ``dx[i_dx:]``.
+    ``sign(e)`` (or its smoothing) is evaluated once per axis for both, and
+    nothing is allocated; the same operations in the same order as
+    ``observer_estimate``, ``nominal_h`` and ``observer_rhs``.
     """
+    wz, wy, wx = x[i_omega], x[i_omega + 1], x[i_omega + 2]
     for i in range(3):
-        e = omega[i] - x[_W_HAT[0] + i]
+        e = x[i_omega + i] - x[i_x + _W_HAT[0] + i]
         sg = _smooth_sign_scalar(e, eps)
-        d = k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + x[_P2[0] + i]
-        d_hat[i] = d
-        h = nominal_h_axis(i, omega, J, model_sign)
-        out[_W_HAT[0] + i] = h + g_u[i] + d
-        out[_P2[0] + i] = k_p2 * sg
+        d = k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + x[i_x + _P2[0] + i]
+        ws[i_d_hat + i] = d
+        h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
+        dx[i_dx + _W_HAT[0] + i] = h + ws[i_g_u + i] + d
+        dx[i_dx + _P2[0] + i] = k_p2 * sg
 
 
 def observer_output(x: np.ndarray, omega: np.ndarray, p: ObserverParams) -> np.ndarray:

@@ -192,14 +192,15 @@ def plant_rhs(
 
 @inline_kernel
 def plant_rhs_into(
-    t: float, x: np.ndarray, g_u: np.ndarray, G: np.ndarray, J: np.ndarray, J_true: np.ndarray, dG: np.ndarray,
-    A_h: np.ndarray, B_h: np.ndarray, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray,
-    coeffs: np.ndarray, out: np.ndarray,
+    t: float, x: np.ndarray, i_x: int, ws: np.ndarray, i_g_u: int, i_G: int, J: np.ndarray, J_true: np.ndarray,
+    dG: np.ndarray, A_h: np.ndarray, B_h: np.ndarray, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray,
+    coeffs: np.ndarray, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`plant_rhs` written into ``out`` (the plant's state derivative), with no temporary array.
+    """:func:`plant_rhs` of the plant's states ``x[i_x:]`` written into ``dx[i_dx:]``, with no temporary array.
 
-    The compiled engine's form of the kernel: the actuator's output
-    ``g_u = g(u)`` and ``G = G(xi)`` (row-major, :func:`~.kinematics.kinematics_into`)
+    The compiled engine's form of the kernel, on whole arrays and offsets
+    (no slices): the actuator's output ``g_u = g(u)`` (``ws[i_g_u:i_g_u + 3]``)
+    and ``G = G(xi)`` (row-major, ``ws[i_G:i_G + 9]``, :func:`~.kinematics.kinematics_into`)
     are given, computed once per evaluation for every block that reads them;
     ``dG``, ``A_h``, ``B_h`` are read row by row (``dG[i][j]``), so they may be
     3 x 3 arrays or, as the compiled engine's pack holds them, tuples of rows;
@@ -211,9 +212,10 @@ def plant_rhs_into(
     c_xi, w_chi, c_eta, a_eta, b_xi, b_w, w_d, s_d = (
         coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6], coeffs[7]
     )
-    i_xi, i_om = _S_XI[0], _S_OMEGA[0]
+    i_xi, i_om = i_x + _S_XI[0], i_x + _S_OMEGA[0]
+    o_xi, o_om = i_dx + _S_XI[0], i_dx + _S_OMEGA[0]
     wz, wy, wx = x[i_om], x[i_om + 1], x[i_om + 2]
-    eta = x[_S_ETA]
+    eta = x[i_x + _S_ETA]
     # torque = f_euler(omega; J_true) + J g(u) + d0(t), as gyroscopic_euler and _disturbance
     jz, jy, jx = J_true[0], J_true[1], J_true[2]
     f0 = (jx - jy) * wx * wy
@@ -225,17 +227,17 @@ def plant_rhs_into(
     for i in range(3):
         # xi' = (G + Delta G) omega
         dG_i, A_h_i, B_h_i = dG[i], A_h[i], B_h[i]
-        out[i_xi + i] = (0.0 + (G[3 * i] + dG_i[0]) * wz + (G[3 * i + 1] + dG_i[1]) * wy
-                         + (G[3 * i + 2] + dG_i[2]) * wx)
+        dx[o_xi + i] = (0.0 + (ws[i_G + 3 * i] + dG_i[0]) * wz + (ws[i_G + 3 * i + 1] + dG_i[1]) * wy
+                        + (ws[i_G + 3 * i + 2] + dG_i[2]) * wx)
         f = f0 if i == 0 else (f1 if i == 1 else f2)
-        torque = f + J[i] * g_u[i] + s_d * (d_bias[i] + d_amp[i] * np.sin(w_d * t + d_phase[i]))
+        torque = f + J[i] * ws[i_g_u + i] + s_d * (d_bias[i] + d_amp[i] * np.sin(w_d * t + d_phase[i]))
         delta_h = (0.0 + A_h_i[0] * wz + A_h_i[1] * wy + A_h_i[2] * wx) + (
             0.0 + B_h_i[0] * sx0 + B_h_i[1] * sx1 + B_h_i[2] * sx2
         )
         xi_i = x[i_xi + i]
         chi = c_xi * xi_i * sw + ce * (xi_i + x[i_om + i])
-        out[i_om + i] = torque / J_true[i] + delta_h + chi
-    out[_S_ETA] = -a_eta * eta + b_xi * x[i_xi] * x[i_xi + 1] * x[i_xi + 2] + b_w * wz * wy * wx
+        dx[o_om + i] = torque / J_true[i] + delta_h + chi
+    dx[i_dx + _S_ETA] = -a_eta * eta + b_xi * x[i_xi] * x[i_xi + 1] * x[i_xi + 2] + b_w * wz * wy * wx
 
 
 def plant_update(t: float, x: np.ndarray, u: np.ndarray, p: PlantParams, act: ActuatorParams) -> np.ndarray:

@@ -249,35 +249,37 @@ def _square_scalar(t: float, period: float) -> float:
 
 @inline_kernel
 def reference_rhs_into(
-    t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float, zeta: float,
-    out: np.ndarray,
+    t: float, x: np.ndarray, i_x: int, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float,
+    zeta: float, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`reference_rhs` written into ``out``, with no temporary array (the compiled engine's form; the same
-    operations in the same order as ``command_signal`` and ``square_wave``)."""
+    """:func:`reference_rhs` of the states ``x[i_x:]`` written into ``dx[i_dx:]``, with no temporary array (the
+    compiled engine's form, on whole arrays and offsets; the same operations in the same order as
+    ``command_signal`` and ``square_wave``)."""
     for i in range(3):
-        xr, xr_dot = x[_XR[0] + i], x[_XR_DOT[0] + i]
+        xr, xr_dot = x[i_x + _XR[0] + i], x[i_x + _XR_DOT[0] + i]
         c = offset[i] + amplitude[i] * _square_scalar(t, period[i])
-        out[_XR[0] + i] = xr_dot
-        out[_XR_DOT[0] + i] = wn * wn * (c - xr) - 2.0 * zeta * wn * xr_dot
+        dx[i_dx + _XR[0] + i] = xr_dot
+        dx[i_dx + _XR_DOT[0] + i] = wn * wn * (c - xr) - 2.0 * zeta * wn * xr_dot
 
 
 @inline_kernel
 def reference_signals_into(
-    t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, band: np.ndarray,
-    prefiltered: bool, out: np.ndarray,
+    t: float, x: np.ndarray, i_x: int, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray,
+    band: np.ndarray, prefiltered: bool, out: np.ndarray, i_out: int,
 ) -> None:
-    """:func:`reference_signals` written into ``out`` (12 values), with no temporary array (the compiled
-    engine's form)."""
+    """:func:`reference_signals` of the states ``x[i_x:]`` (read only when prefiltered) written into
+    ``out[i_out:i_out + 12]``, with no temporary array (the compiled engine's form, on whole arrays and
+    offsets)."""
     for i in range(3):
         if prefiltered:
-            xi_d = x[_XR[0] + i]
-            out[_O_XD_DOT[0] + i] = x[_XR_DOT[0] + i]
+            xi_d = x[i_x + _XR[0] + i]
+            out[i_out + _O_XD_DOT[0] + i] = x[i_x + _XR_DOT[0] + i]
         else:
             xi_d = offset[i] + amplitude[i] * _square_scalar(t, period[i])
-            out[_O_XD_DOT[0] + i] = 0.0
-        out[_O_XD[0] + i] = xi_d
-        out[_O_UP[0] + i] = xi_d + band[i]
-        out[_O_LOW[0] + i] = xi_d - band[i]
+            out[i_out + _O_XD_DOT[0] + i] = 0.0
+        out[i_out + _O_XD[0] + i] = xi_d
+        out[i_out + _O_UP[0] + i] = xi_d + band[i]
+        out[i_out + _O_LOW[0] + i] = xi_d - band[i]
 
 
 def command(t: float, p: ReferenceParams) -> np.ndarray:

@@ -35,7 +35,12 @@ which the stop conditions then diagnose), since the ``_into`` kernels are
 inlined into them (:func:`~kkv_analysis.blocks.kernel.inline_kernel`);
 every offset is derived from the blocks' declared layouts (module constants
 for the fixed-size layouts, ``P.plant_lo``, ``P.ctrl_starts``, ``P.u_lo``, ... for
-those that depend on the loop's structure).
+those that depend on the loop's structure). The kernels take the whole state,
+workspace and derivative with those offsets, never a slice: inlined here, a
+slice is an array view whose reference count numba's pruning cannot remove
+(two atomic operations per view and evaluation); with the pack's parameter
+tuples (:mod:`.packing`), the right-hand side of the proposed law then does
+almost no reference counting at all.
 """
 
 from __future__ import annotations
@@ -106,15 +111,14 @@ assert LOOP_OUTPUT_LAYOUT.size == (PLANT_OUTPUT_LAYOUT.size + OBSERVER_OUTPUT_LA
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _ref_signals_into(t, x, P, ws):
-    reference_signals_into(t, x[P.ref_lo:P.ref_hi], P.offset, P.amplitude, P.period, P.band, P.prefiltered,
-                           ws[_W_REF[0]:_W_REF[1]])
+    reference_signals_into(t, x, P.ref_lo, P.offset, P.amplitude, P.period, P.band, P.prefiltered, ws, _W_REF[0])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _shared_into(x, P, ws):
     """What several blocks read, once per evaluation: g(u), dg/du and G(xi), G(xi)^-1 into ``ws``."""
-    actuator_into(x[P.u_lo:P.u_hi], P.act_code, P.act_a, P.act_b, ws[_W_G[0]:_W_G[1]], ws[_W_DG[0]:_W_DG[1]])
-    kinematics_into(x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]], ws[_W_K[0]:_W_K[1]], ws[_W_KI[0]:_W_KI[1]])
+    actuator_into(x, P.u_lo, P.u_hi - P.u_lo, P.act_code, P.act_a, P.act_b, ws, _W_G[0], _W_DG[0])
+    kinematics_into(x, P.plant_lo + _XI[0], ws, _W_K[0], _W_KI[0])
 
 
 # --- the proposed law's kernels (ProposedPack)
@@ -123,28 +127,25 @@ def _shared_into(x, P, ws):
 @njit(cache=True, error_model="numpy", inline="always")
 def _stdo_into(x, P, ws, dx):
     """The STDO (46): d_hat into ``ws``, its derivative into ``dx``."""
-    observer_into(x[P.obs_lo:P.obs_hi], x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_G[0]:_W_G[1]],
-                  P.obs_k_d, P.obs_k_p1, P.obs_k_p2, P.obs_eps, P.obs_J, P.obs_sign, ws[_W_DHAT[0]:_W_DHAT[1]],
-                  dx[P.obs_lo:P.obs_hi])
+    observer_into(x, P.obs_lo, P.plant_lo + _OMEGA[0], P.obs_k_d, P.obs_k_p1, P.obs_k_p2, P.obs_eps, P.obs_J,
+                  P.obs_sign, ws, _W_G[0], _W_DHAT[0], dx, P.obs_lo)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _proposed_law_into(x, P, ws, dx):
     """The law (20)-(62): dx of the controller, its outputs into ``ws``."""
     controller_rhs_into(
-        x[P.ctrl_lo:P.ctrl_hi], x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]],
-        x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_DHAT[0]:_W_DHAT[1]],
-        ws[_W_REF[0] + _R_XD[0]:_W_REF[0] + _R_XD[1]], ws[_W_REF[0] + _R_XD_DOT[0]:_W_REF[0] + _R_XD_DOT[1]],
-        ws[_W_REF[0] + _R_UP[0]:_W_REF[0] + _R_UP[1]], ws[_W_REF[0] + _R_LOW[0]:_W_REF[0] + _R_LOW[1]],
-        ws[_W_G[0]:_W_G[1]], ws[_W_DG[0]:_W_DG[1]], ws[_W_K[0]:_W_K[1]], ws[_W_KI[0]:_W_KI[1]],
+        x, P.ctrl_lo, P.plant_lo + _XI[0], P.plant_lo + _OMEGA[0],
+        ws, _W_DHAT[0], _W_REF[0] + _R_XD[0], _W_REF[0] + _R_XD_DOT[0], _W_REF[0] + _R_UP[0], _W_REF[0] + _R_LOW[0],
+        _W_G[0], _W_DG[0], _W_K[0], _W_KI[0],
         P.gains, P.ctrl_J, P.ctrl_sign, P.centers, P.width, P.ctrl_starts,
-        dx[P.ctrl_lo:P.ctrl_hi], ws[_W_CTRL[0]:_W_CTRL[1]], ws[_W_LAW[0]:_W_LAW[1]],
+        dx, P.ctrl_lo, _W_CTRL[0], _W_LAW[0],
     )
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _proposed_outputs_into(x, P, ws):
-    controller_norms_into(x[P.ctrl_lo:P.ctrl_hi], P.ctrl_starts, ws[_W_CTRL[0]:_W_CTRL[1]])
+    controller_norms_into(x, P.ctrl_lo, P.ctrl_starts, ws, _W_CTRL[0])
 
 
 # --- the DOBC baseline's kernels (DobcPack)
@@ -152,18 +153,16 @@ def _proposed_outputs_into(x, P, ws):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _ndo_into(x, P, ws, dx):
-    ndo_into(x[P.obs_lo:P.obs_hi], x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_G[0]:_W_G[1]],
-             P.ndo_L, P.ndo_J, P.ndo_sign, ws[_W_DHAT[0]:_W_DHAT[1]], dx[P.obs_lo:P.obs_hi])
+    ndo_into(x, P.obs_lo, P.plant_lo + _OMEGA[0], P.ndo_L, P.ndo_J, P.ndo_sign, ws, _W_G[0], _W_DHAT[0], dx,
+             P.obs_lo)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _dobc_law_into(x, P, ws, dx):
     dobc_rhs_into(
-        x[P.ctrl_lo:P.ctrl_hi], x[P.plant_lo + _XI[0]:P.plant_lo + _XI[1]],
-        x[P.plant_lo + _OMEGA[0]:P.plant_lo + _OMEGA[1]], ws[_W_DHAT[0]:_W_DHAT[1]],
-        ws[_W_REF[0] + _R_XD[0]:_W_REF[0] + _R_XD[1]], ws[_W_REF[0] + _R_XD_DOT[0]:_W_REF[0] + _R_XD_DOT[1]],
-        ws[_W_G[0]:_W_G[1]], ws[_W_DG[0]:_W_DG[1]], ws[_W_K[0]:_W_K[1]], ws[_W_KI[0]:_W_KI[1]],
-        P.dobc_gains, P.dobc_J, P.dobc_sign, dx[P.ctrl_lo:P.ctrl_hi], ws[_W_CTRL[0]:_W_CTRL[1]],
+        x, P.ctrl_lo, P.plant_lo + _XI[0], P.plant_lo + _OMEGA[0],
+        ws, _W_DHAT[0], _W_REF[0] + _R_XD[0], _W_REF[0] + _R_XD_DOT[0], _W_G[0], _W_DG[0], _W_K[0], _W_KI[0],
+        P.dobc_gains, P.dobc_J, P.dobc_sign, dx, P.ctrl_lo, _W_CTRL[0],
     )
 
 
@@ -253,12 +252,11 @@ def closed_loop_rhs_into(t, x, P, ws, dx):
     """
     _signals_into(t, x, P, ws, dx)
     plant_rhs_into(
-        t, x[P.plant_lo:P.plant_hi], ws[_W_G[0]:_W_G[1]], ws[_W_K[0]:_W_K[1]], P.J, P.J_true, P.dG, P.A_h, P.B_h,
-        P.d_bias, P.d_amp, P.d_phase, P.plant_coeffs, dx[P.plant_lo:P.plant_hi],
+        t, x, P.plant_lo, ws, _W_G[0], _W_K[0], P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp, P.d_phase,
+        P.plant_coeffs, dx, P.plant_lo,
     )
     if P.prefiltered:
-        reference_rhs_into(t, x[P.ref_lo:P.ref_hi], P.offset, P.amplitude, P.period, P.wn, P.zeta,
-                           dx[P.ref_lo:P.ref_hi])
+        reference_rhs_into(t, x, P.ref_lo, P.offset, P.amplitude, P.period, P.wn, P.zeta, dx, P.ref_lo)
 
 
 @njit(cache=True, error_model="numpy")

@@ -23,8 +23,8 @@ The DOBC baseline has its own pack, :class:`DobcPack` (:data:`DOBC_PACK_FIELDS`)
 
 The offsets come from the declared layouts (:mod:`kkv_analysis.blocks.layout`):
 ``plant_lo``/``plant_hi``, ``obs_*``, ``ctrl_*``, ``ref_*`` bound each block's
-states in the closed-loop state (ints, so the kernels take one view per
-signal), ``ctrl_starts`` the controller's field starts
+states in the closed-loop state (ints: the kernels take the whole state and
+these offsets), ``ctrl_starts`` the controller's field starts
 (``ControllerParams.state_layout.starts``, as a tuple of ints), ``u_lo``/``u_hi`` the absolute
 bounds of the controller's state ``u``.
 """
