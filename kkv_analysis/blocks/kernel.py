@@ -32,11 +32,15 @@ kernel = register_jitable(error_model="numpy")
 def inline_kernel(fn):
     """:data:`kernel`, inlined into its compiled caller at numba's IR level (``inline="always"``).
 
-    For the compiled engine's allocation-free ``_into`` kernels: inlined,
-    the array views their caller passes are visible to numba's reference
-    count pruning, which removes their increments and decrements (a
-    separately compiled kernel costs two atomic operations per view and
-    call). A new decorator per function: numba's ``register_jitable``
+    For the compiled engine's allocation-free ``_into`` kernels. They take
+    whole arrays and integer offsets, never slices, and the engine passes
+    its fixed-size parameters as tuples, not arrays: numba's reference count
+    pruning leaves the increment and decrement of an array whose live range
+    spans a kernel's loops and branches, so each array view (or array read
+    from the pack) costs two atomic operations per evaluation. Counted in
+    the LLVM IR of the fused right-hand side of the proposed law: 40
+    increments and 42 decrements with views and array parameters, 3 and 4
+    without. A new decorator per function: numba's ``register_jitable``
     consumes its ``inline`` option on first use.
     """
     return register_jitable(error_model="numpy", inline="always")(fn)

@@ -39,8 +39,9 @@ those that depend on the loop's structure). The kernels take the whole state,
 workspace and derivative with those offsets, never a slice: inlined here, a
 slice is an array view whose reference count numba's pruning cannot remove
 (two atomic operations per view and evaluation); with the pack's parameter
-tuples (:mod:`.packing`), the right-hand side of the proposed law then does
-almost no reference counting at all.
+tuples (:mod:`.packing`), :func:`closed_loop_rhs_into` counts references only
+of its arguments ``x`` and ``dx`` and of the RBF centres for the proposed law,
+and none for the DOBC baseline (see :func:`~kkv_analysis.blocks.kernel.inline_kernel`).
 """
 
 from __future__ import annotations
