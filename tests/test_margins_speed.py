@@ -160,10 +160,10 @@ def test_batched_refinements_are_the_refinements_alone(trimmed, kkv_loops):
 
 
 def test_batched_mu_upper_is_the_one_at_a_time_bound_bit_for_bit(kkv_loops):
-    """``mu_upper_many`` (the disk-margin curves' bound) against ``mu_upper`` matrix by matrix: every path of
+    """``disk._mu_upper_batch`` (the disk-margin curves' bound) against ``mu_upper`` matrix by matrix: every path of
     ``mu_upper_with_scaling`` (SISO, non-finite, reducible, AB13MD for <= 3 blocks, D-scaling search for
     more) in one list, so a batched search that let one item's numbers depend on another's would show."""
-    from kkv_analysis.linear.mu import mu_upper, mu_upper_many
+    from kkv_analysis.linear.mu import mu_upper
 
     rng = np.random.default_rng(5)
 
@@ -180,7 +180,7 @@ def test_batched_mu_upper_is_the_one_at_a_time_bound_bit_for_bit(kkv_loops):
     Pc, Kc = disk._check_pk(P, -K)
     M_of_w, _, _ = disk._input_output_M(Pc, Kc, 0.0)  # the project's own 6 x 6 input-output M
     Ms += list(M_of_w(np.logspace(-2, 2, 12)))
-    got = mu_upper_many(Ms)
+    got = disk._mu_upper_batch(Ms)
     want = np.array([mu_upper(M) for M in Ms])
     assert _bits(got) == _bits(want)
     assert got.shape == (len(Ms),) and np.isinf(got[11]) and np.all(np.isfinite(np.delete(got, 11)))

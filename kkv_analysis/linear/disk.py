@@ -23,7 +23,6 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import mu_upper_many
 from .mu import AB13MD_AVAILABLE, _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, osborne_log_scaling
 from .mu import _ab13md
 
@@ -283,6 +282,13 @@ def _mu_upper_steps(M: np.ndarray):
     start = osborne_log_scaling(M[None])[0]
     (v, _, _), = yield [(M, start, None)]
     return float(min(float(v[0]), np.linalg.norm(M, 2)))
+
+
+def _mu_upper_batch(Ms) -> np.ndarray:
+    """``[mu_upper(M) for M in Ms]``, value for value, with every D-scaling search run in one batch per size:
+    each matrix's :func:`_mu_upper_steps`, all of them as one process of :func:`_run_lockstep` (the disk-margin
+    curves tighten the bound at a few hundred frequencies)."""
+    return np.array(_run_lockstep([_all_steps([_mu_upper_steps(M) for M in Ms])])[0], dtype=float)
 
 
 def _run_lockstep(processes: list) -> list:
@@ -817,7 +823,7 @@ def disk_margin_curve(
         return DiskMarginCurve(status=status, loop=lp, sigma=sigma, omega=w, alpha=nanv, gain_margin_min=nanv,
                                gain_margin_max=nanv, phase_margin_deg=nanv)
     Mg = M_of_w(w)
-    mus = mu_upper_many(Mg)
+    mus = _mu_upper_batch(Mg)
     with np.errstate(divide="ignore"):
         alpha = np.where(mus > 0, 1.0 / mus, math.inf)
     gp = np.array([disk_gain_phase(a, sigma) for a in alpha]).reshape(-1, 3)

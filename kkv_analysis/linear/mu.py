@@ -67,7 +67,6 @@ __all__ = [
     "LOG_SCALE_MAX",
     "irreducible_blocks",
     "mu_bounds_blocks",
-    "mu_upper_many",
     "osborne_log_scaling",
     "scaled_sigma",
     "mu_upper_scaled",
@@ -329,57 +328,6 @@ def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tup
         start = osborne_log_scaling(M[None])[0]
     val, logd = mu_upper_scaled(M, start)
     return float(min(val, np.linalg.norm(M, 2))), logd
-
-
-def mu_upper_many(Ms) -> np.ndarray:
-    """``[mu_upper(M) for M in Ms]``, value for value, with every D-scaling search run in one batch per size.
-
-    A curve of the disk margin per frequency (:func:`~.disk.disk_margin_curve`)
-    needs a fully tightened bound at every one of a few hundred frequencies;
-    one matrix at a time that is one BFGS search each, in Python rounds of
-    numpy calls on a single small matrix. Here each ``M`` goes down the path
-    :func:`mu_upper_with_scaling` takes it -- SISO, non-finite, split into its
-    irreducible blocks (the bound is the largest over them), AB13MD for at
-    most three blocks -- and the matrices left for the D-scaling search (from
-    the Osborne scaling, capped by ``sigma_max(M)``) are searched together
-    (:func:`_dscale_search`: an item's search is the one it gets alone, so the
-    values are those of the one-at-a-time loop; held by ``tests/test_margins_speed.py``).
-    """
-    Ms = [np.asarray(M) for M in Ms]
-    parts: list[list[float]] = [[] for _ in Ms]
-    leaves: dict[int, list[tuple[int, np.ndarray]]] = {}
-
-    def expand(owner: int, M: np.ndarray) -> None:
-        n = M.shape[0]
-        if n == 1:
-            parts[owner].append(float(abs(M[0, 0])))
-            return
-        if not np.all(np.isfinite(M)):
-            parts[owner].append(math.inf)
-            return
-        blocks = irreducible_blocks(M)
-        if len(blocks) > 1:
-            for b in blocks:
-                expand(owner, M[np.ix_(b, b)])
-            return
-        if _ab13md is not None and n <= 3:
-            try:
-                parts[owner].append(float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int),
-                                                  2 * np.ones(n, dtype=int))[0]))
-                return
-            except Exception:  # pragma: no cover - fall back to D scaling, as mu_upper_with_scaling
-                pass
-        leaves.setdefault(n, []).append((owner, M))
-
-    for k, M in enumerate(Ms):
-        expand(k, M)
-    for group in leaves.values():
-        stack = np.stack([M for _, M in group])
-        starts = np.concatenate([osborne_log_scaling(M[None]) for _, M in group])
-        vals, _, _ = _dscale_search(stack, starts)
-        for (owner, M), v in zip(group, vals):
-            parts[owner].append(float(min(float(v), np.linalg.norm(M, 2))))
-    return np.array([max(p) for p in parts], dtype=float)
 
 
 def mu_upper_grid(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
