@@ -52,11 +52,13 @@ def _warm_up_engine() -> dict:
         if method.kernel is not None:
             engine.warm_up(Scenario(method=name), solvers=engine.COMPILED_METHODS)
     # the proof audit's per-sample loop of the plant's kernels (about 10 s cold), with the argument types it uses
+    from kkv_analysis.blocks.plant import PLANT_INPUT_LAYOUT, PLANT_STATE_LAYOUT
     from kkv_analysis.engine.samples import plant_terms_along
 
     s = Scenario()
     with engine.COMPILE_NOTICE.collect():
-        plant_terms_along(np.zeros(1), np.zeros((1, 7)), np.zeros((1, 3)), s.plant, s.actuator, s.observer.J, -1.0)
+        plant_terms_along(np.zeros(1), np.zeros((1, PLANT_STATE_LAYOUT.size)), np.zeros((1, PLANT_INPUT_LAYOUT.size)),
+                          s.plant, s.actuator, s.observer.J, -1.0)
     return {"seconds": time.perf_counter() - t0, "compiled_s": sum(engine.COMPILE_NOTICE.compile_s[n0:])}
 
 
