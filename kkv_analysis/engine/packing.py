@@ -88,9 +88,9 @@ def _values(a) -> tuple:
     """The float64 values of a 1-D or 2-D array as a tuple of floats (of rows, for a matrix)."""
     a = np.asarray(a, dtype=np.float64)
     if a.ndim == 1:
-        return tuple(float(v) for v in a)
+        return tuple(a.tolist())
     if a.ndim == 2:
-        return tuple(_values(row) for row in a)
+        return tuple(map(tuple, a.tolist()))
     raise ValueError(f"_values: a must be 1-D or 2-D; got shape {a.shape}")
 
 
