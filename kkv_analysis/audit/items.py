@@ -226,6 +226,7 @@ _REFERENCE = (
     (re.compile(r"^eq(\d+)$"), lambda m: f"({m[1]})"),
     (re.compile(r"^eq(\d+)-decay$"), lambda m: f"({m[1]}), decay rate"),
     (re.compile(r"^eq(\d+)-recomputed$"), lambda m: f"({m[1]}), recomputed"),
+    (re.compile(r"^eq(\d+)-sos$"), lambda m: f"({m[1]}) on a region"),
     (re.compile(r"^eq(\d+)-trajectories$"), lambda m: f"({m[1]}) along runs"),
     (re.compile(r"^(lemma|assumption|theorem)(\d+)$"), lambda m: f"{m[1].capitalize()} {m[2]}"),
     (re.compile(r"^sec(\d+)-actuator$"), lambda m: f"Sec. {m[1]}, g(u)"),

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ..audit import assumptions, derivations, lemmas, theorem, trajectory
+from ..audit import assumptions, decrease, derivations, lemmas, theorem, trajectory
 from ..audit.items import (
     FAILS,
     HOLDS,
@@ -42,6 +42,7 @@ from ..audit.items import (
     AuditItem,
     Plot,
     Row,
+    num,
     reference,
 )
 from ..errors import ConfigError, ParameterError
@@ -61,6 +62,7 @@ __all__ = [
     "Provenance",
     "audit_items",
     "with_proof_chain",
+    "certified_chain",
     "bottom_line",
     "claim_findings",
     "grade_sentence",
@@ -135,6 +137,9 @@ def audit_items(config: AuditConfig, *, quick: bool = False,
     for fn in derivations.ALL_DERIVATION_CHECKS:
         steps.append((fn.__name__, lambda fn=fn: fn()))
     steps.append(("theorem", lambda: theorem.theorem_items(s, grid=config.grid)))
+    c = s.controller
+    steps.append(("decrease on a region", lambda: decrease.decrease_item(
+        c.k_xi, c.k_xi0, c.k_omega, c.k_3, float(min(s.reference.band)))))
     items: list[AuditItem] = []
     total = len(steps) + (1 if config.trajectory_runs else 0)
     for k, (name, step) in enumerate(steps):
@@ -187,8 +192,41 @@ def with_proof_chain(items: list[AuditItem]) -> list[AuditItem]:
     row = Row("the proof's chain breaks first at", reference(broken[0].id) if broken else "no link",
               ("then " + ", ".join(reference(it.id) for it in broken[1:]) + "; for every budget $E$")
               if len(broken) > 1 else "")
-    new = dataclasses.replace(thm, evidence=dict(thm.evidence, proof_chain=summary), rows=(*thm.rows, row))
+    rows = (*thm.rows, row)
+    repair = certified_chain(by_id.get("eq67-sos"))
+    if repair is not None:
+        summary["certified_chain"] = repair
+        rows = (*rows, Row("with the SOS certificate for (66)–(68): budget $E$, region",
+                           f"{num(repair['budget'], 3, 'rad/s^2')}, $|y - y_d| <= {repair['s_max']:g} b$",
+                           f"one axis; grade {repair['grade']}"))
+    new = dataclasses.replace(thm, evidence=dict(thm.evidence, proof_chain=summary), rows=rows)
     return [new if it is thm else it for it in items]
+
+
+def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
+    """The chain repaired where it breaks: (66)-(68) replaced by the exactly checked SOS certificate of
+    ``eq67-sos``, stated in the paper's terms (``None`` when the item is missing or certified no region).
+
+    For every initial error state of one axis in the certificate's ellipsoid (which contains the ball of the
+    stated radius) and every ``e2``-channel perturbation -- the approximation error with the estimation errors and
+    the term ``G' omega`` that (43) drops -- of
+    size ``|w| <= E``, the ellipsoid is invariant, so the output stays in ``|y - y_d| <= b tanh(r1) < b``: the
+    band. ``E`` is the largest budget proved over the regions and rates tried.
+    """
+    if item is None or item.evidence.get("largest_budget") is None:
+        return None
+    s_best = item.evidence["largest_budget_region_s"]
+    cert = next(r for r in item.evidence["regions"] if r["s_max"] == s_best)
+    return {"budget": item.evidence["largest_budget"], "s_max": s_best, "ball_radius": cert["ball_radius"],
+            "grade": next(r["grade"] for r in item.evidence["rigorous"] if r.get("s_max") == s_best),
+            "model": item.evidence["model"],
+            "statement": (f"for every initial error state (e0, e1, e2, e3) of one axis in the ellipsoid x^T P x <= 1 "
+                          f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every e2-channel "
+                          f"perturbation |w| <= E = {item.evidence['largest_budget']:.3g} rad/s^2 (the approximation "
+                          f"error with the estimation errors and the term G' omega that (43) drops), the output stays in |y - y_d| <= {s_best:g} b: in "
+                          "the band"), "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
+            "still_open": ["the attitude coupling through G (one axis at level attitude)",
+                           "the adaptive error of the e1 channel (taken as zero)"]}
 
 
 def _item_done(progress: Any, name: str, done: int, total: int) -> None:
