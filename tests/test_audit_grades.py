@@ -26,7 +26,7 @@ EXPECTED = {
     "assumption3": ("holds only on a region", "proven"), "lemma2": ("holds only on a region", "proven"),
     "lemma4": ("holds only on a region", "proven"), "eq24": ("holds only on a region", "proven"),
     "eq24-26": ("holds only on a region", "proven"), "eq49-56": ("holds only on a region", "proven"),
-    "eq68-recomputed": ("holds only on a region", "proven"),
+    "eq68-recomputed": ("holds only on a region", "proven"), "eq67-sos": ("holds only on a region", "proven"),
     # what numbers cannot decide
     "lemma5": ("not numerically checkable", "not_checkable"), "eq67-trajectories": ("inconclusive", "simulated"),
     # what holds, and how
@@ -63,6 +63,8 @@ def assert_audit_grades(result: dict, page1: str) -> None:
     chain = items["theorem1"]["evidence"]["proof_chain"]
     assert chain["breaks_first_at"] == "(30)" and chain["broken_links"] == ["(30)", "(43)", "(68)"]
     assert chain["largest_approximation_error_budget"] is None
+    # repaired with the SOS certificate of eq67-sos, the chain closes for one axis with a positive budget E
+    assert chain["certified_chain"]["budget"] > 0 and chain["certified_chain"]["grade"] == "proven"
     counts = result["grade_counts"]
     assert counts == {g: sum(e[1] == g for e in EXPECTED.values()) for g in GRADES}
     flat = " ".join(page1.split())
@@ -80,7 +82,8 @@ def _fake() -> tuple[dict, str]:
             if g in ("proven", "counterexample") else {}
         if i == "theorem1":
             ev["proof_chain"] = {"breaks_first_at": "(30)", "broken_links": ["(30)", "(43)", "(68)"],
-                                 "largest_approximation_error_budget": None}
+                                 "largest_approximation_error_budget": None,
+                                 "certified_chain": {"budget": 0.4, "grade": "proven"}}
         items.append({"id": i, "verdict": v, "grade": g, "summary": "", "evidence": ev})
     counts = {g: sum(e[1] == g for e in EXPECTED.values()) for g in GRADES}
     page = (f"By how each verdict was established: {counts['proven']} proven by exact or interval arithmetic over "

@@ -263,8 +263,8 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
                   + ", ".join(f"{c.rate_ceiling:.3g} 1/s at s = {c.s_max:g}" for c in certs))
     records.append(record("the decrease condition fails on the whole band (no uniform gamma > 0)",
                           "|y - y_d| < b", edge_words + "; not proved rigorously (the slab condition need not "
-                          "hold at its largest Xi_y for every state), so this half of the verdict is searched",
-                          "searched"))
+                          "hold at its largest Xi_y for every state): shown for comparison, not part of the grade",
+                          "searched", role="contrast"))
     top = best_budget(certs)
     verdict = REGION if proved else "inconclusive"
     region = (f"one axis at level attitude, the error state in the ellipsoid x^T P x <= 1 inside "
@@ -276,11 +276,13 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
                 + (num(c.best_budget, 3, "rad/s^2") if c.best_budget is not None else "none")) for c in certs]
     rows.append(Row("the paper's $gamma$ of (68), on the whole band", num(0.0, 3, "1/s"),
                     "$2 lambda_min (\"sym\"(Q)) = 0$ (item (30))"))
-    rows.append(exact_row([r for r in records if r["grade"] != "searched"]))
+    rows.append(exact_row(records))
     grade = item_grade(verdict, records, fallback="searched") if proved else "searched"
     return AuditItem(
         "eq67-sos",
-        "(67)–(68): $dot(V) <= -gamma V + epsilon_f$ with $gamma > 0$ along the closed loop, on the whole band.",
+        "What (67)–(68) need: a Lyapunov function with $dot(V) <= -gamma V + c$, $gamma > 0$, along the nonlinear "
+        "error dynamics of an axis (the paper claims it with $V$ of (66) on the whole band); here found on regions of "
+        "the error state, with the perturbation budget $E$ it allows.",
         "One axis at level attitude ($G = I$ in (4)): $dot(e)_0 = e_1$, $dot(e)_1 = Xi_y e_2 - k_xi e_1 - k_(xi 0) "
         "e_0$, $dot(e)_2 = -(k_omega + 3 slash 4) e_2 - Xi_y e_1 + e_3 + w$, $dot(e)_3 = -k_3 e_3 - e_2$ ((26), "
         "(45), (49), (63)), $w$ lumping the approximation error $epsilon_Theta$ and every other $e_2$-channel "
@@ -297,12 +299,13 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
         (f"Proved exactly on $|y - y_d| <= {widest.s_max:g} b$ with $gamma = {widest.gamma:.3g} \"1/s\"$; the "
          "rate falls steeply toward the band edge"
          + (f" and no certificate was proved at $s = {outside[0].s_max:g}$" if outside else "")
-         + ", so no uniform $gamma > 0$ on the whole band, and the printed $gamma$ is 0.")
+         + " (its ceiling, the slowest mode's rate, tends to 0 there): no uniform $gamma > 0$ on the whole band was "
+         "found, and the printed $gamma$ is 0.")
         if widest else "No region was certified.",
         title="the decrease condition on a region (SOS)", region=region,
         headline=(f"A sum-of-squares certificate, checked exactly, proves V' ≤ −γV + μw² for one axis on "
                   f"|y − y_d| ≤ {widest.s_max:g} b with γ = {widest.gamma:.3g} 1/s (and γ = "
                   f"{proved[0].gamma:.3g} 1/s on {proved[0].s_max:g} b); the rate falls toward the band edge, "
-                  "so (68)'s uniform γ > 0 does not hold on the whole band." if widest else
+                  "so no uniform γ > 0 on the whole band was found, and (68)'s printed γ is 0." if widest else
                   "No sum-of-squares decrease certificate was proved on any region tried."),
         rows=tuple(rows), grade=grade)

@@ -145,7 +145,8 @@ class DecreaseAnswer:
 
 def find_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], inputs: Sequence[sp.Symbol] = (),
                   *, gamma: float, margin: float = 1e-7,
-                  extra: Callable[[cp.Variable], list[Any]] | None = None) -> DecreaseAnswer:
+                  extra: Callable[[cp.Variable], list[Any]] | None = None,
+                  solvers: Sequence[str] = ("CLARABEL",)) -> DecreaseAnswer:
     """Solve the Gram-matrix program for a quadratic ``V`` with ``V' <= -gamma V + mu |w|^2`` on every field.
 
     Parameters
@@ -162,6 +163,9 @@ def find_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], 
     extra : callable, optional
         ``extra(P)`` returns further cvxpy constraints on ``P`` (a normalisation, a region constraint).
         With inputs, ``mu`` is minimised; without, ``P >= I`` normalises and the program is a feasibility one.
+    solvers : sequence of str
+        As in :func:`.lmi.solve`. Clarabel only by default: on a program near infeasibility it may stop with a
+        solver error, and the SCS fallback then spends seconds on an answer that the exact check rejects anyway.
     """
     if not np.isfinite(gamma):
         raise ParameterError(f"gamma must be a finite rate; got {shown(gamma)}")
@@ -199,7 +203,7 @@ def find_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], 
         rhs = -C @ cp.vec(P, order="C") + (mu * W if mu is not None else 0)
         cons.append(S @ cp.vec(Q, order="C") == rhs)
     prob = cp.Problem(cp.Minimize(mu) if mu is not None else cp.Minimize(0), cons)
-    out = solve(prob)
+    out = solve(prob, solvers=solvers)
     ok = out.status in ("optimal", "optimal_inaccurate") and P.value is not None
     return DecreaseAnswer(out.status, out.solver, np.array(P.value) if ok else None,
                           (float(mu.value) if mu is not None else 0.0) if ok else None,

@@ -338,7 +338,7 @@ CLAIM_ITEMS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "design.indirect_control": (("eq60-65", "sec4-actuator"), ()),
     "proof.assumptions": (("assumption1", "assumption2", "assumption3"), ()),
     "proof.q_matrix": (("eq30",), ("eq30-decay",)),
-    "proof.gamma": (("eq68",), ("eq68-recomputed", "eq67-trajectories")),
+    "proof.gamma": (("eq68",), ("eq68-recomputed", "eq67-sos", "eq67-trajectories")),
     "proof.theorem1": (("theorem1",), ("lemma5",)),  # (67) along the runs is the decay claim's evidence, once
 }
 
@@ -479,6 +479,14 @@ def bottom_line(result: ProofAuditResult) -> list[Any]:
             summary = summary[0].lower() + summary[1:]
         text += [f"Theorem 1 (bounded signals, tracking errors converging to zero) {thm.verdict}: ",
                  *as_rich(summary), "" if summary.endswith(".") else ".", " "]
+        repair = thm.evidence.get("proof_chain", {}).get("certified_chain")
+        if repair:
+            text += ["Repaired where it breaks, with (66)–(68) replaced by a sum-of-squares certificate checked "
+                     f"exactly ({repair['grade']}), the chain closes for one axis at level attitude: for every "
+                     "initial error state in the certificate's ellipsoid and every perturbation of the ", Math("e_2"),
+                     " channel (the approximation error, the estimation errors and the term (43) drops) with ",
+                     Math(f"|w| <= E = {mnum(repair['budget'], 3)} \"rad/s\"^2"), ", the output stays within ",
+                     Math(f"{mnum(repair['s_max'], 3)} b"), " of the command, inside the band. "]
     failing = [reference(it.id) for it in result.items if it.verdict == FAILS and it.id != "theorem1"]
     if failing:
         text.append("Failing steps: " + ", ".join(failing) + " (table below).")
