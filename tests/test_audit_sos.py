@@ -170,3 +170,19 @@ def test_the_decrease_item_and_the_repaired_chain():
     rep = chain["certified_chain"]
     assert rep["budget"] == ev["largest_budget"] and rep["grade"] == "proven"
     assert "stays in |y - y_d| <=" in rep["statement"]
+
+
+def test_lemma4_vector_form_on_the_whole_exact_region():
+    from kkv_analysis.audit import regions
+
+    recs = regions.lemma4_records(0.2554)
+    vec = next(r for r in recs if "whole exact region" in r["what"])
+    assert vec["grade"] == "proven" and all(i["status"] == "identical" for i in vec["identities"])
+    # the inequality the argument proves, sum_i tanh^2(x_i) >= tanh^2(||x||), on samples (equality on the axes)
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(5000, 3)) * rng.uniform(0, 3, size=(5000, 1))
+    assert np.all(np.sum(np.tanh(X) ** 2, axis=1) >= np.tanh(np.linalg.norm(X, axis=1)) ** 2 - 1e-15)
+    assert np.tanh(2.0) ** 2 == pytest.approx(np.sum(np.tanh([2.0, 0.0, 0.0]) ** 2), rel=0, abs=0)
+    # just outside the exact boundary atanh(1/4) on an axis the vector form fails: the region is tight
+    s0 = math.atanh(0.25)
+    assert 1 - 16 * np.tanh(s0 * (1 - 1e-9)) ** 2 > 0 > 1 - 16 * np.tanh(s0 * (1 + 1e-9)) ** 2

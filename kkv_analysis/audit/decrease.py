@@ -267,13 +267,13 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
                           "searched", role="contrast"))
     top = best_budget(certs)
     verdict = REGION if proved else "inconclusive"
-    region = (f"one axis at level attitude, the error state in the ellipsoid x^T P x <= 1 inside "
-              f"|y - y_d| <= {widest.s_max:g} b (|e1| <= {widest.r1:.3g}), every e2-channel perturbation "
-              f"|w| <= {widest.budget:.3g} rad/s^2" if widest else "")
+    region = (f"one axis at level attitude, the error state in the ellipsoid xᵀPx ≤ 1 inside "
+              f"|y − y_d| ≤ {widest.s_max:g} b (|e₁| ≤ {widest.r1:.3g}), every e₂-channel perturbation "
+              f"|w| ≤ {widest.budget:.3g} rad/s²" if widest else "")
     rows = [Row(f"region $|y - y_d| <= {c.s_max:g} b$: rate $gamma$ proved",
                 num(c.gamma, 3, "1/s") if c.gamma is not None else "none",
                 f"ceiling {num(c.rate_ceiling, 3, '1/s')}; budget $E$ "
-                + (num(c.best_budget, 3, "rad/s^2") if c.best_budget is not None else "none")) for c in certs]
+                + (num(c.best_budget, 3, "rad/s²") if c.best_budget is not None else "none")) for c in certs]
     rows.append(Row("the paper's $gamma$ of (68), on the whole band", num(0.0, 3, "1/s"),
                     "$2 lambda_min (\"sym\"(Q)) = 0$ (item (30))"))
     rows.append(exact_row(records))

@@ -566,7 +566,9 @@ def lemma4(threshold: float = LEMMA4_THRESHOLD_PAPER, resolution: float = 1e-4) 
                 "boundary; a concavity argument shows the least value is on a coordinate axis. Rigorously: the "
                 "boundary enclosed by interval Newton (arb), the stated constant (an exact decimal) evaluated at 256 "
                 "bits, (16) certified by interval branch-and-bound beyond the boundary up to $50 epsilon$ "
-                "(monotone beyond), and the vector form on the whole sphere of radius $1.001$ times the boundary."),
+                "(monotone beyond), the vector form on the whole exact region by the concavity argument (its three "
+                "derivative identities checked with sympy) and, independently, on the whole sphere of radius $1.001$ "
+                "times the boundary by interval branch-and-bound."),
         verdict=verdict,
         evidence=evidence,
         summary=summary,

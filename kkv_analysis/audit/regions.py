@@ -139,7 +139,42 @@ def lemma4_records(threshold: float, s_max: float = 50.0, vector_factor: float =
                           f"{r0:.9g} (= {vector_factor:g} times the boundary; every larger radius by the "
                           "monotonicity of tanh^2)", f"||x||/eps = {r0:.9g}, every direction (spherical angles "
                           "phi, theta in [0, 1.5708] and the symmetry u_i -> -u_i)"))
+    out.append(lemma4_vector_record(start, where))
     return tuple(out)
+
+
+def lemma4_vector_record(start: float, where: str) -> dict[str, Any]:
+    """(16)'s vector form on the whole exact region: ``sum_i tanh^2(x_i) >= tanh^2(||x||)`` by concavity.
+
+    The argument: ``g(q) = tanh^2(sqrt q)`` has ``g'(q) = h(t) = (tanh t / t) sech^2 t`` at ``t = sqrt q``
+    (identity 1); ``tanh t / t`` decreases for ``t > 0`` since its derivative is ``(t - sinh t cosh t) /
+    (t^2 cosh^2 t)`` (identity 2) and ``sinh t cosh t = sinh(2t)/2 >= t`` (the series of ``sinh`` has positive
+    coefficients); ``sech^2`` decreases (derivative ``-2 sinh / cosh^3``, identity 3); both are positive, so ``h``
+    decreases and ``g`` is concave on ``[0, inf)`` with ``g(0) = 0``, hence subadditive:
+    ``sum_i g(x_i^2) >= g(sum_i x_i^2) = tanh^2(||x||)``. So ``1 - 16 Tanh^T Tanh <= 1 - 16 tanh^2(||x||/eps)
+    <= 0`` wherever the scalar form holds (``||x||/eps >= start``, certified by the scalar record). The three
+    identities are checked by sympy; the inequalities are the classical facts stated.
+    """
+    import sympy as sp
+
+    from .certifiers import check_identity
+
+    q, t = sp.symbols("q t", positive=True)
+    S, C = sp.sinh, sp.cosh
+    ids = [check_identity(sp.diff((S(sp.sqrt(q)) / C(sp.sqrt(q))) ** 2, q), S(sp.sqrt(q)) / (C(sp.sqrt(q)) ** 3 * sp.sqrt(q)),
+                          statement="d/dq tanh^2(sqrt q) = tanh(t) sech^2(t) / t at t = sqrt q"),
+           check_identity(sp.diff(S(t) / (C(t) * t), t), (t - S(t) * C(t)) / (t ** 2 * C(t) ** 2),
+                          statement="d/dt (tanh t / t) = (t - sinh t cosh t) / (t^2 cosh^2 t)"),
+           check_identity(sp.diff(1 / C(t) ** 2, t), -2 * S(t) / C(t) ** 3,
+                          statement="d/dt sech^2 t = -2 sinh t / cosh^3 t")]
+    ok = all(r.identical for r in ids)
+    return record(f"the vector form used in (50)-(52), (69): 1 - 16 Tanh^T Tanh <= 0 on the whole exact region "
+                  f"||x||/eps >= {start!r}, every direction (no sliver left)", f"{where}, x in R^n, every n",
+                  "exact argument: q -> tanh^2(sqrt q) is concave with value 0 at 0 (its derivative (tanh t / t) "
+                  "sech^2 t decreases: tanh t / t by sinh(2t) >= 2t, sech^2 by its derivative), so subadditive: "
+                  "sum_i tanh^2(x_i/eps) >= tanh^2(||x||/eps); the three derivative identities checked with sympy; "
+                  "then the scalar form, certified above",
+                  "proven" if ok else "searched", identities=[r.to_dict() for r in ids])
 
 
 def assumption1_records(bias, amplitude, frequency, phase, scale, weight, sup: float, label: str

@@ -197,7 +197,7 @@ def with_proof_chain(items: list[AuditItem]) -> list[AuditItem]:
     if repair is not None:
         summary["certified_chain"] = repair
         rows = (*rows, Row("with the SOS certificate for (66)–(68): budget $E$, region",
-                           f"{num(repair['budget'], 3, 'rad/s^2')}, $|y - y_d| <= {repair['s_max']:g} b$",
+                           f"{num(repair['budget'], 3, 'rad/s²')}, $|y - y_d| <= {repair['s_max']:g} b$",
                            f"one axis; grade {repair['grade']}"))
     new = dataclasses.replace(thm, evidence=dict(thm.evidence, proof_chain=summary), rows=rows)
     return [new if it is thm else it for it in items]
@@ -485,7 +485,7 @@ def bottom_line(result: ProofAuditResult) -> list[Any]:
                      f"exactly ({repair['grade']}), the chain closes for one axis at level attitude: for every "
                      "initial error state in the certificate's ellipsoid and every perturbation of the ", Math("e_2"),
                      " channel (the approximation error, the estimation errors and the term (43) drops) with ",
-                     Math(f"|w| <= E = {mnum(repair['budget'], 3)} \"rad/s\"^2"), ", the output stays within ",
+                     Math(f"|w| <= E = {mnum(repair['budget'], 3)} \"rad/s²\""), ", the output stays within ",
                      Math(f"{mnum(repair['s_max'], 3)} b"), " of the command, inside the band. "]
     failing = [reference(it.id) for it in result.items if it.verdict == FAILS and it.id != "theorem1"]
     if failing:
