@@ -307,3 +307,20 @@ def test_model_and_assumption_grades(scenario):
     assert A.model_consistency(scenario).grade == "counterexample"
     # Assumption 3 just outside its rate threshold (gamma1 = 2 a_eta) fails on its sampled check
     assert A.assumption3(scenario, gamma1=2 * scenario.plant.eta_decay).grade == "sampled"
+
+
+def test_assumption3_bound_on_c_rests_on_checked_identities(scenario):
+    recs = A.assumption3(scenario).evidence["rigorous"]
+    ball = next(r for r in recs if "on the ball" in r["what"])
+    assert ball["grade"] == "proven"
+    assert ball["am_gm"]["status"] == "identical" and ball["cubes"]["status"] == "identical"
+    # the bound it proves, |bx x1 x2 x3 + bw w1 w2 w3| <= max(|bx|, |bw|) 3^(-3/2) r^3, on samples, and tight at
+    # xi = r (1, 1, 1)/sqrt 3, omega = 0 (AM-GM's equality case)
+    rng = np.random.default_rng(11)
+    bx, bw = 0.7, -1.3
+    for _ in range(2000):
+        xi, om = rng.normal(size=3) * rng.uniform(0, 2), rng.normal(size=3) * rng.uniform(0, 2)
+        r = math.sqrt(xi @ xi + om @ om)
+        assert abs(bx * np.prod(xi) + bw * np.prod(om)) <= 1.3 * 3 ** -1.5 * r ** 3 * (1 + 1e-12)
+    xi = np.ones(3) / math.sqrt(3)
+    assert abs(bw * np.prod(xi)) == pytest.approx(1.3 * 3 ** -1.5, rel=1e-12)

@@ -216,6 +216,21 @@ def assumption3_records(a: float, bx: float, bw: float, g1: float, gamma2: float
     square = check_identity(lhs, kk * (e - c / (2 * kk)) ** 2 - c ** 2 / (4 * kk) + rho + G2,
                             statement="(10) with V_eta = eta^2/2: slack = (a - gamma1/2)(eta - c/(2(a - gamma1/2)))^2 "
                                       "- c^2/(4(a - gamma1/2)) + rho + gamma2")
+    # the two inequalities of the bound on c, each from an identity whose right side is manifestly >= 0:
+    # AM-GM, 27 x1^2 x2^2 x3^2 <= |x|^6, and p^3 + q^3 <= (p^2 + q^2)^(3/2) for p, q >= 0
+    x1, x2, x3, pp, qq = sp.symbols("x1 x2 x3 p q", real=True)
+    amgm = check_identity((x1 ** 2 + x2 ** 2 + x3 ** 2) ** 3 - 27 * x1 ** 2 * x2 ** 2 * x3 ** 2,
+                          sp.Rational(1, 2) * (x1 ** 2 + x2 ** 2 + x3 ** 2) * ((x1 ** 2 - x2 ** 2) ** 2
+                                                                             + (x2 ** 2 - x3 ** 2) ** 2
+                                                                             + (x3 ** 2 - x1 ** 2) ** 2)
+                          + 3 * (x1 ** 2 * (x2 ** 2 - x3 ** 2) ** 2 + x2 ** 2 * (x3 ** 2 - x1 ** 2) ** 2
+                                 + x3 ** 2 * (x1 ** 2 - x2 ** 2) ** 2),
+                          statement="|x|^6 - 27 x1^2 x2^2 x3^2 = a sum of products of squares (AM-GM: |x1 x2 x3| <= "
+                                    "3^(-3/2) |x|^3)")
+    cubes = check_identity((pp ** 2 + qq ** 2) ** 3 - (pp ** 3 + qq ** 3) ** 2,
+                           pp ** 2 * qq ** 2 * (2 * pp ** 2 + 2 * qq ** 2 + (pp - qq) ** 2),
+                           statement="(p^2 + q^2)^3 - (p^3 + q^3)^2 = p^2 q^2 (2 p^2 + 2 q^2 + (p - q)^2) (so p^3 + q^3 "
+                                     "<= (p^2 + q^2)^(3/2) for p, q >= 0)")
     K = 4 * a - 2 * g1
     cu = max(abs(bx), abs(bw)) * 3.0 ** -1.5
     ok_ball = gamma2 >= 0 and K > 0 and (cu == 0 or cu * cu * R ** 4 <= K * (1 + 1e-12))
@@ -223,10 +238,12 @@ def assumption3_records(a: float, bx: float, bw: float, g1: float, gamma2: float
                       f"||(xi, omega)|| <= {R:.12g}, every eta",
                       "exact argument: the slack is a square plus rho + gamma2 - c^2/(4(a - gamma1/2)) (identity "
                       "checked with sympy), so (10) holds for every eta iff c^2 <= (4a - 2 gamma1)(rho + gamma2); on "
-                      "the ball, |c| <= max(|b_xi|, |b_w|) 3^(-3/2) r^3 (AM-GM on each product of three coordinates, "
-                      "and convexity across the two), so c^2 <= c_unit^2 r^6 <= K r^2 when r^4 <= K / c_unit^2",
-                      "proven" if square.identical and ok_ball else "searched", identity=square.to_dict(),
-                      K=K, c_unit=cu))
+                      "the ball, |c| <= max(|b_xi|, |b_w|) 3^(-3/2) (|xi|^3 + |omega|^3) (AM-GM on each product of "
+                      "three coordinates) <= max(|b_xi|, |b_w|) 3^(-3/2) r^3 (p^3 + q^3 <= (p^2 + q^2)^(3/2)), both "
+                      "from identities checked with sympy whose right sides are sums of products of squares, so "
+                      "c^2 <= c_unit^2 r^6 <= K r^2 when r^4 <= K / c_unit^2",
+                      "proven" if square.identical and amgm.identical and cubes.identical and ok_ball else "searched",
+                      identity=square.to_dict(), am_gm=amgm.to_dict(), cubes=cubes.to_dict(), K=K, c_unit=cu))
     old = ctx.prec
     ctx.prec = CHECK_PREC
     try:
