@@ -186,3 +186,20 @@ def test_lemma4_vector_form_on_the_whole_exact_region():
     # just outside the exact boundary atanh(1/4) on an axis the vector form fails: the region is tight
     s0 = math.atanh(0.25)
     assert 1 - 16 * np.tanh(s0 * (1 - 1e-9)) ** 2 > 0 > 1 - 16 * np.tanh(s0 * (1 + 1e-9)) ** 2
+
+
+def test_the_readme_sos_example_runs_and_says_what_its_comments_say(capsys):
+    from readme_blocks import run_python_block
+
+    code = run_python_block("`find_decrease` and `verify_decrease`")
+    assert "find_decrease" in code
+    assert capsys.readouterr().out.splitlines() == ["1.99 proven", "2.01 not proven"]
+
+
+def test_the_exact_fields_are_the_float_matrix_of_the_ceiling():
+    gains = (5.0, 1.0, 20.0, 30.0)
+    xi = sp.Rational(123, 4)
+    field = decrease.axis_fields(*gains, (xi,))[0]
+    A = np.array([[float(sp.diff(f, v)) for v in decrease.AXIS_STATES] for f in field])
+    assert np.array_equal(A, decrease.axis_matrix(gains, float(xi)))
+    assert all(sp.diff(f, decrease.AXIS_INPUT) == (1 if i == 2 else 0) for i, f in enumerate(field))

@@ -45,7 +45,7 @@ from ..parameters import shown
 from . import sos
 from .certifiers import check_positive_definite, to_fmpq
 from .exact import exact_row, item_grade, record
-from .items import REGION, AuditItem, Row, num
+from .items import REGION, AuditItem, Curve, Panel, Plot, Row, num
 
 __all__ = ["AXIS_STATES", "AXIS_INPUT", "REGION_S_MAX", "RATE_FRACTIONS", "xi_y_enclosure", "axis_fields",
            "RegionCertificate", "certify_region", "region_records", "decrease_item", "best_budget"]
@@ -98,13 +98,17 @@ def axis_fields(k_xi: float, k_xi0: float, k_omega: float, k_3: float, xi_values
             for xi in map(sp.Rational, xi_values)]
 
 
-def _rate_ceiling(fields_at: list[np.ndarray]) -> float:
-    """``min_k -2 max Re lambda(A_k)``: the best rate any quadratic ``V`` can prove for the vertex matrices."""
-    return float(min(-2 * np.max(np.linalg.eigvals(A).real) for A in fields_at))
+def axis_matrix(gains: tuple[float, float, float, float], xi_y: float) -> np.ndarray:
+    """The one-axis error matrix (module docstring) at ``Xi_y`` [1/rad], in floating point (for the ceiling)."""
+    k_xi, k_xi0, k_omega, k_3 = gains
+    return np.array([[0.0, 1.0, 0.0, 0.0], [-k_xi0, -k_xi, xi_y, 0.0], [0.0, -xi_y, -(k_omega + 0.75), 1.0],
+                     [0.0, 0.0, -1.0, -k_3]])
 
 
-def _matrix(field: list[sp.Expr]) -> np.ndarray:
-    return np.array([[float(sp.diff(f, x)) for x in AXIS_STATES] for f in field])
+def rate_ceiling(gains: tuple[float, float, float, float], xi_values: tuple[float, ...]) -> float:
+    """``min -2 max Re lambda`` over the matrices at ``xi_values`` [1/s]: at each fixed ``Xi_y`` no quadratic
+    ``V`` proves a faster rate (along the slowest mode ``V`` decays exactly at ``-2 Re lambda``)."""
+    return float(min(-2 * np.max(np.linalg.eigvals(axis_matrix(gains, float(x))).real) for x in xi_values))
 
 
 @dataclass(frozen=True)
@@ -182,7 +186,7 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
     r1 = float(np.arctanh(s_max))
     lo, hi = xi_y_enclosure(b, r1)
     fields = axis_fields(*gains, (lo, hi))
-    ceiling = _rate_ceiling([_matrix(f) for f in fields])
+    ceiling = rate_ceiling(gains, (float(lo), float(hi)))
     e = np.zeros((4, 1))
     e[1] = 1.0
 
@@ -238,6 +242,29 @@ def region_records(cert: RegionCertificate, b: float) -> list[dict[str, Any]]:
         "polynomial identity and decided by exact rational LDL^T (python-flint fmpq); P > 0, the ellipsoid in the "
         "slab and mu E^2 < gamma in exact rationals; V' affine in Xi_y, so the two ends decide every value",
         "proven", gamma=cert.gamma, mu=cert.mu, budget=cert.budget, s_max=cert.s_max)]
+
+
+def ceiling_curve(gains: tuple[float, float, float, float], b: float, s_values: np.ndarray) -> np.ndarray:
+    """The rate ceiling [1/s] on the region ``|y - y_d| <= s b`` for each ``s``: at the slab's largest
+    ``Xi_y = cosh^2(artanh s) / b = 1 / (b (1 - s^2))`` (floating point, for the figure)."""
+    return np.array([rate_ceiling(gains, (1.0 / (b * (1.0 - s * s)),)) for s in s_values])
+
+
+def _plot(gains: tuple[float, float, float, float], b: float, certs: list[RegionCertificate]) -> Plot:
+    s = np.linspace(0.02, 0.995, 120)
+    proved = [c for c in certs if c.proven]
+    curves = [Curve(tuple(s), tuple(ceiling_curve(gains, b, s)), r"ceiling: $-2\,\max\,\mathrm{Re}\,\lambda$ at the "
+                    r"largest $\Xi_y$", "-", "C0")]
+    if proved:
+        curves.append(Curve(tuple(c.s_max for c in proved), tuple(c.gamma for c in proved),
+                            r"$\gamma$ proved (SOS, exact check)", "o", "C2"))
+    return Plot(panels=(Panel(curves=tuple(curves), xlabel=r"region $|y - y_d| \leq s\, b$: $s$",
+                              ylabel=r"rate $\gamma$ [1/s]", yscale="log", legend="upper right"),),
+                caption=("The decrease rate $gamma$ of $dot(V) <= -gamma V + mu w^2$ that a quadratic $V$ can have on "
+                         "the region $|y - y_d| <= s b$ of one axis: the line is the ceiling (the slowest mode at the "
+                         "region's largest $Xi_y$, which no quadratic $V$ beats), the dots the rates proved. Look at "
+                         "the fall toward the band edge $s -> 1$: no uniform $gamma > 0$ on the whole band (the paper's "
+                         "$gamma$ of (68) is 0, off this logarithmic scale)."), height=2.4)
 
 
 def best_budget(certs: list[RegionCertificate]) -> tuple[float, RegionCertificate] | None:
@@ -308,4 +335,4 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
                   f"{proved[0].gamma:.3g} 1/s on {proved[0].s_max:g} b); the rate falls toward the band edge, "
                   "so no uniform γ > 0 on the whole band was found, and (68)'s printed γ is 0." if widest else
                   "No sum-of-squares decrease certificate was proved on any region tried."),
-        rows=tuple(rows), grade=grade)
+        rows=tuple(rows), grade=grade, plot=_plot(gains, b, certs))
