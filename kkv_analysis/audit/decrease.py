@@ -133,12 +133,6 @@ class RegionCertificate:
     attempts: tuple[dict[str, Any], ...]
 
     @property
-    def best_budget(self) -> float | None:
-        """The largest budget ``E`` [rad/s^2] over the rates proved (a smaller rate may allow a larger ``E``)."""
-        got = [a["budget"] for a in self.attempts if a.get("proven") and a.get("budget") is not None]
-        return max(got) if got else None
-
-    @property
     def proven(self) -> bool:
         """Whether some rate was proved on this region."""
         return self.gamma is not None
@@ -148,7 +142,7 @@ class RegionCertificate:
         return {"s_max": self.s_max, "r1": self.r1, "xi_y_range": list(self.xi_range),
                 "rate_ceiling": self.rate_ceiling, "gamma": self.gamma, "mu": self.mu, "budget": self.budget,
                 "P": [list(r) for r in self.P] if self.P is not None else None, "ball_radius": self.ball_radius,
-                "best_budget": self.best_budget, "attempts": list(self.attempts)}
+                "attempts": list(self.attempts)}
 
 
 def _slab_ok(P: np.ndarray, r1: float) -> dict[str, Any]:
@@ -268,8 +262,9 @@ def _plot(gains: tuple[float, float, float, float], b: float, certs: list[Region
 
 
 def best_budget(certs: list[RegionCertificate]) -> tuple[float, RegionCertificate] | None:
-    """The largest budget ``E`` over the regions proved, with its region (``None`` if none was proved)."""
-    got = [(c.best_budget, c) for c in certs if c.best_budget is not None]
+    """The largest budget ``E`` over the regions proved (each region's certificate at its largest rate proved, the
+    ``P`` it is stated with), with its region (``None`` if none was proved)."""
+    got = [(c.budget, c) for c in certs if c.budget is not None]
     return max(got, key=lambda t: t[0]) if got else None
 
 
@@ -300,7 +295,7 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
     rows = [Row(f"region $|y - y_d| <= {c.s_max:g} b$: rate $gamma$ proved",
                 num(c.gamma, 3, "1/s") if c.gamma is not None else "none",
                 f"ceiling {num(c.rate_ceiling, 3, '1/s')}; budget $E$ "
-                + (num(c.best_budget, 3, "rad/s²") if c.best_budget is not None else "none")) for c in certs]
+                + (num(c.budget, 3, "rad/s²") if c.budget is not None else "none")) for c in certs]
     rows.append(Row("the paper's $gamma$ of (68), on the whole band", num(0.0, 3, "1/s"),
                     "$2 lambda_min (\"sym\"(Q)) = 0$ (item (30))"))
     rows.append(exact_row(records))

@@ -222,7 +222,7 @@ def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
             "model": item.evidence["model"],
             "statement": (f"for every initial error state (e0, e1, e2, e3) of one axis in the ellipsoid x^T P x <= 1 "
                           f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every e2-channel "
-                          f"perturbation |w| <= E = {item.evidence['largest_budget']:.3g} rad/s^2 (the approximation "
+                          f"perturbation |w| <= E = {item.evidence['largest_budget']:.3g} rad/s² (the approximation "
                           f"error with the estimation errors and the term G' omega that (43) drops), the output stays in |y - y_d| <= {s_best:g} b: in "
                           "the band"), "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
             "still_open": ["the attitude coupling through G (one axis at level attitude)",
@@ -650,7 +650,10 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
         "are enclosed by interval Newton. The LMI certificates found by the solver are checked in exact rational "
         "arithmetic (an LDLᵀ factorisation of P and of every LMI matrix, every float taken exactly), and the "
         "common certificate of (68) also between its grid points (the LMI matrix enclosed over cells of the "
-        "operating region and decided by an interval LDLᵀ). Every proven or counterexample verdict records that "
+        "operating region and decided by an interval LDLᵀ). The decrease condition of (67) on a region is a "
+        "sum-of-squares certificate: the solver's Gram matrices taken exactly, projected onto the polynomial "
+        "identity and decided by an exact LDLᵀ, the band map's non-polynomial Jacobian enclosed by arb over the "
+        "region. Every proven or counterexample verdict records that "
         "argument in the result's JSON (the item's evidence, key rigorous).")
     doc.key_values([(g.replace("_", " "), GRADE_MEANINGS[g]) for g in GRADES], caption="The evidence grades")
     doc.heading("Methods per item", level=2)
