@@ -203,3 +203,10 @@ def test_the_exact_fields_are_the_float_matrix_of_the_ceiling():
     A = np.array([[float(sp.diff(f, v)) for v in decrease.AXIS_STATES] for f in field])
     assert np.array_equal(A, decrease.axis_matrix(gains, float(xi)))
     assert all(sp.diff(f, decrease.AXIS_INPUT) == (1 if i == 2 else 0) for i, f in enumerate(field))
+
+
+def test_a_solve_out_of_time_ends_without_a_certificate():
+    ans = sos.find_decrease([CUBIC], (x, y), gamma=1.9, max_seconds=1e-4)
+    assert not ans.solved and ans.P is None and ans.status != "optimal"
+    with pytest.raises(ParameterError, match=r"max_seconds must be a positive finite time \[s\]; got 0"):
+        sos.find_decrease([CUBIC], (x, y), gamma=1.9, max_seconds=0)

@@ -29,6 +29,7 @@ enough to write in cvxpy directly (one PSD variable per field and one equality p
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -146,7 +147,7 @@ class DecreaseAnswer:
 def find_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], inputs: Sequence[sp.Symbol] = (),
                   *, gamma: float, margin: float = 1e-7,
                   extra: Callable[[cp.Variable], list[Any]] | None = None,
-                  solvers: Sequence[str] = ("CLARABEL",)) -> DecreaseAnswer:
+                  solvers: Sequence[str] = ("CLARABEL",), max_seconds: float = 30.0) -> DecreaseAnswer:
     """Solve the Gram-matrix program for a quadratic ``V`` with ``V' <= -gamma V + mu |w|^2`` on every field.
 
     Parameters
@@ -166,9 +167,13 @@ def find_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], 
     solvers : sequence of str
         As in :func:`.lmi.solve`. Clarabel only by default: on a program near infeasibility it may stop with a
         solver error, and the SCS fallback then spends seconds on an answer that the exact check rejects anyway.
+    max_seconds : float
+        Clarabel's time limit [s] (a solve that reaches it ends without a certificate, never hangs).
     """
     if not np.isfinite(gamma):
         raise ParameterError(f"gamma must be a finite rate; got {shown(gamma)}")
+    if not (math.isfinite(max_seconds) and max_seconds > 0):
+        raise ParameterError(f"max_seconds must be a positive finite time [s]; got {shown(max_seconds)}")
     polys = _check_fields(fields, states, inputs)
     n, gens = len(states), (*states, *inputs)
     degree = max(1, max(p.total_degree() for f in polys for p in f)) + 1
@@ -203,7 +208,8 @@ def find_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], 
         rhs = -C @ cp.vec(P, order="C") + (mu * W if mu is not None else 0)
         cons.append(S @ cp.vec(Q, order="C") == rhs)
     prob = cp.Problem(cp.Minimize(mu) if mu is not None else cp.Minimize(0), cons)
-    out = solve(prob, solvers=solvers)
+    opts = {"time_limit": float(max_seconds)} if tuple(solvers) == ("CLARABEL",) else {}
+    out = solve(prob, solvers=solvers, **opts)
     ok = out.status in ("optimal", "optimal_inaccurate") and P.value is not None
     return DecreaseAnswer(out.status, out.solver, np.array(P.value) if ok else None,
                           (float(mu.value) if mu is not None else 0.0) if ok else None,
