@@ -210,3 +210,9 @@ def test_a_solve_out_of_time_ends_without_a_certificate():
     assert not ans.solved and ans.P is None and ans.status != "optimal"
     with pytest.raises(ParameterError, match=r"max_seconds must be a positive finite time \[s\]; got 0"):
         sos.find_decrease([CUBIC], (x, y), gamma=1.9, max_seconds=0)
+
+
+def test_a_field_without_an_equilibrium_at_the_origin_fails_the_basis_step():
+    # x' = -x + 1, V = x^2: -(V' + V) = x^2 - 2x has a linear term no product of the basis (x) produces
+    chk = sos.verify_decrease([[-x + 1]], (x,), (), np.array([[1.0]]), 1, 0, [np.array([[1.0]])], [(1,)])
+    assert not chk.proven and chk.failed_step == "basis" and chk.details["missing_monomials"] == [[1]]

@@ -170,9 +170,9 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
                    fractions: tuple[float, ...] = RATE_FRACTIONS) -> RegionCertificate:
     """The decrease condition on the region ``|y - y_d| <= s_max b`` of one axis (module docstring).
 
-    For each rate ``gamma = fraction * ceiling`` (increasing), the SDP minimises ``mu`` with ``Omega`` inside
-    the slab; the answer is checked exactly (:func:`.sos.verify_decrease`, the slab and the budget in
-    rationals). The largest rate proved is kept, with the budget its certificate gives.
+    For each rate ``gamma = fraction * ceiling`` (decreasing, until one is proved), the SDP minimises ``mu`` with
+    ``Omega`` inside the slab; the answer is checked exactly (:func:`.sos.verify_decrease`, the slab and the
+    budget in rationals). The largest rate proved is kept, with the budget its certificate gives.
     """
     if not (0 < s_max < 1):
         raise ParameterError(f"certify_region: s_max must lie in (0, 1) (a fraction of the half-band); got "
@@ -189,7 +189,9 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
 
     attempts: list[dict[str, Any]] = []
     best: dict[str, Any] | None = None
-    for frac in sorted(fractions):
+    for frac in sorted(fractions, reverse=True):
+        if best is not None:
+            break  # the largest rate proved is kept: the smaller ones are not tried
         gamma = ceiling * frac
         ans = sos.find_decrease(fields, AXIS_STATES, (AXIS_INPUT,), gamma=gamma, extra=slab)
         att: dict[str, Any] = {"gamma": gamma, "fraction": frac, "status": ans.status, "solver": ans.solver}
@@ -257,8 +259,8 @@ def _plot(gains: tuple[float, float, float, float], b: float, certs: list[Region
                 caption=("The decrease rate $gamma$ of $dot(V) <= -gamma V + mu w^2$ that a quadratic $V$ can have on "
                          "the region $|y - y_d| <= s b$ of one axis: the line is the ceiling (the slowest mode at the "
                          "region's largest $Xi_y$, which no quadratic $V$ beats), the dots the rates proved. Look at "
-                         "the fall toward the band edge $s -> 1$: no uniform $gamma > 0$ on the whole band (the paper's "
-                         "$gamma$ of (68) is 0, off this logarithmic scale)."), height=2.4)
+                         "the fall toward the band edge $s -> 1$: no uniform $gamma > 0$ on the whole band (the "
+                         "paper's $gamma$ of (68) is 0, off this logarithmic scale)."), height=2.4)
 
 
 def best_budget(certs: list[RegionCertificate]) -> tuple[float, RegionCertificate] | None:

@@ -155,18 +155,7 @@ def lemma4_vector_record(start: float, where: str) -> dict[str, Any]:
     <= 0`` wherever the scalar form holds (``||x||/eps >= start``, certified by the scalar record). The three
     identities are checked by sympy; the inequalities are the classical facts stated.
     """
-    import sympy as sp
-
-    from .certifiers import check_identity
-
-    q, t = sp.symbols("q t", positive=True)
-    S, C = sp.sinh, sp.cosh
-    ids = [check_identity(sp.diff((S(sp.sqrt(q)) / C(sp.sqrt(q))) ** 2, q), S(sp.sqrt(q)) / (C(sp.sqrt(q)) ** 3 * sp.sqrt(q)),
-                          statement="d/dq tanh^2(sqrt q) = tanh(t) sech^2(t) / t at t = sqrt q"),
-           check_identity(sp.diff(S(t) / (C(t) * t), t), (t - S(t) * C(t)) / (t ** 2 * C(t) ** 2),
-                          statement="d/dt (tanh t / t) = (t - sinh t cosh t) / (t^2 cosh^2 t)"),
-           check_identity(sp.diff(1 / C(t) ** 2, t), -2 * S(t) / C(t) ** 3,
-                          statement="d/dt sech^2 t = -2 sinh t / cosh^3 t")]
+    ids = _lemma4_concavity_identities()
     ok = all(r.identical for r in ids)
     return record(f"the vector form used in (50)-(52), (69): 1 - 16 Tanh^T Tanh <= 0 on the whole exact region "
                   f"||x||/eps >= {start!r}, every direction (no sliver left)", f"{where}, x in R^n, every n",
@@ -175,6 +164,25 @@ def lemma4_vector_record(start: float, where: str) -> dict[str, Any]:
                   "sum_i tanh^2(x_i/eps) >= tanh^2(||x||/eps); the three derivative identities checked with sympy; "
                   "then the scalar form, certified above",
                   "proven" if ok else "searched", identities=[r.to_dict() for r in ids])
+
+
+@functools.cache
+def _lemma4_concavity_identities() -> tuple[Any, ...]:
+    """The three derivative identities of :func:`lemma4_vector_record`'s argument, checked by sympy (once)."""
+    import sympy as sp
+
+    from .certifiers import check_identity
+
+    q, t = sp.symbols("q t", positive=True)
+    S, C = sp.sinh, sp.cosh
+    r = sp.sqrt(q)
+    ids = [check_identity(sp.diff((S(r) / C(r)) ** 2, q), S(r) / (C(r) ** 3 * r),
+                          statement="d/dq tanh^2(sqrt q) = tanh(t) sech^2(t) / t at t = sqrt q"),
+           check_identity(sp.diff(S(t) / (C(t) * t), t), (t - S(t) * C(t)) / (t ** 2 * C(t) ** 2),
+                          statement="d/dt (tanh t / t) = (t - sinh t cosh t) / (t^2 cosh^2 t)"),
+           check_identity(sp.diff(1 / C(t) ** 2, t), -2 * S(t) / C(t) ** 3,
+                          statement="d/dt sech^2 t = -2 sinh t / cosh^3 t")]
+    return tuple(ids)
 
 
 def assumption1_records(bias, amplitude, frequency, phase, scale, weight, sup: float, label: str
@@ -229,8 +237,8 @@ def assumption3_records(a: float, bx: float, bw: float, g1: float, gamma2: float
                                     "3^(-3/2) |x|^3)")
     cubes = check_identity((pp ** 2 + qq ** 2) ** 3 - (pp ** 3 + qq ** 3) ** 2,
                            pp ** 2 * qq ** 2 * (2 * pp ** 2 + 2 * qq ** 2 + (pp - qq) ** 2),
-                           statement="(p^2 + q^2)^3 - (p^3 + q^3)^2 = p^2 q^2 (2 p^2 + 2 q^2 + (p - q)^2) (so p^3 + q^3 "
-                                     "<= (p^2 + q^2)^(3/2) for p, q >= 0)")
+                           statement="(p^2 + q^2)^3 - (p^3 + q^3)^2 = p^2 q^2 (2 p^2 + 2 q^2 + (p - q)^2) (so "
+                                     "p^3 + q^3 <= (p^2 + q^2)^(3/2) for p, q >= 0)")
     K = 4 * a - 2 * g1
     cu = max(abs(bx), abs(bw)) * 3.0 ** -1.5
     ok_ball = gamma2 >= 0 and K > 0 and (cu == 0 or cu * cu * R ** 4 <= K * (1 + 1e-12))

@@ -53,8 +53,9 @@ Monomial = tuple[int, ...]
 def gram_basis(n_vars: int, degree: int) -> list[Monomial]:
     """The monomials of degree 1 to ``ceil(degree / 2)`` in ``n_vars`` variables (exponent tuples).
 
-    No constant: every ``p_k`` vanishes at the origin with its gradient (``V`` is quadratic and ``f_k(0, 0)``
-    need not vanish only if the caller's fields are wrong, which the exact identity check then reports).
+    No constant monomial: ``p_k`` has no constant or linear term when every field vanishes at the origin (an
+    equilibrium); a field that does not leaves linear terms no Gram entry produces, and the exact check reports
+    them (failed step ``"basis"``).
     """
     half = max(1, -(-int(degree) // 2))
     out: list[Monomial] = []

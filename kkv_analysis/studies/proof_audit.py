@@ -223,8 +223,9 @@ def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
             "statement": (f"for every initial error state (e0, e1, e2, e3) of one axis in the ellipsoid x^T P x <= 1 "
                           f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every e2-channel "
                           f"perturbation |w| <= E = {item.evidence['largest_budget']:.3g} rad/s² (the approximation "
-                          f"error with the estimation errors and the term G' omega that (43) drops), the output stays in |y - y_d| <= {s_best:g} b: in "
-                          "the band"), "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
+                          "error with the estimation errors and the term G' omega that (43) drops), the output "
+                          f"stays in |y - y_d| <= {s_best:g} b: in the band"),
+            "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
             "still_open": ["the attitude coupling through G (one axis at level attitude)",
                            "the adaptive error of the e1 channel (taken as zero)"]}
 
