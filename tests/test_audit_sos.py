@@ -131,11 +131,11 @@ def test_a_kkv_region_certificate_holds_on_samples_of_the_nonlinear_model(region
         e0, e1, e2, e3 = xs
         assert abs(e1) < region.r1
         xi = math.cosh(e1) ** 2 / b
-        ww = rng.uniform(-1, 1) * 10
-        f = np.array([e1, xi * e2 - c.k_xi * e1 - c.k_xi0 * e0, -(c.k_omega + 0.75) * e2 - xi * e1 + e3 + ww,
+        w1, w2 = rng.uniform(-1, 1, 2) * 10
+        f = np.array([e1, xi * e2 - c.k_xi * e1 - c.k_xi0 * e0 + w1, -(c.k_omega + 0.75) * e2 - xi * e1 + e3 + w2,
                       -c.k_3 * e3 - e2])
         vdot = 2 * xs @ P @ f
-        worst = max(worst, vdot + region.gamma * xs @ P @ xs - region.mu * ww ** 2)
+        worst = max(worst, vdot + region.gamma * xs @ P @ xs - region.mu * (w1 ** 2 + w2 ** 2))
     assert worst <= 1e-9
     # the ellipsoid lies in the slab: max |e1| over it is sqrt((P^-1)_11) < r1 = artanh(0.5)
     assert math.sqrt(np.linalg.inv(P)[1, 1]) < math.atanh(0.5)
@@ -202,7 +202,8 @@ def test_the_exact_fields_are_the_float_matrix_of_the_ceiling():
     field = decrease.axis_fields(*gains, (xi,))[0]
     A = np.array([[float(sp.diff(f, v)) for v in decrease.AXIS_STATES] for f in field])
     assert np.array_equal(A, decrease.axis_matrix(gains, float(xi)))
-    assert all(sp.diff(f, decrease.AXIS_INPUT) == (1 if i == 2 else 0) for i, f in enumerate(field))
+    w1, w2 = decrease.AXIS_INPUTS
+    assert [sp.diff(f, w1) for f in field] == [0, 1, 0, 0] and [sp.diff(f, w2) for f in field] == [0, 0, 1, 0]
 
 
 def test_a_solve_out_of_time_ends_without_a_certificate():

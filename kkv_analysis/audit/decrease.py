@@ -9,11 +9,12 @@ a sum-of-squares certificate (:mod:`.sos`) checked exactly.
 The model, one axis, written from the paper (not from the kernels):
 
 * ``e0' = e1`` (``e0`` the integral of ``e1``, (27));
-* ``e1' = Xi_y e2 - k_xi e1 - k_xi0 e0`` ((26) with the adaptive error ``Delta G~`` zero);
-* ``e2' = -(k_omega + 3/4) e2 - Xi_y e1 + e3 + w`` ((43)-(45), (49): the nominal terms; ``w`` lumps every other
-  signal of the ``e2`` channel -- the network approximation error ``eps_Theta`` of (19), (49), the estimation
-  errors ``Theta~^T Phi`` and ``G d~`` (the super-twisting observer's error, whose ``|e|^(1/2)`` dynamics are
-  thereby bounded, not modelled), ``phi_rho`` of (51) and the term ``G' omega`` that (43) drops);
+* ``e1' = Xi_y e2 - k_xi e1 - k_xi0 e0 + w1`` ((24)-(26): ``w1`` [1/s] lumps the adaptive error of the ``e1``
+  channel, ``-Delta G^ omega + Xi_y Delta G omega`` from (24) and (25), which (26) writes ``-Delta G~ omega``);
+* ``e2' = -(k_omega + 3/4) e2 - Xi_y e1 + e3 + w2`` ((43)-(45), (49): the nominal terms; ``w2`` [rad/s^2] lumps
+  every other signal of the ``e2`` channel -- the network approximation error ``eps_Theta`` of (19), (49), the
+  estimation errors ``Theta~^T Phi`` and ``G d~`` (the super-twisting observer's error, whose ``|e|^(1/2)``
+  dynamics are thereby bounded, not modelled), ``phi_rho`` of (51) and the term ``G' omega`` that (43) drops);
 * ``e3' = -k_3 e3 - e2`` ((63));
 
 at level attitude, where ``G`` of (4) is the identity and the axes decouple exactly (the attitude coupling is
@@ -24,7 +25,8 @@ centred on the command (``y_up, y_low = y_d +- b``), so ``eta_d = 0``, ``eta = e
 proves it for every value between, hence for every state of the slab.
 
 The region is the ellipsoid ``Omega = {x^T P x <= 1}``, constrained to lie in the slab
-(``[[P, e_1], [e_1^T, r1^2]] > 0``). On it, ``V' <= -gamma V + mu w^2``; for ``|w| <= E`` with ``mu E^2 < gamma``,
+(``[[P, e_1], [e_1^T, r1^2]] > 0``). On it, ``V' <= -gamma V + mu |w|^2`` with ``|w|^2 = w1^2 + w2^2`` (each in
+its SI unit); for ``|w| <= E`` with ``mu E^2 < gamma``,
 ``V' < 0`` on the boundary ``V = 1``, so ``Omega`` is invariant: ``|e1| < r1`` for ever and the output stays in
 the band, ``|y - y_d| <= b tanh(r1) < b``. ``E = sqrt(gamma / mu)`` is the perturbation budget of the chain.
 """
@@ -47,11 +49,11 @@ from .certifiers import check_positive_definite, to_fmpq
 from .exact import exact_row, item_grade, record
 from .items import REGION, AuditItem, Curve, Panel, Plot, Row, num
 
-__all__ = ["AXIS_STATES", "AXIS_INPUT", "REGION_S_MAX", "RATE_FRACTIONS", "xi_y_enclosure", "axis_fields",
+__all__ = ["AXIS_STATES", "AXIS_INPUTS", "REGION_S_MAX", "RATE_FRACTIONS", "xi_y_enclosure", "axis_fields",
            "RegionCertificate", "certify_region", "region_records", "decrease_item", "best_budget"]
 
 AXIS_STATES = sp.symbols("e0 e1 e2 e3", real=True)
-AXIS_INPUT = sp.Symbol("w", real=True)
+AXIS_INPUTS = sp.symbols("w1 w2", real=True)
 
 #: The regions tried: the bound on ``|s| = |y - y_d| / b`` (how far into the band the output may go).
 REGION_S_MAX = (0.5, 0.87, 0.95)
@@ -92,9 +94,10 @@ def axis_fields(k_xi: float, k_xi0: float, k_omega: float, k_3: float, xi_values
                 ) -> list[list[sp.Expr]]:
     """The error dynamics of one axis (module docstring) at each value of ``Xi_y``, in exact rationals."""
     e0, e1, e2, e3 = AXIS_STATES
-    w = AXIS_INPUT
+    w1, w2 = AXIS_INPUTS
     kx, kx0, kw, k3 = map(_q, (k_xi, k_xi0, k_omega, k_3))
-    return [[e1, xi * e2 - kx * e1 - kx0 * e0, -(kw + sp.Rational(3, 4)) * e2 - xi * e1 + e3 + w, -k3 * e3 - e2]
+    return [[e1, xi * e2 - kx * e1 - kx0 * e0 + w1, -(kw + sp.Rational(3, 4)) * e2 - xi * e1 + e3 + w2,
+             -k3 * e3 - e2]
             for xi in map(sp.Rational, xi_values)]
 
 
@@ -115,8 +118,8 @@ def rate_ceiling(gains: tuple[float, float, float, float], xi_values: tuple[floa
 class RegionCertificate:
     """One region's certificate: what was tried, what was proved (exactly) and the budget it gives.
 
-    ``gamma`` [1/s] the rate proved (``None`` if none), ``mu`` [1/s per (rad/s^2)^2 in ``V`` units] its input
-    gain, ``budget`` [rad/s^2] the largest ``E`` with ``mu E^2 < gamma`` (proved exactly), ``P`` the certificate,
+    ``gamma`` [1/s] the rate proved (``None`` if none), ``mu`` its input gain, ``budget`` the largest ``E`` with
+    ``mu E^2 < gamma`` (proved exactly; ``w1`` in 1/s, ``w2`` in rad/s^2), ``P`` the certificate,
     ``ball_radius`` the radius of a Euclidean ball of the error state inside ``Omega`` (proved exactly),
     ``attempts`` every rate tried with the exact check's answer.
     """
@@ -193,7 +196,7 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
         if best is not None:
             break  # the largest rate proved is kept: the smaller ones are not tried
         gamma = ceiling * frac
-        ans = sos.find_decrease(fields, AXIS_STATES, (AXIS_INPUT,), gamma=gamma, extra=slab)
+        ans = sos.find_decrease(fields, AXIS_STATES, AXIS_INPUTS, gamma=gamma, extra=slab)
         att: dict[str, Any] = {"gamma": gamma, "fraction": frac, "status": ans.status, "solver": ans.solver}
         attempts.append(att)
         if not ans.solved:
@@ -201,7 +204,7 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
             att["failed_step"] = "the SDP found no certificate"
             continue
         mu = ans.mu * (1 + 1e-6) + 1e-12  # the solver's mu, rounded up: the exact check decides
-        chk = sos.verify_decrease(fields, AXIS_STATES, (AXIS_INPUT,), ans.P, gamma, mu, ans.grams, ans.basis)
+        chk = sos.verify_decrease(fields, AXIS_STATES, AXIS_INPUTS, ans.P, gamma, mu, ans.grams, ans.basis)
         slab_pd = _slab_ok(ans.P, r1)
         att.update(mu=mu, proven=chk.proven and slab_pd["positive_definite"], failed_step=chk.failed_step
                    or (None if slab_pd["positive_definite"] else "Omega inside the slab"),
@@ -225,14 +228,16 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
 def region_records(cert: RegionCertificate, b: float) -> list[dict[str, Any]]:
     """The rigorous records of one region's certificate (what was proved, where, how)."""
     if not cert.proven:
-        return [record(f"V' <= -gamma V + mu w^2 on |y - y_d| <= {cert.s_max:g} b for some gamma tried",
+        return [record(f"V' <= -gamma V + mu |w|^2 on |y - y_d| <= {cert.s_max:g} b for some gamma tried",
                        f"|e1| <= {cert.r1:.6g}", "SOS (cvxpy, Clarabel) checked exactly", "searched",
                        attempts=list(cert.attempts))]
     band = b * math.tanh(cert.r1)
     return [record(
-        f"for one axis, V = x^T P x satisfies V' <= -gamma V + mu w^2 with gamma = {cert.gamma!r} 1/s, "
+        f"for one axis, V = x^T P x satisfies V' <= -gamma V + mu |w|^2 (w = (w1, w2)) with "
+        f"gamma = {cert.gamma!r} 1/s, "
         f"mu = {cert.mu!r}, on the ellipsoid x^T P x <= 1, which lies in |e1| < {cert.r1!r}; so for every "
-        f"|w| <= E = {cert.budget!r} rad/s^2 the ellipsoid is invariant and |y - y_d| <= {band:.6g} rad < b",
+        f"|w| <= E = {cert.budget!r} (w1 in 1/s, w2 in rad/s^2) the ellipsoid is invariant and "
+        f"|y - y_d| <= {band:.6g} rad < b",
         f"Xi_y in [{cert.xi_range[0]:.6g}, {cert.xi_range[1]:.6g}] 1/rad (|e1| <= {cert.r1:.6g}, arb enclosure "
         "of cosh^2(e1)/b), both ends", "SOS Gram matrices from cvxpy/Clarabel, taken exactly, projected onto the "
         "polynomial identity and decided by exact rational LDL^T (python-flint fmpq); P > 0, the ellipsoid in the "
@@ -256,7 +261,8 @@ def _plot(gains: tuple[float, float, float, float], b: float, certs: list[Region
                             r"$\gamma$ proved (SOS, exact check)", "o", "C2"))
     return Plot(panels=(Panel(curves=tuple(curves), xlabel=r"region $|y - y_d| \leq s\, b$: $s$",
                               ylabel=r"rate $\gamma$ [1/s]", yscale="log", legend="upper right"),),
-                caption=("The decrease rate $gamma$ of $dot(V) <= -gamma V + mu w^2$ that a quadratic $V$ can have on "
+                caption=("The decrease rate $gamma$ of $dot(V) <= -gamma V + mu |w|^2$ that a quadratic $V$ can have "
+                         "on "
                          "the region $|y - y_d| <= s b$ of one axis: the line is the ceiling (the slowest mode at the "
                          "region's largest $Xi_y$, which no quadratic $V$ beats), the dots the rates proved. Look at "
                          "the fall toward the band edge $s -> 1$: no uniform $gamma > 0$ on the whole band (the "
@@ -292,12 +298,12 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
     top = best_budget(certs)
     verdict = REGION if proved else "inconclusive"
     region = (f"one axis at level attitude, the error state in the ellipsoid xᵀPx ≤ 1 inside "
-              f"|y − y_d| ≤ {widest.s_max:g} b (|e₁| ≤ {widest.r1:.3g}), every e₂-channel perturbation "
-              f"|w| ≤ {widest.budget:.3g} rad/s²" if widest else "")
+              f"|y − y_d| ≤ {widest.s_max:g} b (|e₁| ≤ {widest.r1:.3g}), every perturbation of the e₁ and "
+              f"e₂ channels with |w| ≤ {widest.budget:.3g} (w₁ in 1/s, w₂ in rad/s²)" if widest else "")
     rows = [Row(f"region $|y - y_d| <= {c.s_max:g} b$: rate $gamma$ proved",
                 num(c.gamma, 3, "1/s") if c.gamma is not None else "none",
                 f"ceiling {num(c.rate_ceiling, 3, '1/s')}; budget $E$ "
-                + (num(c.budget, 3, "rad/s²") if c.budget is not None else "none")) for c in certs]
+                + (num(c.budget, 3) + " (SI units)" if c.budget is not None else "none")) for c in certs]
     rows.append(Row("the paper's $gamma$ of (68), on the whole band", num(0.0, 3, "1/s"),
                     "$2 lambda_min (\"sym\"(Q)) = 0$ (item (30))"))
     rows.append(exact_row(records))
@@ -308,10 +314,11 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
         "error dynamics of an axis (the paper claims it with $V$ of (66) on the whole band); here found on regions of "
         "the error state, with the perturbation budget $E$ it allows.",
         "One axis at level attitude ($G = I$ in (4)): $dot(e)_0 = e_1$, $dot(e)_1 = Xi_y e_2 - k_xi e_1 - k_(xi 0) "
-        "e_0$, $dot(e)_2 = -(k_omega + 3 slash 4) e_2 - Xi_y e_1 + e_3 + w$, $dot(e)_3 = -k_3 e_3 - e_2$ ((26), "
-        "(45), (49), (63)), $w$ lumping the approximation error $epsilon_Theta$ and every other $e_2$-channel "
-        "signal; $Xi_y = cosh^2(e_1) slash b$ (the band centred on $y_d$) enclosed by arb on the slab "
-        "$|e_1| <= \"artanh\"(s)$. A quadratic $V = x^T P x$ with $dot(V) <= -gamma V + mu w^2$ found as a "
+        "e_0 + w_1$, $dot(e)_2 = -(k_omega + 3 slash 4) e_2 - Xi_y e_1 + e_3 + w_2$, $dot(e)_3 = -k_3 e_3 - e_2$ "
+        "((26), (45), (49), (63)), $w_1$ lumping the adaptive error of the $e_1$ channel, $w_2$ the approximation "
+        "error $epsilon_Theta$, the estimation errors, $phi_rho$ and the $dot(G) omega$ that (43) drops; "
+        "$Xi_y = cosh^2(e_1) slash b$ (the band centred on $y_d$) enclosed by arb on the slab "
+        "$|e_1| <= \"artanh\"(s)$. A quadratic $V = x^T P x$ with $dot(V) <= -gamma V + mu |w|^2$ found as a "
         "sum of squares (cvxpy, Clarabel; $P$ and the Gram matrices) at both ends of the $Xi_y$ range, the "
         "ellipsoid $x^T P x <= 1$ kept inside the slab; everything checked in exact rationals (Gram matrices "
         "projected onto the identity, LDLᵀ). Invariance of the ellipsoid for $|w| <= E$, $mu E^2 < gamma$, "
@@ -319,7 +326,8 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
         verdict,
         {"regions": [c.to_dict() for c in certs], "largest_region_s": widest.s_max if widest else None,
          "largest_budget": top[0] if top else None, "largest_budget_region_s": top[1].s_max if top else None,
-         "model": "one axis, G = I, Delta G~ = 0, e2-channel perturbations lumped in w", "rigorous": records},
+         "model": "one axis, G = I; the e1- and e2-channel perturbations lumped in w = (w1, w2)",
+         "rigorous": records},
         (f"Proved exactly on $|y - y_d| <= {widest.s_max:g} b$ with $gamma = {widest.gamma:.3g} \"1/s\"$; the "
          "rate falls steeply toward the band edge"
          + (f" and no certificate was proved at $s = {outside[0].s_max:g}$" if outside else "")
@@ -327,7 +335,7 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
          "found, and the printed $gamma$ is 0.")
         if widest else "No region was certified.",
         title="the decrease condition on a region (SOS)", region=region,
-        headline=(f"A sum-of-squares certificate, checked exactly, proves V' ≤ −γV + μw² for one axis on "
+        headline=(f"A sum-of-squares certificate, checked exactly, proves V' ≤ −γV + μ|w|² for one axis on "
                   f"|y − y_d| ≤ {widest.s_max:g} b with γ = {widest.gamma:.3g} 1/s (and γ = "
                   f"{proved[0].gamma:.3g} 1/s on {proved[0].s_max:g} b); the rate falls toward the band edge, "
                   "so no uniform γ > 0 on the whole band was found, and (68)'s printed γ is 0." if widest else

@@ -197,7 +197,7 @@ def with_proof_chain(items: list[AuditItem]) -> list[AuditItem]:
     if repair is not None:
         summary["certified_chain"] = repair
         rows = (*rows, Row("with the SOS certificate for (66)–(68): budget $E$, region",
-                           f"{num(repair['budget'], 3, 'rad/s²')}, $|y - y_d| <= {repair['s_max']:g} b$",
+                           f"{num(repair['budget'], 3)}, $|y - y_d| <= {repair['s_max']:g} b$",
                            f"one axis; grade {repair['grade']}"))
     new = dataclasses.replace(thm, evidence=dict(thm.evidence, proof_chain=summary), rows=rows)
     return [new if it is thm else it for it in items]
@@ -208,8 +208,8 @@ def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
     ``eq67-sos``, stated in the paper's terms (``None`` when the item is missing or certified no region).
 
     For every initial error state of one axis in the certificate's ellipsoid (which contains the ball of the
-    stated radius) and every ``e2``-channel perturbation -- the approximation error with the estimation errors and
-    the term ``G' omega`` that (43) drops -- of
+    stated radius) and every perturbation of the ``e1`` and ``e2`` channels -- the adaptive error; the approximation
+    error with the estimation errors and the term ``G' omega`` that (43) drops -- of
     size ``|w| <= E``, the ellipsoid is invariant, so the output stays in ``|y - y_d| <= b tanh(r1) < b``: the
     band. ``E`` is the largest budget proved over the regions and rates tried.
     """
@@ -221,13 +221,16 @@ def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
             "grade": next(r["grade"] for r in item.evidence["rigorous"] if r.get("s_max") == s_best),
             "model": item.evidence["model"],
             "statement": (f"for every initial error state (e0, e1, e2, e3) of one axis in the ellipsoid x^T P x <= 1 "
-                          f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every e2-channel "
-                          f"perturbation |w| <= E = {item.evidence['largest_budget']:.3g} rad/s² (the approximation "
-                          "error with the estimation errors and the term G' omega that (43) drops), the output "
+                          f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every perturbation "
+                          f"w = (w1, w2) of the e1 and e2 channels with |w| <= E = "
+                          f"{item.evidence['largest_budget']:.3g} (w1 in 1/s: the adaptive error; w2 in rad/s²: the "
+                          "approximation error with the estimation errors and the term G' omega that (43) drops), "
+                          "the output "
                           f"stays in |y - y_d| <= {s_best:g} b: in the band"),
             "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
             "still_open": ["the attitude coupling through G (one axis at level attitude)",
-                           "the adaptive error of the e1 channel (taken as zero)"]}
+                           "bounds on the lumped signals w along the closed loop (the budget E is what they must "
+                           "meet)"]}
 
 
 def _item_done(progress: Any, name: str, done: int, total: int) -> None:
@@ -484,9 +487,12 @@ def bottom_line(result: ProofAuditResult) -> list[Any]:
         if repair:
             text += ["Repaired where it breaks, with (66)–(68) replaced by a sum-of-squares certificate checked "
                      f"exactly ({repair['grade']}), the chain closes for one axis at level attitude: for every "
-                     "initial error state in the certificate's ellipsoid and every perturbation of the ", Math("e_2"),
-                     " channel (the approximation error, the estimation errors and the term (43) drops) with ",
-                     Math(f"|w| <= E = {mnum(repair['budget'], 3)} \"rad/s²\""), ", the output stays within ",
+                     "initial error state in the certificate's ellipsoid and every perturbation ",
+                     Math("w = (w_1, w_2)"),
+                     " of the ", Math("e_1"), " and ", Math("e_2"), " channels (the adaptive error; the approximation "
+                     "error, the estimation errors and the term (43) drops) with ",
+                     Math(f"|w| <= E = {mnum(repair['budget'], 3)}"), " (", Math("w_1"), " in 1/s, ", Math("w_2"),
+                     " in rad/s²), the output stays within ",
                      Math(f"{mnum(repair['s_max'], 3)} b"), " of the command, inside the band. "]
     failing = [reference(it.id) for it in result.items if it.verdict == FAILS and it.id != "theorem1"]
     if failing:
