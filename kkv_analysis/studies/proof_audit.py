@@ -208,10 +208,11 @@ def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
     ``eq67-sos``, stated in the paper's terms (``None`` when the item is missing or certified no region).
 
     For every initial error state of one axis in the certificate's ellipsoid (which contains the ball of the
-    stated radius) and every perturbation of the ``e1`` and ``e2`` channels -- the adaptive error; the approximation
-    error with the estimation errors and the term ``G' omega`` that (43) drops -- of
-    size ``|w| <= E``, the ellipsoid is invariant, so the output stays in ``|y - y_d| <= b tanh(r1) < b``: the
-    band. ``E`` is the largest budget proved over the regions and rates tried.
+    stated radius) and every perturbation ``w = (w1, w2)`` of the ``e1`` and ``e2`` channels (the adaptive error;
+    the approximation error with the estimation errors and the term ``G' omega`` that (43) drops) of size
+    ``|w| <= E``, the ellipsoid is invariant, so the output stays in ``|y - y_d| <= b tanh(r1) < b``: the band.
+    ``E`` is the largest budget over the regions proved (each at its largest rate proved, with its ``P``). The
+    statement is conditional on ``|w| <= E`` along the run: bounding the lumped signals is left open.
     """
     if item is None or item.evidence.get("largest_budget") is None:
         return None
