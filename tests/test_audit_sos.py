@@ -95,6 +95,8 @@ def test_bad_input_is_named():
         sos.verify_decrease([CUBIC], (x, y), (), np.eye(2), 1, 0, [], sos.gram_basis(2, 4))
     with pytest.raises(ParameterError, match="s_max must lie in"):
         decrease.certify_region((5.0, 1.0, 20.0, 30.0), 0.0349, 1.0)
+    with pytest.raises(ParameterError, match="the gain k_omega must be a positive finite number; got nan"):
+        decrease.certify_region((5.0, 1.0, math.nan, 30.0), 0.0349, 0.5)
     with pytest.raises(ParameterError, match="half-band b must be a positive"):
         decrease.xi_y_enclosure(-1.0, 0.5)
 

@@ -180,6 +180,9 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
     if not (0 < s_max < 1):
         raise ParameterError(f"certify_region: s_max must lie in (0, 1) (a fraction of the half-band); got "
                              f"{shown(s_max)}")
+    for name, g in zip(("k_xi", "k_xi0", "k_omega", "k_3"), gains):
+        if not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
+            raise ParameterError(f"certify_region: the gain {name} must be a positive finite number; got {shown(g)}")
     r1 = float(np.arctanh(s_max))
     lo, hi = xi_y_enclosure(b, r1)
     fields = axis_fields(*gains, (lo, hi))
