@@ -139,7 +139,50 @@ def lemma4_records(threshold: float, s_max: float = 50.0, vector_factor: float =
                           f"{r0:.9g} (= {vector_factor:g} times the boundary; every larger radius by the "
                           "monotonicity of tanh^2)", f"||x||/eps = {r0:.9g}, every direction (spherical angles "
                           "phi, theta in [0, 1.5708] and the symmetry u_i -> -u_i)"))
+    out.append(lemma4_vector_record(start, where))
     return tuple(out)
+
+
+def lemma4_vector_record(start: float, where: str) -> dict[str, Any]:
+    """(16)'s vector form on the whole exact region: ``sum_i tanh^2(x_i) >= tanh^2(||x||)`` by concavity.
+
+    The argument: ``g(q) = tanh^2(sqrt q)`` has ``g'(q) = h(t) = (tanh t / t) sech^2 t`` at ``t = sqrt q``
+    (identity 1); ``tanh t / t`` decreases for ``t > 0`` since its derivative is ``(t - sinh t cosh t) /
+    (t^2 cosh^2 t)`` (identity 2) and ``sinh t cosh t = sinh(2t)/2 >= t`` (the series of ``sinh`` has positive
+    coefficients); ``sech^2`` decreases (derivative ``-2 sinh / cosh^3``, identity 3); both are positive, so ``h``
+    decreases and ``g`` is concave on ``[0, inf)`` with ``g(0) = 0``, hence subadditive:
+    ``sum_i g(x_i^2) >= g(sum_i x_i^2) = tanh^2(||x||)``. So ``1 - 16 Tanh^T Tanh <= 1 - 16 tanh^2(||x||/eps)
+    <= 0`` wherever the scalar form holds (``||x||/eps >= start``, certified by the scalar record). The three
+    identities are checked by sympy; the inequalities are the classical facts stated.
+    """
+    ids = _lemma4_concavity_identities()
+    ok = all(r.identical for r in ids)
+    return record(f"the vector form used in (50)-(52), (69): 1 - 16 Tanh^T Tanh <= 0 on the whole exact region "
+                  f"||x||/eps >= {start!r}, every direction (no sliver left)", f"{where}, x in R^n, every n",
+                  "exact argument: q -> tanh^2(sqrt q) is concave with value 0 at 0 (its derivative (tanh t / t) "
+                  "sech^2 t decreases: tanh t / t by sinh(2t) >= 2t, sech^2 by its derivative), so subadditive: "
+                  "sum_i tanh^2(x_i/eps) >= tanh^2(||x||/eps); the three derivative identities checked with sympy; "
+                  "then the scalar form, certified above",
+                  "proven" if ok else "searched", identities=[r.to_dict() for r in ids])
+
+
+@functools.cache
+def _lemma4_concavity_identities() -> tuple[Any, ...]:
+    """The three derivative identities of :func:`lemma4_vector_record`'s argument, checked by sympy (once)."""
+    import sympy as sp
+
+    from .certifiers import check_identity
+
+    q, t = sp.symbols("q t", positive=True)
+    S, C = sp.sinh, sp.cosh
+    r = sp.sqrt(q)
+    ids = [check_identity(sp.diff((S(r) / C(r)) ** 2, q), S(r) / (C(r) ** 3 * r),
+                          statement="d/dq tanh^2(sqrt q) = tanh(t) sech^2(t) / t at t = sqrt q"),
+           check_identity(sp.diff(S(t) / (C(t) * t), t), (t - S(t) * C(t)) / (t ** 2 * C(t) ** 2),
+                          statement="d/dt (tanh t / t) = (t - sinh t cosh t) / (t^2 cosh^2 t)"),
+           check_identity(sp.diff(1 / C(t) ** 2, t), -2 * S(t) / C(t) ** 3,
+                          statement="d/dt sech^2 t = -2 sinh t / cosh^3 t")]
+    return tuple(ids)
 
 
 def assumption1_records(bias, amplitude, frequency, phase, scale, weight, sup: float, label: str
@@ -181,6 +224,21 @@ def assumption3_records(a: float, bx: float, bw: float, g1: float, gamma2: float
     square = check_identity(lhs, kk * (e - c / (2 * kk)) ** 2 - c ** 2 / (4 * kk) + rho + G2,
                             statement="(10) with V_eta = eta^2/2: slack = (a - gamma1/2)(eta - c/(2(a - gamma1/2)))^2 "
                                       "- c^2/(4(a - gamma1/2)) + rho + gamma2")
+    # the two inequalities of the bound on c, each from an identity whose right side is manifestly >= 0:
+    # AM-GM, 27 x1^2 x2^2 x3^2 <= |x|^6, and p^3 + q^3 <= (p^2 + q^2)^(3/2) for p, q >= 0
+    x1, x2, x3, pp, qq = sp.symbols("x1 x2 x3 p q", real=True)
+    amgm = check_identity((x1 ** 2 + x2 ** 2 + x3 ** 2) ** 3 - 27 * x1 ** 2 * x2 ** 2 * x3 ** 2,
+                          sp.Rational(1, 2) * (x1 ** 2 + x2 ** 2 + x3 ** 2) * ((x1 ** 2 - x2 ** 2) ** 2
+                                                                             + (x2 ** 2 - x3 ** 2) ** 2
+                                                                             + (x3 ** 2 - x1 ** 2) ** 2)
+                          + 3 * (x1 ** 2 * (x2 ** 2 - x3 ** 2) ** 2 + x2 ** 2 * (x3 ** 2 - x1 ** 2) ** 2
+                                 + x3 ** 2 * (x1 ** 2 - x2 ** 2) ** 2),
+                          statement="|x|^6 - 27 x1^2 x2^2 x3^2 = a sum of products of squares (AM-GM: |x1 x2 x3| <= "
+                                    "3^(-3/2) |x|^3)")
+    cubes = check_identity((pp ** 2 + qq ** 2) ** 3 - (pp ** 3 + qq ** 3) ** 2,
+                           pp ** 2 * qq ** 2 * (2 * pp ** 2 + 2 * qq ** 2 + (pp - qq) ** 2),
+                           statement="(p^2 + q^2)^3 - (p^3 + q^3)^2 = p^2 q^2 (2 p^2 + 2 q^2 + (p - q)^2) (so "
+                                     "p^3 + q^3 <= (p^2 + q^2)^(3/2) for p, q >= 0)")
     K = 4 * a - 2 * g1
     cu = max(abs(bx), abs(bw)) * 3.0 ** -1.5
     ok_ball = gamma2 >= 0 and K > 0 and (cu == 0 or cu * cu * R ** 4 <= K * (1 + 1e-12))
@@ -188,10 +246,12 @@ def assumption3_records(a: float, bx: float, bw: float, g1: float, gamma2: float
                       f"||(xi, omega)|| <= {R:.12g}, every eta",
                       "exact argument: the slack is a square plus rho + gamma2 - c^2/(4(a - gamma1/2)) (identity "
                       "checked with sympy), so (10) holds for every eta iff c^2 <= (4a - 2 gamma1)(rho + gamma2); on "
-                      "the ball, |c| <= max(|b_xi|, |b_w|) 3^(-3/2) r^3 (AM-GM on each product of three coordinates, "
-                      "and convexity across the two), so c^2 <= c_unit^2 r^6 <= K r^2 when r^4 <= K / c_unit^2",
-                      "proven" if square.identical and ok_ball else "searched", identity=square.to_dict(),
-                      K=K, c_unit=cu))
+                      "the ball, |c| <= max(|b_xi|, |b_w|) 3^(-3/2) (|xi|^3 + |omega|^3) (AM-GM on each product of "
+                      "three coordinates) <= max(|b_xi|, |b_w|) 3^(-3/2) r^3 (p^3 + q^3 <= (p^2 + q^2)^(3/2)), both "
+                      "from identities checked with sympy whose right sides are sums of products of squares, so "
+                      "c^2 <= c_unit^2 r^6 <= K r^2 when r^4 <= K / c_unit^2",
+                      "proven" if square.identical and amgm.identical and cubes.identical and ok_ball else "searched",
+                      identity=square.to_dict(), am_gm=amgm.to_dict(), cubes=cubes.to_dict(), K=K, c_unit=cu))
     old = ctx.prec
     ctx.prec = CHECK_PREC
     try:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ..audit import assumptions, derivations, lemmas, theorem, trajectory
+from ..audit import assumptions, decrease, derivations, lemmas, theorem, trajectory
 from ..audit.items import (
     FAILS,
     HOLDS,
@@ -42,6 +42,7 @@ from ..audit.items import (
     AuditItem,
     Plot,
     Row,
+    num,
     reference,
 )
 from ..errors import ConfigError, ParameterError
@@ -61,6 +62,7 @@ __all__ = [
     "Provenance",
     "audit_items",
     "with_proof_chain",
+    "certified_chain",
     "bottom_line",
     "claim_findings",
     "grade_sentence",
@@ -135,6 +137,9 @@ def audit_items(config: AuditConfig, *, quick: bool = False,
     for fn in derivations.ALL_DERIVATION_CHECKS:
         steps.append((fn.__name__, lambda fn=fn: fn()))
     steps.append(("theorem", lambda: theorem.theorem_items(s, grid=config.grid)))
+    c = s.controller
+    steps.append(("decrease on a region", lambda: decrease.decrease_item(
+        c.k_xi, c.k_xi0, c.k_omega, c.k_3, float(min(s.reference.band)))))
     items: list[AuditItem] = []
     total = len(steps) + (1 if config.trajectory_runs else 0)
     for k, (name, step) in enumerate(steps):
@@ -187,8 +192,46 @@ def with_proof_chain(items: list[AuditItem]) -> list[AuditItem]:
     row = Row("the proof's chain breaks first at", reference(broken[0].id) if broken else "no link",
               ("then " + ", ".join(reference(it.id) for it in broken[1:]) + "; for every budget $E$")
               if len(broken) > 1 else "")
-    new = dataclasses.replace(thm, evidence=dict(thm.evidence, proof_chain=summary), rows=(*thm.rows, row))
+    rows = (*thm.rows, row)
+    repair = certified_chain(by_id.get("eq67-sos"))
+    if repair is not None:
+        summary["certified_chain"] = repair
+        rows = (*rows, Row("with the SOS certificate for (66)–(68): budget $E$, region",
+                           f"{num(repair['budget'], 3)}, $|y - y_d| <= {repair['s_max']:g} b$",
+                           f"one axis; grade {repair['grade']}"))
+    new = dataclasses.replace(thm, evidence=dict(thm.evidence, proof_chain=summary), rows=rows)
     return [new if it is thm else it for it in items]
+
+
+def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
+    """The chain repaired where it breaks: (66)-(68) replaced by the exactly checked SOS certificate of
+    ``eq67-sos``, stated in the paper's terms (``None`` when the item is missing or certified no region).
+
+    For every initial error state of one axis in the certificate's ellipsoid (which contains the ball of the
+    stated radius) and every perturbation ``w = (w1, w2)`` of the ``e1`` and ``e2`` channels (the adaptive error;
+    the approximation error with the estimation errors and the term ``G' omega`` that (43) drops) of size
+    ``|w| <= E``, the ellipsoid is invariant, so the output stays in ``|y - y_d| <= b tanh(r1) < b``: the band.
+    ``E`` is the largest budget over the regions proved (each at its largest rate proved, with its ``P``). The
+    statement is conditional on ``|w| <= E`` along the run: bounding the lumped signals is left open.
+    """
+    if item is None or item.evidence.get("largest_budget") is None:
+        return None
+    s_best = item.evidence["largest_budget_region_s"]
+    cert = next(r for r in item.evidence["regions"] if r["s_max"] == s_best)
+    return {"budget": item.evidence["largest_budget"], "s_max": s_best, "ball_radius": cert["ball_radius"],
+            "grade": next(r["grade"] for r in item.evidence["rigorous"] if r.get("s_max") == s_best),
+            "model": item.evidence["model"],
+            "statement": (f"for every initial error state (e0, e1, e2, e3) of one axis in the ellipsoid x^T P x <= 1 "
+                          f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every perturbation "
+                          f"w = (w1, w2) of the e1 and e2 channels with |w| <= E = "
+                          f"{item.evidence['largest_budget']:.3g} (w1 in 1/s: the adaptive error; w2 in rad/s²: the "
+                          "approximation error with the estimation errors and the term G' omega that (43) drops), "
+                          "the output "
+                          f"stays in |y - y_d| <= {s_best:g} b: in the band"),
+            "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
+            "still_open": ["the attitude coupling through G (one axis at level attitude)",
+                           "bounds on the lumped signals w along the closed loop (the budget E is what they must "
+                           "meet)"]}
 
 
 def _item_done(progress: Any, name: str, done: int, total: int) -> None:
@@ -300,7 +343,7 @@ CLAIM_ITEMS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "design.indirect_control": (("eq60-65", "sec4-actuator"), ()),
     "proof.assumptions": (("assumption1", "assumption2", "assumption3"), ()),
     "proof.q_matrix": (("eq30",), ("eq30-decay",)),
-    "proof.gamma": (("eq68",), ("eq68-recomputed", "eq67-trajectories")),
+    "proof.gamma": (("eq68",), ("eq68-recomputed", "eq67-sos", "eq67-trajectories")),
     "proof.theorem1": (("theorem1",), ("lemma5",)),  # (67) along the runs is the decay claim's evidence, once
 }
 
@@ -441,6 +484,17 @@ def bottom_line(result: ProofAuditResult) -> list[Any]:
             summary = summary[0].lower() + summary[1:]
         text += [f"Theorem 1 (bounded signals, tracking errors converging to zero) {thm.verdict}: ",
                  *as_rich(summary), "" if summary.endswith(".") else ".", " "]
+        repair = thm.evidence.get("proof_chain", {}).get("certified_chain")
+        if repair:
+            text += ["Repaired where it breaks, with (66)–(68) replaced by a sum-of-squares certificate checked "
+                     f"exactly ({repair['grade']}), the chain closes for one axis at level attitude: for every "
+                     "initial error state in the certificate's ellipsoid and every perturbation ",
+                     Math("w = (w_1, w_2)"),
+                     " of the ", Math("e_1"), " and ", Math("e_2"), " channels (the adaptive error; the approximation "
+                     "error, the estimation errors and the term (43) drops) with ",
+                     Math(f"|w| <= E = {mnum(repair['budget'], 3)}"), " (", Math("w_1"), " in 1/s, ", Math("w_2"),
+                     " in rad/s²), the output stays within ",
+                     Math(f"{mnum(repair['s_max'], 3)} b"), " of the command, inside the band. "]
     failing = [reference(it.id) for it in result.items if it.verdict == FAILS and it.id != "theorem1"]
     if failing:
         text.append("Failing steps: " + ", ".join(failing) + " (table below).")
@@ -604,7 +658,10 @@ def render(result: ProofAuditResult, path: str | Path) -> Path:
         "are enclosed by interval Newton. The LMI certificates found by the solver are checked in exact rational "
         "arithmetic (an LDLᵀ factorisation of P and of every LMI matrix, every float taken exactly), and the "
         "common certificate of (68) also between its grid points (the LMI matrix enclosed over cells of the "
-        "operating region and decided by an interval LDLᵀ). Every proven or counterexample verdict records that "
+        "operating region and decided by an interval LDLᵀ). The decrease condition of (67) on a region is a "
+        "sum-of-squares certificate: the solver's Gram matrices taken exactly, projected onto the polynomial "
+        "identity and decided by an exact LDLᵀ, the band map's non-polynomial Jacobian enclosed by arb over the "
+        "region. Every proven or counterexample verdict records that "
         "argument in the result's JSON (the item's evidence, key rigorous).")
     doc.key_values([(g.replace("_", " "), GRADE_MEANINGS[g]) for g in GRADES], caption="The evidence grades")
     doc.heading("Methods per item", level=2)
