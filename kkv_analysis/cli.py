@@ -1,4 +1,5 @@
-"""Command-line interface: ``kkv run STUDY.toml [--quick] [--output DIR] [--scheduler ADDR]``.
+"""Command-line interface: ``kkv run STUDY.toml [--quick] [--output DIR] [--scheduler ADDR]``, ``kkv compare
+A.json B.json [...]``, ``kkv render``, ``list``, ``keys`` and ``describe`` (also ``python -m kkv_analysis``).
 
 Runs a study end to end and writes ``<study>.pdf``, ``<study>.json`` and the
 study's tables (the paper study's sampled signals ``<study>-signals/*.csv``,
@@ -63,27 +64,68 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"kkv: note: --scheduler is ignored by this study ({study_path.name} does not run on dask)", file=sys.stderr)
     check_before_work(module, config, study_path, out_dir, quick=args.quick, scheduler=scheduler)
     t0 = time.perf_counter()
-    print(f"kkv: running {study_path} ({'quick' if args.quick else 'full'}) -> {out_dir}/", file=sys.stderr)
-    progress = ConsoleProgress()
+    say = _say(args)
+    say(f"kkv: running {study_path} ({'quick' if args.quick else 'full'}) -> {out_dir}/")
+    progress = None if args.quiet else ConsoleProgress()
     try:
         result, written = run_study(module, config, study_path, out_dir, quick=args.quick, progress=progress,
                                     scheduler=scheduler)
     finally:
-        progress.close()  # no bar left open under the summary or the error message
+        if progress is not None:
+            progress.close()  # no bar left open under the summary or the error message
     summary = hooks_of(module).summary_lines
     if summary is not None:
         lines = summary(result)
     else:
         lines = [f"  {r['name']}: {r['outcome']}" for r in result.get("runs", [])]
     for line in lines:
-        print(line, file=sys.stderr)
-    print(f"kkv: finished in {time.perf_counter() - t0:.1f} s; wrote into {out_dir}/:", file=sys.stderr)
+        say(line)
+    say(f"kkv: finished in {time.perf_counter() - t0:.1f} s; wrote into {out_dir}/:")
     for p in written:
-        print(f"  {p.name}", file=sys.stderr)
+        say(f"  {p.name}")
     for name in getattr(result, "also_written", ()):  # the overview: the files of the studies it ran
-        print(f"  {name}", file=sys.stderr)
+        say(f"  {name}")
     missing = getattr(result, "missing", None) if not isinstance(result, dict) else result.get("missing")
     return 1 if missing else 0
+
+
+def _say(args: argparse.Namespace):
+    """``print`` to stderr, or nothing under ``--quiet`` (errors are printed either way, by :func:`main`)."""
+    if getattr(args, "quiet", False):
+        return lambda line: None
+    return lambda line: print(line, file=sys.stderr)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .studies.run_comparison import compare, write_comparison
+
+    labels = None
+    if args.labels is not None:
+        labels = [x.strip() for x in args.labels.split(",")]
+    result = compare([Path(p) for p in args.results], labels)
+    written = write_comparison(result, Path(args.output), args.name)
+    say = _say(args)
+    for line in _comparison_lines(result):
+        say(line)
+    say(f"kkv: wrote into {args.output}/:")
+    for p in written:
+        say(f"  {p.name}")
+    return 0
+
+
+def _comparison_lines(result) -> list[str]:
+    """The console's summary of a comparison: the settings that differ and the changed verdicts and metrics."""
+    labs = result.labels
+    out = [f"kkv: compared {', '.join(labs)} (reference {labs[0]})"]
+    for s in result.settings:
+        out.append(f"  setting {s.key} ({s.run}): {' -> '.join(s.values)}")
+    for v in result.verdicts:
+        if v.changed:
+            out.append(f"  verdict {v.id}: {' -> '.join(v.verdicts)}")
+    for i in range(1, len(labs)):
+        changed = result.changed_metrics(i)
+        out.append(f"  {labs[i]}: {len(changed)} of {len(result.metrics)} metrics change")
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,7 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="kkv",
         description="kkv-analysis: run the studies of Ning et al. (2023) and write their PDF reports.",
     )
-    parser.add_argument("--version", action="version", version=f"kkv-analysis {_version()}")
+    parser.add_argument("-V", "--version", action="version", version=f"kkv-analysis {_version()}")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="print nothing but errors on stderr (no progress, no summary, no list of files)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p_run = sub.add_parser(
         "run",
@@ -118,6 +162,20 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--pdf", default=None, metavar="FILE",
                           help="the PDF to write (default: beside the JSON, with the same stem)")
     p_render.set_defaults(func=cmd_render)
+    p_cmp = sub.add_parser(
+        "compare", help="compare saved paper-study runs: every metric and verdict, overlaid signals, a PDF",
+        description="Compare two or more results of the paper-reproduction study saved by 'kkv run' (the "
+        "<study>.json files, each with its <study>-signals/ folder): the settings that differ, every metric of "
+        "every run and axis with its change from the first file (the reference), each verdict, and the signals "
+        "overlaid. Writes <name>.pdf and <name>.json into the output directory; nothing is re-run.")
+    p_cmp.add_argument("results", nargs="+", metavar="RESULT.json", help="two or more result files; the first is the "
+                       "reference")
+    p_cmp.add_argument("--output", default="reports", metavar="DIR", help="output directory (default: reports/)")
+    p_cmp.add_argument("--name", default="comparison", metavar="STEM",
+                       help="file stem of the outputs (default: comparison -> comparison.pdf, comparison.json)")
+    p_cmp.add_argument("--labels", default=None, metavar="A,B,...",
+                       help="comma-separated names of the inputs (default: the files' stems, else their folders)")
+    p_cmp.set_defaults(func=cmd_compare)
     p_list = sub.add_parser("list", help="list the study kinds and the study files shipped",
                             description="List the study kinds, and the study files in ./studies (or the "
                             "repository's studies/ folder).")
@@ -125,7 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_keys = sub.add_parser("keys", help="every key of a study kind: type, unit, default, domain, meaning",
                             description="Print every key a study file of KIND takes, with its type, unit, "
                             "default, domain and meaning (the paper's equation where it has one).")
-    p_keys.add_argument("kind", nargs="?", default=None, help="a study kind (see 'kkv list'); omit with --markdown")
+    p_keys.add_argument("kind", nargs="?", default=None,
+                        help="a study kind (see 'kkv list'); omitted: the kinds are listed")
+    p_keys.add_argument("--wide", action="store_true", help="one line per key, however wide the terminal")
     form = p_keys.add_mutually_exclusive_group()
     form.add_argument("--markdown", action="store_true", help="the reference page of every kind, as Markdown")
     form.add_argument("--schema", action="store_true", help="a JSON Schema of KIND's study files, for editors")
@@ -134,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Read a study file and print every key of its kind, marking the values "
                             "the file sets.")
     p_desc.add_argument("study", help="path to a study TOML file")
+    p_desc.add_argument("--wide", action="store_true", help="one line per key, however wide the terminal")
     p_desc.set_defaults(func=cmd_describe)
     return parser
 
@@ -156,11 +217,8 @@ def _shipped_studies() -> list[Path]:
 
 def cmd_list(args: argparse.Namespace) -> int:
     from .studies import read_toml
-    from .studies.keys import KINDS_TEXT
 
-    print("study kinds:")
-    for kind, text in KINDS_TEXT.items():
-        print(f"  {kind:<20} {text}")
+    print("\n".join(_list_kinds(terminal_width())))
     files = _shipped_studies()
     if files:
         print(f"study files ({files[0].parent}):")
@@ -173,12 +231,59 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _key_lines(rows, values=None) -> list[str]:
+#: The narrowest last column a table keeps when it is wrapped to the terminal (characters).
+MIN_LAST_COLUMN = 24
+
+
+def terminal_width() -> int:
+    """The terminal's width in columns (``$COLUMNS`` first, 80 when stdout is not a terminal)."""
+    import shutil
+
+    return shutil.get_terminal_size((80, 24)).columns
+
+
+def _key_lines(rows, values=None, width: int | None = None) -> list[str]:
+    """The key table as lines: the columns padded, the last one (the meaning, or the file's values)
+    wrapped to fit ``width`` characters (``None``: one line per key, however long)."""
+    import textwrap
+
     head = ["key", "type", "unit", "default", "domain", "meaning"] + (["in this file"] if values is not None else [])
     table = [head] + [[k.key, k.type, k.unit, k.default, k.domain, k.doc]
                       + ([values.get(k.key, "")] if values is not None else []) for k in rows]
     widths = [min(max(len(r[c]) for r in table), 40) for c in range(len(head) - 1)]
-    return ["  ".join(cell.ljust(w) for cell, w in zip(r[:-1], widths)) + "  " + r[-1] for r in table]
+    if width is not None:
+        # the middle columns give way first: the key column keeps its width, the others shrink to 12
+        while sum(widths) + 2 * len(widths) + MIN_LAST_COLUMN > width and max(widths[1:]) > 12:
+            j = max(range(1, len(widths)), key=lambda c: widths[c])
+            widths[j] -= 1
+    indent = sum(widths) + 2 * len(widths)
+    last_width = None if width is None else max(MIN_LAST_COLUMN, width - indent)
+    lines = []
+    for r in table:
+        cells = [textwrap.shorten(c, w, placeholder="…") if len(c) > w else c for c, w in zip(r[:-1], widths)]
+        lead = "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  "
+        if last_width is None or len(r[-1]) <= last_width:
+            lines.append(lead + r[-1])
+            continue
+        parts = textwrap.wrap(r[-1], last_width) or [""]
+        lines.append(lead + parts[0])
+        lines.extend(" " * indent + p for p in parts[1:])
+    return lines
+
+
+def _list_kinds(width: int | None = None) -> list[str]:
+    """The study kinds and what each does, the text wrapped to ``width`` characters (``None``: one line each)."""
+    import textwrap
+
+    from .studies.keys import KINDS_TEXT
+
+    lines = ["study kinds (kkv keys KIND prints the keys of one):"]
+    for k, t in KINDS_TEXT.items():
+        lead = f"  {k:<20} "
+        parts = [t] if width is None else textwrap.wrap(t, max(MIN_LAST_COLUMN, width - len(lead)))
+        lines.append(lead + parts[0])
+        lines.extend(" " * len(lead) + p for p in parts[1:])
+    return lines
 
 
 def cmd_keys(args: argparse.Namespace) -> int:
@@ -189,13 +294,16 @@ def cmd_keys(args: argparse.Namespace) -> int:
     if args.markdown:
         print(markdown())
         return 0
+    if args.kind is None and not args.schema:
+        print("\n".join(_list_kinds(None if args.wide else terminal_width())))
+        return 0
     if args.kind is None or args.kind not in KINDS_TEXT:
         print(f"kkv: error: keys: KIND must be one of {', '.join(KINDS_TEXT)}; got {args.kind!r}", file=sys.stderr)
         return 2
     if args.schema:
         print(json.dumps(json_schema(args.kind), indent=2, sort_keys=True))
         return 0
-    print("\n".join(_key_lines(keys_of(args.kind))))
+    print("\n".join(_key_lines(keys_of(args.kind), width=None if args.wide else terminal_width())))
     return 0
 
 
@@ -210,7 +318,7 @@ def cmd_describe(args: argparse.Namespace) -> int:
     kind = mapping["study"]["kind"]
     values = {k: str(v) for k, v in flatten(mapping)}
     print(f"{path}: a {kind} study; every key of its kind (the last column: the values this file sets)")
-    print("\n".join(_key_lines(keys_of(kind), values)))
+    print("\n".join(_key_lines(keys_of(kind), values, width=None if args.wide else terminal_width())))
     return 0
 
 
@@ -218,7 +326,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from .studies import render_saved
 
     pdf = render_saved(Path(args.result), args.pdf)
-    print(f"kkv: rendered {pdf}", file=sys.stderr)
+    _say(args)(f"kkv: rendered {pdf}")
     return 0
 
 

@@ -1,0 +1,311 @@
+"""The typed result of ``kkv compare``: two or more saved paper-study runs side by side.
+
+The commonest question on a second day is "I changed a gain: what did it do?". :func:`compare_results`
+answers it from saved results alone (nothing is re-run): the settings that differ between the inputs, every
+metric of every run and axis with its change from the first input (the reference), each claim's verdict and
+every run's outcome in each input. :class:`RunComparison` is a frozen dataclass with one JSON round trip
+(:func:`~kkv_analysis.report.typed.result_to_json` / :func:`~kkv_analysis.report.typed.result_from_json`), like
+a study's result; its report is :mod:`kkv_analysis.studies.run_comparison_report`.
+
+Runs are matched by name. A run that one input lacks has no values there (NaN, shown as —), never a value of
+another run. The metrics are those of :class:`~kkv_analysis.studies.paper_result.TrackingMetrics` and
+:class:`~kkv_analysis.studies.paper_result.SignalPeaks` (the tracking metrics of
+:func:`kkv_analysis.metrics.tracking_metrics`, Sec. 4 of Ning et al. (2023)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..parameters import shown
+from ..report.typed import Provenance, StudyResult, no_json
+from .common import flatten
+from .paper_result import AXIS_SYMBOLS, PaperResult, RunRecord
+
+__all__ = ["AXIS_METRICS", "RUN_METRICS", "ComparedInput", "MetricChange", "RunComparison", "RunOutcomes",
+           "SettingChange", "VerdictChange", "compare_results", "RELATIVE_CHANGE_FLOOR"]
+
+#: Per-axis metrics: (field of TrackingMetrics, words, unit).
+AXIS_METRICS = (
+    ("max_error_deg", "max |e|", "deg"),
+    ("max_error_after_transient_deg", "max |e| after the transient", "deg"),
+    ("iae_deg_s", "IAE", "deg s"),
+    ("band_distance_deg", "least distance to the band edge", "deg"),
+)
+
+#: Per-run metrics: (source, field, words, unit); source "metrics" (TrackingMetrics) or "peaks" (SignalPeaks).
+RUN_METRICS = (
+    ("metrics", "u_norm_peak", "peak of the control norm", "rad/s^2"),
+    ("metrics", "u_norm_integral", "integral of the control norm", "rad/s"),
+    ("metrics", "t_end", "end of the run", "s"),
+    ("peaks", "omega_rad_s", "max |omega|", "rad/s"),
+    ("peaks", "dG_norm", "max norm of Delta G hat", "-"),
+    ("peaks", "theta_norm", "max norm of Theta hat", "rad/s^2"),
+)
+
+#: A change smaller than this fraction of the reference value (or, for a zero reference, in absolute value) is
+#: "unchanged" in the counts of the bottom line: the inputs' metrics are read from JSON written with 17
+#: significant digits, so equal runs give exactly equal values; 1e-9 leaves room for a different machine's
+#: round-off (the engines agree to about 1e-10 in these metrics) while a changed gain moves them by far more.
+RELATIVE_CHANGE_FLOOR = 1e-9
+
+
+@dataclass(frozen=True)
+class ComparedInput:
+    """One compared result file: its label, where it was read, and the run records and verdicts it holds."""
+
+    label: str
+    path: str
+    kind: str
+    title: str
+    quick: bool
+    engine: str
+    git_commit: str
+    config_sha256: str
+    runs: tuple[RunRecord, ...]
+    verdicts: tuple[tuple[str, str], ...]  # (claim id, verdict)
+
+
+@dataclass(frozen=True)
+class SettingChange:
+    """A scenario setting (dotted key of :class:`~kkv_analysis.scenario.Scenario`) whose value differs between
+    the inputs; ``run`` is ``"every run"`` when it differs the same way in every run. Values as text (``"—"``:
+    the run is absent in that input)."""
+
+    run: str
+    key: str
+    values: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class MetricChange:
+    """One metric of one run (and axis, ``""`` for a per-run metric) in every input, in ``unit``."""
+
+    run: str
+    axis: str
+    metric: str
+    words: str
+    unit: str
+    values: tuple[float, ...]
+
+    def change(self, i: int) -> float:
+        """Input ``i``'s value minus the reference's (input 0), in ``unit`` (NaN where either is missing)."""
+        return float(self.values[i] - self.values[0])
+
+    def relative(self, i: int) -> float:
+        """The change of input ``i`` as a fraction of the reference value (NaN when it is zero or missing)."""
+        ref = self.values[0]
+        return float(self.change(i) / abs(ref)) if math.isfinite(ref) and ref != 0 else float("nan")
+
+    def changed(self, i: int) -> bool:
+        """Whether input ``i`` differs from the reference by more than :data:`RELATIVE_CHANGE_FLOOR`."""
+        a, b = self.values[0], self.values[i]
+        if not (math.isfinite(a) and math.isfinite(b)):
+            return not (a == b or (math.isnan(a) and math.isnan(b)))
+        return abs(b - a) > RELATIVE_CHANGE_FLOOR * max(abs(a), 1.0 if a == 0 else 0.0)
+
+
+@dataclass(frozen=True)
+class VerdictChange:
+    """One claim of Sec. 4: its verdict in each input, and whether it holds in each run of each input
+    (``None``: the run is absent there)."""
+
+    id: str
+    claim: str
+    verdicts: tuple[str, ...]
+    runs: tuple[str, ...]
+    holds: tuple[tuple[bool | None, ...], ...]  # holds[run][input]
+
+    @property
+    def changed(self) -> bool:
+        return len(set(self.verdicts)) > 1 or any(len(set(h)) > 1 for h in self.holds)
+
+
+@dataclass(frozen=True)
+class RunOutcomes:
+    """A run's outcome in each input (``"completed 30 s"`` or the diagnosis; ``"absent"``)."""
+
+    run: str
+    outcomes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class RunComparison(StudyResult):
+    """Two or more saved paper-study results compared (``kkv compare A.json B.json ...``).
+
+    Input 0 is the reference: every change is that of another input relative to it. ``signals`` (kept out of
+    the JSON: the inputs' own signal CSVs hold them) maps each input's label to its runs' sampled signals, for
+    the overlay figures.
+    """
+
+    kind: ClassVar[str] = "run_comparison"
+    schema_version: ClassVar[int] = 1
+
+    inputs: tuple[ComparedInput, ...]
+    settings: tuple[SettingChange, ...]
+    metrics: tuple[MetricChange, ...]
+    verdicts: tuple[VerdictChange, ...]
+    outcomes: tuple[RunOutcomes, ...]
+    provenance: Provenance
+    signals: dict[str, dict[str, dict[str, np.ndarray]]] = no_json(default_factory=dict)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(i.label for i in self.inputs)
+
+    @property
+    def runs(self) -> tuple[str, ...]:
+        """The run names of every input, in the order first met."""
+        return tuple(o.run for o in self.outcomes)
+
+    def changed_metrics(self, i: int = 1) -> list[MetricChange]:
+        """The metrics input ``i`` changes (beyond :data:`RELATIVE_CHANGE_FLOOR`), largest relative change first."""
+        out = [m for m in self.metrics if m.changed(i)]
+        return sorted(out, key=lambda m: -abs(m.relative(i)) if math.isfinite(m.relative(i)) else -math.inf)
+
+    def to_pandas(self):
+        """One row per input × run × axis, one column per metric (its unit in the column name; a per-run metric
+        such as the peak of ‖u‖ repeated on its run's three rows), plus the input's label, the run's outcome
+        and the change of each metric from the reference input (``<metric> change [unit]``)."""
+        import pandas as pd
+
+        outcome = {(o.run, lab): o.outcomes[k] for o in self.outcomes for k, lab in enumerate(self.labels)}
+        rows: dict[tuple[str, str, str], dict[str, Any]] = {}
+        for m in self.metrics:
+            for k, lab in enumerate(self.labels):
+                for axis in ((m.axis,) if m.axis else AXIS_SYMBOLS):
+                    row = rows.setdefault((lab, m.run, axis), {"input": lab, "run": m.run, "axis": axis,
+                                                               "outcome": outcome[(m.run, lab)]})
+                    row[f"{m.metric} [{m.unit}]"] = m.values[k]
+                    row[f"{m.metric} change [{m.unit}]"] = m.change(k)
+        return pd.DataFrame(list(rows.values()))
+
+    def _repr_html_(self) -> str:
+        from .run_comparison_report import html
+
+        return html(self)
+
+
+# ---------------------------------------------------------------------------- building the comparison
+
+def _value_text(v: Any) -> str:
+    return "—" if v is None else (str(v) if not isinstance(v, float) else repr(v))
+
+
+def _settings(inputs: list[ComparedInput], runs: list[str]) -> list[SettingChange]:
+    per_run: list[tuple[str, str, tuple[str, ...]]] = []
+    for run in runs:
+        flat = []
+        for inp in inputs:
+            rec = next((r for r in inp.runs if r.name == run), None)
+            flat.append(dict(flatten(rec.scenario)) if rec is not None else None)
+        keys = sorted({k for f in flat if f is not None for k in f if k != "name"})
+        for key in keys:
+            vals = tuple("—" if f is None else _value_text(f.get(key)) for f in flat)
+            if len(set(vals)) > 1:
+                per_run.append((run, key, vals))
+    out: list[SettingChange] = []
+    every = {}
+    for run, key, vals in per_run:
+        every.setdefault((key, vals), []).append(run)
+    done = set()
+    for run, key, vals in per_run:
+        if len(every[(key, vals)]) == len(runs):
+            if (key, vals) not in done:
+                out.append(SettingChange("every run", key, vals))
+                done.add((key, vals))
+        else:
+            out.append(SettingChange(run, key, vals))
+    return out
+
+
+def _metric_rows(inputs: list[ComparedInput], runs: list[str]) -> list[MetricChange]:
+    out = []
+    nan = float("nan")
+    for run in runs:
+        recs = [next((r for r in inp.runs if r.name == run), None) for inp in inputs]
+        for field, words, unit in AXIS_METRICS:
+            for a, sym in enumerate(AXIS_SYMBOLS):
+                vals = tuple(nan if r is None else float(getattr(r.metrics, field)[a]) for r in recs)
+                out.append(MetricChange(run, sym, field, words, unit, vals))
+        for source, field, words, unit in RUN_METRICS:
+            vals = tuple(nan if r is None else float(getattr(getattr(r, source), field)) for r in recs)
+            out.append(MetricChange(run, "", field, words, unit, vals))
+    return out
+
+
+def _verdict_rows(results: list[PaperResult], runs: list[str]) -> list[VerdictChange]:
+    ids = list(dict.fromkeys(v.id for res in results for v in res.verdicts))
+    out = []
+    for vid in ids:
+        vs = [res.verdict(vid) for res in results]
+        claim = next(v.claim for v in vs if v is not None)
+        holds = tuple(tuple(None if v is None else next((e.holds for e in v.evidence if e.run == run), None)
+                            for v in vs) for run in runs)
+        out.append(VerdictChange(vid, claim, tuple("—" if v is None else v.verdict for v in vs), tuple(runs), holds))
+    return out
+
+
+def compare_results(results: list[PaperResult] | tuple[PaperResult, ...], labels: list[str] | tuple[str, ...],
+                    paths: list[str] | tuple[str, ...] | None = None, provenance: Provenance | None = None
+                    ) -> RunComparison:
+    """Compare paper-study results (``results[0]`` is the reference) under their ``labels``.
+
+    Parameters
+    ----------
+    results : sequence of PaperResult
+        At least two, each with its signals when the overlay figures are wanted
+        (:func:`kkv_analysis.studies.load_result` reads them back from the CSVs).
+    labels : sequence of str
+        One short, distinct, non-empty name per result (a legend entry and a table column).
+    paths : sequence of str, optional
+        Where each result was read (recorded in the comparison).
+    provenance : Provenance, optional
+        The code that made the comparison (default: this checkout's, hashing nothing).
+
+    Raises
+    ------
+    ParameterError
+        Fewer than two results, a result that is not a paper-reproduction result, or labels that are not one
+        distinct, non-empty, printable name per result.
+    """
+    results = list(results)
+    labels = list(labels)
+    if len(results) < 2:
+        raise ParameterError(f"compare: results must hold at least two results to compare; got {len(results)}")
+    for k, res in enumerate(results):
+        if not isinstance(res, PaperResult):
+            kind = getattr(res, "kind", type(res).__name__)
+            raise ParameterError(f"compare: results[{k}] must be a paper_reproduction result (kkv run "
+                                 f"studies/paper_reproduction.toml); got a {shown(kind)} result")
+    if len(labels) != len(results):
+        raise ParameterError(f"compare: labels must give one name per result ({len(results)}); got {len(labels)}: "
+                             f"{shown(labels)}")
+    for lab in labels:
+        if not isinstance(lab, str) or not lab.strip() or not lab.isprintable() or len(lab) > 40:
+            raise ParameterError(f"compare: every label must be a printable name of 1 to 40 characters; got "
+                                 f"{shown(lab)}")
+    if len(set(labels)) != len(labels):
+        raise ParameterError(f"compare: labels must be distinct; got {shown(labels)}")
+    paths = list(paths) if paths is not None else ["" for _ in results]
+    runs = list(dict.fromkeys(r.name for res in results for r in res.runs))
+    inputs = [ComparedInput(label=lab, path=str(p), kind=res.kind, title=res.study.title, quick=res.study.quick,
+                            engine=res.provenance.engine, git_commit=res.provenance.git_commit,
+                            config_sha256=res.provenance.config_sha256, runs=tuple(res.runs),
+                            verdicts=tuple((v.id, v.verdict) for v in res.verdicts))
+              for lab, p, res in zip(labels, paths, results)]
+    outcomes = [RunOutcomes(run, tuple(next((r.outcome for r in res.runs if r.name == run), "absent")
+                                       for res in results)) for run in runs]
+    if provenance is None:
+        from ..report import provenance as _provenance
+
+        provenance = Provenance.of(_provenance(b""))
+    return RunComparison(inputs=tuple(inputs), settings=tuple(_settings(inputs, runs)),
+                         metrics=tuple(_metric_rows(inputs, runs)), verdicts=tuple(_verdict_rows(results, runs)),
+                         outcomes=tuple(outcomes), provenance=provenance,
+                         signals={lab: dict(res.signals) for lab, res in zip(labels, results)})
