@@ -231,8 +231,11 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-#: The narrowest last column a table keeps when it is wrapped to the terminal (characters).
-MIN_LAST_COLUMN = 24
+#: The narrowest last column a table keeps when it is wrapped to the terminal, and the narrowest the key column
+#: and the other columns are cut to before it wraps (characters; a cut cell ends in "…", ``--wide`` shows it whole).
+MIN_LAST_COLUMN = 20
+MIN_KEY_COLUMN = 22
+MIN_COLUMN = 7
 
 
 def terminal_width() -> int:
@@ -252,15 +255,18 @@ def _key_lines(rows, values=None, width: int | None = None) -> list[str]:
                       + ([values.get(k.key, "")] if values is not None else []) for k in rows]
     widths = [min(max(len(r[c]) for r in table), 40) for c in range(len(head) - 1)]
     if width is not None:
-        # the middle columns give way first: the key column keeps its width, the others shrink to 12
-        while sum(widths) + 2 * len(widths) + MIN_LAST_COLUMN > width and max(widths[1:]) > 12:
-            j = max(range(1, len(widths)), key=lambda c: widths[c])
+        # the widest column gives way first, each down to its least width
+        least = [MIN_KEY_COLUMN] + [MIN_COLUMN] * (len(widths) - 1)
+        while sum(widths) + 2 * len(widths) + MIN_LAST_COLUMN > width:
+            j = max(range(len(widths)), key=lambda c: widths[c] - least[c])
+            if widths[j] <= least[j]:
+                break
             widths[j] -= 1
     indent = sum(widths) + 2 * len(widths)
     last_width = None if width is None else max(MIN_LAST_COLUMN, width - indent)
     lines = []
     for r in table:
-        cells = [textwrap.shorten(c, w, placeholder="…") if len(c) > w else c for c, w in zip(r[:-1], widths)]
+        cells = [c[:w - 1] + "…" if len(c) > w else c for c, w in zip(r[:-1], widths)]
         lead = "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  "
         if last_width is None or len(r[-1]) <= last_width:
             lines.append(lead + r[-1])
@@ -317,8 +323,12 @@ def cmd_describe(args: argparse.Namespace) -> int:
     mapping = read_toml(path)
     kind = mapping["study"]["kind"]
     values = {k: str(v) for k, v in flatten(mapping)}
-    print(f"{path}: a {kind} study; every key of its kind (the last column: the values this file sets)")
-    print("\n".join(_key_lines(keys_of(kind), values, width=None if args.wide else terminal_width())))
+    import textwrap
+
+    width = None if args.wide else terminal_width()
+    intro = f"{path}: a {kind} study; every key of its kind (the last column: the values this file sets)"
+    print(intro if width is None else "\n".join(textwrap.wrap(intro, width)))
+    print("\n".join(_key_lines(keys_of(kind), values, width=width)))
     return 0
 
 

@@ -187,6 +187,23 @@ class StudyResult:
         """The paper's claims this result answers (none by default)."""
         return []
 
+    def to_pandas(self):
+        """The result as a pandas DataFrame; here (a study that defines no table of its own) one row per
+        finding: the claim's id, the verdict, its scope, the evidence grade and the summary."""
+        import pandas as pd
+
+        return pd.DataFrame([{"claim": f.claim_id, "verdict": f.verdict, "scope": f.scope, "grade": f.grade,
+                              "summary": f.summary} for f in self.findings()],
+                            columns=["claim", "verdict", "scope", "grade", "summary"])
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view of the result: its findings on the paper's claims (verdict, scope, grade, summary)."""
+        from kkv_analysis.report.html import fragment, table_html
+
+        rows = [[f.claim_id, f.verdict, f.scope, f.grade, f.summary] for f in self.findings()]
+        return fragment(f"{self.kind} result", "", [table_html(["claim", "verdict", "scope", "grade", "summary"],
+                                                               rows, "The paper's claims this result answers")])
+
 
 def _json_fields(cls) -> list[dataclasses.Field]:
     return [f for f in dataclasses.fields(cls) if f.metadata.get("json", True)]

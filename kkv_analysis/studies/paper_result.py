@@ -153,6 +153,32 @@ class PaperResult(StudyResult):
     def findings(self) -> list[Finding]:
         return paper_findings(self)
 
+    def to_pandas(self):
+        """One row per run × axis (θ, ψ, γ): the run's name, group and outcome, the per-axis metrics and the
+        run's own (the peak and integral of ‖u‖, the signal peaks, repeated on its three rows), the unit in
+        every metric's column name."""
+        import pandas as pd
+
+        rows = []
+        for r in self.runs:
+            m, p = r.metrics, r.peaks
+            for a, sym in enumerate(AXIS_SYMBOLS):
+                rows.append({"run": r.name, "group": r.group, "outcome": r.outcome, "success": r.success, "axis": sym,
+                             "max_error [deg]": m.max_error_deg[a],
+                             "max_error_after_transient [deg]": m.max_error_after_transient_deg[a],
+                             "iae [deg s]": m.iae_deg_s[a], "band_distance [deg]": m.band_distance_deg[a],
+                             "band_left": m.band_left, "u_norm_peak [rad/s^2]": m.u_norm_peak,
+                             "u_norm_integral [rad/s]": m.u_norm_integral, "t_end [s]": m.t_end,
+                             "omega_peak [rad/s]": p.omega_rad_s, "dG_norm_peak [-]": p.dG_norm,
+                             "theta_norm_peak [rad/s^2]": p.theta_norm})
+        return pd.DataFrame(rows)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the verdicts, every run's outcome and the attitude of the working conditions."""
+        from .paper_html import paper_html
+
+        return paper_html(self)
+
 
 # ---------------------------------------------------------------------------
 # verdicts

@@ -24,10 +24,12 @@ import numpy as np
 from ..errors import ParameterError
 from ..parameters import shown
 from ..report.typed import Provenance, StudyResult, no_json
-from .common import flatten
+from ..report import fmt
+from ..report.typst_doc import rich
+from .common import flatten, short_places
 from .paper_result import AXIS_SYMBOLS, PaperResult, RunRecord
 
-__all__ = ["AXIS_METRICS", "RUN_METRICS", "ComparedInput", "MetricChange", "RunComparison", "RunOutcomes",
+__all__ = ["bottom_line", "verdict_rows", "AXIS_METRICS", "RUN_METRICS", "ComparedInput", "MetricChange", "RunComparison", "RunOutcomes",
            "SettingChange", "VerdictChange", "compare_results", "RELATIVE_CHANGE_FLOOR"]
 
 #: Per-axis metrics: (field of TrackingMetrics, words, unit).
@@ -185,10 +187,92 @@ class RunComparison(StudyResult):
                     row[f"{m.metric} change [{m.unit}]"] = m.change(k)
         return pd.DataFrame(list(rows.values()))
 
-    def _repr_html_(self) -> str:
-        from .run_comparison_report import html
+    def _repr_html_(self, figures: int = 1) -> str:
+        """Jupyter's view: the bottom line, the verdict table, the metrics that change and the overlay figure
+        of the first ``figures`` runs (inline SVG)."""
+        from ..report import figure_svg
+        from ..report.html import fragment, table_html
+        from .run_comparison_figures import has_signals, overlay_figure
 
-        return html(self)
+        labs = list(self.labels)
+        n = len(labs)
+        changed = [m for m in self.metrics if any(m.changed(i) for i in range(1, n))]
+        rows = [[m.run, metric_name(m), unit_text(m.unit)] + list(m.values) + [percent(m.relative(i))
+                                                                               for i in range(1, n)] for m in changed]
+        tables = [table_html(["claim"] + labs + ["", "holds per run"], verdict_rows(self), "Verdicts on the claims "
+                             "of Sec. 4 in each input"),
+                  table_html(["run", "metric", "unit"] + labs + [f"relative, {x}" for x in labs[1:]], rows,
+                             f"{len(changed)} of {len(self.metrics)} metrics change")]
+        figs = [figure_svg(overlay_figure(self, r)) for r in [r for r in self.runs if has_signals(self, r)][:figures]]
+        return fragment(f"Comparison {' vs '.join(labs)}", bottom_line(self), tables, figs)
+
+
+# ---------------------------------------------------------------------------- the comparison in words
+# (the report and the Jupyter view share them)
+
+def unit_text(unit: str) -> str:
+    return {"deg": "°", "deg s": "°·s", "rad/s^2": "rad/s²", "rad/s": "rad/s", "s": "s", "-": "–"}.get(unit, unit)
+
+
+def percent(x: float) -> str:
+    return "—" if not math.isfinite(x) else f"{x * 100:+.3g} %"
+
+
+def metric_name(m: MetricChange) -> str:
+    return f"{m.words} ({m.axis})" if m.axis else m.words
+
+
+def bottom_line(result: RunComparison) -> list[Any]:
+    """The comparison in two or three sentences, computed from it: what differs, how many metrics and
+    verdicts change, and the largest change (of the second input against the reference)."""
+    labs = result.labels
+    ref = labs[0]
+    text: list[Any] = []
+    if result.settings:
+        shown_settings = result.settings[:4]
+        text.append(f"{' and '.join(labs[1:])} against {ref}: the inputs differ in {len(result.settings)} "
+                    f"setting{'s' if len(result.settings) != 1 else ''} ("
+                    + "; ".join(f"{s.key} {' → '.join(s.values)}" + ("" if s.run == "every run" else f" in {s.run}")
+                                for s in shown_settings)
+                    + ("; …" if len(result.settings) > 4 else "") + "). ")
+    else:
+        text.append(f"{' and '.join(labs[1:])} against {ref}: the inputs run the same scenarios (no setting "
+                    "differs). ")
+    for i in range(1, len(labs)):
+        changed = result.changed_metrics(i)
+        moved = [v for v in result.verdicts if len({v.verdicts[0], v.verdicts[i]}) > 1
+                 or any(len({h[0], h[i]}) > 1 for h in v.holds)]
+        text.append(f"{labs[i]} changes {len(changed)} of {len(result.metrics)} metrics "
+                    f"(runs × axes) and {len(moved)} of {len(result.verdicts)} verdicts on the claims of Sec. 4"
+                    + (" (" + ", ".join(v.id for v in moved) + ")" if moved else "") + ".")
+        finite = [m for m in changed if math.isfinite(m.relative(i))]
+        if finite:
+            m = finite[0]
+            u = unit_text(m.unit)
+            text.append(f" Largest relative change: {metric_name(m)} in {m.run}, from {fmt(m.values[0], 4)} {u} "
+                        f"to {fmt(m.values[i], 4)} {u} ({percent(m.relative(i))}).")
+        text.append(" ")
+    outcome_changes = [o for o in result.outcomes if len(set(o.outcomes)) > 1]
+    if outcome_changes:
+        text.append("Outcomes that differ: " + "; ".join(f"{o.run}: " + " vs ".join(o.outcomes)
+                                                        for o in outcome_changes) + ".")
+    else:
+        text.append(f"Every run ends the same way in every input ({result.outcomes[0].outcomes[0]}"
+                    + (" and the others alike" if len(result.outcomes) > 1 else "") + ").")
+    return rich(*text)
+
+
+def holds_mark(h: bool | None) -> str:
+    return "—" if h is None else ("✓" if h else "✗")
+
+
+def verdict_rows(result: RunComparison) -> list[list[Any]]:
+    """One row per claim: the verdict in each input, whether it changed, and per run the holds marks."""
+    rows = []
+    for v in result.verdicts:
+        per_run = "; ".join(f"{run}: {' '.join(holds_mark(h) for h in hs)}" for run, hs in zip(v.runs, v.holds))
+        rows.append([v.claim] + [short_places(x) for x in v.verdicts] + ["changed" if v.changed else "same", per_run])
+    return rows
 
 
 # ---------------------------------------------------------------------------- building the comparison
