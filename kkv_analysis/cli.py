@@ -231,17 +231,22 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-#: The narrowest last column a table keeps when it is wrapped to the terminal, and the narrowest the key column
-#: and the other columns are cut to before it wraps (characters; a cut cell ends in "…", ``--wide`` shows it whole).
+#: The narrowest last column a table keeps when it is wrapped to the terminal, and the narrowest the columns
+#: between the key and the last are cut to (characters; a cut cell ends in "…", ``--wide`` shows it whole).
 MIN_LAST_COLUMN = 20
-MIN_KEY_COLUMN = 22
 MIN_COLUMN = 7
+#: The indent of the last column set under its row (a terminal too narrow to hold it beside the others).
+STACKED_INDENT = 4
 
 
-def terminal_width() -> int:
-    """The terminal's width in columns (``$COLUMNS`` first, 80 when stdout is not a terminal)."""
+def terminal_width() -> int | None:
+    """The width to fit a table to: ``$COLUMNS`` when set, else the terminal's width when stdout is one; ``None``
+    (one line per row, for ``grep`` and scripts) when the output goes to a file or a pipe."""
+    import os
     import shutil
 
+    if not os.environ.get("COLUMNS") and not sys.stdout.isatty():
+        return None
     return shutil.get_terminal_size((80, 24)).columns
 
 
@@ -253,21 +258,30 @@ def _key_lines(rows, values=None, width: int | None = None) -> list[str]:
     head = ["key", "type", "unit", "default", "domain", "meaning"] + (["in this file"] if values is not None else [])
     table = [head] + [[k.key, k.type, k.unit, k.default, k.domain, k.doc]
                       + ([values.get(k.key, "")] if values is not None else []) for k in rows]
-    widths = [min(max(len(r[c]) for r in table), 40) for c in range(len(head) - 1)]
+    widths = [max(len(r[0]) for r in table)] + [min(max(len(r[c]) for r in table), 40) for c in range(1, len(head) - 1)]
     if width is not None:
-        # the widest column gives way first, each down to its least width
-        least = [MIN_KEY_COLUMN] + [MIN_COLUMN] * (len(widths) - 1)
+        # the widest column gives way first, each down to its least width; a key is never cut (it is what a
+        # study file spells)
+        least = [max(len(r[0]) for r in table)] + [MIN_COLUMN] * (len(widths) - 1)
         while sum(widths) + 2 * len(widths) + MIN_LAST_COLUMN > width:
             j = max(range(len(widths)), key=lambda c: widths[c] - least[c])
             if widths[j] <= least[j]:
                 break
             widths[j] -= 1
     indent = sum(widths) + 2 * len(widths)
+    # too narrow for the last column beside the others (a long key): it goes under its row, indented
+    stacked = width is not None and indent + MIN_LAST_COLUMN > width
+    if stacked:
+        indent = STACKED_INDENT
     last_width = None if width is None else max(MIN_LAST_COLUMN, width - indent)
     lines = []
     for r in table:
         cells = [c[:w - 1] + "…" if len(c) > w else c for c, w in zip(r[:-1], widths)]
         lead = "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  "
+        if stacked:
+            lines.append(lead.rstrip())
+            lines.extend(" " * indent + p for p in textwrap.wrap(r[-1], last_width))
+            continue
         if last_width is None or len(r[-1]) <= last_width:
             lines.append(lead + r[-1])
             continue

@@ -18,7 +18,7 @@ L3    run         ``simulation``, ``engine/``, ``metrics``, ``stops`` (stop cond
                   ``runs`` (the result of a run)
 L4    analysis    ``linear/``, ``audit/``, ``montecarlo/``
 L5    studies     ``studies/``
-L6    cli         ``cli``
+L6    cli         ``cli`` and ``__main__`` (``python -m kkv_analysis``)
 ====  ==========  ==============================================================
 
 Why these layers
@@ -92,7 +92,7 @@ LAYERS: dict[str, int] = {
     "simulation": 3, "engine": 3, "metrics": 3, "stops": 3, "runs": 3,
     "linear": 4, "audit": 4, "montecarlo": 4,
     "studies": 5,
-    "cli": 6,
+    "cli": 6, "__main__": 6,
 }
 LAYER_NAMES = ("base", "blocks", "loop", "run", "analysis", "studies", "cli")
 
