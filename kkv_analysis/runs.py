@@ -14,11 +14,46 @@ from typing import Callable
 import control as ct
 import numpy as np
 
-from .closed_loop import ClosedLoop
+from .closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop
 from .scenario import Scenario
 from .stops import Diagnosis
 
-__all__ = ["SimulationResult", "output_grid", "segments", "sample_grid", "append_stop_sample"]
+__all__ = ["SimulationResult", "output_grid", "segments", "sample_grid", "append_stop_sample", "signal_unit",
+           "DEFAULT_PLOT_SIGNALS"]
+
+#: Units of the loop's outputs where their layout leaves the unit empty: the command u is counted in the unit of
+#: the actuator map g(u), an angular acceleration (the torque is J g(u); the paper gives u no unit), and so is
+#: Θ̂ᵀΦ (Φ dimensionless); the mapped error e1 of (21), ‖ΔĜ‖_F and r of (36) are dimensionless ("1").
+_UNIT_OVERRIDES = {"u": "rad/s^2", "theta_norm": "rad/s^2"}
+
+#: What :meth:`SimulationResult.plot` draws by default: the attitude, its reference and the band, in degrees.
+DEFAULT_PLOT_SIGNALS = (("xi_deg", "xi_d_deg", "y_up_deg", "y_low_deg"),)
+
+
+def signal_unit(name: str) -> str:
+    """The unit of a signal of a run, by the name :meth:`SimulationResult.signal` and the signal CSVs use.
+
+    ``"t"`` is in s; a loop output (``"xi"``, ``"omega[1]"``, ``"u"``, ...) has the unit of its block's
+    layout (:mod:`kkv_analysis.blocks.layout`; ``"1"`` for a dimensionless one); ``"<angle>_deg"`` is an angle
+    output in degrees and ``"<vector>_norm"`` the Euclidean norm of a vector output, in its unit.
+
+    Raises
+    ------
+    KeyError
+        No signal of that name (the message lists the known base names).
+    """
+    base = name.split("[", 1)[0]
+    if base == "t":
+        return "s"
+    fields = {f.name: f for f in LOOP_OUTPUT_LAYOUT.fields}
+    if base in fields:
+        return _UNIT_OVERRIDES.get(base) or fields[base].unit or "1"
+    if base.endswith("_deg") and base[:-4] in fields and fields[base[:-4]].unit == "rad":
+        return "deg"
+    if base.endswith("_norm") and base[:-5] in fields and fields[base[:-5]].shape != ():
+        return signal_unit(base[:-5])
+    raise KeyError(f"no signal named {name!r}; signals: t, {', '.join(sorted(fields))}, an angle as <name>_deg "
+                   "(xi_deg, xi_d_deg, y_up_deg, y_low_deg) and a vector's norm as <name>_norm (u_norm)")
 
 
 @dataclass
@@ -46,13 +81,78 @@ class SimulationResult:
         return self.diagnosis is None
 
     def signal(self, name: str) -> np.ndarray:
-        """A closed-loop output by name (``"xi[1]"``) or vector base name (``"xi"``)."""
+        """A closed-loop output by name (``"xi[1]"``) or vector base name (``"xi"``), by the names of the
+        signal CSVs the studies write.
+
+        Besides the loop's outputs: ``"t"`` (the sample times [s]), an angle in degrees as ``"<name>_deg"``
+        (``"xi_deg"``, ``"xi_d_deg[0]"``, ``"y_up_deg"``, ``"y_low_deg"``) and the Euclidean norm of a vector
+        output as ``"<name>_norm"`` (``"u_norm"``); :func:`signal_unit` gives each one's unit.
+        """
         if name in self.output_names:
             return self.outputs[:, self.output_names.index(name)]
         idx = [i for i, n in enumerate(self.output_names) if n.startswith(name + "[")]
-        if not idx:
-            raise KeyError(f"no signal named {name!r}; signals: {sorted({n.split('[')[0] for n in self.output_names})}")
-        return self.outputs[:, idx]
+        if idx:
+            return self.outputs[:, idx]
+        base, _, index = name.partition("[")
+        if base == "t" and not index:
+            return self.t
+        if base.endswith("_deg") and _is_angle(base[:-4]) and self._has(base[:-4]):
+            return np.degrees(self.signal(base[:-4] + ("[" + index if index else "")))
+        if base.endswith("_norm") and not index and self._has(base[:-5]) and self.signal(base[:-5]).ndim == 2:
+            return np.linalg.norm(self.signal(base[:-5]), axis=1)
+        raise KeyError(f"no signal named {name!r}; signals: {sorted({n.split('[')[0] for n in self.output_names})}, "
+                       "t, an angle in degrees as <name>_deg (xi_deg, ...) and a vector's norm as <name>_norm (u_norm)")
+
+    def _has(self, base: str) -> bool:
+        return base in self.output_names or any(n.startswith(base + "[") for n in self.output_names)
+
+    def plot(self, signals=DEFAULT_PLOT_SIGNALS, *, figsize: tuple[float, float] | None = None):
+        """Draw the named signals against time, one panel per entry of ``signals``.
+
+        Parameters
+        ----------
+        signals : sequence
+            Each entry a signal name as :meth:`signal` takes it (``"xi_deg"``, ``"omega[0]"``, ``"u_norm"``:
+            every component of a vector in one panel) or a tuple of names drawn in one panel. Default: the
+            attitude with its reference and band edges, in degrees.
+        figsize : (width, height) in inches, optional
+            Default: 7 wide and 2 per panel.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            A pyplot figure (a notebook shows it; a script saves it with ``fig.savefig``), one axis per panel
+            labelled with the signals' units (:func:`signal_unit`).
+
+        Raises
+        ------
+        KeyError
+            A name that is no signal of this run.
+        """
+        import matplotlib.pyplot as plt
+
+        if isinstance(signals, str):
+            signals = (signals,)
+        panels = [(entry,) if isinstance(entry, str) else tuple(entry) for entry in signals]
+        if not panels or any(not p for p in panels):
+            raise ValueError(f"plot: signals must name at least one signal per panel; got {signals!r}")
+        data = [[(name, np.asarray(self.signal(name))) for name in panel] for panel in panels]
+        fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
+                                 figsize=figsize or (7.0, 2.0 * len(panels) + 0.6))
+        for ax, panel in zip(axes[:, 0], data):
+            for k, (name, y) in enumerate(panel):
+                cols = y.reshape(len(self.t), -1)
+                for j in range(cols.shape[1]):
+                    label = name if cols.shape[1] == 1 else f"{name}[{j}]"
+                    ax.plot(self.t, cols[:, j], color=f"C{j}", ls=("-", "--", ":", "-.")[k % 4], lw=1.0, label=label)
+            units = sorted({signal_unit(name) for name, _ in panel})
+            ax.set_ylabel(f"[{', '.join(units)}]")
+            ax.grid(alpha=0.3)
+            ax.legend(loc="upper right", fontsize=7, ncol=3)
+        axes[0, 0].set_title(f"{self.scenario.name}: {self.outcome}", fontsize=9, loc="left")
+        axes[-1, 0].set_xlabel("t [s]")
+        fig.tight_layout()
+        return fig
 
     def state(self, name: str) -> np.ndarray:
         """A closed-loop state by name (``"plant_eta"``) or base name (``"plant_xi"``)."""
@@ -74,17 +174,35 @@ class SimulationResult:
             t_end=float(diagnosis.time) if diagnosis is not None else scenario.t_final,
         )
 
-    def to_timeresponse(self) -> ct.TimeResponseData:
+    def to_timeresponse(self, signals=None) -> ct.TimeResponseData:
         """The run as python-control's ``TimeResponseData``, every signal and state named.
 
         Outputs and states keep this result's names (the interconnect's ``output_labels`` and
         ``state_labels``), so ``.to_pandas()`` gives one column per signal and ``.plot()`` one panel per
         output; ``success`` and ``message`` carry the diagnosis (``message`` is ``None`` on success). The
         closed loop has no inputs.
+
+        Parameters
+        ----------
+        signals : sequence of str, optional
+            The outputs to keep, by name or base name as :meth:`signal` takes them (``["xi", "xi_d"]``: six
+            outputs, so ``.plot()`` draws six panels); default every output.
         """
+        outputs, names = self.outputs, list(self.output_names)
+        if signals is not None:
+            if isinstance(signals, str):
+                signals = [signals]
+            cols = []
+            for name in signals:
+                hit = [i for i, n in enumerate(self.output_names) if n == name or n.startswith(name + "[")]
+                if not hit:
+                    raise KeyError(f"to_timeresponse: no output named {name!r}; outputs: "
+                                   f"{sorted({n.split('[')[0] for n in self.output_names})}")
+                cols.extend(i for i in hit if i not in cols)
+            outputs, names = self.outputs[:, cols], [self.output_names[i] for i in cols]
         return ct.TimeResponseData(
-            self.t.copy(), self.outputs.T.copy(), states=self.states.T.copy(), inputs=np.zeros((0, self.t.size)),
-            output_labels=list(self.output_names), state_labels=list(self.state_names), input_labels=[],
+            self.t.copy(), outputs.T.copy(), states=self.states.T.copy(), inputs=np.zeros((0, self.t.size)),
+            output_labels=names, state_labels=list(self.state_names), input_labels=[],
             title=f"kkv-analysis: {self.scenario.name} ({self.outcome})", sysname=self.scenario.name,
             success=self.success, message=None if self.success else str(self.diagnosis), plot_inputs=False,
             issiso=False,
@@ -96,6 +214,11 @@ class SimulationResult:
         if self.success:
             return f"completed {self.scenario.t_final:g} s"
         return str(self.diagnosis)
+
+
+def _is_angle(base: str) -> bool:
+    """Whether loop output ``base`` is an angle in radians (it then has a ``<base>_deg`` form)."""
+    return any(f.name == base and f.unit == "rad" for f in LOOP_OUTPUT_LAYOUT.fields)
 
 
 def output_grid(scenario: Scenario) -> np.ndarray:

@@ -196,3 +196,51 @@ def test_key_tables_fit_the_terminal_or_run_wide(monkeypatch, capsys):
     assert max(len(x) for x in capsys.readouterr().out.splitlines()) <= 80
     assert main(["keys", "margins", "--wide"]) == 0
     assert len(capsys.readouterr().out.splitlines()) == len(rows) + 1
+
+
+def test_signal_csv_columns_are_signal_names_with_units(two_runs):
+    """Every column of a run's signal CSV is ``<name> [<unit>]`` and ``res.signal(<name>)`` of the same scenario,
+    simulated again here, gives that column (to the CSV's 9 significant digits)."""
+    import csv
+
+    import numpy as np
+
+    from kkv_analysis.runs import signal_unit
+    from kkv_analysis.scenario import scenario_from_mapping
+    from kkv_analysis.simulation import simulate
+
+    paths, _ = two_runs
+    record = _metrics(paths[0])
+    res = simulate(scenario_from_mapping(record["scenario"], source="test"), engine="compiled")
+    with open(paths[0].with_name("a-quick-signals") / "c1_nominal.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], np.array(rows[1:], dtype=float)
+    assert len(header) == body.shape[1] > 20
+    for j, column in enumerate(header):
+        name, unit = column.rsplit(" [", 1)
+        assert unit == signal_unit(name) + "]" and unit != "]"
+        assert np.allclose(res.signal(name), body[:, j], rtol=1e-8, atol=1e-12), name
+    assert {h.rsplit(" [", 1)[1] for h in header} >= {"s]", "deg]", "rad/s]", "rad/s^2]", "1]"}
+
+
+def test_plot_draws_the_signals_asked_for(short_scenario):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from kkv_analysis.simulation import simulate
+
+    res = simulate(short_scenario, engine="compiled")
+    fig = res.plot(["xi_deg", ("omega[0]", "u_norm")])
+    top, bottom = fig.axes
+    assert [ln.get_label() for ln in top.lines] == ["xi_deg[0]", "xi_deg[1]", "xi_deg[2]"]
+    assert [ln.get_label() for ln in bottom.lines] == ["omega[0]", "u_norm"]
+    assert top.get_ylabel() == "[deg]" and bottom.get_ylabel() == "[rad/s, rad/s^2]"
+    assert fig.get_size_inches()[1] == pytest.approx(2 * 2.0 + 0.6)
+    plt.close(fig)
+    with pytest.raises(KeyError, match="no signal named 'nope'"):
+        res.plot(["nope"])
+    tr = res.to_timeresponse(signals=["xi", "xi_d"])
+    assert tr.output_labels == ["xi[0]", "xi[1]", "xi[2]", "xi_d[0]", "xi_d[1]", "xi_d[2]"]
+    assert len(res.to_timeresponse().output_labels) == len(res.output_names)

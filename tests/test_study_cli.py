@@ -46,7 +46,8 @@ def test_cli_writes_pdf_json_and_signals(quick_reports):
     csvs = sorted((out / "paper_reproduction-quick-signals").glob("*.csv"))
     assert len(csvs) == 6
     header = csvs[0].read_text().splitlines()[0].split(",")
-    assert header[:4] == ["t", "xi_deg[0]", "xi_deg[1]", "xi_deg[2]"]
+    # the names SimulationResult.signal takes, each with its unit (issue 33)
+    assert header[:4] == ["t [s]", "xi_deg[0] [deg]", "xi_deg[1] [deg]", "xi_deg[2] [deg]"]
 
 
 def test_report_text_and_pages(quick_reports):

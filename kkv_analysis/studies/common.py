@@ -164,7 +164,7 @@ def read_csv_signals(path: Path) -> dict[str, np.ndarray]:
         raise ResultFileError(f"signal file {path} cannot be read: {exc.strerror or exc}") from None
     if not rows:
         raise ResultFileError(f"signal file {path} is empty")
-    header, body = rows[0], rows[1:]
+    header, body = [_column_name(h) for h in rows[0]], rows[1:]
     try:
         data = np.array([[float(x) for x in r] for r in body], dtype=float).reshape(len(body), len(header))
     except ValueError:
@@ -176,21 +176,31 @@ def read_csv_signals(path: Path) -> dict[str, np.ndarray]:
             for k, cols in out.items()}
 
 
+def _column_name(header: str) -> str:
+    """The signal name of a CSV column header ``"xi_deg[0] [deg]"`` (a header without a unit, as written
+    before the units were added, is the name itself)."""
+    name, sep, unit = header.rpartition(" [")
+    return name if sep and unit.endswith("]") else header
+
+
 def save_csv(path: Path, sig: Mapping[str, np.ndarray], exact: bool = False) -> None:
-    """Write named signals as one CSV (vector signals as ``name[i]`` columns); 9 significant digits, or with
-    ``exact`` the shortest text that reads back as the same float (a report redrawn from the CSV is then
-    byte-identical)."""
+    """Write named signals as one CSV (vector signals as ``name[i]`` columns, each header followed by its unit,
+    ``"xi_deg[0] [deg]"``, ``"t [s]"``: :func:`kkv_analysis.runs.signal_unit`; the names are those
+    :meth:`kkv_analysis.runs.SimulationResult.signal` takes); 9 significant digits, or with ``exact`` the
+    shortest text that reads back as the same float (a report redrawn from the CSV is then byte-identical)."""
     from ..report import atomic_write_text
+    from ..runs import signal_unit
 
     cols, names = [], []
     for k, v in sig.items():
         v = np.asarray(v)
+        unit = signal_unit(k)
         if v.ndim == 1:
             cols.append(v[:, None])
-            names.append(k)
+            names.append(f"{k} [{unit}]")
         else:
             cols.append(v)
-            names.extend(f"{k}[{i}]" for i in range(v.shape[1]))
+            names.extend(f"{k}[{i}] [{unit}]" for i in range(v.shape[1]))
     data = np.hstack(cols) if cols else np.zeros((0, 0))
     cell = (lambda x: repr(float(x))) if exact else (lambda x: f"{x:{CSV_FLOAT}}")
     lines = [",".join(names)] + [",".join(cell(x) for x in row) for row in data]
