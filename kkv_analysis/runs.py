@@ -75,6 +75,8 @@ class SimulationResult:
     n_steps: int
     wall_s: float
     t_end: float = field(default=0.0)
+    #: the engine that ran it, ``"compiled"`` or ``"interconnect"`` (set by :func:`kkv_analysis.simulation.simulate`)
+    engine: str = field(default="")
 
     @property
     def success(self) -> bool:

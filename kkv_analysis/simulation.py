@@ -79,9 +79,14 @@ from .stops import (  # noqa: F401
     RunClock,
 )
 
-__all__ = ["Diagnosis", "SimulationResult", "simulate", "check_arguments", "DIAGNOSES", "ENGINES"]
+__all__ = ["Diagnosis", "SimulationResult", "simulate", "check_arguments", "resolve_engine", "DIAGNOSES", "ENGINES",
+           "DEFAULT_ENGINE"]
 
 ENGINES = ("interconnect", "compiled")
+#: :func:`simulate`'s default: the compiled engine wherever it runs the scenario (it gives the interconnect's
+#: answer to round-off, ``tests/test_engine.py`` and ``tests/test_simulation.py``), else the interconnect
+#: (:func:`resolve_engine`).
+DEFAULT_ENGINE = "auto"
 
 _Monitor = Monitor  # the former private names
 _post_mortem = post_mortem
@@ -120,8 +125,23 @@ def check_arguments(scenario: object, loop: object, progress: object, engine: ob
             f"simulate: progress must be a callable progress(t, t_final), or None; got {shown(progress)} "
             f"of type {type(progress).__name__}"
         )
-    if not isinstance(engine, str) or engine not in ENGINES:
-        raise ParameterError(f"simulate: engine must be one of {ENGINES}; got {shown(engine)}")
+    if not isinstance(engine, str) or engine not in (DEFAULT_ENGINE, *ENGINES):
+        raise ParameterError(f"simulate: engine must be one of {(DEFAULT_ENGINE, *ENGINES)}; got {shown(engine)}")
+
+
+def resolve_engine(scenario: Scenario, loop: ClosedLoop | None = None, external: object = None) -> str:
+    """The engine ``engine="auto"`` runs: ``"compiled"`` when it can run ``scenario`` (every block has a
+    registered kernel -- no user block in ``loop`` --, no external input series, ``solver.method`` one of the
+    compiled integrators), else ``"interconnect"``."""
+    from .engine.driver import check_compiled
+
+    if external is not None:
+        return "interconnect"
+    try:
+        check_compiled(scenario, loop)
+    except ParameterError:
+        return "interconnect"
+    return "compiled"
 
 
 def simulate(
@@ -129,11 +149,11 @@ def simulate(
     *,
     loop: ClosedLoop | None = None,
     progress: Callable[[float, float], None] | None = None,
-    engine: str = "interconnect",
+    engine: str = DEFAULT_ENGINE,
     disturbance=None,
     reference=None,
 ) -> SimulationResult:
-    """Simulate ``scenario`` on the interconnected closed loop.
+    """Simulate ``scenario`` on the closed loop, compiled where that gives the same answer.
 
     Parameters
     ----------
@@ -146,11 +166,15 @@ def simulate(
         runs on the interconnect engine only.
     progress : callable, optional
         ``progress(t, t_final)``, called about 200 times over the horizon.
-    engine : {"interconnect", "compiled"}
+    engine : {"auto", "interconnect", "compiled"}
         ``"interconnect"`` (the reference model) steps the python-control
         interconnect; ``"compiled"`` runs the fused, numba-compiled engine
         of :mod:`kkv_analysis.engine` on the same block functions (the
-        registered methods' kernels: no user blocks, no external inputs).
+        registered methods' kernels: no user blocks, no external inputs,
+        the RK45 or RK4 integrator); ``"auto"`` (the default) runs the
+        compiled engine wherever it can and the interconnect otherwise
+        (:func:`resolve_engine`): the two give the same trajectories to
+        round-off. ``SimulationResult.engine`` says which one ran.
     disturbance : (t, d), optional
         An external disturbance torque [N m], ``d`` of shape (N, 3)
         ordered [z, y, x], added to the plant's own ``d0(t)``; linearly
@@ -173,6 +197,15 @@ def simulate(
     """
     check_arguments(scenario, loop, progress, engine)
     external = ExternalInputs.of(disturbance=disturbance, reference=reference)
+    if engine == DEFAULT_ENGINE:
+        engine = resolve_engine(scenario, loop, external)
+    res = _simulate(scenario, loop, progress, engine, external)
+    res.engine = engine
+    return res
+
+
+def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str, external) -> SimulationResult:
+    """:func:`simulate` on the named engine (``"interconnect"`` or ``"compiled"``)."""
     wall0 = time.perf_counter()
     if engine == "compiled":
         from .engine.driver import refuse_user_blocks
@@ -181,7 +214,7 @@ def simulate(
         if external is not None:
             raise ParameterError(
                 "simulate: external inputs (disturbance=, reference=) run on engine 'interconnect' only; the compiled "
-                "kernels generate d0(t) and the square wave themselves: use engine='interconnect' (the default)"
+                "kernels generate d0(t) and the square wave themselves: use engine='interconnect' (or the default, 'auto')"
             )
         from .engine import COMPILE_NOTICE, simulate_compiled
         from .engine.driver import loop_for

@@ -20,7 +20,7 @@ def _with_solver(s: Scenario, **kw) -> Scenario:
 
 
 def test_short_run_tracks(short_scenario):
-    res = simulate(short_scenario)
+    res = simulate(short_scenario, engine="interconnect")
     assert res.success, res.outcome
     assert res.t[0] == 0.0 and res.t[-1] == pytest.approx(0.5)
     e = np.degrees(res.signal("xi") - res.signal("xi_d"))
@@ -36,7 +36,7 @@ def test_short_run_tracks(short_scenario):
 
 
 def test_signals_have_names(short_scenario):
-    res = simulate(short_scenario)
+    res = simulate(short_scenario, engine="interconnect")
     assert res.signal("xi").shape == (len(res.t), 3)
     np.testing.assert_array_equal(res.signal("xi[1]"), res.signal("xi")[:, 1])
     np.testing.assert_array_equal(res.signal("xi"), res.state("plant_xi"))
@@ -49,7 +49,7 @@ def test_band_left_when_raw_reference_jumps():
     # band is theta_d +- 2 deg; theta is continuous, so at t = 5 s it sits 20 deg
     # from the new reference, far outside the band.
     s = Scenario(t_final=5.5, reference=ReferenceParams(prefilter="none"))
-    res = simulate(s)
+    res = simulate(s, engine="interconnect")
     assert res.diagnosis is not None and res.diagnosis.code == "band_left"
     assert res.diagnosis.time == pytest.approx(5.0)
     assert "left the band" in res.diagnosis.message and "jumped" in res.diagnosis.message
@@ -63,7 +63,7 @@ def test_actuator_not_invertible_with_paper_map():
         actuator=ActuatorParams(kind="u_tanh_u"),
         initial=InitialCondition(u_mode="given", u=(1.0, 1.0, 1.0)),
     )
-    res = simulate(s)
+    res = simulate(s, engine="interconnect")
     assert res.diagnosis is not None and res.diagnosis.code == "actuator_not_invertible"
     assert 0.0 < res.diagnosis.time < 0.01
     assert "dg/du" in res.diagnosis.message and "u_tanh_u" in res.diagnosis.message
@@ -71,7 +71,7 @@ def test_actuator_not_invertible_with_paper_map():
 
 def test_actuator_not_invertible_at_start():
     s = Scenario(t_final=1.0, actuator=ActuatorParams(kind="u_tanh_u"), initial=InitialCondition(u_mode="given"))
-    res = simulate(s)
+    res = simulate(s, engine="interconnect")
     assert res.diagnosis.code == "actuator_not_invertible" and res.diagnosis.time == 0.0
     assert res.n_steps == 0
 
@@ -84,7 +84,7 @@ def test_kinematic_singularity():
         reference=ReferenceParams(offset_deg=(85.0, 0.0, 0.0), amplitude_deg=(0.0, 0.0, 0.0), band_deg=(10.0, 10.0, 10.0)),
         initial=InitialCondition(xi_deg=(85.0, 0.0, 0.0), omega=(0.5, 0.0, 0.0)),
     )
-    res = simulate(_with_solver(s, singularity_margin_deg=4.8))
+    res = simulate(_with_solver(s, singularity_margin_deg=4.8), engine="interconnect")
     assert res.diagnosis.code == "kinematic_singularity"
     assert 0.0 < res.diagnosis.time < 0.1
     assert "85.2 deg" in res.diagnosis.message
@@ -99,13 +99,13 @@ def test_non_finite_state(monkeypatch, short_scenario):
         return x
 
     monkeypatch.setattr(simmod, "initial_state", poisoned)
-    res = simulate(short_scenario)
+    res = simulate(short_scenario, engine="interconnect")
     assert res.diagnosis.code == "non_finite_state"
     assert "plant_eta" in res.diagnosis.message
 
 
 def test_step_budget(short_scenario):
-    res = simulate(_with_solver(short_scenario, max_steps=5))
+    res = simulate(_with_solver(short_scenario, max_steps=5), engine="interconnect")
     assert res.diagnosis.code == "integrator_failure"
     assert "step budget of 5 steps" in res.diagnosis.message
     assert res.n_steps == 5
@@ -114,7 +114,7 @@ def test_step_budget(short_scenario):
 def test_integrator_failure_is_named(monkeypatch, short_scenario):
     # a right-hand side that turns NaN after t = 0.1 s: the solver rejects every
     # step and gives up; the run ends with a named diagnosis, not an exception.
-    res0 = simulate(short_scenario)
+    res0 = simulate(short_scenario, engine="interconnect")
     from kkv_analysis.closed_loop import build_closed_loop
 
     loop = build_closed_loop(short_scenario)
@@ -124,7 +124,7 @@ def test_integrator_failure_is_named(monkeypatch, short_scenario):
         return real(t, x, u) if t < 0.1 else np.full(len(x), np.nan)
 
     monkeypatch.setattr(loop.system, "_rhs", broken)
-    res = simulate(short_scenario, loop=loop)
+    res = simulate(short_scenario, loop=loop, engine="interconnect")
     assert res.diagnosis.code == "integrator_failure"
     assert "integrator gave up" in res.diagnosis.message
     assert 0.05 < res.diagnosis.time <= 0.1
@@ -132,7 +132,7 @@ def test_integrator_failure_is_named(monkeypatch, short_scenario):
 
 
 def test_wall_clock_budget(short_scenario):
-    res = simulate(_with_solver(short_scenario, wall_clock_s=1e-4))
+    res = simulate(_with_solver(short_scenario, wall_clock_s=1e-4), engine="interconnect")
     assert res.diagnosis.code == "wall_clock_budget"
     assert res.diagnosis.time < short_scenario.t_final
 
@@ -147,7 +147,7 @@ def test_every_diagnosis_code_is_tested():
 
 def test_progress_reported(short_scenario):
     seen = []
-    simulate(short_scenario, progress=lambda t, tf: seen.append((t, tf)))
+    simulate(short_scenario, progress=lambda t, tf: seen.append((t, tf)), engine="interconnect")
     assert seen and seen[-1][0] == pytest.approx(0.5) and all(tf == 0.5 for _, tf in seen)
     assert all(b >= a for (a, _), (b, _) in zip(seen, seen[1:]))
 
@@ -170,7 +170,7 @@ def test_controller_model_choice_changes_the_law(short_scenario):
         controller=dataclasses.replace(short_scenario.controller, model="euler"),
         observer=dataclasses.replace(short_scenario.observer, model="euler"),
     )
-    a, b = simulate(short_scenario), simulate(euler)
+    a, b = simulate(short_scenario, engine="interconnect"), simulate(euler, engine="interconnect")
     assert a.success and b.success
     assert np.max(np.abs(a.signal("u") - b.signal("u"))) > 1e-3
 
@@ -218,3 +218,47 @@ def test_samples_are_the_output_grid_from_t0(engine):
     from kkv_analysis.closed_loop import build_closed_loop, initial_state
 
     np.testing.assert_array_equal(res.states[0], initial_state(build_closed_loop(s), s))
+
+
+# --------------------------------------------------------------------------- the default engine (issue 33)
+
+@pytest.mark.parametrize("method", ["proposed", "dobc"])
+def test_the_default_runs_compiled_and_gives_the_interconnects_answer(short_scenario, method):
+    """``simulate(s)`` runs the compiled engine and returns the reference model's trajectory: the same samples,
+    outputs equal to round-off (1e-9 of each signal's scale), the same outcome."""
+    s = dataclasses.replace(short_scenario, method=method)
+    auto, ref = simulate(s), simulate(s, engine="interconnect")
+    assert auto.engine == "compiled" and ref.engine == "interconnect"
+    assert auto.outcome == ref.outcome and auto.diagnosis is None
+    np.testing.assert_array_equal(auto.t, ref.t)
+    assert auto.output_names == ref.output_names
+    scale = np.maximum(np.max(np.abs(ref.outputs), axis=0), 1.0)
+    assert np.max(np.abs(auto.outputs - ref.outputs) / scale) < 1e-9
+
+
+def test_the_default_stops_with_the_same_diagnosis_at_the_same_time(short_scenario):
+    """A run that leaves the band (the raw square wave's jump, prefilter off) is diagnosed alike by both."""
+    s = dataclasses.replace(short_scenario, t_final=6.0,
+                            reference=dataclasses.replace(short_scenario.reference, prefilter="none"))
+    auto, ref = simulate(s), simulate(s, engine="interconnect")
+    assert auto.engine == "compiled"
+    assert auto.diagnosis is not None and auto.diagnosis.code == ref.diagnosis.code == "band_left"
+    assert auto.diagnosis.time == pytest.approx(ref.diagnosis.time, abs=1e-9)
+
+
+def test_the_default_falls_back_to_the_interconnect_where_compiled_cannot_run(short_scenario):
+    import control as ct
+
+    from kkv_analysis.closed_loop import build_closed_loop
+
+    lsoda = _with_solver(short_scenario, method="LSODA")
+    assert simulate(lsoda).engine == "interconnect"  # no compiled LSODA
+    t = np.array([0.0, 0.5])
+    assert simulate(short_scenario, disturbance=(t, np.zeros((2, 3)))).engine == "interconnect"  # external input
+    names = lambda b: [f"{b}[{i}]" for i in range(3)]  # noqa: E731
+    pd = ct.nlsys(None, lambda t, x, u, p: -4.0 * (u[0:3] - u[6:9]) - 5.0 * u[3:6],
+                  inputs=names("xi") + names("omega") + names("xi_d"), outputs=names("u"), name="pd")
+    linear = dataclasses.replace(short_scenario, actuator=ActuatorParams(kind="linear"))
+    assert simulate(linear, loop=build_closed_loop(linear, controller=pd)).engine == "interconnect"  # user block
+    with pytest.raises(simmod.ParameterError, match="engine must be one of"):
+        simulate(short_scenario, engine="fast")

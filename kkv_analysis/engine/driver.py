@@ -80,7 +80,7 @@ def refuse_user_blocks(loop: ClosedLoop | None) -> None:
     if loop is not None and loop.user is not None:
         raise ParameterError(
             f"simulate: engine 'compiled' needs a registered kernel for every block, and this loop has the user's "
-            f"own {' and '.join(loop.user.roles)} block(s), which have none: use engine='interconnect' (the default) "
+            f"own {' and '.join(loop.user.roles)} block(s), which have none: use engine='interconnect' (or the default, 'auto') "
             f"for a user loop"
         )
 
