@@ -1,6 +1,7 @@
 """Simulate condition C1 of the paper study for 10 s and plot the pitch angle against its band.
 
-Run: ``python examples/simulate_and_plot.py [OUTPUT_DIR]`` (writes ``c1_pitch.png``; default: the current folder).
+Run: ``python examples/simulate_and_plot.py [OUTPUT_DIR]`` (writes ``c1_pitch.png`` into OUTPUT_DIR,
+created if missing; default ``reports/``, where ``kkv run`` writes).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from kkv_analysis.scenario import apply_overrides, scenario_from_mapping
 from kkv_analysis.simulation import simulate
 
 REPO = Path(__file__).resolve().parents[1]
-out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
+out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("reports")
+out.mkdir(parents=True, exist_ok=True)
 
 # the study file's base scenario with condition C1's overrides, 10 s, on the compiled engine
 study = tomllib.loads((REPO / "studies" / "paper_reproduction.toml").read_text())

@@ -3,7 +3,8 @@
 Runs the study's quick samples on a local dask cluster, writes the store into OUTPUT_DIR, then opens the
 store read-only as a pandas DataFrame and summarises it.
 
-Run: ``python examples/small_monte_carlo.py [OUTPUT_DIR]``.
+Run: ``python examples/small_monte_carlo.py [OUTPUT_DIR]`` (created if missing; default ``reports/``, where
+``kkv run`` writes).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Sweep the outer-loop gain k_xi of (25) and see how the largest tracking error of condition C1 moves.
 
-Run: ``python examples/sweep_a_gain.py [OUTPUT_DIR]`` (writes ``k_xi_sweep.png``).
+Run: ``python examples/sweep_a_gain.py [OUTPUT_DIR]`` (writes ``k_xi_sweep.png`` into OUTPUT_DIR, created
+if missing; default ``reports/``, where ``kkv run`` writes).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from kkv_analysis.scenario import apply_overrides, scenario_from_mapping
 from kkv_analysis.simulation import simulate
 
 REPO = Path(__file__).resolve().parents[1]
-out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
+out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("reports")
+out.mkdir(parents=True, exist_ok=True)
 
 study = tomllib.loads((REPO / "studies" / "paper_reproduction.toml").read_text())
 mapping = apply_overrides(study["base"], study["conditions"][0].get("overrides", {}))

@@ -78,3 +78,15 @@ def test_small_monte_carlo_dataframe(tmp_path):
     m = re.search(r"(\d+) samples; outcomes: \{(.*)\}", out)
     assert m and int(m.group(1)) == 8  # quick_samples of studies/monte_carlo.toml
     assert "max_error_deg" in out and "band_distance_deg" in out
+
+
+def test_an_example_without_a_folder_writes_into_reports(tmp_path):
+    """Every example that writes files takes OUTPUT_DIR and defaults to reports/ (where ``kkv run`` writes)."""
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(REPO)}
+    done = subprocess.run([sys.executable, str(REPO / "examples" / "simulate_and_plot.py")], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (tmp_path / "reports" / "c1_pitch.png").stat().st_size > 5_000
+    for name in ("simulate_and_plot.py", "sweep_a_gain.py", "small_monte_carlo.py"):
+        text = (REPO / "examples" / name).read_text()
+        assert 'else Path("reports")' in text and "default ``reports/``" in text, name
