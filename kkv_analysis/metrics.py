@@ -8,7 +8,7 @@ on synthetic signals. Integrals use the trapezoidal rule
 Metrics of the method-comparison study: :func:`settling_times` (settling
 after each reference step), :func:`band_violations` (excursions out of the
 band: count, time outside, worst excess) and :func:`control_effort` (peak and
-integral of ||u||_2). The peak |v| of a signal is :func:`max_abs`.
+integral of ``||u||_2``). The peak ``|v|`` of a signal is :func:`max_abs`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ AXES = ("pitch", "yaw", "roll")
 
 
 def max_abs(e: np.ndarray) -> np.ndarray:
-    """max_t |e(t)| per column (NaN for an empty signal)."""
+    """``max_t |e(t)|`` per column (NaN for an empty signal)."""
     e = np.asarray(e, dtype=float)
     if e.shape[0] == 0:
         return np.full(e.shape[1:], np.nan)
@@ -43,7 +43,7 @@ def max_abs(e: np.ndarray) -> np.ndarray:
 
 
 def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """Integral of |e| dt per column."""
+    """Integral of ``|e| dt`` per column."""
     return trapezoid(np.abs(e), t, axis=0) if len(t) > 1 else np.zeros(np.shape(e)[1:])
 
 

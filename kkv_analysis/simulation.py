@@ -5,25 +5,25 @@ right-hand side of the python-control interconnect, one accepted step at a
 time, so that after every step it can check what makes a run meaningless and
 stop with a diagnosis and the time it happened:
 
-=========================  =====================================================
-code                       meaning
-=========================  =====================================================
-``band_left``              an output reached the band edge (within
-                           ``BAND_EDGE_MARGIN`` = 1e-6 of the half-band, see
-                           ``blocks.constraint``): beyond it Xi of (20) is
-                           undefined and the constraint is violated (method
-                           'proposed' only: the DOBC law is defined outside
-                           the band, so its runs go on and the report
-                           measures the violations)
-``kinematic_singularity``  ``|theta|`` within ``solver.singularity_margin_deg``
-                           of 90 deg: G of (4) is singular (Lemma 2)
+===========================  =====================================================
+code                         meaning
+===========================  =====================================================
+``band_left``                an output reached the band edge (within
+                             ``BAND_EDGE_MARGIN`` = 1e-6 of the half-band, see
+                             ``blocks.constraint``): beyond it Xi of (20) is
+                             undefined and the constraint is violated (method
+                             'proposed' only: the DOBC law is defined outside
+                             the band, so its runs go on and the report
+                             measures the violations)
+``kinematic_singularity``    ``|theta|`` within ``solver.singularity_margin_deg``
+                             of 90 deg: G of (4) is singular (Lemma 2)
 ``actuator_not_invertible``  ``|dg/du|`` below ``solver.actuator_slope_min`` on
-                           an axis (or changed sign): (61) divides by it
-``non_finite_state``       a state became NaN or infinite
-``integrator_failure``     the solver gave up (step size underflow) or the step
-                           budget ``solver.max_steps`` ran out
-``wall_clock_budget``      the run exceeded ``solver.wall_clock_s``
-=========================  =====================================================
+                             an axis (or changed sign): (61) divides by it
+``non_finite_state``         a state became NaN or infinite
+``integrator_failure``       the solver gave up (step size underflow) or the step
+                             budget ``solver.max_steps`` ran out
+``wall_clock_budget``        the run exceeded ``solver.wall_clock_s``
+===========================  =====================================================
 
 Crossings of the band edge, of the singularity margin and of the actuator
 slope threshold are located within the step by bisection on the solver's

@@ -710,10 +710,10 @@ def simultaneous_disk_margin(
     ``c = (1 + sigma)/2``, multiply every plant input (``n_u`` of them) and
     every plant output (``n_y``). Pulling the ``delta`` out (input:
     ``u_p = u_c + w_i``, ``z_i = u_c + c w_i``; output: ``y_m = y_p + w_o``,
-    ``z_o = y_p + c w_o``; ``u_c = -K y_m``, ``y_p = P u_p``) gives
+    ``z_o = y_p + c w_o``; ``u_c = -K y_m``, ``y_p = P u_p``) gives::
 
-        ``M = [[S_i + (sigma-1)/2 I,  -K S_o      ],
-               [S_o P,                 S_o + (sigma-1)/2 I]]``
+        M = [[S_i + (sigma-1)/2 I,  -K S_o      ],
+             [S_o P,                 S_o + (sigma-1)/2 I]]
 
     with ``S_i = (I + K P)^-1``, ``S_o = (I + P K)^-1``
     (``-K S_o = -S_i K = -feedback(K, P)``, ``S_o P = feedback(P, K)``).

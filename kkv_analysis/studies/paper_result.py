@@ -55,7 +55,7 @@ class TrackingMetrics:
 class SignalPeaks:
     """The largest value each signal of Figs. 5–7 reached over the run (boundedness evidence).
 
-    ``omega_rad_s``: max |ω_i| [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
+    ``omega_rad_s``: max ``|ω_i|`` [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
     ω in ξ̇ of (4)); ``theta_norm``: max ‖Θ̂‖_F [rad/s²] (Θ̂ᵀΦ is an acceleration, Φ dimensionless);
     ``u_norm``: max ‖u‖₂ [rad/s²]; all finite when the run completes.
     """
@@ -219,8 +219,8 @@ def verdicts(study: StudyInfo, runs: tuple[RunRecord, ...] | list[RunRecord]) ->
     variants of the configuration as printed (a claim the paper makes about its own configuration must hold
     there too), with whether it holds in each run and the numbers.
 
-    Thresholds: the 2° claim holds in a run when the largest |error| on every axis is below 2°
-    (strictly); "disturbances well suppressed" when the largest |error| after ``transient_s`` is below
+    Thresholds: the 2° claim holds in a run when the largest ``|error|`` on every axis is below 2°
+    (strictly); "disturbances well suppressed" when the largest ``|error|`` after ``transient_s`` is below
     ``steady_error_fraction`` × the band half-width on every axis (our threshold: the paper gives none). A run
     that stopped before its horizon holds none of them. ``as_printed`` judges the variants alone: does the
     configuration as printed run to its horizon inside the band?
