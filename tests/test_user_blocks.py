@@ -160,7 +160,7 @@ def _as_user(block, name):
 def test_the_paper_blocks_as_user_blocks_give_the_same_run():
     s = Scenario(t_final=0.5)
     ref_loop = build_closed_loop(s)
-    base = simulate(s, loop=ref_loop)
+    base = simulate(s, loop=ref_loop, engine="interconnect")
     x0 = initial_state(ref_loop, s)
     sl = ref_loop.block_slices
     obs = _as_user(make_observer(s.observer, s.actuator), "my_stdo")
@@ -288,7 +288,7 @@ def test_time_series_interpolation_hold_and_jumps():
 def test_a_constant_disturbance_series_is_the_plants_own_bias():
     s = Scenario(t_final=1.0)
     loop = build_closed_loop(s)
-    with_bias = simulate(s, loop=loop)
+    with_bias = simulate(s, loop=loop, engine="interconnect")
     d = s.plant.disturbance_scale * np.asarray(s.plant.disturbance_bias)  # d0 = s_d (bias + amplitude sin)
     s0 = dataclasses.replace(s, plant=dataclasses.replace(s.plant, disturbance_bias=(0.0, 0.0, 0.0)))
     with_series = simulate(s0, loop=loop, disturbance=([0.0, 5.0], [d, d]))
@@ -296,8 +296,8 @@ def test_a_constant_disturbance_series_is_the_plants_own_bias():
     # (f + J g + s_d b) / J_true vs (f + J g) / J_true + s_d b / J_true differ by round-off only
     assert np.max(np.abs(with_series.states - with_bias.states)) < 1e-9
     # the series does not stay on the loop: the next run without it is the plain run without the bias
-    plain = simulate(s0, loop=loop)
-    fresh = simulate(s0)
+    plain = simulate(s0, loop=loop, engine="interconnect")
+    fresh = simulate(s0, engine="interconnect")
     np.testing.assert_array_equal(plain.states, fresh.states)
     assert np.max(np.abs(plain.states - with_bias.states)) > 1e-3
 
@@ -309,7 +309,7 @@ SQ = ReferenceParams(period_s=(2.0, 3.0, 10.0))  # jumps at 1 and 2 s (pitch), 1
 def square_run():
     s = Scenario(t_final=2.5, reference=SQ)
     loop = build_closed_loop(s)
-    return s, loop, simulate(s, loop=loop)
+    return s, loop, simulate(s, loop=loop, engine="interconnect")
 
 
 def test_a_reference_series_with_the_square_waves_jumps_is_the_same_run(square_run):
