@@ -244,3 +244,13 @@ def test_plot_draws_the_signals_asked_for(short_scenario):
     tr = res.to_timeresponse(signals=["xi", "xi_d"])
     assert tr.output_labels == ["xi[0]", "xi[1]", "xi[2]", "xi_d[0]", "xi_d[1]", "xi_d[2]"]
     assert len(res.to_timeresponse().output_labels) == len(res.output_names)
+
+
+def test_a_verdict_changes_only_where_both_inputs_judge_it():
+    from kkv_analysis.studies.run_comparison_result import VerdictChange
+
+    same = VerdictChange("c", "claim", ("supported", "supported"), ("r1", "r2"), ((True, True), (True, None)))
+    assert not same.changed  # r2 is absent from the second input: nothing to compare there
+    holds = VerdictChange("c", "claim", ("supported", "supported"), ("r1",), ((True, False),))
+    text = VerdictChange("c", "claim", ("supported", "not supported"), ("r1",), ((None, None),))
+    assert holds.changed and text.changed

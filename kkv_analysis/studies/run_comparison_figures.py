@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
 
 __all__ = ["overlay_figure", "has_signals"]
@@ -31,10 +32,14 @@ def overlay_figure(result: Any, run: str) -> Figure:
         lab0, s0 = present[0]
         lo, hi = s0["y_low_deg"][:, a] - s0["xi_d_deg"][:, a], s0["y_up_deg"][:, a] - s0["xi_d_deg"][:, a]
         ax.fill_between(s0["t"], lo, hi, color="0.9", lw=0, label=f"band ({lab0})")
+        peak = 0.0
         for k, (lab, s) in enumerate(present):
-            ax.plot(s["t"], s["xi_deg"][:, a] - s["xi_d_deg"][:, a], f"C{k}", lw=1.1, ls=dashes[k % 4],
-                    label=rf"$e_{_MT[a]}$ {lab}")
+            e = s["xi_deg"][:, a] - s["xi_d_deg"][:, a]
+            peak = max(peak, float(np.nanmax(np.abs(e))) if e.size else 0.0)
+            ax.plot(s["t"], e, f"C{k}", lw=1.1, ls=dashes[k % 4], label=rf"$e_{_MT[a]}$ {lab}")
         ax.axhline(0.0, color="k", lw=0.5)
+        if 0.0 < peak < 0.9 * float(np.nanmax(hi)):  # zoomed to the errors: the band may reach past the axis
+            ax.set_ylim(-1.15 * peak, 1.15 * peak)
         ax.set_ylabel(rf"$e_{_MT[a]}$ [deg]")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=len(present) + 1)

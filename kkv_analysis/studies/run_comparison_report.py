@@ -84,8 +84,8 @@ def render(result: RunComparison, path: str | Path) -> Path:
     for run in drawn:
         doc.figure(figure_svg(overlay_figure(result, run)), rich(
             f"{run}: the tracking errors ", Math("e_i = xi_i - xi_(d,i)"), " of the three angles in every input (one "
-            f"colour and dash each) inside the band of {labs[0]} (grey, drawn about its reference), and the control "
-            "norm ",
+            f"colour and dash each) inside the band of {labs[0]} (grey, drawn about its reference; the axis is zoomed to "
+            "the errors, so the band may reach past it), and the control norm ",
             Math("norm(u)_2"), " (log scale): look where the curves part."))
     if not drawn:
         doc.paragraph("The inputs' sampled signals were not available, so no signal is drawn.")

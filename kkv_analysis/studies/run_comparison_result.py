@@ -76,8 +76,8 @@ class ComparedInput:
 @dataclass(frozen=True)
 class SettingChange:
     """A scenario setting (dotted key of :class:`~kkv_analysis.scenario.Scenario`) whose value differs between
-    the inputs; ``run`` is ``"every run"`` when it differs the same way in every run. Values as text (``"—"``:
-    the run is absent in that input)."""
+    the inputs, in a run every input has; ``run`` is ``"every run"`` when it differs the same way in every
+    run. Values as text (``"—"``: the key is absent in that input's scenario)."""
 
     run: str
     key: str
@@ -125,7 +125,14 @@ class VerdictChange:
 
     @property
     def changed(self) -> bool:
-        return len(set(self.verdicts)) > 1 or any(len(set(h)) > 1 for h in self.holds)
+        """Whether the verdict or a run's holds differs between any two inputs (:meth:`changed_from`)."""
+        return any(self.changed_from(i) for i in range(1, len(self.verdicts)))
+
+    def changed_from(self, i: int) -> bool:
+        """Whether input ``i`` differs from the reference: its verdict, or whether the claim holds in a run that
+        both have (a run absent from one of them changes nothing here; the outcomes say it is absent)."""
+        return self.verdicts[i] != self.verdicts[0] or any(
+            h[0] is not None and h[i] is not None and h[0] != h[i] for h in self.holds)
 
 
 @dataclass(frozen=True)
@@ -240,26 +247,36 @@ def bottom_line(result: RunComparison) -> list[Any]:
                     "differs). ")
     for i in range(1, len(labs)):
         changed = result.changed_metrics(i)
-        moved = [v for v in result.verdicts if len({v.verdicts[0], v.verdicts[i]}) > 1
-                 or any(len({h[0], h[i]}) > 1 for h in v.holds)]
+        moved = [v for v in result.verdicts if v.changed_from(i)]
         text.append(f"{labs[i]} changes {len(changed)} of {len(result.metrics)} metrics "
                     f"(runs × axes) and {len(moved)} of {len(result.verdicts)} verdicts on the claims of Sec. 4"
                     + (" (" + ", ".join(v.id for v in moved) + ")" if moved else "") + ".")
-        finite = [m for m in changed if math.isfinite(m.relative(i))]
+        finite = [m for m in changed if math.isfinite(m.relative(i)) and m.metric != "t_end"]  # not the horizon
         if finite:
             m = finite[0]
             u = unit_text(m.unit)
             text.append(f" Largest relative change: {metric_name(m)} in {m.run}, from {fmt(m.values[0], 4)} {u} "
                         f"to {fmt(m.values[i], 4)} {u} ({percent(m.relative(i))}).")
         text.append(" ")
-    outcome_changes = [o for o in result.outcomes if len(set(o.outcomes)) > 1]
+    outcome_changes = [o for o in result.outcomes if len(set(o.outcomes)) > 1 and "absent" not in o.outcomes]
+    absent = {lab: [o.run for o in result.outcomes if o.outcomes[k] == "absent"] for k, lab in enumerate(labs)}
+    for lab, runs in absent.items():
+        if runs:
+            text.append(f"Runs absent from {lab}: {', '.join(runs)}. ")
     if outcome_changes:
-        text.append("Outcomes that differ: " + "; ".join(f"{o.run}: " + " vs ".join(o.outcomes)
+        text.append("Outcomes that differ: " + "; ".join(f"{o.run}: " + " vs ".join(_short_outcome(x) for x in o.outcomes)
                                                         for o in outcome_changes) + ".")
+    elif any(absent.values()):
+        text.append("The runs every input has end the same way in each.")
     else:
         text.append(f"Every run ends the same way in every input ({result.outcomes[0].outcomes[0]}"
                     + (" and the others alike" if len(result.outcomes) > 1 else "") + ").")
     return rich(*text)
+
+
+def _short_outcome(outcome: str) -> str:
+    """``"completed 30 s"``, or a diagnosis cut before its details (``"band_left at t = 5 s"``)."""
+    return outcome.split(":", 1)[0]
 
 
 def holds_mark(h: bool | None) -> str:
@@ -288,6 +305,8 @@ def _settings(inputs: list[ComparedInput], runs: list[str]) -> list[SettingChang
         for inp in inputs:
             rec = next((r for r in inp.runs if r.name == run), None)
             flat.append(dict(flatten(rec.scenario)) if rec is not None else None)
+        if any(f is None for f in flat):  # a run some input lacks: its outcome says "absent", not every key
+            continue
         keys = sorted({k for f in flat if f is not None for k in f if k != "name"})
         for key in keys:
             vals = tuple("—" if f is None else _value_text(f.get(key)) for f in flat)
