@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.set_defaults(func=cmd_run)
     p_render = sub.add_parser(
         "render",
-        help="render the PDF report again from a saved <study>.json",
+        help="render the PDF report again from a saved <study>.json (or a comparison.json of kkv compare)",
         description="Read a study result saved by 'kkv run' (<study>.json, with its <study>-signals/ folder "
         "where the study keeps one) and write its PDF report again, without running anything.",
     )
@@ -349,7 +349,18 @@ def cmd_describe(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     from .studies import render_saved
 
-    pdf = render_saved(Path(args.result), args.pdf)
+    from .report.typed import read_result_json
+
+    path = Path(args.result)
+    if read_result_json(path).get("kind") == "run_comparison":  # kkv compare's JSON: not a study's result
+        from .studies.run_comparison import load_comparison, render
+
+        target = Path(args.pdf) if args.pdf is not None else path.with_suffix(".pdf")
+        if target.resolve() == path.resolve():
+            raise ResultFileError(f"--pdf {target} is the result file itself; give another name for the PDF")
+        pdf = render(load_comparison(path), target)
+    else:
+        pdf = render_saved(path, args.pdf)
     _say(args)(f"kkv: rendered {pdf}")
     return 0
 

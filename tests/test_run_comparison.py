@@ -254,3 +254,12 @@ def test_a_verdict_changes_only_where_both_inputs_judge_it():
     holds = VerdictChange("c", "claim", ("supported", "supported"), ("r1",), ((True, False),))
     text = VerdictChange("c", "claim", ("supported", "not supported"), ("r1",), ((None, None),))
     assert holds.changed and text.changed
+
+
+def test_kkv_render_draws_a_saved_comparison_again(two_runs, tmp_path):
+    _, out = two_runs
+    pdf = tmp_path / "again.pdf"
+    assert main(["--quiet", "render", str(out / "comparison.json"), "--pdf", str(pdf)]) == 0
+    text = pypdf.PdfReader(pdf).pages[0].extract_text()
+    assert "Bottom line" in text and "controller.k_xi" in text
+    assert main(["render", str(out / "comparison.json"), "--pdf", str(out / "comparison.json")]) == 2
