@@ -238,8 +238,8 @@ def test_the_default_runs_compiled_and_gives_the_interconnects_answer(short_scen
 
 def test_the_default_stops_with_the_same_diagnosis_at_the_same_time(short_scenario):
     """A run that leaves the band (the raw square wave's jump, prefilter off) is diagnosed alike by both."""
-    s = dataclasses.replace(short_scenario, t_final=6.0,
-                            reference=dataclasses.replace(short_scenario.reference, prefilter="none"))
+    s = dataclasses.replace(short_scenario, t_final=1.2,  # the pitch command's first jump at 1 s
+                            reference=ReferenceParams(period_s=(2.0, 3.0, 10.0), prefilter="none"))
     auto, ref = simulate(s), simulate(s, engine="interconnect")
     assert auto.engine == "compiled"
     assert auto.diagnosis is not None and auto.diagnosis.code == ref.diagnosis.code == "band_left"
@@ -251,14 +251,14 @@ def test_the_default_falls_back_to_the_interconnect_where_compiled_cannot_run(sh
 
     from kkv_analysis.closed_loop import build_closed_loop
 
-    lsoda = _with_solver(short_scenario, method="LSODA")
-    assert simulate(lsoda).engine == "interconnect"  # no compiled LSODA
-    t = np.array([0.0, 0.5])
-    assert simulate(short_scenario, disturbance=(t, np.zeros((2, 3)))).engine == "interconnect"  # external input
+    brief = dataclasses.replace(short_scenario, t_final=0.1)  # which engine ran is decided before the first step
+    assert simulate(_with_solver(brief, method="RK23")).engine == "interconnect"  # no compiled RK23
+    t = np.array([0.0, 0.1])
+    assert simulate(brief, disturbance=(t, np.zeros((2, 3)))).engine == "interconnect"  # external input
     names = lambda b: [f"{b}[{i}]" for i in range(3)]  # noqa: E731
     pd = ct.nlsys(None, lambda t, x, u, p: -4.0 * (u[0:3] - u[6:9]) - 5.0 * u[3:6],
                   inputs=names("xi") + names("omega") + names("xi_d"), outputs=names("u"), name="pd")
-    linear = dataclasses.replace(short_scenario, actuator=ActuatorParams(kind="linear"))
+    linear = dataclasses.replace(brief, actuator=ActuatorParams(kind="linear"))
     assert simulate(linear, loop=build_closed_loop(linear, controller=pd)).engine == "interconnect"  # user block
     with pytest.raises(simmod.ParameterError, match="engine must be one of"):
         simulate(short_scenario, engine="fast")
