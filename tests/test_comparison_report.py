@@ -398,3 +398,16 @@ def test_runs_that_end_before_the_first_reference_jump_decide_no_claim(scale, de
     verdicts = {f.claim_id: f.verdict for f in res.findings()}
     assert set(verdicts) == {"cmp.efficiency", "cmp.band_others", "cmp.without_adaptation", "sim.disturbance"}
     assert (set(verdicts.values()) == {"not checkable"}) is (not decides)
+
+
+def test_to_pandas_is_one_row_per_run_and_axis():
+    result = reviewer_case()
+    df = result.to_pandas()
+    assert len(df) == 3 * len(result.runs)
+    r = result.runs[1]
+    rows = df[df["run"] == r.name]
+    assert list(rows["axis"]) == ["pitch", "yaw", "roll"]
+    assert list(rows["iae [deg s]"]) == list(r.metrics.iae_deg_s)
+    assert list(rows["max_error_after_transient [deg]"]) == list(r.metrics.max_error_after_transient_deg)
+    assert set(rows["u_norm_peak [rad/s^2]"]) == {r.metrics.u_norm_peak}
+    assert (rows["method"] == r.method_name).all() and (rows["outcome"] == r.outcome).all()

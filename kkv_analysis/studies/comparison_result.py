@@ -295,6 +295,28 @@ class ComparisonResult(StudyResult):
         """The comparison claims (cmp.*) and the disturbance claim (sim.disturbance), from the verdicts."""
         return findings(self)
 
+    def to_pandas(self):
+        """One row per run × axis (pitch, yaw, roll): the run's scenario, method and outcome, its per-axis
+        metrics and its own (peak and integral of ‖u‖, end time, repeated on its three rows), the unit in every
+        metric's column name; the settling times after each reference step stay in the JSON."""
+        import pandas as pd
+
+        rows = []
+        for r in self.runs:
+            m = r.metrics
+            for a, axis in enumerate(AXES):
+                rows.append({"run": r.name, "scenario": r.scenario_name, "method": r.method_name,
+                             "outcome": r.outcome, "success": r.success, "axis": axis,
+                             "max_error [deg]": m.max_error_deg[a],
+                             "max_error_after_transient [deg]": m.max_error_after_transient_deg[a],
+                             "iae [deg s]": m.iae_deg_s[a], "ise [deg^2 s]": m.ise_deg2_s[a],
+                             "band_violation_count": m.band_violation_count[a],
+                             "band_violation_time [s]": m.band_violation_time_s[a],
+                             "band_violation_worst [deg]": m.band_violation_worst_deg[a],
+                             "v_peak [1/s]": m.v_peak[a], "u_norm_peak [rad/s^2]": m.u_norm_peak,
+                             "u_norm_integral [rad/s]": m.u_norm_integral, "t_end [s]": m.t_end})
+        return pd.DataFrame(rows)
+
 
 # ---------------------------------------------------------------------------
 # findings (what the overview collects; ComparisonResult.findings)
