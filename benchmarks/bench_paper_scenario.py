@@ -37,7 +37,7 @@ def main() -> None:
     loop = build_closed_loop(s)
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = simulate(s, loop=loop)
+    res = simulate(s, loop=loop, engine="interconnect")  # the reference model (the default runs compiled)
     wall = time.perf_counter() - t0
     print(f"scenario            : {s.name}, {s.t_final:g} s, solver {s.solver.method} rtol={s.solver.rtol:g}")
     print(f"outcome             : {res.outcome}")
