@@ -235,7 +235,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 #: between the key and the last are cut to (characters; a cut cell ends in "…", ``--wide`` shows it whole).
 MIN_LAST_COLUMN = 20
 MIN_COLUMN = 7
-#: The indent of the last column set under its row (a terminal too narrow to hold it beside the others).
+#: The indent of a key's facts under it when the terminal is too narrow for the table (:func:`_key_records`).
 STACKED_INDENT = 4
 
 
@@ -269,25 +269,35 @@ def _key_lines(rows, values=None, width: int | None = None) -> list[str]:
                 break
             widths[j] -= 1
     indent = sum(widths) + 2 * len(widths)
-    # too narrow for the last column beside the others (a long key): it goes under its row, indented
-    stacked = width is not None and indent + MIN_LAST_COLUMN > width
-    if stacked:
-        indent = STACKED_INDENT
+    if width is not None and indent + MIN_LAST_COLUMN > width:
+        return _key_records(head, table[1:], width)
     last_width = None if width is None else max(MIN_LAST_COLUMN, width - indent)
     lines = []
     for r in table:
         cells = [c[:w - 1] + "…" if len(c) > w else c for c, w in zip(r[:-1], widths)]
         lead = "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  "
-        if stacked:
-            lines.append(lead.rstrip())
-            lines.extend(" " * indent + p for p in textwrap.wrap(r[-1], last_width))
-            continue
         if last_width is None or len(r[-1]) <= last_width:
             lines.append(lead + r[-1])
             continue
         parts = textwrap.wrap(r[-1], last_width) or [""]
         lines.append(lead + parts[0])
         lines.extend(" " * indent + p for p in parts[1:])
+    return lines
+
+
+def _key_records(head: list[str], rows: list[list[str]], width: int) -> list[str]:
+    """The key table for a terminal too narrow for its columns (a long key): one record per key, the key on its
+    own line and under it, indented and wrapped to ``width``, its type, unit, default and domain, its meaning
+    and (``kkv describe``) the value the file sets; nothing is cut."""
+    import textwrap
+
+    pad = " " * STACKED_INDENT
+    lines = []
+    for r in rows:
+        lines.append(r[0])
+        facts = "; ".join(f"{h} {v}" for h, v in zip(head[1:5], r[1:5]) if v)
+        for text in (facts, r[5], *([f"in this file: {r[6]}"] if len(r) > 6 and r[6] else [])):
+            lines.extend(textwrap.wrap(text, width, initial_indent=pad, subsequent_indent=pad))
     return lines
 
 
@@ -340,7 +350,7 @@ def cmd_describe(args: argparse.Namespace) -> int:
     import textwrap
 
     width = None if args.wide else terminal_width()
-    intro = f"{path}: a {kind} study; every key of its kind (the last column: the values this file sets)"
+    intro = f"{path}: a {kind} study; every key of its kind, with the values this file sets (\"in this file\")"
     print(intro if width is None else "\n".join(textwrap.wrap(intro, width)))
     print("\n".join(_key_lines(keys_of(kind), values, width=width)))
     return 0

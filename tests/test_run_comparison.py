@@ -23,6 +23,8 @@ from kkv_analysis.report.typed import result_to_json
 from kkv_analysis.studies.run_comparison import compare, default_labels, load_comparison
 from kkv_analysis.studies.run_comparison_result import RELATIVE_CHANGE_FLOOR, MetricChange
 
+REPO = Path(__file__).resolve().parents[1]
+
 STUDY = """
 [study]
 kind = "paper_reproduction"
@@ -196,6 +198,15 @@ def test_key_tables_fit_the_terminal_or_run_wide(monkeypatch, capsys):
     assert max(len(x) for x in capsys.readouterr().out.splitlines()) <= 80
     assert main(["keys", "margins", "--wide"]) == 0
     assert len(capsys.readouterr().out.splitlines()) == len(rows) + 1
+    # too narrow for the columns beside the longest key: one record per key, nothing cut, within the width
+    from kkv_analysis.studies.keys import KINDS_TEXT
+
+    monte = keys_of("monte_carlo")
+    records = _key_lines(monte, width=60)
+    assert max(len(x) for x in records) <= 60 and all(k.key in records for k in monte)
+    assert main(["describe", str(REPO / "studies" / "margins.toml")]) == 0
+    assert max(len(x) for x in capsys.readouterr().out.splitlines()) <= 80
+    assert len(KINDS_TEXT) >= 6
 
 
 def test_signal_csv_columns_are_signal_names_with_units(two_runs):
