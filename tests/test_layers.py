@@ -18,7 +18,7 @@ L3    run         ``simulation``, ``engine/``, ``metrics``, ``stops`` (stop cond
                   ``runs`` (the result of a run)
 L4    analysis    ``linear/``, ``audit/``, ``montecarlo/``
 L5    studies     ``studies/``
-L6    cli         ``cli``
+L6    cli         ``cli`` and ``__main__`` (``python -m kkv_analysis``)
 ====  ==========  ==============================================================
 
 Why these layers
@@ -92,7 +92,7 @@ LAYERS: dict[str, int] = {
     "simulation": 3, "engine": 3, "metrics": 3, "stops": 3, "runs": 3,
     "linear": 4, "audit": 4, "montecarlo": 4,
     "studies": 5,
-    "cli": 6,
+    "cli": 6, "__main__": 6,
 }
 LAYER_NAMES = ("base", "blocks", "loop", "run", "analysis", "studies", "cli")
 
@@ -117,8 +117,8 @@ _INTERCONNECT_RHS = ("InterconnectedSystem._rhs: the closed loop's vector field 
 #: no use fails the test: delete it when the use goes.
 PRIVATE_CONTROL_USES: dict[tuple[str, str, str], str] = {
     # the interconnect engine's run: parameters once, then the vector field at every stage of our own integrator
-    ("kkv_analysis/simulation.py", "simulate", "_update_params"): _INTERCONNECT_PARAMS,
-    ("kkv_analysis/simulation.py", "simulate.raw_rhs", "_rhs"): _INTERCONNECT_RHS,
+    ("kkv_analysis/simulation.py", "_simulate", "_update_params"): _INTERCONNECT_PARAMS,
+    ("kkv_analysis/simulation.py", "_simulate.raw_rhs", "_rhs"): _INTERCONNECT_RHS,
     # the start-of-run check: the derivative at t = 0 must be finite before any step
     ("kkv_analysis/preflight.py", "first_step_check", "_update_params"): _INTERCONNECT_PARAMS,
     ("kkv_analysis/preflight.py", "first_step_check", "_rhs"): "the loop's derivative at t = 0, checked finite "

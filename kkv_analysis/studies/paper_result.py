@@ -55,7 +55,7 @@ class TrackingMetrics:
 class SignalPeaks:
     """The largest value each signal of Figs. 5–7 reached over the run (boundedness evidence).
 
-    ``omega_rad_s``: max |ω_i| [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
+    ``omega_rad_s``: max ``|ω_i|`` [rad/s] over the three axes; ``dG_norm``: max ‖ΔĜ‖_F [–] (ΔĜ multiplies
     ω in ξ̇ of (4)); ``theta_norm``: max ‖Θ̂‖_F [rad/s²] (Θ̂ᵀΦ is an acceleration, Φ dimensionless);
     ``u_norm``: max ‖u‖₂ [rad/s²]; all finite when the run completes.
     """
@@ -153,6 +153,32 @@ class PaperResult(StudyResult):
     def findings(self) -> list[Finding]:
         return paper_findings(self)
 
+    def to_pandas(self):
+        """One row per run × axis (θ, ψ, γ): the run's name, group and outcome, the per-axis metrics and the
+        run's own (the peak and integral of ‖u‖, the signal peaks, repeated on its three rows), the unit in
+        every metric's column name."""
+        import pandas as pd
+
+        rows = []
+        for r in self.runs:
+            m, p = r.metrics, r.peaks
+            for a, sym in enumerate(AXIS_SYMBOLS):
+                rows.append({"run": r.name, "group": r.group, "outcome": r.outcome, "success": r.success, "axis": sym,
+                             "max_error [deg]": m.max_error_deg[a],
+                             "max_error_after_transient [deg]": m.max_error_after_transient_deg[a],
+                             "iae [deg s]": m.iae_deg_s[a], "band_distance [deg]": m.band_distance_deg[a],
+                             "band_left": m.band_left, "u_norm_peak [rad/s^2]": m.u_norm_peak,
+                             "u_norm_integral [rad/s]": m.u_norm_integral, "t_end [s]": m.t_end,
+                             "omega_peak [rad/s]": p.omega_rad_s, "dG_norm_peak [-]": p.dG_norm,
+                             "theta_norm_peak [rad/s^2]": p.theta_norm})
+        return pd.DataFrame(rows)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the verdicts, every run's outcome and the attitude of the working conditions."""
+        from .paper_html import paper_html
+
+        return paper_html(self)
+
 
 # ---------------------------------------------------------------------------
 # verdicts
@@ -193,8 +219,8 @@ def verdicts(study: StudyInfo, runs: tuple[RunRecord, ...] | list[RunRecord]) ->
     variants of the configuration as printed (a claim the paper makes about its own configuration must hold
     there too), with whether it holds in each run and the numbers.
 
-    Thresholds: the 2° claim holds in a run when the largest |error| on every axis is below 2°
-    (strictly); "disturbances well suppressed" when the largest |error| after ``transient_s`` is below
+    Thresholds: the 2° claim holds in a run when the largest ``|error|`` on every axis is below 2°
+    (strictly); "disturbances well suppressed" when the largest ``|error|`` after ``transient_s`` is below
     ``steady_error_fraction`` × the band half-width on every axis (our threshold: the paper gives none). A run
     that stopped before its horizon holds none of them. ``as_printed`` judges the variants alone: does the
     configuration as printed run to its horizon inside the band?
