@@ -32,6 +32,16 @@ The lower bound is a proof
    decides how tight. A cover that cannot be completed in the budget gives
    ``lower = 0`` with the reason in ``verification``, never a partial claim.
 
+A frequency-free route
+----------------------
+Before the frequency cover, one certificate of quadratic stability with
+constant D scalings (:mod:`.robust_quadratic`: an LMI in a Lyapunov matrix
+and one scale per block, found by a bounded-real Riccati equation and checked
+in exact rationals) proves a bound for every frequency at once. It is
+conservative (constant scalings, no G) but cheap; the frequency routes run
+after it only when it falls short of the target on a small system (or when
+asked for), and the larger proven bound is ``lower``.
+
 The upper bound is a member
 ---------------------------
 A search over directions ``d`` of the real parameters (``max |d_i| = 1``;
@@ -69,6 +79,7 @@ from kkv_analysis.report.typed import from_jsonable
 
 from .exact import hurwitz_exact
 from .robust_lmi import Interval, IntervalLMI
+from .robust_quadratic import quadratic_bound
 from .uncertain import LFT_MAX_CHANNELS, LFT_MAX_STATES, UncertainSystem, UReal
 
 __all__ = [
@@ -433,6 +444,12 @@ def _prove(lmi: IntervalLMI, target: float, ivs: list[Interval], max_solves: int
 #: needed 5 s; on a stiff one KYP failed and the sweep did not.)
 KYP_MAX_SIZE = 16
 PROOF_METHODS = ("auto", "kyp", "sweep")
+#: The ``method`` values of :func:`robust_stability`.
+ROBUST_METHODS = PROOF_METHODS + ("quadratic",)
+#: In ``method="auto"``, above this many states the frequency routes are not tried when the quadratic
+#: certificate (:mod:`.robust_quadratic`) falls short of the target: on the KKV loop's 46-state family one
+#: KYP LMI took minutes and the sweep stalled near its slow poles, while the quadratic route took seconds.
+FREQUENCY_ROUTE_MAX_STATES = 24
 #: In ``method="auto"`` the KYP route gets at most this many solves before the sweep takes over.
 KYP_AUTO_SOLVES = 120
 
@@ -548,7 +565,10 @@ def robust_stability(usys: UncertainSystem, *, gap: float = 0.02, t_max: float =
     seed : int
         Seed of the search's random starts (more than :data:`VERTEX_LIMIT` parameters).
     method : str
-        How every frequency is covered: ``"auto"``, ``"kyp"`` or ``"sweep"`` (:func:`proven_bound`).
+        How the lower bound is proven: ``"quadratic"`` (one frequency-free certificate,
+        :mod:`.robust_quadratic`), ``"kyp"`` or ``"sweep"`` (every frequency covered, :func:`proven_bound`), or
+        ``"auto"``: the quadratic certificate, then for systems of at most :data:`FREQUENCY_ROUTE_MAX_STATES`
+        states the frequency routes when it falls short of the target; the larger bound counts.
 
     Returns
     -------
@@ -560,6 +580,8 @@ def robust_stability(usys: UncertainSystem, *, gap: float = 0.02, t_max: float =
     for name, v in (("gap", gap), ("t_max", t_max), ("time_limit_s", time_limit_s)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ParameterError(f"robust_stability: {name} must be a finite number > 0; got {shown(v)}")
+    if method not in ROBUST_METHODS:
+        raise ParameterError(f"robust_stability: method must be one of {ROBUST_METHODS}; got {shown(method)}")
     _check_size(usys)
     A = usys.parts.A
     nominal_values = {name: b.nominal for name, b in usys.parameters.items()}
@@ -588,20 +610,36 @@ def robust_stability(usys: UncertainSystem, *, gap: float = 0.02, t_max: float =
         points = tuple((float(w), float(mu)) for w, mu in found["points"])
     else:
         verification["upper"] = {"what": f"no unstable member found up to scale t_max = {t_max}"}
-    # lower bound: intervals
+    # lower bound: the frequency-free quadratic certificate first, then (small systems, or asked for) the
+    # frequency routes when it falls short of the target; the larger proven bound counts
     target_k = upper / (1.0 + gap) if math.isfinite(upper) else t_max
-    lower, intervals, verification["lower"] = proven_bound(usys, 1.0 / target_k, extra=[wc],
-                                                           max_solves=max_solves, max_depth=max_depth,
-                                                           deadline=t0 + time_limit_s, method=method)
+    lower, intervals = 0.0, ()
+    if method in ("auto", "quadratic"):
+        qb = quadratic_bound(usys, k_max=target_k, time_limit_s=time_limit_s)
+        lower = qb.lower
+        verification["lower_quadratic"] = {"lower": qb.lower, "scales": list(qb.scales),
+                                           "grid_peak": qb.peak_on_grid, **qb.verification}
+    if method in ("kyp", "sweep") or (method == "auto" and lower < target_k
+                                      and usys.nstates <= FREQUENCY_ROUTE_MAX_STATES):
+        f_lower, f_intervals, verification["lower"] = proven_bound(
+            usys, 1.0 / target_k, extra=[wc], max_solves=max_solves, max_depth=max_depth,
+            deadline=t0 + time_limit_s, method=method if method != "auto" else "auto")
+        if f_lower > lower:
+            lower, intervals = f_lower, f_intervals
+    if "lower" not in verification:
+        verification["lower"] = {"method": "quadratic", "lower": lower,
+                                 "what": "the quadratic certificate (lower_quadratic) is the bound"}
+    verification["lower_route"] = "quadratic" if not intervals else "frequency intervals"
     if lower >= 1.0:
         status = "stable_over_box"
     elif upper <= 1.0:
         status = "unstable_member_in_box"
     else:
         status = "undecided"
-    method = ("lower: mixed-mu upper bound with D-G scalings covering every frequency (generalised-KYP intervals "
-              "or a verified sweep with a rigorous Lipschitz bound, cvxpy + Clarabel), each certificate re-checked "
-              "in exact rational arithmetic (FLINT); "
+    method = ("lower: the larger of a frequency-free quadratic-stability certificate with constant D scalings "
+              "(robust_quadratic) and a mixed-mu upper bound with D-G scalings covering every frequency "
+              "(generalised-KYP intervals or a verified sweep with a rigorous Lipschitz bound, cvxpy + Clarabel), "
+              "each certificate re-checked in exact rational arithmetic (FLINT); "
               "upper: search over the real parameters' directions (vertices, Nelder-Mead), the member rebuilt by "
               "UncertainSystem.at and proven unstable by an exact Routh array")
     return RobustStability(lower, upper, wc, dest, status, method, verification, intervals, points,
