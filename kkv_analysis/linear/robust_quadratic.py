@@ -183,7 +183,7 @@ def _responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: np
     return out
 
 
-def block_scales(sys: _Channels, *, grid_points: int = 80, iterations: int = 60) -> tuple[np.ndarray, float]:
+def block_scales(sys: _Channels, *, grid_points: int = 48, iterations: int = 40) -> tuple[np.ndarray, float]:
     """The block scales ``s_j`` minimising the peak of the scaled ``sigma_max`` on a grid (module docstring, 1).
 
     Returns
@@ -320,7 +320,7 @@ def quadratic_certificate_holds(sys: _Channels, P: np.ndarray, scales: np.ndarra
             "residual_frobenius": pd["residual_frobenius"]}
 
 
-def quadratic_bound(usys: UncertainSystem, *, k_max: float = 10.0, grid_points: int = 80,
+def quadratic_bound(usys: UncertainSystem, *, k_max: float = 10.0, grid_points: int = 48,
                     time_limit_s: float = 60.0) -> QuadraticBound:
     """The largest ``k`` (up to ``k_max``) proven by one certificate of (Q) (module docstring).
 
