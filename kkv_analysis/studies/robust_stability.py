@@ -451,9 +451,15 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
     worst = min(analysed, key=lambda p: p.upper)
     lows = [p.lower for p in analysed if math.isfinite(p.lower)]
     low = min(lows) if lows else math.nan
+    exact_lows = [p.exact.lower for p in analysed if p.exact is not None and math.isfinite(p.exact.lower)
+                  and p.exact.lower > 0]
+    sub = (f"; with the trim-coupled parameters at nominal, every member of {fmt(100 * min(exact_lows), 3)} % of the "
+           f"exact sub-box is proven stable at every analysed point ({analysed[0].grades.get('lower_exact', '')}: a "
+           "quadratic-stability certificate checked in exact rationals, on the finite-difference linearisation)"
+           if exact_lows and len(exact_lows) == len(analysed) else "")
     if worst.upper <= 1.0:
         proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family"
-                  if math.isfinite(low) else "no proven lower bound was obtained")
+                  if math.isfinite(low) else "no proven lower bound was obtained for the whole box" + sub)
         return RobustnessVerdict(
             "not supported", "", "counterexample",
             f"A member of the box at {fmt(100 * worst.upper, 3)} % of its size about the nominal is unstable at "

@@ -43,10 +43,10 @@ class RobustStabilitySettings(Validated):
     search_iterations: int = param(6, domain="int", lo=1, hi=100, doc="directions of the destabilising-member search")
     search_bisections: int = param(12, domain="int", lo=1, hi=60, doc="bisection steps of the scale per direction")
     max_scale: float = param(2.0, domain="positive", doc="largest box scale the member search tries")
-    lmi_time_limit_s: float = param(20.0, domain="positive", unit="s",
+    lmi_time_limit_s: float = param(60.0, domain="positive", unit="s",
                                     doc="wall-clock limit of each lower-bound analysis (robust_stability of one "
                                         "family at one point); past it the bound is recorded as not obtained")
-    quick_lmi_time_limit_s: float = param(2.0, domain="positive", unit="s", doc="lmi_time_limit_s of --quick")
+    quick_lmi_time_limit_s: float = param(60.0, domain="positive", unit="s", doc="lmi_time_limit_s of --quick")
     disk: bool = param(True, domain="bool", doc="worst-case disk margins at the plant input and output")
     response_t_final: float = param(120.0, domain="positive", unit="s",
                                     doc="horizon of the destabilising member's nonlinear time response")

@@ -172,10 +172,15 @@ def bottom_line(result: RobustStabilityResult) -> list[Any]:
                                                                    "\"rad/s\""),
                     " destabilises the nominal loop): this, not the LMI alone, limits the whole box's lower bound. ")
     if exact_lows:
+        ex = nom.exact
+        ex_gap = (f" there (its destabilising member at {_pct(ex.upper)}, the gap {fmt(100 * (ex.upper / ex.lower - 1), 3)} "
+                  "%)" if ex is not None and ex.lower > 0 and math.isfinite(ex.upper) else "")
         out += rich("With the trim-coupled parameters (inertia, disturbance scale, the ", Math("B_h"),
                     " entries that move the trim) at nominal, every member of "
-                    f"{_pct(min(exact_lows))} of the exact sub-box is proven stable "
-                   "(grade: bounded: the proof rests on the finite-difference linearisation). ")
+                    f"{_pct(min(exact_lows))} of the exact sub-box is proven stable at every analysed point, "
+                    f"{_pct(ex.lower) if ex is not None else '-'} at the nominal point{ex_gap} "
+                    "(grade: bounded: one quadratic-stability certificate for every frequency, checked in exact "
+                    "rationals, on the finite-difference linearisation). ")
     if worst.member is not None:
         m = worst.member
         top = sorted(m.sensitivity, key=lambda k: -abs(m.sensitivity[k]))[:3]
@@ -437,13 +442,22 @@ def _disk(doc: Document, result: RobustStabilityResult) -> None:
 def _evidence(doc: Document, result: RobustStabilityResult) -> None:
     doc.heading("The evidence for each bound")
     doc.bullets([
-        rich("Lower bound, for the LFT family: a mixed-μ upper bound with D-G scalings on frequency intervals that "
-             "cover ", Math("[0, infinity]"), " (generalised KYP lemma), each LMI certificate re-checked in exact "
-             "rational arithmetic. Proven, for the family."),
+        rich("Lower bound, for the LFT family (families of more than 24 states, as the KKV loop's 46): one "
+             "certificate of quadratic stability with constant D scalings, ", Math("N(P, S, k) prec 0"),
+             ": a Lyapunov matrix ", Math("P"), " from the bounded-real Riccati equation and one scale per "
+             "parameter, taken as exact rationals and ", Math("-N"), " proven positive definite in rational "
+             "arithmetic. For every member ", Math("A(Delta)"), " with ", Math("|delta_i| <= k"),
+             " and eigenvector ", Math("x"), ", ", Math("N"), " on ", Math("[x; w]"), " gives ",
+             Math("2 \"Re\"(lambda) x^* P x < 0"), ": no frequency is sampled, every one is covered. "
+             "Conservative (constant scalings), never unsound. Smaller families: besides it, a mixed-μ upper "
+             "bound with D-G scalings on frequency intervals that cover ", Math("[0, infinity]"),
+             " (generalised KYP lemma), each certificate re-checked in exact rationals; the larger bound counts."),
         "Lower bound, for the KKV loop: the family holds every member's linearisation exactly for the exact "
         "parameters (the plant's equations; checked against re-trimmed members) and, for the trim-coupled ones, "
         "only as far as the sampled deviation bound reaches: grade 'sampled' for the whole box, 'bounded' for the "
-        "exact sub-box (a proof resting on the finite-difference Jacobian of the linearisation).",
+        "exact sub-box (a proof resting on the finite-difference Jacobian of the linearisation). The complex "
+        "block enclosing the trim-coupled deviation is far larger than what the nominal loop tolerates on its "
+        "support, so the whole box has no proven bound.",
         "Upper bound: a member whose own nonlinear loop was re-trimmed and re-linearised, its pole in the right "
         "half plane: grade 'counterexample' (to stability of the linearised member; its nonlinear response is "
         "shown above).",
