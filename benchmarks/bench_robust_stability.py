@@ -9,7 +9,8 @@ settings), a workload of the same kind (trim, linearise, mu bounds on a frequenc
 1. The nominal point of ``studies/robust_stability.toml`` in this process, by stage: the parametric family
    (trim and linearisation of every member it needs), the proven lower bound of the whole box's LFT and of
    the exact sub-box's, the destabilising-member search on the nonlinear loop, the worst-case disk margins;
-   against issue 29's target of 10 s on one core. And the gap upper / lower - 1 there (target 5 %).
+   against issue 29's target of 10 s on one core. And the gap upper / lower - 1 there (target 5 %), for the
+   whole box and for the exact sub-box (the trim-coupled parameters at nominal).
 2. The whole study (``run``, not --quick) on its local dask cluster of ``[study].workers`` = 2 processes,
    cluster start included, against the target of 2 min.
 """
@@ -90,6 +91,11 @@ def main() -> None:
           f"{wall / NOMINAL_TARGET_S:.2f}x the target")
     print(f"FIGURE gap at the nominal point: lower {point.lower:.4g}, upper {point.upper:.4g}, gap "
           f"{100 * point.gap:.3g} % (target {100 * GAP_TARGET:g} %)")
+    ex = point.exact
+    if ex is not None and ex.lower > 0:
+        print(f"FIGURE gap of the exact sub-box at the nominal point: lower {ex.lower:.4g} (quadratic certificate), "
+              f"upper {ex.upper:.4g} (its LFT member), gap {100 * (ex.upper / ex.lower - 1):.3g} % "
+              f"(target {100 * GAP_TARGET:g} %)")
     if args.skip_study:
         return
     module, cfg2, _ = load_study(REPO / "studies" / "robust_stability.toml")
