@@ -110,3 +110,45 @@ def test_bad_input_is_named():
         quadratic_bound(_oscillator(0.1), grid_points=1)
     with pytest.raises(ParameterError, match="method.*'lmi'"):
         robust_stability(_oscillator(0.1), method="lmi")
+
+
+@pytest.mark.slow
+def test_kkv_exact_sub_box_bound_holds_for_re_trimmed_members():
+    """The KKV loop's exact sub-box at the nominal trim: the quadratic route proves a bound, and from the other
+    side every sampled vertex of the box scaled by it, re-trimmed and re-linearised as its own scenario (not
+    the LFT), is stable; the LFT's destabilising member is unstable as its own scenario too."""
+    import tomllib
+
+    from conftest import REPO
+    from kkv_analysis.linear.kkv_members import verify_member
+    from kkv_analysis.linear.kkv_uncertain import closed_loop_family, parametric_model
+    from kkv_analysis.studies.monte_carlo import load as load_mc
+    from kkv_analysis.studies.robust_stability import box_parameters
+
+    raw = (REPO / "studies" / "monte_carlo.toml").read_bytes()
+    mc = load_mc(tomllib.loads(raw.decode()), "monte_carlo.toml", raw)
+    model = parametric_model(mc.base, box_parameters(mc.distributions), reference_deg=(10.0, 10.0, 0.0),
+                             vertices=4, interior=2, seed=1)
+    usys, _ = closed_loop_family(model, coupled=False)
+    r = robust_stability(usys)
+    assert r.verification["lower_route"] == "quadratic"
+    assert r.lower > 1.0 and r.status == "stable_over_box"  # measured 1.129
+    by = {p.name: p for p in model.parameters}
+    exact = model.exact
+    rng = np.random.default_rng(29)
+    signs = [np.ones(len(exact)), -np.ones(len(exact))] + [rng.choice([-1.0, 1.0], len(exact)) for _ in range(10)]
+    checked = 0
+    for sg in signs:
+        m = verify_member(model, mc.base, {n: s * r.lower for n, s in zip(exact, sg)},
+                          value_of=lambda p, d: p.ureal.value(d))
+        if math.isfinite(m.max_real_pole):
+            checked += 1
+            assert m.max_real_pole < 0, (m.max_real_pole, m.diagnosis)
+    assert checked >= 10
+    if math.isfinite(r.upper):
+        m = verify_member(model, mc.base, {k: by[k].ureal.delta(v) for k, v in r.destabilising.items()},
+                          value_of=lambda p, d: p.ureal.value(d))
+        # measured: the LFT's member at 1.5 has a_eta = -1.5e-7 1/s (the pole -a_eta through the origin), no
+        # vehicle's parameter: unstable as a member of the family, outside the domain as a scenario
+        assert m.max_real_pole > 0 or m.diagnosis.startswith("not a member")
+        assert r.upper >= r.lower

@@ -137,6 +137,19 @@ def _left_out_reason(key: str, why: str) -> Any:
     return why.replace("trim_scenario", "the trim").replace("_", " ")
 
 
+def _domain_words(diagnosis: str) -> str:
+    """``"not a member: apply_values: p must be finite and > 0 [1/s]; got -1.5e-07"`` as ``"p = -1.5e-07 is
+    outside its domain (finite and > 0 [1/s])"`` (the words of :func:`~kkv_analysis.linear.kkv_members.verify_member`)."""
+    m = re.search(r"(\S+) must be (.*?); got (\S+)$", diagnosis)
+    if not m:
+        return diagnosis.removeprefix("not a member: ")
+    try:
+        got = fmt(float(m.group(3)), 2)
+    except ValueError:
+        got = m.group(3)
+    return f"{m.group(1)} = {got} is outside its domain ({m.group(2)})"
+
+
 def bottom_line(result: RobustStabilityResult) -> list[Any]:
     """Page 1: what is proven, what is refuted, at which point, with which grade."""
     v = result.verdict
@@ -173,8 +186,12 @@ def bottom_line(result: RobustStabilityResult) -> list[Any]:
                     " destabilises the nominal loop): this, not the LMI alone, limits the whole box's lower bound. ")
     if exact_lows:
         ex = nom.exact
-        ex_gap = (f" there (its destabilising member at {_pct(ex.upper)}, the gap {fmt(100 * (ex.upper / ex.lower - 1), 3)} "
-                  "%)" if ex is not None and ex.lower > 0 and math.isfinite(ex.upper) else "")
+        km = ex.verification.get("kkv_member", {}) if ex is not None and isinstance(ex.verification, dict) else {}
+        outside = str(km.get("diagnosis", "")).startswith("not a member")
+        ex_gap = (f" (the family's destabilising member at {_pct(ex.upper)}, the gap "
+                  f"{fmt(100 * (ex.upper / ex.lower - 1), 3)} %"
+                  + ("; that member is no vehicle: " + _domain_words(str(km["diagnosis"])) if outside else "") + ")"
+                  if ex is not None and ex.lower > 0 and math.isfinite(ex.upper) else "")
         out += rich("With the trim-coupled parameters (inertia, disturbance scale, the ", Math("B_h"),
                     " entries that move the trim) at nominal, every member of "
                     f"{_pct(min(exact_lows))} of the exact sub-box is proven stable at every analysed point, "
