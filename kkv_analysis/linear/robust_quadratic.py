@@ -201,15 +201,18 @@ def block_scales(sys: _Channels, *, grid_points: int = 48, iterations: int = 40)
     def peak_and_grad(y: np.ndarray, beta: float) -> tuple[float, np.ndarray, float]:
         dz, dw = np.exp(0.5 * y[zb]), np.exp(-0.5 * y[wb])
         X = Ms * dz[None, :, None] * dw[None, None, :]
-        U, sv, Vh = np.linalg.svd(X)
-        s = sv[:, 0]
+        # the top singular triplet from the Hermitian X^H X (a batched eigh: cheaper than a full SVD)
+        lam, V = np.linalg.eigh(np.conj(np.swapaxes(X, 1, 2)) @ X)
+        s = np.sqrt(np.maximum(lam[:, -1], 0.0))
+        v = V[:, :, -1]
+        u = np.einsum("fij,fj->fi", X, v) / np.maximum(s, 1e-300)[:, None]
         top = float(s.max())
         e = np.exp(beta * (s / top - 1.0))
         f = top * (1.0 + math.log(e.sum()) / beta)
         wts = e / e.sum()
         # d sigma / d y_j = sigma / 2 (sum_{z in j} |u|^2 - sum_{w in j} |v|^2)
-        gu = np.abs(U[:, :, 0]) ** 2
-        gv = np.abs(Vh[:, 0, :]) ** 2
+        gu = np.abs(u) ** 2
+        gv = np.abs(v) ** 2
         g = np.zeros(nb)
         np.add.at(g, zb, 0.5 * (wts * s) @ gu)
         np.add.at(g, wb, -0.5 * (wts * s) @ gv)
