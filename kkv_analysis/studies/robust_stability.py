@@ -350,7 +350,7 @@ def analyse_point(job: tuple) -> PointResult:
                  "holds": bool(dev <= box.lower * support["bound"])}
         ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
         ver["kkv_coverage_at_lower"] = check
-        box = dataclasses.replace(box, verification=ver)
+        box = dataclasses.replace(box, verification=to_jsonable(ver))
     exact = bounded_robust_stability(usys_exact, "exact", grade_exact, opts.lmi_time_limit_s, label)
     search = destabilising_member(model, base, max_scale=opts.max_scale, iterations=opts.iterations,
                                   bisections=opts.bisections)
@@ -366,7 +366,8 @@ def analyse_point(job: tuple) -> PointResult:
         ver["kkv_member"] = {"scale": lft_member.scale, "max_real_pole": lft_member.max_real_pole,
                              "frequency": lft_member.frequency, "unstable": lft_member.unstable,
                              "diagnosis": lft_member.diagnosis}
-        exact = dataclasses.replace(exact, verification=ver)
+        # kept in its JSON form (NaN as "nan"), as every verification record, so the result equals its round trip
+        exact = dataclasses.replace(exact, verification=to_jsonable(ver))
         if lft_member.unstable and (member is None or lft_member.scale < member.scale):
             member = lft_member
     disk = _disk(model, base, opts, label) if opts.disk else ()
@@ -374,7 +375,8 @@ def analyse_point(job: tuple) -> PointResult:
     grades = {"lower": box.grade, "lower_exact": exact.grade,
               "upper": "counterexample" if member is not None else "searched"}
     return PointResult(label, tuple(ref), "analysed", "", fam, box, exact, _member_record(member, sens),
-                       _member_record(search.stable_below), disk, float(box.lower), upper, grades,
+                       _member_record(search.stable_below), disk,
+                       float(box.lower) if math.isfinite(box.lower) else math.nan, upper, grades,
                        int(search.evaluations))
 
 
