@@ -194,8 +194,10 @@ def bottom_line(result: RobustStabilityResult) -> list[Any]:
                   if ex is not None and ex.lower > 0 and math.isfinite(ex.upper) else "")
         out += rich("With the trim-coupled parameters (inertia, disturbance scale, the ", Math("B_h"),
                     " entries that move the trim) at nominal, every member of "
-                    f"{_pct(min(exact_lows))} of the exact sub-box is proven stable at every analysed point, "
-                    f"{_pct(ex.lower) if ex is not None else '-'} at the nominal point{ex_gap} "
+                    f"{_pct(min(exact_lows))} of the exact sub-box is proven stable at "
+                    + ("every analysed point, " if len(exact_lows) == len(pts) else
+                       f"{len(exact_lows)} of the {len(pts)} analysed points (the others: not obtained), ")
+                    + f"{_pct(ex.lower) if ex is not None else '-'} at the nominal point{ex_gap} "
                     "(grade: bounded: one quadratic-stability certificate for every frequency, checked in exact "
                     "rationals, on the finite-difference linearisation). ")
     if worst.member is not None:
