@@ -615,7 +615,7 @@ def robust_stability(usys: UncertainSystem, *, gap: float = 0.02, t_max: float =
     target_k = upper / (1.0 + gap) if math.isfinite(upper) else t_max
     lower, intervals = 0.0, ()
     if method in ("auto", "quadratic"):
-        qb = quadratic_bound(usys, k_max=target_k, time_limit_s=time_limit_s)
+        qb = quadratic_bound(usys, k_max=target_k, time_limit_s=time_limit_s, nominal_proof=nominal_proof)
         lower = qb.lower
         verification["lower_quadratic"] = {"lower": qb.lower, "scales": list(qb.scales),
                                            "grid_peak": qb.peak_on_grid, **qb.verification}

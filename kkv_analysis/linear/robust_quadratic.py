@@ -324,7 +324,7 @@ def quadratic_certificate_holds(sys: _Channels, P: np.ndarray, scales: np.ndarra
 
 
 def quadratic_bound(usys: UncertainSystem, *, k_max: float = 10.0, grid_points: int = 48,
-                    time_limit_s: float = 60.0) -> QuadraticBound:
+                    time_limit_s: float = 60.0, nominal_proof: dict[str, Any] | None = None) -> QuadraticBound:
     """The largest ``k`` (up to ``k_max``) proven by one certificate of (Q) (module docstring).
 
     Parameters
@@ -337,6 +337,9 @@ def quadratic_bound(usys: UncertainSystem, *, k_max: float = 10.0, grid_points: 
         Log-spaced frequencies (besides 0, inf and the poles') for choosing the scales.
     time_limit_s : float
         The bisection stops once past it (the bound found so far stays proven).
+    nominal_proof : dict, optional
+        :func:`.exact.hurwitz_exact` of ``usys``'s ``A`` when the caller has it (the exact Routh array of a
+        46-state matrix takes seconds); computed here otherwise.
 
     Returns
     -------
@@ -351,7 +354,7 @@ def quadratic_bound(usys: UncertainSystem, *, k_max: float = 10.0, grid_points: 
     if isinstance(grid_points, bool) or not isinstance(grid_points, (int, np.integer)) or grid_points < 2:
         raise ParameterError(f"quadratic_bound: grid_points must be an integer >= 2; got {shown(grid_points)}")
     A = usys.parts.A
-    nominal = hurwitz_exact(A)
+    nominal = hurwitz_exact(A) if nominal_proof is None else dict(nominal_proof)
     ver: dict[str, Any] = {"method": "constant D scalings, bounded-real Riccati certificate, exact rational check "
                                      "of the LMI (Q) (kkv_analysis.linear.robust_quadratic)",
                            "nominal": {"what": "the nominal state matrix is Hurwitz", **nominal}}
