@@ -350,7 +350,7 @@ def analyse_point(job: tuple) -> PointResult:
                  "holds": bool(dev <= box.lower * support["bound"])}
         ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
         ver["kkv_coverage_at_lower"] = check
-        box = dataclasses.replace(box, verification=ver)
+        box = dataclasses.replace(box, verification=to_jsonable(ver))
     exact = bounded_robust_stability(usys_exact, "exact", grade_exact, opts.lmi_time_limit_s, label)
     search = destabilising_member(model, base, max_scale=opts.max_scale, iterations=opts.iterations,
                                   bisections=opts.bisections)
@@ -366,7 +366,8 @@ def analyse_point(job: tuple) -> PointResult:
         ver["kkv_member"] = {"scale": lft_member.scale, "max_real_pole": lft_member.max_real_pole,
                              "frequency": lft_member.frequency, "unstable": lft_member.unstable,
                              "diagnosis": lft_member.diagnosis}
-        exact = dataclasses.replace(exact, verification=ver)
+        # kept in its JSON form (NaN as "nan"), as every verification record, so the result equals its round trip
+        exact = dataclasses.replace(exact, verification=to_jsonable(ver))
         if lft_member.unstable and (member is None or lft_member.scale < member.scale):
             member = lft_member
     disk = _disk(model, base, opts, label) if opts.disk else ()
@@ -374,7 +375,8 @@ def analyse_point(job: tuple) -> PointResult:
     grades = {"lower": box.grade, "lower_exact": exact.grade,
               "upper": "counterexample" if member is not None else "searched"}
     return PointResult(label, tuple(ref), "analysed", "", fam, box, exact, _member_record(member, sens),
-                       _member_record(search.stable_below), disk, float(box.lower), upper, grades,
+                       _member_record(search.stable_below), disk,
+                       float(box.lower) if math.isfinite(box.lower) else math.nan, upper, grades,
                        int(search.evaluations))
 
 
@@ -451,9 +453,15 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
     worst = min(analysed, key=lambda p: p.upper)
     lows = [p.lower for p in analysed if math.isfinite(p.lower)]
     low = min(lows) if lows else math.nan
+    exact_lows = [p.exact.lower for p in analysed if p.exact is not None and math.isfinite(p.exact.lower)
+                  and p.exact.lower > 0]
+    sub = (f"; with the trim-coupled parameters at nominal, every member of {fmt(100 * min(exact_lows), 3)} % of the "
+           f"exact sub-box is proven stable at every analysed point ({analysed[0].grades.get('lower_exact', '')}: a "
+           "quadratic-stability certificate checked in exact rationals, on the finite-difference linearisation)"
+           if exact_lows and len(exact_lows) == len(analysed) else "")
     if worst.upper <= 1.0:
         proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family"
-                  if math.isfinite(low) else "no proven lower bound was obtained")
+                  if math.isfinite(low) else "no proven lower bound was obtained for the whole box" + sub)
         return RobustnessVerdict(
             "not supported", "", "counterexample",
             f"A member of the box at {fmt(100 * worst.upper, 3)} % of its size about the nominal is unstable at "
