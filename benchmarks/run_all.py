@@ -4,8 +4,11 @@ Each script runs in its own process, one after the other (they would
 otherwise compete for the machine's two cores), with its own output shown
 as it comes. Every script prints its figures as lines ``FIGURE <what>:
 <value> (<target>)``; they are collected, in the order measured, into the
-summary at the end -- every figure measured in this run. ``mutation.py``
-(mutation testing, not a benchmark) is not run.
+summary at the end -- every figure measured in this run -- and written to
+``benchmarks/RESULTS.md`` (``--results`` another file), with the machine's
+load average at the start and the end of the run beside them: measured
+figures live there, not in docstrings. ``mutation.py`` (mutation testing,
+not a benchmark) is not run.
 
 Usage::
 
@@ -61,11 +64,44 @@ def run(script: Path, args: list[str]) -> tuple[int, list[str], float]:
     return proc.wait(), figures, time.perf_counter() - t0
 
 
+def _load() -> str:
+    """The 1-, 5- and 15-minute load averages (the machine is shared: a figure is read beside them)."""
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # pragma: no cover - not on Linux
+        return "unknown"
+
+
+def write_results(path: Path, summary: list[tuple[str, str]], failed: list[str], *, quick: bool,
+                  started: str, load_start: str, load_end: str, wall_s: float) -> None:
+    """Write the figures of this run as a markdown table (one row per FIGURE line, in the order measured)."""
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True,
+                            text=True).stdout.strip() or "unknown"
+    lines = [
+        "# Benchmark results",
+        "",
+        "Written by `python benchmarks/run_all.py`" + (" --quick (smaller sizes)" if quick else "")
+        + "; every figure below was measured in that one run. Each prints its target in brackets.",
+        "",
+        f"- started: {started} UTC; commit {commit}; {os.cpu_count()} CPUs; wall time {wall_s:.0f} s",
+        f"- load average (1 / 5 / 15 min): {load_start} at the start, {load_end} at the end",
+        f"- failed scripts: {', '.join(failed) if failed else 'none'}",
+        "",
+        "| script | figure (target) |",
+        "|---|---|",
+    ]
+    lines += [f"| {name} | {fig.replace('|', '/')} |" for name, fig in summary]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="run only the scripts whose file name contains this")
     ap.add_argument("--quick", action="store_true", help="smaller sizes (fewer points, samples and repeats)")
+    ap.add_argument("--results", type=Path, default=HERE / "RESULTS.md",
+                    help="markdown file the figures are written to (default: benchmarks/RESULTS.md)")
     args = ap.parse_args()
+    started, load_start, t_start = time.strftime("%Y-%m-%d %H:%M", time.gmtime()), _load(), time.perf_counter()
     summary: list[tuple[str, str]] = []
     failed: list[str] = []
     for script in scripts(args.only):
@@ -82,6 +118,9 @@ def main() -> None:
     width = max((len(n) for n, _ in summary), default=0)
     for name, fig in summary:
         print(f"  {name:<{width}}  {fig}")
+    write_results(args.results, summary, failed, quick=args.quick, started=started, load_start=load_start,
+                  load_end=_load(), wall_s=time.perf_counter() - t_start)
+    print(f"written: {args.results}")
     if failed:
         print(f"failed: {', '.join(failed)}")
         raise SystemExit(1)

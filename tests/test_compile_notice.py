@@ -135,3 +135,18 @@ def test_a_cold_cache_is_announced_and_timed_then_a_second_process_is_quiet(tmp_
     warm = _run(env)
     assert warm.returncode == 0, warm.stderr
     assert "kkv: compil" not in warm.stderr, warm.stderr
+
+
+def test_the_notice_names_what_is_compiled_in_a_users_words():
+    """The engine's compiled functions are named by what they are, never by their internal function name;
+    a function outside the package (a user's own kernel) keeps its own name."""
+    from kkv_analysis.engine import fused, samples, stepper
+
+    assert notice.what_is_compiled(stepper.rk45_segment) == "the adaptive RK45 integrator"
+    assert notice.what_is_compiled(stepper.rk45_start) == "the adaptive RK45 integrator"
+    assert notice.what_is_compiled(stepper.rk4_segment) == "the fixed-step RK4 integrator"
+    assert notice.what_is_compiled(stepper._rms) == "the integrator"
+    assert notice.what_is_compiled(samples._terms) == "the proof audit's per-sample plant terms"
+    assert notice.what_is_compiled(fused.actuator_slopes).startswith("the closed loop's equations")
+    inner, outer, other = _fresh_functions()
+    assert notice.what_is_compiled(outer) == "outer"

@@ -7,8 +7,11 @@ listener, registered once when :mod:`kkv_analysis.engine` is imported, writes
 one line on stderr when numba starts compiling one of the package's functions
 and one with the wall time when that compilation is over::
 
-    kkv: compiling the simulation engine (rk45_segment; first use, up to about a minute; cached in ... for later runs)
+    kkv: compiling the simulation engine (the adaptive RK45 integrator; first use, up to about a minute; cached in ...)
     kkv: compiled the simulation engine in 27.4 s
+
+The line names what is compiled in a user's words (:func:`what_is_compiled`: the integrator, the closed
+loop's equations, the proof audit's per-sample plant terms), never by an internal function name.
 
 numba raises its ``numba:compile`` event only on a cache miss (a function
 loaded from the on-disk cache raises none), so a warm process says nothing;
@@ -28,10 +31,35 @@ from collections.abc import Callable
 
 from numba.core import event
 
-__all__ = ["CompileNotice", "install", "PREFIX"]
+__all__ = ["CompileNotice", "install", "PREFIX", "what_is_compiled"]
 
 PREFIX = "kkv: compiling the simulation engine"
 _PACKAGE = "kkv_analysis."
+
+#: What a compiled function of the package is, in a user's words: by module, refined by the integrator's
+#: entry points (a name not listed falls back on its module's words).
+_MODULE_WORDS = {
+    "kkv_analysis.engine.stepper": "the integrator",
+    "kkv_analysis.engine.fused": "the closed loop's equations (plant, observer, controller, reference)",
+    "kkv_analysis.engine.samples": "the proof audit's per-sample plant terms",
+    "kkv_analysis.engine.batch": "the Monte Carlo batch of runs",
+}
+_NAME_WORDS = {
+    ("kkv_analysis.engine.stepper", "rk4"): "the fixed-step RK4 integrator",
+    ("kkv_analysis.engine.stepper", "rk45"): "the adaptive RK45 integrator",
+}
+
+
+def what_is_compiled(dispatcher) -> str:
+    """The words the notice uses for what ``dispatcher`` compiles (see :data:`_MODULE_WORDS`).
+
+    A function outside the package's table (e.g. a user's own block kernel) is named by its own name.
+    """
+    func = getattr(dispatcher, "py_func", None)
+    module = getattr(func, "__module__", "") or ""
+    name = getattr(func, "__name__", "?")
+    head = name.split("_")[0]
+    return _NAME_WORDS.get((module, head)) or _MODULE_WORDS.get(module) or name
 
 
 def _ours(dispatcher) -> bool:
@@ -112,7 +140,7 @@ class CompileNotice(event.Listener):
         if g.depth and g.announced:
             return
         g.announced = bool(g.depth)
-        name = getattr(d.py_func, "__name__", "?")
+        name = what_is_compiled(d)
         where = getattr(getattr(d, "_cache", None), "_cache_path", None)
         cached = f"cached in {where} for later runs" if where else "not cached on disk"
         self._write(f"{PREFIX} ({name}; first use, up to about a minute; {cached})")

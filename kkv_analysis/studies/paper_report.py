@@ -18,7 +18,8 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from ..metrics import AXES
-from ..report import Document, figure_svg, fmt
+from ..report import Document, fmt
+from ..report.figures import figures_svg, page_points
 from ..report.typst_doc import Math, mnum, rich
 from ..scenario import scenario_from_mapping
 from .common import diagnosis_words, engine_row, flatten, overrides_text, parameter_rows, short_places, symbols
@@ -123,11 +124,11 @@ def _axis_figure(result: PaperResult, axis: int, runs: list[RunRecord]) -> Figur
     axes = fig.subplots(len(runs), 1, sharex=True, squeeze=False)
     for ax, r in zip(axes[:, 0], runs):
         s = _signals(result, r)
-        t = s["t"]
-        ax.fill_between(t, s["y_low_deg"][:, axis], s["y_up_deg"][:, axis], color="0.85", lw=0,
-                        label=r"band $y_{low}$ … $y_{up}$")
-        ax.plot(t, s["xi_d_deg"][:, axis], "k--", lw=1.0, label=rf"${_MT[axis]}_d$")
-        ax.plot(t, s["xi_deg"][:, axis], "C0", lw=1.2, label=rf"${_MT[axis]}$")
+        t, low, up, ref, out = page_points(s["t"], s["y_low_deg"][:, axis], s["y_up_deg"][:, axis],
+                                           s["xi_d_deg"][:, axis], s["xi_deg"][:, axis])
+        ax.fill_between(t, low, up, color="0.85", lw=0, label=r"band $y_{low}$ … $y_{up}$")
+        ax.plot(t, ref, "k--", lw=1.0, label=rf"${_MT[axis]}_d$")
+        ax.plot(t, out, "C0", lw=1.2, label=rf"${_MT[axis]}$")
         ax.set_ylabel(rf"${_MT[axis]}$ [deg]")
         ax.set_title(r.name, fontsize=9, loc="left")
         ax.grid(alpha=0.3)
@@ -151,8 +152,9 @@ def _multi_figure(result: PaperResult, runs: list[RunRecord], series: list[tuple
     axes = fig.subplots(len(runs), 1, sharex=True, squeeze=False)
     for ax, r in zip(axes[:, 0], runs):
         s = _signals(result, r)
-        for label, style, get in series:
-            ax.plot(s["t"], get(s), style, lw=1.1, label=label)
+        t, *values = page_points(s["t"], *(get(s) for _, _, get in series))
+        for (label, style, _), y in zip(series, values):
+            ax.plot(t, y, style, lw=1.1, label=label)
         if clip_after is not None:
             cut = panel_clip(s, series, clip_after)
             if cut is not None:
@@ -202,7 +204,7 @@ def _error_figure(result: PaperResult, runs: list[RunRecord]) -> Figure:
             s = _signals(result, r)
             e = np.abs(s["xi_deg"][:, a] - s["xi_d_deg"][:, a])
             errs.append(e[s["t"] >= min(ts, span / 2)])
-            ax.semilogy(s["t"], np.maximum(e, 1e-12), color=f"C{k}", ls=_DASHES[k % len(_DASHES)], lw=1.0,
+            ax.semilogy(*page_points(s["t"], np.maximum(e, 1e-12)), color=f"C{k}", ls=_DASHES[k % len(_DASHES)], lw=1.0,
                         label=r.name)
         b = runs[-1].band_deg[a]
         ax.axhline(b, color="k", lw=0.8, ls=":", label="band half-width")
@@ -268,6 +270,20 @@ def _outcome(r: RunRecord) -> str:
 def render(result: PaperResult, path: str | Path) -> Path:
     """Write the study's PDF report to ``path`` (atomically)."""
     conds, variants, study = result.conditions, result.variants, result.study
+    rates = [(r"$\omega_z$", "C0", lambda s: s["omega"][:, 0]), (r"$\omega_y$", "C1", lambda s: s["omega"][:, 1]),
+             (r"$\omega_x$", "C2", lambda s: s["omega"][:, 2])]
+    norms = [(r"$\|\Delta\hat G\|_F$ [–]", "C0", lambda s: s["dG_norm"]),
+             (r"$\|\hat\Theta\|_F$ [rad/s$^2$]", "C3", lambda s: s["theta_norm"])]
+    u_series = [(r"$\|u\|_2$", "C0", lambda s: s["u_norm"])]
+    # every figure drawn at once (in parallel where there are CPUs to spare), then placed in the text in turn
+    svgs = iter(figures_svg(
+        [lambda a=a: _axis_figure(result, a, conds) for a in range(3)]
+        + [lambda: _error_figure(result, conds),
+           lambda: _multi_figure(result, conds, rates, r"$\omega$ [rad/s]"),
+           lambda: _multi_figure(result, conds, norms, "norm"),
+           lambda: _multi_figure(result, conds, u_series, r"$\|u\|_2$ [rad/s$^2$]", clip_after=U_START_S,
+                                 peak_unit=r" rad/s$^2$")]
+        + ([lambda: _variant_figure(result, variants)] if variants else [])))
     doc = Document(study.title, subtitle="kkv-analysis paper-reproduction study of Ning et al. (2023), Sec. 4"
                    + (" (quick smoke run)" if study.quick else ""))
     doc.callout(bottom_line(result))
@@ -298,28 +314,22 @@ def render(result: PaperResult, path: str | Path) -> Path:
         _metrics_rows(result), caption="Tracking and effort metrics per condition and axis: the errors stay well "
         "inside the 2° half-width; compare the distance to the edge across conditions.")
     for a, fig_no in ((0, 2), (1, 3), (2, 4)):
-        doc.figure(figure_svg(_axis_figure(result, a, conds)), rich(
+        doc.figure(next(svgs), rich(
             f"{AXES[a].capitalize()} angle ", Math(_TM[a]), " (blue) against the reference ", Math(f"{_TM[a]}_d"),
             f" (dashed) and the band (grey) under the three conditions (cf. Fig. {fig_no}): the output stays inside "
             "the band; look at the transients after each reference jump."))
-    doc.figure(figure_svg(_error_figure(result, conds)), rich(
+    doc.figure(next(svgs), rich(
         "Tracking error magnitudes ", Math("|xi_i - xi_(d,i)|"), " of the three conditions on a log scale (one "
         "colour and dash per condition; the first ", Math(f"{mnum(study.transient_s, 3)} s"), " shaded as the "
         "transient): the 2° claim holds where every curve stays under the band half-width (dotted); after the "
         "transient, compare the error levels of the conditions."))
-    doc.figure(figure_svg(_multi_figure(result, conds, [
-        (r"$\omega_z$", "C0", lambda s: s["omega"][:, 0]), (r"$\omega_y$", "C1", lambda s: s["omega"][:, 1]),
-        (r"$\omega_x$", "C2", lambda s: s["omega"][:, 2])], r"$\omega$ [rad/s]")),
-        rich("Angular rates ", Math("omega"), " (cf. Fig. 5): bounded, with spikes at the reference jumps."))
-    doc.figure(figure_svg(_multi_figure(result, conds, [
-        (r"$\|\Delta\hat G\|_F$ [–]", "C0", lambda s: s["dG_norm"]),
-        (r"$\|\hat\Theta\|_F$ [rad/s$^2$]", "C3", lambda s: s["theta_norm"])], "norm")),
-        rich("Norms of the adaptive parameters ", Math("norm(Delta hat(G))_F"), " and ", Math("norm(hat(Theta))_F"),
-             " (cf. Fig. 6): they stay bounded; the σ-modification keeps them from drifting."))
-    u_series = [(r"$\|u\|_2$", "C0", lambda s: s["u_norm"])]
+    doc.figure(next(svgs), rich("Angular rates ", Math("omega"),
+                                " (cf. Fig. 5): bounded, with spikes at the reference jumps."))
+    doc.figure(next(svgs), rich("Norms of the adaptive parameters ", Math("norm(Delta hat(G))_F"), " and ",
+                                Math("norm(hat(Theta))_F"),
+                                " (cf. Fig. 6): they stay bounded; the σ-modification keeps them from drifting."))
     clipped = any(panel_clip(_signals(result, r), u_series, U_START_S) is not None for r in conds)
-    doc.figure(figure_svg(_multi_figure(result, conds, u_series, r"$\|u\|_2$ [rad/s$^2$]", clip_after=U_START_S,
-                                        peak_unit=r" rad/s$^2$")),
+    doc.figure(next(svgs),
                rich("Norm of the control signal ", Math("norm(u)_2"), " (cf. Fig. 7): look at the effort after the "
                     "start-up and its peaks at the reference jumps",
                     *(["; the start-up peak at ", Math("t = 0"), " is off scale (its value is written on each "
@@ -339,7 +349,7 @@ def render(result: PaperResult, path: str | Path) -> Path:
                   caption="Variants and their named outcome (the full diagnosis is in the JSON and on the console)",
                   align="left")
         early = [r for r in variants if r.diagnosis is not None and time_unit(r.diagnosis.time)[1] == "ms"]
-        doc.figure(figure_svg(_variant_figure(result, variants)), rich(
+        doc.figure(next(svgs), rich(
             "Tracking errors of the variants, each drawn on its own time axis until the run stopped (dashed line; "
             "the panel title gives the stop time and the diagnosis)",
             *([": ", " and ".join(r.name.split(" ")[0] for r in early),
