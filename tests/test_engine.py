@@ -248,6 +248,8 @@ def test_source_digest_covers_the_kernels():
     names = {p.name for p in engine_cache._sources()}
     assert {"controller.py", "plant.py", "observer.py", "reference.py", "kernel.py", "fused.py", "stepper.py",
             "integrators.py"} <= names
+    # the console notice and the cache's own bookkeeping compile nothing: editing them keeps the cache
+    assert not {"notice.py", "cache.py"} & names
 
 
 def test_compiled_primitives_equal_numpy():

@@ -28,8 +28,14 @@ STAMP_NAME = "kkv_engine_sources.sha256"
 _PACKAGE = Path(__file__).resolve().parent.parent
 
 
+#: Engine modules that compile nothing and give the machine code no constant: the console notice and this
+#: module. An edit of them (a notice's wording) must not throw away a minute of compiled code.
+NOT_COMPILED = ("notice.py", "cache.py")
+
+
 def _sources() -> list[Path]:
-    files = sorted((_PACKAGE / "blocks").glob("*.py")) + sorted((_PACKAGE / "engine").glob("*.py"))
+    files = sorted((_PACKAGE / "blocks").glob("*.py")) + sorted(
+        p for p in (_PACKAGE / "engine").glob("*.py") if p.name not in NOT_COMPILED)
     # closed_loop.py (loop layouts) and stops.py (monitor codes) give constants frozen into the machine code
     return [*files, _PACKAGE / "integrators.py", _PACKAGE / "closed_loop.py", _PACKAGE / "stops.py"]
 
