@@ -39,6 +39,7 @@ ARGS = {
     "bench_preflight.py": (["--repeat", "15"], ["--repeat", "3"]),
     "bench_paper_scenario.py": ([], ["--t-final", "10", "--rhs-calls", "1000"]),
     "bench_proof_audit.py": ([], []),
+    "bench_paper_study.py": ([], ["--quick", "--repeat", "1"]),
     "fused_yardstick.py": (["--repeat", "5"], ["--repeat", "2"]),
 }
 
