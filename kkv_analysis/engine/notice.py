@@ -36,30 +36,33 @@ __all__ = ["CompileNotice", "install", "PREFIX", "what_is_compiled"]
 PREFIX = "kkv: compiling the simulation engine"
 _PACKAGE = "kkv_analysis."
 
-#: What a compiled function of the package is, in a user's words: by module, refined by the integrator's
-#: entry points (a name not listed falls back on its module's words).
+#: What a compiled function of the engine is, in a user's words: by the engine module it is defined in
+#: (``kkv_analysis.engine.<key>``), refined by the integrator's entry points (a name not listed falls back on
+#: its module's words).
 _MODULE_WORDS = {
-    "kkv_analysis.engine.stepper": "the integrator",
-    "kkv_analysis.engine.fused": "the closed loop's equations (plant, observer, controller, reference)",
-    "kkv_analysis.engine.samples": "the proof audit's per-sample plant terms",
-    "kkv_analysis.engine.batch": "the Monte Carlo batch of runs",
+    "stepper": "the integrator",
+    "fused": "the closed loop's equations (plant, observer, controller, reference)",
+    "samples": "the proof audit's per-sample plant terms",
+    "batch": "the Monte Carlo batch of runs",
 }
 _NAME_WORDS = {
-    ("kkv_analysis.engine.stepper", "rk4"): "the fixed-step RK4 integrator",
-    ("kkv_analysis.engine.stepper", "rk45"): "the adaptive RK45 integrator",
+    ("stepper", "rk4"): "the fixed-step RK4 integrator",
+    ("stepper", "rk45"): "the adaptive RK45 integrator",
 }
 
 
 def what_is_compiled(dispatcher) -> str:
     """The words the notice uses for what ``dispatcher`` compiles (see :data:`_MODULE_WORDS`).
 
-    A function outside the package's table (e.g. a user's own block kernel) is named by its own name.
+    A function outside the engine's table (e.g. a user's own block kernel) is named by its own name.
     """
     func = getattr(dispatcher, "py_func", None)
     module = getattr(func, "__module__", "") or ""
     name = getattr(func, "__name__", "?")
-    head = name.split("_")[0]
-    return _NAME_WORDS.get((module, head)) or _MODULE_WORDS.get(module) or name
+    package, _, short = module.rpartition(".")
+    if package != __name__.rpartition(".")[0]:  # not a module of kkv_analysis.engine
+        return name
+    return _NAME_WORDS.get((short, name.split("_")[0])) or _MODULE_WORDS.get(short) or name
 
 
 def _ours(dispatcher) -> bool:
