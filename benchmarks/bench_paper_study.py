@@ -10,9 +10,10 @@ render, JSON and signal CSVs) in this process after one warm-up run, and prints 
   workers included) and the typst compile, each on its own,
 * the whole ``run_study`` call.
 
-The end-to-end figure (imports + ``run_study``) carries the issue's target of 3 s. The figures are also drawn
-one after the other (``KKV_FIGURE_WORKERS=1``) in the same run, so the gain of drawing them in parallel is a ratio measured
-side by side. Load averages are printed beside the figures (the machine is shared).
+The end-to-end figure (imports + ``run_study``) carries the issue's target of 3 s. The figures are also
+drawn one after the other (``KKV_FIGURE_WORKERS=1``) in the same run, so the gain of drawing them in
+parallel is a ratio measured side by side. Load averages are printed beside the figures (the machine is
+shared).
 
 Usage: ``python benchmarks/bench_paper_study.py [--quick] [--repeat 2]``
 """

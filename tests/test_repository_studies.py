@@ -4,6 +4,8 @@ One ``kkv run studies/overview.toml --quick`` (the module's ``overview_quick_run
 studies' files into one folder. The smoke tests of the studies read them there. For determinism each study
 is then run again on its own into a second folder, and every file must be byte-identical (PDF, JSON, CSV
 tables and signals); the overview is then built again from the second folder and must equal the first too.
+The default run repeats the three studies without a dask cluster (``RERUN_BY_DEFAULT``); ``-m slow`` repeats
+all five.
 Nothing of a run's timing or location may reach a report or its JSON.
 
 These tests share one module so that the overview run is made once whatever the test processes
@@ -43,18 +45,41 @@ def overview_quick_run(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory, overview_quick_run):
-    first = overview_quick_run
-    second = tmp_path_factory.mktemp("second")
+#: The studies run again for the byte comparison in the default test run; the margins and Monte Carlo quick
+#: studies (each a local dask cluster, most of this module's time) are run again only under ``-m slow``.
+#: Their own modules check run-to-run determinism in the default run: the local-cluster margins run equals the
+#: serial one record for record (test_margins_study), and one and two worker processes give the same Monte
+#: Carlo samples (test_monte_carlo).
+RERUN_BY_DEFAULT = ("paper_reproduction", "method_comparison", "proof_audit")
+RERUN_SLOW = tuple(n for n in STUDIES if n not in RERUN_BY_DEFAULT)
+
+
+def _run_again(first: Path, second: Path, names) -> tuple[Path, Path]:
+    """Run the studies ``names`` again into ``second``, copy the other studies' quick files from ``first``
+    (the overview reads them there instead of running them), then build the overview again in ``second``."""
+    import shutil
+
     for name in STUDIES:
-        assert main(["run", str(REPO / "studies" / f"{name}.toml"), "--quick", "--output", str(second)]) in (0, 1)
+        if name in names:
+            assert main(["run", str(REPO / "studies" / f"{name}.toml"), "--quick", "--output", str(second)]) in (0, 1)
+            continue
+        for p in first.glob(f"{name}-quick*"):
+            (shutil.copytree if p.is_dir() else shutil.copy2)(p, second / p.name)
     assert main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(second)]) == 0
     return first, second
 
 
-@pytest.mark.parametrize("name", [*STUDIES, "overview"])
-def test_quick_study_files_are_byte_identical_run_to_run(runs, name):
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, overview_quick_run):
+    return _run_again(overview_quick_run, tmp_path_factory.mktemp("second"), RERUN_BY_DEFAULT)
+
+
+@pytest.fixture(scope="module")
+def runs_all(tmp_path_factory, overview_quick_run):
+    return _run_again(overview_quick_run, tmp_path_factory.mktemp("second-all"), STUDIES)
+
+
+def _same_files(runs, name):
     first, second = runs
     a = {k: v for k, v in _files(first).items() if k.startswith(f"{name}-quick")}
     b = {k: v for k, v in _files(second).items() if k.startswith(f"{name}-quick")}
@@ -62,6 +87,17 @@ def test_quick_study_files_are_byte_identical_run_to_run(runs, name):
     assert {f"{name}-quick.pdf", f"{name}-quick.json"} <= set(a)
     differ = sorted(k for k in a if a[k] != b[k])
     assert not differ, differ
+
+
+@pytest.mark.parametrize("name", [*RERUN_BY_DEFAULT, "overview"])
+def test_quick_study_files_are_byte_identical_run_to_run(runs, name):
+    _same_files(runs, name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [*STUDIES, "overview"])
+def test_every_quick_study_is_byte_identical_run_to_run(runs_all, name):
+    _same_files(runs_all, name)
 
 
 def test_overview_json_lists_every_claim_with_evidence(runs):
