@@ -159,7 +159,131 @@ TARGETS: dict[str, Target] = {
         "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py", "tests/test_degenerate_runs.py"),
         timeout_s=300.0,
     ),
+    # the reductions to the numbers a reader sees (issue 34): the guard tests beside each module's own
+    "mc_analysis": Target("kkv_analysis/montecarlo/analysis.py",
+                          ("tests/test_guard_mc_analysis.py", "tests/test_monte_carlo_margins.py")),
+    "mc_result": Target("kkv_analysis/studies/monte_carlo_result.py",
+                        ("tests/test_guard_mc_result.py", "tests/test_monte_carlo_report.py"),
+                        keyword="not report and not pdf"),
+    "overview": Target("kkv_analysis/studies/overview.py", ("tests/test_guard_overview.py", "tests/test_overview.py"),
+                       functions=("combine", "verdict_words")),
+    "overview_answer": Target("kkv_analysis/studies/overview_report.py",
+                              ("tests/test_guard_overview.py", "tests/test_overview.py"),
+                              functions=("answer", "_central", "_rests", "_few", "_where")),
+    "evidence": Target("kkv_analysis/evidence.py", ("tests/test_guard_overview.py", "tests/test_evidence.py")),
+    "worst_margins": Target("kkv_analysis/linear/operating_point.py",
+                            ("tests/test_guard_margins.py", "tests/test_operating_point.py"),
+                            functions=("worst_margins", "_classical_worst")),
+    "criteria": Target("kkv_analysis/linear/criteria.py", ("tests/test_guard_margins.py",
+                                                          "tests/test_margins_findings.py")),
+    "margins_result": Target("kkv_analysis/studies/margins_result.py",
+                             ("tests/test_guard_margins.py", "tests/test_margins_findings.py")),
+    "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
+                      functions=("_grid_bounds_many", "mu_lower")),
 }
+
+#: Most test files an automatic target (:func:`auto_targets`) runs: those named after the module first.
+AUTO_MAX_TESTS = 4
+
+def _imported_modules(file: Path, package: str = "") -> set[str]:
+    """The ``kkv_analysis`` modules a file imports (``from a.b import c`` counts ``a.b`` and ``a.b.c``);
+    ``package``: the dotted package of a module of the package itself, to resolve its relative imports."""
+    out: set[str] = set()
+    try:
+        tree = ast.parse(file.read_text())
+    except SyntaxError:
+        return out
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                if not package:
+                    continue
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            out.add(module)
+            out.update(f"{module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return {m for m in out if m.startswith("kkv_analysis")}
+
+
+def auto_targets(repo: Path = REPO) -> dict[str, Target]:
+    """A target for every module of the package that :data:`TARGETS` does not name: its tests are the
+    (default-run) test files that import it, those named after it first, at most :data:`AUTO_MAX_TESTS`.
+
+    The short name is ``package.module`` (``linear.robust``, ``studies.claims``); a module that no test
+    file imports takes the test files of the nearest modules that import it; one reached by neither gets no
+    target and is listed by ``--list``. The explicit targets keep their
+    hand-picked selections (the compiled engine's modules need ``NUMBA_DISABLE_JIT``, the blocks the
+    independent reference); the automatic ones give every other module at least its share of a
+    stratified sample (``--stratified``).
+    """
+    named = {t.path for t in TARGETS.values()}
+    tests = sorted((repo / "tests").glob("test_*.py"))
+    imports = {t: _imported_modules(t) for t in tests}
+    modules = {}  # dotted name -> path, for every module of the package
+    for path in sorted((repo / "kkv_analysis").rglob("*.py")):
+        if "__pycache__" not in path.parts:
+            # a package's __init__ under the package's own name (what ``from kkv_analysis.report import`` names)
+            modules[path.relative_to(repo).with_suffix("").as_posix().replace("/", ".").removesuffix(".__init__")] = path
+    importers = {d: _imported_modules(p, d.rsplit(".", 1)[0] if p.name != "__init__.py" else d)
+                 for d, p in modules.items()}
+    out: dict[str, Target] = {}
+    for dotted, path in modules.items():
+        rel = path.relative_to(repo).as_posix()
+        if rel in named or path.name == "__init__.py":
+            continue
+        users = [t for t in tests if dotted in imports[t]]
+        seen = {dotted}
+        level = {dotted}
+        while not users and level:
+            # imported by no test file: the test files of the nearest modules that import it (a result
+            # module through its study, a figure module through its report and its study)
+            level = {d for d, imp in importers.items() if imp & level and d not in seen}
+            seen |= level
+            users = sorted({t for t in tests if imports[t] & level})
+        if not users:
+            continue
+        stem = path.stem
+        users.sort(key=lambda t: (stem not in t.name, t.stat().st_size, t.name))
+        parts = dotted.split(".")[1:]
+        short = ".".join(parts[-2:]) if len(parts) > 1 else parts[0]
+        out[short] = Target(rel, tuple(t.relative_to(repo).as_posix() for t in users[:AUTO_MAX_TESTS]))
+    return out
+
+
+def all_targets() -> dict[str, Target]:
+    """:data:`TARGETS` and :func:`auto_targets`: every module of the package some test file imports."""
+    return {**TARGETS, **auto_targets()}
+
+
+def stratified_shares(eligible: dict[str, int], total: int, minimum: int) -> dict[str, int]:
+    """Per-module sample sizes: ``total`` mutants shared in proportion to each module's eligible mutants
+    (largest remainders), each module at least ``minimum`` (or all it has), never more than it has.
+
+    Stratified so that every module is sampled at least its share: a score per module with its interval,
+    rather than one score dominated by the largest modules.
+    """
+    if total < 0 or minimum < 0:
+        raise ValueError(f"stratified_shares: total and minimum must be >= 0; got {total}, {minimum}")
+    pool = sum(eligible.values())
+    shares = {}
+    rema = []
+    for name, n in eligible.items():
+        exact = total * n / pool if pool else 0.0
+        shares[name] = min(n, max(minimum, int(exact)))
+        rema.append((exact - int(exact), name))
+    left = total - sum(shares.values())
+    for _, name in sorted(rema, reverse=True):
+        if left <= 0:
+            break
+        if shares[name] < eligible[name]:
+            shares[name] += 1
+            left -= 1
+    return shares
+
 
 EXCLUDED_OPERATORS = (
     r"core/ReplaceBinaryOperator_\w+_(RShift|LShift|BitOr|BitAnd|BitXor|FloorDiv|Mod)$",
@@ -321,6 +445,7 @@ def run_target(name: str, target: Target, scratch: Path, sample: int | None = No
         'name = "local"\n'
     )
     env = {**_env(), "PYTHONPATH": str(scratch)}
+    db.unlink(missing_ok=True)  # a fresh session (a count before a stratified run inits the same file)
     subprocess.run(["cosmic-ray", "init", str(cfg), str(db)], cwd=scratch, env=env, check=True)
     skipped = _skip(db, scratch / target.path, target, sample, seed)
     if count_only:
@@ -355,6 +480,30 @@ def _env() -> dict:
     return {**os.environ, "KKV_ENGINE_WARM_UP": "0"}
 
 
+def score_interval(detected: int, tested: int) -> tuple[float, float, float]:
+    """The score ``detected / tested`` and its Clopper-Pearson 95 % interval (NaNs when nothing was tested)."""
+    from scipy.stats import beta
+
+    if not tested:
+        return float("nan"), float("nan"), float("nan")
+    lo = float(beta.ppf(0.025, detected, tested - detected + 1)) if detected else 0.0
+    hi = float(beta.ppf(0.975, detected + 1, tested - detected)) if detected < tested else 1.0
+    return detected / tested, lo, hi
+
+
+def summary_table(results: list[dict]) -> str:
+    """One line per module: score, 95 % interval, mutants tested of those eligible, survivors (markdown)."""
+    lines = ["| module | path | score | 95 % interval | tested / eligible | survivors |", "|---|---|---|---|---|---|"]
+    for r in results:
+        detected = r["killed"] + r["incompetent"] + r["timeouts"]
+        tested = detected + len(r["survivors"])
+        sc, lo, hi = score_interval(detected, tested)
+        eligible = tested + r.get("unsampled", 0) + r.get("pending", 0)
+        lines.append(f"| {r['name']} | {r['path']} | {100 * sc:.0f} % | [{100 * lo:.0f}, {100 * hi:.0f}] % | "
+                     f"{tested} / {eligible} | {len(r['survivors'])} |")
+    return "\n".join(lines)
+
+
 def report(r: dict) -> None:
     # killed: tests failed; incompetent: the mutant broke the module (import error, raise); timeouts: killed by
     # the timeout or an abnormal exit. All three are detected mutants.
@@ -366,11 +515,8 @@ def report(r: dict) -> None:
           f"{r['skipped']} skipped of {r['total']}" + (f", {r['pending']} NOT RUN YET" if r.get("pending") else "")
           + f"; baseline {r['baseline_s']:.1f} s, run {r['exec_s']:.0f} s")
     if r.get("unsampled") and tested:
-        from scipy.stats import beta
-
         # Clopper-Pearson 95 % interval of the module's score from the sample
-        lo = beta.ppf(0.025, detected, tested - detected + 1) if detected else 0.0
-        hi = beta.ppf(0.975, detected + 1, tested - detected) if detected < tested else 1.0
+        _, lo, hi = score_interval(detected, tested)
         print(f"   a random sample of {tested} of {tested + r['unsampled'] + r.get('pending', 0)} mutants: "
               f"95 % interval of the module's score [{100 * lo:.1f}, {100 * hi:.1f}] %")
     for s in r["survivors"]:
@@ -397,7 +543,7 @@ def rerun_survivors(old: Path) -> None:
     try:
         for db in sorted(old.glob("mutation-*.sqlite")):
             name = db.stem.removeprefix("mutation-")
-            target = TARGETS[name]
+            target = all_targets()[name]
             survivors = read_session(name, target, db)["survivors"]
             module = scratch / target.path
             original = module.read_text()
@@ -437,36 +583,60 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sample", type=int, metavar="N",
                     help="run a seeded random sample of N mutants per module (the score is then an estimate)")
     ap.add_argument("--seed", type=int, default=0, help="seed of --sample (default 0)")
+    ap.add_argument("--stratified", type=int, metavar="TOTAL",
+                    help="share TOTAL mutants over the modules in proportion to their mutants (each at least "
+                         "--min-per-module): a score per module with its interval")
+    ap.add_argument("--min-per-module", type=int, default=5, metavar="N",
+                    help="least sample of a module in a --stratified run (default 5)")
     ap.add_argument("--rerun", metavar="SCRATCH", type=Path,
                     help="re-run the survivors of a kept scratch copy's sessions against this checkout's tests")
     ap.add_argument("--count", action="store_true", help="only count the mutants each module would run")
     ap.add_argument("--report", metavar="SCRATCH", type=Path,
                     help="only report the sessions of a kept scratch copy (also an unfinished or interrupted run)")
     args = ap.parse_args(argv)
+    targets = all_targets()
     if args.report:
+        results = []
         for db in sorted(args.report.glob("mutation-*.sqlite")):
             name = db.stem.removeprefix("mutation-")
-            report(read_session(name, TARGETS[name], db))
+            results.append(read_session(name, targets[name], db))
+            report(results[-1])
+        print("\n" + summary_table(results))
         return
     if args.rerun:
         rerun_survivors(args.rerun)
         return
     if args.list:
-        for k, t in TARGETS.items():
+        for k, t in targets.items():
             print(f"{k:<15} {t.path}{' :: ' + ', '.join(t.functions) if t.functions else ''}\n{'':<15} {_test_command(t)}")
+        covered = {t.path for t in targets.values()}
+        untested = sorted(p.relative_to(REPO).as_posix() for p in (REPO / "kkv_analysis").rglob("*.py")
+                          if p.name != "__init__.py" and p.relative_to(REPO).as_posix() not in covered)
+        print(f"\nno test file imports (no target): {', '.join(untested) or 'none'}")
         return
-    names = args.modules or list(TARGETS)
-    unknown = [n for n in names if n not in TARGETS]
+    names = args.modules or list(targets)
+    unknown = [n for n in names if n not in targets]
     if unknown:
-        raise SystemExit(f"mutation: unknown module(s) {unknown}; known: {', '.join(TARGETS)}")
+        raise SystemExit(f"mutation: unknown module(s) {unknown}; known: {', '.join(targets)}")
+    if args.stratified is not None and args.sample is not None:
+        raise SystemExit("mutation: give --sample (per module) or --stratified (a total), not both")
     scratch = _scratch_copy()
     print(f"scratch copy: {scratch}")
+    results = []
     try:
+        samples = dict.fromkeys(names, args.sample)
+        if args.stratified is not None:
+            eligible = {n: run_target(n, targets[n], scratch, count_only=True)["pending"] for n in names}
+            samples = stratified_shares(eligible, args.stratified, args.min_per_module)
+            print("stratified sample: " + ", ".join(f"{n} {samples[n]} of {eligible[n]}" for n in names))
         for n in names:
-            r = run_target(n, TARGETS[n], scratch, args.sample, args.count, args.seed)
+            r = run_target(n, targets[n], scratch, samples[n], args.count, args.seed)
             if not args.count:
                 report(r)
+                results.append(r)
             sys.stdout.flush()
+        if results:
+            print("\n" + summary_table(results))
     finally:
         if not args.keep:
             shutil.rmtree(scratch, ignore_errors=True)
