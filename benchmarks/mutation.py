@@ -178,6 +178,11 @@ TARGETS: dict[str, Target] = {
                                                           "tests/test_margins_findings.py")),
     "margins_result": Target("kkv_analysis/studies/margins_result.py",
                              ("tests/test_guard_margins.py", "tests/test_margins_findings.py")),
+    "rate_certificate": Target("kkv_analysis/audit/certificates.py", ("tests/test_guard_audit.py",
+                                                                      "tests/test_audit_grades.py"),
+                               functions=("rate_records",)),
+    "item_grade": Target("kkv_analysis/audit/exact.py", ("tests/test_guard_audit.py", "tests/test_audit_report.py"),
+                         functions=("item_grade", "exact_row")),
     "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
                       functions=("_grid_bounds_many", "mu_lower")),
 }
