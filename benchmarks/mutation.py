@@ -183,6 +183,13 @@ TARGETS: dict[str, Target] = {
                                functions=("rate_records",)),
     "item_grade": Target("kkv_analysis/audit/exact.py", ("tests/test_guard_audit.py", "tests/test_audit_report.py"),
                          functions=("item_grade", "exact_row")),
+    "paper_numbers": Target("kkv_analysis/studies/paper_result.py",
+                            ("tests/test_guard_study_numbers.py", "tests/test_report_bottom_lines.py"),
+                            functions=("_deciding_number",)),
+    "comparison_numbers": Target("kkv_analysis/studies/comparison_result.py",
+                                 ("tests/test_guard_study_numbers.py", "tests/test_comparison_report.py"),
+                                 functions=("comparator_range_text", "band_words", "findings", "_summary"),
+                                 keyword="not pdf and not json_round_trip and not read_signals"),
     "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
                       functions=("_grid_bounds_many", "mu_lower")),
 }
