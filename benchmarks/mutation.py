@@ -190,6 +190,8 @@ TARGETS: dict[str, Target] = {
                                  ("tests/test_guard_study_numbers.py", "tests/test_comparison_report.py"),
                                  functions=("comparator_range_text", "band_words", "findings", "_summary"),
                                  keyword="not pdf and not json_round_trip and not read_signals"),
+    "lti_memo": Target("kkv_analysis/linear/lti.py", ("tests/test_guard_memo.py", *MARGINS),
+                       functions=("_sys_key", "_remember", "_freqresp", "_laub")),
     "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
                       functions=("_grid_bounds_many", "mu_lower")),
 }
