@@ -192,6 +192,8 @@ TARGETS: dict[str, Target] = {
                                  keyword="not pdf and not json_round_trip and not read_signals"),
     "lti_memo": Target("kkv_analysis/linear/lti.py", ("tests/test_guard_memo.py", *MARGINS),
                        functions=("_sys_key", "_remember", "_freqresp", "_laub")),
+    "retune_choice": Target("kkv_analysis/studies/retune.py", ("tests/test_guard_retune.py", "tests/test_retune.py"),
+                            functions=("best_compromise", "pareto_front", "_shortfall", "bindings")),
     "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
                       functions=("_grid_bounds_many", "mu_lower")),
 }
