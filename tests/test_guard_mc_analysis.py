@@ -81,6 +81,8 @@ def test_metric_summary_keeps_the_simulated_finite_values_only():
     assert s["p05"] == pytest.approx(1.2) and s["p95"] == pytest.approx(7.5)
     assert an.metric_summary([_rec(0, "error", m=1.0)], "m") == {"metric": "m", "n": 0}
     assert an.metric_summary([_rec(0, m=2.0)], "m")["std"] == 0.0
+    # two values: the sample std |a - b| / sqrt(2) (the one-value rule must not reach n = 2)
+    assert an.metric_summary([_rec(0, m=2.0), _rec(1, m=4.0)], "m")["std"] == pytest.approx(math.sqrt(2.0))
 
 
 def test_band_violation_counts_over_simulated_samples_and_reports_the_exit_spread():
