@@ -34,6 +34,13 @@ Usage::
     python benchmarks/mutation.py --report /tmp/kkv-mutation-XXXX
     python benchmarks/mutation.py disk --sample 20 --seed 1  # a seeded random sample (the same in every session)
     python benchmarks/mutation.py --rerun /tmp/kkv-mutation-XXXX  # its survivors against today's tests
+    python benchmarks/mutation.py --stratified 400 --min-per-module 3  # every module, each at least its share
+
+Every module of the package is a target: the hand-picked selections of :data:`TARGETS`, and for every other
+module an automatic one (:func:`auto_targets`: the test files that import it). A stratified run shares its
+total over the modules in proportion to their mutants (:func:`stratified_shares`, each at least
+``--min-per-module``) and ends with a table of the score per module and its Clopper-Pearson 95 % interval
+(:func:`summary_table`, the lines for ``benchmarks/RESULTS.md``).
 
 The engine's own modules (``stepper``, ``fused``, ``packing``, ``driver``)
 are the exception to the compiled engine being left out: their selections
