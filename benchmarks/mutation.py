@@ -201,6 +201,9 @@ TARGETS: dict[str, Target] = {
                        functions=("_sys_key", "_remember", "_freqresp", "_laub")),
     "retune_choice": Target("kkv_analysis/studies/retune.py", ("tests/test_guard_retune.py", "tests/test_retune.py"),
                             functions=("best_compromise", "pareto_front", "_shortfall", "bindings")),
+    "search_costs": Target("kkv_analysis/montecarlo/search.py", ("tests/test_guard_search.py", "tests/test_worst_case.py"),
+                           functions=("_band_cost", "_tracking_value", "_tracking_cost", "_disk_value", "_disk_cost",
+                                      "worse", "badness", "evaluate", "convergence", "is_failure")),
     "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
                       functions=("_grid_bounds_many", "mu_lower")),
 }
