@@ -68,6 +68,10 @@ def test_failures_by_outcome_reports_the_earliest_stop_and_the_first_sample():
     assert row["indices"] == [2, 3]  # the first two, max_indices = 2
     assert row["example"] == "first"
     assert row["time_min_s"] == 2.0 and row["time_median_s"] == 4.0
+    # every outcome but "completed" gets a row, whichever side of "completed" its name sorts on
+    recs += [_rec(5, "non_finite_state", message="nan"), _rec(6, "actuator_not_invertible", message="slope")]
+    assert [r["outcome"] for r in an.failures_by_outcome(recs)] == ["band_left", "actuator_not_invertible",
+                                                                    "non_finite_state"]
 
 
 def test_metric_summary_keeps_the_simulated_finite_values_only():
