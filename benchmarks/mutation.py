@@ -40,7 +40,7 @@ Every module of the package is a target: the hand-picked selections of :data:`TA
 module an automatic one (:func:`auto_targets`: the test files that import it). A stratified run shares its
 total over the modules in proportion to their mutants (:func:`stratified_shares`, each at least
 ``--min-per-module``) and ends with a table of the score per module and its Clopper-Pearson 95 % interval
-(:func:`summary_table`, the lines for ``benchmarks/RESULTS.md``).
+(:func:`summary_table`: the lines to record with the benchmarks' results).
 
 The engine's own modules (``stepper``, ``fused``, ``packing``, ``driver``)
 are the exception to the compiled engine being left out: their selections
