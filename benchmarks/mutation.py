@@ -204,6 +204,8 @@ TARGETS: dict[str, Target] = {
     "search_costs": Target("kkv_analysis/montecarlo/search.py", ("tests/test_guard_search.py", "tests/test_worst_case.py"),
                            functions=("_band_cost", "_tracking_value", "_tracking_cost", "_disk_value", "_disk_cost",
                                       "worse", "badness", "evaluate", "convergence", "is_failure")),
+    "worst_sample": Target("kkv_analysis/studies/worst_case.py", ("tests/test_guard_search.py",),
+                           functions=("_worst_sample",)),
     "mu_grid": Target("kkv_analysis/linear/mu.py", ("tests/test_guard_pruning.py", "tests/test_margins.py"),
                       functions=("_grid_bounds_many", "mu_lower")),
 }

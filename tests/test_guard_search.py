@@ -122,3 +122,16 @@ def test_stored_members_are_read_and_a_repeated_member_is_submitted_once():
     submitted.clear()
     ev.evaluate([[0.3]])
     assert submitted == [0.3]  # no cache but the store (this stand-in keeps no writes): a miss again
+
+
+def test_the_worst_comparison_sample_is_the_first_of_the_worst_by_the_objective_sense():
+    from kkv_analysis.studies.worst_case import _worst_sample
+
+    recs = [dict(_rec(dist=d, late=e), index=i)
+            for i, (d, e) in enumerate([(0.5, 0.2), (0.2, 0.9), (0.2, 0.9), (math.nan, 0.1), (0.7, 0.3)])]
+    recs.append(dict(_rec("error"), index=5))
+    # band distance (least is worst): 0.2 first at index 1; 4 samples have a finite value (NaN and error out)
+    assert _worst_sample(se.OBJECTIVES["band_distance"], recs) == (0.2, 1, 4)
+    # tracking error (largest is worst): 0.9 first at index 1; 5 values (the NaN distance does not matter here)
+    assert _worst_sample(se.OBJECTIVES["tracking_error"], recs) == (0.9, 1, 5)
+    assert _worst_sample(se.OBJECTIVES["band_distance"], recs[5:]) == (None, None, 0)
