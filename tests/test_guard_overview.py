@@ -107,6 +107,27 @@ def test_the_central_qualification_is_the_most_severely_judged_claim_resting_on_
     assert rep._central(_result(rows3)) == (d.label, "the rounding")
     assert rep._central(_result([rows[3]])) is None
     assert rep._central(_result([_row(a, "not checkable", "not_checkable", ["s: x"])])) is None
+    # the answer's sentence names that claim and that qualification, in that order
+    text = "".join(map(str, rep.answer(_result(rows))))
+    assert f"above all, the verdict on {c.label} rests on the reconstruction." in text
+
+
+def _finding(verdict, study, grade, scope="", fails_in=()):
+    return Finding("sim.band", verdict, "s.", (), scope=scope, study=study, fails_in=fails_in, grade=grade)
+
+
+def test_where_lists_the_decided_findings_only():
+    band = claim("sim.band")
+    row = ov.combine(band, [_finding("supported only in", "monte_carlo", "sampled", scope="C1 nominal, C2 wind",
+                                     fails_in=("C3 gust",)),
+                            _finding("not checkable", "paper_reproduction", "not_checkable")], set())
+    # by hand: the Monte Carlo finding holds in C1, C2 and fails in C3; the undecided one is not listed
+    assert rep._where(row) == "holds: Monte Carlo: C1, C2. fails: Monte Carlo: C3"
+    row = ov.combine(band, [_finding("supported", "monte_carlo", "sampled"),
+                            _finding("not supported", "paper_reproduction", "simulated", fails_in=("V1 raw",))], set())
+    assert rep._where(row) == "holds: Monte Carlo: everywhere it tested. fails: paper reproduction: V1"
+    nothing = ov.combine(band, [_finding("not checkable", "monte_carlo", "not_checkable")], set())
+    assert rep._where(nothing) == "no study could decide it"
 
 
 def test_a_qualification_that_another_extends_is_listed_once_as_the_longer():
