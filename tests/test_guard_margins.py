@@ -19,6 +19,7 @@ criteria.criteria_of                    value >= threshold; None if any margin N
 margins_result.PointRecord.build        failing in WORST_KEYS order, n_met, envelope  one failing vs all holding
 margins_result.WorstMode.ranked_blocks  share down, ties by name                      ties, dict order
 margin_results.DiskMargin.alpha_lat     min over loop_at_a_time else per_channel      both present, min vs first
+margins_result (finding's fails_in)     groups with points outside, with their counts  a clean group; all fail
 ======================================  ===========================================  ===========================
 """
 
@@ -31,7 +32,7 @@ import pytest
 from kkv_analysis.linear.criteria import THRESHOLD_OF, criteria_of
 from kkv_analysis.linear.margin_results import DiskMargin
 from kkv_analysis.linear.operating_point import WORST_KEYS, OperatingPoint, worst_margins
-from kkv_analysis.studies.margins_result import PointRecord, Thresholds, WorstMargins, WorstMode
+from kkv_analysis.studies.margins_result import MapResult, PointRecord, Thresholds, WorstMargins, WorstMode
 
 
 def _classical(up, low, pms, dm):
@@ -133,3 +134,28 @@ def test_the_loop_at_a_time_disk_margin_is_the_least_channel():
     other = (DiskMargin("stable", "siso", 0, 0.0, alpha=0.9),)
     assert DiskMargin("stable", "mimo", None, 0.0, loop_at_a_time=other, per_channel=per).alpha_loop_at_a_time == 0.9
     assert math.isnan(DiskMargin("stable", "mimo", None, 0.0).alpha_loop_at_a_time)
+
+
+def _map(name, points):
+    return MapResult(name=name, description="constructed map", x_parameter="a", y_parameter="b",
+                     x_values=(0.0, 1.0), y_values=tuple(float(k) for k in range(len(points) // 2)),
+                     points=tuple(points), inside=sum(p.in_envelope for p in points))
+
+
+def test_the_margins_finding_names_the_groups_that_fail_with_their_counts():
+    from tests.test_margins_findings import finding, point, result
+
+    bad = point(disk_alpha_input_output=0.1)
+    # the sweep: 1 of 3 points outside; the map: 2 of 4 outside; a second map: every point inside
+    res = result(point(), (point(), bad, point()), maps=(_map("pitch x yaw", [bad, point(), bad, point()]),
+                                                         _map("inside", [point()] * 2)))
+    f = finding(res)
+    # by hand: 1 + 3 + 4 + 2 = 10 points, 3 outside: 7 inside; groups named with their own counts, the clean one not
+    assert f.verdict == "supported only in" and f.scope == "7 of the 10 operating points analysed (the envelope)"
+    assert f.fails_in == ("k_xi (1 of 3 points)", "pitch x yaw (2 of 4 points)")
+    # every point of every group outside (the nominal holds): the finding says every point, with their number
+    res = result(point(), (bad, bad), maps=(_map("pitch x yaw", [bad] * 2),))
+    assert finding(res).fails_in == ("every operating point of the sweeps and maps (4)",)
+    # the nominal point fails too: not supported, the nominal point named first
+    f = finding(result(bad, (point(), bad)))
+    assert f.verdict == "not supported" and f.fails_in == ("nominal point", "k_xi (1 of 2 points)")
