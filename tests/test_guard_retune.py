@@ -85,6 +85,9 @@ def test_the_shortfall_adds_the_relative_deficits_and_counts_an_unstable_point_w
     assert rt._shortfall(p, th) == pytest.approx(0.75)
     assert rt._shortfall(_point(disk_alpha_lat_input=0.5), th) == 0.0  # at the threshold: no deficit
     assert rt._shortfall(_point("unstable"), th) == 7.0  # criteria_total
+    # the status decides, not only missing numbers: an unstable point's margins (if any were kept) do not count
+    unstable = PointMargins("p", (0.0, 0.0, 0.0), "unstable", "", 0, 7, dict.fromkeys(WORST_KEYS, 100.0))
+    assert rt._shortfall(unstable, th) == 7.0
 
 
 def test_a_binding_reports_the_best_value_over_the_designs_and_the_compromise_failing_points():
