@@ -131,3 +131,16 @@ def test_mu_lower_stops_at_the_target_and_searches_on_below_it(monkeypatch):
     assert calls == []
     calls.clear()
     assert mu.mu_lower(M, n_starts=3, target=np.inf) == pytest.approx(free, rel=1e-12) and len(calls) == 3
+
+
+def test_the_aligned_start_alone_meets_the_upper_bound_where_the_scaling_optimum_is_smooth():
+    # mu_lower's first start: with N = D M D^-1 at the optimal D-scaling, N v = s u and |u_k| = |v_k|, the
+    # phases Q = diag(v_k / u_k) give rho(Q M) = s, the upper bound (the argument in mu_lower). Without any
+    # search (n_starts = 0) the lower bound must therefore reach the upper one on such matrices; draws 1-3 of
+    # this generator have a smooth optimum (draw 0 does not: a gap of 1.6 % remains, so it is left out)
+    rng = np.random.default_rng(5)
+    Ms = [rng.normal(size=(4, 4)) + 1j * rng.normal(size=(4, 4)) for _ in range(4)][1:]
+    for M in Ms:
+        upper = mu.mu_upper(M)
+        upper = upper[0] if isinstance(upper, tuple) else upper
+        assert mu.mu_lower(M, n_starts=0) == pytest.approx(upper, rel=1e-9)
