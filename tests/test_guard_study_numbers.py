@@ -33,7 +33,8 @@ from tests.paper_results import make_result, make_run
 
 def _runs():
     return [make_run("C1 a", max_err=(0.3, 1.2, 0.4), after=(0.02, 0.05, 0.01), band_distance=(0.9, 0.4, 0.8)),
-            make_run("C2 b", max_err=(0.5, 1.7, 0.2), after=(0.01, 0.08, 0.03), band_distance=(0.7, 0.25, 0.6)),
+            make_run("C2 b", max_err=(0.5, 1.7234, 0.2), after=(0.01, 0.08123, 0.03),
+                     band_distance=(0.7, 0.2468, 0.6)),
             make_run("C3 c", max_err=(0.6, 0.9, 0.1), after=(0.04, 0.02, 0.03), band_distance=(0.5, 0.6, 0.45)),
             # stopped: more extreme everywhere, but it does not decide the quoted number
             make_run("V1 d", group="variant", success=False, max_err=(9.0, 9.0, 9.0), after=(5.0, 5.0, 5.0),
@@ -42,11 +43,12 @@ def _runs():
 
 def test_the_deciding_numbers_are_the_worst_over_the_completed_runs():
     runs = _runs()
-    # by hand over C1-C3: least band distance min(0.4, 0.25, 0.45) = 0.25 (C2's middle axis); largest error
-    # max(1.2, 1.7, 0.9) = 1.7; largest after the transient max(0.05, 0.08, 0.04) = 0.08
-    assert _deciding_number("constraint", runs) == "; least distance to the band edge over the completed runs 0.25°"
-    assert _deciding_number("error_2deg", runs) == "; largest tracking error 1.7° (bound 2°)"
-    assert _deciding_number("disturbance", runs) == "; largest error after the transient 0.08°"
+    # by hand over C1-C3: least band distance min(0.4, 0.2468, 0.45) = 0.2468 (C2's middle axis); largest error
+    # max(1.2, 1.7234, 0.9) = 1.7234; largest after the transient max(0.05, 0.08123, 0.04) = 0.08123; each
+    # quoted to 3 significant digits
+    assert _deciding_number("constraint", runs) == "; least distance to the band edge over the completed runs 0.247°"
+    assert _deciding_number("error_2deg", runs) == "; largest tracking error 1.72° (bound 2°)"
+    assert _deciding_number("disturbance", runs) == "; largest error after the transient 0.0812°"
     assert _deciding_number("tracking", runs) == ""
     assert _deciding_number("constraint", runs[3:]) == ""  # no completed run: no number
 
