@@ -23,6 +23,8 @@ summarise: worst, margins.worst        worst_samples / worst_margin_samples     
 
 from __future__ import annotations
 
+import pytest
+
 from tests.test_monte_carlo_report import config, margins_entry, record, result_of
 
 
@@ -88,3 +90,27 @@ def test_the_worst_samples_and_the_outcome_order_of_the_result():
     assert res.outcome_counts() == [("completed", 4), ("band_left", 2), ("invalid_scenario", 1)]
     fail = {r.outcome: r for r in res.failures}
     assert fail["band_left"].count == 2 and fail["band_left"].indices == (4, 5)
+
+
+def test_the_margin_counts_thresholds_in_words_and_per_axis_errors_are_kept():
+    import dataclasses
+
+    from kkv_analysis.studies import monte_carlo_result as mcr
+
+    cfg = config()
+    recs = [record(cfg, 0, err=1.2, margins=margins_entry(disk=0.7, gm=10.0)), record(cfg, 1, margins=margins_entry())]
+    res = result_of(cfg, recs)
+    assert res.margins.count("stable") == 2 and res.margins.count("unstable") == 0  # absent status: none
+    # the thresholds of MAPPING in words, each with its unit and scale (the delay in ms)
+    assert mcr._threshold_text("gain_margin_db", 6.0) == "gain margin 6 dB"
+    assert mcr._threshold_text("phase_margin_deg", 45.0) == "phase margin 45°"
+    assert mcr._threshold_text("disk_alpha", 0.5) == "disk margin α 0.5"
+    assert mcr._threshold_text("delay_margin_s", 0.005) == "delay margin 5 ms"
+    assert mcr._threshold_text("new_margin", 2.0) == "new margin 2"
+    # the record's per-axis maxima (err, err / 2, err / 3 in the builder), all three
+    assert res.sample(0).max_error_axes_deg == pytest.approx((1.2, 0.6, 0.4))
+    # every result type of the module is frozen (typed results are values)
+    for name in dir(mcr):
+        obj = getattr(mcr, name)
+        if isinstance(obj, type) and dataclasses.is_dataclass(obj) and obj.__module__ == mcr.__name__:
+            assert obj.__dataclass_params__.frozen, name
