@@ -94,7 +94,8 @@ class Scenario(Validated):
     actuator: ActuatorParams = param(ActuatorParams(), doc="actuator map g (plant, observer and controller)")
     method: str = param(
         "proposed", domain="choice", choices=CONTROL_METHODS,
-        doc="control method: 'proposed' (STDO (46) + law (20)-(62)) or 'dobc' (NDO + backstepping baseline)",
+        doc="control method, a record of kkv_analysis.methods: " + "; ".join(
+            f"'{m.name}' ({m.doc})" for m in _CONTROL_METHODS.values()),
     )
     observer: ObserverParams = param(ObserverParams(), doc="STDO (46) (method 'proposed')")
     controller: ControllerParams = param(ControllerParams(), doc="proposed controller (method 'proposed')")

@@ -133,6 +133,6 @@ def test_dobc_run_continues_outside_the_band_and_a_method_without_kernel_is_refu
     # every registered method has a compiled kernel; one without (a user's own controller) is refused clearly
     from kkv_analysis import methods
 
-    monkeypatch.setitem(methods.METHODS, "dobc", dataclasses.replace(methods.METHODS["dobc"], kernel=None))
+    monkeypatch.setitem(methods.METHODS, "dobc", dataclasses.replace(methods.METHODS["dobc"], kernel=None, pack=None, pack_class=None))
     with pytest.raises(ParameterError, match=r"method 'dobc' has no compiled kernel .*\['proposed'\].*interconnect"):
         simulate(s, engine="compiled")

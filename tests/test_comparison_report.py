@@ -100,7 +100,7 @@ def _signals(run: ComparisonRun) -> dict:
 def make_result(runs, scenarios, *, quick=False, tol=0.2) -> ComparisonResult:
     study = StudySettings(
         title="Comparison test", source="test.toml", quick=quick, transient_s=1.0, settling_tolerance_deg=tol,
-        precision_margin=MARGIN, dobc_gain_rule="matched",
+        precision_margin=MARGIN, gain_rule="matched",
         scenarios=tuple(Entry(s, f"Scenario {s}.") for s in scenarios),
         methods=(Entry(PROPOSED, "The proposed law."), Entry(DOBC, "DOBC."), Entry(WITHOUT, "No adaptation.")),
     )

@@ -498,7 +498,8 @@ def test_dobc_same_diagnosis_as_reference(code):
 def test_dobc_compiled_rhs_equals_the_interconnect_at_perturbed_states(short_scenario):
     from kkv_analysis.closed_loop import initial_state
     from kkv_analysis.engine.fused import closed_loop_rhs, outputs_at
-    from kkv_analysis.engine.packing import DobcPack, pack_scenario
+    from kkv_analysis.engine.packing import pack_scenario
+    from kkv_analysis.methods.dobc.packing import DobcPack
 
     s = _dobc(short_scenario)
     loop = build_closed_loop(s)

@@ -98,7 +98,7 @@ def test_repository_study_file_loads():
     (lambda t: t.replace("points = 81", "points = 2"), ParameterError, "study.frequency.points"),
     (lambda t: t.replace('abscissa = "dg_du"', 'abscissa = "slope"'), ParameterError, "abscissa"),
     (lambda t: t.replace('overrides = { method = "dobc" }', 'overrides = { method = "dobc", dobc = { k_3 = 3.0 } }'),
-     ConfigError, "dobc_gain_rule = 'matched'"),
+     ConfigError, "gain_rule = 'matched'"),
     (lambda t: t.replace('overrides = { method = "dobc" }', 'overrides = { method = "pid" }'), ParameterError, "pid"),
     (lambda t: t.replace('y = {parameter = "reference.roll_deg"', 'y = {parameter = "observer.k_d"'), ConfigError,
      "x and y must be different"),

@@ -43,16 +43,16 @@ def test_matched_gain_rule_applied_and_conflict_reported(mapping):
     dobc = next(r.scenario for r in cfg.runs if r.method_name == "DOBC")
     assert (dobc.dobc.k_xi, dobc.dobc.k_omega, dobc.ndo.L) == (4.0, 15.75, 15.75)
     m["methods"][1]["overrides"]["dobc"] = {"k_xi": 9.0}
-    with pytest.raises(ConfigError, match=r"methods\[1\].overrides.dobc is set, but study.dobc_gain_rule = 'matched'"):
+    with pytest.raises(ConfigError, match=r"methods\[1\].overrides.dobc is set, but study.gain_rule = 'matched'"):
         mc.load(m, "x.toml")
-    m["study"]["dobc_gain_rule"] = "explicit"
+    m["study"]["gain_rule"] = "explicit"
     dobc = next(r.scenario for r in mc.load(m, "x.toml").runs if r.method_name == "DOBC")
     assert dobc.dobc.k_xi == 9.0
 
 
 @pytest.mark.parametrize("change, err, message", [
     ({"study": {"extra": 1}}, ConfigError, "unknown key 'study.extra'"),
-    ({"study": {"dobc_gain_rule": "tuned"}}, ParameterError, "study.dobc_gain_rule must be one of 'matched', 'explicit'; got 'tuned'"),
+    ({"study": {"gain_rule": "tuned"}}, ParameterError, "study.gain_rule must be one of 'matched', 'explicit'; got 'tuned'"),
     ({"study": {"precision_margin": 1.5}}, ParameterError, r"study.precision_margin must be a number in \[0, 1\); got 1.5"),
     ({"study": {"settling_tolerance_deg": -1}}, ParameterError, "study.settling_tolerance_deg must be finite and > 0"),
 ])
@@ -103,7 +103,7 @@ def test_verdict_logic_on_constructed_results():
     # proposed beats B by far, ties with C (within the 5 % margin); C leaves the band. Roll: both errors 0, so
     # equal; pitch and yaw decide (the verdicts are now per axis: a tie on one axis is no longer a win)
     study = StudySettings(title="t", source="t.toml", quick=False, transient_s=1.0, settling_tolerance_deg=0.2,
-                          precision_margin=0.05, dobc_gain_rule="matched", scenarios=(Entry("S"),),
+                          precision_margin=0.05, gain_rule="matched", scenarios=(Entry("S"),),
                           methods=(Entry("P"), Entry("B"), Entry("C")))
     # B is the law without adaptation (both adaptive gains 0): the claim about that law is judged on B alone
     without = {"method": "proposed", "controller": {"eta_G": 0.0, "eta_Theta": 0.0}}
@@ -179,7 +179,7 @@ def _prose_result(L: float, k_d: float, output_dt: float, rule: str = "matched")
             "method": method, "ndo": {"L": L}, "observer": {"k_d": k_d}, "solver": {"output_dt": output_dt}})
 
     study = StudySettings(title="t", source="t.toml", quick=False, transient_s=1.0, settling_tolerance_deg=0.2,
-                          precision_margin=0.05, dobc_gain_rule=rule, scenarios=(Entry("S1"), Entry("S2")),
+                          precision_margin=0.05, gain_rule=rule, scenarios=(Entry("S1"), Entry("S2")),
                           methods=(Entry("proposed"), Entry("dobc")))
     return ComparisonResult(study=study, provenance=Provenance("0", "x", "3", "0", {}),
                             runs=(run("proposed"), run("dobc"), run("proposed", "S2")), verdicts=(),

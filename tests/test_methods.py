@@ -14,7 +14,7 @@ from kkv_analysis.closed_loop import build_closed_loop, initial_state
 from kkv_analysis.scenario import CONTROL_METHODS, InitialCondition, Scenario
 from kkv_analysis.stops import Monitor
 
-PACKAGE = Path(methods.__file__).parent
+PACKAGE = Path(methods.__file__).parents[1]
 
 
 def test_scenario_methods_are_the_registered_records():
@@ -51,16 +51,42 @@ def test_initial_state_from_the_records():
     np.testing.assert_allclose(xd[loop_d.block_slices["observer"]], -d.ndo.L * np.array([0.5, 0.5, 0.5]), rtol=0, atol=0)
 
 
-def test_no_branch_on_the_method_name_outside_the_registry():
-    """``if method == ...`` on the control method, and guessing states from names, stay in methods.py
-    (report modules filtering runs by method for display are allowed)."""
-    pattern = re.compile(r"\.method\s*[!=]=\s*['\"](proposed|dobc)['\"]|['\"]r['\"] in cs")
+#: a branch on a control method's name: ``x.method == "dobc"``, ``x.method in (...)``,
+#: ``get("method", "proposed") == ...``, ``METHODS["dobc"]``, or guessing states from names
+BRANCH_ON_A_NAME = re.compile(
+    r"\.method\s*[!=]=\s*['\"](proposed|dobc)['\"]|\.method\s+(not\s+)?in\s*[(\[{]"
+    r"|get\(\s*['\"]method['\"]\s*,\s*['\"](proposed|dobc)['\"]\s*\)\s*[!=]="
+    r"|METHODS\[\s*['\"](proposed|dobc)['\"]\s*\]|['\"]r['\"] in cs")
+
+
+def branches_on_a_name(package: Path) -> list[str]:
+    """Every line of ``package`` (a folder of the package) outside a method's own package (``methods/<name>/``)
+    that branches on a method's name."""
     offenders = []
-    for path in PACKAGE.rglob("*.py"):
-        rel = path.relative_to(PACKAGE).as_posix()
-        if rel == "methods.py" or rel.endswith("_report.py") or rel.endswith("_figures.py"):
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package).as_posix()
+        if rel.startswith("methods/") and rel.count("/") >= 2:
             continue
         for i, line in enumerate(path.read_text().splitlines(), 1):
-            if pattern.search(line):
+            if BRANCH_ON_A_NAME.search(line):
                 offenders.append(f"{rel}:{i}: {line.strip()}")
-    assert offenders == []
+    return offenders
+
+
+def test_the_branch_scan_sees_each_form_of_branch(tmp_path):
+    """The scan finds a branch in a study module, a report and a figures module, and not inside a method's
+    package (so the test below is not vacuous)."""
+    (tmp_path / "studies").mkdir()
+    (tmp_path / "methods" / "dobc").mkdir(parents=True)
+    (tmp_path / "studies" / "a_report.py").write_text('if run.method == "dobc":\n    pass\n')
+    (tmp_path / "studies" / "b_figures.py").write_text('ok = sc.get("method", "proposed") == "proposed"\n')
+    (tmp_path / "studies" / "c.py").write_text('m = METHODS["dobc"]\nif s.method in ("dobc",):\n    pass\n')
+    (tmp_path / "methods" / "dobc" / "prose.py").write_text('if run.method == "dobc":\n    pass\n')
+    assert [o.split(":")[0] for o in branches_on_a_name(tmp_path)] == [
+        "studies/a_report.py", "studies/b_figures.py", "studies/c.py", "studies/c.py"]
+
+
+def test_no_branch_on_the_method_name_outside_the_method_packages():
+    """``if method == ...`` on the control method, and guessing states from names, stay in the methods' own
+    packages (``methods/<name>/``): the loop, the engine, the studies, their reports and figures read records."""
+    assert branches_on_a_name(PACKAGE) == []

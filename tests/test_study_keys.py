@@ -50,7 +50,7 @@ MINIMAL = {
 ATTRIBUTE = {"study.quick_t_final": "quick_t_final", "study.transient_s": "transient_s",
              "study.steady_error_fraction": "steady_error_fraction", "study.engine": "engine",
              "study.title": "title", "study.settling_tolerance_deg": "settling_tolerance_deg",
-             "study.precision_margin": "precision_margin", "study.dobc_gain_rule": "dobc_gain_rule",
+             "study.precision_margin": "precision_margin", "study.gain_rule": "gain_rule",
              "study.grid": "grid"}
 
 

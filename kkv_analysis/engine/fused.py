@@ -23,7 +23,7 @@ once per segment and passes down: :func:`closed_loop_rhs_into`,
 same with their own arrays (for Python callers and tests).
 
 The argument ``P`` is the named tuple of :func:`~kkv_analysis.engine.packing.pack_scenario`
-(a ``ProposedPack`` or a ``DobcPack``). The method-specific parts are chosen
+(the pack class of the method's record). The method-specific parts are chosen
 by the pack's type at compile time (``loop_law_into``, ``loop_observer_into``,
 ``loop_outputs_into``, overloaded on it), so every function here and in
 :mod:`.stepper` has one compiled specialisation per method, each kept in
@@ -67,7 +67,7 @@ from ..blocks.plant import PLANT_INPUT_LAYOUT, PLANT_OUTPUT_LAYOUT, PLANT_STATE_
 from ..blocks.reference import REFERENCE_OUTPUT_LAYOUT, reference_rhs_into, reference_signals_into
 from .. import stops
 from ..closed_loop import LOOP_OUTPUT_BLOCKS, LOOP_OUTPUT_LAYOUT
-from .packing import DobcPack, ProposedPack
+from ..methods import METHODS
 
 __all__ = ["closed_loop_rhs", "closed_loop_rhs_into", "closed_loop_outputs", "outputs_at", "outputs_at_into",
            "monitor_code", "monitor_code_into", "monitored_slopes", "actuator_slopes", "actuator_slopes_into",
@@ -174,34 +174,43 @@ def _dobc_outputs_into(x, P, ws):
 
 # --- dispatch on the pack's type (one compiled specialisation per method; numba's cache keeps each)
 
-#: pack class -> (law, observer, outputs)
-KERNELS_BY_PACK = {
-    ProposedPack: (_proposed_law_into, _stdo_into, _proposed_outputs_into),
-    DobcPack: (_dobc_law_into, _ndo_into, _dobc_outputs_into),
+#: kernel set name (``ControlMethod.kernel``) -> (law, observer, outputs)
+KERNELS = {
+    "proposed": (_proposed_law_into, _stdo_into, _proposed_outputs_into),
+    "dobc": (_dobc_law_into, _ndo_into, _dobc_outputs_into),
 }
 
 
+def kernels_of(pack_class) -> tuple:
+    """(law, observer, outputs) of the method whose pack is ``pack_class`` (read from the registry at each call,
+    so a method registered after this module's import is found)."""
+    for m in METHODS.values():
+        if m.kernel is not None and m.pack_class is pack_class:
+            if m.kernel not in KERNELS:
+                raise TypeError(f"method {m.name!r}: no compiled kernel set {m.kernel!r}; sets: {sorted(KERNELS)}")
+            return KERNELS[m.kernel]
+    raise TypeError(f"no compiled kernels for a pack of type {pack_class}; packs: "
+                    f"{[m.pack_class for m in METHODS.values() if m.kernel is not None]}")
+
+
 def _kernel(P, i):
-    try:
-        return KERNELS_BY_PACK[P.instance_class][i]
-    except (AttributeError, KeyError):
-        raise TypeError(f"no compiled kernels for a pack of type {P}; packs: {list(KERNELS_BY_PACK)}") from None
+    return kernels_of(getattr(P, "instance_class", None))[i]
 
 
 def loop_law_into(x, P, ws, dx):
     """The method's control law: dx of the controller, its outputs into ``ws`` (which must hold the
     reference's signals, the shared values and d_hat already)."""
-    return KERNELS_BY_PACK[type(P)][0](x, P, ws, dx)
+    return kernels_of(type(P))[0](x, P, ws, dx)
 
 
 def loop_observer_into(x, P, ws, dx):
     """The method's observer: d_hat into ``ws``, its dynamics into ``dx`` (the shared values in ``ws``)."""
-    return KERNELS_BY_PACK[type(P)][1](x, P, ws, dx)
+    return kernels_of(type(P))[1](x, P, ws, dx)
 
 
 def loop_outputs_into(x, P, ws):
     """Complete the controller block's outputs in ``ws`` (those only the outputs need)."""
-    return KERNELS_BY_PACK[type(P)][2](x, P, ws)
+    return kernels_of(type(P))[2](x, P, ws)
 
 
 @overload(loop_law_into, inline="always")

@@ -95,10 +95,22 @@ def read_toml(path: str | Path, what: str = "study file") -> dict[str, Any]:
         raise ConfigError(f"{path.name}: not valid TOML: {exc}") from None
 
 
+#: keys a study file may no longer use: where.old key -> its new name (an old file gets an error naming it)
+RENAMED_KEYS = {
+    "study.dobc_gain_rule": "study.gain_rule",  # issue 28: study keys are method-neutral
+}
+
+
 def check_keys(table: Any, allowed: set[str], where: str, source: str) -> None:
+    """That ``table`` (at ``where`` of ``source``) is a table of ``allowed`` keys only; a renamed key
+    (:data:`RENAMED_KEYS`) is named with its new name."""
     if not isinstance(table, Mapping):
         raise ConfigError(f"{source}: '{where}' must be a table; got {table!r}")
     unknown = sorted(set(table) - allowed)
+    for key in unknown:
+        new = RENAMED_KEYS.get(f"{where}.{key}")
+        if new is not None:
+            raise ConfigError(f"{source}: key '{where}.{key}' was renamed: write '{new}' instead (same values)")
     if unknown:
         raise ConfigError(f"{source}: unknown key '{where}.{unknown[0]}'; expected one of: {', '.join(sorted(allowed))}")
 

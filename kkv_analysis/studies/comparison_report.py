@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..report import Document, figure_svg, fmt
+from ..methods import METHODS
 from ..report.typst_doc import Math, mnum, rich
 from ..scenario import scenario_from_mapping
 from .claims import claim
@@ -436,41 +437,30 @@ def _effort_table(doc: Document, result: ComparisonResult) -> None:
 # method
 
 
+def _present_methods(result: ComparisonResult) -> list[Any]:
+    """The records of the methods the study runs, in the registry's order."""
+    names = {r.method for r in result.runs}
+    return [m for m in METHODS.values() if m.name in names]
+
+
 def _baselines(result: ComparisonResult) -> list[Any]:
-    return [
-        rich("DOBC: the nonlinear disturbance observer ", Math("dot(z) = -L z - L (L omega + h + g(u))"), ", ",
-             Math("hat(d) = z + L omega"), " (so ", Math("dot(hat(d)) = L (d - hat(d))"), "), with the proposed "
-             "backstepping law minus exactly its novel parts: no output mapping (", Math("e_1 = xi - xi_d"),
-             " in angles), no ", Math("Delta hat(G)"), " adaptation (32), no RBF network (56), no dynamic signal ",
-             Math("r"), " and no ", Math("phi_rho"), " (36), (51). Same integral action, same filters for ",
-             Math("dot(beta)_1, dot(beta)_2"), ", same integral control ", Math("dot(u) = v"), " through ",
-             Math("partial g slash partial u"), " (61), (62), same nominal model. Its law does not use the band, so its "
-             "runs continue outside it and the excursions are measured."),
-        rich("Without adaptive laws: the proposed law with ", Math("eta_G = eta_Theta = 0"), ", so ",
-             Math("Delta hat(G)"), " and ", Math("hat(Theta)"), " stay at their initial value 0; everything else, the "
-             "super-twisting observer included, as the proposed law."),
-    ]
+    """What each method of the study says of itself as a comparator, then of its variants (its records' prose)."""
+    present = _present_methods(result)
+    return [p for m in present for p in m.prose.baseline] + [p for m in present for p in m.prose.variants]
 
 
 def gain_rule_text(result: ComparisonResult) -> list[Any]:
-    if result.study.dobc_gain_rule == "matched":
-        text = rich("Gain rule (matched): the DOBC takes the proposed law's gains ", Math("k_xi, k_(xi 0), k_3"),
-                    " as they are and ", Math("k_omega + 3 slash 4"), " for its inner loop (the ", Math("3 slash 4"),
-                    " that (45) adds), and its observer bandwidth ", Math("L"), " is that inner-loop gain (an observer "
-                    "as fast as the loop it serves). The linearised error dynamics of both laws then share the "
-                    "outer-loop polynomial ", Math("s^2 + k_xi s + k_(xi 0)"), " and the inner- and actuator-loop "
-                    "gains; the table shows their poles.")
-    else:
-        text = rich("Gain rule (explicit): the DOBC's gains and its observer bandwidth ", Math("L"), " are those of "
-                    "the study file; the table shows the poles of both laws' linearised error dynamics.")
+    """The gain rule in words, from the prose of each method of the study that has one (on the first scenario's
+    runs)."""
     first = result.study.scenarios[0].name
-    runs = [r for r in result.runs if r.scenario_name == first]
-    L = [r.scenario["ndo"]["L"] for r in runs if r.method == "dobc"]
-    k_d = [r.scenario["observer"]["k_d"] for r in runs if r.method == "proposed"]
-    if L and k_d and len(set(L)) == 1 and len(set(k_d)) == 1 and k_d[0] > 0:
-        text += rich(" The baselines are not detuned: the DOBC's observer is a linear first-order estimator of "
-                     "bandwidth ", Math(f"L = {mnum(L[0])} \"1/s\""), f", {fmt(L[0] / k_d[0])} times the super-twisting "
-                     "observer's linear gain ", Math(f"k_d = {mnum(k_d[0])} \"1/s\""), ".")
+    scenarios: dict[str, list] = {}
+    for r in result.runs:
+        if r.scenario_name == first:
+            scenarios.setdefault(r.method, []).append(r.scenario)
+    text: list[Any] = []
+    for m in _present_methods(result):
+        if m.prose.gain_rule is not None:
+            text += m.prose.gain_rule(result.study.gain_rule, scenarios)
     return text
 
 
@@ -627,7 +617,9 @@ def render(result: ComparisonResult, path: str | Path) -> Path:
                        " (the other engine agrees with it to round-off)."))
     doc.heading("Baselines and their gains", level=2)
     doc.bullets(_baselines(result))
-    doc.paragraph(gain_rule_text(result))
+    rule_text = gain_rule_text(result)
+    if rule_text:
+        doc.paragraph(rule_text)
     first = [r for r in result.runs if r.scenario_name == study.scenarios[0].name]
     _short_table(doc, ["method", Math("k_xi"), Math("k_(xi 0)"), "inner gain", Math("k_3"), rich(Math("e_1"), "–", Math("e_2"),
                " coupling"), rich("poles of ", Math("(e_0, e_1, e_2)"), " [1/s]")],

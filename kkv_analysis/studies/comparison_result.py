@@ -23,6 +23,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from ..methods import METHODS
 from ..metrics import AXES
 from ..report.typed import Evidence, Finding, Provenance, RunDiagnosis, StudyResult, no_json
 from .common import DIAGNOSIS_WORDS, decides_manoeuvre, first_reference_jump_s
@@ -99,7 +100,7 @@ class StudySettings:
     transient_s: float
     settling_tolerance_deg: float
     precision_margin: float
-    dobc_gain_rule: str
+    gain_rule: str
     scenarios: tuple[Entry, ...]
     methods: tuple[Entry, ...]
 
@@ -269,8 +270,9 @@ class ComparisonResult(StudyResult):
     """The method-comparison study's result (``kind = "method_comparison"``)."""
 
     kind: ClassVar[str] = "method_comparison"
-    #: 2: the claim about the law without adaptation is judged on that law's pairs only (not the DOBC's)
-    schema_version: ClassVar[int] = 2
+    #: 2: the claim about the law without adaptation is judged on that law's pairs only (not the DOBC's);
+    #: 3: the study setting ``dobc_gain_rule`` is ``gain_rule`` (method-neutral)
+    schema_version: ClassVar[int] = 3
 
     study: StudySettings
     provenance: Provenance
@@ -420,7 +422,8 @@ def findings(result: ComparisonResult) -> list[Finding]:
 
 def rests_on(result: ComparisonResult) -> str:
     """What this study's verdicts rest on besides the runs (the overview states it beside the verdict)."""
-    gains = ("the DOBC with the proposed law's gains (our rule: the paper gives none)"
-             if result.study.dobc_gain_rule == "matched" else "the DOBC gains of the study file (the paper gives none)")
-    return (f"scenarios of our own (the paper's Table 1 is lost), {gains} and a precision margin of "
+    names = {r.method for r in result.runs}
+    gains = "".join(f"{m.prose.rests_on(result.study.gain_rule)} and " for m in METHODS.values()
+                    if m.name in names and m.prose.rests_on is not None)
+    return (f"scenarios of our own (the paper's Table 1 is lost), {gains}a precision margin of "
             f"{_g(100 * result.study.precision_margin)} %")

@@ -33,9 +33,11 @@ in the same module, so that the result never imports this one); ``findings``,
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
+from ..methods import METHODS
 from ..metrics import AXES
+from ..scenario import Scenario
 from .comparison_result import (  # findings, band_words and comparator_range_text: re-exported (they moved)
     AxisRatio,
     ClaimVerdict,
@@ -164,12 +166,14 @@ RULES = {
 
 
 def without_adaptation(run: ComparisonRun) -> bool:
-    """Whether ``run`` is of the proposed law with both adaptive gains at zero (η_G of (32) and η_Θ of (56)):
-    the law "without the designed control approach" of Sec. 4's second comparison, read off the run's scenario."""
+    """Whether ``run`` is of a method with its adaptation switched off (its record's ``unadapted``: the proposed
+    law with both adaptive gains at zero, η_G of (32) and η_Θ of (56)): the law "without the designed control
+    approach" of Sec. 4's second comparison, read off the run's scenario."""
     sc = run.scenario
-    ctrl = sc.get("controller", {}) if isinstance(sc, dict) else {}
-    return (sc.get("method", "proposed") == "proposed" and ctrl.get("eta_G") == 0.0
-            and ctrl.get("eta_Theta") == 0.0)
+    if not isinstance(sc, Mapping):
+        return False
+    method = METHODS.get(sc.get("method", Scenario.__dataclass_fields__["method"].default))
+    return method is not None and method.unadapted is not None and bool(method.unadapted(sc))
 
 
 def claim_verdicts(study: StudySettings, runs: Sequence[ComparisonRun]) -> tuple[ClaimVerdict, ...]:

@@ -185,8 +185,9 @@ _STUDY = {
            "settling: the error stays within this after each reference jump", "deg"),
         _k("study.precision_margin", "number", "0.05", "in [0, 1)",
            "the proposed law 'wins' on precision when its error is below (1 - margin) x the comparator's"),
-        _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "'matched': the DOBC baseline's gains follow the proposed law's; 'explicit': as given"),
+        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
+           "'matched': a method with a matching rule (the DOBC baseline) takes its gains from the proposed law's; "
+           "'explicit': its sections' values as given"),
         _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
            "simulation engine for every method ('compiled' runs each registered method's block functions fused "
            "and compiled, equal to round-off; 'interconnect' steps the python-control interconnect itself)"),
@@ -218,8 +219,8 @@ _STUDY = {
         _k("study.workers", "integer", "2", "an integer in [1, 256]",
            "worker processes of the local dask cluster for the points (1: in this process; --scheduler: a running "
            "cluster)"),
-        _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "gains of the DOBC alternative (as in the comparison study)"),
+        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
+           "gains of an alternative method with a matching rule, e.g. the DOBC (as in the comparison study)"),
         _k("study.frequency.min", "number", "0.001", "finite and > 0", "lowest frequency of the grid", "rad/s"),
         _k("study.frequency.max", "number", "1000", "finite, > min", "highest frequency of the grid", "rad/s"),
         _k("study.frequency.points", "integer", "241", "an integer in [3, 100,000]", "log-spaced grid points"),

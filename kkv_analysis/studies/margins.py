@@ -51,8 +51,8 @@ Study file keys (``studies/margins.toml``):
 * ``[[alternatives]]``: ``name``, ``description``, ``overrides`` (a partial
   scenario, e.g. ``{method = "dobc"}``): other controllers analysed at the
   nominal attitude and compared with the base in the report;
-  ``[study].dobc_gain_rule`` (``"matched"``, default, or ``"explicit"``) sets
-  a DOBC's gains as in the method-comparison study
+  ``[study].gain_rule`` (``"matched"``, default, or ``"explicit"``) sets
+  an alternative method's gains (e.g. the DOBC's) as in the method-comparison study
   (:func:`kkv_analysis.studies.method_comparison.apply_gain_rule`);
 * ``[study].workers``: worker processes of the local dask cluster the
   operating points are spread over (default 2, this project's CI machine;
@@ -163,7 +163,7 @@ _TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
 _ALTERNATIVE_KEYS = {"name", "description", "overrides"}
 _STUDY_KEYS = {
     "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
-    "dobc_gain_rule",
+    "gain_rule",
 }
 _FREQ_KEYS = {"min", "max", "points", "quick_points"}
 _THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
@@ -464,7 +464,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     alt_entries = mapping.get("alternatives", [])
     if not isinstance(alt_entries, list):
         raise ConfigError(f"{source}: 'alternatives' must be an array of tables ([[alternatives]]); got {alt_entries!r}")
-    rule = choice(study.get("dobc_gain_rule", "matched"), "study.dobc_gain_rule", source, GAIN_RULES)
+    rule = choice(study.get("gain_rule", "matched"), "study.gain_rule", source, GAIN_RULES)
     alternatives = []
     for k, e in enumerate(alt_entries):
         where = f"alternatives[{k}]"

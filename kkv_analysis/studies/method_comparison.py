@@ -17,9 +17,10 @@ Study file keys (``studies/method_comparison.toml``):
   follow: the prefiltered square wave, or the raw one without a prefilter;
   the windows open at the jumps of the commanded square wave),
   ``precision_margin`` (relative difference below which two methods count
-  as equally precise), ``dobc_gain_rule`` (``"matched"``: the DOBC takes the
-  proposed law's gains, :meth:`DOBCParams.matched_to`, and the NDO bandwidth
-  L = k_omega + 3/4; ``"explicit"``: the ``dobc``/``ndo`` values of the file),
+  as equally precise), ``gain_rule`` (``"matched"``: a method with a
+  matching rule, ``ControlMethod.matched``, takes its gains from the proposed
+  law's, e.g. the DOBC's by :func:`kkv_analysis.methods.dobc.matched`;
+  ``"explicit"``: its sections' values in the file),
   ``engine`` (``"compiled"``, the default, or ``"interconnect"``: every
   registered method has a compiled kernel, and the two engines' runs agree
   to round-off, see ``tests/test_engine.py``).
@@ -82,7 +83,7 @@ __all__ = [
 
 _TOP_KEYS = {"study", "base", "scenarios", "methods"}
 _STUDY_KEYS = {
-    "kind", "title", "quick_t_final", "transient_s", "settling_tolerance_deg", "precision_margin", "dobc_gain_rule",
+    "kind", "title", "quick_t_final", "transient_s", "settling_tolerance_deg", "precision_margin", "gain_rule",
     "engine",
 }
 #: The default engine: the compiled one (every registered method has a kernel; same runs to round-off).
@@ -114,7 +115,7 @@ class ComparisonConfig:
     transient_s: float
     settling_tolerance_deg: float
     precision_margin: float
-    dobc_gain_rule: str
+    gain_rule: str
     scenarios: tuple[tuple[str, str], ...]  # (name, description)
     methods: tuple[tuple[str, str], ...]
     runs: tuple[Run, ...]
@@ -141,16 +142,17 @@ def _entries(mapping: Mapping[str, Any], key: str, source: str) -> list[Mapping[
 
 
 def apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, Any], source: str) -> Scenario:
-    """The DOBC gains of a ``method = \"dobc\"`` scenario by ``rule`` (\"matched\": from the proposed law's, with the
-    NDO bandwidth L = k_omega + 3/4; \"explicit\": as given). A matched rule with explicit dobc/ndo overrides is an error."""
+    """The gains of ``s``'s method by ``rule`` (\"matched\": its record's matching rule, ``ControlMethod.matched``,
+    from the proposed law's; \"explicit\": as given). A matched rule with the method's own sections overridden is an
+    error; a method without a matching rule keeps its gains."""
     method = method_of(s)
     if method.matched is None or rule == "explicit":
         return s
     for section in (method.controller_section, method.observer_section):
         if section in overrides:
             raise ConfigError(
-                f"{source}: {where}.{section} is set, but study.dobc_gain_rule = 'matched' derives the DOBC gains "
-                f"from the proposed law's; remove it or set study.dobc_gain_rule = 'explicit'"
+                f"{source}: {where}.{section} is set, but study.gain_rule = 'matched' derives the gains of "
+                f"method {method.name!r} from the proposed law's; remove it or set study.gain_rule = 'explicit'"
             )
     return method.matched(s)
 
@@ -164,7 +166,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> Compariso
     if not isinstance(base_map, Mapping):
         raise ConfigError(f"{source}: missing required table 'base'")
     scenario_from_mapping(base_map, source=source, prefix="base")
-    rule = choice(study.get("dobc_gain_rule", "matched"), "study.dobc_gain_rule", source, GAIN_RULES)
+    rule = choice(study.get("gain_rule", "matched"), "study.gain_rule", source, GAIN_RULES)
     margin = study.get("precision_margin", 0.05)
     if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < 1:
         raise ParameterError(f"{source}: study.precision_margin must be a number in [0, 1); got {margin!r}")
@@ -191,7 +193,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> Compariso
             study.get("settling_tolerance_deg", 0.2), "study.settling_tolerance_deg", source, unit="deg"
         ),
         precision_margin=float(margin),
-        dobc_gain_rule=rule,
+        gain_rule=rule,
         scenarios=tuple((e["name"], str(e.get("description", ""))) for e in scen),
         methods=tuple((e["name"], str(e.get("description", ""))) for e in meth),
         runs=tuple(runs),
@@ -335,7 +337,7 @@ def run(
     study = StudySettings(
         title=config.title, source=config.source, quick=quick, transient_s=config.transient_s,
         settling_tolerance_deg=config.settling_tolerance_deg, precision_margin=config.precision_margin,
-        dobc_gain_rule=config.dobc_gain_rule, scenarios=tuple(Entry(a, b) for a, b in config.scenarios),
+        gain_rule=config.gain_rule, scenarios=tuple(Entry(a, b) for a, b in config.scenarios),
         methods=tuple(Entry(a, b) for a, b in config.methods),
     )
     runs = tuple(records)
