@@ -33,7 +33,7 @@ from kkv_analysis.linear import margins as mg
 from kkv_analysis.linear import mu
 from kkv_analysis.linear.operating_point import analyse_operating_point
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies import margins as study
+from kkv_analysis.studies.margins import study as study
 
 
 #: issue 17's targets: one operating point, and the full margins study (122 points) on 2 cores

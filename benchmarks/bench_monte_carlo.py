@@ -53,7 +53,7 @@ from kkv_analysis.montecarlo.store import SampleStore
 from kkv_analysis.montecarlo.task import _loop_for, run_sample
 from kkv_analysis.simulation import ENGINES
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies.monte_carlo import sample_task
+from kkv_analysis.studies.monte_carlo.study import sample_task
 
 REPO = Path(__file__).resolve().parents[1]
 #: issue 17: one operating point's margins with the study's settings in at most this long [s]

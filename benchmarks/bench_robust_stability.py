@@ -26,7 +26,7 @@ from kkv_analysis.linear.kkv_members import destabilising_member
 from kkv_analysis.linear.kkv_uncertain import closed_loop_family, parametric_model
 from kkv_analysis.linear.operating_point import analyse_operating_point
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies.robust_stability import PointOptions, analyse_point, bounded_robust_stability
+from kkv_analysis.studies.robust_stability.study import PointOptions, analyse_point, bounded_robust_stability
 
 #: issue 29's targets
 NOMINAL_TARGET_S = 10.0

@@ -110,11 +110,11 @@ TARGETS: dict[str, Target] = {
     "packing": Target("kkv_analysis/engine/packing.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "driver": Target("kkv_analysis/engine/driver.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "paper_verdicts": Target(
-        "kkv_analysis/studies/paper_result.py", ("tests/test_thresholds.py",), functions=("verdicts",)
+        "kkv_analysis/studies/paper_reproduction/result.py", ("tests/test_thresholds.py",), functions=("verdicts",)
     ),
     "method_verdicts": Target(
         # the comparison's verdict matrices and claim verdicts (issue 13 moved them out of method_comparison.py)
-        "kkv_analysis/studies/comparison_verdicts.py", ("tests/test_comparison_report.py",
+        "kkv_analysis/studies/method_comparison/verdicts.py", ("tests/test_comparison_report.py",
                                                         "tests/test_method_comparison.py"),
         keyword="not quick_study",
     ),
@@ -123,7 +123,7 @@ TARGETS: dict[str, Target] = {
         functions=("criteria_of",), keyword="criteria or finding or threshold",
     ),
     "margins_envelope": Target(
-        "kkv_analysis/studies/margins.py", ("tests/test_margins_study.py",),
+        "kkv_analysis/studies/margins/study.py", ("tests/test_margins_study.py",),
         functions=("envelope_intervals",), keyword="envelope_logic",
     ),
     "trim": Target(

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from kkv_analysis.montecarlo.frame import read_samples
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies.monte_carlo import store_path
+from kkv_analysis.studies.monte_carlo.study import store_path
 
 REPO = Path(__file__).resolve().parents[1]
 

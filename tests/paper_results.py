@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from kkv_analysis.report.typed import Provenance
-from kkv_analysis.studies.paper_reproduction import (Diagnosis, PaperResult, RunRecord, SignalPeaks, StudyInfo,
+from kkv_analysis.studies.paper_reproduction.study import (Diagnosis, PaperResult, RunRecord, SignalPeaks, StudyInfo,
                                                      TrackingMetrics, verdicts)
 
 

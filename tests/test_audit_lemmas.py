@@ -18,7 +18,7 @@ from kkv_analysis.audit import assumptions as A
 from kkv_analysis.audit import lemmas as L
 from kkv_analysis.audit.items import FAILS, HOLDS, REGION, UNCHECKABLE, VERDICTS, AuditItem
 from kkv_analysis.scenario import Scenario
-from kkv_analysis.studies.proof_audit import draw_plot
+from kkv_analysis.studies.proof_audit.study import draw_plot
 
 
 def _kappa_star_independent() -> float:

@@ -38,7 +38,7 @@ from kkv_analysis.report.typed import result_to_json
 from kkv_analysis.report.typst_doc import Document
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies import claims, load_result
-from kkv_analysis.studies import proof_audit as pa
+from kkv_analysis.studies.proof_audit import study as pa
 
 # ----------------------------------------------------------------------------- text checks of a PDF
 

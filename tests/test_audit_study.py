@@ -11,7 +11,7 @@ from kkv_analysis.audit.items import FAILS, HOLDS, INCONCLUSIVE, REGION
 from kkv_analysis.blocks.controller import ControllerParams, controller_law
 from kkv_analysis.closed_loop import build_closed_loop, initial_state
 from kkv_analysis.scenario import Scenario
-from kkv_analysis.studies.proof_audit import draw_plot
+from kkv_analysis.studies.proof_audit.study import draw_plot
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +117,7 @@ def _item(id_, verdict, summary, **kw):
 
 def test_bottom_line_and_verdict_order_from_constructed_items():
     # no audit run: the first page is computed from the items' verdicts alone
-    from kkv_analysis.studies import proof_audit as pa
+    from kkv_analysis.studies.proof_audit import study as pa
 
     items = (
         _item("lemma1", "holds", "holds: constants as printed."),
@@ -140,7 +140,7 @@ def test_bottom_line_and_verdict_order_from_constructed_items():
 
 def test_the_proof_chain_names_the_first_link_that_breaks():
     from kkv_analysis.audit.items import AuditItem, Row
-    from kkv_analysis.studies import proof_audit as pa
+    from kkv_analysis.studies.proof_audit import study as pa
 
     def it(i, verdict, grade="sampled"):
         return AuditItem(i, "c", "m", verdict, grade=grade, rows=(Row("x", "$1$"),),

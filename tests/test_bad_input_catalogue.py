@@ -35,9 +35,9 @@ from kkv_analysis.montecarlo.margins import MonteCarloMargins
 from kkv_analysis.parameters import Validated, _nested_type, replace_path
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies import STUDY_KINDS
-from kkv_analysis.studies.monte_carlo import MonteCarloSettings
-from kkv_analysis.studies.retune_config import GainEntry, RetuneSettings
-from kkv_analysis.studies.worst_case_config import WorstCaseSettings
+from kkv_analysis.studies.monte_carlo.study import MonteCarloSettings
+from kkv_analysis.studies.retune.config import GainEntry, RetuneSettings
+from kkv_analysis.studies.worst_case.config import WorstCaseSettings
 from tests.toml_literals import toml_value
 
 HANG_GUARD_S = 60
@@ -484,7 +484,7 @@ def _build(x):
 
 
 def _mc():
-    from kkv_analysis.studies import monte_carlo
+    from kkv_analysis.studies.monte_carlo import study as monte_carlo
 
     return monte_carlo
 
@@ -505,7 +505,7 @@ _TMP: list[Path] = []
 
 
 def _mc_run_bad_scheduler():
-    from kkv_analysis.studies import monte_carlo as mc
+    from kkv_analysis.studies.monte_carlo import study as mc
 
     cfg = mc.load(_mc_file(), "api.toml")
     mc.run(cfg, scheduler="not an address", output_dir=_TMP[0] / "out")

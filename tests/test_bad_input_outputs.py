@@ -101,7 +101,7 @@ def test_local_host_the_machine_cannot_listen_on(host, needles, tmp_path, capsys
 
 
 def test_transient_at_the_horizon_is_accepted():
-    from kkv_analysis.studies import paper_reproduction
+    from kkv_analysis.studies.paper_reproduction import study as paper_reproduction
 
     # just inside: at the horizon one sample (t = t_final, on the output grid) is after the transient
     paper_reproduction.load(_paper_file(base={"t_final": 2.0}, study={"transient_s": 2.0}), "case.toml")
@@ -335,7 +335,7 @@ def test_stores_written_are_listed_and_stores_left_alone_are_not(tmp_path):
 
 
 def test_overview_checks_each_studys_local_host_before_any_study_runs(tmp_path, capsys, hang_guard, no_study_runs):
-    import kkv_analysis.studies.overview as overview
+    import kkv_analysis.studies.overview.study as overview
 
     for f in REPO.joinpath("studies").glob("*.toml"):
         shutil.copy(f, tmp_path / f.name)

@@ -104,7 +104,7 @@ def test_unreachable_scheduler_leaves_no_store_behind(tmp_path, monkeypatch):
     # a well-formed address nobody listens on: a named error, and the store this run created is removed
     from kkv_analysis.errors import ConfigError
     from kkv_analysis.montecarlo import runner
-    from kkv_analysis.studies import monte_carlo as mc
+    from kkv_analysis.studies.monte_carlo import study as mc
     from tests.test_monte_carlo import make_config
 
     monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 1)
@@ -118,7 +118,7 @@ def test_store_with_samples_is_kept_when_the_scheduler_is_unreachable(tmp_path, 
     # a store that already holds samples is never removed by a failing run
     from kkv_analysis.errors import ConfigError
     from kkv_analysis.montecarlo import runner
-    from kkv_analysis.studies import monte_carlo as mc
+    from kkv_analysis.studies.monte_carlo import study as mc
     from tests.test_monte_carlo import make_config
 
     cfg = make_config()

@@ -22,14 +22,14 @@ from kkv_analysis.report.jsonio import to_jsonable
 from kkv_analysis.report.typed import VERDICTS, result_to_json
 from kkv_analysis.scenario import scenario_from_mapping
 from kkv_analysis.studies import claims, load_result
-from kkv_analysis.studies import method_comparison as mc
-from kkv_analysis.studies.comparison_report import (
+from kkv_analysis.studies.method_comparison import study as mc
+from kkv_analysis.studies.method_comparison.report import (
     band_detail_sentences,
     bottom_line,
     comparator_sentences,
     iae_sentences,
 )
-from kkv_analysis.studies.comparison_result import (
+from kkv_analysis.studies.method_comparison.result import (
     ComparisonResult,
     ComparisonRun,
     Entry,
@@ -40,7 +40,7 @@ from kkv_analysis.studies.comparison_result import (
     StudySettings,
     stop_words,
 )
-from kkv_analysis.studies.comparison_verdicts import (
+from kkv_analysis.studies.method_comparison.verdicts import (
     axis_ratios,
     claim_verdicts,
     disturbance_verdict,
@@ -373,7 +373,7 @@ def test_quick_result_says_its_horizon():
 
 
 def test_runs_that_all_stop_early_get_an_axis_sized_to_them(tmp_path):
-    from kkv_analysis.studies.comparison_figures import time_span
+    from kkv_analysis.studies.method_comparison.figures import time_span
 
     runs = [_run("A", PROPOSED, (0.1,) * 3, (1,) * 3, stop_at=6e-4),
             _run("A", DOBC, (0.1,) * 3, (1,) * 3, method="dobc", stop_at=6e-4),

@@ -291,7 +291,7 @@ def test_nominal_h_is_f_over_J():
 def test_paper_study_quick_same_results_with_either_engine(repo):
     import tomllib
 
-    from kkv_analysis.studies import paper_reproduction as pr
+    from kkv_analysis.studies.paper_reproduction import study as pr
 
     mapping = tomllib.loads((repo / "studies" / "paper_reproduction.toml").read_text())
     mapping["study"]["quick_t_final"] = 1.0

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from kkv_analysis.studies import figure_scales as fs
-from kkv_analysis.studies import paper_report as pr
-from kkv_analysis.studies.paper_reproduction import Diagnosis
+from kkv_analysis.studies.paper_reproduction import report as pr
+from kkv_analysis.studies.paper_reproduction.study import Diagnosis
 from tests.paper_results import make_result, make_run
 
 
@@ -156,7 +156,7 @@ def test_condition_errors_are_on_log_axes_told_apart_with_the_legend_off_the_dat
 
 
 def test_comparison_legend_states_a_short_stop_in_ms():
-    from kkv_analysis.studies.comparison_figures import _legend_name
+    from kkv_analysis.studies.method_comparison.figures import _legend_name
 
     class Run:
         method_name = "proposed"
@@ -168,7 +168,7 @@ def test_comparison_legend_states_a_short_stop_in_ms():
 # --- rates as time constants (the proof audit's (68)) ---------------------------------------------------
 
 def test_rate_of_68_is_read_as_a_time_constant_against_the_horizon():
-    from kkv_analysis.studies import proof_audit as pa
+    from kkv_analysis.studies.proof_audit import study as pa
     from tests.test_audit_report import _result
 
     base = _result()

@@ -22,8 +22,8 @@ from kkv_analysis.linear.kkv_uncertain import (
     NO_EFFECT, ParameterRange, apply_values, classify, closed_loop_family, kept_states, member_linearisation,
     parametric_model, scaled_value,
 )
-from kkv_analysis.studies.monte_carlo import load as load_mc
-from kkv_analysis.studies.robust_stability import box_parameters
+from kkv_analysis.studies.monte_carlo.study import load as load_mc
+from kkv_analysis.studies.robust_stability.study import box_parameters
 
 from conftest import REPO
 
@@ -268,7 +268,7 @@ def test_small_gain_tolerance_of_a_first_order_loop_is_its_pole():
 
 
 def test_coupled_deviation_at_a_scale_vanishes_at_the_nominal_and_lies_on_the_blocks_support(mc, model):
-    from kkv_analysis.studies.robust_stability import coupled_deviation_norm
+    from kkv_analysis.studies.robust_stability.study import coupled_deviation_norm
 
     _, support = closed_loop_family(model, coupled=True)
     assert coupled_deviation_norm(model, mc.base, 0.0, support, samples=1, seed=3) == 0.0  # every member nominal

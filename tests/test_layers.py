@@ -30,9 +30,9 @@ Why these layers
   files, output staging, provenance): it imports only L0, and lower layers use
   it (``linear/operating_point.py`` derives its records from
   ``report.typed``). The *reports of the studies* -- what a PDF says -- are not
-  in ``report/``: they are the ``studies/*_report.py`` modules, in L5. So the
-  structure rule's "studies -> report" reads, in code, as "a study module
-  imports its own ``*_report`` module".
+  in ``report/``: they are the ``studies/<kind>/report.py`` modules, in L5. So
+  the structure rule's "studies -> report" reads, in code, as "a study module
+  imports its own ``report`` module".
 * **L1 blocks** are the four python-control systems of the loop and the
   shared mathematics of the paper (one module per block).
 * **L2 loop** wires the blocks by signal name (``closed_loop``), describes a
@@ -42,13 +42,22 @@ Why these layers
   ``engine/``) and measures the trajectories (``metrics``).
 * **L4 analysis** builds on runs and loops: trim, linearisation and margins
   (``linear/``), the proof audit (``audit/``), Monte Carlo sampling and its
-  statistics (``montecarlo/``). The three are siblings: they may import each
-  other (today ``montecarlo`` uses ``linear``), but not a study.
-* **L5 studies** turn a TOML file into a typed result and a PDF. Inside a
-  study, the dependencies point one way: the study module (``load``, ``run``,
-  ``render``) imports its ``*_report`` (and ``*_figures``) module, which
-  imports the ``*_result`` module (typed result, and the constants and helpers
-  the report shares with the study); a report never imports its study module.
+  statistics (``montecarlo/``). Between them the arrows run one way
+  (:data:`ANALYSIS_RANKS`): ``linear`` is the lowest, ``audit`` and
+  ``montecarlo`` may import it and never each other; none imports a study.
+* **L5 studies** turn a TOML file into a typed result and a PDF. A study kind
+  is one package, ``studies/<kind>/``; inside it the dependencies point one way
+  (:data:`STUDY_MODULE_RANKS`): ``config`` (the validated settings) <
+  ``result`` (typed result, and the constants and helpers the report shares
+  with the study) < ``figures``, ``verdicts`` < ``report`` < ``rerun`` (the
+  retune study's re-runs of the others, part of its run) < ``study`` (``load``,
+  ``run``, ``render``). A module may import a module of a lower rank of its own
+  study, and of another study one of its own rank or lower, the two modules
+  that run studies counting as one rank there (a report may import another
+  study's report, never a study's run). The shared modules
+  (``studies/*.py``: the registry, the key reference, the protocol, the
+  common helpers) are below every study package except the registry and
+  the key reference, which name them.
 * **L6 cli** is the command line, on top of everything.
 
 What counts as an import
@@ -58,7 +67,7 @@ functions, ``if TYPE_CHECKING:`` blocks), relative imports resolved against
 the module's package. ``from package import name`` is an edge to the submodule
 ``package.name`` when one exists, else to ``package`` (its ``__init__``). A
 string constant that is exactly the dotted name of a package module (the study
-registry's ``"kkv_analysis.studies.margins"``, handed to
+registry's ``"kkv_analysis.studies.margins.study"``, handed to
 ``importlib.import_module``) is an import too. Python also runs a package's
 ``__init__`` before any of its submodules; that implicit edge is not counted
 (else every package that re-exports its submodules would be a cycle).
@@ -95,6 +104,16 @@ LAYERS: dict[str, int] = {
     "cli": 6,
 }
 LAYER_NAMES = ("base", "blocks", "loop", "run", "analysis", "studies", "cli")
+
+#: The rule inside a study package ``studies/<kind>/``: each module's rank by its name. A module imports modules
+#: of a lower rank of its own study; of another study, modules of its own rank or lower, where the modules that
+#: run studies (rank :data:`RUN_RANK` and up: the retune study's ``rerun``, every ``study``) count as one rank.
+STUDY_MODULE_RANKS: dict[str, int] = {"config": 0, "result": 1, "figures": 2, "verdicts": 2, "report": 3,
+                                      "rerun": 4, "study": 5}
+RUN_RANK = 4
+
+#: The rule between the analysis packages (L4): one may import another of a strictly lower rank only.
+ANALYSIS_RANKS: dict[str, int] = {"linear": 0, "audit": 1, "montecarlo": 1}
 
 #: Import cycles allowed today: (the modules of the cycle, exactly, and why). Delete an entry when its cycle is gone
 #: (the test says so).
@@ -335,6 +354,40 @@ def cycle_messages(cycles: Mapping[frozenset[str], list[Edge]],
     return out
 
 
+def study_module_messages(edges: Iterable[Edge], ranks: Mapping[str, int] = STUDY_MODULE_RANKS) -> list[str]:
+    """One message per import between the modules of study packages (``kkv_analysis.studies.<kind>.<module>``)
+    against :data:`STUDY_MODULE_RANKS`, and per module of a study package whose name has no rank."""
+    out = []
+    for e in edges:
+        a, b = e.source.split("."), e.target.split(".")
+        if not (len(a) == 4 and len(b) == 4 and a[1] == b[1] == "studies"):
+            continue
+        for name in (e.source, e.target):
+            if name.split(".")[3] not in ranks:
+                out.append(f"{e.path}:{e.line}: {name}: a study package's module must be one of {sorted(ranks)}")
+        if a[3] not in ranks or b[3] not in ranks:
+            continue
+        ra, rb = ranks[a[3]], ranks[b[3]]
+        same_study = a[2] == b[2]
+        if (rb >= ra) if same_study else (min(rb, RUN_RANK) > min(ra, RUN_RANK)):
+            out.append(f"{e.path}:{e.line}: {e.source} (rank {ra}) imports {e.target} (rank {rb}): the imports "
+                       "run config < result < figures, verdicts < report < rerun < study")
+    return list(dict.fromkeys(out))
+
+
+def analysis_messages(edges: Iterable[Edge], ranks: Mapping[str, int] = ANALYSIS_RANKS) -> list[str]:
+    """One message per import from one analysis package to another of the same or a higher rank."""
+    out = []
+    for e in edges:
+        a, b = e.source.split("."), e.target.split(".")
+        if len(a) < 2 or len(b) < 2 or a[1] == b[1] or a[1] not in ranks or b[1] not in ranks:
+            continue
+        if ranks[b[1]] >= ranks[a[1]]:
+            out.append(f"{e.path}:{e.line}: {e.source} imports {e.target}: between the analysis packages the "
+                       f"imports run {' < '.join(sorted(ranks, key=ranks.get))} (siblings never import each other)")
+    return list(dict.fromkeys(out))
+
+
 # ------------------------------------------------------------------------------------------ the package's own graph
 
 
@@ -357,13 +410,28 @@ def test_the_graph_sees_the_kinds_of_import(package_edges):
     assert ("kkv_analysis.studies.runner", "kkv_analysis.report.outputs") in pairs
     assert "from .errors import" in (PACKAGE_DIR / "parameters.py").read_text(encoding="utf-8")
     assert ("kkv_analysis.parameters", "kkv_analysis.errors") in pairs
-    assert '"kkv_analysis.studies.margins"' in (PACKAGE_DIR / "studies" / "registry.py").read_text(encoding="utf-8")
-    assert ("kkv_analysis.studies.registry", "kkv_analysis.studies.margins") in pairs
+    assert '"kkv_analysis.studies.margins.study"' in (PACKAGE_DIR / "studies" / "registry.py").read_text(encoding="utf-8")
+    assert ("kkv_analysis.studies.registry", "kkv_analysis.studies.margins.study") in pairs
 
 
 def test_no_module_imports_a_higher_layer(package_edges):
     bad = upward_imports(package_edges)
     assert not bad, "imports of a higher layer (see the layer rule in tests/test_layers.py):\n" + "\n".join(bad)
+
+
+def test_inside_a_study_the_imports_run_config_result_report_study(package_edges):
+    kinds = sorted({e.source.split(".")[2] for e in package_edges if len(e.source.split(".")) == 4
+                    and e.source.split(".")[1] == "studies"})
+    assert len(kinds) >= 9, kinds  # every study kind is a package (the rule is not checked on nothing)
+    bad = study_module_messages(package_edges)
+    assert not bad, "\n".join(bad)
+
+
+def test_between_the_analysis_packages_the_imports_run_one_way(package_edges):
+    assert ("kkv_analysis.montecarlo.margins", "kkv_analysis.linear.operating_point") in {
+        (e.source, e.target) for e in package_edges}  # the one direction that exists today
+    bad = analysis_messages(package_edges)
+    assert not bad, "\n".join(bad)
 
 
 def test_no_import_cycles(package_edges):
@@ -442,6 +510,52 @@ def test_a_known_cycle_is_allowed_only_while_it_exists():
 def test_a_relative_import_above_the_top_package_is_ignored_and_strings_need_an_exact_name():
     edges = _graph({"a": "from ... import x\nTEXT = 'kkv_analysis.b is a module'\n", "b": "NAME = 'kkv_analysis.a'\n"})
     assert [(e.source, e.target, e.line) for e in edges] == [("kkv_analysis.b", "kkv_analysis.a", 1)]
+
+
+def test_inside_a_study_an_import_of_a_higher_or_the_same_rank_is_reported():
+    # just outside: result imports report (rank 1 -> 3), report imports its own verdicts' sibling figures
+    # (2 -> 2 would be the same rank inside one study: here figures -> verdicts); just inside: report -> result
+    # (3 -> 1), another study's report (3 -> 3) and the registry's shared module (not a study package's)
+    edges = _graph({"__init__": "", "studies.__init__": "", "studies.common": "", "studies.a.__init__": "",
+                    "studies.b.__init__": "", "studies.b.report": "",
+                    "studies.a.result": "from .report import x\n",
+                    "studies.a.figures": "from .verdicts import y\n", "studies.a.verdicts": "",
+                    "studies.a.report": "from .result import z\nfrom ..b.report import w\nfrom ..common import c\n"})
+    bad = study_module_messages(edges)
+    assert bad == [
+        "studies/a/result.py:1: kkv_analysis.studies.a.result (rank 1) imports kkv_analysis.studies.a.report "
+        "(rank 3): the imports run config < result < figures, verdicts < report < rerun < study",
+        "studies/a/figures.py:1: kkv_analysis.studies.a.figures (rank 2) imports kkv_analysis.studies.a.verdicts "
+        "(rank 2): the imports run config < result < figures, verdicts < report < rerun < study",
+    ]
+
+
+def test_across_studies_a_report_may_not_import_a_run_and_a_run_may_import_a_run():
+    # just outside: a's report imports b's study (3 -> 5); just inside: a's rerun imports b's study (4 -> 5, both
+    # run studies) and b's study imports a's config (5 -> 0)
+    edges = _graph({"__init__": "", "studies.__init__": "", "studies.a.__init__": "", "studies.b.__init__": "",
+                    "studies.a.config": "", "studies.b.study": "from ..a.config import s\n",
+                    "studies.a.report": "from ..b.study import run\n", "studies.a.rerun": "from ..b import study\n"})
+    assert study_module_messages(edges) == [
+        "studies/a/report.py:1: kkv_analysis.studies.a.report (rank 3) imports kkv_analysis.studies.b.study "
+        "(rank 5): the imports run config < result < figures, verdicts < report < rerun < study"]
+
+
+def test_a_study_module_without_a_rank_is_reported():
+    edges = _graph({"__init__": "", "studies.__init__": "", "studies.a.__init__": "", "studies.a.result": "",
+                    "studies.a.helpers": "from .result import x\n"})
+    assert study_module_messages(edges) == [
+        f"studies/a/helpers.py:1: kkv_analysis.studies.a.helpers: a study package's module must be one of "
+        f"{sorted(STUDY_MODULE_RANKS)}"]
+
+
+def test_between_analysis_packages_a_sibling_or_upward_import_is_reported():
+    # just inside: montecarlo -> linear (1 -> 0); just outside: audit -> montecarlo (1 -> 1), linear -> audit
+    edges = _graph({"__init__": "", "linear.__init__": "", "audit.__init__": "", "montecarlo.__init__": "",
+                    "linear.trim": "from ..audit import x\n", "audit.lmi": "from ..montecarlo import y\n",
+                    "montecarlo.margins": "from ..linear import trim\n"})
+    assert [m.split(": ")[1].split(" imports ")[0] for m in analysis_messages(edges)] == [
+        "kkv_analysis.linear.trim", "kkv_analysis.audit.lmi"]
 
 
 def test_tarjan_on_a_graph_worked_by_hand():

@@ -9,8 +9,8 @@ from kkv_analysis.blocks.reference import ReferenceParams
 from kkv_analysis.errors import ParameterError
 from kkv_analysis.parameters import check_value
 from kkv_analysis.scenario import InitialCondition, Scenario, SolverParams
-from kkv_analysis.studies import margins
-from kkv_analysis.studies.monte_carlo import MonteCarloSettings
+from kkv_analysis.studies.margins import study as margins
+from kkv_analysis.studies.monte_carlo.study import MonteCarloSettings
 
 
 def _flat(t_final: float, output_dt: float) -> Scenario:

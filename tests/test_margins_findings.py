@@ -13,8 +13,9 @@ import pytest
 
 from kkv_analysis.linear.operating_point import WORST_KEYS
 from kkv_analysis.report.typed import VERDICTS, result_from_json, result_to_json
-from kkv_analysis.studies import claims, margins
-from kkv_analysis.studies.margins_result import (
+from kkv_analysis.studies import claims
+from kkv_analysis.studies.margins import study as margins
+from kkv_analysis.studies.margins.result import (
     AlternativeResult,
     Criterion,
     FrequencyGrid,

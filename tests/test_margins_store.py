@@ -10,7 +10,7 @@ import pytest
 from kkv_analysis.errors import ConfigError
 from kkv_analysis.report.jsonio import dumps
 from kkv_analysis.report.typed import result_to_json
-from kkv_analysis.studies import margins as study
+from kkv_analysis.studies.margins import study as study
 
 TINY = """
 [study]

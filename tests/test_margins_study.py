@@ -15,7 +15,7 @@ from kkv_analysis.cli import main
 from kkv_analysis.errors import ConfigError, ParameterError
 from kkv_analysis.linear.operating_point import WORST_KEYS
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies import margins as study
+from kkv_analysis.studies.margins import study as study
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -388,7 +388,7 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run):
     # page 1: the bottom line with the nominal numbers (as the JSON has them, formatted as the report formats
     # numbers) and one verdict row per reduced margin; the thresholds and verdicts are the study's own
     from kkv_analysis.report import fmt
-    from kkv_analysis.studies.margins_report import CRITERIA_TEXT
+    from kkv_analysis.studies.margins.report import CRITERIA_TEXT
 
     res = json.loads((small_run / "small-quick.json").read_text())
     page1 = " ".join(_pdf_text(small_run / "small-quick.pdf")[0].split())

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from kkv_analysis.errors import ConfigError, ParameterError
-from kkv_analysis.studies import comparison_report as cr
-from kkv_analysis.studies import method_comparison as mc
+from kkv_analysis.studies.method_comparison import report as cr
+from kkv_analysis.studies.method_comparison import study as mc
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "method_comparison.toml"
 
@@ -75,7 +75,7 @@ def test_duplicate_and_missing_entries(mapping):
 
 
 def _fake_run(sname, mname, *, success=True, late=0.1, iae=1.0, count=0, stopped=False, scenario=None):
-    from kkv_analysis.studies.comparison_result import (
+    from kkv_analysis.studies.method_comparison.result import (
         ComparisonRun,
         ErrorDynamics,
         RunDiagnosis,
@@ -98,7 +98,7 @@ def _fake_run(sname, mname, *, success=True, late=0.1, iae=1.0, count=0, stopped
 
 
 def test_verdict_logic_on_constructed_results():
-    from kkv_analysis.studies.comparison_result import Entry, StudySettings
+    from kkv_analysis.studies.method_comparison.result import Entry, StudySettings
 
     # proposed beats B by far, ties with C (within the 5 % margin); C leaves the band. Roll: both errors 0, so
     # equal; pitch and yaw decide (the verdicts are now per axis: a tie on one axis is no longer a win)
@@ -165,7 +165,7 @@ def test_command_steps_per_axis():
 
 
 def _prose_result(L: float, k_d: float, output_dt: float, rule: str = "matched"):
-    from kkv_analysis.studies.comparison_result import (
+    from kkv_analysis.studies.method_comparison.result import (
         ComparisonResult,
         DisturbanceVerdict,
         Entry,

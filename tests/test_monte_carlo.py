@@ -26,7 +26,7 @@ from kkv_analysis.montecarlo.store import SampleStore, fingerprint
 from kkv_analysis.montecarlo.task import run_chunk, run_sample
 from kkv_analysis.report.jsonio import to_jsonable
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.studies.monte_carlo import study as mc
 from kkv_analysis.studies.common import csv_cell
 from tests.test_monte_carlo_report import check_clean
 

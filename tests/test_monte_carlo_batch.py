@@ -28,7 +28,7 @@ from kkv_analysis.montecarlo.sampling import parse_distributions, sample_values,
 from kkv_analysis.montecarlo.task import METRIC_COLUMNS, run_chunk
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.simulation import simulate
-from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.studies.monte_carlo import study as mc
 from tests.test_monte_carlo import make_config
 
 

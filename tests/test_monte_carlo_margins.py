@@ -35,7 +35,7 @@ from kkv_analysis.montecarlo.margins import MARGIN_FIELDS, MarginPlan
 from kkv_analysis.montecarlo.sampling import sample_values, scenario_for_sample
 from kkv_analysis.montecarlo.store import SampleStore, fingerprint
 from kkv_analysis.montecarlo.task import METRIC_COLUMNS, run_chunk, run_sample
-from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.studies.monte_carlo import study as mc
 
 BASE = {
     "study": {"kind": "monte_carlo", "seed": 7, "samples": 7, "engine": "interconnect", "chunk_size": 2},

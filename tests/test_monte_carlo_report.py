@@ -22,9 +22,9 @@ from kkv_analysis.montecarlo.task import METRIC_COLUMNS, RECORD_KEYS
 from kkv_analysis.report import write_json
 from kkv_analysis.report.typed import VERDICTS, result_from_json, result_to_json
 from kkv_analysis.studies import load_result
-from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.studies.monte_carlo import study as mc
 from kkv_analysis.studies.claims import CLAIMS
-from kkv_analysis.studies.monte_carlo_result import (
+from kkv_analysis.studies.monte_carlo.result import (
     MonteCarloResult,
     first_reference_jump_s,
 )

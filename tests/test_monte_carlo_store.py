@@ -23,7 +23,7 @@ from kkv_analysis.montecarlo.runner import dask_client
 from kkv_analysis.montecarlo.sampling import flatten_values, sample_values
 from kkv_analysis.montecarlo.store import SampleStore, record_digest
 from kkv_analysis.report.jsonio import to_jsonable
-from kkv_analysis.studies import monte_carlo as mc
+from kkv_analysis.studies.monte_carlo import study as mc
 
 MAPPING = {
     "study": {"kind": "monte_carlo", "seed": 3, "samples": 6, "engine": "interconnect", "chunk_size": 2, "workers": 2},

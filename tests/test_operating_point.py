@@ -205,8 +205,8 @@ def test_disk_margin_curves_figure_agrees_with_the_tables(nominal):
     # the figure's alpha(w) is 1/mu at each plotted frequency: never below the refined margin of the table
     # (that is the minimum over all w), and its dip, on a grid that includes the closed-loop poles'
     # neighbours, comes within 5 % of it -- the plot shows the number the table gives
-    from kkv_analysis.studies import margins_figures as figs
-    from kkv_analysis.studies.margins_result import (
+    from kkv_analysis.studies.margins import figures as figs
+    from kkv_analysis.studies.margins.result import (
         NominalModels,
         PointRecord,
         Thresholds,

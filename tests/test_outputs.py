@@ -109,7 +109,7 @@ def test_crash_before_the_commit_leaves_the_old_set_and_no_temporaries(tmp_path)
 @pytest.fixture
 def no_work(monkeypatch):
     """Fail the test if the study starts computing (the checks must come first)."""
-    from kkv_analysis.studies import paper_reproduction
+    from kkv_analysis.studies.paper_reproduction import study as paper_reproduction
 
     def forbidden(*a, **k):
         raise AssertionError("the study ran before its output location was checked")

@@ -11,7 +11,7 @@ import pytest
 from kkv_analysis.errors import ConfigError
 from kkv_analysis.report.typed import VERDICTS, Evidence, Finding
 from kkv_analysis.studies import load_study
-from kkv_analysis.studies import overview as ov
+from kkv_analysis.studies.overview import study as ov
 from kkv_analysis.studies.claims import CLAIMS, claim
 
 
@@ -122,7 +122,7 @@ def test_a_variant_that_contradicts_the_claim_keeps_it_from_supported():
 
 
 def test_the_studies_own_verdict_words_map_once():
-    from kkv_analysis.studies import proof_audit
+    from kkv_analysis.studies.proof_audit import study as proof_audit
 
     words = ov.verdict_words({"proof_audit": proof_audit, "paper_reproduction": object()})
     assert {(w.word, w.overview) for w in words} == set(proof_audit.TO_OVERVIEW.items())
@@ -150,7 +150,7 @@ def _result(verdicts, quick=False):
         f = _f(c.id, v, c.answered_by[0], scope=scope, summary=f"deciding number of {c.label}.")
         rows.append(ov.combine(c, [f], set(c.answered_by)))
     used = tuple(ov.StudyUsed(k, f"{k}.toml", f"{k}.json", "ab" * 32, quick) for k in ov.STUDY_ORDER)
-    from kkv_analysis.studies import proof_audit
+    from kkv_analysis.studies.proof_audit import study as proof_audit
 
     return ov.OverviewResult(title="Overview", source="overview.toml", quick=quick, studies=used, claims=tuple(rows),
                              provenance={"project_version": "0", "git_commit": "abc", "python": "3",
@@ -185,7 +185,7 @@ def test_the_answer_word_follows_the_verdicts():
 
 
 def ov_report():
-    from kkv_analysis.studies import overview_report
+    from kkv_analysis.studies.overview import report as overview_report
 
     return overview_report
 

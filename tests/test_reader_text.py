@@ -81,7 +81,9 @@ def test_clean_reader_text_passes(text):
 def constructed_pdfs(tmp_path_factory):
     """Three reports drawn from constructed results (no simulation), each with the engine its provenance records."""
     from kkv_analysis.scenario import Scenario
-    from kkv_analysis.studies import comparison_report, overview, paper_report
+    from kkv_analysis.studies.method_comparison import report as comparison_report
+    from kkv_analysis.studies.overview import study as overview
+    from kkv_analysis.studies.paper_reproduction import report as paper_report
     from tests.paper_results import make_result, make_run
     from tests.test_comparison_report import reviewer_case
     from tests.test_overview import _result
@@ -139,7 +141,7 @@ def robust_stability_case(corners_too: bool = True):
     member, the disk margins stopped likewise, every kind of parameter the box holds (indexed, scalar, with a unit
     with a power) and every reason an entry is left out."""
     from kkv_analysis.report.typed import Provenance
-    from kkv_analysis.studies import robust_stability_result as R
+    from kkv_analysis.studies.robust_stability import result as R
 
     size = ("ParameterError: usys: {} states and {} uncertainty channels; the documented limit is LFT_MAX_STATES = "
             "96 states and LFT_MAX_CHANNELS = 64 channels")
@@ -205,7 +207,7 @@ def robust_stability_case(corners_too: bool = True):
 def test_robust_stability_report_has_clean_reader_text(tmp_path):
     """The robust-stability report names the parameters in words with their symbols, and says in words why an
     analysis gave no bound (the exact error text is in the JSON only)."""
-    from kkv_analysis.studies import robust_stability_report
+    from kkv_analysis.studies.robust_stability import report as robust_stability_report
 
     res = robust_stability_case()
     text = pdf_text(robust_stability_report.render(res, tmp_path / "robust_stability.pdf"))
@@ -219,7 +221,7 @@ def test_robust_stability_report_has_clean_reader_text(tmp_path):
 
 def test_robust_stability_report_of_an_unstable_nominal_point_says_why_in_words(tmp_path):
     """No point analysed (the nominal loop itself unstable): page 1 says so in words, with the pole typeset."""
-    from kkv_analysis.studies import robust_stability_report
+    from kkv_analysis.studies.robust_stability import report as robust_stability_report
 
     res = robust_stability_case()
     res = dataclasses.replace(res, nominal=res.points[1], points=(), responses=())
@@ -231,8 +233,8 @@ def test_robust_stability_report_of_an_unstable_nominal_point_says_why_in_words(
 def test_robust_stability_report_of_a_finished_bound_names_its_method_in_words(tmp_path):
     """An exact sub-box analysed to the end: its method is told in words, not by the analysis' own text (which
     names its code, e.g. UncertainSystem.at), and its μ bounds are drawn."""
-    from kkv_analysis.studies import robust_stability_report
-    from kkv_analysis.studies.robust_stability_result import BoundRecord
+    from kkv_analysis.studies.robust_stability import report as robust_stability_report
+    from kkv_analysis.studies.robust_stability.result import BoundRecord
 
     res = robust_stability_case(corners_too=False)
     method = ("lower: mixed-mu upper bound with D-G scalings covering every frequency (generalised-KYP intervals "

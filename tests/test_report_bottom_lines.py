@@ -10,8 +10,8 @@ import pytest
 
 from kkv_analysis.report.typed import Provenance
 from kkv_analysis.report.typst_doc import Math
-from kkv_analysis.studies import paper_reproduction as pr
-from kkv_analysis.studies.paper_reproduction import Diagnosis
+from kkv_analysis.studies.paper_reproduction import study as pr
+from kkv_analysis.studies.paper_reproduction.study import Diagnosis
 from tests.paper_results import make_result, make_run
 
 

@@ -286,10 +286,10 @@ def test_importing_the_package_and_drawing_leaves_the_backend_and_pyplot_alone()
 
     code = (
         "import sys, matplotlib; before = matplotlib.get_backend()\n"
-        "import kkv_analysis.report, kkv_analysis.studies.margins, kkv_analysis.studies.monte_carlo\n"
-        "import kkv_analysis.studies.paper_reproduction, kkv_analysis.studies.method_comparison\n"
+        "import kkv_analysis.report, kkv_analysis.studies.margins.study, kkv_analysis.studies.monte_carlo.study\n"
+        "import kkv_analysis.studies.paper_reproduction.study, kkv_analysis.studies.method_comparison.study\n"
         "from kkv_analysis.report import figure_svg\n"
-        "from kkv_analysis.studies.margins_figures import disk_region\n"
+        "from kkv_analysis.studies.margins.figures import disk_region\n"
         "from matplotlib.figure import Figure\n"
         "fig = Figure(); fig.subplots().plot([0, 1]); fig.tight_layout(); svg = figure_svg(fig)\n"
         "assert svg.startswith(b'<?xml'), svg[:20]\n"

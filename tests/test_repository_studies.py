@@ -20,7 +20,7 @@ import pytest
 
 from kkv_analysis.audit.items import VERDICTS
 from kkv_analysis.cli import main
-from kkv_analysis.studies import method_comparison
+from kkv_analysis.studies.method_comparison import study as method_comparison
 
 REPO = Path(__file__).resolve().parents[1]
 STUDIES = ("paper_reproduction", "method_comparison", "proof_audit", "margins", "monte_carlo")
@@ -83,7 +83,7 @@ def test_proof_audit_quick_end_to_end(tmp_path, overview_quick_run):
     from kkv_analysis.report.jsonio import dumps
     from kkv_analysis.report.typed import result_to_json
     from kkv_analysis.studies import load_result
-    from kkv_analysis.studies import proof_audit as pa
+    from kkv_analysis.studies.proof_audit import study as pa
 
     out = overview_quick_run
     result = json.loads((out / "proof_audit-quick.json").read_text())

@@ -33,8 +33,8 @@ from kkv_analysis.montecarlo.search import EvaluationStore
 from kkv_analysis.report.typed import result_to_json
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies import load_result, load_study
-from kkv_analysis.studies import retune as rt
-from kkv_analysis.studies.retune_rerun import with_gains
+from kkv_analysis.studies.retune import study as rt
+from kkv_analysis.studies.retune.rerun import with_gains
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = tomllib.loads((REPO / "studies" / "retune.toml").read_text())

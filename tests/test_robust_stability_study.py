@@ -12,8 +12,8 @@ import pytest
 from kkv_analysis.errors import ConfigError
 from kkv_analysis.report.typed import result_from_json, result_to_json
 from kkv_analysis.studies import load_result, load_study
-from kkv_analysis.studies.robust_stability import verdict_of
-from kkv_analysis.studies.robust_stability_result import MemberRecord, PointResult
+from kkv_analysis.studies.robust_stability.study import verdict_of
+from kkv_analysis.studies.robust_stability.result import MemberRecord, PointResult
 
 from conftest import REPO
 
@@ -26,7 +26,7 @@ def _point(label="p", lower=0.5, upper=0.8, status="analysed", grade="sampled"):
 
 def test_the_repository_study_loads_the_box_and_the_envelope_corners():
     module, cfg, _ = load_study(REPO / "studies" / "robust_stability.toml")
-    assert module.__name__ == "kkv_analysis.studies.robust_stability"
+    assert module.__name__ == "kkv_analysis.studies.robust_stability.study"
     assert [ref for _, ref in cfg.points] == [(10.0, 10.0, 0.0), (0.0, 10.0, -60.0), (0.0, 10.0, 60.0),
                                               (89.0, 10.0, -60.0), (89.0, 10.0, 60.0)]
     # the Monte Carlo box: 43 coordinates (monte_carlo.toml's [distributions], one per element)
@@ -136,7 +136,7 @@ def test_an_interrupted_study_resumes_its_points_from_the_store(tmp_path):
 def test_an_analysis_over_the_size_limit_is_told_in_words_at_the_limit(states, channels, over):
     """The report's words for the proof's size limit (96 states, 64 channels: kkv_analysis.linear.uncertain's
     LFT_MAX_STATES and LFT_MAX_CHANNELS) name what is beyond it: nothing at the limit, each one just outside."""
-    from kkv_analysis.studies.robust_stability_report import error_words
+    from kkv_analysis.studies.robust_stability.report import error_words
 
     words = error_words(f"ParameterError: usys: {states} states and {channels} uncertainty channels; the documented "
                         "limit is LFT_MAX_STATES = 96 states and LFT_MAX_CHANNELS = 64 channels")

@@ -79,7 +79,7 @@ def test_result_loads_back_typed_and_renders_to_the_same_bytes(quick_reports, tm
     from kkv_analysis.report.jsonio import dumps
     from kkv_analysis.report.typed import result_to_json
     from kkv_analysis.studies import load_result
-    from kkv_analysis.studies.paper_reproduction import PaperResult
+    from kkv_analysis.studies.paper_reproduction.study import PaperResult
 
     src = quick_reports[0] / "paper_reproduction-quick.json"
     result = load_result(src)

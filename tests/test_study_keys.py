@@ -31,7 +31,7 @@ def test_catalogue_names_exactly_the_keys_each_loader_accepts(kind):
 
 
 def test_catalogue_names_the_margins_nested_tables():
-    from kkv_analysis.studies import margins
+    from kkv_analysis.studies.margins import study as margins
 
     keys = [k.key for k in keys_of("margins")]
     assert {k.split(".")[2] for k in keys if k.startswith("study.frequency.")} == margins._FREQ_KEYS

@@ -30,9 +30,9 @@ from kkv_analysis.montecarlo.search import (
 from kkv_analysis.parameters import from_mapping
 from kkv_analysis.report.typed import result_to_json
 from kkv_analysis.studies import load_result, load_study
-from kkv_analysis.studies import monte_carlo as mc
-from kkv_analysis.studies import worst_case as wc
-from kkv_analysis.studies.worst_case_config import WorstCaseSettings
+from kkv_analysis.studies.monte_carlo import study as mc
+from kkv_analysis.studies.worst_case import study as wc
+from kkv_analysis.studies.worst_case.config import WorstCaseSettings
 
 REPO = Path(__file__).resolve().parents[1]
 

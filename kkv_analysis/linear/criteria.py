@@ -1,7 +1,7 @@
 """The margin criteria: which threshold each reduced margin is tested against, and the pass/fail rule.
 
 One rule for every study that thresholds margins: the margins study's
-envelope (:mod:`kkv_analysis.studies.margins`) and the Monte Carlo study's
+envelope (:mod:`kkv_analysis.studies.margins.study`) and the Monte Carlo study's
 per-sample margin statistics (:mod:`kkv_analysis.montecarlo.analysis`). It
 lives in the linear layer, beside the reduced margins
 (:data:`~kkv_analysis.linear.operating_point.WORST_KEYS`) it reads, so that

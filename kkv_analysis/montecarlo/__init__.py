@@ -13,7 +13,7 @@
   Spearman sensitivity, and the statistics of the per-sample margins.
 
 The study itself (TOML loading, run, report) is
-:mod:`kkv_analysis.studies.monte_carlo`.
+:mod:`kkv_analysis.studies.monte_carlo.study`.
 """
 
 from .sampling import ParameterDistribution, parse_distributions, sample_values

@@ -4,7 +4,7 @@ The worst-case search (:mod:`.search`) looks for the worst *plant* in an
 uncertainty box; this module looks for the best *controller*: a vector of
 scalar scenario parameters (observer and controller gains) inside bounds,
 scored on several objectives under constraints. It supplies the parts the
-retune study (:mod:`kkv_analysis.studies.retune`) assembles:
+retune study (:mod:`kkv_analysis.studies.retune.study`) assembles:
 
 The design space
 ----------------

@@ -45,8 +45,8 @@ __all__ = ["STUDY_KINDS", "load_result", "load_study", "read_toml", "render_save
 #: Every study kind, kind -> module: the six of :data:`~kkv_analysis.studies.registry.STUDIES`, the overview and
 #: the worst-case study (which searches the Monte Carlo study's uncertainty set) and the retune study (which searches
 #: the gains); neither answers a claim of its own.
-STUDY_KINDS = {**registry.STUDIES, "overview": "kkv_analysis.studies.overview",
-               "worst_case": "kkv_analysis.studies.worst_case", "retune": "kkv_analysis.studies.retune"}
+STUDY_KINDS = {**registry.STUDIES, "overview": "kkv_analysis.studies.overview.study",
+               "worst_case": "kkv_analysis.studies.worst_case.study", "retune": "kkv_analysis.studies.retune.study"}
 
 
 def study_module(kind: Any, source: str = "<study>"):

@@ -3,7 +3,7 @@
 Each study's typed result answers some of these through
 :meth:`~kkv_analysis.report.typed.StudyResult.findings` (a
 :class:`~kkv_analysis.report.typed.Finding` names a claim by its ``id``);
-the overview study (:mod:`kkv_analysis.studies.overview`) gathers the findings
+the overview study (:mod:`kkv_analysis.studies.overview.study`) gathers the findings
 of the six studies per claim. The words are quoted from Ning et al. (2023); ``source`` is the section, figure or equation that
 makes the claim.
 """

@@ -3,8 +3,8 @@
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
 Monte Carlo study's and the worst-case study's ``[study]`` keys
-(:class:`~kkv_analysis.studies.monte_carlo_config.MonteCarloSettings`,
-:class:`~kkv_analysis.studies.worst_case_config.WorstCaseSettings`). The
+(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
+:class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The
 other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
 checks this catalogue against each study's own set of accepted keys and against the defaults its
 ``load`` applies (so the two cannot drift apart).
@@ -283,7 +283,7 @@ def keys_of(kind: str) -> list[KeyDoc]:
     if kind not in KINDS_TEXT:
         raise ValueError(f"study kind must be one of {sorted(KINDS_TEXT)}; got {kind!r}")
     if kind == "monte_carlo":
-        from .monte_carlo_config import MonteCarloSettings
+        from .monte_carlo.config import MonteCarloSettings
 
         own = validated_keys(MonteCarloSettings, "study") + [
             _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
@@ -301,15 +301,15 @@ def keys_of(kind: str) -> list[KeyDoc]:
                "one draw for every element of a vector or matrix"),
         ]
     elif kind == "worst_case":
-        from .worst_case_config import WorstCaseSettings
+        from .worst_case.config import WorstCaseSettings
 
         own = validated_keys(WorstCaseSettings, "study")
     elif kind == "robust_stability":
-        from .robust_stability_config import RobustStabilitySettings
+        from .robust_stability.config import RobustStabilitySettings
 
         own = validated_keys(RobustStabilitySettings, "study")
     elif kind == "retune":
-        from .retune_config import GainEntry, RetuneSettings
+        from .retune.config import GainEntry, RetuneSettings
 
         own = validated_keys(RetuneSettings, "study") + [
             _k("gains", "array of tables", "required", "one table per decision variable",

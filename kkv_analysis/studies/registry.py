@@ -31,12 +31,12 @@ _INPUTS_KEPT = 64  # the configurations of the last loads (a process loads a han
 
 #: The six studies, kind -> module (the overview combines their findings).
 STUDIES = {
-    "paper_reproduction": "kkv_analysis.studies.paper_reproduction",
-    "monte_carlo": "kkv_analysis.studies.monte_carlo",
-    "method_comparison": "kkv_analysis.studies.method_comparison",
-    "proof_audit": "kkv_analysis.studies.proof_audit",
-    "margins": "kkv_analysis.studies.margins",
-    "robust_stability": "kkv_analysis.studies.robust_stability",
+    "paper_reproduction": "kkv_analysis.studies.paper_reproduction.study",
+    "monte_carlo": "kkv_analysis.studies.monte_carlo.study",
+    "method_comparison": "kkv_analysis.studies.method_comparison.study",
+    "proof_audit": "kkv_analysis.studies.proof_audit.study",
+    "margins": "kkv_analysis.studies.margins.study",
+    "robust_stability": "kkv_analysis.studies.robust_stability.study",
 }
 
 
