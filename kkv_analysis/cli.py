@@ -71,10 +71,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         progress.close()  # no bar left open under the summary or the error message
     summary = hooks_of(module).summary_lines
-    if summary is not None:
-        lines = summary(result)
-    else:
-        lines = [f"  {r['name']}: {r['outcome']}" for r in result.get("runs", [])]
+    lines = summary(result) if summary is not None else []  # a study without the hook prints no lines
     for line in lines:
         print(line, file=sys.stderr)
     print(f"kkv: finished in {time.perf_counter() - t0:.1f} s; wrote into {out_dir}/:", file=sys.stderr)

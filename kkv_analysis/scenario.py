@@ -93,7 +93,7 @@ class Scenario(Validated):
     plant: PlantParams = param(PlantParams(), doc="true vehicle")
     actuator: ActuatorParams = param(ActuatorParams(), doc="actuator map g (plant, observer and controller)")
     method: str = param(
-        "proposed", domain="choice", choices=CONTROL_METHODS,
+        "proposed", domain="choice", choices=_CONTROL_METHODS.keys(),  # live: a method registered later is valid
         doc="control method, a record of kkv_analysis.methods: " + "; ".join(
             f"'{m.name}' ({m.doc})" for m in _CONTROL_METHODS.values()),
     )

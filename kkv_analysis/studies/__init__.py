@@ -37,16 +37,52 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from . import registry
+from ..errors import ConfigError
+from ..parameters import Validated, shown
+from . import keys, registry
 from .common import read_toml
 
-__all__ = ["STUDY_KINDS", "load_result", "load_study", "read_toml", "render_saved", "study_module"]
+__all__ = ["STUDY_KINDS", "load_result", "load_study", "read_toml", "register_kind", "render_saved", "study_module"]
 
 #: Every study kind, kind -> module: the six of :data:`~kkv_analysis.studies.registry.STUDIES`, the overview and
 #: the worst-case study (which searches the Monte Carlo study's uncertainty set) and the retune study (which searches
 #: the gains); neither answers a claim of its own.
 STUDY_KINDS = {**registry.STUDIES, "overview": "kkv_analysis.studies.overview.study",
                "worst_case": "kkv_analysis.studies.worst_case.study", "retune": "kkv_analysis.studies.retune.study"}
+
+
+def register_kind(kind: str, module: str, text: str, settings: type | None = None) -> None:
+    """Add a study kind (``docs/extending.md``, "Add a study kind").
+
+    Parameters
+    ----------
+    kind : str
+        The ``[study].kind`` value of its files (a new identifier).
+    module : str
+        The dotted name of its study module (``load``, ``run``, ``render``, ``RESULT_TYPE``, ``HOOKS``),
+        imported on first use.
+    text : str
+        One line for ``kkv list`` and the key reference.
+    settings : type, optional
+        Its ``[study]`` settings, a :class:`~kkv_analysis.parameters.Validated` class with ``section = "study"``:
+        the key reference and the JSON schema are generated from it.
+    """
+    if not isinstance(kind, str) or not kind.isidentifier():
+        raise ConfigError(f"register_kind: kind must be an identifier (str); got {shown(kind)}")
+    if kind in STUDY_KINDS:
+        raise ConfigError(f"register_kind: a study kind {kind!r} is registered already ({STUDY_KINDS[kind]})")
+    if not isinstance(module, str) or not all(p.isidentifier() for p in module.split(".")):
+        raise ConfigError(f"register_kind: module must be a dotted module name (str); got {shown(module)}")
+    if not isinstance(text, str) or not text.strip():
+        raise ConfigError(f"register_kind: text must be a non-empty line (str); got {shown(text)}")
+    if settings is not None and not (isinstance(settings, type) and issubclass(settings, Validated)
+                                     and getattr(settings, "section", None) == "study"):
+        raise ConfigError(f"register_kind: settings must be a Validated class with section 'study'; got "
+                          f"{shown(settings)}")
+    STUDY_KINDS[kind] = module
+    keys.KINDS_TEXT[kind] = text
+    if settings is not None:
+        keys.SETTINGS_OF[kind] = f"{settings.__module__}:{settings.__qualname__}"
 
 
 def study_module(kind: Any, source: str = "<study>"):

@@ -3,8 +3,8 @@
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
 Monte Carlo study's and the worst-case study's ``[study]`` keys
-(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
-:class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The
+(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`, and every kind of
+:data:`SETTINGS_OF`, such as :class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The
 other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
 checks this catalogue against each study's own set of accepted keys and against the defaults its
 ``load`` applies (so the two cannot drift apart).
@@ -16,6 +16,7 @@ Used by ``kkv keys KIND`` / ``kkv describe STUDY.toml``, by the generated refere
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import typing
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +24,8 @@ from typing import Any
 from ..parameters import Validated, _domain_text
 from .registry import STUDIES
 
-__all__ = ["KeyDoc", "keys_of", "scenario_keys", "markdown", "json_schema", "KINDS_TEXT"]
+__all__ = ["KeyDoc", "keys_of", "scenario_keys", "markdown", "json_schema", "KINDS_TEXT", "SETTINGS_OF",
+           "settings_class"]
 
 
 @dataclass(frozen=True)
@@ -262,6 +264,24 @@ _STUDY = {
     ],
 }
 
+#: The study kinds whose ``[study]`` table is exactly one :class:`~kkv_analysis.parameters.Validated` settings
+#: class (the one validation style: the keys and the schema are generated from its fields): kind ->
+#: ``"module:Class"``, imported on use. :func:`kkv_analysis.studies.register_kind` adds to it.
+SETTINGS_OF: dict[str, str] = {
+    "worst_case": "kkv_analysis.studies.worst_case.config:WorstCaseSettings",
+    "robust_stability": "kkv_analysis.studies.robust_stability.config:RobustStabilitySettings",
+}
+
+
+def settings_class(kind: str) -> type:
+    """The settings class of ``kind`` (:data:`SETTINGS_OF`), imported."""
+    module, _, name = SETTINGS_OF[kind].partition(":")
+    cls = getattr(importlib.import_module(module), name, None)
+    if not (isinstance(cls, type) and issubclass(cls, Validated)):
+        raise TypeError(f"study kind {kind!r}: settings {SETTINGS_OF[kind]!r} is not a Validated class")
+    return cls
+
+
 #: Where each study kind takes a full or partial scenario.
 _SCENARIO_AT = {
     "paper_reproduction": "base",
@@ -300,14 +320,8 @@ def keys_of(kind: str) -> list[KeyDoc]:
             _k("distributions.<key>.shared", "boolean", "false", "true or false",
                "one draw for every element of a vector or matrix"),
         ]
-    elif kind == "worst_case":
-        from .worst_case.config import WorstCaseSettings
-
-        own = validated_keys(WorstCaseSettings, "study")
-    elif kind == "robust_stability":
-        from .robust_stability.config import RobustStabilitySettings
-
-        own = validated_keys(RobustStabilitySettings, "study")
+    elif kind in SETTINGS_OF:
+        own = validated_keys(settings_class(kind), "study")
     elif kind == "retune":
         from .retune.config import GainEntry, RetuneSettings
 
