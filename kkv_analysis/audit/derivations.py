@@ -62,8 +62,8 @@ def samples(n: int = N_SAMPLES, seed: int = 0) -> Iterator[dict]:
     +-0.2, network weights and errors of order 1.
 
     The same ``(n, seed)`` always gives the same samples; they are drawn once
-    per process (:func:`_drawn`: about 0.14 ms of ``rng`` calls per sample,
-    about 1 s of the audit when each of the ~18 checks drew its own) and each
+    per process (:func:`_drawn`: the random draws cost more than most checks,
+    so every check reads the same draws instead of drawing its own) and each
     caller gets fresh copies of the arrays, so no check can change another's.
     """
     for d in _drawn(n, seed):

@@ -245,7 +245,7 @@ def solve(problem: cp.Problem, *, solvers: Sequence[str] = DEFAULT_SOLVERS, **so
         answers.append((rec, values, value))
         # a definite answer (optimal, or infeasible/unbounded with the solver's certificate) ends the
         # search; the fallback solver is for errors and inaccurate answers (running SCS after a clean
-        # Clarabel "infeasible" only costs seconds: measured 5.9 s on a 12-matrix rate LMI)
+        # Clarabel "infeasible" would only cost time: its answer cannot overturn the certificate)
         if status == cp.OPTIMAL or status in _DEFINITE:
             break
 
@@ -401,9 +401,8 @@ class _RateProblem:
 
     ``alpha`` is a cvxpy ``Parameter``: the problem is built once per set of
     matrices and cvxpy canonicalises it once (its DPP cache), so each rate of
-    a bisection costs the solver's time only (measured on the audit's
-    problems: 0.3 s of cvxpy set-up per rate before, most of the audit's LMI
-    time after the solver's own).
+    a bisection costs the solver's time only (without it, cvxpy's set-up
+    was repeated at every rate).
     """
 
     def __init__(self, As: list[np.ndarray]):
@@ -634,7 +633,7 @@ def best_decay_rate(A_or_list: Any, *, alpha_max: float | None = None, tol: floa
         nonlocal best, last_fail
         # bisection probes use the first solver only: a probe it cannot answer cleanly counts as
         # not certified (the result stays a certified lower bound) instead of a slow fallback run
-        # near the feasibility boundary (SCS took 6-15 s there on the audit's 12-matrix problems)
+        # near the feasibility boundary (where SCS is slowest)
         out, P, chk = _rate_attempt(As, a, margin, tuple(solvers)[:1], problem)
         history.append({"alpha": a, "status": out.status, "solver": out.solver, "passed": chk["passed"]})
         if chk["passed"]:

@@ -20,8 +20,8 @@ the answer does not depend on rounding.
   the residual ``R = S - L L^T - tau I`` computed exactly. Since ``L L^T``
   is positive semidefinite, ``S = L L^T + (tau I + R)`` is positive definite
   when ``||R||_2 < tau``, which ``||R||_F^2 < tau^2`` (exact) implies.
-  One exact matrix product instead of an exact factorisation (measured
-  on an 80 x 80 matrix: a fraction-free LU took 1.6 s, this a few hundredths).
+  One exact matrix product instead of an exact factorisation (a
+  fraction-free LU's entries grow with the matrix size; a product's do not).
 """
 
 from __future__ import annotations

@@ -59,8 +59,8 @@ MARGIN_SHARE = 0.5
 MAX_RELATIVE_WIDTH = 0.5
 MIN_WIDTH = 1e-9
 #: From this many channels the pointwise SDP goes to SCS instead of Clarabel: Clarabel factors the dense
-#: scaling block of its PSD cone (of order (2 nw)^2 / 2 rows), measured 75 s per solve at 23 channels under
-#: load, SCS 0.4 s after its first solve (the answer is only a proposal: the exact check decides).
+#: scaling block of its PSD cone (of order (2 nw)^2 / 2 rows), whose cost grows with the fourth power of the
+#: channel count; SCS's first-order steps do not (the answer is only a proposal: the exact check decides).
 SCS_CHANNELS = 12
 #: Working precision [bits] of the ball arithmetic of the enclosures (53 left radii of 1e3 on a realisation
 #: with ||(jwI - A)^-1|| of 1e7; the midpoint is rounded to double afterwards, its distance counted in e0).

@@ -168,7 +168,7 @@ _STUDY = {
         _k("study.title", "string", '"Paper reproduction"', "any text", "report title"),
         _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
            "simulation engine ('compiled' runs the same block functions fused and compiled, equal to round-off; "
-           "'interconnect' steps the python-control interconnect itself, about 8x slower)"),
+           "'interconnect' steps the python-control interconnect itself, several times slower)"),
         _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
         _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
         _k("study.steady_error_fraction", "number", "0.1", "in (0, 1]",

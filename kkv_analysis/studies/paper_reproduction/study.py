@@ -54,9 +54,9 @@ from ..protocol import StudyHooks
 __all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
            "verdicts", "read_signals", "write_signals"]
 
-#: The default engine: the compiled one, the fastest that gives the same answer (the full study's six runs
-#: agree with the interconnect engine to 3.6e-11 deg in every metric, with the same diagnoses at the same
-#: times, measured 2026-12-15; ``tests/test_engine.py`` keeps the two in agreement).
+#: The default engine: the compiled one, the fastest that gives the same answer (the study's runs agree with
+#: the interconnect engine to round-off in every metric, with the same diagnoses at the same times;
+#: ``tests/test_engine.py`` keeps the two in agreement).
 DEFAULT_ENGINE = "compiled"
 
 _TOP_KEYS = {"study", "base", "conditions", "variants"}

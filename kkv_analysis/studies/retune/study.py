@@ -518,7 +518,7 @@ def run(
             from ... import engine
 
             if not engine.is_cached():
-                _note(progress, "kkv: compiling the simulation engine (first use only, about 30 s; cached afterwards)")
+                _note(progress, "kkv: compiling the simulation engine (first use only; cached afterwards)")
             engine.warm_up(unit_specs[0].base)
         if client is not None:
             where = f"given client ({client.scheduler.address})"

@@ -47,7 +47,7 @@ class SearchBudget(Validated):
 
 @dataclass(frozen=True)
 class MarginSearchBudget(SearchBudget):
-    """``[study.margin_search]``: the disk-margin search (each evaluation trims and linearises, about 1 s)."""
+    """``[study.margin_search]``: the disk-margin search (each evaluation trims and linearises: the costliest one)."""
 
     section = "study.margin_search"
     population: int = param(10, domain="int", lo=5, hi=10_000, doc="members per generation")
