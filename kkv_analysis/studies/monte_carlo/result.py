@@ -30,6 +30,7 @@ from typing import Any, ClassVar
 from ...linear.operating_point import WORST_KEYS
 from ...report.typed import Evidence, Finding, Provenance, StudyResult, no_json
 from ..common import first_reference_jump_s
+from ..margins.result import WorstMargins
 
 __all__ = [
     "TWO_DEGREES",
@@ -58,27 +59,17 @@ TWO_DEGREES = 2.0
 
 
 @dataclass(frozen=True)
-class SampleMargins:
-    """A sample's stability margins at the trim (the store's margin entry without its wall time).
+class SampleMargins(WorstMargins):
+    """A sample's stability margins at the trim (the store's margin entry without its wall time): the reduced
+    margins of a point (:class:`~..margins.result.WorstMargins`, defined once), its status and the uniform gain.
 
     ``status`` is ``"stable"``, ``"marginal"``, ``"unstable"``, ``"trim_failed"`` or ``"error"``; the
     reduced margins (:data:`~kkv_analysis.linear.operating_point.WORST_KEYS`; delay margins in s, gain
     margins in dB, phase margins in deg; ``inf`` where a loop has no crossover) are ``None`` unless stable.
     """
 
-    status: str
-    diagnosis: str
-    gain_margin_db_input: float | None = None
-    gain_margin_db_output: float | None = None
-    phase_margin_deg_input: float | None = None
-    phase_margin_deg_output: float | None = None
-    delay_margin_s_input: float | None = None
-    delay_margin_s_output: float | None = None
-    disk_alpha_lat_input: float | None = None
-    disk_alpha_lat_output: float | None = None
-    disk_alpha_multi_input: float | None = None
-    disk_alpha_multi_output: float | None = None
-    disk_alpha_input_output: float | None = None
+    status: str = field(kw_only=True)
+    diagnosis: str = field(kw_only=True)
     uniform_gain_lower: float | None = None
 
     def value(self, key: str) -> float | None:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from ...limits import MAX_SAMPLES
 from ...parameters import Validated, param
 from ...simulation import ENGINES
+from ..budget import QuickBudget
 
 __all__ = ["GainEntry", "RerunSettings", "RetuneBudget", "RetuneSettings"]
 
@@ -31,7 +32,7 @@ class GainEntry(Validated):
 
 
 @dataclass(frozen=True)
-class RetuneBudget(Validated):
+class RetuneBudget(QuickBudget, Validated):
     """``[study.search]``: the NSGA-II budget (``population * (generations + 1)`` designs at most)."""
 
     section = "study.search"
@@ -41,14 +42,9 @@ class RetuneBudget(Validated):
     quick_population: int = param(3, domain="int", lo=2, hi=10_000, doc="population of --quick")
     quick_generations: int = param(1, domain="int", lo=0, hi=10_000, doc="generations of --quick")
 
-    def budget(self, quick: bool) -> tuple[int, int]:
-        """``(population, generations)`` of a full or a ``--quick`` run."""
-        return (self.quick_population, self.quick_generations) if quick else (self.population, self.generations)
-
     def designs(self, quick: bool) -> int:
         """The most designs a search scores."""
-        p, g = self.budget(quick)
-        return p * (g + 1)
+        return self.members(quick)
 
 
 @dataclass(frozen=True)

@@ -8,12 +8,13 @@ from dataclasses import dataclass
 from ...limits import MAX_SAMPLES
 from ...parameters import Validated, param
 from ...simulation import ENGINES
+from ..budget import QuickBudget
 
 __all__ = ["ScaleSearch", "SearchBudget", "WorstCaseSettings"]
 
 
 @dataclass(frozen=True)
-class SearchBudget(Validated):
+class SearchBudget(QuickBudget, Validated):
     """The budget and settings of one differential-evolution search (``[study.search]``, ``[study.margin_search]``).
 
     A search evaluates ``population * (generations + 1)`` members (``--quick``: the ``quick_`` values).
@@ -35,14 +36,9 @@ class SearchBudget(Validated):
             self._fail("mutation_lo", f"must be <= {self.section}.mutation_hi (= {self.mutation_hi:g}); "
                        f"got {self.mutation_lo:g}")
 
-    def budget(self, quick: bool) -> tuple[int, int]:
-        """``(population, generations)`` of a full or a ``--quick`` run."""
-        return (self.quick_population, self.quick_generations) if quick else (self.population, self.generations)
-
     def evaluations(self, quick: bool) -> int:
         """The evaluation budget of one search."""
-        p, g = self.budget(quick)
-        return p * (g + 1)
+        return self.members(quick)
 
 
 @dataclass(frozen=True)
@@ -57,7 +53,7 @@ class MarginSearchBudget(SearchBudget):
 
 
 @dataclass(frozen=True)
-class ScaleSearch(Validated):
+class ScaleSearch(QuickBudget, Validated):
     """``[study.scale]``: the smallest scaling of the box at which some member leaves the band or is stopped.
 
     The scale is bracketed first (1, then doubled up to ``max``; or [0, 1] when the box itself fails) and
@@ -80,10 +76,6 @@ class ScaleSearch(Validated):
     def prefixes(self) -> tuple[str, ...]:
         """The path prefixes of the scaled entries."""
         return ("plant.",) if self.entries == "plant" else ("",)
-
-    def budget(self, quick: bool) -> tuple[int, int]:
-        """``(population, generations)`` of each scale's search."""
-        return (self.quick_population, self.quick_generations) if quick else (self.population, self.generations)
 
 
 @dataclass(frozen=True)
