@@ -151,9 +151,14 @@ TARGETS: dict[str, Target] = {
     "runs": Target("kkv_analysis/runs.py", ("tests/test_simulation.py", "tests/test_python_control_types.py",
                                             "tests/test_engine.py"), keyword="not compiled"),
     # the records hold the gain-matching rule and the error-dynamics gains the comparison study checks
-    "methods": Target("kkv_analysis/methods.py", ("tests/test_methods.py", "tests/test_baselines.py",
-                                                  "tests/test_trim_loops.py", "tests/test_method_comparison.py"),
+    "methods": Target("kkv_analysis/methods/dobc/__init__.py", ("tests/test_methods.py", "tests/test_baselines.py",
+                                                               "tests/test_trim_loops.py",
+                                                               "tests/test_method_comparison.py"),
                       keyword="not quick_study"),
+    "methods_proposed": Target("kkv_analysis/methods/proposed/__init__.py",
+                               ("tests/test_methods.py", "tests/test_baselines.py", "tests/test_trim_loops.py"),
+                               keyword="not quick_study"),
+    "method_record": Target("kkv_analysis/methods/record.py", ("tests/test_methods.py", "tests/test_baselines.py")),
     "layout": Target("kkv_analysis/blocks/layout.py", ("tests/test_layouts.py",)),
     "simulation": Target(
         "kkv_analysis/simulation.py", ("tests/test_simulation.py", "tests/test_band_exit.py", "tests/test_degenerate_runs.py"),
