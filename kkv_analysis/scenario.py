@@ -94,7 +94,7 @@ class Scenario(Validated):
     actuator: ActuatorParams = param(ActuatorParams(), doc="actuator map g (plant, observer and controller)")
     method: str = param(
         "proposed", domain="choice", choices=_CONTROL_METHODS.keys(),  # live: a method registered later is valid
-        doc="control method, a record of kkv_analysis.methods: " + "; ".join(
+        doc="control method: " + "; ".join(
             f"'{m.name}' ({m.doc})" for m in _CONTROL_METHODS.values()),
     )
     observer: ObserverParams = param(ObserverParams(), doc="STDO (46) (method 'proposed')")
