@@ -248,6 +248,10 @@ def test_source_digest_covers_the_kernels():
     names = {p.name for p in engine_cache._sources()}
     assert {"controller.py", "plant.py", "observer.py", "reference.py", "kernel.py", "fused.py", "stepper.py",
             "integrators.py"} <= names
+    # the method packages: their records bind each pack class to a kernel set when the engine compiles
+    rel = {p.relative_to(engine_cache._PACKAGE).as_posix() for p in engine_cache._sources()}
+    assert {"methods/record.py", "methods/proposed/__init__.py", "methods/proposed/packing.py",
+            "methods/dobc/__init__.py", "methods/dobc/packing.py"} <= rel
 
 
 def test_compiled_primitives_equal_numpy():

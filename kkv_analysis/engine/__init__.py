@@ -9,8 +9,8 @@ Monte Carlo chunk), each exactly as ``simulate`` runs it. The
 python-control interconnect stays the reference model; the two are held
 together by ``tests/test_engine.py``.
 
-Compilation takes about a minute once (82 s for all four control-method
-specialisations on the 2-core CI machine, 2026-12-21); the machine code is cached on disk
+Compilation happens once per specialisation (control method and integrator;
+its measured time is in ``benchmarks/RESULTS.md``); the machine code is cached on disk
 (:mod:`.cache` keeps that cache in step with the kernel sources), so later
 processes start in well under a second. When numba does compile, a line on
 stderr says so and another gives the time it took (:mod:`.notice`).

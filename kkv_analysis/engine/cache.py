@@ -2,7 +2,7 @@
 
 The engine's functions are compiled with ``cache=True`` so that a new
 process (a test run, a Dask worker) loads machine code in well under a
-second instead of compiling for about 20 s. numba invalidates a cached
+second instead of compiling again. numba invalidates a cached
 function only when *its own* source file changes, but the fused right-hand
 side inlines kernels from ``kkv_analysis/blocks/*.py`` and
 ``kkv_analysis/integrators.py``: after an edit there, numba would silently
@@ -30,6 +30,8 @@ _PACKAGE = Path(__file__).resolve().parent.parent
 
 def _sources() -> list[Path]:
     files = sorted((_PACKAGE / "blocks").glob("*.py")) + sorted((_PACKAGE / "engine").glob("*.py"))
+    # the method packages' records name the kernel set bound to each pack class at compile time
+    files += sorted((_PACKAGE / "methods").rglob("*.py"))
     # closed_loop.py (loop layouts) and stops.py (monitor codes) give constants frozen into the machine code
     return [*files, _PACKAGE / "integrators.py", _PACKAGE / "closed_loop.py", _PACKAGE / "stops.py"]
 

@@ -8,7 +8,7 @@ one line on stderr when numba starts compiling one of the package's functions
 and one with the wall time when that compilation is over::
 
     kkv: compiling the simulation engine (rk45_segment; first use, up to about a minute; cached in ... for later runs)
-    kkv: compiled the simulation engine in 27.4 s
+    kkv: compiled the simulation engine in <seconds> s
 
 numba raises its ``numba:compile`` event only on a cache miss (a function
 loaded from the on-disk cache raises none), so a warm process says nothing;

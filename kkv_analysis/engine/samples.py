@@ -6,8 +6,8 @@ the ~30,000 output samples of a 30 s run, the plant's own acceleration
 actuator's ``g(u)`` and the kinematic matrix ``G(xi)`` of (4): the lumped
 disturbance the observer (46) estimates is ``omega' - h(omega) - g(u)``.
 Evaluated one sample at a time from Python, with numpy on 3-vectors, they
-cost about 0.12 ms per sample: 10.8 s of the proof audit's 17.1 s for its
-three 30 s runs (90,003 samples; measured 2026-12-21). :func:`plant_terms_along` makes
+cost most of the proof audit's time (a Python call per 3-vector operation
+and sample). :func:`plant_terms_along` makes
 one compiled loop of the very same kernels (``plant_rhs``, ``nominal_h``,
 ``g_map``, ``kinematic_matrix`` of :mod:`kkv_analysis.blocks`), so the values
 are those of ``plant_update`` and friends to round-off (numba's loop form of
