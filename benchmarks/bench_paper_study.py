@@ -53,7 +53,7 @@ class _Clock:
 
 def _import_seconds() -> float:
     code = ("import time; t = time.perf_counter(); import kkv_analysis.cli, kkv_analysis.studies.paper_reproduction, "
-            "kkv_analysis.studies.paper_report; print(time.perf_counter() - t)")
+            "kkv_analysis.studies.paper_reproduction.report; print(time.perf_counter() - t)")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     return float(out.stdout.strip())
@@ -88,7 +88,7 @@ def main() -> None:
 
     typst_doc.Document._compile = timed("typst compile", compile_pdf)
     module.run = timed("simulations (run)", run)
-    import kkv_analysis.studies.paper_report as paper_report
+    import kkv_analysis.studies.paper_reproduction.report as paper_report
     paper_report.figures_svg = timed("figures (matplotlib)", draw)
 
     best: dict[str, tuple[float, float]] = {}

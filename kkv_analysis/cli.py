@@ -74,10 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()  # no bar left open under the summary or the error message
     summary = hooks_of(module).summary_lines
-    if summary is not None:
-        lines = summary(result)
-    else:
-        lines = [f"  {r['name']}: {r['outcome']}" for r in result.get("runs", [])]
+    lines = summary(result) if summary is not None else []  # a study without the hook prints no lines
     for line in lines:
         say(line)
     say(f"kkv: finished in {time.perf_counter() - t0:.1f} s; wrote into {out_dir}/:")
@@ -97,7 +94,7 @@ def _say(args: argparse.Namespace):
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .studies.run_comparison import compare, write_comparison
+    from .studies.run_comparison.study import compare, write_comparison
 
     labels = None
     if args.labels is not None:
@@ -363,7 +360,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     path = Path(args.result)
     if read_result_json(path).get("kind") == "run_comparison":  # kkv compare's JSON: not a study's result
-        from .studies.run_comparison import load_comparison, render
+        from .studies.run_comparison.study import load_comparison, render
 
         target = Path(args.pdf) if args.pdf is not None else path.with_suffix(".pdf")
         if target.resolve() == path.resolve():

@@ -93,8 +93,9 @@ class Scenario(Validated):
     plant: PlantParams = param(PlantParams(), doc="true vehicle")
     actuator: ActuatorParams = param(ActuatorParams(), doc="actuator map g (plant, observer and controller)")
     method: str = param(
-        "proposed", domain="choice", choices=CONTROL_METHODS,
-        doc="control method: 'proposed' (STDO (46) + law (20)-(62)) or 'dobc' (NDO + backstepping baseline)",
+        "proposed", domain="choice", choices=_CONTROL_METHODS.keys(),  # live: a method registered later is valid
+        doc="control method: " + "; ".join(
+            f"'{m.name}' ({m.doc})" for m in _CONTROL_METHODS.values()),
     )
     observer: ObserverParams = param(ObserverParams(), doc="STDO (46) (method 'proposed')")
     controller: ControllerParams = param(ControllerParams(), doc="proposed controller (method 'proposed')")

@@ -154,7 +154,7 @@ def test_a_false_rate_on_the_kkv_region_is_never_proven(region):
 
 
 def test_the_decrease_item_and_the_repaired_chain():
-    from kkv_analysis.studies import proof_audit as pa
+    from kkv_analysis.studies.proof_audit import study as pa
     from kkv_analysis.audit.items import FAILS, AuditItem
 
     c = Scenario().controller

@@ -35,9 +35,9 @@ from kkv_analysis.montecarlo.margins import MonteCarloMargins
 from kkv_analysis.parameters import Validated, _nested_type, replace_path
 from kkv_analysis.scenario import Scenario
 from kkv_analysis.studies import STUDY_KINDS
-from kkv_analysis.studies.monte_carlo import MonteCarloSettings
-from kkv_analysis.studies.retune_config import GainEntry, RetuneSettings
-from kkv_analysis.studies.worst_case_config import WorstCaseSettings
+from kkv_analysis.studies.monte_carlo.study import MonteCarloSettings
+from kkv_analysis.studies.retune.config import GainEntry, RetuneSettings
+from kkv_analysis.studies.worst_case.config import WorstCaseSettings
 from tests.toml_literals import toml_value
 
 HANG_GUARD_S = 60
@@ -284,7 +284,7 @@ HAND = [
         ({"refine": "yes"}, ["study.refine", "'yes'"]),
         ({"thresholds": {"gain_margin_db": -6.0}}, ["study.thresholds.gain_margin_db", "-6.0"]),
         ({"thresholds": {"bogus": 1.0}}, ["study.thresholds.bogus"]),
-        ({"dobc_gain_rule": "twice"}, ["study.dobc_gain_rule", "'twice'"]),
+        ({"gain_rule": "twice"}, ["study.gain_rule", "'twice'"]),
         ({"workers": 257}, ["study.workers", "257"]),
     ]],
     *[pytest.param({"study": {"kind": "method_comparison", **study}, "base": {}, "scenarios": [{"name": "a"}],
@@ -292,7 +292,7 @@ HAND = [
         ({"quick_t_final": 0.0}, ["study.quick_t_final", "0.0"]),
         ({"transient_s": -1.0}, ["study.transient_s", "-1.0"]),
         ({"settling_tolerance_deg": "x"}, ["study.settling_tolerance_deg", "'x'"]),
-        ({"dobc_gain_rule": "twice"}, ["study.dobc_gain_rule", "'twice'"]),
+        ({"gain_rule": "twice"}, ["study.gain_rule", "'twice'"]),
         ({"precision_margin": -0.1}, ["study.precision_margin", "-0.1"]),
         ({"bogus": 1}, ["study.bogus"]),
     ]],
@@ -484,7 +484,7 @@ def _build(x):
 
 
 def _mc():
-    from kkv_analysis.studies import monte_carlo
+    from kkv_analysis.studies.monte_carlo import study as monte_carlo
 
     return monte_carlo
 
@@ -505,7 +505,7 @@ _TMP: list[Path] = []
 
 
 def _mc_run_bad_scheduler():
-    from kkv_analysis.studies import monte_carlo as mc
+    from kkv_analysis.studies.monte_carlo import study as mc
 
     cfg = mc.load(_mc_file(), "api.toml")
     mc.run(cfg, scheduler="not an address", output_dir=_TMP[0] / "out")

@@ -22,14 +22,14 @@ from kkv_analysis.report.jsonio import to_jsonable
 from kkv_analysis.report.typed import VERDICTS, result_to_json
 from kkv_analysis.scenario import scenario_from_mapping
 from kkv_analysis.studies import claims, load_result
-from kkv_analysis.studies import method_comparison as mc
-from kkv_analysis.studies.comparison_report import (
+from kkv_analysis.studies.method_comparison import study as mc
+from kkv_analysis.studies.method_comparison.report import (
     band_detail_sentences,
     bottom_line,
     comparator_sentences,
     iae_sentences,
 )
-from kkv_analysis.studies.comparison_result import (
+from kkv_analysis.studies.method_comparison.result import (
     ComparisonResult,
     ComparisonRun,
     Entry,
@@ -40,7 +40,7 @@ from kkv_analysis.studies.comparison_result import (
     StudySettings,
     stop_words,
 )
-from kkv_analysis.studies.comparison_verdicts import (
+from kkv_analysis.studies.method_comparison.verdicts import (
     axis_ratios,
     claim_verdicts,
     disturbance_verdict,
@@ -100,7 +100,7 @@ def _signals(run: ComparisonRun) -> dict:
 def make_result(runs, scenarios, *, quick=False, tol=0.2) -> ComparisonResult:
     study = StudySettings(
         title="Comparison test", source="test.toml", quick=quick, transient_s=1.0, settling_tolerance_deg=tol,
-        precision_margin=MARGIN, dobc_gain_rule="matched",
+        precision_margin=MARGIN, gain_rule="matched",
         scenarios=tuple(Entry(s, f"Scenario {s}.") for s in scenarios),
         methods=(Entry(PROPOSED, "The proposed law."), Entry(DOBC, "DOBC."), Entry(WITHOUT, "No adaptation.")),
     )
@@ -373,7 +373,7 @@ def test_quick_result_says_its_horizon():
 
 
 def test_runs_that_all_stop_early_get_an_axis_sized_to_them(tmp_path):
-    from kkv_analysis.studies.comparison_figures import time_span
+    from kkv_analysis.studies.method_comparison.figures import time_span
 
     runs = [_run("A", PROPOSED, (0.1,) * 3, (1,) * 3, stop_at=6e-4),
             _run("A", DOBC, (0.1,) * 3, (1,) * 3, method="dobc", stop_at=6e-4),

@@ -250,6 +250,10 @@ def test_source_digest_covers_the_kernels():
             "integrators.py"} <= names
     # the console notice and the cache's own bookkeeping compile nothing: editing them keeps the cache
     assert not {"notice.py", "cache.py"} & names
+    # the method packages: their records bind each pack class to a kernel set when the engine compiles
+    rel = {p.relative_to(engine_cache._PACKAGE).as_posix() for p in engine_cache._sources()}
+    assert {"methods/record.py", "methods/proposed/__init__.py", "methods/proposed/packing.py",
+            "methods/dobc/__init__.py", "methods/dobc/packing.py"} <= rel
 
 
 def test_compiled_primitives_equal_numpy():
@@ -293,7 +297,7 @@ def test_nominal_h_is_f_over_J():
 def test_paper_study_quick_same_results_with_either_engine(repo):
     import tomllib
 
-    from kkv_analysis.studies import paper_reproduction as pr
+    from kkv_analysis.studies.paper_reproduction import study as pr
 
     mapping = tomllib.loads((repo / "studies" / "paper_reproduction.toml").read_text())
     mapping["study"]["quick_t_final"] = 1.0
@@ -500,7 +504,8 @@ def test_dobc_same_diagnosis_as_reference(code):
 def test_dobc_compiled_rhs_equals_the_interconnect_at_perturbed_states(short_scenario):
     from kkv_analysis.closed_loop import initial_state
     from kkv_analysis.engine.fused import closed_loop_rhs, outputs_at
-    from kkv_analysis.engine.packing import DobcPack, pack_scenario
+    from kkv_analysis.engine.packing import pack_scenario
+    from kkv_analysis.methods.dobc.packing import DobcPack
 
     s = _dobc(short_scenario)
     loop = build_closed_loop(s)

@@ -32,7 +32,7 @@ import pytest
 from kkv_analysis.linear.criteria import THRESHOLD_OF, criteria_of
 from kkv_analysis.linear.margin_results import DiskMargin
 from kkv_analysis.linear.operating_point import WORST_KEYS, OperatingPoint, worst_margins
-from kkv_analysis.studies.margins_result import MapResult, PointRecord, Thresholds, WorstMargins, WorstMode
+from kkv_analysis.studies.margins.result import MapResult, PointRecord, Thresholds, WorstMargins, WorstMode
 
 
 def _classical(up, low, pms, dm):

@@ -95,7 +95,7 @@ def test_the_worst_samples_and_the_outcome_order_of_the_result():
 def test_the_margin_counts_thresholds_in_words_and_per_axis_errors_are_kept():
     import dataclasses
 
-    from kkv_analysis.studies import monte_carlo_result as mcr
+    from kkv_analysis.studies.monte_carlo import result as mcr
 
     cfg = config()
     recs = [record(cfg, 0, err=1.2, margins=margins_entry(disk=0.7, gm=10.0)), record(cfg, 1, margins=margins_entry())]

@@ -25,8 +25,8 @@ import pytest
 
 from kkv_analysis.evidence import GRADES, weakest
 from kkv_analysis.report.typed import Evidence, Finding
-from kkv_analysis.studies import overview as ov
-from kkv_analysis.studies import overview_report as rep
+from kkv_analysis.studies.overview import study as ov
+from kkv_analysis.studies.overview import report as rep
 from kkv_analysis.studies.claims import CLAIMS, claim
 
 

@@ -28,8 +28,8 @@ from types import SimpleNamespace
 import pytest
 
 from kkv_analysis.linear.operating_point import WORST_KEYS
-from kkv_analysis.studies import retune as rt
-from kkv_analysis.studies.retune_result import PointMargins
+from kkv_analysis.studies.retune import study as rt
+from kkv_analysis.studies.retune.result import PointMargins
 
 
 def _design(i, alpha, err, met, *, shortfall=None, ok=True, feasible=False, reduced=None):

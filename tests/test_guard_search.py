@@ -125,7 +125,7 @@ def test_stored_members_are_read_and_a_repeated_member_is_submitted_once():
 
 
 def test_the_worst_comparison_sample_is_the_first_of_the_worst_by_the_objective_sense():
-    from kkv_analysis.studies.worst_case import _worst_sample
+    from kkv_analysis.studies.worst_case.study import _worst_sample
 
     recs = [dict(_rec(dist=d, late=e), index=i)
             for i, (d, e) in enumerate([(0.5, 0.2), (0.2, 0.9), (0.2, 0.9), (math.nan, 0.1), (0.7, 0.3)])]

@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 
-from kkv_analysis.studies.comparison_result import AxisRatio, PairJudgement, band_words, comparator_range_text
-from kkv_analysis.studies.paper_result import _deciding_number
+from kkv_analysis.studies.method_comparison.result import AxisRatio, PairJudgement, band_words, comparator_range_text
+from kkv_analysis.studies.paper_reproduction.result import _deciding_number
 from tests.paper_results import make_result, make_run
 
 

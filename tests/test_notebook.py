@@ -23,7 +23,8 @@ def test_change_a_gain_notebook_runs_and_displays_its_results(monkeypatch):
     code = [c for c in nb.cells if c.cell_type == "code"]
     errors = [o for c in code for o in c.outputs if o.output_type == "error"]
     assert not errors, errors
-    text = lambda c: "".join(o.get("text", "") for o in c.outputs)  # noqa: E731
+    # stdout only: on a cold numba cache the kernel also writes the compile notice on stderr
+    text = lambda c: "".join(o.get("text", "") for o in c.outputs if o.get("name") == "stdout")  # noqa: E731
     assert text(code[0]).strip() == "compiled completed 30 s"
     assert any("image/png" in o.get("data", {}) for o in code[1].outputs)  # the figure of res.plot
     html = lambda c: "".join(o.get("data", {}).get("text/html", "") for o in c.outputs)  # noqa: E731

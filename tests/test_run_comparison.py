@@ -20,8 +20,8 @@ import pytest
 from kkv_analysis.cli import _key_lines, main
 from kkv_analysis.errors import ParameterError, ResultFileError
 from kkv_analysis.report.typed import result_to_json
-from kkv_analysis.studies.run_comparison import compare, default_labels, load_comparison
-from kkv_analysis.studies.run_comparison_result import RELATIVE_CHANGE_FLOOR, MetricChange
+from kkv_analysis.studies.run_comparison.study import compare, default_labels, load_comparison
+from kkv_analysis.studies.run_comparison.result import RELATIVE_CHANGE_FLOOR, MetricChange
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -258,7 +258,7 @@ def test_plot_draws_the_signals_asked_for(short_scenario):
 
 
 def test_a_verdict_changes_only_where_both_inputs_judge_it():
-    from kkv_analysis.studies.run_comparison_result import VerdictChange
+    from kkv_analysis.studies.run_comparison.result import VerdictChange
 
     same = VerdictChange("c", "claim", ("supported", "supported"), ("r1", "r2"), ((True, True), (True, None)))
     assert not same.changed  # r2 is absent from the second input: nothing to compare there

@@ -31,7 +31,7 @@ def test_catalogue_names_exactly_the_keys_each_loader_accepts(kind):
 
 
 def test_catalogue_names_the_margins_nested_tables():
-    from kkv_analysis.studies import margins
+    from kkv_analysis.studies.margins import study as margins
 
     keys = [k.key for k in keys_of("margins")]
     assert {k.split(".")[2] for k in keys if k.startswith("study.frequency.")} == margins._FREQ_KEYS
@@ -50,7 +50,7 @@ MINIMAL = {
 ATTRIBUTE = {"study.quick_t_final": "quick_t_final", "study.transient_s": "transient_s",
              "study.steady_error_fraction": "steady_error_fraction", "study.engine": "engine",
              "study.title": "title", "study.settling_tolerance_deg": "settling_tolerance_deg",
-             "study.precision_margin": "precision_margin", "study.dobc_gain_rule": "dobc_gain_rule",
+             "study.precision_margin": "precision_margin", "study.gain_rule": "gain_rule",
              "study.grid": "grid"}
 
 

@@ -8,7 +8,7 @@ one line on stderr when numba starts compiling one of the package's functions
 and one with the wall time when that compilation is over::
 
     kkv: compiling the simulation engine (the adaptive RK45 integrator; first use, up to about a minute; cached in ...)
-    kkv: compiled the simulation engine in 27.4 s
+    kkv: compiled the simulation engine in <seconds> s
 
 The line names what is compiled in a user's words (:func:`what_is_compiled`: the integrator, the closed
 loop's equations, the proof audit's per-sample plant terms), never by an internal function name.

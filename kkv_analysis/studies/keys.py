@@ -3,8 +3,8 @@
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
 Monte Carlo study's and the worst-case study's ``[study]`` keys
-(:class:`~kkv_analysis.studies.monte_carlo_config.MonteCarloSettings`,
-:class:`~kkv_analysis.studies.worst_case_config.WorstCaseSettings`). The
+(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`, and every kind of
+:data:`SETTINGS_OF`, such as :class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The
 other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
 checks this catalogue against each study's own set of accepted keys and against the defaults its
 ``load`` applies (so the two cannot drift apart).
@@ -16,6 +16,7 @@ Used by ``kkv keys KIND`` / ``kkv describe STUDY.toml``, by the generated refere
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import typing
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +24,8 @@ from typing import Any
 from ..parameters import Validated, _domain_text
 from .registry import STUDIES
 
-__all__ = ["KeyDoc", "keys_of", "scenario_keys", "markdown", "json_schema", "KINDS_TEXT"]
+__all__ = ["KeyDoc", "keys_of", "scenario_keys", "markdown", "json_schema", "KINDS_TEXT", "SETTINGS_OF",
+           "settings_class"]
 
 
 @dataclass(frozen=True)
@@ -166,7 +168,7 @@ _STUDY = {
         _k("study.title", "string", '"Paper reproduction"', "any text", "report title"),
         _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
            "simulation engine ('compiled' runs the same block functions fused and compiled, equal to round-off; "
-           "'interconnect' steps the python-control interconnect itself, about 8x slower)"),
+           "'interconnect' steps the python-control interconnect itself, several times slower)"),
         _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
         _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
         _k("study.steady_error_fraction", "number", "0.1", "in (0, 1]",
@@ -185,8 +187,9 @@ _STUDY = {
            "settling: the error stays within this after each reference jump", "deg"),
         _k("study.precision_margin", "number", "0.05", "in [0, 1)",
            "the proposed law 'wins' on precision when its error is below (1 - margin) x the comparator's"),
-        _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "'matched': the DOBC baseline's gains follow the proposed law's; 'explicit': as given"),
+        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
+           "'matched': a method with a matching rule (the DOBC baseline) takes its gains from the proposed law's; "
+           "'explicit': its sections' values as given"),
         _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
            "simulation engine for every method ('compiled' runs each registered method's block functions fused "
            "and compiled, equal to round-off; 'interconnect' steps the python-control interconnect itself)"),
@@ -218,8 +221,8 @@ _STUDY = {
         _k("study.workers", "integer", "2", "an integer in [1, 256]",
            "worker processes of the local dask cluster for the points (1: in this process; --scheduler: a running "
            "cluster)"),
-        _k("study.dobc_gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "gains of the DOBC alternative (as in the comparison study)"),
+        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
+           "gains of an alternative method with a matching rule, e.g. the DOBC (as in the comparison study)"),
         _k("study.frequency.min", "number", "0.001", "finite and > 0", "lowest frequency of the grid", "rad/s"),
         _k("study.frequency.max", "number", "1000", "finite, > min", "highest frequency of the grid", "rad/s"),
         _k("study.frequency.points", "integer", "241", "an integer in [3, 100,000]", "log-spaced grid points"),
@@ -261,6 +264,24 @@ _STUDY = {
     ],
 }
 
+#: The study kinds whose ``[study]`` table is exactly one :class:`~kkv_analysis.parameters.Validated` settings
+#: class (the one validation style: the keys and the schema are generated from its fields): kind ->
+#: ``"module:Class"``, imported on use. :func:`kkv_analysis.studies.register_kind` adds to it.
+SETTINGS_OF: dict[str, str] = {
+    "worst_case": "kkv_analysis.studies.worst_case.config:WorstCaseSettings",
+    "robust_stability": "kkv_analysis.studies.robust_stability.config:RobustStabilitySettings",
+}
+
+
+def settings_class(kind: str) -> type:
+    """The settings class of ``kind`` (:data:`SETTINGS_OF`), imported."""
+    module, _, name = SETTINGS_OF[kind].partition(":")
+    cls = getattr(importlib.import_module(module), name, None)
+    if not (isinstance(cls, type) and issubclass(cls, Validated)):
+        raise TypeError(f"study kind {kind!r}: settings {SETTINGS_OF[kind]!r} is not a Validated class")
+    return cls
+
+
 #: Where each study kind takes a full or partial scenario.
 _SCENARIO_AT = {
     "paper_reproduction": "base",
@@ -282,7 +303,7 @@ def keys_of(kind: str) -> list[KeyDoc]:
     if kind not in KINDS_TEXT:
         raise ValueError(f"study kind must be one of {sorted(KINDS_TEXT)}; got {kind!r}")
     if kind == "monte_carlo":
-        from .monte_carlo_config import MonteCarloSettings
+        from .monte_carlo.config import MonteCarloSettings
 
         own = validated_keys(MonteCarloSettings, "study") + [
             _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
@@ -299,16 +320,10 @@ def keys_of(kind: str) -> list[KeyDoc]:
             _k("distributions.<key>.shared", "boolean", "false", "true or false",
                "one draw for every element of a vector or matrix"),
         ]
-    elif kind == "worst_case":
-        from .worst_case_config import WorstCaseSettings
-
-        own = validated_keys(WorstCaseSettings, "study")
-    elif kind == "robust_stability":
-        from .robust_stability_config import RobustStabilitySettings
-
-        own = validated_keys(RobustStabilitySettings, "study")
+    elif kind in SETTINGS_OF:
+        own = validated_keys(settings_class(kind), "study")
     elif kind == "retune":
-        from .retune_config import GainEntry, RetuneSettings
+        from .retune.config import GainEntry, RetuneSettings
 
         own = validated_keys(RetuneSettings, "study") + [
             _k("gains", "array of tables", "required", "one table per decision variable",
