@@ -54,7 +54,7 @@ from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
 from .blocks.external import ExternalInputs, no_external_params
 from .blocks.layout import Field, Layout
 from .blocks.observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
-from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant
+from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant, plant_state
 from .blocks.reference import (
     REFERENCE_OUTPUT_LAYOUT, make_reference, reference_initial_state, reference_output, series_reference_initial_state,
     series_reference_output,
@@ -510,7 +510,7 @@ def initial_state(loop: ClosedLoop, scenario: Scenario, external: ExternalInputs
     ic = scenario.initial
     x = np.zeros(loop.system.nstates)
     sl = loop.block_slices
-    x[sl["plant"]] = gather(PLANT_STATE_LAYOUT, xi=ic.xi, omega=ic.omega, eta=ic.eta)
+    x[sl["plant"]] = plant_state(xi=ic.xi, omega=ic.omega, eta=ic.eta)
     method = method_of(scenario)
     user = loop.user or UserBlocks()
     if user.observer is not None:

@@ -24,7 +24,8 @@ from typing import Callable
 import numpy as np
 
 from .blocks.actuator import actuator_slope
-from .blocks.constraint import BAND_EDGE_MARGIN, normalised_position
+from .blocks.constraint import BAND_EDGE_MARGIN, band_position, normalised_position
+from .blocks.kernel import kernel
 from .blocks.reference import REFERENCE_OUTPUT_LAYOUT
 from .closed_loop import ClosedLoop
 from .integrators import rk4_single_step
@@ -34,7 +35,8 @@ from .scenario import Scenario
 __all__ = [
     "Diagnosis", "DIAGNOSES", "StopCondition", "STOPS", "STOP_BY_CODE", "STOP_BY_NUMBER", "Monitor",
     "step_budget_diagnosis", "wall_clock_diagnosis", "locate_band_exit", "jump_check", "event_diagnosis",
-    "fixed_step_exit", "post_mortem", "SINGLE_STEPS", "RunClock",
+    "fixed_step_exit", "post_mortem", "SINGLE_STEPS", "RunClock", "band_margin_of", "band_left_at",
+    "singular_margin_of", "singular_at", "slope_bad_at",
 ]
 
 _UP, _LOW = REFERENCE_OUTPUT_LAYOUT.slice("y_up"), REFERENCE_OUTPUT_LAYOUT.slice("y_low")
@@ -47,6 +49,52 @@ DIAGNOSES = (
     "integrator_failure",
     "wall_clock_budget",
 )
+
+
+# --- the state-dependent checks, written once: numba kernels that the Monitor (Python) and the compiled
+# monitor (kkv_analysis.engine.fused.monitor_code_into) both call
+
+
+@kernel
+def band_margin_of(x: np.ndarray, i_xi: int, n: int, ref: np.ndarray, i_up: int, i_low: int) -> float:
+    """1 - max|s| over the ``n`` outputs ``x[i_xi:i_xi + n]`` in the band ``ref[i_up:]``, ``ref[i_low:]``.
+
+    ``s`` is :func:`~kkv_analysis.blocks.constraint.band_position`; a NaN
+    ``s`` makes the margin NaN (as ``np.max`` propagates it).
+    """
+    s_max = 0.0
+    for i in range(n):
+        a = abs(band_position(x[i_xi + i], ref[i_up + i], ref[i_low + i]))
+        if np.isnan(a):
+            s_max = a
+            break
+        if i == 0 or a > s_max:
+            s_max = a
+    return 1.0 - s_max
+
+
+@kernel
+def band_left_at(margin: float) -> bool:
+    """The band stop: 1 - max|s| at or below :data:`BAND_EDGE_MARGIN`."""
+    return margin <= BAND_EDGE_MARGIN
+
+
+@kernel
+def singular_margin_of(theta_max: float, theta: float) -> float:
+    """theta_max - |theta|: > 0 away from the singularity of G (4)."""
+    return theta_max - abs(theta)
+
+
+@kernel
+def singular_at(margin: float) -> bool:
+    """The singularity stop: :func:`singular_margin_of` at or below 0."""
+    return margin <= 0.0
+
+
+@kernel
+def slope_bad_at(slope: float, prev_slope: float, slope_min: float) -> bool:
+    """The actuator stop on one axis: |dg/du| below ``slope_min``, or its sign changed from ``prev_slope``."""
+    return abs(slope) < slope_min or np.sign(slope) != np.sign(prev_slope)
 
 
 @dataclass(frozen=True)
@@ -118,8 +166,10 @@ def _slope_flags(mon: Monitor, x: np.ndarray, prev_slope) -> tuple[np.ndarray, n
 
 
 def _slope_violated(mon: Monitor, t: float, x: np.ndarray, prev_slope) -> bool:
-    _, low, flipped = _slope_flags(mon, x, prev_slope)
-    return bool(np.any(low | flipped))
+    sl = mon.slope(x)
+    # without a previous slope (the first sample) only the magnitude is tested: its own sign never changes
+    prev = sl if prev_slope is None else prev_slope
+    return any(slope_bad_at(float(sl[i]), float(prev[i]), mon.slope_min) for i in range(sl.shape[0]))
 
 
 def _slope_message(mon: Monitor, t: float, x: np.ndarray, prev_slope) -> str:
@@ -146,13 +196,13 @@ NON_FINITE = StopCondition(
 )
 BAND_LEFT = StopCondition(
     "band_left", 2, f"an output reached the band edge (1 - max|s| <= BAND_EDGE_MARGIN = {BAND_EDGE_MARGIN:g})",
-    violated=lambda mon, t, x, ps: mon.band_margin(t, x) <= BAND_EDGE_MARGIN,
+    violated=lambda mon, t, x, ps: band_left_at(mon.band_margin(t, x)),
     scalar=lambda mon, t, x, rs: mon.band_margin(t, x) - BAND_EDGE_MARGIN,
     message=_band_message, applies=lambda mon: mon.stop_at_band,
 )
 SINGULAR = StopCondition(
     "kinematic_singularity", 3, "|theta| within solver.singularity_margin_deg of 90 deg",
-    violated=lambda mon, t, x, ps: mon.singular_margin(x) <= 0.0,
+    violated=lambda mon, t, x, ps: singular_at(mon.singular_margin(x)),
     scalar=lambda mon, t, x, rs: mon.singular_margin(x),
     message=_singular_message,
 )
@@ -201,11 +251,10 @@ class Monitor:
     def band_margin(self, t: float, x: np.ndarray) -> float:
         """1 - max|s|: > 0 strictly inside the band, <= 0 outside (the run stops at ``BAND_EDGE_MARGIN``)."""
         ref = self.reference(t, x)
-        s = normalised_position(x[self.i_xi], ref[_UP], ref[_LOW])
-        return float(1.0 - np.max(np.abs(s)))
+        return float(band_margin_of(x, int(self.i_xi[0]), self.i_xi.size, ref, _UP.start, _LOW.start))
 
     def singular_margin(self, x: np.ndarray) -> float:
-        return float(self.theta_max - abs(x[self.i_xi[0]]))
+        return float(singular_margin_of(self.theta_max, x[self.i_xi[0]]))
 
     def slope(self, x: np.ndarray) -> np.ndarray:
         """dg/du at the controller's state u; ones when the slope is not checked (a user's law)."""

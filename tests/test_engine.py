@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from kkv_analysis.blocks.actuator import ActuatorParams
+from kkv_analysis.blocks.kernel import STAMP_SUFFIX
 from kkv_analysis.blocks.plant import PlantParams
 from kkv_analysis.blocks.reference import ReferenceParams
 from kkv_analysis.closed_loop import build_closed_loop
@@ -234,7 +235,7 @@ def test_cache_invalidated_when_kernel_sources_change(tmp_path, monkeypatch):
     # no stamp yet: the cache may predate the stamp, so it is cleared
     assert sorted(engine_cache.invalidate_stale([d])) == sorted(stale)
     assert not any(p.exists() for p in stale) and other.exists()
-    assert (tmp_path / engine_cache.STAMP_NAME).read_text().strip() == engine_cache.source_digest()
+    assert (tmp_path / ("fused" + STAMP_SUFFIX)).read_text().strip() == engine_cache.source_digest()
     # stamp current: nothing is removed
     stale[0].write_bytes(b"x")
     assert engine_cache.invalidate_stale([d]) == []

@@ -31,7 +31,7 @@ from kkv_analysis.blocks.controller import (
     controller_output_values,
     controller_rhs_into,
 )
-from kkv_analysis.blocks.dobc import DOBCParams, dobc_kernel, dobc_output_values, dobc_rhs_into
+from kkv_analysis.blocks.dobc import DOBC_WORKSPACE_LAYOUT, DOBCParams, dobc_kernel, dobc_output_values, dobc_rhs_into
 from kkv_analysis.blocks.kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, kinematics_into
 from kkv_analysis.blocks.ndo import ndo_estimate, ndo_into, ndo_rhs
 from kkv_analysis.blocks.observer import observer_estimate, observer_into, observer_rhs
@@ -139,7 +139,7 @@ def test_observer_and_ndo_into_equal_their_kernels(eps, act):
             dx, (i_dx,) = _embed(6)
             observer_into(xs, i_x, i_om, 0.1, 0.2, 0.3, eps, J, sign, ws, i_g, i_d, dx, i_dx)
             np.testing.assert_allclose(ws[i_d:i_d + 3], d_hat, **TOL)
-            np.testing.assert_allclose(dx[i_dx:], observer_rhs(x, omega, u, d_hat, 0.3, eps, J, sign, act.code,
+            np.testing.assert_allclose(dx[i_dx:], observer_rhs(x, omega, u, 0.1, 0.2, 0.3, eps, J, sign, act.code,
                                                                act.a, act.b), **TOL)
             z = x[:3]
             xs, (i_x, i_om) = _embed(z, omega)
@@ -228,10 +228,13 @@ def test_dobc_rhs_into_equals_dobc_kernel(act):
                 law = dobc_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
                 xs, (i_xi, i_om, i_x) = _embed(xi, omega, x)
                 n_out = CONTROLLER_OUTPUT_LAYOUT.size
-                ws, offsets = _embed(d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), n_out)
+                ws, offsets = _embed(d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), n_out,
+                                     DOBC_WORKSPACE_LAYOUT.size)
                 dx, (i_dx,) = _embed(x.size)
                 dobc_rhs_into(xs, i_x, i_xi, i_om, ws, *offsets[:7], p.gains, p.J, MODEL_SIGN[p.model], dx, i_dx,
-                              offsets[-1])
+                              offsets[-2], offsets[-1])
             np.testing.assert_allclose(dx[i_dx:], law[0], **TOL)
-            np.testing.assert_allclose(ws[offsets[-1]:offsets[-1] + n_out],
+            np.testing.assert_allclose(ws[offsets[-1]:offsets[-1] + 3], law[6], **TOL)  # beta1
+            np.testing.assert_allclose(ws[offsets[-1] + 3:offsets[-1] + 6], law[7], **TOL)  # beta2
+            np.testing.assert_allclose(ws[offsets[-2]:offsets[-2] + n_out],
                                        dobc_output_values(law[1], law[2], law[3], law[4], law[5]), **TOL)

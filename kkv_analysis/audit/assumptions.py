@@ -26,7 +26,15 @@ from scipy.optimize import brentq, minimize, minimize_scalar
 
 from ..blocks.actuator import ActuatorParams, actuator_map, actuator_slope, slope_bounds
 from ..blocks.kinematics import gyroscopic_euler, gyroscopic_paper, kinematic_matrix
-from ..blocks.plant import PlantParams, coupled_uncertainty, disturbance_torque, plant_update
+from ..blocks.plant import (
+    PLANT_INPUT_LAYOUT,
+    PLANT_STATE_LAYOUT,
+    PlantParams,
+    coupled_uncertainty,
+    disturbance_torque,
+    plant_state,
+    plant_update,
+)
 from . import regions
 from .exact import exact_records, exact_row, item_grade, record
 from .items import (
@@ -44,6 +52,9 @@ from .items import (
     num,
     reference,
 )
+
+_P_XI, _P_OMEGA = PLANT_STATE_LAYOUT.slice("xi"), PLANT_STATE_LAYOUT.slice("omega")
+_P_ETA = PLANT_STATE_LAYOUT.start("eta")
 
 __all__ = [
     "SEC4_DISTURBANCE",
@@ -650,13 +661,14 @@ def eq6_8_plant() -> AuditItem:
     act = ActuatorParams(kind="u_tanh_u")
     samples = []
     for _ in range(300):
-        x = np.concatenate([[rng.uniform(-1.3, 1.3)], rng.uniform(-3, 3, 2), rng.normal(size=3), [rng.normal()]])
-        samples.append({"t": float(rng.uniform(0, 30)), "x": x, "u": rng.normal(size=3) * 2})
+        xi = np.concatenate([[rng.uniform(-1.3, 1.3)], rng.uniform(-3, 3, 2)])
+        x = plant_state(xi=xi, omega=rng.normal(size=3), eta=rng.normal())
+        samples.append({"t": float(rng.uniform(0, 30)), "x": x, "u": rng.normal(size=PLANT_INPUT_LAYOUT.size) * 2})
     p = base
 
     def written_out(d):
         t, x, u = d["t"], d["x"], d["u"]
-        xi, om, eta = x[:3], x[3:6], x[6]
+        xi, om, eta = x[_P_XI], x[_P_OMEGA], x[_P_ETA]
         J = np.asarray(p.inertia)
         wz, wy, wx = om
         h = np.array([(J[2] - J[1]) * wx * wy, (J[0] - J[2]) * wz * wx, (J[1] - J[0]) * wy * wz]) / J  # (1)/J

@@ -13,9 +13,11 @@ assumption ``0 < g_min <= dg/du <= g_max``:
   ``1 + a sech^2 u`` in ``[min(1, 1+a), max(1, 1+a)]``, needs ``a > -1``;
 * ``"linear"``: ``g(u) = b u`` (for linear analysis), ``b > 0``.
 
-:func:`g_map` and :func:`g_slope` are the kernels (numba ``register_jitable``,
-see ``kinematics``) shared by the blocks and the compiled engine; the kind
-enters them as its integer :data:`KIND_CODE`.
+:func:`g_pair` writes the maps once, for one command (numba
+``register_jitable``, see ``kinematics``); the engine's :func:`actuator_into`
+and the array forms :func:`g_map`, :func:`g_slope` call it, and the blocks'
+:func:`actuator_map`, :func:`actuator_slope` run the array forms compiled.
+The kind enters them as its integer :data:`KIND_CODE`.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..parameters import Validated, param
-from .kernel import inline_kernel, kernel
+from .kernel import compiled, inline_kernel, kernel
 
 __all__ = [
     "ActuatorParams",
@@ -33,6 +35,7 @@ __all__ = [
     "actuator_slope",
     "actuator_inverse",
     "slope_bounds",
+    "g_pair",
     "g_map",
     "g_slope",
     "g_scalar",
@@ -67,78 +70,77 @@ class ActuatorParams(Validated):
 
 
 @kernel
-def g_map(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
-    """Kernel of :func:`actuator_map`: ``code`` is :data:`KIND_CODE` of the kind."""
-    if code == 0:
-        return u * np.tanh(u)
-    if code == 1:
-        return u + a * np.tanh(u)
-    return b * u
+def g_pair(u: float, code: int, a: float, b: float) -> tuple[float, float]:
+    """``(g(u), dg/du)`` of one command, one ``tanh``: the one place the maps are written.
 
-
-@kernel
-def g_slope(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
-    """Kernel of :func:`actuator_slope`: ``code`` is :data:`KIND_CODE` of the kind."""
+    ``code`` is :data:`KIND_CODE` of the kind. Every other form calls it:
+    :func:`g_scalar`, :func:`g_slope_scalar`, the compiled engine's
+    :func:`actuator_into` and the array forms :func:`g_map`, :func:`g_slope`.
+    """
     if code == 0:
         t = np.tanh(u)
-        return t + u * (1.0 - t * t)
+        return u * t, t + u * (1.0 - t * t)
     if code == 1:
         t = np.tanh(u)
-        return 1.0 + a * (1.0 - t * t)
-    return b * np.ones_like(u)
+        return u + a * t, 1.0 + a * (1.0 - t * t)
+    return b * u, b * 1.0
 
 
 @kernel
 def g_scalar(u: float, code: int, a: float, b: float) -> float:
-    """:func:`g_map` of one command (the same operations; no array): for the compiled engine's loops."""
-    if code == 0:
-        return u * np.tanh(u)
-    if code == 1:
-        return u + a * np.tanh(u)
-    return b * u
+    """g(u) of one command (:func:`g_pair`)."""
+    return g_pair(u, code, a, b)[0]
 
 
 @kernel
 def g_slope_scalar(u: float, code: int, a: float, b: float) -> float:
-    """:func:`g_slope` of one command (the same operations; no array): for the compiled engine's loops."""
-    if code == 0:
-        t = np.tanh(u)
-        return t + u * (1.0 - t * t)
-    if code == 1:
-        t = np.tanh(u)
-        return 1.0 + a * (1.0 - t * t)
-    return b * 1.0
+    """dg/du of one command (:func:`g_pair`)."""
+    return g_pair(u, code, a, b)[1]
+
+
+@kernel
+def g_map(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
+    """g(u) elementwise of an array of commands (:func:`g_pair` per element; the shape of ``u``)."""
+    flat = u.reshape(u.size)
+    out = np.empty(flat.size)
+    for i in range(flat.size):
+        out[i] = g_pair(flat[i], code, a, b)[0]
+    return out.reshape(u.shape)
+
+
+@kernel
+def g_slope(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
+    """dg/du elementwise of an array of commands (:func:`g_pair` per element; the shape of ``u``)."""
+    flat = u.reshape(u.size)
+    out = np.empty(flat.size)
+    for i in range(flat.size):
+        out[i] = g_pair(flat[i], code, a, b)[1]
+    return out.reshape(u.shape)
 
 
 @inline_kernel
 def actuator_into(x: np.ndarray, i_u: int, n: int, code: int, a: float, b: float, out: np.ndarray, i_g: int,
                   i_dg: int) -> None:
-    """:func:`g_map` and :func:`g_slope` of ``u = x[i_u:i_u + n]`` written into ``out[i_g:i_g + n]`` and
-    ``out[i_dg:i_dg + n]``, one ``tanh`` per axis (the compiled engine's form, on whole arrays and offsets;
-    the same operations as :func:`g_scalar` and :func:`g_slope_scalar`)."""
+    """:func:`g_pair` of each ``u = x[i_u:i_u + n]`` written into ``out[i_g:i_g + n]`` (g) and
+    ``out[i_dg:i_dg + n]`` (dg/du) (the compiled engine's form, on whole arrays and offsets)."""
     for i in range(n):
-        v = x[i_u + i]
-        if code == 0:
-            t = np.tanh(v)
-            out[i_g + i] = v * t
-            out[i_dg + i] = t + v * (1.0 - t * t)
-        elif code == 1:
-            t = np.tanh(v)
-            out[i_g + i] = v + a * t
-            out[i_dg + i] = 1.0 + a * (1.0 - t * t)
-        else:
-            out[i_g + i] = b * v
-            out[i_dg + i] = b * 1.0
+        g, dg = g_pair(x[i_u + i], code, a, b)
+        out[i_g + i] = g
+        out[i_dg + i] = dg
+
+
+_g_map_compiled = compiled(g_map)
+_g_slope_compiled = compiled(g_slope)
 
 
 def actuator_map(u: np.ndarray, p: ActuatorParams) -> np.ndarray:
-    """g(u) elementwise [rad/s^2] for commands ``u``."""
-    return g_map(u, p.code, p.a, p.b)
+    """g(u) elementwise [rad/s^2] for commands ``u`` (the compiled :func:`g_map`)."""
+    return _g_map_compiled(np.asarray(u, dtype=float, order="C"), p.code, float(p.a), float(p.b))
 
 
 def actuator_slope(u: np.ndarray, p: ActuatorParams) -> np.ndarray:
-    """dg/du elementwise (the diagonal of the Jacobian used in (60), (61))."""
-    return g_slope(u, p.code, p.a, p.b)
+    """dg/du elementwise (the diagonal of the Jacobian used in (60), (61); the compiled :func:`g_slope`)."""
+    return _g_slope_compiled(np.asarray(u, dtype=float, order="C"), p.code, float(p.a), float(p.b))
 
 
 def slope_bounds(p: ActuatorParams) -> tuple[float, float]:

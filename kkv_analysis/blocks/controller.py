@@ -29,10 +29,11 @@ The law, as printed (with the choices the paper leaves open marked):
 * ``e3 = g(u) - beta2``; (61) ``v = (dg/du)^-1 [-k_3 e3 - G^T e2 + beta2']``;
   (62) ``u' = v``.
 
-:func:`controller_kernel` (the law on arrays and floats) and the helpers it
-calls are kernels (numba ``register_jitable``, see ``kinematics``) shared by
-the block and the compiled engine; :func:`controller_law` wraps it for
-parameter dataclasses.
+:func:`controller_rhs_into` is the one place the law is written (a numba
+``register_jitable`` kernel, see ``kinematics``, calling the per-axis kernels
+of the constraint map, the RBF layer and h): the compiled engine inlines it,
+and :func:`controller_kernel` composes it, as the engine does, for the block;
+:func:`controller_law` runs that compiled, for parameter dataclasses.
 """
 
 from __future__ import annotations
@@ -46,12 +47,12 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_slope
-from .constraint import xi_error, xi_map_jacobian
-from .kernel import dot, inline_kernel, kernel, matvec, matvec_t, outer_flat
-from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h
+from .actuator import ActuatorParams, actuator_into
+from .constraint import band_position, xi_error_axis, xi_jacobian_axis
+from .kernel import compiled, inline_kernel, kernel
+from .kinematics import MODEL_SIGN, kinematics_into, nominal_h_axis
 from .layout import Field, Layout
-from .rbf import RBF_INPUT_LAYOUT, RBFParams, rbf_layer
+from .rbf import RBF_INPUT_LAYOUT, RBFParams, rbf_layer, rbf_node
 
 __all__ = [
     "ControllerParams",
@@ -65,6 +66,7 @@ __all__ = [
     "GAIN_ORDER",
     "controller_states",
     "phi_rho",
+    "phi_rho_gain",
     "tanh_ratio",
     "make_controller",
     "CONTROLLER_INPUTS",
@@ -123,6 +125,8 @@ _SL = controller_state_layout(1)
 _E0, _DG, _TH, _R, _B1, _B2, _U = (_SL.position(n) for n in ("e0", "dG", "theta", "r", "beta1_f", "beta2_f", "u"))
 _Z_XI, _Z_OMEGA, _Z_R = RBF_INPUT_LAYOUT.bounds("xi"), RBF_INPUT_LAYOUT.bounds("omega"), RBF_INPUT_LAYOUT.start("r")
 _N_Z = RBF_INPUT_LAYOUT.size
+_N_U = _O_U[1] - _O_U[0]  # the command's size
+_N_G = (_I_XI[1] - _I_XI[0]) * (_I_OMEGA[1] - _I_OMEGA[0])  # G(xi), row-major
 
 
 @dataclass(frozen=True)
@@ -221,24 +225,33 @@ def tanh_ratio(x: np.ndarray) -> np.ndarray:
 
 
 @kernel
-def phi_rho(e2: np.ndarray, rho: float, Gamma_r: float, eps_rho: float) -> np.ndarray:
-    """phi_rho of (51), guarded at e2 = 0.
+def phi_rho_gain(e2: np.ndarray, i_e2: int, n: int, rho: float, Gamma_r: float, eps_rho: float) -> float:
+    """k with phi_rho = k e2 (51), for ``e2 = e2[i_e2:i_e2 + n]``; 0 at e2 = 0 (the one place (51) is written).
 
     With ``w_i = tanh(x_i)/x_i``, ``x_i = e2_i/eps``:
     ``Tanh^T Tanh / e2^T e2 = sum(w_i^2 e2_i^2) / (eps^2 sum(e2_i^2))``, a
     ratio in ``(0, 1/eps^2]`` that tends to ``1/eps^2`` as e2 -> 0. Hence
     ``phi_rho -> 16 rho e2 / (Gamma_r eps^2) -> 0``; at exactly e2 = 0 the
-    function returns 0 (its limit), never NaN.
+    gain is 0 (the limit of phi_rho), never NaN.
     """
-    n2 = dot(e2, e2)
+    n2 = 0.0
+    for i in range(n):
+        n2 += e2[i_e2 + i] * e2[i_e2 + i]
     if n2 == 0.0:
-        return np.zeros_like(e2)
+        return 0.0
     num = 0.0
-    for i in range(e2.shape[0]):
-        w = _tanh_ratio_scalar(e2[i] / eps_rho)
-        num += w * w * e2[i] * e2[i]
+    for i in range(n):
+        e2_i = e2[i_e2 + i]
+        w = _tanh_ratio_scalar(e2_i / eps_rho)
+        num += w * w * e2_i * e2_i
     ratio = num / (eps_rho * eps_rho * n2)
-    return 16.0 * rho / Gamma_r * ratio * e2
+    return 16.0 * rho / Gamma_r * ratio
+
+
+@kernel
+def phi_rho(e2: np.ndarray, rho: float, Gamma_r: float, eps_rho: float) -> np.ndarray:
+    """phi_rho of (51), guarded at e2 = 0: :func:`phi_rho_gain` times e2."""
+    return phi_rho_gain(e2, 0, e2.shape[0], rho, Gamma_r, eps_rho) * e2
 
 
 class ControllerLaw(NamedTuple):
@@ -264,88 +277,20 @@ class ControllerLaw(NamedTuple):
     r: float
 
 
-@kernel
-def controller_kernel(
-    x: np.ndarray, inp: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
-    centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float, starts: np.ndarray,
-):
-    """Kernel of :func:`controller_law`: the law (20)-(62) on arrays and floats.
-
-    ``gains`` in :data:`GAIN_ORDER`; ``model_sign`` from
-    ``kinematics.MODEL_SIGN``; ``centers`` (m, 7) and ``width`` of the RBF
-    layer; ``act_*`` the actuator map's kernel arguments; ``starts`` the
-    state layout's offsets (``ControllerParams.state_layout.starts``). Returns the fields
-    of :class:`ControllerLaw` as a tuple, in order. ``v`` divides by dg/du
-    without a guard (inf or NaN at a zero slope, which the simulation
-    monitor diagnoses).
-    """
-    k_xi, k_xi0, k_omega, k_3 = gains[0], gains[1], gains[2], gains[3]
-    eta_G, sigma_G, eta_Theta, sigma_Theta = gains[4], gains[5], gains[6], gains[7]
-    gamma_0, Gamma_r, eps_rho, filter_tau = gains[8], gains[9], gains[10], gains[11]
-    m = centers.shape[0]
-    xi, omega, d_hat = inp[_I_XI[0]:_I_XI[1]], inp[_I_OMEGA[0]:_I_OMEGA[1]], inp[_I_DHAT[0]:_I_DHAT[1]]
-    xi_d, xi_d_dot = inp[_I_XD[0]:_I_XD[1]], inp[_I_XD_DOT[0]:_I_XD_DOT[1]]
-    y_up, y_low = inp[_I_UP[0]:_I_UP[1]], inp[_I_LOW[0]:_I_LOW[1]]
-    s_e0, s_dG, s_th, s_r, s_b1, s_b2, s_u = (
-        starts[_E0], starts[_DG], starts[_TH], starts[_R], starts[_B1], starts[_B2], starts[_U]
-    )
-    e0 = x[s_e0:starts[_E0 + 1]]
-    x_dG = x[s_dG:starts[_DG + 1]]
-    x_th = x[s_th:starts[_TH + 1]]
-    dG_hat = x_dG.reshape((3, 3))  # views on the state
-    theta_hat = x_th.reshape((m, 3))
-    r = x[s_r]
-    beta1_f, beta2_f, u = x[s_b1:starts[_B1 + 1]], x[s_b2:starts[_B2 + 1]], x[s_u:starts[_U + 1]]
-
-    G = kinematic_matrix(xi)
-    # (20)-(23)
-    xi_y = xi_map_jacobian(xi, y_up, y_low)
-    e1 = xi_error(xi, xi_d, y_up, y_low)
-    # (25)
-    beta1 = (-k_xi * e1 - k_xi0 * e0 - matvec(dG_hat, omega)) / xi_y + xi_d_dot
-    beta1_dot = (beta1 - beta1_f) / filter_tau
-    e2 = matvec(G, omega) - beta1
-    # (36), (37), (51)
-    rho = dot(xi, xi) + dot(omega, omega)
-    phr = phi_rho(e2, rho, Gamma_r, eps_rho)
-    # (17), (18): z = [xi, omega, r]
-    z = np.empty(_N_Z)
-    z[_Z_XI[0]:_Z_XI[1]] = xi
-    z[_Z_OMEGA[0]:_Z_OMEGA[1]] = omega
-    z[_Z_R] = r
-    phi = rbf_layer(z, centers, width)
-    h = nominal_h(omega, J, model_sign)
-    # (45)
-    inner = -k_omega * e2 - xi_y * e1 - 0.75 * e2 + beta1_dot - phr
-    beta2 = matvec(kinematic_matrix_inverse(xi), inner) - h - matvec_t(theta_hat, phi) - d_hat
-    beta2_dot = (beta2 - beta2_f) / filter_tau
-    # (60)-(62)
-    e3 = g_map(u, act_code, act_a, act_b) - beta2
-    dg = g_slope(u, act_code, act_a, act_b)
-    v = (-k_3 * e3 - matvec_t(G, e2) + beta2_dot) / dg
-
-    dx = np.empty(x.size)
-    dx[s_e0:starts[_E0 + 1]] = e1
-    dx[s_dG:starts[_DG + 1]] = eta_G * (outer_flat(e1, omega) - sigma_G * x_dG)  # (32)
-    dx[s_th:starts[_TH + 1]] = eta_Theta * (outer_flat(phi, e2) - sigma_Theta * x_th)  # (56)
-    dx[s_r] = -gamma_0 * r + rho  # (36)
-    dx[s_b1:starts[_B1 + 1]] = beta1_dot
-    dx[s_b2:starts[_B2 + 1]] = beta2_dot
-    dx[s_u:starts[_U + 1]] = v  # (62)
-    return (
-        dx, u, e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, xi_y, phi, phr, rho, dg,
-        dG_hat, theta_hat, r,
-    )
-
-
 #: scratch of :func:`controller_rhs_into` (the caller's preallocated workspace)
 CONTROLLER_WORKSPACE_LAYOUT = Layout.of(
     Field("xi_y", (3,), "1/rad", "Xi_y of (23)"),
     Field("inner", (3,), "rad/s^2", "the bracket of (45)"),
     Field("z", (RBF_INPUT_LAYOUT.size,), "", "RBF input z = [xi, omega, r] (17)"),
+    Field("beta1", (3,), "rad/s", "virtual control beta1 (25)"),
+    Field("beta2", (3,), "rad/s^2", "virtual control beta2 (45)"),
+    Field("phi_rho", (3,), "rad/s^2", "phi_rho of (51)"),
+    Field("rho", (), "", "rho = xi^T xi + omega^T omega (37)"),
 )
 _W_XY, _W_IN = CONTROLLER_WORKSPACE_LAYOUT.start("xi_y"), CONTROLLER_WORKSPACE_LAYOUT.start("inner")
-_W_Z = CONTROLLER_WORKSPACE_LAYOUT.start("z")
+_W_Z, _W_B1 = CONTROLLER_WORKSPACE_LAYOUT.start("z"), CONTROLLER_WORKSPACE_LAYOUT.start("beta1")
+_W_B2, _W_PHR = CONTROLLER_WORKSPACE_LAYOUT.start("beta2"), CONTROLLER_WORKSPACE_LAYOUT.start("phi_rho")
+_W_RHO, _N_W = CONTROLLER_WORKSPACE_LAYOUT.start("rho"), CONTROLLER_WORKSPACE_LAYOUT.size
 
 
 @inline_kernel
@@ -355,12 +300,13 @@ def controller_rhs_into(
     model_sign: float, centers: np.ndarray, width: float, starts: np.ndarray, dx: np.ndarray, i_dx: int,
     i_out: int, i_ws: int,
 ) -> None:
-    """:func:`controller_kernel` with no temporary array: the compiled engine's form of the law (20)-(62).
+    """The law (20)-(62) with no temporary array: the one place the proposed law is written.
 
-    The same formulas in the same order of operations, axis by axis (the
-    matrix products summed from 0.0 in column order, as the compiled
-    ``matvec``/``matvec_t``/``dot``), so the values equal
-    :func:`controller_kernel`'s to round-off (``tests/test_into_kernels.py``).
+    The compiled engine inlines it; :func:`controller_kernel` (the array form
+    the block calls) composes it with the actuator and kinematics kernels.
+    The matrix products are summed from 0.0 in column order; the per-axis
+    formulas are those of :mod:`.constraint` (Xi, Xi_y, e1), :mod:`.rbf`
+    (Phi), :mod:`.kinematics` (h) and :func:`phi_rho_gain` (51).
     It takes whole arrays and integer offsets into them, no slices (inlined
     into the engine's right-hand side, each slice would be an array view with
     its own atomic reference count): the controller's states are ``x[i_x:]``
@@ -375,8 +321,10 @@ def controller_rhs_into(
     ``dx[i_dx:]`` (the controller's states) and the block outputs ``u, e1,
     e2, e3, v, r`` into ``ws[i_out:]`` (:data:`CONTROLLER_OUTPUT_LAYOUT`; the
     two norms are :func:`controller_norms_into`'s); ``ws[i_ws:]`` is scratch
-    of ``CONTROLLER_WORKSPACE_LAYOUT.size``. ``v`` divides by dg/du without a
-    guard, as :func:`controller_kernel`.
+    of ``CONTROLLER_WORKSPACE_LAYOUT.size``, which also receives ``beta1``,
+    ``beta2``, ``phi_rho`` and ``rho``. ``v`` divides by dg/du without a
+    guard (inf or NaN at a zero slope, which the simulation monitor
+    diagnoses).
     """
     k_xi, k_xi0, k_omega, k_3 = gains[0], gains[1], gains[2], gains[3]
     eta_G, sigma_G, eta_Theta, sigma_Theta = gains[4], gains[5], gains[6], gains[7]
@@ -387,12 +335,10 @@ def controller_rhs_into(
     )
     r = x[i_x + s_r]
     for i in range(3):
-        # (20)-(23), as xi_map_jacobian and xi_error
-        width_i = ws[i_y_up + i] - ws[i_y_low + i]
-        s_i = (2.0 * x[i_xi + i] - ws[i_y_up + i] - ws[i_y_low + i]) / width_i
-        s_d = (2.0 * ws[i_xi_d + i] - ws[i_y_up + i] - ws[i_y_low + i]) / width_i
-        xy = 2.0 / ((ws[i_y_up + i] - ws[i_y_low + i]) * (1.0 - s_i * s_i)) if abs(s_i) < 1.0 else np.nan
-        e1 = math.atanh(s_i) - math.atanh(s_d) if abs(s_i) < 1.0 and abs(s_d) < 1.0 else np.nan
+        # (20)-(23)
+        up_i, low_i = ws[i_y_up + i], ws[i_y_low + i]
+        xy = xi_jacobian_axis(band_position(x[i_xi + i], up_i, low_i), up_i, low_i)
+        e1 = xi_error_axis(x[i_xi + i], ws[i_xi_d + i], up_i, low_i)
         ws[i_ws + _W_XY + i] = xy
         ws[i_out + _O_E1[0] + i] = e1
         # (25)
@@ -400,6 +346,7 @@ def controller_rhs_into(
         for j in range(3):
             mg += x[i_x + s_dG + 3 * i + j] * x[i_omega + j]
         beta1 = (-k_xi * e1 - k_xi0 * x[i_x + s_e0 + i] - mg) / xy + ws[i_xi_d_dot + i]
+        ws[i_ws + _W_B1 + i] = beta1
         dx[i_dx + s_b1 + i] = (beta1 - x[i_x + s_b1 + i]) / filter_tau  # beta1'
         g_om = 0.0
         for j in range(3):
@@ -414,34 +361,20 @@ def controller_rhs_into(
     for i in range(3):
         rho_om += x[i_omega + i] * x[i_omega + i]
     rho = rho_xi + rho_om
+    ws[i_ws + _W_RHO] = rho
     # (51), as phi_rho: phi_rho = k_rho e2 (0 at e2 = 0)
-    n2 = 0.0 + e2_0 * e2_0 + e2_1 * e2_1 + e2_2 * e2_2
-    zero_phr = n2 == 0.0
-    k_rho = 0.0
-    if not zero_phr:
-        num = 0.0
-        for i in range(3):
-            e2_i = ws[i_out + _O_E2[0] + i]
-            w = _tanh_ratio_scalar(e2_i / eps_rho)
-            num += w * w * e2_i * e2_i
-        ratio = num / (eps_rho * eps_rho * n2)
-        k_rho = 16.0 * rho / Gamma_r * ratio
+    k_rho = phi_rho_gain(ws, i_out + _O_E2[0], 3, rho, Gamma_r, eps_rho)
     # (17), (18): z = [xi, omega, r]; Theta-hat^T Phi and (56) in one pass over the nodes
     i_z = i_ws + _W_Z
     for i in range(3):
         ws[i_z + _Z_XI[0] + i] = x[i_xi + i]
         ws[i_z + _Z_OMEGA[0] + i] = x[i_omega + i]
     ws[i_z + _Z_R] = r
-    ww = width * width
     tp0 = 0.0
     tp1 = 0.0
     tp2 = 0.0
     for k in range(m):
-        acc = 0.0
-        for j in range(_N_Z):
-            d = ws[i_z + j] - centers[k, j]
-            acc += d * d
-        phi_k = np.exp(-acc / ww)
+        phi_k = rbf_node(ws, i_z, centers, k, width)
         o = s_th + 3 * k
         tp0 += x[i_x + o] * phi_k
         tp1 += x[i_x + o + 1] * phi_k
@@ -452,22 +385,19 @@ def controller_rhs_into(
     # (45): the bracket, then beta2 = G^-1 [...] - h - Theta-hat^T Phi - d_hat
     for i in range(3):
         e2_i = ws[i_out + _O_E2[0] + i]
-        phr = 0.0 if zero_phr else k_rho * e2_i
+        phr = k_rho * e2_i
+        ws[i_ws + _W_PHR + i] = phr
         e1_i = ws[i_out + _O_E1[0] + i]
         ws[i_ws + _W_IN + i] = -k_omega * e2_i - ws[i_ws + _W_XY + i] * e1_i - 0.75 * e2_i + dx[i_dx + s_b1 + i] - phr
     wz, wy, wx = x[i_omega + 0], x[i_omega + 1], x[i_omega + 2]
-    jz, jy, jx = J[0], J[1], J[2]
     for i in range(3):
-        if i == 0:
-            h, tp = model_sign * ((jx - jy) * wx * wy) / jz, tp0
-        elif i == 1:
-            h, tp = model_sign * ((jz - jx) * wz * wx) / jy, tp1
-        else:
-            h, tp = model_sign * ((jy - jz) * wy * wz) / jx, tp2
+        h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
+        tp = tp0 if i == 0 else (tp1 if i == 1 else tp2)
         gi_in = 0.0
         for j in range(3):
             gi_in += ws[i_Gi + 3 * i + j] * ws[i_ws + _W_IN + j]
         beta2 = gi_in - h - tp - ws[i_d_hat + i]
+        ws[i_ws + _W_B2 + i] = beta2
         beta2_dot = (beta2 - x[i_x + s_b2 + i]) / filter_tau
         dx[i_dx + s_b2 + i] = beta2_dot
         # (60)-(62)
@@ -502,6 +432,60 @@ def controller_norms_into(x: np.ndarray, i_x: int, starts: np.ndarray, out: np.n
     out[i_out + _O_TH] = np.sqrt(acc)
 
 
+@kernel
+def controller_kernel(
+    x: np.ndarray, inp: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
+    centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float, starts: np.ndarray,
+):
+    """Kernel of :func:`controller_law`: the law (20)-(62) on arrays and floats.
+
+    :func:`controller_rhs_into` after the actuator's
+    :func:`~.actuator.actuator_into` and :func:`~.kinematics.kinematics_into`,
+    composed as the compiled engine composes them, on one local buffer
+    ``[inp, x, g(u), dg/du, G, G^-1, outputs, scratch]``. ``gains`` in
+    :data:`GAIN_ORDER`; ``model_sign`` from ``kinematics.MODEL_SIGN``;
+    ``centers`` (m, 7) and ``width`` of the RBF layer; ``act_*`` the actuator
+    map's kernel arguments; ``starts`` the state layout's offsets
+    (``ControllerParams.state_layout.starts``). Returns the fields of
+    :class:`ControllerLaw` as a tuple, in order (``u``, ``dG_hat``,
+    ``theta_hat`` are views on ``x``). ``v`` divides by dg/du without a
+    guard (inf or NaN at a zero slope, which the simulation monitor
+    diagnoses).
+    """
+    m = centers.shape[0]
+    n_in, n_x = inp.shape[0], x.shape[0]
+    i_x = n_in
+    i_g = i_x + n_x
+    i_dg = i_g + _N_U
+    i_G = i_dg + _N_U
+    i_Gi = i_G + _N_G
+    i_out = i_Gi + _N_G
+    i_ws = i_out + _N_OUT
+    buf = np.empty(i_ws + _N_W)
+    buf[:n_in] = inp
+    buf[i_x:i_g] = x
+    s_u = starts[_U]
+    actuator_into(buf, i_x + s_u, _N_U, act_code, act_a, act_b, buf, i_g, i_dg)
+    kinematics_into(buf, _I_XI[0], buf, i_G, i_Gi)
+    dx = np.empty(n_x)
+    controller_rhs_into(
+        buf, i_x, _I_XI[0], _I_OMEGA[0], buf, _I_DHAT[0], _I_XD[0], _I_XD_DOT[0], _I_UP[0], _I_LOW[0], i_g, i_dg,
+        i_G, i_Gi, gains, J, model_sign, centers, width, starts, dx, 0, i_out, i_ws,
+    )
+    out, w = buf[i_out:i_ws], buf[i_ws:]
+    phi = rbf_layer(w[_W_Z:_W_Z + _N_Z], centers, width)
+    return (
+        dx, x[s_u:starts[_U + 1]], out[_O_E1[0]:_O_E1[1]], out[_O_E2[0]:_O_E2[1]], out[_O_E3[0]:_O_E3[1]],
+        out[_O_V[0]:_O_V[1]], w[_W_B1:_W_B1 + 3], w[_W_B2:_W_B2 + 3], dx[starts[_B1]:starts[_B1 + 1]],
+        dx[starts[_B2]:starts[_B2 + 1]], w[_W_XY:_W_XY + 3], phi, w[_W_PHR:_W_PHR + 3], w[_W_RHO],
+        buf[i_dg:i_G], x[starts[_DG]:starts[_DG + 1]].reshape((3, 3)),
+        x[starts[_TH]:starts[_TH + 1]].reshape((m, 3)), x[starts[_R]],
+    )
+
+
+_controller_kernel_compiled = compiled(controller_kernel)
+
+
 def controller_law(x: np.ndarray, inp: np.ndarray, p: ControllerParams, act: ActuatorParams) -> ControllerLaw:
     """Evaluate the control law (20)-(62) at state ``x`` with inputs ``inp``.
 
@@ -514,11 +498,11 @@ def controller_law(x: np.ndarray, inp: np.ndarray, p: ControllerParams, act: Act
     p, act : ControllerParams, ActuatorParams
         Gains and the (assumed known) actuator map.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        values = controller_kernel(
-            x, inp, p.gains, p.J, MODEL_SIGN[p.model], p.rbf.centers, p.rbf.width, act.code, act.a, act.b,
-            p.state_layout.starts,
-        )
+    values = _controller_kernel_compiled(
+        np.asarray(x, dtype=float, order="C"), np.asarray(inp, dtype=float, order="C"), p.gains, p.J,
+        MODEL_SIGN[p.model], p.rbf.centers, float(p.rbf.width), act.code, float(act.a), float(act.b),
+        p.state_layout.starts,
+    )
     law = ControllerLaw(*values)
     # u, dG_hat and theta_hat are views on the state x in the kernel; the law owns copies
     return law._replace(u=law.u.copy(), dG_hat=law.dG_hat.copy(), theta_hat=law.theta_hat.copy())

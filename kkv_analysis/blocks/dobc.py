@@ -48,16 +48,16 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map, g_slope
+from .actuator import ActuatorParams, actuator_into
 from .controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_INPUTS, CONTROLLER_OUTPUT_LAYOUT, CONTROLLER_OUTPUTS, ControllerParams
-from .kernel import inline_kernel, kernel, matvec, matvec_t
-from .kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, nominal_h, nominal_h_axis
+from .kernel import compiled, inline_kernel, kernel
+from .kinematics import MODEL_SIGN, kinematics_into, nominal_h_axis
 from .layout import Field, Layout
 
 __all__ = [
     "dobc_rhs_into",
     "DOBCParams", "DOBCLaw", "DOBC_GAIN_ORDER", "dobc_kernel", "dobc_law", "dobc_states", "make_dobc",
-    "dobc_output_values", "DOBC_STATE_LAYOUT",
+    "dobc_output_values", "DOBC_STATE_LAYOUT", "DOBC_WORKSPACE_LAYOUT",
 ]
 
 #: states of the DOBC law (its inputs and outputs are the proposed controller's layouts)
@@ -77,6 +77,14 @@ _O_U, _O_E1, _O_E2, _O_E3, _O_V = (_OUT.bounds(n) for n in ("u", "e1", "e2", "e3
 _O_ZERO = tuple(_OUT.start(n) for n in ("dG_norm", "theta_norm", "r"))  # outputs this law does not have: 0
 _N_OUT = _OUT.size
 
+#: scratch of :func:`dobc_rhs_into`: the virtual controls, for :class:`DOBCLaw`
+DOBC_WORKSPACE_LAYOUT = Layout.of(
+    Field("beta1", (3,), "rad/s", "virtual control beta1"), Field("beta2", (3,), "rad/s^2", "virtual control beta2")
+)
+_W_B1, _W_B2 = DOBC_WORKSPACE_LAYOUT.start("beta1"), DOBC_WORKSPACE_LAYOUT.start("beta2")
+_N_W = DOBC_WORKSPACE_LAYOUT.size
+_N_U = _O_U[1] - _O_U[0]  # the command's size
+_N_G = (_I_XI[1] - _I_XI[0]) * (_I_OMEGA[1] - _I_OMEGA[0])  # G(xi), row-major
 DOBC_GAIN_ORDER = ("k_xi", "k_xi0", "k_omega", "k_3", "filter_tau")
 
 
@@ -147,61 +155,32 @@ class DOBCLaw(NamedTuple):
     dg_du: np.ndarray
 
 
-@kernel
-def dobc_kernel(
-    x: np.ndarray, inp: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
-    act_code: int, act_a: float, act_b: float,
-):
-    """The DOBC law on arrays and floats; returns the fields of :class:`DOBCLaw` in order."""
-    k_xi, k_xi0, k_omega, k_3, tau = gains[0], gains[1], gains[2], gains[3], gains[4]
-    xi, omega, d_hat = inp[_I_XI[0]:_I_XI[1]], inp[_I_OMEGA[0]:_I_OMEGA[1]], inp[_I_DHAT[0]:_I_DHAT[1]]
-    xi_d, xi_d_dot = inp[_I_XD[0]:_I_XD[1]], inp[_I_XD_DOT[0]:_I_XD_DOT[1]]
-    e0, beta1_f = x[_S_E0[0]:_S_E0[1]], x[_S_B1[0]:_S_B1[1]]
-    beta2_f, u = x[_S_B2[0]:_S_B2[1]], x[_S_U[0]:_S_U[1]]
-    G = kinematic_matrix(xi)
-    e1 = xi - xi_d
-    beta1 = -k_xi * e1 - k_xi0 * e0 + xi_d_dot
-    beta1_dot = (beta1 - beta1_f) / tau
-    e2 = matvec(G, omega) - beta1
-    beta2 = (
-        matvec(kinematic_matrix_inverse(xi), -k_omega * e2 - e1 + beta1_dot) - nominal_h(omega, J, model_sign) - d_hat
-    )
-    beta2_dot = (beta2 - beta2_f) / tau
-    e3 = g_map(u, act_code, act_a, act_b) - beta2
-    dg = g_slope(u, act_code, act_a, act_b)
-    v = (-k_3 * e3 - matvec_t(G, e2) + beta2_dot) / dg
-    dx = np.empty(_N)
-    dx[_S_E0[0]:_S_E0[1]] = e1
-    dx[_S_B1[0]:_S_B1[1]] = beta1_dot
-    dx[_S_B2[0]:_S_B2[1]] = beta2_dot
-    dx[_S_U[0]:_S_U[1]] = v
-    return dx, u, e1, e2, e3, v, beta1, beta2, beta1_dot, beta2_dot, dg
-
-
 @inline_kernel
 def dobc_rhs_into(
     x: np.ndarray, i_x: int, i_xi: int, i_omega: int, ws: np.ndarray, i_d_hat: int, i_xi_d: int, i_xi_d_dot: int,
     i_g_u: int, i_dg_u: int, i_G: int, i_Gi: int, gains: np.ndarray, J: np.ndarray, model_sign: float,
-    dx: np.ndarray, i_dx: int, i_out: int,
+    dx: np.ndarray, i_dx: int, i_out: int, i_ws: int,
 ) -> None:
-    """:func:`dobc_kernel` with no temporary array (the compiled engine's form).
+    """The DOBC law with no temporary array: the one place it is written (the compiled engine's form;
+    :func:`dobc_kernel` composes it for the block).
 
     On whole arrays and offsets, as :func:`~.controller.controller_rhs_into`:
     the law's states are ``x[i_x:]`` and ``xi``, ``omega`` are
     ``x[i_xi:i_xi + 3]``, ``x[i_omega:i_omega + 3]``; ``d_hat``, ``xi_d``,
     ``xi_d_dot``, ``g_u = g(u)``, ``dg_u = dg/du`` and ``G``, ``Gi`` (G(xi)
     and its inverse, row-major) are read from ``ws`` at their offsets; the
-    same formulas in the same order of operations, axis by axis (the matrix
-    products summed from 0.0 in column order, as the compiled
-    ``matvec``/``matvec_t``). Writes the state derivative into ``dx[i_dx:]``
-    and the block outputs into ``ws[i_out:]`` (CONTROLLER_OUTPUT_LAYOUT;
-    ``dG_norm``, ``theta_norm``, ``r`` are 0, as :func:`dobc_output_values`).
+    matrix products are summed from 0.0 in column order. Writes the state
+    derivative into ``dx[i_dx:]``, the block outputs into ``ws[i_out:]``
+    (CONTROLLER_OUTPUT_LAYOUT; ``dG_norm``, ``theta_norm``, ``r`` are 0, as
+    :func:`dobc_output_values`) and ``beta1``, ``beta2`` into ``ws[i_ws:]``
+    (:data:`DOBC_WORKSPACE_LAYOUT`).
     """
     k_xi, k_xi0, k_omega, k_3, tau = gains[0], gains[1], gains[2], gains[3], gains[4]
     wz, wy, wx = x[i_omega], x[i_omega + 1], x[i_omega + 2]
     for i in range(3):
         e1 = x[i_xi + i] - ws[i_xi_d + i]
         beta1 = -k_xi * e1 - k_xi0 * x[i_x + _S_E0[0] + i] + ws[i_xi_d_dot + i]
+        ws[i_ws + _W_B1 + i] = beta1
         g_om = 0.0 + ws[i_G + 3 * i] * wz + ws[i_G + 3 * i + 1] * wy + ws[i_G + 3 * i + 2] * wx
         ws[i_out + _O_E1[0] + i] = e1
         ws[i_out + _O_E2[0] + i] = g_om - beta1
@@ -215,6 +194,7 @@ def dobc_rhs_into(
         h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
         gi_in = 0.0 + ws[i_Gi + 3 * i] * in0 + ws[i_Gi + 3 * i + 1] * in1 + ws[i_Gi + 3 * i + 2] * in2
         beta2 = gi_in - h - ws[i_d_hat + i]
+        ws[i_ws + _W_B2 + i] = beta2
         beta2_dot = (beta2 - x[i_x + _S_B2[0] + i]) / tau
         e3 = ws[i_g_u + i] - beta2
         gt_e2 = 0.0 + ws[i_G + i] * e2_0 + ws[i_G + 3 + i] * e2_1 + ws[i_G + 6 + i] * e2_2
@@ -228,10 +208,50 @@ def dobc_rhs_into(
         ws[i_out + o] = 0.0
 
 
+@kernel
+def dobc_kernel(
+    x: np.ndarray, inp: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
+    act_code: int, act_a: float, act_b: float,
+):
+    """The DOBC law on arrays and floats: :func:`dobc_rhs_into` after the actuator's
+    :func:`~.actuator.actuator_into` and :func:`~.kinematics.kinematics_into`, composed as the compiled engine
+    composes them, on one local buffer ``[inp, x, g(u), dg/du, G, G^-1, outputs, scratch]``; returns the
+    fields of :class:`DOBCLaw` in order (``u`` a view on ``x``)."""
+    n_in = inp.shape[0]
+    i_x = n_in
+    i_g = i_x + _N
+    i_dg = i_g + _N_U
+    i_G = i_dg + _N_U
+    i_Gi = i_G + _N_G
+    i_out = i_Gi + _N_G
+    i_ws = i_out + _N_OUT
+    buf = np.empty(i_ws + _N_W)
+    buf[:n_in] = inp
+    buf[i_x:i_g] = x
+    actuator_into(buf, i_x + _S_U[0], _N_U, act_code, act_a, act_b, buf, i_g, i_dg)
+    kinematics_into(buf, _I_XI[0], buf, i_G, i_Gi)
+    dx = np.empty(_N)
+    dobc_rhs_into(
+        buf, i_x, _I_XI[0], _I_OMEGA[0], buf, _I_DHAT[0], _I_XD[0], _I_XD_DOT[0], i_g, i_dg, i_G, i_Gi, gains, J,
+        model_sign, dx, 0, i_out, i_ws,
+    )
+    out, w = buf[i_out:i_ws], buf[i_ws:]
+    return (
+        dx, x[_S_U[0]:_S_U[1]], out[_O_E1[0]:_O_E1[1]], out[_O_E2[0]:_O_E2[1]], out[_O_E3[0]:_O_E3[1]],
+        out[_O_V[0]:_O_V[1]], w[_W_B1:_W_B1 + _N_U], w[_W_B2:_W_B2 + _N_U], dx[_S_B1[0]:_S_B1[1]],
+        dx[_S_B2[0]:_S_B2[1]], buf[i_dg:i_G],
+    )
+
+
+_dobc_kernel_compiled = compiled(dobc_kernel)
+
+
 def dobc_law(x: np.ndarray, inp: np.ndarray, p: DOBCParams, act: ActuatorParams) -> DOBCLaw:
     """Evaluate the DOBC law at controller state ``x`` with the 21 controller inputs ``inp``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        values = dobc_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
+    values = _dobc_kernel_compiled(
+        np.asarray(x, dtype=float, order="C"), np.asarray(inp, dtype=float, order="C"), p.gains, p.J,
+        MODEL_SIGN[p.model], act.code, float(act.a), float(act.b),
+    )
     law = DOBCLaw(*values)
     return law._replace(u=law.u.copy())
 

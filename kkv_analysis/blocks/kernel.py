@@ -21,12 +21,89 @@ sums in the same order as BLAS for these sizes up to round-off.
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
 import numpy as np
+from numba import njit
 from numba.extending import overload, register_jitable
 
-__all__ = ["kernel", "inline_kernel", "dot", "matvec", "matvec_t", "outer_flat", "row_sq_dist"]
+__all__ = ["kernel", "inline_kernel", "compiled", "files_digest", "STAMP_SUFFIX", "drop_stale_cache", "dot", "matvec", "matvec_t",
+           "outer_flat", "row_sq_dist"]
 
 kernel = register_jitable(error_model="numpy")
+
+_BLOCKS = Path(__file__).resolve().parent
+STAMP_SUFFIX = ".kkv_sources.sha256"
+
+
+def files_digest(paths, root: Path) -> str:
+    """sha256 over the names (relative to ``root``) and contents of ``paths``, in the order given."""
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def drop_stale_cache(dispatcher, digest: str) -> list[Path]:
+    """Delete the on-disk cache files of ``dispatcher``'s source module when ``digest`` differs from its stamp.
+
+    numba invalidates a cached function only when *its own* source file
+    changes, but a compiled function inlines kernels from other files (a
+    known numba limitation, see the "Cache invalidation" notes of numba's
+    caching documentation). The stamp ``<module>.kkv_sources.sha256`` beside
+    the cache records the digest of every source the module's compiled
+    functions depend on; on a mismatch the module's ``.nbi``/``.nbc`` files
+    are deleted before anything is loaded. Returns the deleted paths. A cache
+    directory that cannot be written is left alone (numba then compiles in
+    memory).
+    """
+    path = getattr(getattr(dispatcher, "_cache", None), "_cache_path", None)
+    if path is None:
+        return []
+    directory = Path(path)
+    stem = Path(dispatcher.py_func.__code__.co_filename).stem
+    stamp = directory / (stem + STAMP_SUFFIX)
+    removed: list[Path] = []
+    try:
+        if stamp.is_file() and stamp.read_text().strip() == digest:
+            return []
+        if directory.is_dir():
+            for f in directory.iterdir():
+                if f.suffix in (".nbi", ".nbc") and f.name.split(".")[0] == stem:
+                    f.unlink(missing_ok=True)
+                    removed.append(f)
+        directory.mkdir(parents=True, exist_ok=True)
+        tmp = directory / f".{stamp.name}.{os.getpid()}"
+        tmp.write_text(digest + "\n")
+        os.replace(tmp, stamp)
+    except OSError:
+        pass
+    return removed
+
+
+_blocks_digest: list[str] = []
+
+
+def compiled(fn):
+    """A kernel compiled for Python callers (``numba.njit``, cached on disk, ``error_model="numpy"``).
+
+    The python-control blocks call their block's kernels through this, so
+    the interconnect runs the very machine code of the formulas the compiled
+    engine inlines (one source, compiled on both paths). The on-disk cache of
+    the module is dropped whenever any file of ``kkv_analysis/blocks`` changed
+    (:func:`drop_stale_cache`), since the kernels inline one another across
+    modules. The undecorated function stays ``.py_func``.
+    """
+    if not _blocks_digest:
+        _blocks_digest.append(files_digest(sorted(_BLOCKS.glob("*.py")), _BLOCKS))
+    dispatcher = njit(cache=True, error_model="numpy")(fn)
+    drop_stale_cache(dispatcher, _blocks_digest[0])
+    return dispatcher
 
 
 def inline_kernel(fn):

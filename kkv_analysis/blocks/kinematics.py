@@ -35,6 +35,7 @@ __all__ = [
     "kinematic_matrix_inverse",
     "kinematic_determinant",
     "gyroscopic_euler",
+    "gyroscopic_euler_axis",
     "gyroscopic_paper",
     "gyroscopic",
     "gyroscopic_signed",
@@ -47,51 +48,20 @@ __all__ = [
 MODEL_SIGN = {"paper": -1.0, "euler": 1.0}
 
 
-@kernel
-def kinematic_matrix(xi: np.ndarray) -> np.ndarray:
-    """G(xi) of (4), mapping body rates [wz, wy, wx] to [theta', psi', gamma'].
-
-    Parameters
-    ----------
-    xi : ndarray, shape (3,)
-        [theta, psi, gamma] in rad.
-    """
-    th, gm = xi[0], xi[2]
-    c, s = np.cos(gm), np.sin(gm)
-    ct, tt = np.cos(th), np.tan(th)
-    G = np.empty((3, 3))
-    G[0, 0], G[0, 1], G[0, 2] = c, s, 0.0
-    G[1, 0], G[1, 1], G[1, 2] = -s / ct, c / ct, 0.0
-    G[2, 0], G[2, 1], G[2, 2] = tt * s, -tt * c, 1.0
-    return G
-
-
-@kernel
-def kinematic_matrix_inverse(xi: np.ndarray) -> np.ndarray:
-    """Closed-form inverse of G(xi) (4); defined for cos(theta) != 0.
-
-    Derivation: the first two rows of G act on [wz, wy] only and form
-    ``[[c, s], [-s/ct, c/ct]]`` with inverse ``[[c, -s ct], [s, c ct]]``; the
-    third row then gives ``wx = gamma' - tt (s wz - c wy)``. Composing,
-    ``G^-1 = [[c, -s ct, 0], [s, c ct, 0], [0, st, 1]]`` with ``st =
-    sin(theta)`` (check: row 3 of G times G^-1 column 2 is
-    ``tt s (-s ct) - tt c (c ct) + st = -st + st = 0``).
-    """
-    th, gm = xi[0], xi[2]
-    c, s = np.cos(gm), np.sin(gm)
-    ct, st = np.cos(th), np.sin(th)
-    Gi = np.empty((3, 3))
-    Gi[0, 0], Gi[0, 1], Gi[0, 2] = c, -s * ct, 0.0
-    Gi[1, 0], Gi[1, 1], Gi[1, 2] = s, c * ct, 0.0
-    Gi[2, 0], Gi[2, 1], Gi[2, 2] = 0.0, st, 1.0
-    return Gi
-
-
 @inline_kernel
 def kinematics_into(x: np.ndarray, i_xi: int, out: np.ndarray, i_G: int, i_Gi: int) -> None:
-    """:func:`kinematic_matrix` and :func:`kinematic_matrix_inverse` of ``xi = x[i_xi:i_xi + 3]`` written
-    row-major into ``out[i_G:i_G + 9]`` (G) and ``out[i_Gi:i_Gi + 9]`` (its inverse) from one evaluation of the
-    trigonometric functions (the compiled engine's form; the same values).
+    """G(xi) of (4) and its closed-form inverse, for ``xi = x[i_xi:i_xi + 3]``, written row-major into
+    ``out[i_G:i_G + 9]`` (G) and ``out[i_Gi:i_Gi + 9]`` (G^-1) from one evaluation of the trigonometric
+    functions: the one place both matrices are written (the compiled engine's form;
+    :func:`kinematic_matrix` and :func:`kinematic_matrix_inverse` call it).
+
+    G maps body rates [wz, wy, wx] to [theta', psi', gamma']. Derivation of
+    the inverse (defined for cos(theta) != 0): the first two rows of G act on
+    [wz, wy] only and form ``[[c, s], [-s/ct, c/ct]]`` with inverse
+    ``[[c, -s ct], [s, c ct]]``; the third row then gives ``wx = gamma' - tt
+    (s wz - c wy)``. Composing, ``G^-1 = [[c, -s ct, 0], [s, c ct, 0], [0,
+    st, 1]]`` with ``st = sin(theta)`` (check: row 3 of G times G^-1 column 2
+    is ``tt s (-s ct) - tt c (c ct) + st = -st + st = 0``).
 
     Like every ``_into`` kernel, it takes whole arrays and integer offsets
     into them, no slices: inlined into the engine's right-hand side, a slice
@@ -109,6 +79,28 @@ def kinematics_into(x: np.ndarray, i_xi: int, out: np.ndarray, i_G: int, i_Gi: i
 
 
 @kernel
+def kinematic_matrix(xi: np.ndarray) -> np.ndarray:
+    """G(xi) of (4), mapping body rates [wz, wy, wx] to [theta', psi', gamma'] (:func:`kinematics_into`).
+
+    Parameters
+    ----------
+    xi : ndarray, shape (3,)
+        [theta, psi, gamma] in rad.
+    """
+    out = np.empty(18)
+    kinematics_into(xi, 0, out, 0, 9)
+    return out[:9].reshape((3, 3))
+
+
+@kernel
+def kinematic_matrix_inverse(xi: np.ndarray) -> np.ndarray:
+    """Closed-form inverse of G(xi) (4); defined for cos(theta) != 0 (:func:`kinematics_into`)."""
+    out = np.empty(18)
+    kinematics_into(xi, 0, out, 0, 9)
+    return out[9:].reshape((3, 3))
+
+
+@kernel
 def kinematic_determinant(xi: np.ndarray) -> float:
     """det G(xi) = +1 / cos(theta) (expansion along the third column of (4)).
 
@@ -118,14 +110,26 @@ def kinematic_determinant(xi: np.ndarray) -> float:
 
 
 @kernel
+def gyroscopic_euler_axis(i: int, wz: float, wy: float, wx: float, inertia) -> float:
+    """Element ``i`` (order [z, y, x]) of the physical gyroscopic torque f_euler of (1) at omega = [wz, wy, wx].
+
+    The one place the Euler term is written: :func:`gyroscopic_euler`,
+    :func:`nominal_h_axis` and the plant's kernel call it per axis.
+    """
+    jz, jy, jx = inertia[0], inertia[1], inertia[2]
+    if i == 0:
+        return (jx - jy) * wx * wy
+    if i == 1:
+        return (jz - jx) * wz * wx
+    return (jy - jz) * wy * wz
+
+
+@kernel
 def gyroscopic_euler(omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """Physical gyroscopic torque of (1), ordered [z, y, x]; ``J w' = f + M``."""
-    wz, wy, wx = omega[0], omega[1], omega[2]
-    jz, jy, jx = inertia[0], inertia[1], inertia[2]
     f = np.empty(3)
-    f[0] = (jx - jy) * wx * wy
-    f[1] = (jz - jx) * wz * wx
-    f[2] = (jy - jz) * wy * wz
+    for i in range(3):
+        f[i] = gyroscopic_euler_axis(i, omega[0], omega[1], omega[2], inertia)
     return f
 
 
@@ -150,12 +154,7 @@ def nominal_h_axis(i: int, wz: float, wy: float, wx: float, inertia: np.ndarray,
     engine's allocation-free observer, NDO and DOBC kernels call it per axis
     (with the rates as floats, so that the compiled kernels pass no array).
     """
-    jz, jy, jx = inertia[0], inertia[1], inertia[2]
-    if i == 0:
-        return sign * ((jx - jy) * wx * wy) / jz
-    if i == 1:
-        return sign * ((jz - jx) * wz * wx) / jy
-    return sign * ((jy - jz) * wy * wz) / jx
+    return sign * gyroscopic_euler_axis(i, wz, wy, wx, inertia) / inertia[i]
 
 
 @kernel

@@ -27,13 +27,13 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map
-from .kernel import inline_kernel, kernel
-from .kinematics import MODEL_SIGN, nominal_h, nominal_h_axis
+from .actuator import ActuatorParams, actuator_into
+from .kernel import compiled, inline_kernel, kernel
+from .kinematics import MODEL_SIGN, nominal_h_axis
 from .layout import Field, Layout
 from .observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 
-__all__ = ["NDOParams", "ndo_estimate", "ndo_rhs", "ndo_into", "ndo_initial_state", "make_ndo", "NDO_STATE_LAYOUT"]
+__all__ = ["NDOParams", "ndo_estimate", "ndo_estimate_axis", "ndo_rhs", "ndo_into", "ndo_initial_state", "make_ndo", "NDO_STATE_LAYOUT"]
 
 #: state of the NDO (its inputs and output are the STDO's: OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT)
 NDO_STATE_LAYOUT = Layout.of(Field("z", (3,), "rad/s^2", "internal state z = d_hat - L omega"))
@@ -64,18 +64,18 @@ class NDOParams(Validated):
 
 
 @kernel
-def ndo_estimate(x: np.ndarray, omega: np.ndarray, L: float) -> np.ndarray:
-    """d_hat = z + L omega."""
-    return x[_Z[0]:_Z[1]] + L * omega
+def ndo_estimate_axis(z: float, omega: float, L: float) -> float:
+    """d_hat = z + L omega of one axis: the one place the estimate is written."""
+    return z + L * omega
 
 
 @kernel
-def ndo_rhs(
-    x: np.ndarray, omega: np.ndarray, u: np.ndarray, L: float, J: np.ndarray, model_sign: float,
-    act_code: int, act_a: float, act_b: float,
-) -> np.ndarray:
-    """z' = -L z - L (L omega + h + g(u))."""
-    return -L * x[_Z[0]:_Z[1]] - L * (L * omega + nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b))
+def ndo_estimate(x: np.ndarray, omega: np.ndarray, L: float) -> np.ndarray:
+    """d_hat = z + L omega."""
+    out = np.empty(omega.shape[0])
+    for i in range(omega.shape[0]):
+        out[i] = ndo_estimate_axis(x[_Z[0] + i], omega[i], L)
+    return out
 
 
 @inline_kernel
@@ -83,17 +83,46 @@ def ndo_into(
     x: np.ndarray, i_x: int, i_omega: int, L: float, J: np.ndarray, model_sign: float, ws: np.ndarray,
     i_g_u: int, i_d_hat: int, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`ndo_estimate` into ``d_hat`` (3) and :func:`ndo_rhs` into ``dx``, with no temporary array (the
-    compiled engine's form, on whole arrays and offsets as :func:`~.observer.observer_into`: states
-    ``x[i_x:]``, omega ``x[i_omega:i_omega + 3]``, ``g_u = g(u)`` given in ``ws[i_g_u:]``, d_hat into
-    ``ws[i_d_hat:]``, the derivative into ``dx[i_dx:]``; the same operations in the same order as
-    ``nominal_h``)."""
+    """d_hat (:func:`ndo_estimate_axis`) into ``ws`` and z' = -L z - L (L omega + h + g(u)) into ``dx``: the one
+    place the NDO's dynamics are written (the compiled engine's form, on whole arrays and offsets as
+    :func:`~.observer.observer_into`: states ``x[i_x:]``, omega ``x[i_omega:i_omega + 3]``, ``g_u = g(u)``
+    given in ``ws[i_g_u:]``, d_hat into ``ws[i_d_hat:]``, the derivative into ``dx[i_dx:]``;
+    :func:`ndo_rhs` composes it for the block)."""
     wz, wy, wx = x[i_omega], x[i_omega + 1], x[i_omega + 2]
     for i in range(3):
         w_i = x[i_omega + i]
-        ws[i_d_hat + i] = x[i_x + _Z[0] + i] + L * w_i
+        ws[i_d_hat + i] = ndo_estimate_axis(x[i_x + _Z[0] + i], w_i, L)
         h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
         dx[i_dx + _Z[0] + i] = -L * x[i_x + _Z[0] + i] - L * (L * w_i + h + ws[i_g_u + i])
+
+
+_N = NDO_STATE_LAYOUT.size
+_N_OM, _N_U = OBSERVER_INPUT_LAYOUT.field("omega").size, OBSERVER_INPUT_LAYOUT.field("u").size
+
+
+@kernel
+def ndo_rhs(
+    x: np.ndarray, omega: np.ndarray, u: np.ndarray, L: float, J: np.ndarray, model_sign: float,
+    act_code: int, act_a: float, act_b: float,
+) -> np.ndarray:
+    """z' = -L z - L (L omega + h + g(u)): :func:`ndo_into` after the actuator's
+    :func:`~.actuator.actuator_into`, as the compiled engine composes them."""
+    buf = np.empty(_N + _N_OM + 2 * _N_U + _N_OM)  # [z, omega, g(u), dg/du, d_hat]
+    buf[:_N] = x
+    buf[_N:_N + _N_OM] = omega
+    i_g = _N + _N_OM
+    actuator_into(u, 0, _N_U, act_code, act_a, act_b, buf, i_g, i_g + _N_U)
+    dx = np.empty(_N)
+    ndo_into(buf, 0, _N, L, J, model_sign, buf, i_g, i_g + 2 * _N_U, dx, 0)
+    return dx
+
+
+_ndo_estimate_compiled = compiled(ndo_estimate)
+_ndo_rhs_compiled = compiled(ndo_rhs)
+
+
+def _c(v) -> np.ndarray:
+    return np.asarray(v, dtype=float, order="C")
 
 
 def ndo_initial_state(omega0: np.ndarray, p: NDOParams) -> np.ndarray:
@@ -106,10 +135,11 @@ def make_ndo(p: NDOParams, act: ActuatorParams, name: str = "observer") -> ct.No
 
     def update(t, x, u, params):
         q, a = params.get("ndo", p), params.get("actuator", act)
-        return ndo_rhs(x, u[_IN_OMEGA], u[_IN_U], q.L, q.J, MODEL_SIGN[q.model], a.code, a.a, a.b)
+        return _ndo_rhs_compiled(_c(x), _c(u[_IN_OMEGA]), _c(u[_IN_U]), float(q.L), q.J, MODEL_SIGN[q.model], a.code,
+                                 float(a.a), float(a.b))
 
     def output(t, x, u, params):
-        return ndo_estimate(x, u[_IN_OMEGA], params.get("ndo", p).L)
+        return _ndo_estimate_compiled(_c(x), _c(u[_IN_OMEGA]), float(params.get("ndo", p).L))
 
     return ct.nlsys(
         update,

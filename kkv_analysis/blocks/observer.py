@@ -33,9 +33,9 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map
-from .kernel import inline_kernel, kernel
-from .kinematics import MODEL_SIGN, nominal_h, nominal_h_axis
+from .actuator import ActuatorParams, actuator_into
+from .kernel import compiled, inline_kernel, kernel
+from .kinematics import MODEL_SIGN, nominal_h_axis
 from .layout import Field, Layout
 
 __all__ = [
@@ -44,6 +44,7 @@ __all__ = [
     "observer_output",
     "observer_rhs",
     "observer_estimate",
+    "stdo_estimate_axis",
     "observer_into",
     "smooth_sign",
     "make_observer",
@@ -92,40 +93,38 @@ class ObserverParams(Validated):
 
 
 @kernel
-def smooth_sign(e: np.ndarray, eps: float) -> np.ndarray:
-    """sign(e), or tanh(e/eps) when eps > 0."""
+def _smooth_sign_scalar(e: float, eps: float) -> float:
+    """sign(e), or tanh(e/eps) when eps > 0 (the one place the smoothing is written)."""
     if eps > 0.0:
         return np.tanh(e / eps)
     return np.sign(e)
+
+
+@kernel
+def smooth_sign(e: np.ndarray, eps: float) -> np.ndarray:
+    """sign(e), or tanh(e/eps) when eps > 0, elementwise of a 1-D array."""
+    out = np.empty(e.shape[0])
+    for i in range(e.shape[0]):
+        out[i] = _smooth_sign_scalar(e[i], eps)
+    return out
+
+
+@kernel
+def stdo_estimate_axis(e: float, p2: float, k_d: float, k_p1: float, sg: float) -> float:
+    """d_hat = k_d e + k_p1 |e|^(1/2) sign(e) + p2 of one axis (46, reconstructed), ``sg`` the (smoothed)
+    sign of ``e = omega - omega_hat``: the one place the estimate is written."""
+    return k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + p2
 
 
 @kernel
 def observer_estimate(x: np.ndarray, omega: np.ndarray, k_d: float, k_p1: float, eps: float) -> np.ndarray:
     """Kernel: d_hat = k_d e + p1, p1 = k_p1 |e|^(1/2) sign(e) + p2 (46, reconstructed)."""
-    e = omega - x[_W_HAT[0]:_W_HAT[1]]
-    return k_d * e + k_p1 * np.sqrt(np.abs(e)) * smooth_sign(e, eps) + x[_P2[0]:_P2[1]]
-
-
-@kernel
-def observer_rhs(
-    x: np.ndarray, omega: np.ndarray, u: np.ndarray, d_hat: np.ndarray, k_p2: float, eps: float,
-    J: np.ndarray, model_sign: float, act_code: int, act_a: float, act_b: float,
-) -> np.ndarray:
-    """Kernel: [omega_hat', p2'] of the STDO given its output ``d_hat`` (:func:`observer_estimate`).
-
-    ``model_sign`` from ``MODEL_SIGN``, ``act_*`` from the actuator.
-    """
-    out = np.empty(_N)
-    out[_W_HAT[0]:_W_HAT[1]] = nominal_h(omega, J, model_sign) + g_map(u, act_code, act_a, act_b) + d_hat
-    out[_P2[0]:_P2[1]] = k_p2 * smooth_sign(omega - x[_W_HAT[0]:_W_HAT[1]], eps)
+    n = omega.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        e = omega[i] - x[_W_HAT[0] + i]
+        out[i] = stdo_estimate_axis(e, x[_P2[0] + i], k_d, k_p1, _smooth_sign_scalar(e, eps))
     return out
-
-
-@kernel
-def _smooth_sign_scalar(e: float, eps: float) -> float:
-    if eps > 0.0:
-        return np.tanh(e / eps)
-    return np.sign(e)
 
 
 @inline_kernel
@@ -133,39 +132,74 @@ def observer_into(
     x: np.ndarray, i_x: int, i_omega: int, k_d: float, k_p1: float, k_p2: float, eps: float, J: np.ndarray,
     model_sign: float, ws: np.ndarray, i_g_u: int, i_d_hat: int, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`observer_estimate` into ``d_hat`` (3) and :func:`observer_rhs` into ``dx`` in one pass.
+    """The STDO (46, reconstructed): d_hat into ``ws`` (3) and [omega_hat', p2'] into ``dx`` in one pass.
 
-    The compiled engine's form, on whole arrays and offsets (no slices): the
-    observer's states are ``x[i_x:]`` (:data:`OBSERVER_STATE_LAYOUT`) and
-    omega is ``x[i_omega:i_omega + 3]``; the actuator's output ``g_u = g(u)``
-    is given in ``ws[i_g_u:i_g_u + 3]``, d_hat is written to
-    ``ws[i_d_hat:i_d_hat + 3]`` and the state derivative to ``dx[i_dx:]``.
-    ``sign(e)`` (or its smoothing) is evaluated once per axis for both, and
-    nothing is allocated; the same operations in the same order as
-    ``observer_estimate``, ``nominal_h`` and ``observer_rhs``.
+    The one place the observer's dynamics are written: ``omega_hat' = h +
+    g(u) + d_hat``, ``p2' = k_p2 sign(e)`` (the estimate is
+    :func:`stdo_estimate_axis`). The compiled engine's form, on whole arrays
+    and offsets (no slices): the observer's states are ``x[i_x:]``
+    (:data:`OBSERVER_STATE_LAYOUT`) and omega is ``x[i_omega:i_omega + 3]``;
+    the actuator's output ``g_u = g(u)`` is given in ``ws[i_g_u:i_g_u + 3]``,
+    d_hat is written to ``ws[i_d_hat:i_d_hat + 3]`` and the state derivative
+    to ``dx[i_dx:]``. ``sign(e)`` (or its smoothing) is evaluated once per
+    axis for both, and nothing is allocated. :func:`observer_rhs` composes it
+    for the block.
     """
     wz, wy, wx = x[i_omega], x[i_omega + 1], x[i_omega + 2]
     for i in range(3):
         e = x[i_omega + i] - x[i_x + _W_HAT[0] + i]
         sg = _smooth_sign_scalar(e, eps)
-        d = k_d * e + k_p1 * np.sqrt(np.abs(e)) * sg + x[i_x + _P2[0] + i]
+        d = stdo_estimate_axis(e, x[i_x + _P2[0] + i], k_d, k_p1, sg)
         ws[i_d_hat + i] = d
         h = nominal_h_axis(i, wz, wy, wx, J, model_sign)
         dx[i_dx + _W_HAT[0] + i] = h + ws[i_g_u + i] + d
         dx[i_dx + _P2[0] + i] = k_p2 * sg
 
 
+_N_OM, _N_U = _IN_OMEGA.stop - _IN_OMEGA.start, _IN_U.stop - _IN_U.start
+
+
+@kernel
+def observer_rhs(
+    x: np.ndarray, omega: np.ndarray, u: np.ndarray, k_d: float, k_p1: float, k_p2: float, eps: float,
+    J: np.ndarray, model_sign: float, act_code: int, act_a: float, act_b: float,
+) -> np.ndarray:
+    """Kernel: [omega_hat', p2'] of the STDO: :func:`observer_into` after the actuator's
+    :func:`~.actuator.actuator_into`, as the compiled engine composes them.
+
+    ``model_sign`` from ``MODEL_SIGN``, ``act_*`` from the actuator.
+    """
+    buf = np.empty(_N + _N_OM + 2 * _N_U + _N_OM)  # [x, omega, g(u), dg/du, d_hat]
+    buf[:_N] = x
+    buf[_N:_N + _N_OM] = omega
+    i_g = _N + _N_OM
+    actuator_into(u, 0, _N_U, act_code, act_a, act_b, buf, i_g, i_g + _N_U)
+    dx = np.empty(_N)
+    observer_into(buf, 0, _N, k_d, k_p1, k_p2, eps, J, model_sign, buf, i_g, i_g + 2 * _N_U, dx, 0)
+    return dx
+
+
+_observer_estimate_compiled = compiled(observer_estimate)
+_observer_rhs_compiled = compiled(observer_rhs)
+
+
 def observer_output(x: np.ndarray, omega: np.ndarray, p: ObserverParams) -> np.ndarray:
     """d_hat = k_d e + p1 (46, reconstructed) [rad/s^2]."""
-    return observer_estimate(x, omega, p.k_d, p.k_p1, p.sign_smoothing)
+    return _observer_estimate_compiled(_c(x), _c(omega), float(p.k_d), float(p.k_p1), float(p.sign_smoothing))
+
+
+def _c(v) -> np.ndarray:
+    return np.asarray(v, dtype=float, order="C")
 
 
 def observer_update(
     x: np.ndarray, omega: np.ndarray, u: np.ndarray, p: ObserverParams, act: ActuatorParams
 ) -> np.ndarray:
     """[omega_hat', p2'] of the reconstructed STDO."""
-    d_hat = observer_estimate(x, omega, p.k_d, p.k_p1, p.sign_smoothing)
-    return observer_rhs(x, omega, u, d_hat, p.k_p2, p.sign_smoothing, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
+    return _observer_rhs_compiled(
+        _c(x), _c(omega), _c(u), float(p.k_d), float(p.k_p1), float(p.k_p2), float(p.sign_smoothing), p.J,
+        MODEL_SIGN[p.model], act.code, float(act.a), float(act.b),
+    )
 
 
 def make_observer(p: ObserverParams, act: ActuatorParams, name: str = "observer") -> ct.NonlinearIOSystem:

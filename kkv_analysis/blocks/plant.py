@@ -22,8 +22,11 @@ Implemented equations (acceleration level, as in (8)):
 * ``Delta h = A_h omega + B_h sin(xi)`` -- our parameterisation of the
   unmodelled part of h (Table 1, which held its values, is lost).
 
-:func:`plant_rhs` is the kernel (numba ``register_jitable``, see
-``kinematics``) shared by the block and the compiled engine.
+:func:`plant_rhs_into` is the one place these equations are written (a numba
+``register_jitable`` kernel, see ``kinematics``): the compiled engine inlines
+it, and the block's :func:`plant_update` runs it compiled through
+:func:`plant_rhs` (with the actuator's and the kinematics' kernels, composed as
+the engine composes them).
 """
 
 from __future__ import annotations
@@ -34,21 +37,25 @@ from functools import cached_property
 import control as ct
 import numpy as np
 
+from ..errors import ParameterError
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, g_map
+from .actuator import ActuatorParams, actuator_into
 from .external import DISTURBANCE_KEY
-from .kernel import inline_kernel, kernel, matvec
-from .kinematics import gyroscopic_euler, kinematic_matrix
+from .kernel import compiled, inline_kernel, kernel
+from .kinematics import gyroscopic_euler_axis, kinematics_into
 from .layout import Field, Layout
 
 __all__ = [
     "PlantParams",
     "plant_update",
     "plant_output",
+    "plant_state",
     "plant_rhs",
     "plant_rhs_into",
     "disturbance_torque",
+    "disturbance_axis",
     "coupled_uncertainty",
+    "chi_axis",
     "make_plant",
     "PLANT_STATES",
     "PLANT_OUTPUTS",
@@ -72,6 +79,7 @@ PLANT_OUTPUTS = PLANT_OUTPUT_LAYOUT.labels()
 _S_XI, _S_OMEGA = PLANT_STATE_LAYOUT.bounds("xi"), PLANT_STATE_LAYOUT.bounds("omega")
 _S_ETA = PLANT_STATE_LAYOUT.start("eta")
 _N = PLANT_STATE_LAYOUT.size
+_N_AXES = _XI.size  # the three body axes
 # the outputs are the leading states (a view, not a copy, on the interconnect's hot path)
 _OUT = slice(0, PLANT_OUTPUT_LAYOUT.size)
 assert PLANT_STATES[_OUT] == PLANT_OUTPUTS, "plant outputs must be the leading states"
@@ -145,49 +153,33 @@ class PlantArrays:
 
 
 @kernel
-def _disturbance(t: float, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray, freq: float, scale: float):
-    return scale * (d_bias + d_amp * np.sin(freq * t + d_phase))
+def disturbance_axis(t: float, i: int, d_bias, d_amp, d_phase, freq: float, scale: float) -> float:
+    """Element ``i`` of d0(t) = s_d (bias + amplitude sin(w_d t + phase)) [N m] (Sec. 4): the one place it is
+    written (:func:`disturbance_torque` and :func:`plant_rhs_into` call it)."""
+    return scale * (d_bias[i] + d_amp[i] * np.sin(freq * t + d_phase[i]))
 
 
 @kernel
-def _chi(t: float, xi: np.ndarray, omega: np.ndarray, eta: float, c_xi: float, w_chi: float, c_eta: float):
-    return c_xi * xi * np.sin(w_chi * t) + c_eta * eta * (xi + omega)
+def chi_axis(sin_wt: float, xi_i: float, omega_i: float, eta: float, c_xi: float, c_eta: float) -> float:
+    """Element ``i`` of chi = c_xi xi sin(w_chi t) + c_eta eta (xi + omega) [rad/s^2] (Sec. 4), given
+    ``sin_wt = sin(w_chi t)``: the one place it is written (:func:`coupled_uncertainty` and
+    :func:`plant_rhs_into` call it)."""
+    return c_xi * xi_i * sin_wt + c_eta * eta * (xi_i + omega_i)
 
 
 def disturbance_torque(t: float, p: PlantParams) -> np.ndarray:
     """d0(t) [N m] of Section 4, ordered [z, y, x]."""
     a = p.arrays
-    return _disturbance(t, a.d_bias, a.d_amp, a.d_phase, p.disturbance_frequency, p.disturbance_scale)
+    return np.array([
+        disturbance_axis(t, i, a.d_bias, a.d_amp, a.d_phase, p.disturbance_frequency, p.disturbance_scale)
+        for i in range(_N_AXES)
+    ])
 
 
 def coupled_uncertainty(t: float, xi: np.ndarray, omega: np.ndarray, eta: float, p: PlantParams) -> np.ndarray:
     """chi(xi, omega, eta) of Section 4 [rad/s^2]."""
-    return _chi(t, xi, omega, eta, p.chi_xi_gain, p.chi_frequency, p.chi_eta_gain)
-
-
-@kernel
-def plant_rhs(
-    t: float, x: np.ndarray, u: np.ndarray, J: np.ndarray, J_true: np.ndarray, dG: np.ndarray,
-    A_h: np.ndarray, B_h: np.ndarray, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray,
-    coeffs: np.ndarray, act_code: int, act_a: float, act_b: float,
-) -> np.ndarray:
-    """Kernel of :func:`plant_update`; ``coeffs`` as ``PlantArrays.coeffs``, ``act_*`` from the actuator."""
-    c_xi, w_chi, c_eta, a_eta, b_xi, b_w, w_d, s_d = (
-        coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6], coeffs[7]
-    )
-    xi, omega, eta = x[_S_XI[0]:_S_XI[1]], x[_S_OMEGA[0]:_S_OMEGA[1]], x[_S_ETA]
-    xi_dot = matvec(kinematic_matrix(xi) + dG, omega)
-    torque = gyroscopic_euler(omega, J_true) + J * g_map(u, act_code, act_a, act_b) + _disturbance(
-        t, d_bias, d_amp, d_phase, w_d, s_d
-    )
-    delta_h = matvec(A_h, omega) + matvec(B_h, np.sin(xi))
-    omega_dot = torque / J_true + delta_h + _chi(t, xi, omega, eta, c_xi, w_chi, c_eta)
-    eta_dot = -a_eta * eta + b_xi * xi[0] * xi[1] * xi[2] + b_w * omega[0] * omega[1] * omega[2]
-    out = np.empty(_N)
-    out[_S_XI[0]:_S_XI[1]] = xi_dot
-    out[_S_OMEGA[0]:_S_OMEGA[1]] = omega_dot
-    out[_S_ETA] = eta_dot
-    return out
+    sw = np.sin(p.chi_frequency * t)
+    return np.array([chi_axis(sw, xi[i], omega[i], eta, p.chi_xi_gain, p.chi_eta_gain) for i in range(_N_AXES)])
 
 
 @inline_kernel
@@ -196,18 +188,18 @@ def plant_rhs_into(
     dG: np.ndarray, A_h: np.ndarray, B_h: np.ndarray, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray,
     coeffs: np.ndarray, dx: np.ndarray, i_dx: int,
 ) -> None:
-    """:func:`plant_rhs` of the plant's states ``x[i_x:]`` written into ``dx[i_dx:]``, with no temporary array.
+    """The plant (8) with the Euler equations (1): the derivative of the plant's states ``x[i_x:]`` written into
+    ``dx[i_dx:]``, with no temporary array. The one place the plant's equations are written.
 
-    The compiled engine's form of the kernel, on whole arrays and offsets
-    (no slices): the actuator's output ``g_u = g(u)`` (``ws[i_g_u:i_g_u + 3]``)
-    and ``G = G(xi)`` (row-major, ``ws[i_G:i_G + 9]``, :func:`~.kinematics.kinematics_into`)
+    The compiled engine's form, on whole arrays and offsets (no slices): the
+    actuator's output ``g_u = g(u)`` (``ws[i_g_u:i_g_u + 3]``) and ``G =
+    G(xi)`` (row-major, ``ws[i_G:i_G + 9]``, :func:`~.kinematics.kinematics_into`)
     are given, computed once per evaluation for every block that reads them;
     ``dG``, ``A_h``, ``B_h`` are read row by row (``dG[i][j]``), so they may be
     3 x 3 arrays or, as the compiled engine's pack holds them, tuples of rows;
-    the same formulas in the same order of operations, axis by axis (the
-    matrix products summed from 0.0 in column order, as the compiled
-    ``matvec``), so the values equal :func:`plant_rhs`'s to round-off
-    (``tests/test_into_kernels.py``).
+    ``coeffs`` as ``PlantArrays.coeffs``. The matrix products are summed from
+    0.0 in column order. :func:`plant_rhs` (the array form the blocks call)
+    composes it with the actuator and kinematics kernels.
     """
     c_xi, w_chi, c_eta, a_eta, b_xi, b_w, w_d, s_d = (
         coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6], coeffs[7]
@@ -216,37 +208,77 @@ def plant_rhs_into(
     o_xi, o_om = i_dx + _S_XI[0], i_dx + _S_OMEGA[0]
     wz, wy, wx = x[i_om], x[i_om + 1], x[i_om + 2]
     eta = x[i_x + _S_ETA]
-    # torque = f_euler(omega; J_true) + J g(u) + d0(t), as gyroscopic_euler and _disturbance
-    jz, jy, jx = J_true[0], J_true[1], J_true[2]
-    f0 = (jx - jy) * wx * wy
-    f1 = (jz - jx) * wz * wx
-    f2 = (jy - jz) * wy * wz
     sx0, sx1, sx2 = np.sin(x[i_xi]), np.sin(x[i_xi + 1]), np.sin(x[i_xi + 2])
     sw = np.sin(w_chi * t)
-    ce = c_eta * eta
     for i in range(3):
         # xi' = (G + Delta G) omega
         dG_i, A_h_i, B_h_i = dG[i], A_h[i], B_h[i]
         dx[o_xi + i] = (0.0 + (ws[i_G + 3 * i] + dG_i[0]) * wz + (ws[i_G + 3 * i + 1] + dG_i[1]) * wy
                         + (ws[i_G + 3 * i + 2] + dG_i[2]) * wx)
-        f = f0 if i == 0 else (f1 if i == 1 else f2)
-        torque = f + J[i] * ws[i_g_u + i] + s_d * (d_bias[i] + d_amp[i] * np.sin(w_d * t + d_phase[i]))
+        # torque = f_euler(omega; J_true) + J g(u) + d0(t)
+        torque = (gyroscopic_euler_axis(i, wz, wy, wx, J_true) + J[i] * ws[i_g_u + i]
+                  + disturbance_axis(t, i, d_bias, d_amp, d_phase, w_d, s_d))
         delta_h = (0.0 + A_h_i[0] * wz + A_h_i[1] * wy + A_h_i[2] * wx) + (
             0.0 + B_h_i[0] * sx0 + B_h_i[1] * sx1 + B_h_i[2] * sx2
         )
-        xi_i = x[i_xi + i]
-        chi = c_xi * xi_i * sw + ce * (xi_i + x[i_om + i])
+        chi = chi_axis(sw, x[i_xi + i], x[i_om + i], eta, c_xi, c_eta)
         dx[o_om + i] = torque / J_true[i] + delta_h + chi
     dx[i_dx + _S_ETA] = -a_eta * eta + b_xi * x[i_xi] * x[i_xi + 1] * x[i_xi + 2] + b_w * wz * wy * wx
+
+
+#: scratch of :func:`plant_rhs`: what the engine computes once per evaluation for every block
+_WS = Layout.of(
+    Field("g", (PLANT_INPUT_LAYOUT.size,)), Field("dg", (PLANT_INPUT_LAYOUT.size,)),
+    Field("G", (_XI.size, _OMEGA.size)), Field("G_inv", (_XI.size, _OMEGA.size)),
+)
+_W_G, _W_DG, _W_K, _W_KI = (_WS.start(n) for n in ("g", "dg", "G", "G_inv"))
+_N_WS, _N_U = _WS.size, PLANT_INPUT_LAYOUT.size
+
+
+@kernel
+def plant_rhs(
+    t: float, x: np.ndarray, u: np.ndarray, J: np.ndarray, J_true: np.ndarray, dG: np.ndarray,
+    A_h: np.ndarray, B_h: np.ndarray, d_bias: np.ndarray, d_amp: np.ndarray, d_phase: np.ndarray,
+    coeffs: np.ndarray, act_code: int, act_a: float, act_b: float,
+) -> np.ndarray:
+    """The plant's derivative as an array: :func:`plant_rhs_into` after the actuator's
+    :func:`~.actuator.actuator_into` and :func:`~.kinematics.kinematics_into`, exactly as the compiled engine
+    composes them. ``coeffs`` as ``PlantArrays.coeffs``, ``act_*`` from the actuator."""
+    ws = np.empty(_N_WS)
+    actuator_into(u, 0, _N_U, act_code, act_a, act_b, ws, _W_G, _W_DG)
+    kinematics_into(x, _S_XI[0], ws, _W_K, _W_KI)
+    out = np.empty(_N)
+    plant_rhs_into(t, x, 0, ws, _W_G, _W_K, J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, coeffs, out, 0)
+    return out
+
+
+_plant_rhs_compiled = compiled(plant_rhs)
 
 
 def plant_update(t: float, x: np.ndarray, u: np.ndarray, p: PlantParams, act: ActuatorParams) -> np.ndarray:
     """Right-hand side of the plant (8) with the physical Euler equations (1)."""
     a = p.arrays
-    return plant_rhs(
-        t, x, u, a.J, a.J_true, a.dG, a.A_h, a.B_h, a.d_bias, a.d_amp, a.d_phase, a.coeffs,
-        act.code, act.a, act.b,
+    return _plant_rhs_compiled(
+        float(t), np.asarray(x, dtype=float, order="C"), np.asarray(u, dtype=float, order="C"), a.J, a.J_true, a.dG, a.A_h, a.B_h, a.d_bias, a.d_amp, a.d_phase, a.coeffs,
+        act.code, float(act.a), float(act.b),
     )
+
+
+def plant_state(**parts) -> np.ndarray:
+    """A plant state vector (:data:`PLANT_STATE_LAYOUT`) from named parts (``xi=``, ``omega=``, ``eta=``, ...).
+
+    A field not given is 0 (a state a plant variant adds starts, and rests, at
+    0 unless its caller names it); a name that is not a field is an error.
+    """
+    unknown = sorted(set(parts) - set(PLANT_STATE_LAYOUT.names))
+    if unknown:
+        raise ParameterError(
+            f"plant_state: {unknown[0]!r} is not a plant state; the plant's states are {list(PLANT_STATE_LAYOUT.names)}"
+        )
+    out = np.zeros(PLANT_STATE_LAYOUT.size)
+    for name, value in parts.items():
+        out[PLANT_STATE_LAYOUT.slice(name)] = value
+    return out
 
 
 def plant_output(t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -16,10 +16,10 @@ import numpy as np
 
 from ..limits import MAX_RBF_NODES
 from ..parameters import Validated, param
-from .kernel import kernel, row_sq_dist
+from .kernel import kernel
 from .layout import Field, Layout
 
-__all__ = ["RBFParams", "rbf_layer", "RBF_INPUT_LAYOUT"]
+__all__ = ["RBFParams", "rbf_layer", "rbf_node", "RBF_INPUT_LAYOUT"]
 
 #: the network's input z = [xi, omega, r] of (45), (56)
 RBF_INPUT_LAYOUT = Layout.of(
@@ -53,6 +53,21 @@ class RBFParams(Validated):
 
 
 @kernel
+def rbf_node(z: np.ndarray, i_z: int, centers: np.ndarray, k: int, width: float) -> float:
+    """Phi_k(z) of (18), ``exp(-|z - mu_k|^2 / sigma^2)``, for ``z = z[i_z:i_z + 7]`` and centre row ``k``: the
+    one place (18) is written (:func:`rbf_layer` and the compiled law call it; the squared distance is summed
+    from 0.0 in column order)."""
+    acc = 0.0
+    for j in range(centers.shape[1]):
+        d = z[i_z + j] - centers[k, j]
+        acc += d * d
+    return np.exp(-acc / (width * width))
+
+
+@kernel
 def rbf_layer(z: np.ndarray, centers: np.ndarray, width: float) -> np.ndarray:
-    """Phi(z) of (18): ``exp(-|z - mu_i|^2 / sigma^2)`` for each centre row (a kernel, see ``kinematics``)."""
-    return np.exp(-row_sq_dist(z, centers) / (width * width))
+    """Phi(z) of (18) for each centre row (:func:`rbf_node`; a kernel, see ``kinematics``)."""
+    out = np.empty(centers.shape[0])
+    for k in range(centers.shape[0]):
+        out[k] = rbf_node(z, 0, centers, k, width)
+    return out

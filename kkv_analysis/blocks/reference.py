@@ -17,9 +17,11 @@ Two forms, selected by ``prefilter``:
   command passes through ``x1' = x2``, ``x2' = wn^2 (c - x1) - 2 zeta wn x2``;
   ``xi_d = x1`` and ``xi_d' = x2`` are then continuous, and so is the band.
 
-``square_wave``, ``command_signal``, ``reference_rhs`` and
-``reference_signals`` are the kernels (numba ``register_jitable``, see
-``kinematics``) shared with the compiled engine.
+``reference_rhs_into`` and ``reference_signals_into`` (with the per-axis
+``command_axis``) are the one place the block's equations are written (numba
+``register_jitable`` kernels, see ``kinematics``): the compiled engine inlines
+them, and ``reference_rhs``, ``reference_signals`` (what the block runs,
+compiled) call them on their own arrays.
 
 Block signals: no inputs; outputs ``xi_d[0..2]``, ``xi_d_dot[0..2]``,
 ``y_up[0..2]``, ``y_low[0..2]`` (rad, rad/s); states (prefiltered form only)
@@ -37,7 +39,7 @@ import numpy as np
 from ..limits import MAX_BREAKPOINTS, check_size
 from ..parameters import Validated, param
 from .external import REFERENCE_KEY, ExternalInputs
-from .kernel import inline_kernel, kernel
+from .kernel import compiled, inline_kernel, kernel
 from .layout import Field, Layout
 
 __all__ = [
@@ -52,6 +54,8 @@ __all__ = [
     "reference_signals_into",
     "reference_rhs_into",
     "command_signal",
+    "command_axis",
+    "prefilter_accel",
     "make_reference",
     "REFERENCE_OUTPUTS",
     "REFERENCE_OUTPUT_LAYOUT",
@@ -179,11 +183,23 @@ class ReferenceParams(Validated):
 
 
 @kernel
+def _square_scalar(t: float, period: float) -> float:
+    """+1 on the first half of each period, -1 on the second: the one place the square wave is written."""
+    return 1.0 if np.mod(t / period, 1.0) < 0.5 else -1.0
+
+
+@kernel
+def command_axis(t: float, offset: float, amplitude: float, period: float) -> float:
+    """c(t) = offset + amplitude square(t) [rad] of one axis: the one place the command is written."""
+    return offset + amplitude * _square_scalar(t, period)
+
+
+@kernel
 def square_wave(t: float, period: np.ndarray) -> np.ndarray:
     """+1 on the first half of each period, -1 on the second (``period`` a 1-D array)."""
     out = np.empty(period.shape[0])
     for i in range(period.shape[0]):
-        out[i] = 1.0 if np.mod(t / period[i], 1.0) < 0.5 else -1.0
+        out[i] = _square_scalar(t, period[i])
     return out
 
 
@@ -206,20 +222,62 @@ def _switch_time(k: int, period: float) -> float:
 
 
 @kernel
+def prefilter_accel(c: float, xr: float, xr_dot: float, wn: float, zeta: float) -> float:
+    """x2' = wn^2 (c - x1) - 2 zeta wn x2 of one axis of the prefilter: the one place it is written."""
+    return wn * wn * (c - xr) - 2.0 * zeta * wn * xr_dot
+
+
+@kernel
 def command_signal(t: float, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray) -> np.ndarray:
-    """Kernel of :func:`command`: c(t) = offset + amplitude square(t) [rad]."""
-    return offset + amplitude * square_wave(t, period)
+    """Kernel of :func:`command`: c(t) = offset + amplitude square(t) [rad] (:func:`command_axis` per axis)."""
+    out = np.empty(offset.shape[0])
+    for i in range(offset.shape[0]):
+        out[i] = command_axis(t, offset[i], amplitude[i], period[i])
+    return out
+
+
+@inline_kernel
+def reference_rhs_into(
+    t: float, x: np.ndarray, i_x: int, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float,
+    zeta: float, dx: np.ndarray, i_dx: int,
+) -> None:
+    """The prefilter ``x1' = x2``, ``x2' = wn^2 (c - x1) - 2 zeta wn x2`` of the states ``x[i_x:]`` written into
+    ``dx[i_dx:]``, with no temporary array: the one place it is written (the compiled engine's form, on whole
+    arrays and offsets; :func:`reference_rhs` composes it for the block)."""
+    for i in range(3):
+        xr, xr_dot = x[i_x + _XR[0] + i], x[i_x + _XR_DOT[0] + i]
+        c = command_axis(t, offset[i], amplitude[i], period[i])
+        dx[i_dx + _XR[0] + i] = xr_dot
+        dx[i_dx + _XR_DOT[0] + i] = prefilter_accel(c, xr, xr_dot, wn, zeta)
+
+
+@inline_kernel
+def reference_signals_into(
+    t: float, x: np.ndarray, i_x: int, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray,
+    band: np.ndarray, prefiltered: bool, out: np.ndarray, i_out: int,
+) -> None:
+    """[xi_d, xi_d_dot, y_up, y_low] of the states ``x[i_x:]`` (read only when prefiltered) written into
+    ``out[i_out:i_out + 12]``, with no temporary array: the one place they are written (the compiled engine's
+    form, on whole arrays and offsets; :func:`reference_signals` composes it for the block)."""
+    for i in range(3):
+        if prefiltered:
+            xi_d = x[i_x + _XR[0] + i]
+            out[i_out + _O_XD_DOT[0] + i] = x[i_x + _XR_DOT[0] + i]
+        else:
+            xi_d = command_axis(t, offset[i], amplitude[i], period[i])
+            out[i_out + _O_XD_DOT[0] + i] = 0.0
+        out[i_out + _O_XD[0] + i] = xi_d
+        out[i_out + _O_UP[0] + i] = xi_d + band[i]
+        out[i_out + _O_LOW[0] + i] = xi_d - band[i]
 
 
 @kernel
 def reference_rhs(
     t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float, zeta: float
 ) -> np.ndarray:
-    """Kernel: prefilter ``x1' = x2``, ``x2' = wn^2 (c - x1) - 2 zeta wn x2``."""
-    xr, xr_dot = x[_XR[0]:_XR[1]], x[_XR_DOT[0]:_XR_DOT[1]]
+    """Kernel: the prefilter's derivative (:func:`reference_rhs_into` on its own array)."""
     out = np.empty(_N_STATES)
-    out[_XR[0]:_XR[1]] = xr_dot
-    out[_XR_DOT[0]:_XR_DOT[1]] = wn * wn * (command_signal(t, offset, amplitude, period) - xr) - 2.0 * zeta * wn * xr_dot
+    reference_rhs_into(t, x, 0, offset, amplitude, period, wn, zeta, out, 0)
     return out
 
 
@@ -228,58 +286,19 @@ def reference_signals(
     t: float, x: np.ndarray, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, band: np.ndarray,
     prefiltered: bool,
 ) -> np.ndarray:
-    """Kernel: [xi_d, xi_d_dot, y_up, y_low] (12 values) for the raw or prefiltered form."""
+    """Kernel: [xi_d, xi_d_dot, y_up, y_low] (12 values) for the raw or prefiltered form
+    (:func:`reference_signals_into` on its own array)."""
     out = np.empty(_N_OUT)
-    if prefiltered:
-        out[_O_XD[0]:_O_XD[1]] = x[_XR[0]:_XR[1]]
-        out[_O_XD_DOT[0]:_O_XD_DOT[1]] = x[_XR_DOT[0]:_XR_DOT[1]]
-    else:
-        out[_O_XD[0]:_O_XD[1]] = command_signal(t, offset, amplitude, period)
-        out[_O_XD_DOT[0]:_O_XD_DOT[1]] = 0.0
-    xi_d = out[_O_XD[0]:_O_XD[1]]
-    out[_O_UP[0]:_O_UP[1]] = xi_d + band
-    out[_O_LOW[0]:_O_LOW[1]] = xi_d - band
+    reference_signals_into(t, x, 0, offset, amplitude, period, band, prefiltered, out, 0)
     return out
 
 
-@kernel
-def _square_scalar(t: float, period: float) -> float:
-    return 1.0 if np.mod(t / period, 1.0) < 0.5 else -1.0
+_reference_rhs_compiled = compiled(reference_rhs)
+_reference_signals_compiled = compiled(reference_signals)
 
 
-@inline_kernel
-def reference_rhs_into(
-    t: float, x: np.ndarray, i_x: int, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray, wn: float,
-    zeta: float, dx: np.ndarray, i_dx: int,
-) -> None:
-    """:func:`reference_rhs` of the states ``x[i_x:]`` written into ``dx[i_dx:]``, with no temporary array (the
-    compiled engine's form, on whole arrays and offsets; the same operations in the same order as
-    ``command_signal`` and ``square_wave``)."""
-    for i in range(3):
-        xr, xr_dot = x[i_x + _XR[0] + i], x[i_x + _XR_DOT[0] + i]
-        c = offset[i] + amplitude[i] * _square_scalar(t, period[i])
-        dx[i_dx + _XR[0] + i] = xr_dot
-        dx[i_dx + _XR_DOT[0] + i] = wn * wn * (c - xr) - 2.0 * zeta * wn * xr_dot
-
-
-@inline_kernel
-def reference_signals_into(
-    t: float, x: np.ndarray, i_x: int, offset: np.ndarray, amplitude: np.ndarray, period: np.ndarray,
-    band: np.ndarray, prefiltered: bool, out: np.ndarray, i_out: int,
-) -> None:
-    """:func:`reference_signals` of the states ``x[i_x:]`` (read only when prefiltered) written into
-    ``out[i_out:i_out + 12]``, with no temporary array (the compiled engine's form, on whole arrays and
-    offsets)."""
-    for i in range(3):
-        if prefiltered:
-            xi_d = x[i_x + _XR[0] + i]
-            out[i_out + _O_XD_DOT[0] + i] = x[i_x + _XR_DOT[0] + i]
-        else:
-            xi_d = offset[i] + amplitude[i] * _square_scalar(t, period[i])
-            out[i_out + _O_XD_DOT[0] + i] = 0.0
-        out[i_out + _O_XD[0] + i] = xi_d
-        out[i_out + _O_UP[0] + i] = xi_d + band[i]
-        out[i_out + _O_LOW[0] + i] = xi_d - band[i]
+def _c(v) -> np.ndarray:
+    return np.asarray(v, dtype=float, order="C")
 
 
 def command(t: float, p: ReferenceParams) -> np.ndarray:
@@ -300,12 +319,14 @@ def reference_update(t: float, x: np.ndarray, p: ReferenceParams) -> np.ndarray:
     """Prefilter dynamics (second-order, critically damped by default)."""
     if p.prefilter == "none":
         return np.zeros(0)
-    return reference_rhs(t, x, p.offset, p.amplitude, p.period, p.natural_frequency, p.damping)
+    return _reference_rhs_compiled(float(t), _c(x), _c(p.offset), _c(p.amplitude), _c(p.period),
+                                   float(p.natural_frequency), float(p.damping))
 
 
 def reference_output(t: float, x: np.ndarray, p: ReferenceParams) -> np.ndarray:
     """[xi_d, xi_d_dot, y_up, y_low] (12 values, rad and rad/s)."""
-    return reference_signals(t, x, p.offset, p.amplitude, p.period, p.band, p.prefilter != "none")
+    return _reference_signals_compiled(float(t), _c(x), _c(p.offset), _c(p.amplitude), _c(p.period), _c(p.band),
+                                       p.prefilter != "none")
 
 
 # ----------------------------------------------------------------- the same block on an external command series
@@ -326,7 +347,9 @@ def series_reference_update(t: float, x: np.ndarray, p: ReferenceParams, ext: Ex
     xr, xr_dot = x[_XR[0]:_XR[1]], x[_XR_DOT[0]:_XR_DOT[1]]
     out = np.empty(_N_STATES)
     out[_XR[0]:_XR[1]] = xr_dot
-    out[_XR_DOT[0]:_XR_DOT[1]] = wn * wn * (ext.reference.value(t) - xr) - 2.0 * zeta * wn * xr_dot
+    c = ext.reference.value(t)
+    for i in range(c.shape[0]):
+        out[_XR_DOT[0] + i] = prefilter_accel(c[i], xr[i], xr_dot[i], wn, zeta)
     return out
 
 

@@ -18,13 +18,12 @@ in-tree ``__pycache__`` and for the user-wide cache directory alike.
 
 from __future__ import annotations
 
-import hashlib
-import os
 from pathlib import Path
 
-__all__ = ["source_digest", "invalidate_stale", "STAMP_NAME"]
+from ..blocks.kernel import drop_stale_cache, files_digest
 
-STAMP_NAME = "kkv_engine_sources.sha256"
+__all__ = ["source_digest", "invalidate_stale"]
+
 _PACKAGE = Path(__file__).resolve().parent.parent
 
 
@@ -36,46 +35,15 @@ def _sources() -> list[Path]:
 
 def source_digest() -> str:
     """sha256 over the names and contents of every source file the compiled engine depends on."""
-    h = hashlib.sha256()
-    for path in _sources():
-        h.update(path.relative_to(_PACKAGE).as_posix().encode())
-        h.update(b"\0")
-        h.update(path.read_bytes())
-        h.update(b"\0")
-    return h.hexdigest()
+    return files_digest(_sources(), _PACKAGE)
 
 
 def invalidate_stale(dispatchers) -> list[Path]:
     """Delete the cache files of ``dispatchers`` if the engine's sources changed since they were written.
 
-    Returns the deleted paths (empty when the cache is current or absent).
-    A cache directory that cannot be written is left alone: numba then
-    compiles in memory.
+    Returns the deleted paths (empty when the cache is current or absent);
+    the stamp is kept per module beside its cache
+    (:func:`~kkv_analysis.blocks.kernel.drop_stale_cache`).
     """
     digest = source_digest()
-    removed: list[Path] = []
-    by_dir: dict[Path, set[str]] = {}
-    for d in dispatchers:
-        cache = getattr(d, "_cache", None)
-        path = getattr(cache, "_cache_path", None)
-        if path is None:
-            continue
-        stem = Path(d.py_func.__code__.co_filename).stem
-        by_dir.setdefault(Path(path), set()).add(stem)
-    for directory, stems in by_dir.items():
-        stamp = directory / STAMP_NAME
-        try:
-            if stamp.is_file() and stamp.read_text().strip() == digest:
-                continue
-            if directory.is_dir():
-                for f in directory.iterdir():
-                    if f.suffix in (".nbi", ".nbc") and f.name.split(".")[0] in stems:
-                        f.unlink(missing_ok=True)
-                        removed.append(f)
-            directory.mkdir(parents=True, exist_ok=True)
-            tmp = directory / f".{STAMP_NAME}.{os.getpid()}"
-            tmp.write_text(digest + "\n")
-            os.replace(tmp, stamp)
-        except OSError:
-            continue
-    return removed
+    return [f for d in dispatchers for f in drop_stale_cache(d, digest)]

@@ -51,14 +51,13 @@ from numba import njit
 from numba.extending import overload
 
 from ..blocks.actuator import actuator_into, g_slope_scalar
-from ..blocks.constraint import BAND_EDGE_MARGIN
 from ..blocks.controller import (
     CONTROLLER_OUTPUT_LAYOUT,
     CONTROLLER_WORKSPACE_LAYOUT,
     controller_norms_into,
     controller_rhs_into,
 )
-from ..blocks.dobc import dobc_rhs_into
+from ..blocks.dobc import DOBC_WORKSPACE_LAYOUT, dobc_rhs_into
 from ..blocks.kinematics import kinematics_into
 from ..blocks.layout import Field, Layout
 from ..blocks.ndo import ndo_into
@@ -94,6 +93,7 @@ WORKSPACE_LAYOUT = Layout.of(
     Field("law", (CONTROLLER_WORKSPACE_LAYOUT.size,), "", "the proposed law's scratch"),
 )
 WS_SIZE = WORKSPACE_LAYOUT.size
+assert DOBC_WORKSPACE_LAYOUT.size <= CONTROLLER_WORKSPACE_LAYOUT.size, "the DOBC law's scratch is the law field"
 
 # --- offsets, all from the declared layouts
 _XI, _OMEGA = PLANT_STATE_LAYOUT.bounds("xi"), PLANT_STATE_LAYOUT.bounds("omega")
@@ -163,7 +163,7 @@ def _dobc_law_into(x, P, ws, dx):
     dobc_rhs_into(
         x, P.ctrl_lo, P.plant_lo + _XI[0], P.plant_lo + _OMEGA[0],
         ws, _W_DHAT[0], _W_REF[0] + _R_XD[0], _W_REF[0] + _R_XD_DOT[0], _W_G[0], _W_DG[0], _W_K[0], _W_KI[0],
-        P.dobc_gains, P.dobc_J, P.dobc_sign, dx, P.ctrl_lo, _W_CTRL[0],
+        P.dobc_gains, P.dobc_J, P.dobc_sign, dx, P.ctrl_lo, _W_CTRL[0], _W_LAW[0],
     )
 
 
@@ -351,10 +351,10 @@ def actuator_slopes(x, P):
 def monitor_code_into(t, x, P, ws, prev_slope, theta_max, slope_min):
     """First stop condition violated at (t, x), as a code (0 = none); ``ws`` is scratch of :data:`WS_SIZE`.
 
-    The conditions of :data:`kkv_analysis.stops.STOPS`, in their order (as ``stops.Monitor.check``):
-    non-finite state, band left (1 - max|s| <= BAND_EDGE_MARGIN, s the normalised position of
-    ``constraint.normalised_position``; a NaN s propagates through the max, as ``np.max``), |theta| beyond
-    ``theta_max``, and |dg/du| below ``slope_min`` or of changed sign. When it returns 0, ``ws`` holds
+    The conditions of :data:`kkv_analysis.stops.STOPS`, in their order (as ``stops.Monitor.check``), each
+    evaluated by the same kernel of :mod:`kkv_analysis.stops` as ``Monitor`` evaluates it: non-finite state,
+    band left (``band_margin_of``, ``band_left_at``), |theta| beyond ``theta_max`` (``singular_margin_of``,
+    ``singular_at``), and |dg/du| below ``slope_min`` or of changed sign (``slope_bad_at``). When it returns 0, ``ws`` holds
     dg/du at x (:func:`monitored_slopes` reads it).
     """
     for i in range(x.size):
@@ -362,22 +362,14 @@ def monitor_code_into(t, x, P, ws, prev_slope, theta_max, slope_min):
             return NON_FINITE
     _ref_signals_into(t, x, P, ws)
     i_xi = P.plant_lo + _XI[0]
-    s_max = 0.0
-    for i in range(_XI[1] - _XI[0]):
-        up, low = ws[_W_REF[0] + _R_UP[0] + i], ws[_W_REF[0] + _R_LOW[0] + i]
-        a = abs((2.0 * x[i_xi + i] - up - low) / (up - low))
-        if np.isnan(a):
-            s_max = a
-            break
-        if i == 0 or a > s_max:
-            s_max = a
-    if P.band_stop and 1.0 - s_max <= BAND_EDGE_MARGIN:
+    if P.band_stop and stops.band_left_at(
+            stops.band_margin_of(x, i_xi, _XI[1] - _XI[0], ws, _W_REF[0] + _R_UP[0], _W_REF[0] + _R_LOW[0])):
         return BAND_LEFT
-    if theta_max - abs(x[i_xi]) <= 0.0:
+    if stops.singular_at(stops.singular_margin_of(theta_max, x[i_xi])):
         return SINGULAR
     for i in range(P.u_hi - P.u_lo):
         sl = g_slope_scalar(x[P.u_lo + i], P.act_code, P.act_a, P.act_b)
-        if abs(sl) < slope_min or np.sign(sl) != np.sign(prev_slope[i]):
+        if stops.slope_bad_at(sl, prev_slope[i], slope_min):
             return SLOPE
         ws[_W_DG[0] + i] = sl
     return 0

@@ -25,13 +25,14 @@ from numba import njit
 
 from ..blocks.actuator import ActuatorParams, g_map
 from ..blocks.kinematics import kinematic_matrix, nominal_h
-from ..blocks.plant import PLANT_STATE_LAYOUT, PlantParams, plant_rhs
+from ..blocks.plant import PLANT_INPUT_LAYOUT, PLANT_STATE_LAYOUT, PlantParams, plant_rhs
 from ..errors import ParameterError
 from ..parameters import shown
 
 __all__ = ["plant_terms_along"]
 
-_N_PLANT = PLANT_STATE_LAYOUT.size
+_N_PLANT, _N_U = PLANT_STATE_LAYOUT.size, PLANT_INPUT_LAYOUT.size
+_N_XI, _N_OMEGA = PLANT_STATE_LAYOUT.field("xi").size, PLANT_STATE_LAYOUT.field("omega").size
 _XI = PLANT_STATE_LAYOUT.slice("xi")
 _OMEGA = PLANT_STATE_LAYOUT.slice("omega")
 
@@ -41,9 +42,9 @@ def _terms(t, x, u, J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, coeffs, act
            sign, xi_lo, xi_hi, om_lo, om_hi):
     n = t.shape[0]
     x_dot = np.empty((n, x.shape[1]))
-    h = np.empty((n, 3))
-    g_u = np.empty((n, 3))
-    G = np.empty((n, 3, 3))
+    h = np.empty((n, _N_OMEGA))
+    g_u = np.empty((n, _N_U))
+    G = np.empty((n, _N_XI, _N_OMEGA))
     for k in range(n):
         x_dot[k] = plant_rhs(t[k], x[k], u[k], J, J_true, dG, A_h, B_h, d_bias, d_amp, d_phase, coeffs, act_code,
                              act_a, act_b)
@@ -61,9 +62,9 @@ def plant_terms_along(t: np.ndarray, x_plant: np.ndarray, u: np.ndarray, plant: 
     ----------
     t : ndarray, shape (n,)
         Sample times [s].
-    x_plant : ndarray, shape (n, 7)
+    x_plant : ndarray, shape (n, PLANT_STATE_LAYOUT.size)
         The plant's state at each sample, in ``PLANT_STATE_LAYOUT`` order ([xi, omega, eta]).
-    u : ndarray, shape (n, 3)
+    u : ndarray, shape (n, PLANT_INPUT_LAYOUT.size)
         The command at each sample [rad/s^2 units of u].
     plant, actuator : PlantParams, ActuatorParams
         The plant's and the actuator's parameters (``plant_update``'s arguments).
@@ -75,7 +76,7 @@ def plant_terms_along(t: np.ndarray, x_plant: np.ndarray, u: np.ndarray, plant: 
     Returns
     -------
     dict
-        ``"x_dot"`` (n, 7): ``plant_update`` at each sample; ``"omega_dot"`` (n, 3) its omega part;
+        ``"x_dot"`` (n, PLANT_STATE_LAYOUT.size): ``plant_update`` at each sample; ``"omega_dot"`` (n, 3) its omega part;
         ``"h"`` (n, 3): ``nominal_h(omega, J_model, sign)``; ``"g_u"`` (n, 3): ``actuator_map(u)``;
         ``"G"`` (n, 3, 3): ``kinematic_matrix(xi)``.
     """
@@ -83,13 +84,14 @@ def plant_terms_along(t: np.ndarray, x_plant: np.ndarray, u: np.ndarray, plant: 
     x_plant = np.ascontiguousarray(x_plant, dtype=float)
     u = np.ascontiguousarray(u, dtype=float)
     n = t.shape[0]
-    if t.ndim != 1 or x_plant.shape != (n, _N_PLANT) or u.shape != (n, 3):
+    if t.ndim != 1 or x_plant.shape != (n, _N_PLANT) or u.shape != (n, _N_U):
         raise ParameterError(
-            f"plant_terms_along: t must be (n,), x_plant (n, {_N_PLANT}) and u (n, 3); got shapes {t.shape}, "
+            f"plant_terms_along: t must be (n,), x_plant (n, {_N_PLANT}) and u (n, {_N_U}); got shapes {t.shape}, "
             f"{x_plant.shape} and {u.shape}")
     J_model = np.ascontiguousarray(J_model, dtype=float)
-    if J_model.shape != (3,):
-        raise ParameterError(f"plant_terms_along: J_model must be 3 inertias [kg m^2]; got {shown(J_model)}")
+    if J_model.shape != (_N_OMEGA,):
+        raise ParameterError(
+            f"plant_terms_along: J_model must be {_N_OMEGA} inertias [kg m^2]; got {shown(J_model)}")
     a = plant.arrays
     x_dot, h, g_u, G = _terms(t, x_plant, u, a.J, a.J_true, np.ascontiguousarray(a.dG, dtype=float),
                               np.ascontiguousarray(a.A_h, dtype=float), np.ascontiguousarray(a.B_h, dtype=float),

@@ -23,8 +23,8 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import AB13MD_AVAILABLE, _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, osborne_log_scaling
-from .mu import _ab13md
+from .mu import _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, mu_upper_steps
+from .mu import all_steps as _all_steps
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
 EXACT_RTOL = 1e-6
@@ -236,52 +236,11 @@ def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bo
     return best_mu, best_w, mu_grid, w_grid
 
 
-def _all_steps(steps: list):
-    """Run several step generators (each yields a list of D-scaling searches ``(M, start, H0)`` and is sent
-    the list of their results) as one: yields their waiting searches together, returns their return values
-    in order."""
-    results: list = [None] * len(steps)
-    waiting: dict = {}
-    for i, g in enumerate(steps):
-        try:
-            waiting[i] = next(g)
-        except StopIteration as stop:
-            results[i] = stop.value
-    while waiting:
-        order = list(waiting)
-        answers = yield [r for i in order for r in waiting[i]]
-        pos, now = 0, {}
-        for i in order:
-            k = len(waiting[i])
-            try:
-                now[i] = steps[i].send(answers[pos:pos + k])
-            except StopIteration as stop:
-                results[i] = stop.value
-            pos += k
-        waiting = now
-    return results
-
-
 def _mu_upper_steps(M: np.ndarray):
-    """:func:`~.mu.mu_upper` of one matrix as steps (see :func:`_all_steps`), the same number: its D-scaling
-    search -- one per irreducible diagonal block of a reducible ``M`` (SLICOT AB13MD, run here, for blocks of
-    up to three) -- is yielded to be batched with others."""
-    n = M.shape[0]
-    if n == 1:
-        return float(abs(M[0, 0]))
-    if not np.all(np.isfinite(M)):
-        return math.inf
-    blocks = irreducible_blocks(M)
-    if len(blocks) > 1:
-        return max((yield from _all_steps([_mu_upper_steps(M[np.ix_(b, b)]) for b in blocks])))
-    if AB13MD_AVAILABLE and n <= 3:
-        try:
-            return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0])
-        except Exception:  # pragma: no cover - fall back to D scaling, as mu_upper does
-            pass
-    start = osborne_log_scaling(M[None])[0]
-    (v, _, _), = yield [(M, start, None)]
-    return float(min(float(v[0]), np.linalg.norm(M, 2)))
+    """:func:`~.mu.mu_upper` of one matrix as steps (:func:`~.mu.mu_upper_steps`, its one decision path): the
+    bound alone, its D-scaling searches yielded to be batched with others."""
+    value, _ = yield from mu_upper_steps(M)
+    return value
 
 
 def _mu_upper_batch(Ms) -> np.ndarray:

@@ -72,6 +72,8 @@ __all__ = [
     "mu_upper_scaled",
     "mu_upper",
     "mu_upper_with_scaling",
+    "mu_upper_steps",
+    "all_steps",
     "mu_upper_grid",
     "mu_lower",
 ]
@@ -308,9 +310,47 @@ def mu_upper(M: np.ndarray, start: np.ndarray | None = None) -> float:
     return mu_upper_with_scaling(M, start)[0]
 
 
-def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
-    """:func:`mu_upper` and the ``log d`` attaining it (None from AB13MD, SISO, or a reducible ``M``, whose
-    bound is the largest over its irreducible blocks)."""
+def all_steps(steps: list):
+    """Run several step generators (each yields a list of D-scaling searches ``(M, start, H0)`` and is sent
+    the list of their results) as one: yields their waiting searches together, returns their return values
+    in order."""
+    results: list = [None] * len(steps)
+    waiting: dict = {}
+    for i, g in enumerate(steps):
+        try:
+            waiting[i] = next(g)
+        except StopIteration as stop:
+            results[i] = stop.value
+    while waiting:
+        order = list(waiting)
+        answers = yield [r for i in order for r in waiting[i]]
+        pos, now = 0, {}
+        for i in order:
+            k = len(waiting[i])
+            try:
+                now[i] = steps[i].send(answers[pos:pos + k])
+            except StopIteration as stop:
+                results[i] = stop.value
+            pos += k
+        waiting = now
+    return results
+
+
+def mu_upper_steps(M: np.ndarray, start: np.ndarray | None = None):
+    """The one decision path of :func:`mu_upper`, as a generator of its D-scaling searches.
+
+    SISO: ``|M|``; a non-finite ``M``: inf; a reducible ``M``: the largest
+    bound over its irreducible diagonal blocks (their searches yielded
+    together, :func:`all_steps`); up to three blocks: SLICOT AB13MD; else the
+    D-scaling bound from ``start`` (default the Osborne scaling), capped by
+    ``sigma_max(M)``. Each search is yielded as a list ``[(M, start, None)]``
+    and the generator is sent the list of its results ``(values, log d,
+    estimates)`` of a batch of one, so a caller may run the searches of many
+    matrices in common batches (the disk margins, ``disk._run_lockstep``; an
+    item's search does not depend on its batch) or one at a time
+    (:func:`mu_upper_with_scaling`). Returns ``(bound, log d)``, ``log d``
+    None from AB13MD, SISO or a reducible ``M``.
+    """
     n = M.shape[0]
     if n == 1:
         return float(abs(M[0, 0])), None
@@ -318,7 +358,8 @@ def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tup
         return math.inf, None
     blocks = irreducible_blocks(M)
     if len(blocks) > 1:
-        return max(mu_upper(M[np.ix_(b, b)]) for b in blocks), None
+        parts = yield from all_steps([mu_upper_steps(M[np.ix_(b, b)]) for b in blocks])
+        return max(v for v, _ in parts), None
     if _ab13md is not None and n <= 3:
         try:
             return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0]), None
@@ -326,8 +367,20 @@ def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tup
             pass
     if start is None:
         start = osborne_log_scaling(M[None])[0]
-    val, logd = mu_upper_scaled(M, start)
-    return float(min(val, np.linalg.norm(M, 2))), logd
+    (v, logd, _), = yield [(M, start, None)]
+    return float(min(float(v[0]), np.linalg.norm(M, 2))), logd[0]
+
+
+def mu_upper_with_scaling(M: np.ndarray, start: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
+    """:func:`mu_upper` and the ``log d`` attaining it (None from AB13MD, SISO, or a reducible ``M``, whose
+    bound is the largest over its irreducible blocks): :func:`mu_upper_steps` with each search run alone."""
+    steps = mu_upper_steps(M, start)
+    try:
+        requests = next(steps)
+        while True:
+            requests = steps.send([_dscale_search(Mr[None], np.asarray(sr, dtype=float)[None]) for Mr, sr, _ in requests])
+    except StopIteration as stop:
+        return stop.value
 
 
 def mu_upper_grid(Mg: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

@@ -67,9 +67,9 @@ import numpy as np
 import scipy.optimize as so
 
 from ..blocks.actuator import actuator_inverse, actuator_map, actuator_slope
-from ..blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT
+from ..blocks.plant import PLANT_INPUT_LAYOUT, PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, plant_state
 from ..blocks.reference import reference_initial_state
-from ..closed_loop import ClosedLoop, build_closed_loop, gather, initial_state
+from ..closed_loop import ClosedLoop, build_closed_loop, initial_state
 from ..errors import ParameterError, SimulationError
 from ..methods import method_of
 from ..scenario import InitialCondition, Scenario
@@ -219,8 +219,8 @@ def _required_acceleration(plant, prm: dict, xi: np.ndarray, eta: float, act) ->
     """g(u) that makes omega' = 0 at (xi, omega = 0, eta): omega' is affine in g(u) with slope J / J_true."""
     p = prm["plant"]
     ratio = np.asarray(p.inertia_scale)  # J_true / J
-    x = gather(PLANT_STATE_LAYOUT, xi=xi, omega=0.0, eta=eta)
-    u0 = np.zeros(3)
+    x = plant_state(xi=xi, omega=0.0, eta=eta)
+    u0 = np.zeros(PLANT_INPUT_LAYOUT.size)
     plant._update_params(prm)
     wdot = plant._rhs(0.0, x, u0)[PLANT_STATE_LAYOUT.slice("omega")]
     return actuator_map(u0, act) - ratio * wdot
@@ -267,10 +267,10 @@ def trim_plant(
     g_req = _required_acceleration(plant, prm, attitude, eta0, act)
     u_guess = actuator_inverse(g_req, act)
     u_guess = np.where(np.isfinite(u_guess), u_guess, 0.5)
-    x0 = gather(PLANT_STATE_LAYOUT, xi=attitude, omega=0.0, eta=0.0)
+    x0 = plant_state(xi=attitude, omega=0.0, eta=0.0)
     lay = PLANT_STATE_LAYOUT
-    fixed = list(range(lay.start("xi"), lay.slice("omega").stop))  # xi, omega held; eta free
-    at_rest = list(range(lay.start("omega"), lay.slice("eta").stop))  # omega' = eta' = 0
+    fixed = list(range(lay.start("xi"), lay.slice("omega").stop))  # xi, omega held; eta (and any later state) free
+    at_rest = list(range(lay.start("omega"), lay.size))  # omega' = eta' = 0 (and every later state at rest)
     method, message, nfev = "find_operating_point", "", 0
     x_eq, u_eq = x0.copy(), u_guess.copy()
     try:
