@@ -10,8 +10,8 @@ pytest start (about 2-4 s here), and a module has hundreds.
 
 Why cosmic-ray (``cosmic-ray`` in the ``test`` extra): it mutates the source
 file on disk and runs an arbitrary test command per mutant, so the kernels
-(numba ``register_jitable`` functions, plain Python when called from the
-blocks) are mutated and tested as they are; mutmut 3 rewrites every
+(numba ``register_jitable`` functions, run as plain Python under the
+selections' ``NUMBA_DISABLE_JIT=1``) are mutated and tested as they are; mutmut 3 rewrites every
 function into a trampoline, which numba cannot compile.
 
 Safety: the run happens in a scratch copy of the checkout's tracked files
@@ -87,23 +87,25 @@ MONTE_CARLO = ("tests/test_monte_carlo.py", "tests/test_monte_carlo_store.py")
 MONTE_CARLO_KEYWORD = "not compiled and not quick_study_through_the_cli and not worker_that_dies"
 
 TARGETS: dict[str, Target] = {
-    # every block has its array kernel (the python-control blocks) and an ``_into`` form (the compiled engine):
-    # the selections hold the array kernel to the paper's equations and the ``_into`` form to the array kernel
-    "kinematics": Target("kkv_analysis/blocks/kinematics.py", (PAPER, BLOCKS, INTO)),
-    "constraint": Target("kkv_analysis/blocks/constraint.py", (PAPER, BLOCKS, "tests/test_band_exit.py", INTO)),
+    # every block's equations are written once (its ``_into`` kernel); the python-control blocks run them
+    # compiled, so the block selections run with numba's JIT off (NO_JIT: the kernels as plain Python, a
+    # mutant costs no recompilation); they hold the blocks to the paper's equations and the ``_into`` calls
+    # at offsets to the array forms
+    "kinematics": Target("kkv_analysis/blocks/kinematics.py", (PAPER, BLOCKS, INTO), env=NO_JIT),
+    "constraint": Target("kkv_analysis/blocks/constraint.py", (PAPER, BLOCKS, "tests/test_band_exit.py", INTO), env=NO_JIT),
     # the law and the plant: the independent reference alone (each mutant then costs ~3-5 s)
-    "controller": Target("kkv_analysis/blocks/controller.py", (PAPER, INTO)),
-    "plant": Target("kkv_analysis/blocks/plant.py", (PAPER, INTO)),
-    "observer": Target("kkv_analysis/blocks/observer.py", (PAPER, INTO)),
-    "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS, INTO)),
-    "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER, INTO)),
+    "controller": Target("kkv_analysis/blocks/controller.py", (PAPER, INTO), env=NO_JIT),
+    "plant": Target("kkv_analysis/blocks/plant.py", (PAPER, INTO), env=NO_JIT),
+    "observer": Target("kkv_analysis/blocks/observer.py", (PAPER, INTO), env=NO_JIT),
+    "actuator": Target("kkv_analysis/blocks/actuator.py", (PAPER, BLOCKS, INTO), env=NO_JIT),
+    "rbf": Target("kkv_analysis/blocks/rbf.py", (PAPER, INTO), env=NO_JIT),
     # the reference also outputs a user's command series (series_reference_output): the external-input tests
     "reference": Target("kkv_analysis/blocks/reference.py", (BLOCKS, "tests/test_baselines.py", INTO,
-                                                             "tests/test_user_blocks.py")),
+                                                             "tests/test_user_blocks.py"), env=NO_JIT),
     # the DOBC baseline: its own line-by-line reference (tests/test_dobc_equations.py) and the baseline tests
-    "ndo": Target("kkv_analysis/blocks/ndo.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py", INTO)),
+    "ndo": Target("kkv_analysis/blocks/ndo.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py", INTO), env=NO_JIT),
     "dobc": Target("kkv_analysis/blocks/dobc.py", ("tests/test_dobc_equations.py", "tests/test_baselines.py",
-                                                   INTO)),
+                                                   INTO), env=NO_JIT),
     "lmi": Target("kkv_analysis/audit/lmi.py", ("tests/test_audit_lmi.py",)),
     "stepper": Target("kkv_analysis/engine/stepper.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),
     "fused": Target("kkv_analysis/engine/fused.py", ENGINE_TESTS, keyword=ENGINE_KEYWORD, env=NO_JIT),

@@ -33,7 +33,8 @@ WORKER_WARM_UPS: dict = {}
 
 
 def _warm_up_engine() -> dict:
-    """Run every compiled method on both compiled integrators for 10 ms, and the audit's per-sample loop.
+    """Run every compiled method on both compiled integrators for 10 ms, the audit's per-sample loop and every
+    method for 10 ms on the interconnect (whose blocks run the kernels compiled).
 
     Returns what it took.
     """
@@ -59,6 +60,14 @@ def _warm_up_engine() -> dict:
     with engine.COMPILE_NOTICE.collect():
         plant_terms_along(np.zeros(1), np.zeros((1, PLANT_STATE_LAYOUT.size)), np.zeros((1, PLANT_INPUT_LAYOUT.size)),
                           s.plant, s.actuator, s.observer.J, -1.0)
+        # the python-control blocks run the same kernels compiled (blocks.kernel.compiled): a 10 ms run of each
+        # method on the interconnect compiles (or loads) them
+        from kkv_analysis.simulation import simulate
+
+        for name in METHODS:
+            short = Scenario(method=name, t_final=0.01)
+            simulate(dataclasses.replace(short, solver=dataclasses.replace(short.solver, output_dt=0.01)),
+                     engine="interconnect")
     return {"seconds": time.perf_counter() - t0, "compiled_s": sum(engine.COMPILE_NOTICE.compile_s[n0:])}
 
 

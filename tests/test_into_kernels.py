@@ -1,18 +1,19 @@
-"""The compiled engine's allocation-free kernels (``*_into``) against the blocks' array kernels.
+"""The compiled engine's allocation-free kernels (``*_into``) at offsets, against the blocks' array forms.
 
-Each block module has its array kernel (``plant_rhs``, ``controller_kernel``, ...: what the python-control
-blocks call) and an ``_into`` form that the compiled engine calls: the same formulas in the same order of
-operations, written axis by axis into preallocated arrays. Called from Python here (both are plain Python
-there), they must agree to round-off on random inputs, for every actuator kind, both nominal models, with
-and without sign smoothing and prefilter, at e2 = 0 (phi_rho's guarded limit) and outside the band (NaN
-in the same places). The ``_into`` kernels take whole arrays and offsets into them (the engine's state and
-workspace): here every input sits at a non-zero offset between pad values that no kernel may read
-(:func:`_embed`), so a wrong offset shows as a wrong value.
+Each block's equations are written once, in its ``_into`` kernel (or a per-axis kernel it calls); the
+array forms the python-control blocks call (``plant_rhs``, ``controller_kernel``, ``observer_rhs``, ...)
+compose that kernel on their own arrays at offset 0, with ``actuator_into`` and ``kinematics_into`` as the
+engine composes them. The equations themselves are held to the paper by ``tests/paper_model.py``
+(``test_paper_equations.py``, ``test_dobc_equations.py``); what this file holds is the engine's way of
+calling them: whole arrays and offsets into them (the engine's state and workspace), parameter matrices as
+tuples of rows, the shared values (g(u), dg/du, G, G^-1) computed once and read by several blocks. Here
+every input sits at a non-zero offset between pad values that no kernel may read (:func:`_embed`), so a
+wrong offset shows as a wrong value; for every actuator kind, both nominal models, with and without sign
+smoothing and prefilter, at e2 = 0 (phi_rho's guarded limit) and outside the band (NaN in the same places).
 
-Tolerance: rtol = atol = 1e-12. The two forms differ only in the summation of the 3x3 (and 7-node)
-products (numpy's matmul against the compiled loops' column order), a few ulps on values of order 1-1e3
-after about 30 operations, far below 1e-12; a changed formula or operand order would show at 1e-3 or
-worse (the smallest gain ratio in the inputs is 1e-2).
+Tolerance: rtol = atol = 1e-12. Called from Python the two calls run the same operations; they may differ
+only where numpy's matmul (the test's own shared values) and the kernels' loops sum in different orders,
+a few ulps; a wrong offset or operand shows at 1e-3 or worse (the smallest gain ratio in the inputs is 1e-2).
 """
 
 from __future__ import annotations

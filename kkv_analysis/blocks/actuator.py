@@ -99,23 +99,25 @@ def g_slope_scalar(u: float, code: int, a: float, b: float) -> float:
 
 
 @kernel
-def g_map(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
-    """g(u) elementwise of an array of commands (:func:`g_pair` per element; the shape of ``u``)."""
+def _g_elementwise(u: np.ndarray, code: int, a: float, b: float, which: int) -> np.ndarray:
+    """Entry ``which`` of :func:`g_pair` (0: g, 1: dg/du) of every element of ``u`` (the shape of ``u``)."""
     flat = u.reshape(u.size)
     out = np.empty(flat.size)
     for i in range(flat.size):
-        out[i] = g_pair(flat[i], code, a, b)[0]
+        out[i] = g_pair(flat[i], code, a, b)[which]
     return out.reshape(u.shape)
+
+
+@kernel
+def g_map(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
+    """g(u) elementwise of an array of commands (:func:`g_pair` per element; the shape of ``u``)."""
+    return _g_elementwise(u, code, a, b, 0)
 
 
 @kernel
 def g_slope(u: np.ndarray, code: int, a: float, b: float) -> np.ndarray:
     """dg/du elementwise of an array of commands (:func:`g_pair` per element; the shape of ``u``)."""
-    flat = u.reshape(u.size)
-    out = np.empty(flat.size)
-    for i in range(flat.size):
-        out[i] = g_pair(flat[i], code, a, b)[1]
-    return out.reshape(u.shape)
+    return _g_elementwise(u, code, a, b, 1)
 
 
 @inline_kernel

@@ -59,6 +59,7 @@ __all__ = [
     "ControllerLaw",
     "controller_law",
     "controller_kernel",
+    "law_buffer",
     "controller_rhs_into",
     "controller_norms_into",
     "CONTROLLER_WORKSPACE_LAYOUT",
@@ -433,6 +434,28 @@ def controller_norms_into(x: np.ndarray, i_x: int, starts: np.ndarray, out: np.n
 
 
 @kernel
+def law_buffer(x: np.ndarray, inp: np.ndarray, s_u: int, act_code: int, act_a: float, act_b: float, n_scratch: int):
+    """A control law's local buffer ``[inp, x, g(u), dg/du, G, G^-1, outputs, scratch]`` for calling its
+    ``_into`` kernel on its own arrays, with g(u), dg/du (u = ``x[s_u:]``) and G(xi), G(xi)^-1 filled in as the
+    engine fills them once per evaluation; returns it and the offsets of ``x``, g, dg, G, G^-1, the outputs
+    (:data:`CONTROLLER_OUTPUT_LAYOUT`) and the scratch (``n_scratch`` entries)."""
+    n_in, n_x = inp.shape[0], x.shape[0]
+    i_x = n_in
+    i_g = i_x + n_x
+    i_dg = i_g + _N_U
+    i_G = i_dg + _N_U
+    i_Gi = i_G + _N_G
+    i_out = i_Gi + _N_G
+    i_ws = i_out + _N_OUT
+    buf = np.empty(i_ws + n_scratch)
+    buf[:n_in] = inp
+    buf[i_x:i_g] = x
+    actuator_into(buf, i_x + s_u, _N_U, act_code, act_a, act_b, buf, i_g, i_dg)
+    kinematics_into(buf, _I_XI[0], buf, i_G, i_Gi)
+    return buf, i_x, i_g, i_dg, i_G, i_Gi, i_out, i_ws
+
+
+@kernel
 def controller_kernel(
     x: np.ndarray, inp: np.ndarray, gains: np.ndarray, J: np.ndarray, model_sign: float,
     centers: np.ndarray, width: float, act_code: int, act_a: float, act_b: float, starts: np.ndarray,
@@ -453,21 +476,9 @@ def controller_kernel(
     diagnoses).
     """
     m = centers.shape[0]
-    n_in, n_x = inp.shape[0], x.shape[0]
-    i_x = n_in
-    i_g = i_x + n_x
-    i_dg = i_g + _N_U
-    i_G = i_dg + _N_U
-    i_Gi = i_G + _N_G
-    i_out = i_Gi + _N_G
-    i_ws = i_out + _N_OUT
-    buf = np.empty(i_ws + _N_W)
-    buf[:n_in] = inp
-    buf[i_x:i_g] = x
     s_u = starts[_U]
-    actuator_into(buf, i_x + s_u, _N_U, act_code, act_a, act_b, buf, i_g, i_dg)
-    kinematics_into(buf, _I_XI[0], buf, i_G, i_Gi)
-    dx = np.empty(n_x)
+    buf, i_x, i_g, i_dg, i_G, i_Gi, i_out, i_ws = law_buffer(x, inp, s_u, act_code, act_a, act_b, _N_W)
+    dx = np.empty(x.shape[0])
     controller_rhs_into(
         buf, i_x, _I_XI[0], _I_OMEGA[0], buf, _I_DHAT[0], _I_XD[0], _I_XD_DOT[0], _I_UP[0], _I_LOW[0], i_g, i_dg,
         i_G, i_Gi, gains, J, model_sign, centers, width, starts, dx, 0, i_out, i_ws,

@@ -48,10 +48,17 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, actuator_into
-from .controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_INPUTS, CONTROLLER_OUTPUT_LAYOUT, CONTROLLER_OUTPUTS, ControllerParams
+from .actuator import ActuatorParams
+from .controller import (
+    CONTROLLER_INPUT_LAYOUT,
+    CONTROLLER_INPUTS,
+    CONTROLLER_OUTPUT_LAYOUT,
+    CONTROLLER_OUTPUTS,
+    ControllerParams,
+    law_buffer,
+)
 from .kernel import compiled, inline_kernel, kernel
-from .kinematics import MODEL_SIGN, kinematics_into, nominal_h_axis
+from .kinematics import MODEL_SIGN, nominal_h_axis
 from .layout import Field, Layout
 
 __all__ = [
@@ -84,7 +91,6 @@ DOBC_WORKSPACE_LAYOUT = Layout.of(
 _W_B1, _W_B2 = DOBC_WORKSPACE_LAYOUT.start("beta1"), DOBC_WORKSPACE_LAYOUT.start("beta2")
 _N_W = DOBC_WORKSPACE_LAYOUT.size
 _N_U = _O_U[1] - _O_U[0]  # the command's size
-_N_G = (_I_XI[1] - _I_XI[0]) * (_I_OMEGA[1] - _I_OMEGA[0])  # G(xi), row-major
 DOBC_GAIN_ORDER = ("k_xi", "k_xi0", "k_omega", "k_3", "filter_tau")
 
 
@@ -217,19 +223,7 @@ def dobc_kernel(
     :func:`~.actuator.actuator_into` and :func:`~.kinematics.kinematics_into`, composed as the compiled engine
     composes them, on one local buffer ``[inp, x, g(u), dg/du, G, G^-1, outputs, scratch]``; returns the
     fields of :class:`DOBCLaw` in order (``u`` a view on ``x``)."""
-    n_in = inp.shape[0]
-    i_x = n_in
-    i_g = i_x + _N
-    i_dg = i_g + _N_U
-    i_G = i_dg + _N_U
-    i_Gi = i_G + _N_G
-    i_out = i_Gi + _N_G
-    i_ws = i_out + _N_OUT
-    buf = np.empty(i_ws + _N_W)
-    buf[:n_in] = inp
-    buf[i_x:i_g] = x
-    actuator_into(buf, i_x + _S_U[0], _N_U, act_code, act_a, act_b, buf, i_g, i_dg)
-    kinematics_into(buf, _I_XI[0], buf, i_G, i_Gi)
+    buf, i_x, i_g, i_dg, i_G, i_Gi, i_out, i_ws = law_buffer(x, inp, _S_U[0], act_code, act_a, act_b, _N_W)
     dx = np.empty(_N)
     dobc_rhs_into(
         buf, i_x, _I_XI[0], _I_OMEGA[0], buf, _I_DHAT[0], _I_XD[0], _I_XD_DOT[0], i_g, i_dg, i_G, i_Gi, gains, J,

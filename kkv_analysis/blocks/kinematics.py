@@ -18,10 +18,12 @@ The plant always uses the physical form; the controller and observer use the
 model selected by their ``model`` parameter (default: as printed).
 
 Every function here is a *kernel*: plain numpy on arrays and floats, marked
-with ``kernel`` (numba's ``register_jitable``, see :mod:`.kernel`) so that it runs as ordinary Python when
-called from Python (the python-control blocks) and is compiled inline when
-called from the fused engine (:mod:`kkv_analysis.engine`). One source, two
-execution paths.
+with ``kernel`` (numba's ``register_jitable``, see :mod:`.kernel`), compiled
+inline into its callers: the fused engine (:mod:`kkv_analysis.engine`) and
+the blocks' compiled array forms (:func:`~.kernel.compiled`); called from
+Python it runs as ordinary Python. Each formula is written once:
+:func:`kinematics_into` (G and its inverse), :func:`gyroscopic_euler_axis`
+(the Euler term) and :func:`nominal_h_axis` (h); the array forms call them.
 """
 
 from __future__ import annotations

@@ -27,11 +27,11 @@ import control as ct
 import numpy as np
 
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, actuator_into
+from .actuator import ActuatorParams
 from .kernel import compiled, inline_kernel, kernel
 from .kinematics import MODEL_SIGN, nominal_h_axis
 from .layout import Field, Layout
-from .observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
+from .observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT, observer_buffer
 
 __all__ = ["NDOParams", "ndo_estimate", "ndo_estimate_axis", "ndo_rhs", "ndo_into", "ndo_initial_state", "make_ndo", "NDO_STATE_LAYOUT"]
 
@@ -97,7 +97,6 @@ def ndo_into(
 
 
 _N = NDO_STATE_LAYOUT.size
-_N_OM, _N_U = OBSERVER_INPUT_LAYOUT.field("omega").size, OBSERVER_INPUT_LAYOUT.field("u").size
 
 
 @kernel
@@ -107,13 +106,9 @@ def ndo_rhs(
 ) -> np.ndarray:
     """z' = -L z - L (L omega + h + g(u)): :func:`ndo_into` after the actuator's
     :func:`~.actuator.actuator_into`, as the compiled engine composes them."""
-    buf = np.empty(_N + _N_OM + 2 * _N_U + _N_OM)  # [z, omega, g(u), dg/du, d_hat]
-    buf[:_N] = x
-    buf[_N:_N + _N_OM] = omega
-    i_g = _N + _N_OM
-    actuator_into(u, 0, _N_U, act_code, act_a, act_b, buf, i_g, i_g + _N_U)
+    buf, i_g, i_d_hat = observer_buffer(x, omega, u, act_code, act_a, act_b)
     dx = np.empty(_N)
-    ndo_into(buf, 0, _N, L, J, model_sign, buf, i_g, i_g + 2 * _N_U, dx, 0)
+    ndo_into(buf, 0, _N, L, J, model_sign, buf, i_g, i_d_hat, dx, 0)
     return dx
 
 

@@ -45,6 +45,7 @@ __all__ = [
     "observer_rhs",
     "observer_estimate",
     "stdo_estimate_axis",
+    "observer_buffer",
     "observer_into",
     "smooth_sign",
     "make_observer",
@@ -160,6 +161,20 @@ _N_OM, _N_U = _IN_OMEGA.stop - _IN_OMEGA.start, _IN_U.stop - _IN_U.start
 
 
 @kernel
+def observer_buffer(x: np.ndarray, omega: np.ndarray, u: np.ndarray, act_code: int, act_a: float, act_b: float):
+    """An observer's local buffer ``[x, omega, g(u), dg/du, d_hat]`` (the engine's arrangement: the states,
+    then the shared values) for calling its ``_into`` kernel on its own arrays; returns it and the offsets of
+    g(u) and d_hat (the states at 0, omega after them)."""
+    n_x = x.shape[0]
+    buf = np.empty(n_x + _N_OM + 2 * _N_U + _N_OM)
+    buf[:n_x] = x
+    buf[n_x:n_x + _N_OM] = omega
+    i_g = n_x + _N_OM
+    actuator_into(u, 0, _N_U, act_code, act_a, act_b, buf, i_g, i_g + _N_U)
+    return buf, i_g, i_g + 2 * _N_U
+
+
+@kernel
 def observer_rhs(
     x: np.ndarray, omega: np.ndarray, u: np.ndarray, k_d: float, k_p1: float, k_p2: float, eps: float,
     J: np.ndarray, model_sign: float, act_code: int, act_a: float, act_b: float,
@@ -169,13 +184,9 @@ def observer_rhs(
 
     ``model_sign`` from ``MODEL_SIGN``, ``act_*`` from the actuator.
     """
-    buf = np.empty(_N + _N_OM + 2 * _N_U + _N_OM)  # [x, omega, g(u), dg/du, d_hat]
-    buf[:_N] = x
-    buf[_N:_N + _N_OM] = omega
-    i_g = _N + _N_OM
-    actuator_into(u, 0, _N_U, act_code, act_a, act_b, buf, i_g, i_g + _N_U)
+    buf, i_g, i_d_hat = observer_buffer(x, omega, u, act_code, act_a, act_b)
     dx = np.empty(_N)
-    observer_into(buf, 0, _N, k_d, k_p1, k_p2, eps, J, model_sign, buf, i_g, i_g + 2 * _N_U, dx, 0)
+    observer_into(buf, 0, _N, k_d, k_p1, k_p2, eps, J, model_sign, buf, i_g, i_d_hat, dx, 0)
     return dx
 
 
