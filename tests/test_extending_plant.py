@@ -77,7 +77,8 @@ if req.get("simulate"):
     from kkv_analysis.simulation import simulate
     s = scenario_from_mapping({"plant": {"actuator_tau": 0.02}, "t_final": 0.5, "solver": {"output_dt": 0.01}})
     runs = {e: simulate(s, engine=e) for e in ("interconnect", "compiled")}
-    out["runs"] = {e: {"diagnosis": None if r.diagnosis is None else str(r.diagnosis), "t": r.t.tolist(),
+    out["runs"] = {e: {"code": None if r.diagnosis is None else r.diagnosis.code,
+                       "t_stop": None if r.diagnosis is None else r.diagnosis.time, "t": r.t.tolist(),
                        "x": r.states.tolist(), "labels": list(r.state_names)} for e, r in runs.items()}
 print("RESULT " + json.dumps(out))
 """
@@ -144,9 +145,14 @@ def test_the_changed_plant_trims_and_runs_on_both_engines(tmp_path):
     np.testing.assert_allclose(state[3:6], 0.0, atol=0.0)
     runs = got["runs"]
     for e in ("interconnect", "compiled"):
-        assert runs[e]["diagnosis"] is None, runs[e]["diagnosis"]
         assert [lab for lab in runs[e]["labels"] if "g_act" in lab] == [f"plant_g_act[{i}]" for i in range(3)]
-    xi_i, xi_c = np.array(runs["interconnect"]["x"]), np.array(runs["compiled"]["x"])
-    assert xi_i.shape == xi_c.shape
+    # the law, tuned for the paper's plant, may not hold the lagged one in the band (a 20 ms lag leaves it
+    # at about 0.14 s): whatever happens, both engines must see the same run -- the same stop, at the same time
+    ri, rc = runs["interconnect"], runs["compiled"]
+    assert ri["code"] == rc["code"] and ri["code"] in (None, "band_left"), (ri["code"], rc["code"])
+    if ri["code"] is not None:
+        assert rc["t_stop"] == pytest.approx(ri["t_stop"], rel=1e-6)
+    xi_i, xi_c = np.array(ri["x"]), np.array(rc["x"])
+    assert xi_i.shape == xi_c.shape and xi_i.shape[0] > 10
     # as tests/test_engine.py holds the two engines on the paper's plant (rtol 1e-6 of the integration)
     np.testing.assert_allclose(xi_c, xi_i, rtol=1e-6, atol=1e-8)

@@ -156,7 +156,8 @@ def nominal_h_axis(i: int, wz: float, wy: float, wx: float, inertia: np.ndarray,
     engine's allocation-free observer, NDO and DOBC kernels call it per axis
     (with the rates as floats, so that the compiled kernels pass no array).
     """
-    return sign * gyroscopic_euler_axis(i, wz, wy, wx, inertia) / inertia[i]
+    j_i = inertia[0] if i == 0 else (inertia[1] if i == 1 else inertia[2])  # no run-time index into a tuple
+    return sign * gyroscopic_euler_axis(i, wz, wy, wx, inertia) / j_i
 
 
 @kernel

@@ -56,9 +56,9 @@ class RBFParams(Validated):
 def rbf_node(z: np.ndarray, i_z: int, centers: np.ndarray, k: int, width: float) -> float:
     """Phi_k(z) of (18), ``exp(-|z - mu_k|^2 / sigma^2)``, for ``z = z[i_z:i_z + 7]`` and centre row ``k``: the
     one place (18) is written (:func:`rbf_layer` and the compiled law call it; the squared distance is summed
-    from 0.0 in column order)."""
+    from 0.0 in column order; ``centers`` has :data:`INPUT_SIZE` columns)."""
     acc = 0.0
-    for j in range(centers.shape[1]):
+    for j in range(INPUT_SIZE):  # a compile-time constant: the compiled loop is unrolled
         d = z[i_z + j] - centers[k, j]
         acc += d * d
     return np.exp(-acc / (width * width))
