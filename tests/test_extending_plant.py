@@ -154,7 +154,9 @@ def test_the_changed_plant_trims_and_runs_on_both_engines(tmp_path):
         assert rc["t_stop"] == pytest.approx(ri["t_stop"], rel=1e-6)
     xi_i, xi_c = np.array(ri["x"]), np.array(rc["x"])
     assert xi_i.shape == xi_c.shape and xi_i.shape[0] > 10
-    np.testing.assert_array_equal(np.array(rc["t"]), np.array(ri["t"]))
+    # the same output grid; a stopped run's last sample is at its located stop time (compared above)
+    n_grid = xi_i.shape[0] - (ri["code"] is not None)
+    np.testing.assert_array_equal(np.array(rc["t"])[:n_grid], np.array(ri["t"])[:n_grid])
     # as tests/test_engine.py holds the two engines on the paper's plant (rtol 1e-6 of the integration), while
     # the law still holds the lagged plant (t <= 0.08 s). Observed (and not explained yet): from about 0.09 s,
     # as the run heads for the band edge, the two trajectories separate, up to 2.3e-3 in the observer's states
