@@ -1,18 +1,19 @@
-"""The compiled engine's allocation-free kernels (``*_into``) against the blocks' array kernels.
+"""The compiled engine's allocation-free kernels (``*_into``) at offsets, against the blocks' array forms.
 
-Each block module has its array kernel (``plant_rhs``, ``controller_kernel``, ...: what the python-control
-blocks call) and an ``_into`` form that the compiled engine calls: the same formulas in the same order of
-operations, written axis by axis into preallocated arrays. Called from Python here (both are plain Python
-there), they must agree to round-off on random inputs, for every actuator kind, both nominal models, with
-and without sign smoothing and prefilter, at e2 = 0 (phi_rho's guarded limit) and outside the band (NaN
-in the same places). The ``_into`` kernels take whole arrays and offsets into them (the engine's state and
-workspace): here every input sits at a non-zero offset between pad values that no kernel may read
-(:func:`_embed`), so a wrong offset shows as a wrong value.
+Each block's equations are written once, in its ``_into`` kernel (or a per-axis kernel it calls); the
+array forms the python-control blocks call (``plant_rhs``, ``controller_kernel``, ``observer_rhs``, ...)
+compose that kernel on their own arrays at offset 0, with ``actuator_into`` and ``kinematics_into`` as the
+engine composes them. The equations themselves are held to the paper by ``tests/paper_model.py``
+(``test_paper_equations.py``, ``test_dobc_equations.py``); what this file holds is the engine's way of
+calling them: whole arrays and offsets into them (the engine's state and workspace), parameter matrices as
+tuples of rows, the shared values (g(u), dg/du, G, G^-1) computed once and read by several blocks. Here
+every input sits at a non-zero offset between pad values that no kernel may read (:func:`_embed`), so a
+wrong offset shows as a wrong value; for every actuator kind, both nominal models, with and without sign
+smoothing and prefilter, at e2 = 0 (phi_rho's guarded limit) and outside the band (NaN in the same places).
 
-Tolerance: rtol = atol = 1e-12. The two forms differ only in the summation of the 3x3 (and 7-node)
-products (numpy's matmul against the compiled loops' column order), a few ulps on values of order 1-1e3
-after about 30 operations, far below 1e-12; a changed formula or operand order would show at 1e-3 or
-worse (the smallest gain ratio in the inputs is 1e-2).
+Tolerance: rtol = atol = 1e-12. Called from Python the two calls run the same operations; they may differ
+only where numpy's matmul (the test's own shared values) and the kernels' loops sum in different orders,
+a few ulps; a wrong offset or operand shows at 1e-3 or worse (the smallest gain ratio in the inputs is 1e-2).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from kkv_analysis.blocks.controller import (
     controller_output_values,
     controller_rhs_into,
 )
-from kkv_analysis.blocks.dobc import DOBCParams, dobc_kernel, dobc_output_values, dobc_rhs_into
+from kkv_analysis.blocks.dobc import DOBC_WORKSPACE_LAYOUT, DOBCParams, dobc_kernel, dobc_output_values, dobc_rhs_into
 from kkv_analysis.blocks.kinematics import MODEL_SIGN, kinematic_matrix, kinematic_matrix_inverse, kinematics_into
 from kkv_analysis.blocks.ndo import ndo_estimate, ndo_into, ndo_rhs
 from kkv_analysis.blocks.observer import observer_estimate, observer_into, observer_rhs
@@ -139,7 +140,7 @@ def test_observer_and_ndo_into_equal_their_kernels(eps, act):
             dx, (i_dx,) = _embed(6)
             observer_into(xs, i_x, i_om, 0.1, 0.2, 0.3, eps, J, sign, ws, i_g, i_d, dx, i_dx)
             np.testing.assert_allclose(ws[i_d:i_d + 3], d_hat, **TOL)
-            np.testing.assert_allclose(dx[i_dx:], observer_rhs(x, omega, u, d_hat, 0.3, eps, J, sign, act.code,
+            np.testing.assert_allclose(dx[i_dx:], observer_rhs(x, omega, u, 0.1, 0.2, 0.3, eps, J, sign, act.code,
                                                                act.a, act.b), **TOL)
             z = x[:3]
             xs, (i_x, i_om) = _embed(z, omega)
@@ -228,10 +229,13 @@ def test_dobc_rhs_into_equals_dobc_kernel(act):
                 law = dobc_kernel(x, inp, p.gains, p.J, MODEL_SIGN[p.model], act.code, act.a, act.b)
                 xs, (i_xi, i_om, i_x) = _embed(xi, omega, x)
                 n_out = CONTROLLER_OUTPUT_LAYOUT.size
-                ws, offsets = _embed(d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), n_out)
+                ws, offsets = _embed(d_hat, xi_d, xi_d_dot, *_shared(xi, x[p.slices["u"]], act), n_out,
+                                     DOBC_WORKSPACE_LAYOUT.size)
                 dx, (i_dx,) = _embed(x.size)
                 dobc_rhs_into(xs, i_x, i_xi, i_om, ws, *offsets[:7], p.gains, p.J, MODEL_SIGN[p.model], dx, i_dx,
-                              offsets[-1])
+                              offsets[-2], offsets[-1])
             np.testing.assert_allclose(dx[i_dx:], law[0], **TOL)
-            np.testing.assert_allclose(ws[offsets[-1]:offsets[-1] + n_out],
+            np.testing.assert_allclose(ws[offsets[-1]:offsets[-1] + 3], law[6], **TOL)  # beta1
+            np.testing.assert_allclose(ws[offsets[-1] + 3:offsets[-1] + 6], law[7], **TOL)  # beta2
+            np.testing.assert_allclose(ws[offsets[-2]:offsets[-2] + n_out],
                                        dobc_output_values(law[1], law[2], law[3], law[4], law[5]), **TOL)
