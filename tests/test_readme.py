@@ -24,7 +24,10 @@ RUN_ELSEWHERE = ("### Proving your own statements", "### Robust stability of you
 def _blocks(path: Path, lang: str) -> list[tuple[str, str]]:
     """(heading, code) of every ```lang block of ``path``, in order."""
     text = path.read_text(encoding="utf-8")
-    heads = [(m.start(), m.group(0)) for m in re.finditer(r"^#+ .*$", text, re.M)]
+    fences = [m.span() for m in re.finditer(r"^```.*?^```", text, re.M | re.S)]
+    # a heading is a markdown line outside every fenced block (a python comment in a block is not one)
+    heads = [(m.start(), m.group(0)) for m in re.finditer(r"^#+ .*$", text, re.M)
+             if not any(a <= m.start() < b for a, b in fences)]
     out = []
     for m in re.finditer(rf"```{lang}\n(.*?)```", text, re.S):
         head = [h for pos, h in heads if pos < m.start()][-1]

@@ -231,8 +231,8 @@ def certify_region(gains: tuple[float, float, float, float], b: float, s_max: fl
 def region_records(cert: RegionCertificate, b: float) -> list[dict[str, Any]]:
     """The rigorous records of one region's certificate (what was proved, where, how)."""
     if not cert.proven:
-        return [record(f"V' <= -gamma V + mu |w|^2 on |y - y_d| <= {cert.s_max:g} b for some gamma tried",
-                       f"|e1| <= {cert.r1:.6g}", "SOS (cvxpy, Clarabel) checked exactly", "searched",
+        return [record(f"V' ≤ −γV + μ|w|² within {cert.s_max:g} b of the command for some γ tried",
+                       f"|e₁| ≤ {cert.r1:.6g}", "SOS (cvxpy, Clarabel) checked exactly", "searched",
                        attempts=list(cert.attempts))]
     band = b * math.tanh(cert.r1)
     return [record(
@@ -240,7 +240,7 @@ def region_records(cert: RegionCertificate, b: float) -> list[dict[str, Any]]:
         f"gamma = {cert.gamma!r} 1/s, "
         f"mu = {cert.mu!r}, on the ellipsoid x^T P x <= 1, which lies in |e1| < {cert.r1!r}; so for every "
         f"|w| <= E = {cert.budget!r} (w1 in 1/s, w2 in rad/s^2) the ellipsoid is invariant and "
-        f"|y - y_d| <= {band:.6g} rad < b",
+        f"the output within {band:.6g} rad of the command, less than b",
         f"Xi_y in [{cert.xi_range[0]:.6g}, {cert.xi_range[1]:.6g}] 1/rad (|e1| <= {cert.r1:.6g}, arb enclosure "
         "of cosh^2(e1)/b), both ends", "SOS Gram matrices from cvxpy/Clarabel, taken exactly, projected onto the "
         "polynomial identity and decided by exact rational LDL^T (python-flint fmpq); P > 0, the ellipsoid in the "
@@ -295,13 +295,13 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
                   "slab's largest Xi_y, falls like (k_omega + 3/4) / Xi_y^2 (floating-point eigenvalues): "
                   + ", ".join(f"{c.rate_ceiling:.3g} 1/s at s = {c.s_max:g}" for c in certs))
     records.append(record("the decrease condition fails on the whole band (no uniform gamma > 0)",
-                          "|y - y_d| < b", edge_words + "; not proved rigorously (the slab condition need not "
+                          "the output within b of the command", edge_words + "; not proved rigorously (the slab condition need not "
                           "hold at its largest Xi_y for every state): shown for comparison, not part of the grade",
                           "searched", role="contrast"))
     top = best_budget(certs)
     verdict = REGION if proved else "inconclusive"
     region = (f"one axis at level attitude, the error state in the ellipsoid xᵀPx ≤ 1 inside "
-              f"|y − y_d| ≤ {widest.s_max:g} b (|e₁| ≤ {widest.r1:.3g}), every perturbation of the e₁ and "
+              f"the output within {widest.s_max:g} b of the command (|e₁| ≤ {widest.r1:.3g}), every perturbation of the e₁ and "
               f"e₂ channels with |w| ≤ {widest.budget:.3g} (w₁ in 1/s, w₂ in rad/s²)" if widest else "")
     rows = [Row(f"region $|y - y_d| <= {c.s_max:g} b$: rate $gamma$ proved",
                 num(c.gamma, 3, "1/s") if c.gamma is not None else "none",
@@ -339,7 +339,7 @@ def decrease_item(k_xi: float, k_xi0: float, k_omega: float, k_3: float, b: floa
         if widest else "No region was certified.",
         title="the decrease condition on a region (SOS)", region=region,
         headline=(f"A sum-of-squares certificate, checked exactly, proves V' ≤ −γV + μ|w|² for one axis on "
-                  f"|y − y_d| ≤ {widest.s_max:g} b with γ = {widest.gamma:.3g} 1/s (and γ = "
+                  f"the output within {widest.s_max:g} b of the command with γ = {widest.gamma:.3g} 1/s (and γ = "
                   f"{proved[0].gamma:.3g} 1/s on {proved[0].s_max:g} b); the rate falls toward the band edge, "
                   "so no uniform γ > 0 on the whole band was found, and (68)'s printed γ is 0." if widest else
                   "No sum-of-squares decrease certificate was proved on any region tried."),

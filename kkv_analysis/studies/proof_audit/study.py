@@ -221,13 +221,13 @@ def certified_chain(item: AuditItem | None) -> dict[str, Any] | None:
     return {"budget": item.evidence["largest_budget"], "s_max": s_best, "ball_radius": cert["ball_radius"],
             "grade": next(r["grade"] for r in item.evidence["rigorous"] if r.get("s_max") == s_best),
             "model": item.evidence["model"],
-            "statement": (f"for every initial error state (e0, e1, e2, e3) of one axis in the ellipsoid x^T P x <= 1 "
+            "statement": (f"for every initial error state (e₀, e₁, e₂, e₃) of one axis in the ellipsoid xᵀPx ≤ 1 "
                           f"(it contains the ball of radius {cert['ball_radius']:.3g}) and every perturbation "
-                          f"w = (w1, w2) of the e1 and e2 channels with |w| <= E = "
-                          f"{item.evidence['largest_budget']:.3g} (w1 in 1/s: the adaptive error; w2 in rad/s²: the "
+                          f"w = (w₁, w₂) of the e₁ and e₂ channels with |w| ≤ E = "
+                          f"{item.evidence['largest_budget']:.3g} (w₁ in 1/s: the adaptive error; w₂ in rad/s²: the "
                           "approximation error with the estimation errors and the term G' omega that (43) drops), "
                           "the output "
-                          f"stays in |y - y_d| <= {s_best:g} b: in the band"),
+                          f"stays within {s_best:g} b of its command: in the band"),
             "link_replaced": ["(30)", "(66)–(67)", "(68)", "(43): its missing G' omega is part of w"],
             "still_open": ["the attitude coupling through G (one axis at level attitude)",
                            "bounds on the lumped signals w along the closed loop (the budget E is what they must "
