@@ -277,3 +277,43 @@ def test_the_readme_example_runs_and_prints_what_its_comments_say(capsys):
     assert lines[1] == "destabilising k = 8.0"
     for expected in lines:
         assert "# " + expected in code  # the comments show exactly what it prints
+
+
+def _routh_plain(c):
+    """The Routh array's first column written entry by entry (Gantmacher, The Theory of Matrices II, ch. XV):
+    rows of the coefficients ``c`` (highest power first) taken alternately, each next row ``r0[i+1] - r0[0] /
+    r1[0] * r1[i+1]``, stopped at the first zero pivot."""
+    from fractions import Fraction
+
+    r0, r1 = [Fraction(x) for x in c[0::2]], [Fraction(x) for x in c[1::2]]
+    first = [r0[0]]
+    while r1:
+        first.append(r1[0])
+        if r1[0] == 0:
+            break
+        r0, r1 = r1, [r0[i + 1] - r0[0] / r1[0] * (r1[i + 1] if i + 1 < len(r1) else 0) for i in range(len(r0) - 1)]
+    return first
+
+
+def test_routh_first_column_as_polynomials_equals_the_plain_array():
+    from flint import fmpq, fmpq_poly
+
+    from kkv_analysis.linear.exact import _routh_first_column
+
+    rng = np.random.default_rng(7)
+    cases = [[1, 6, 11, 6],  # (s+1)(s+2)(s+3): all positive
+             [1, 1, 2, 8],  # two roots in the right half plane: signs + + - +
+             [1, 2, 3, 6, 5, 3],  # a zero pivot in the third row (Routh's epsilon case)
+             [1, 0, 1],  # s^2 + 1: zero pivot at once
+             [2, 3, 5, 7, 11, 13, 17]]
+    cases += [list(rng.integers(-5, 6, size=int(rng.integers(2, 12)))) for _ in range(40)]
+    cases += [list(rng.integers(0, 3, size=9)) for _ in range(40)]  # many zeros
+    for c in cases:
+        c = [int(x) for x in c]
+        if c[0] == 0:
+            c[0] = 1
+        n = len(c) - 1
+        p = fmpq_poly(c[::-1])
+        got = _routh_first_column(p, n)
+        want = _routh_plain(c)
+        assert [fmpq(w.numerator, w.denominator) for w in want] == got, c
