@@ -196,28 +196,34 @@ class _Members:
         self.p = p
         self.layout = _real_layout(usys)
         self.nw, self.nz = usys.nchannels
+        self._pos = self._positions()
         # relative to the nominal's spectral radius, not ||A||: a badly scaled realisation (a gain of 1e11) has
         # a huge norm and eigenvalues of a few thousand
         self.tol = STABILITY_RTOL * max(1.0, float(np.max(np.abs(np.linalg.eigvals(p.A)))) if p.A.size else 1.0)
         self.evals = 0
 
     def delta(self, d: np.ndarray) -> np.ndarray:
-        diag = np.zeros(self.nw)
-        for (name, b, w0, r), v in zip(self.layout, d):
-            diag[w0:w0 + r] = v
+        """``Delta`` at normalised real deltas ``d``: real blocks on its diagonal (z and w channels aligned for
+        a real block), complex blocks 0. The channel positions are laid out once (:meth:`_positions`)."""
+        wi, zi, k = self._pos
         D = np.zeros((self.nw, self.nz))
-        # real blocks sit on the diagonal of Delta (z and w channels aligned for real blocks)
-        zi = 0
-        wi = 0
-        k = 0
+        D[wi, zi] = np.asarray(d, dtype=float)[k]
+        return D
+
+    def _positions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(w channel, z channel, parameter index) of every diagonal entry the real parameters fill."""
+        wis, zis, ks = [], [], []
+        zi = wi = k = 0
         for b, r in self.usys.blocks:
             if isinstance(b, UReal):
-                D[wi:wi + r, zi:zi + r] = d[k] * np.eye(r)
+                wis += range(wi, wi + r)
+                zis += range(zi, zi + r)
+                ks += [k] * r
                 k += 1
                 wi, zi = wi + r, zi + r
             else:
                 wi, zi = wi + b.rows, zi + b.cols
-        return D
+        return np.array(wis, dtype=int), np.array(zis, dtype=int), np.array(ks, dtype=int)
 
     def abscissa(self, d: np.ndarray) -> tuple[float, complex]:
         """Largest real part of the eigenvalues of the member at normalised ``d`` (inf if not well posed)."""
