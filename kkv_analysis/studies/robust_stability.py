@@ -321,8 +321,22 @@ def bounded_robust_stability(usys: Any, family: str, grade: str, limit_s: float,
         return _failed_bound(family, exc)
 
 
+#: BLAS threads of one point's analysis: a point is the unit of work of one core (a dask worker per core, or
+#: this process), and its matrices are small (46 states): a threaded BLAS only synchronises threads there, which
+#: on a loaded machine made one 47 x 47 SVD ten times slower (measured 12 ms against 1.3 ms single-threaded).
+POINT_BLAS_THREADS = 1
+
+
 def analyse_point(job: tuple) -> PointResult:
-    """One operating point (top level, so that a dask worker can run it; module docstring)."""
+    """One operating point (top level, so that a dask worker can run it; module docstring), with BLAS limited
+    to :data:`POINT_BLAS_THREADS` threads (threadpoolctl) while it runs."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=POINT_BLAS_THREADS, user_api="blas"):
+        return _analyse_point(job)
+
+
+def _analyse_point(job: tuple) -> PointResult:
     base, params, label, ref, opts = job
     t0 = time.perf_counter()
     empty = dict(family=None, box=None, exact=None, member=None, stable_below=None, disk=(), lower=math.nan,
