@@ -243,6 +243,26 @@ def test_destabilising_member_brackets_the_crossing_from_both_sides(mc, model):
         destabilising_member(model, mc.base, iterations=0)
 
 
+def test_destabilising_member_linearises_each_member_once_and_agrees_with_verify_member(mc, model, monkeypatch):
+    import kkv_analysis.linear.kkv_members as km
+
+    calls = []
+    plain = km.member_linearisation
+
+    def counted(base, values, **kw):
+        calls.append(tuple(sorted(values.items())))
+        return plain(base, values, **kw)
+
+    monkeypatch.setattr(km, "member_linearisation", counted)
+    out = destabilising_member(model, mc.base, max_scale=2.0, iterations=2, bisections=4)
+    # the sensitivities at a bisection's end reuse its linearisation: no member is trimmed twice
+    assert len(calls) == len(set(calls)) and len(calls) < out.evaluations
+    # the plain check (a fresh trim and linearisation) of the members reported gives the same poles
+    for m in (out.member, out.stable_below):
+        again = verify_member(model, mc.base, m.deltas)
+        assert (again.max_real_pole, again.frequency) == (m.max_real_pole, m.frequency)
+
+
 def test_exact_terms_from_the_plant_block_equal_the_whole_loop_secants(mc, params, model):
     fast = parametric_model(mc.base, params, reference_deg=REF, vertices=0, interior=0)
     for name in model.exact:

@@ -98,17 +98,33 @@ def verify_member(model: ParametricModel, base: Scenario, deltas: Mapping[str, f
     unknown = sorted(set(deltas) - set(by))
     if unknown:
         raise ParameterError(f"verify_member: parameter {unknown[0]!r} is not one of the family's {sorted(by)}")
+    return _verified(model, base, deltas, value_of, {})
+
+
+def _linearised(model: ParametricModel, base: Scenario, values: Mapping[str, float], memo: dict) -> np.ndarray:
+    """The member's re-trimmed, re-linearised ``A`` (:func:`~.kkv_uncertain.member_linearisation`), computed
+    once per member in ``memo`` (the search asks for a member's ``A`` again for its sensitivities)."""
+    key = tuple(sorted(values.items()))
+    if key not in memo:
+        memo[key] = member_linearisation(base, values, reference_deg=model.reference_deg,
+                                         disturbance=model.disturbance, loops=False).A
+    return memo[key]
+
+
+def _verified(model: ParametricModel, base: Scenario, deltas: Mapping[str, float],
+              value_of: Callable[[ParameterRange, float], float], memo: dict) -> MemberCheck:
+    """:func:`verify_member` with the members' ``A`` kept in ``memo`` (:func:`_linearised`)."""
+    by = {p.name: p for p in model.parameters}
     d = {n: float(v) for n, v in deltas.items() if float(v) != 0.0}
     values = {n: float(value_of(by[n], v)) for n, v in d.items()}
     scale = max((abs(v) for v in d.values()), default=0.0)
     try:
-        mem = member_linearisation(base, values, reference_deg=model.reference_deg, disturbance=model.disturbance,
-                                   loops=False)
+        A = _linearised(model, base, values, memo)
     except TrimError as exc:
         return MemberCheck(scale, d, values, math.nan, math.nan, f"TrimError: {exc}")
     except ParameterError as exc:  # a value outside its parameter's domain: no member of the vehicle
         return MemberCheck(scale, d, values, math.nan, math.nan, f"not a member: {exc}")
-    pole = critical_pole(mem.A)
+    pole = critical_pole(A)
     return MemberCheck(scale, d, values, pole.real, pole.imag)
 
 
@@ -182,6 +198,7 @@ def destabilising_member(
     best_stable: MemberCheck | None = None
     history: list[dict[str, Any]] = []
     seen: list[dict[str, float]] = []
+    memo: dict = {}
     hi = max_scale
     for it in range(iterations):
         if signs in seen:
@@ -189,11 +206,11 @@ def destabilising_member(
         seen.append(dict(signs))
         # bracket: the top of this direction must be unstable, below the best scale found so far
         top_scale = min(hi, best.scale if best is not None else max_scale)
-        top = verify_member(model, base, {n: top_scale * s for n, s in signs.items()}, value_of=value_of)
+        top = _verified(model, base, {n: top_scale * s for n, s in signs.items()}, value_of, memo)
         evals += 1
         while not math.isfinite(top.max_real_pole) and top.diagnosis.startswith("not a member") and top_scale > 1e-3:
             top_scale *= 0.8  # past a parameter's domain along this direction: the largest valid scale below
-            top = verify_member(model, base, {n: top_scale * s for n, s in signs.items()}, value_of=value_of)
+            top = _verified(model, base, {n: top_scale * s for n, s in signs.items()}, value_of, memo)
             evals += 1
         if not top.unstable:
             history.append({"direction": it, "scale": top_scale, "max_real_pole": top.max_real_pole,
@@ -201,13 +218,13 @@ def destabilising_member(
             if not math.isfinite(top.max_real_pole):
                 break
             # stable at the top of this direction: renew the signs where the critical pole is, at that member
-            signs = _next_signs(model, base, top, value_of, signs)
+            signs = _next_signs(model, base, top, value_of, signs, memo)
             evals += 1
             continue
         lo_s, lo_m, hi_s, hi_m = 0.0, None, top_scale, top
         for _ in range(bisections):
             mid = 0.5 * (lo_s + hi_s)
-            m = verify_member(model, base, {n: mid * s for n, s in signs.items()}, value_of=value_of)
+            m = _verified(model, base, {n: mid * s for n, s in signs.items()}, value_of, memo)
             evals += 1
             if m.unstable:
                 hi_s, hi_m = mid, m
@@ -219,14 +236,13 @@ def destabilising_member(
                         "frequency": hi_m.frequency, "crossing": [lo_s, hi_m.scale]})
         if best is None or hi_m.scale < best.scale:
             best, best_stable = hi_m, lo_m
-        signs = _next_signs(model, base, hi_m, value_of, signs)
+        signs = _next_signs(model, base, hi_m, value_of, signs, memo)
         evals += 1
     return SearchOutcome(best, best_stable, len(seen), evals, float(max_scale), history)
 
 
-def _next_signs(model, base, member: MemberCheck, value_of, signs) -> dict[str, float]:
-    """The sensitivity signs at ``member`` (its own re-linearised ``A``), a zero sensitivity keeping its sign."""
-    mem = member_linearisation(base, member.values, reference_deg=model.reference_deg,
-                               disturbance=model.disturbance, loops=False)
-    sens = eigenvalue_sensitivity(model, mem.A, member.deltas, value_of)
+def _next_signs(model, base, member: MemberCheck, value_of, signs, memo: dict) -> dict[str, float]:
+    """The sensitivity signs at ``member`` (its own re-linearised ``A``, from ``memo`` when the search has it),
+    a zero sensitivity keeping its sign."""
+    sens = eigenvalue_sensitivity(model, _linearised(model, base, member.values, memo), member.deltas, value_of)
     return {n: (signs[n] if sens[n] == 0 else (1.0 if sens[n] > 0 else -1.0)) for n in signs}
