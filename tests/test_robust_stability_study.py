@@ -145,3 +145,19 @@ def test_an_analysis_over_the_size_limit_is_told_in_words_at_the_limit(states, c
     assert words.endswith("so no bound was attempted for it") and "LFT_MAX" not in words
     other = error_words("ValueError: something else")
     assert "kept in the result's JSON" in other and "ValueError" not in other
+
+
+def test_a_point_runs_on_one_blas_thread_and_gives_the_threads_back(monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import kkv_analysis.studies.robust_stability as rs
+
+    def blas_threads():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    monkeypatch.setattr(rs, "_analyse_point", lambda job: (job, blas_threads()))
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        job, inside = rs.analyse_point("job")
+        assert job == "job" and inside and set(inside) == {rs.POINT_BLAS_THREADS}
+        assert blas_threads() == before  # restored when the point is done
