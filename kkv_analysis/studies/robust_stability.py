@@ -323,7 +323,7 @@ def bounded_robust_stability(usys: Any, family: str, grade: str, limit_s: float,
 
 #: BLAS threads of one point's analysis: a point is the unit of work of one core (a dask worker per core, or
 #: this process), and its matrices are small (46 states): a threaded BLAS only synchronises threads there, which
-#: on a loaded machine made one 47 x 47 SVD ten times slower (measured 12 ms against 1.3 ms single-threaded).
+#: on a loaded machine made a 47 x 47 SVD about ten times slower than on one thread.
 POINT_BLAS_THREADS = 1
 
 
