@@ -139,3 +139,89 @@ def short_scenario() -> Scenario:
 @pytest.fixture
 def repo() -> Path:
     return REPO
+
+
+def _shared_by_this_run(tmp_path_factory: pytest.TempPathFactory, config: pytest.Config) -> Path:
+    """A folder shared by every process of this test run: the xdist workers' common base temporary folder (each
+    worker's own base folder is a child of it), or the base folder of a plain run."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if _xdist_worker(config) else base
+
+
+@pytest.fixture(scope="session")
+def overview_quick_run(tmp_path_factory, request) -> Path:
+    """One ``kkv run studies/overview.toml --quick`` per test run: the folder holding every quick study's files.
+
+    The first process of the run to ask for it runs the overview (every repository quick study) behind a file
+    lock; any other pytest-xdist worker waits for the lock and reads the same folder, so the quick studies run
+    once per test run, not once per test module or worker. No test may write into the folder (copy what a test
+    changes). The run's stderr (every study's progress lines) is kept beside it
+    (:func:`overview_quick_stderr`).
+    """
+    import contextlib
+    import io
+
+    from filelock import FileLock
+
+    from kkv_analysis.cli import main
+
+    shared = _shared_by_this_run(tmp_path_factory, request.config)
+    out = shared / "overview-quick"
+    done = shared / "overview-quick.done"
+    with FileLock(str(shared / "overview-quick.lock")):
+        if not done.is_file():
+            if out.exists():  # a run that failed in another process: start again
+                import shutil
+
+                shutil.rmtree(out)
+            out.mkdir()
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err):
+                code = main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(out)])
+            (shared / "overview-quick-stderr.log").write_text(err.getvalue())
+            assert code == 0, err.getvalue()[-3000:]
+            done.write_text("ok")
+    return out
+
+
+@pytest.fixture(scope="session")
+def overview_quick_stderr(overview_quick_run) -> str:
+    """What the session's quick overview run printed on stderr (every study's progress and summary lines)."""
+    return (overview_quick_run.parent / "overview-quick-stderr.log").read_text()
+
+
+def _session_makes_the_overview(session: pytest.Session) -> bool:
+    """Whether a collected test of this run asks for :func:`overview_quick_run` itself (not through
+    :func:`quick_study_run`): then the quick overview runs in this test run anyway."""
+    return any("overview_quick_run" in getattr(item, "fixturenames", ())
+               and "quick_study_run" not in getattr(item, "fixturenames", ()) for item in session.items)
+
+
+@pytest.fixture(scope="session")
+def quick_study_run(request, tmp_path_factory):
+    """``files(name)``: the folder holding ``kkv run studies/<name>.toml --quick``'s files, and that run's stderr.
+
+    When this test run makes the quick overview anyway (tests/test_repository_studies.py is collected), the
+    files are the overview's (one run of each quick study per test run); otherwise (a module run on its own)
+    the study alone runs once per session, into a folder of its own. No test may write into the folder.
+    """
+    import contextlib
+    import io
+
+    from kkv_analysis.cli import main
+
+    made: dict[str, tuple[Path, str]] = {}
+
+    def files(name: str) -> tuple[Path, str]:
+        if _session_makes_the_overview(request.session):
+            return request.getfixturevalue("overview_quick_run"), request.getfixturevalue("overview_quick_stderr")
+        if name not in made:
+            out = tmp_path_factory.mktemp(f"{name}-quick")
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err):
+                code = main(["run", str(REPO / "studies" / f"{name}.toml"), "--quick", "--output", str(out)])
+            assert code == 0, err.getvalue()[-3000:]
+            made[name] = (out, err.getvalue())
+        return made[name]
+
+    return files

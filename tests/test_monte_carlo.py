@@ -25,7 +25,7 @@ from kkv_analysis.montecarlo.sampling import flatten_values, sample_values
 from kkv_analysis.montecarlo.store import SampleStore, fingerprint
 from kkv_analysis.montecarlo.task import run_chunk, run_sample
 from kkv_analysis.report.jsonio import to_jsonable
-from kkv_analysis.studies import load_study
+from kkv_analysis.studies import load_result, load_study
 from kkv_analysis.studies import monte_carlo as mc
 from kkv_analysis.studies.common import csv_cell
 from tests.test_monte_carlo_report import check_clean
@@ -198,15 +198,16 @@ def test_same_samples_whatever_the_workers_and_chunks(threads_client):
     assert two.run_info.new == 6 and not two.missing
 
 
-def test_compiled_engine_same_samples_with_one_and_two_worker_processes():
+def test_compiled_engine_same_samples_on_two_worker_processes_and_in_this_process():
     # the study's default engine, on process workers (each loads the numba cache):
-    # records identical with 2 workers / chunk 2 and 1 worker / chunk 3, and the
-    # compiled records agree with the interconnect ones (same outcome; metrics to
-    # round-off, see tests/test_engine.py)
+    # records identical with 2 worker processes / chunk 2 and 1 worker in this process / chunk 3 (one process
+    # cluster, not two: the process boundary and the worker count both change between the two runs), and the
+    # compiled records agree with the interconnect ones (same outcome; metrics to round-off, see
+    # tests/test_engine.py)
     cfg = make_config(study={"engine": "compiled", "samples": 6})
     two = mc.run(cfg, processes=True)
     one_cfg = dataclasses.replace(cfg, settings=dataclasses.replace(cfg.settings, workers=1, chunk_size=3))
-    one = mc.run(one_cfg, processes=True)
+    one = mc.run(one_cfg, processes=False)
     assert _strip(two.samples) == _strip(one.samples)
     ref = mc.run(make_config(study={"samples": 6}), processes=False).samples
     for c, r in zip(two.samples, ref):
@@ -438,11 +439,17 @@ def test_outcomes_band_rate_and_worst():
 # the study end to end through the CLI
 
 
-def test_quick_study_through_the_cli(tmp_path, capsys):
+def test_quick_study_through_the_cli(tmp_path, capsys, quick_study_run):
+    # the quick study's files as ``kkv run`` wrote them (tests/conftest.py: the session's quick overview run when
+    # the test run makes it, else the study's own quick run), copied here because this test runs it again
+    import shutil
+
+    first, first_err = quick_study_run("monte_carlo")
     out = tmp_path / "reports"
-    assert main(["run", str(STUDY), "--quick", "--output", str(out)]) == 0
-    err = capsys.readouterr().err
-    assert "samples 8/8" in err and "outcomes:" in err
+    out.mkdir()
+    for p in first.glob("monte_carlo-quick*"):
+        (shutil.copytree if p.is_dir() else shutil.copy2)(p, out / p.name)
+    assert "samples 8/8" in first_err  # the progress of the run that wrote them
     pdf = out / "monte_carlo-quick.pdf"
     text = " ".join(" ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages).split())
     # parameters are named in words, not by their study-file keys (issue 27): the inertia scale's words
@@ -465,7 +472,6 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     with_margins = [r["index"] for r in data["samples"] if r["margins"] is not None]
     assert with_margins == list(range(0, n, every)) and data["margins"]["analysed"] == len(with_margins)
     assert all("elapsed_s" not in r["margins"] for r in data["samples"] if r["margins"])
-    assert "margin analysis:" in err and "margins: " in err
     rows = (out / "monte_carlo-quick-samples.csv").read_text().splitlines()
     assert len(rows) == n + 1 and rows[0].startswith("index,outcome,")
     import csv
@@ -482,7 +488,17 @@ def test_quick_study_through_the_cli(tmp_path, capsys):
     # run again: everything comes from the store, and the outputs are the same bytes
     before = {p.name: p.read_bytes() for p in (out / "monte_carlo-quick.json", out / "monte_carlo-quick-samples.csv", pdf)}
     assert main(["run", str(STUDY), "--quick", "--output", str(out)]) == 0
-    assert f"{n} samples resumed from the store, 0 new" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{n} samples resumed from the store, 0 new" in err
+    assert "outcomes:" in err and f"margins: {len(with_margins)} samples analysed (every {every})" in err
+    # a run that analysed margins says their mean wall time (the resumed run analysed none): the run's own line
+    from kkv_analysis.studies.monte_carlo_result import RunInfo
+
+    info = RunInfo(resumed=0, new=n, elapsed_s=1.0, rate=8.0, lost=[], stopped_early=False, scheduler=None,
+                   store="s.sqlite", damaged=[], mean_margin_s=0.25)
+    lines = mc.summary_lines(dataclasses.replace(load_result(out / "monte_carlo-quick.json"), run_info=info))
+    assert "  margin analysis: 0.25 s per analysed sample on average" in lines
+    assert f"  0 samples resumed from the store, {n} new, 8.00 samples/s" in lines
     for name, data_bytes in before.items():
         assert (out / name).read_bytes() == data_bytes, name
     # the report again from its JSON alone: the same bytes, and a text with no raw keys, literals or inf/nan

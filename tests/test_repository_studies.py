@@ -1,14 +1,15 @@
 """The repository's study files, quick: each runs, its files read back, and the bytes are the same run to run.
 
-One ``kkv run studies/overview.toml --quick`` (the module's ``overview_quick_run``) writes the five quick
-studies' files into one folder. The smoke tests of the studies read them there. For determinism each study
+One ``kkv run studies/overview.toml --quick`` (the session fixture ``overview_quick_run`` of tests/conftest.py,
+made once per test run and shared with the other modules that read a repository quick study) writes the five
+quick studies' files into one folder. The smoke tests of the studies read them there. For determinism each study
 is then run again on its own into a second folder, and every file must be byte-identical (PDF, JSON, CSV
 tables and signals); the overview is then built again from the second folder and must equal the first too.
 The default run repeats the three studies without a dask cluster (``RERUN_BY_DEFAULT``); ``-m slow`` repeats
 all five.
 Nothing of a run's timing or location may reach a report or its JSON.
 
-These tests share one module so that the overview run is made once whatever the test processes
+These tests share one module so that the second runs are made once whatever the test processes
 (``--dist loadfile`` keeps a module in one pytest-xdist worker, which computes its module fixtures once).
 """
 
@@ -34,15 +35,6 @@ def _files(folder: Path) -> dict[str, bytes]:
     already compare)."""
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
             if p.is_file() and not p.name.endswith((".sqlite", ".sqlite-wal", ".sqlite-shm", ".manifest.json"))}
-
-
-@pytest.fixture(scope="module")
-def overview_quick_run(tmp_path_factory) -> Path:
-    """One ``kkv run studies/overview.toml --quick``: the folder holding every quick study's files (no test
-    writes into it)."""
-    out = tmp_path_factory.mktemp("overview-quick")
-    assert main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(out)]) == 0
-    return out
 
 
 #: The studies run again for the byte comparison in the default test run; the margins and Monte Carlo quick
