@@ -14,21 +14,31 @@ STUDY = "studies/paper_reproduction.toml"
 
 
 @pytest.fixture(scope="module")
-def quick_reports(tmp_path_factory):
-    """Run the quick study twice into two directories (for determinism)."""
-    from pathlib import Path
+def quick_run(tmp_path_factory):
+    """One ``kkv run --quick`` of the paper study: its folder (no test writes into it) and its stderr."""
+    import contextlib
+    import io
 
     repo = Path(__file__).resolve().parents[1]
-    dirs = []
-    for k in range(2):
-        out = tmp_path_factory.mktemp(f"run{k}")
+    out = tmp_path_factory.mktemp("run0")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
         assert main(["run", str(repo / STUDY), "--quick", "--output", str(out)]) == 0
-        dirs.append(out)
-    return dirs
+    return out, err.getvalue()
 
 
-def test_cli_writes_pdf_json_and_signals(quick_reports):
-    out = quick_reports[0]
+@pytest.fixture(scope="module")
+def quick_reports(quick_run, tmp_path_factory):
+    """The quick run's folder, and a second run into another folder (for determinism; ``-m slow`` only: the
+    default run compares every file of a second paper quick run in tests/test_repository_studies.py)."""
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path_factory.mktemp("run1")
+    assert main(["run", str(repo / STUDY), "--quick", "--output", str(out)]) == 0
+    return [quick_run[0], out]
+
+
+def test_cli_writes_pdf_json_and_signals(quick_run):
+    out = quick_run[0]
     assert (out / "paper_reproduction-quick.pdf").stat().st_size > 10_000
     data = json.loads((out / "paper_reproduction-quick.json").read_text())
     assert data["study"]["quick"] is True
@@ -50,8 +60,8 @@ def test_cli_writes_pdf_json_and_signals(quick_reports):
     assert header[:4] == ["t [s]", "xi_deg[0] [deg]", "xi_deg[1] [deg]", "xi_deg[2] [deg]"]
 
 
-def test_report_text_and_pages(quick_reports):
-    reader = pypdf.PdfReader(quick_reports[0] / "paper_reproduction-quick.pdf")
+def test_report_text_and_pages(quick_run):
+    reader = pypdf.PdfReader(quick_run[0] / "paper_reproduction-quick.pdf")
     text = "\n".join(p.extract_text() for p in reader.pages)
     flat = " ".join(text.split())
     for needle in (
@@ -70,29 +80,29 @@ def test_report_text_and_pages(quick_reports):
     assert len(reader.pages) >= 10
 
 
+@pytest.mark.slow
 def test_report_is_byte_deterministic(quick_reports):
     a, b = quick_reports
     assert (a / "paper_reproduction-quick.pdf").read_bytes() == (b / "paper_reproduction-quick.pdf").read_bytes()
     assert (a / "paper_reproduction-quick.json").read_bytes() == (b / "paper_reproduction-quick.json").read_bytes()
 
 
-def test_result_loads_back_typed_and_renders_to_the_same_bytes(quick_reports, tmp_path, capsys):
+def test_result_loads_back_typed_and_renders_to_the_same_bytes(quick_run, tmp_path):
     from kkv_analysis.report.jsonio import dumps
     from kkv_analysis.report.typed import result_to_json
     from kkv_analysis.studies import load_result
     from kkv_analysis.studies.paper_reproduction import PaperResult
 
-    src = quick_reports[0] / "paper_reproduction-quick.json"
+    src = quick_run[0] / "paper_reproduction-quick.json"
     result = load_result(src)
     assert isinstance(result, PaperResult) and result.study.quick is True
     assert dumps(result_to_json(result)) == src.read_text()  # nothing lost or changed on the way back
     assert set(result.signals) == {r.name for r in result.runs}
     assert main(["render", str(src), "--pdf", str(tmp_path / "again.pdf")]) == 0
-    assert (tmp_path / "again.pdf").read_bytes() == (quick_reports[0] / "paper_reproduction-quick.pdf").read_bytes()
+    assert (tmp_path / "again.pdf").read_bytes() == (quick_run[0] / "paper_reproduction-quick.pdf").read_bytes()
     # the CLI's last lines list every file written by the run
-    out = tmp_path / "listing"
-    assert main(["run", str(Path(__file__).resolve().parents[1] / STUDY), "--quick", "--output", str(out)]) == 0
-    err = capsys.readouterr().err.splitlines()
+    out, err = quick_run
+    err = err.splitlines()
     listed = [line.strip() for line in err[err.index(next(x for x in err if x.startswith("kkv: finished"))) + 1:]]
     assert sorted(listed) == sorted(p.name for p in out.iterdir())
 
