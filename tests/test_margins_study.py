@@ -134,10 +134,16 @@ def small_run(tmp_path_factory):
     return out
 
 
-def test_quick_run_writes_pdf_json_and_csv(small_run):
+@pytest.fixture(scope="module")
+def run_pdf_pages(small_run) -> list[str]:
+    """The text of each page of the small run's PDF, extracted once (pypdf takes seconds per extraction); the
+    PDF of ``kkv render`` of the saved JSON has the same bytes (asserted where a test reads it through this)."""
+    return _pdf_text(small_run / "small-quick.pdf")
+
+
+def test_quick_run_writes_pdf_json_and_csv(small_run, run_pdf_pages):
     out = small_run
-    pdf = pypdf.PdfReader(out / "small-quick.pdf")
-    text = "".join(p.extract_text() for p in pdf.pages)
+    text = "".join(run_pdf_pages)
     assert "Findings" in text and "Envelope" in text and "Sweep: observer k_d" in text
     res = json.loads((out / "small-quick.json").read_text())
     assert res["study"]["quick"] and res["settings"]["sigmas"] == [0.0]  # --quick: balanced skew only
@@ -271,10 +277,13 @@ def test_serial_and_pool_runs_agree(small_run, serial_result):
                 assert pa["worst"][k] == pytest.approx(pb.worst[k], rel=1e-12), (a["name"], k)
 
 
-def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_result, tmp_path):
+def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_result, small_run, rendered_again,
+                                                                      run_pdf_pages, tmp_path):
     # the contract: load_result of the written JSON equals the result (every record, NaN fields included), and
     # rendering the loaded result gives the bytes of rendering the original (the nominal figures are drawn
-    # from the models saved in the JSON)
+    # from the models saved in the JSON). The rendering half reuses the two renders the module already makes:
+    # the CLI run's PDF (rendered from the run's own result) and ``kkv render`` of its saved JSON alone; the
+    # serial result is that run's, record for record (the local-cluster test below)
     from kkv_analysis.studies.runner import public_json
     from kkv_analysis.report import write_json
     from kkv_analysis.studies import load_result
@@ -286,10 +295,8 @@ def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_res
     assert loaded == serial_result
     assert loaded.nominal_models is not None and loaded.nominal_models == serial_result.nominal_models
     assert loaded.timings is None and serial_result.timings is not None  # wall times stay out of the JSON
-    a = study.render(serial_result, tmp_path / "a.pdf").read_bytes()
-    b = study.render(loaded, tmp_path / "b.pdf").read_bytes()
-    assert a == b
-    assert "Bode plots" in "".join(p.extract_text() for p in pypdf.PdfReader(tmp_path / "b.pdf").pages)
+    assert rendered_again.read_bytes() == (small_run / "small-quick.pdf").read_bytes()
+    assert "Bode plots" in "".join(run_pdf_pages)  # the text of those bytes
 
 
 @pytest.fixture(scope="module")
@@ -348,10 +355,11 @@ def test_full_repository_study(tmp_path):
     assert len(rows) == len(every)
 
 
-def test_report_renders_from_the_saved_json(rendered_again):
+def test_report_renders_from_the_saved_json(small_run, rendered_again, run_pdf_pages):
     # the JSON alone makes the report, and its statements do not depend on the key order a JSON round trip
     # imposes (the mode's blocks are ranked by share)
-    text = "".join(p.extract_text() for p in pypdf.PdfReader(rendered_again).pages)
+    assert rendered_again.read_bytes() == (small_run / "small-quick.pdf").read_bytes()
+    text = "".join(run_pdf_pages)  # the text of those bytes
     assert "participation factors lie in observer" in text
     assert "(observer)" in text  # the alternatives table's mode column
 
@@ -384,14 +392,14 @@ def _pdf_text(path) -> list[str]:
     return [p.extract_text() for p in pypdf.PdfReader(path).pages]
 
 
-def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run):
+def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run, run_pdf_pages):
     # page 1: the bottom line with the nominal numbers (as the JSON has them, formatted as the report formats
     # numbers) and one verdict row per reduced margin; the thresholds and verdicts are the study's own
     from kkv_analysis.report import fmt
     from kkv_analysis.studies.margins_report import CRITERIA_TEXT
 
     res = json.loads((small_run / "small-quick.json").read_text())
-    page1 = " ".join(_pdf_text(small_run / "small-quick.pdf")[0].split())
+    page1 = " ".join(run_pdf_pages[0].split())
     tight = page1.replace(" ", "")  # text extraction drops the spaces inside math
     w = res["nominal"]["worst"]
     assert "Bottom line" in page1
@@ -403,12 +411,12 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run):
     assert n_fail == len(res["nominal"]["failing"]) + page1.count('"fails"')  # the caption quotes the word once
 
 
-def test_report_has_no_raw_values_or_timings(small_run):
+def test_report_has_no_raw_values_or_timings(small_run, run_pdf_pages):
     # no Python literals, raw non-finite numbers, plain-text operators or "see the JSON" in the PDF; no wall times
     # in the PDF or the JSON (that the saved JSON renders to the run's bytes: the kkv render test above)
     import re
 
-    text = " ".join(_pdf_text(small_run / "small-quick.pdf"))
+    text = " ".join(run_pdf_pages)
     for raw in ("nan", "inf", "None", "True", "False", "+-", ">=", "see the JSON", "wall time", "time per point"):
         assert not re.search(r"(?<![A-Za-z_])" + re.escape(raw) + r"(?![A-Za-z_])", text), raw
     # no raw keys or state names (snake_case or dotted ids): the only ones are the names the study file gives
