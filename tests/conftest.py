@@ -141,6 +141,20 @@ def repo() -> Path:
     return REPO
 
 
+def _kkv_run_quick(study: str, out: Path) -> str:
+    """``kkv run studies/<study>.toml --quick --output out``, which must succeed: what it printed on stderr."""
+    import contextlib
+    import io
+
+    from kkv_analysis.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["run", str(REPO / "studies" / f"{study}.toml"), "--quick", "--output", str(out)])
+    assert code == 0, err.getvalue()[-3000:]
+    return err.getvalue()
+
+
 def _shared_by_this_run(tmp_path_factory: pytest.TempPathFactory, config: pytest.Config) -> Path:
     """A folder shared by every process of this test run: the xdist workers' common base temporary folder (each
     worker's own base folder is a child of it), or the base folder of a plain run."""
@@ -158,12 +172,7 @@ def overview_quick_run(tmp_path_factory, request) -> Path:
     changes). The run's stderr (every study's progress lines) is kept beside it
     (:func:`overview_quick_stderr`).
     """
-    import contextlib
-    import io
-
     from filelock import FileLock
-
-    from kkv_analysis.cli import main
 
     shared = _shared_by_this_run(tmp_path_factory, request.config)
     out = shared / "overview-quick"
@@ -175,11 +184,7 @@ def overview_quick_run(tmp_path_factory, request) -> Path:
 
                 shutil.rmtree(out)
             out.mkdir()
-            err = io.StringIO()
-            with contextlib.redirect_stderr(err):
-                code = main(["run", str(REPO / "studies" / "overview.toml"), "--quick", "--output", str(out)])
-            (shared / "overview-quick-stderr.log").write_text(err.getvalue())
-            assert code == 0, err.getvalue()[-3000:]
+            (shared / "overview-quick-stderr.log").write_text(_kkv_run_quick("overview", out))
             done.write_text("ok")
     return out
 
@@ -205,11 +210,6 @@ def quick_study_run(request, tmp_path_factory):
     files are the overview's (one run of each quick study per test run); otherwise (a module run on its own)
     the study alone runs once per session, into a folder of its own. No test may write into the folder.
     """
-    import contextlib
-    import io
-
-    from kkv_analysis.cli import main
-
     made: dict[str, tuple[Path, str]] = {}
 
     def files(name: str) -> tuple[Path, str]:
@@ -217,11 +217,7 @@ def quick_study_run(request, tmp_path_factory):
             return request.getfixturevalue("overview_quick_run"), request.getfixturevalue("overview_quick_stderr")
         if name not in made:
             out = tmp_path_factory.mktemp(f"{name}-quick")
-            err = io.StringIO()
-            with contextlib.redirect_stderr(err):
-                code = main(["run", str(REPO / "studies" / f"{name}.toml"), "--quick", "--output", str(out)])
-            assert code == 0, err.getvalue()[-3000:]
-            made[name] = (out, err.getvalue())
+            made[name] = (out, _kkv_run_quick(name, out))
         return made[name]
 
     return files
