@@ -492,7 +492,7 @@ def test_quick_study_through_the_cli(tmp_path, capsys, quick_study_run):
     assert f"{n} samples resumed from the store, 0 new" in err
     assert "outcomes:" in err and f"margins: {len(with_margins)} samples analysed (every {every})" in err
     # a run that analysed margins says their mean wall time (the resumed run analysed none): the run's own line
-    from kkv_analysis.studies.monte_carlo_result import RunInfo
+    from kkv_analysis.studies.monte_carlo.result import RunInfo
 
     info = RunInfo(resumed=0, new=n, elapsed_s=1.0, rate=8.0, lost=[], stopped_early=False, scheduler=None,
                    store="s.sqlite", damaged=[], mean_margin_s=0.25)
