@@ -171,7 +171,7 @@ def test_the_decrease_item_and_the_repaired_chain():
     assert chain["breaks_first_at"] == "(30)" and chain["largest_approximation_error_budget"] is None
     rep = chain["certified_chain"]
     assert rep["budget"] == ev["largest_budget"] and rep["grade"] == "proven"
-    assert "stays in |y - y_d| <=" in rep["statement"]
+    assert f"stays within {ev['largest_budget_region_s']:g} b of its command" in rep["statement"]
 
 
 def test_lemma4_vector_form_on_the_whole_exact_region():

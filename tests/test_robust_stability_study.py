@@ -150,7 +150,7 @@ def test_an_analysis_over_the_size_limit_is_told_in_words_at_the_limit(states, c
 def test_a_point_runs_on_one_blas_thread_and_gives_the_threads_back(monkeypatch):
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    import kkv_analysis.studies.robust_stability as rs
+    import kkv_analysis.studies.robust_stability.study as rs
 
     def blas_threads():
         return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
