@@ -274,3 +274,13 @@ def test_kkv_render_draws_a_saved_comparison_again(two_runs, tmp_path):
     text = pypdf.PdfReader(pdf).pages[0].extract_text()
     assert "Bottom line" in text and "controller.k_xi" in text
     assert main(["render", str(out / "comparison.json"), "--pdf", str(out / "comparison.json")]) == 2
+
+
+def test_the_bottom_line_names_changed_claims_by_their_row_of_table_1():
+    """The bottom line names the claims that moved by their row in the verdict table (a reader sees rows, not
+    the claims' identifiers): one, two and three rows, written out here."""
+    from kkv_analysis.studies.run_comparison.result import _claim_numbers
+
+    assert _claim_numbers([2]) == "claim 2"
+    assert _claim_numbers([2, 5]) == "claims 2 and 5"
+    assert _claim_numbers([1, 2, 5]) == "claims 1, 2 and 5"

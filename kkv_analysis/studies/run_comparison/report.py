@@ -42,7 +42,9 @@ def has_signals(result: RunComparison, run: str) -> bool:
 
 def render(result: RunComparison, path: str | Path) -> Path:
     """Write the comparison's PDF report to ``path`` (atomically)."""
-    labs = result.labels
+    # the inputs' labels as column titles may break after "_" and "-" (a zero-width space): a study name has no
+    # space to break at and would run into the next column
+    labs = tuple(lab.replace("_", "_\u200b").replace("-", "-\u200b") for lab in result.labels)
     n = len(labs)
     doc = Document("Comparison of paper-study runs", subtitle=f"kkv-analysis: {' vs '.join(labs)} (reference "
                    f"{labs[0]}), Ning et al. (2023), Sec. 4")

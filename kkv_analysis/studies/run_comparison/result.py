@@ -228,6 +228,14 @@ def metric_name(m: MetricChange) -> str:
     return f"{m.words} ({m.axis})" if m.axis else m.words
 
 
+def _claim_numbers(numbers: list[int]) -> str:
+    """``claim 2`` / ``claims 2 and 5`` / ``claims 1, 2 and 5``: the rows of the verdict table, in words (a
+    reader sees the table's rows, not the claims' identifiers)."""
+    if len(numbers) == 1:
+        return f"claim {numbers[0]}"
+    return "claims " + ", ".join(map(str, numbers[:-1])) + f" and {numbers[-1]}"
+
+
 def bottom_line(result: RunComparison) -> list[Any]:
     """The comparison in two or three sentences, computed from it: what differs, how many metrics and
     verdicts change, and the largest change (of the second input against the reference)."""
@@ -249,7 +257,8 @@ def bottom_line(result: RunComparison) -> list[Any]:
         moved = [v for v in result.verdicts if v.changed_from(i)]
         text.append(f"{labs[i]} changes {len(changed)} of {len(result.metrics)} metrics "
                     f"(runs × axes) and {len(moved)} of {len(result.verdicts)} verdicts on the claims of Sec. 4"
-                    + (" (" + ", ".join(v.id for v in moved) + ")" if moved else "") + ".")
+                    + (" (" + _claim_numbers([result.verdicts.index(v) + 1 for v in moved]) + " of Table 1)"
+                       if moved else "") + ".")
         finite = [m for m in changed if math.isfinite(m.relative(i)) and m.metric != "t_end"]  # not the horizon
         if finite:
             m = finite[0]
