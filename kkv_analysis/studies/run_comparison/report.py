@@ -14,7 +14,7 @@ from typing import Any
 
 from ...report import Document, figure_svg
 from ...report.typst_doc import Math, rich
-from .result import RunComparison, has_signals, overlay_figure, bottom_line, percent, unit_text, verdict_rows
+from .result import RunComparison, bottom_line, has_signals, overlay_figure, percent, unit_text, verdict_rows
 
 __all__ = ["bottom_line", "metric_rows", "render"]
 
@@ -34,10 +34,6 @@ def metric_rows(result: RunComparison) -> list[list[Any]]:
         rows.append([head, name, unit_text(m.unit)] + list(m.values)
                     + [x for i in range(1, n) for x in (m.change(i), percent(m.relative(i)))])
     return rows
-
-
-def has_signals(result: RunComparison, run: str) -> bool:
-    return any(run in result.signals.get(lab, {}) for lab in result.labels)
 
 
 def render(result: RunComparison, path: str | Path) -> Path:
