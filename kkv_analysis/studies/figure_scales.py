@@ -23,7 +23,10 @@ import numpy as np
 
 from ..report import fmt
 
-__all__ = ["MS_BELOW_S", "SpikeClip", "log_floor", "spike_clip", "stop_time_text", "time_unit"]
+__all__ = ["ANGLE_TEX", "MS_BELOW_S", "SpikeClip", "log_floor", "spike_clip", "stop_time_text", "time_unit"]
+
+#: mathtext of the three angles, in the project's axis order (pitch θ, yaw ψ, roll γ)
+ANGLE_TEX = (r"\theta", r"\psi", r"\gamma")
 
 #: Runs (and stop times) shorter than this [s] are shown in ms.
 MS_BELOW_S = 0.1

@@ -13,12 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from .result import ComparisonResult, ComparisonRun
-from ..figure_scales import log_floor, stop_time_text
+from ..figure_scales import ANGLE_TEX, log_floor, stop_time_text
 
 __all__ = ["attitude_figure", "error_figure", "time_span", "variants_of_proposed"]
 
-#: mathtext symbols of the three attitude angles (pitch, yaw, roll), as in the paper.
-ANGLE_TEX = (r"\theta", r"\psi", r"\gamma")
 
 
 def _label(text: str) -> str:

@@ -23,14 +23,12 @@ from ...report.figures import figures_svg, page_points
 from ...report.typst_doc import Math, mnum, rich
 from ...scenario import scenario_from_mapping
 from ..common import diagnosis_words, engine_row, flatten, overrides_text, parameter_rows, short_places, symbols
-from ..figure_scales import log_floor, spike_clip, stop_time_text, time_unit
+from ..figure_scales import ANGLE_TEX, log_floor, spike_clip, stop_time_text, time_unit
 from .result import PaperResult, RunRecord
 from ..reconstructions import RECONSTRUCTIONS
 
 __all__ = ["render", "bottom_line", "RECONSTRUCTIONS", "verdict_rows"]
 
-#: mathtext of the three angles (figures) and their typst math (text), in the project's order θ, ψ, γ.
-_MT = (r"\theta", r"\psi", r"\gamma")
 _TM = ("theta", "psi", "gamma")
 
 
@@ -127,9 +125,9 @@ def _axis_figure(result: PaperResult, axis: int, runs: list[RunRecord]) -> Figur
         t, low, up, ref, out = page_points(s["t"], s["y_low_deg"][:, axis], s["y_up_deg"][:, axis],
                                            s["xi_d_deg"][:, axis], s["xi_deg"][:, axis])
         ax.fill_between(t, low, up, color="0.85", lw=0, label=r"band $y_{low}$ … $y_{up}$")
-        ax.plot(t, ref, "k--", lw=1.0, label=rf"${_MT[axis]}_d$")
-        ax.plot(t, out, "C0", lw=1.2, label=rf"${_MT[axis]}$")
-        ax.set_ylabel(rf"${_MT[axis]}$ [deg]")
+        ax.plot(t, ref, "k--", lw=1.0, label=rf"${ANGLE_TEX[axis]}_d$")
+        ax.plot(t, out, "C0", lw=1.2, label=rf"${ANGLE_TEX[axis]}$")
+        ax.set_ylabel(rf"${ANGLE_TEX[axis]}$ [deg]")
         ax.set_title(r.name, fontsize=9, loc="left")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
@@ -210,7 +208,7 @@ def _error_figure(result: PaperResult, runs: list[RunRecord]) -> Figure:
         ax.axhline(b, color="k", lw=0.8, ls=":", label="band half-width")
         top = max([b] + [float(np.max(e)) for e in errs if len(e)])
         ax.set_ylim(log_floor(errs), 2.0 * top)
-        ax.set_ylabel(rf"$|{_MT[a]} - {_MT[a]}_d|$" + "\n[deg]", fontsize=8)
+        ax.set_ylabel(rf"$|{ANGLE_TEX[a]} - {ANGLE_TEX[a]}_d|$" + "\n[deg]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3, which="both", lw=0.4)
         ax.set_xlim(0.0, span)
@@ -233,7 +231,7 @@ def _variant_figure(result: PaperResult, runs: list[RunRecord]) -> Figure:
         d = r.diagnosis
         for a in range(3):
             e = s["xi_deg"][:, a] - s["xi_d_deg"][:, a]
-            ax.plot(t * scale, e, f"C{a}", lw=1.1, label=rf"${_MT[a]} - {_MT[a]}_d$",
+            ax.plot(t * scale, e, f"C{a}", lw=1.1, label=rf"${ANGLE_TEX[a]} - {ANGLE_TEX[a]}_d$",
                     marker="." if len(t) < 20 else None)
             if d is not None and len(t):
                 ax.plot(t[-1] * scale, e[-1], "x", color=f"C{a}", ms=6, mew=1.4, zorder=5)

@@ -20,6 +20,7 @@ from ...report import figure_svg, fmt
 from ...report.html import fragment, table_html
 from ...report.typed import Evidence, Finding, Provenance, RunDiagnosis, StudyResult, no_json
 from ..common import decides_manoeuvre, diagnosis_words
+from ..figure_scales import ANGLE_TEX
 
 __all__ = ["AXIS_SYMBOLS", "ClaimVerdict", "Diagnosis", "PaperResult", "RunEvidence", "RunRecord", "SignalPeaks",
            "StudyInfo", "TrackingMetrics", "paper_findings", "verdicts"]
@@ -363,8 +364,6 @@ def _horizon(result: PaperResult) -> float:
 # Kept with the result (not in the report) because Jupyter asks the result itself for its view; matplotlib is
 # imported only when a figure is drawn.
 
-_MT = (r"\theta", r"\psi", r"\gamma")
-
 
 def attitude_figure(result: Any, runs: list[Any]) -> Figure:
     """One panel per run: the three angles ξ (solid) against their references ξ_d (dashed) and the band edges
@@ -377,7 +376,7 @@ def attitude_figure(result: Any, runs: list[Any]) -> Figure:
     for ax, r in zip(axes, runs):
         s = result.signals[r.name]
         for a in range(3):
-            ax.plot(s["t"], s["xi_deg"][:, a], f"C{a}", lw=1.1, label=rf"${_MT[a]}$")
+            ax.plot(s["t"], s["xi_deg"][:, a], f"C{a}", lw=1.1, label=rf"${ANGLE_TEX[a]}$")
             ax.plot(s["t"], s["xi_d_deg"][:, a], f"C{a}", lw=0.8, ls="--")
             ax.plot(s["t"], s["y_up_deg"][:, a], f"C{a}", lw=0.4, alpha=0.6)
             ax.plot(s["t"], s["y_low_deg"][:, a], f"C{a}", lw=0.4, alpha=0.6)

@@ -27,6 +27,7 @@ from ...report.typed import Provenance, StudyResult, no_json
 from ...report import fmt
 from ...report.typst_doc import rich
 from ..common import flatten, short_places
+from ..figure_scales import ANGLE_TEX
 from ..paper_reproduction.result import AXIS_SYMBOLS, PaperResult, RunRecord
 
 __all__ = ["bottom_line", "verdict_rows", "AXIS_METRICS", "RUN_METRICS", "ComparedInput", "MetricChange", "RunComparison", "RunOutcomes",
@@ -426,9 +427,6 @@ def compare_results(results: list[PaperResult] | tuple[PaperResult, ...], labels
 # Kept with the result so that both the PDF report and the result's Jupyter view draw it (a result may not import
 # a figures module); matplotlib is imported only when the figure is drawn.
 
-#: mathtext of the three angles, in the project's order θ, ψ, γ
-_MT = (r"\theta", r"\psi", r"\gamma")
-
 
 def overlay_figure(result: Any, run: str) -> Figure:
     """Run ``run`` of ``result`` (a :class:`~kkv_analysis.studies.run_comparison.result.RunComparison`) in every
@@ -451,11 +449,11 @@ def overlay_figure(result: Any, run: str) -> Figure:
         for k, (lab, s) in enumerate(present):
             e = s["xi_deg"][:, a] - s["xi_d_deg"][:, a]
             peak = max(peak, float(np.nanmax(np.abs(e))) if e.size else 0.0)
-            ax.plot(s["t"], e, f"C{k}", lw=1.1, ls=dashes[k % 4], label=rf"$e_{_MT[a]}$ {lab}")
+            ax.plot(s["t"], e, f"C{k}", lw=1.1, ls=dashes[k % 4], label=rf"$e_{ANGLE_TEX[a]}$ {lab}")
         ax.axhline(0.0, color="k", lw=0.5)
         if 0.0 < peak < 0.9 * float(np.nanmax(hi)):  # zoomed to the errors: the band may reach past the axis
             ax.set_ylim(-1.15 * peak, 1.15 * peak)
-        ax.set_ylabel(rf"$e_{_MT[a]}$ [deg]")
+        ax.set_ylabel(rf"$e_{ANGLE_TEX[a]}$ [deg]")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=len(present) + 1)
     ax = axes[3]
