@@ -270,9 +270,9 @@ def test_refinement_beyond_a_coarse_grid():
     assert d.grid_alpha == pytest.approx(d_noref.alpha)
     # the refinement itself: a peak of known location between two grid points (log-Lorentzian at 10^0.123)
     f = lambda w: 1.0 / (1.0 + (np.log10(w) - 0.123) ** 2)  # noqa: E731
-    best, w_best, grid_best, _ = mg._worst_frequency(f, coarse, f(coarse), True)
+    best, w_best, grid_best, _, located = mg._worst_frequency(f, coarse, f(coarse), True)
     assert grid_best < 0.99
-    assert best == pytest.approx(1.0, rel=1e-12) and w_best == pytest.approx(10**0.123, rel=1e-6)
+    assert best == pytest.approx(1.0, rel=1e-12) and w_best == pytest.approx(10**0.123, rel=1e-6) and located
 
 
 # ---------------------------------------------------------------------------

@@ -23,7 +23,10 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, mu_upper_steps
+from .mu import AB13MD_AVAILABLE, AB13MD_MAX_BLOCKS, _dscale_search, _grid_bounds, _grid_bounds_many
+from .mu import irreducible_blocks, mu_upper_steps
+from .mu import osborne_log_scaling as _osborne
+from .mu import scaled_sigma as _scaled_sigma
 from .mu import all_steps as _all_steps
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
@@ -95,48 +98,82 @@ def disk_gain_phase(alpha: float, sigma: float = 0.0) -> tuple[float, float, flo
     return gmin, gmax, pm
 
 
+#: Grid frequencies within this relative distance of their neighbour form one point for the refinement's
+#: candidates: a grid built from several systems that share poles holds each resonance's neighbours once per
+#: system, a few ulps to ~1e-9 apart (each system's eigenvalues carry their own round-off), and the values
+#: at such twins differ by round-off alone.
+CANDIDATE_MERGE_RTOL = 1e-8
+#: Grid values within ``CANDIDATE_TIE_RTOL`` times the grid's largest finite value of each other tie when the
+#: local maxima are found (round-off on a slope otherwise makes spurious maxima of near-equal values); a run
+#: of tied maxima is one candidate, bracketed by the points on either side of the run.
+CANDIDATE_TIE_RTOL = 1e-9
+#: The refinement of each candidate: bounded Brent in ``log10 w`` to ``REFINE_XATOL``, at most
+#: ``REFINE_MAX_EVALS`` evaluations (a bracket two grid steps wide needs about 20 golden-section steps).
+REFINE_XATOL = 1e-6
+REFINE_MAX_EVALS = 40
+
+
 def _grid_candidates(w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int):
     """The grid's largest value (NaN counted as +inf) and its frequency, and the brackets ``(lo, hi)`` of
     the ``n_candidates`` largest local maxima to refine (largest first; none when ``refine`` is false or the
-    largest value is not finite). Shared by :func:`_worst_frequency` and :func:`_worst_frequency_steps`."""
-    vals = np.where(np.isnan(vals), math.inf, vals)
+    largest value is not finite). Shared by :func:`_worst_frequency` and :func:`_worst_frequency_steps`.
+
+    Twins closer than :data:`CANDIDATE_MERGE_RTOL` are one point (its largest value, its bracket reaching
+    past all of them), and values tying within :data:`CANDIDATE_TIE_RTOL` are equal: a run of tied local
+    maxima (brackets that would overlap) is one candidate whose bracket spans the run and its two outer
+    neighbours. So round-off cannot make several candidates of one peak, crowding out another, nor a
+    bracket between two twins that excludes the peak beside them.
+    """
+    vals = np.where(np.isnan(vals), math.inf, np.asarray(vals, dtype=float))
+    w = np.asarray(w, dtype=float)
     k0 = int(np.argmax(vals))
     mu_grid, w_grid = float(vals[k0]), float(w[k0])
     if not refine or not math.isfinite(mu_grid):
         return mu_grid, w_grid, []
-    # local maxima of the grid values, largest first
-    interior = [k for k in range(len(w)) if (k == 0 or vals[k] >= vals[k - 1]) and (k == len(w) - 1 or vals[k] >= vals[k + 1])]
-    interior.sort(key=lambda k: -vals[k])
-    brackets = []
-    for k in interior[:n_candidates]:
-        lo = w[max(k - 1, 0)]
-        hi = w[min(k + 1, len(w) - 1)]
+    # clusters of twins: a new one wherever a point is more than CANDIDATE_MERGE_RTOL above the previous one
+    starts = np.flatnonzero(np.r_[True, w[1:] > w[:-1] * (1.0 + CANDIDATE_MERGE_RTOL)])
+    ends = np.r_[starts[1:], w.size] - 1
+    cv = np.maximum.reduceat(vals, starts)
+    tol = CANDIDATE_TIE_RTOL * mu_grid
+    left = np.r_[-math.inf, cv[:-1]]
+    right = np.r_[cv[1:], -math.inf]
+    is_max = (cv >= left - tol) & (cv >= right - tol)
+    # runs of consecutive tied maxima
+    edges = np.diff(np.r_[0, is_max.astype(int), 0])
+    run_a, run_b = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    found = []
+    for a, b in zip(run_a, run_b):
+        lo = w[ends[a - 1]] if a > 0 else w[starts[a]]
+        hi = w[starts[b + 1]] if b + 1 < cv.size else w[ends[b]]
         if lo <= 0.0:
             lo = hi * 1e-3 if hi > 0 else 0.0
         if hi <= lo or lo <= 0.0:
             continue
-        brackets.append((lo, hi))
-    return mu_grid, w_grid, brackets
+        found.append((-float(cv[a:b + 1].max()), float(lo), float(hi)))
+    found.sort(key=lambda t: t[0])  # largest first; stable, so ties keep the grid's order
+    return mu_grid, w_grid, [(lo, hi) for _, lo, hi in found[:n_candidates]]
+
+
+def _value_steps(f):
+    """A plain function of ``w`` as the step generator :func:`_worst_frequency_steps` takes (no searches)."""
+    def steps(x: float):
+        return f(x)
+        yield  # pragma: no cover - makes this a generator that asks for nothing
+
+    return steps
 
 
 def _worst_frequency(
     mu_of_w, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3
-) -> tuple[float, float, float, float]:
-    """Maximise ``mu_of_w`` over ``w`` (grid values ``vals``, then refine in
-    log10 w). Returns (mu_best, w_best, mu_grid, w_grid).
-    """
-    mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
-    best_mu, best_w = mu_grid, w_grid
-    for lo, hi in brackets:
-        res = optimize.minimize_scalar(
-            lambda t: -mu_of_w(10.0**t),
-            bounds=(math.log10(lo), math.log10(hi)),
-            method="bounded",
-            options={"xatol": 1e-6},
-        )
-        if -res.fun > best_mu:
-            best_mu, best_w = float(-res.fun), float(10.0**res.x)
-    return best_mu, best_w, mu_grid, w_grid
+) -> tuple[float, float, float, float, bool]:
+    """Maximise ``mu_of_w`` over ``w`` (grid values ``vals``, then refine in log10 w, :func:`_worst_frequency_steps`).
+    Returns (mu_best, w_best, mu_grid, w_grid, located)."""
+    steps = _worst_frequency_steps(_value_steps(mu_of_w), w, vals, refine, n_candidates)
+    try:
+        next(steps)
+    except StopIteration as stop:
+        return stop.value
+    raise RuntimeError("_worst_frequency: a plain function asked for a D-scaling search")  # pragma: no cover
 
 
 def _bounded_brent(x1: float, x2: float, xatol: float, maxiter: int = 500):
@@ -217,29 +254,49 @@ def _bounded_brent(x1: float, x2: float, xatol: float, maxiter: int = 500):
 
 
 def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3):
-    """:func:`_worst_frequency` with ``mu_steps(x)`` a generator (it may yield mu searches to batch, see
-    :func:`_run_lockstep`; its return value is mu at ``x``): the same grid candidates, the same bounded Brent
-    refinement (:func:`_bounded_brent`), the same numbers."""
+    """Maximise mu over ``w``: the grid's candidates (:func:`_grid_candidates`), each refined by bounded
+    Brent in ``log10 w`` (:func:`_bounded_brent`, to :data:`REFINE_XATOL`, at most :data:`REFINE_MAX_EVALS`
+    evaluations), all candidates side by side.
+
+    ``mu_steps(x)`` is a generator (it may yield mu searches to batch, see :func:`_run_lockstep`; its return
+    value is mu at ``x``). Each round evaluates every running candidate's next point, their searches yielded
+    together (:func:`~.mu.all_steps`), so a process takes as many rounds as its longest candidate, not their
+    sum, and never more than :data:`REFINE_MAX_EVALS`.
+
+    Returns ``(mu_best, w_best, mu_grid, w_grid, located)``: ``located`` is True when the largest value is
+    reached, within :data:`CANDIDATE_TIE_RTOL`, by a refinement that converged inside its budget -- the
+    peak itself, not the grid point nearest to it; False without refinement.
+    """
     mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
-    best_mu, best_w = mu_grid, w_grid
+    runs = []  # [Brent generator, its next point, evaluations, (x_min, f_min) once done]
     for lo, hi in brackets:
-        brent = _bounded_brent(math.log10(lo), math.log10(hi), 1e-6)
-        t = next(brent)
-        try:
-            while True:
-                f = -(yield from mu_steps(10.0**t))
-                t = brent.send(f)
-        except StopIteration as stop:
-            x_min, f_min = stop.value
+        brent = _bounded_brent(math.log10(lo), math.log10(hi), REFINE_XATOL, maxiter=REFINE_MAX_EVALS)
+        runs.append([brent, next(brent), 1, None])
+    active = list(range(len(runs)))
+    while active:
+        values = yield from _all_steps([mu_steps(10.0 ** runs[i][1]) for i in active])
+        still = []
+        for i, v in zip(active, values):
+            try:
+                runs[i][1] = runs[i][0].send(-v)
+                runs[i][2] += 1
+                still.append(i)
+            except StopIteration as stop:
+                runs[i][3] = stop.value
+        active = still
+    best_mu, best_w = mu_grid, w_grid
+    for _, _, _, (x_min, f_min) in runs:
         if -f_min > best_mu:
             best_mu, best_w = float(-f_min), float(10.0**x_min)
-    return best_mu, best_w, mu_grid, w_grid
+    tol = CANDIDATE_TIE_RTOL * abs(best_mu) if math.isfinite(best_mu) else 0.0
+    located = any(evals < REFINE_MAX_EVALS and -f_min >= best_mu - tol for _, _, evals, (_, f_min) in runs)
+    return best_mu, best_w, mu_grid, w_grid, located
 
 
-def _mu_upper_steps(M: np.ndarray):
+def _mu_upper_steps(M: np.ndarray, start: np.ndarray | None = None):
     """:func:`~.mu.mu_upper` of one matrix as steps (:func:`~.mu.mu_upper_steps`, its one decision path): the
     bound alone, its D-scaling searches yielded to be batched with others."""
-    value, _ = yield from mu_upper_steps(M)
+    value, _ = yield from mu_upper_steps(M, start)
     return value
 
 
@@ -339,24 +396,52 @@ def _disk_steps(
 
     finite_vals = grid_vals[np.isfinite(grid_vals)]
     best = [float(finite_vals.max()) if finite_vals.size else -math.inf]  # largest bound evaluated so far
-    warm: list = []  # the last search of the refinement: (log d, inverse-Hessian estimate)
+    warm: list = []  # the refinement's searches so far: (log w, log d, inverse-Hessian estimate)
     scalings: dict = {}  # frequency -> the log d of a tightened bound there (the mu lower bound starts from it)
     if grid_hess is not None:
         for k in np.flatnonzero(np.all(np.isfinite(grid_hess.reshape(grid.size, -1)), axis=1)):
             scalings[float(grid[k])] = grid_logd[k]
 
+    # a reducible grid: the largest entry over it, the scale of its structural zeros (mu.irreducible_blocks)
+    grid_scale = None
+    if grid_logd is None and n_blocks > 1:
+        Mg_abs = np.abs(M_of_w(grid))
+        finite_g = np.all(np.isfinite(Mg_abs.reshape(grid.size, -1)), axis=1)
+        grid_scale = float(Mg_abs[finite_g].max()) if np.any(finite_g) else None
+
+    def pruned(Mb: np.ndarray):
+        """One irreducible block's bound: its cheap bound at the Osborne scaling when that cannot raise the
+        sup (as :func:`~.mu.mu_upper_grid` prunes the grid), else the tight one from there (a block small
+        enough for AB13MD gets mu directly)."""
+        if (Mb.shape[0] == 1 or (AB13MD_AVAILABLE and Mb.shape[0] <= AB13MD_MAX_BLOCKS)
+                or not np.all(np.isfinite(Mb))):
+            return (yield from _mu_upper_steps(Mb))
+        start = _osborne(Mb[None])
+        cheap = float(min(_scaled_sigma(Mb[None], start)[0], np.linalg.norm(Mb, 2)))
+        if cheap <= best[0]:
+            return cheap
+        return (yield from _mu_upper_steps(Mb, start[0]))
+
     def mu(x: float):
         Mx = M_of_w(np.array([x]))[0]
-        if Mx.shape[0] == 1 or grid_logd is None:
-            # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+        if Mx.shape[0] == 1:
             return (yield from _mu_upper_steps(Mx))
+        if grid_logd is None:
+            # a reducible grid: split as on the grid (its scale decides what is a structural zero; alone, the
+            # point's own scale would keep the round-off couplings and search the whole matrix from scratch)
+            if grid_scale is None or not np.all(np.isfinite(Mx)):
+                return (yield from _mu_upper_steps(Mx))
+            parts = yield from _all_steps([pruned(Mx[np.ix_(b, b)]) for b in irreducible_blocks(Mx, scale=grid_scale)])
+            best[0] = max(best[0], max(parts))
+            return max(parts)
         k = int(np.argmin(np.abs(log_grid - math.log(max(x, 1e-300)))))
         if not np.all(np.isfinite(Mx)):
             return (yield from _mu_upper_steps(Mx))
         # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
         # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
-        # tight bound (BFGS in log d, warm-started from the refinement's last search or from the nearest grid
-        # point's) is computed only where the cheap bound exceeds the best value so far
+        # tight bound (BFGS in log d, warm-started from the refinement's search nearest in frequency -- the
+        # candidates run side by side -- or from the nearest grid point's) is computed only where the cheap
+        # bound exceeds the best value so far
         d = np.exp(grid_logd[k])
         # sigma_max of D M D^-1 and of M (= np.linalg.norm(M, 2)) in one batched SVD
         cheap = float(np.min(np.linalg.svd(np.stack([(d[:, None] * Mx) / d[None, :], Mx]), compute_uv=False)[:, 0]))
@@ -365,24 +450,26 @@ def _disk_steps(
         if len(irreducible_blocks(Mx)) > 1:
             val = yield from _mu_upper_steps(Mx)  # a reducible matrix: split into its irreducible blocks
         else:
-            if warm:
-                start, H0 = warm[0]
+            lx = math.log(max(x, 1e-300))
+            near = min(warm, key=lambda r: abs(r[0] - lx)) if warm else None
+            if near is not None and abs(near[0] - lx) <= abs(log_grid[k] - lx):
+                start, H0 = near[1], near[2]
             elif np.all(np.isfinite(grid_hess[k])):
                 start, H0 = grid_logd[k], grid_hess[k]
             else:
                 start, H0 = grid_logd[k], None
             (v, ld, H), = yield [(Mx, start, H0)]  # _dscale_search(Mx[None], start[None], H0[None]), batched
-            warm[:] = [(ld[0], H[0])]
+            warm.append((lx, ld[0], H[0]))
             val = float(min(cheap, v[0]))
             scalings[float(x)] = ld[0]
         best[0] = max(best[0], val)
         return val
 
-    mu_best, w_best, mu_grid, w_grid = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
+    mu_best, w_best, mu_grid, w_grid, located = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
     if M_inf is not None:
         mu_inf = _mu_upper(M_inf)
         if mu_inf > mu_best:
-            mu_best, w_best = mu_inf, math.inf
+            mu_best, w_best, located = mu_inf, math.inf, True  # the value at w = inf is the peak itself
             if mu_inf > mu_grid:
                 mu_grid, w_grid = mu_inf, math.inf
     alpha = 1.0 / mu_best if mu_best > 0 else math.inf
@@ -391,10 +478,12 @@ def _disk_steps(
         alpha_upper = alpha
     else:
         Mw = M_inf if math.isinf(w_best) else M_of_w(np.array([w_best]))[0]
-        mlow = _mu_lower(Mw, target=mu_best, scaling=None if math.isinf(w_best) else scalings.get(float(w_best)))
+        mlow = _mu_lower(Mw, target=mu_best, scaling=None if math.isinf(w_best) else scalings.get(float(w_best)),
+                         scale=None if math.isinf(w_best) else grid_scale)
         alpha_upper = 1.0 / mlow if mlow > 0 else math.inf
         alpha_upper = max(alpha_upper, alpha)
-    exact = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
+    met = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
+    exact = met and located  # the bounds met at the peak the refinement located, not at a grid point
     return DiskMargin(
         status=status, loop=loop, channel=channel, sigma=sigma, alpha=alpha, alpha_upper=alpha_upper, exact=exact,
         frequency=w_best, grid_alpha=grid_alpha, grid_frequency=w_grid, **_disk_numbers(alpha, sigma),
@@ -460,9 +549,12 @@ def disk_margin(
         ``w = 0`` and ``w = inf`` (the Nyquist frequency in discrete time)
         are always checked.
     refine : bool
-        Refine the worst frequency between grid points (bounded
-        :func:`scipy.optimize.minimize_scalar` in ``log10 w`` around the
-        three largest local maxima of the grid).
+        Refine the worst frequency between grid points (bounded Brent
+        minimisation in ``log10 w``, :func:`_bounded_brent`, around the three
+        largest local maxima of the grid: twins closer than
+        :data:`CANDIDATE_MERGE_RTOL` and values tying within
+        :data:`CANDIDATE_TIE_RTOL` merged, at most :data:`REFINE_MAX_EVALS`
+        evaluations each, :func:`_worst_frequency_steps`).
     loop : {None, "siso", "mimo"}
         ``None`` (default): a SISO loop gets its exact margin; a MIMO loop
         gets **both** answers, as MATLAB's ``diskmargin`` does -- the
@@ -591,16 +683,16 @@ def _uniform_disk(M_of_w, M_inf, w, *, sigma, refine, status, tol, dt) -> DiskMa
 
     grid = np.unique(np.concatenate([[0.0], w]))
     vals = np.max(np.abs(np.linalg.eigvals(M_of_w(grid))), axis=1)
-    r_best, w_best, r_grid, w_grid = _worst_frequency(rho, grid, vals, refine)
+    r_best, w_best, r_grid, w_grid, located = _worst_frequency(rho, grid, vals, refine)
     if M_inf is not None:
         r_inf = float(np.max(np.abs(np.linalg.eigvals(M_inf))))
         if r_inf > r_best:
-            r_best, w_best = r_inf, math.inf
+            r_best, w_best, located = r_inf, math.inf, True
             if r_inf > r_grid:
                 r_grid, w_grid = r_inf, math.inf
     alpha = 1.0 / r_best if r_best > 0 else math.inf
     return DiskMargin(
-        status=status, loop="uniform", channel=None, sigma=sigma, alpha=alpha, alpha_upper=alpha, exact=True,
+        status=status, loop="uniform", channel=None, sigma=sigma, alpha=alpha, alpha_upper=alpha, exact=located,
         frequency=w_best, grid_alpha=1.0 / r_grid if r_grid > 0 else math.inf, grid_frequency=w_grid,
         **_disk_numbers(alpha, sigma), stability_tolerance=tol, dt=dt,
         method="uniform: 1 / sup_w rho(S + (sigma-1)/2 I), one repeated complex scalar (exact)",

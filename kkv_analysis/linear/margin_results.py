@@ -118,8 +118,11 @@ class DiskMargin(_Result):
         Upper bound on the disk margin (``1 / mu_lower`` at the worst
         frequency); equal to ``alpha`` for SISO.
     exact : bool
-        True when the bounds met: ``alpha_upper <= alpha (1 + EXACT_RTOL)``
-        (always for SISO).
+        True when the bounds met at the true worst frequency: ``alpha_upper
+        <= alpha (1 + EXACT_RTOL)`` (always for SISO) at a peak the
+        refinement located (it converged there within its evaluation budget,
+        or the peak is at ``w = inf``). False without refinement: the bounds
+        then hold at the grid's worst point, not at the loop's.
     frequency : float
         Worst-case frequency [rad/s] after refinement (may be ``inf``).
     grid_alpha, grid_frequency : float

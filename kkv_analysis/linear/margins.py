@@ -98,9 +98,11 @@ introduction to disk margins", IEEE Control Systems Magazine 40(5), 2020:
   1 / mu(M(jw))`` and the gain and phase margins of its disk at each ``w``
   (MATLAB's ``diskmarginplot``).
 
-The worst-case frequency is refined beyond the grid by bounded scalar
-minimisation (:func:`scipy.optimize.minimize_scalar`, in ``log10 w``) between
-the grid neighbours of the few smallest grid values.
+The worst-case frequency is refined beyond the grid by bounded Brent
+minimisation (scipy's ``minimize_scalar(method="bounded")``, in ``log10 w``)
+between the grid neighbours of the few largest local maxima of ``mu``, twins
+and round-off ties merged so that they cannot crowd out a peak, with a bounded
+number of evaluations (:func:`.disk._worst_frequency_steps`).
 """
 
 from __future__ import annotations
