@@ -23,10 +23,7 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import AB13MD_AVAILABLE, AB13MD_MAX_BLOCKS, _dscale_search, _grid_bounds, _grid_bounds_many
-from .mu import irreducible_blocks, mu_upper_steps
-from .mu import osborne_log_scaling as _osborne
-from .mu import scaled_sigma as _scaled_sigma
+from .mu import _dscale_search, _grid_bounds_many, irreducible_blocks, mu_upper_steps
 from .mu import all_steps as _all_steps
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
@@ -365,8 +362,8 @@ def _disk_from_M(
     bounds: tuple | None = None,
 ) -> DiskMargin:
     """``alpha = 1 / sup_w mu(M(jw))`` over the grid ``w`` (with 0), refined, and ``w = inf`` via ``M_inf``
-    (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's
-    :func:`~.mu._grid_bounds`, when the caller computed them (:func:`_grid_bounds_for`)."""
+    (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's irreducible
+    blocks and their bounds (:func:`_split_grid_bounds`), when the caller computed them (:func:`_grid_bounds_for`)."""
     return _run_lockstep([_disk_steps(
         M_of_w, M_inf, w, sigma=sigma, refine=refine, loop=loop, channel=channel, n_blocks=n_blocks, method=method,
         status=status, tol=tol, dt=dt, bounds=bounds)])[0]
@@ -391,52 +388,85 @@ def _disk_steps(
     """:func:`_disk_from_M` as a generator for :func:`_run_lockstep`: it yields the refinement's D-scaling
     searches and returns the :class:`DiskMargin`."""
     grid = np.unique(np.concatenate([[0.0], w]))
-    grid_vals, grid_logd, grid_hess = bounds if bounds is not None else _grid_bounds(M_of_w(grid))
-    log_grid = np.log(np.maximum(grid, 1e-300))
+    split, parts = bounds if bounds is not None else _split_grid_bounds([M_of_w], grid)[0]
+    # the sup over w of mu(M) is the largest of its irreducible blocks' sups (mu of a block-triangular M is
+    # its largest block's): each block refined on its own, so no block's peak is hidden in the kink of a max
+    finite = [bnd[0][np.isfinite(bnd[0])] for bnd in parts]
+    best = [max((float(f.max()) for f in finite if f.size), default=-math.inf)]  # shared: prunes weak blocks
+    sups = yield from _all_steps([_sup_steps(_restricted(M_of_w, idx, n_blocks), grid, bnd, refine, best)
+                                  for idx, bnd in zip(split, parts)])
+    i = max(range(len(sups)), key=lambda j: sups[j][0])
+    mu_best, w_best, _, _, located, scaling = sups[i]
+    j = max(range(len(sups)), key=lambda j: sups[j][2])
+    mu_grid, w_grid = sups[j][2], sups[j][3]
+    block = split[i]
+    if M_inf is not None:
+        mu_inf = _mu_upper(M_inf)
+        if mu_inf > mu_best:
+            mu_best, w_best, located = mu_inf, math.inf, True  # the value at w = inf is the peak itself
+            if mu_inf > mu_grid:
+                mu_grid, w_grid = mu_inf, math.inf
+    alpha = 1.0 / mu_best if mu_best > 0 else math.inf
+    grid_alpha = 1.0 / mu_grid if mu_grid > 0 else math.inf
+    if n_blocks == 1 or not math.isfinite(mu_best):
+        alpha_upper = alpha
+    else:
+        if math.isinf(w_best):
+            mlow = _mu_lower(M_inf, target=mu_best)
+        else:  # the winning block's lower bound, from the scaling of its upper bound there
+            mlow = _mu_lower(M_of_w(np.array([w_best]))[0][np.ix_(block, block)], target=mu_best, scaling=scaling)
+        alpha_upper = 1.0 / mlow if mlow > 0 else math.inf
+        alpha_upper = max(alpha_upper, alpha)
+    met = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
+    exact = met and located  # the bounds met at the peak the refinement located, not at a grid point
+    return DiskMargin(
+        status=status, loop=loop, channel=channel, sigma=sigma, alpha=alpha, alpha_upper=alpha_upper, exact=exact,
+        frequency=w_best, grid_alpha=grid_alpha, grid_frequency=w_grid, **_disk_numbers(alpha, sigma),
+        stability_tolerance=tol, dt=dt, method=method,
+    )
 
-    finite_vals = grid_vals[np.isfinite(grid_vals)]
-    best = [float(finite_vals.max()) if finite_vals.size else -math.inf]  # largest bound evaluated so far
+
+def _restricted(M_of_w, idx: np.ndarray, n: int):
+    """``M_of_w`` restricted to the rows and columns ``idx`` (itself when they are all ``n``)."""
+    if idx.size == n:
+        return M_of_w
+    return lambda x: M_of_w(x)[:, idx][:, :, idx]
+
+
+def _split_grid_bounds(Ms_of_w: list, grid: np.ndarray) -> list:
+    """For each ``M(w)`` on ``grid``: its irreducible blocks over the grid (:func:`~.mu.irreducible_blocks`
+    of the finite points, the union pattern) and each block's grid bounds (:func:`~.mu._grid_bounds`), all
+    the blocks' searches batched together (:func:`~.mu._grid_bounds_many`; each as computed alone)."""
+    splits, grids = [], []
+    for M_of_w in Ms_of_w:
+        Mg = M_of_w(grid)
+        finite = np.all(np.isfinite(Mg.reshape(grid.size, -1)), axis=1)
+        blocks = irreducible_blocks(Mg[finite]) if Mg.shape[1] > 1 and np.any(finite) else [np.arange(Mg.shape[1])]
+        splits.append(blocks)
+        grids += [Mg if b.size == Mg.shape[1] else Mg[:, b][:, :, b] for b in blocks]
+    bounds = iter(_grid_bounds_many(grids))
+    return [(blocks, [next(bounds) for _ in blocks]) for blocks in splits]
+
+
+def _sup_steps(M_of_w, grid: np.ndarray, bounds: tuple, refine: bool, best: list):
+    """``sup_w mu(M(jw))`` of one irreducible ``M`` (or a SISO one): the grid's bounds ``bounds``
+    (:func:`~.mu._grid_bounds`) refined by :func:`_worst_frequency_steps`, the refinement's D-scaling searches
+    yielded (:func:`_run_lockstep`). ``best`` (a one-item list, shared by the blocks of one matrix) is the
+    largest bound evaluated so far. Returns ``(mu_best, w_best, mu_grid, w_grid, located, log d at w_best)``
+    (the last None when no search was made there)."""
+    grid_vals, grid_logd, grid_hess = bounds
+    log_grid = np.log(np.maximum(grid, 1e-300))
     warm: list = []  # the refinement's searches so far: (log w, log d, inverse-Hessian estimate)
     scalings: dict = {}  # frequency -> the log d of a tightened bound there (the mu lower bound starts from it)
     if grid_hess is not None:
         for k in np.flatnonzero(np.all(np.isfinite(grid_hess.reshape(grid.size, -1)), axis=1)):
             scalings[float(grid[k])] = grid_logd[k]
 
-    # a reducible grid: the largest entry over it, the scale of its structural zeros (mu.irreducible_blocks)
-    grid_scale = None
-    if grid_logd is None and n_blocks > 1:
-        Mg_abs = np.abs(M_of_w(grid))
-        finite_g = np.all(np.isfinite(Mg_abs.reshape(grid.size, -1)), axis=1)
-        grid_scale = float(Mg_abs[finite_g].max()) if np.any(finite_g) else None
-
-    def pruned(Mb: np.ndarray):
-        """One irreducible block's bound: its cheap bound at the Osborne scaling when that cannot raise the
-        sup (as :func:`~.mu.mu_upper_grid` prunes the grid), else the tight one from there (a block small
-        enough for AB13MD gets mu directly)."""
-        if (Mb.shape[0] == 1 or (AB13MD_AVAILABLE and Mb.shape[0] <= AB13MD_MAX_BLOCKS)
-                or not np.all(np.isfinite(Mb))):
-            return (yield from _mu_upper_steps(Mb))
-        start = _osborne(Mb[None])
-        cheap = float(min(_scaled_sigma(Mb[None], start)[0], np.linalg.norm(Mb, 2)))
-        if cheap <= best[0]:
-            return cheap
-        return (yield from _mu_upper_steps(Mb, start[0]))
-
     def mu(x: float):
         Mx = M_of_w(np.array([x]))[0]
-        if Mx.shape[0] == 1:
+        if Mx.shape[0] == 1 or grid_logd is None or not np.all(np.isfinite(Mx)):
             return (yield from _mu_upper_steps(Mx))
-        if grid_logd is None:
-            # a reducible grid: split as on the grid (its scale decides what is a structural zero; alone, the
-            # point's own scale would keep the round-off couplings and search the whole matrix from scratch)
-            if grid_scale is None or not np.all(np.isfinite(Mx)):
-                return (yield from _mu_upper_steps(Mx))
-            parts = yield from _all_steps([pruned(Mx[np.ix_(b, b)]) for b in irreducible_blocks(Mx, scale=grid_scale)])
-            best[0] = max(best[0], max(parts))
-            return max(parts)
         k = int(np.argmin(np.abs(log_grid - math.log(max(x, 1e-300)))))
-        if not np.all(np.isfinite(Mx)):
-            return (yield from _mu_upper_steps(Mx))
         # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
         # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
         # tight bound (BFGS in log d, warm-started from the refinement's search nearest in frequency -- the
@@ -466,29 +496,7 @@ def _disk_steps(
         return val
 
     mu_best, w_best, mu_grid, w_grid, located = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
-    if M_inf is not None:
-        mu_inf = _mu_upper(M_inf)
-        if mu_inf > mu_best:
-            mu_best, w_best, located = mu_inf, math.inf, True  # the value at w = inf is the peak itself
-            if mu_inf > mu_grid:
-                mu_grid, w_grid = mu_inf, math.inf
-    alpha = 1.0 / mu_best if mu_best > 0 else math.inf
-    grid_alpha = 1.0 / mu_grid if mu_grid > 0 else math.inf
-    if n_blocks == 1 or not math.isfinite(mu_best):
-        alpha_upper = alpha
-    else:
-        Mw = M_inf if math.isinf(w_best) else M_of_w(np.array([w_best]))[0]
-        mlow = _mu_lower(Mw, target=mu_best, scaling=None if math.isinf(w_best) else scalings.get(float(w_best)),
-                         scale=None if math.isinf(w_best) else grid_scale)
-        alpha_upper = 1.0 / mlow if mlow > 0 else math.inf
-        alpha_upper = max(alpha_upper, alpha)
-    met = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
-    exact = met and located  # the bounds met at the peak the refinement located, not at a grid point
-    return DiskMargin(
-        status=status, loop=loop, channel=channel, sigma=sigma, alpha=alpha, alpha_upper=alpha_upper, exact=exact,
-        frequency=w_best, grid_alpha=grid_alpha, grid_frequency=w_grid, **_disk_numbers(alpha, sigma),
-        stability_tolerance=tol, dt=dt, method=method,
-    )
+    return mu_best, w_best, mu_grid, w_grid, located, scalings.get(float(w_best))
 
 
 def _disk_numbers(alpha: float, sigma: float) -> dict[str, float]:
@@ -626,10 +634,9 @@ def disk_margin(
 
 
 def _grid_bounds_for(Ms_of_w: list, w: np.ndarray) -> list:
-    """The grid bounds of several ``M(w)`` on one grid (``w`` with 0, as :func:`_disk_from_M` takes it), their
-    searches batched together (:func:`~.mu._grid_bounds_many`; each result as computed alone)."""
-    grid = np.unique(np.concatenate([[0.0], w]))
-    return _grid_bounds_many([M_of_w(grid) for M_of_w in Ms_of_w])
+    """The irreducible blocks and their grid bounds of several ``M(w)`` on one grid (``w`` with 0, as
+    :func:`_disk_from_M` takes it), their searches batched together (:func:`_split_grid_bounds`)."""
+    return _split_grid_bounds(Ms_of_w, np.unique(np.concatenate([[0.0], w])))
 
 
 def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:

@@ -80,8 +80,6 @@ __all__ = [
 
 #: Whether SLICOT's AB13MD (via slycot) is used for up to three blocks.
 AB13MD_AVAILABLE = _ab13md is not None
-#: AB13MD computes mu (no D-scaling search) for matrices of at most this many scalar blocks.
-AB13MD_MAX_BLOCKS = 3
 
 #: Every ``log d`` of a D-scaling is kept in ``[-LOG_SCALE_MAX, LOG_SCALE_MAX]`` (``d`` within 1e-12 .. 1e12).
 LOG_SCALE_MAX = math.log(1e12)
@@ -90,20 +88,15 @@ LOG_SCALE_MAX = math.log(1e12)
 REDUCIBLE_RTOL = 1e-13
 
 
-def irreducible_blocks(M: np.ndarray, scale: float | None = None) -> list[np.ndarray]:
+def irreducible_blocks(M: np.ndarray) -> list[np.ndarray]:
     """Index sets of the irreducible diagonal blocks of ``M`` (one matrix (n, n) or a batch (N, n, n)).
 
     ``M`` is reducible when a permutation makes it block triangular; its
     irreducible blocks are the strongly connected components of the graph
-    with an edge ``i -> j`` wherever ``|m_ij| > REDUCIBLE_RTOL scale``
-    (:func:`scipy.sparse.csgraph.connected_components`), ``scale`` by
-    default ``max |M|``. For a batch the pattern is the union over the
-    batch, so the blocks are valid for every matrix in it. A point between
-    the frequencies of a grid takes the grid's ``scale`` (the disk margins'
-    refinement): the entries the grid counts as structural zeros (round-off
-    of an exactly block-triangular ``M``) are then zeros there too, and the
-    point is split as the grid was. An irreducible ``M`` gives one block
-    ``[0 .. n-1]``.
+    with an edge ``i -> j`` wherever ``|m_ij| > REDUCIBLE_RTOL max |M|``
+    (:func:`scipy.sparse.csgraph.connected_components`). For a batch the
+    pattern is the union over the batch, so the blocks are valid for every
+    matrix in it. An irreducible ``M`` gives one block ``[0 .. n-1]``.
     """
     A = np.abs(np.asarray(M))
     if A.ndim == 3:
@@ -111,8 +104,7 @@ def irreducible_blocks(M: np.ndarray, scale: float | None = None) -> list[np.nda
     n = A.shape[0]
     if n <= 1:
         return [np.arange(n)]
-    if scale is None:
-        scale = float(np.max(A)) if np.all(np.isfinite(A)) else math.inf
+    scale = float(np.max(A)) if np.all(np.isfinite(A)) else math.inf
     if not math.isfinite(scale) or scale == 0.0:
         return [np.arange(n)]
     pattern = (A > REDUCIBLE_RTOL * scale) | np.eye(n, dtype=bool)
@@ -368,7 +360,7 @@ def mu_upper_steps(M: np.ndarray, start: np.ndarray | None = None):
     if len(blocks) > 1:
         parts = yield from all_steps([mu_upper_steps(M[np.ix_(b, b)]) for b in blocks])
         return max(v for v, _ in parts), None
-    if _ab13md is not None and n <= AB13MD_MAX_BLOCKS:
+    if _ab13md is not None and n <= 3:
         try:
             return float(_ab13md(np.asarray(M, dtype=complex), np.ones(n, dtype=int), 2 * np.ones(n, dtype=int))[0]), None
         except Exception:  # pragma: no cover - fall back to D scaling
@@ -486,7 +478,7 @@ def _grid_bounds_many(Mgs: list) -> list:
 
 
 def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = math.inf,
-             scaling: np.ndarray | None = None, scale: float | None = None) -> float:
+             scaling: np.ndarray | None = None) -> float:
     """Lower bound ``max_Q rho(Q M)`` over unitary diagonal ``Q`` (tight for
     complex scalar blocks at the global maximum; local search here).
 
@@ -494,16 +486,14 @@ def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = ma
     within 1e-9 relative: mu is then known, further starts cannot add.
     ``scaling``: the ``log d`` of an optimal D-scaling of ``M`` when the
     caller has one (the disk margins pass the one of their upper bound);
-    default: :func:`mu_upper_scaled` from the Osborne scaling. ``scale``:
-    the scale of the structural zeros (:func:`irreducible_blocks`; a grid's,
-    for a point between its frequencies).
+    default: :func:`mu_upper_scaled` from the Osborne scaling.
     """
     n = M.shape[0]
     if n == 1:
         return float(abs(M[0, 0]))
     if not np.all(np.isfinite(M)):
         return math.inf
-    blocks = irreducible_blocks(M, scale=scale)
+    blocks = irreducible_blocks(M)
     if len(blocks) > 1:
         # mu is the largest block's: blocks by decreasing sigma_max (an upper bound on theirs), each searched
         # only while it can raise the bound, and none once the bound reaches the target
