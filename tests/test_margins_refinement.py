@@ -4,7 +4,10 @@ A grid built from several systems that share poles holds each resonance's neighb
 ulps apart, and their values differ by round-off alone. Before the candidates were merged, round-off between
 such twins decided which local maxima the refinement visited: three spurious maxima of one peak could crowd
 out a higher one, and a maximum at the wrong twin bracketed the interval beside the peak. Each case here is
-built so (the data of those grids), and checked against an independent dense evaluation of the function.
+built so (the data of those grids), and checked against an independent dense evaluation of the function or
+its known top. The refinement before issue 31 fails the first two and the needle (checked by running these
+tests against it); the KKV study's outer-loop gain 40 point is the real case (its loop-at-a-time input
+margin was 0.17013, the dense evaluation gives 0.16942).
 """
 
 from __future__ import annotations
@@ -85,7 +88,7 @@ def test_twins_merge_just_inside_the_tolerance_and_not_just_outside():
         vals[1] *= 1.0 + 1e-5  # the lower twin above the upper one (the true difference is ~5e-7 at 2 r)
         _, _, brackets = disk._grid_candidates(w, vals, True, 5)
         assert len(brackets) == (1 if merged else 2)
-        assert any(lo < 1.0 < hi for lo, hi in brackets)
+        assert any(lo < 1.0 < hi for lo, hi, _, _ in brackets)
 
 
 def test_values_tie_just_inside_the_tolerance_and_not_just_outside():
@@ -98,7 +101,7 @@ def test_values_tie_just_inside_the_tolerance_and_not_just_outside():
         _, _, brackets = disk._grid_candidates(w, vals, True, 5)
         assert len(brackets) == n
         if n == 1:
-            assert brackets[0] == (0.5, 2.0)  # the run of tied maxima and its outer neighbours
+            assert brackets[0][:2] == (0.5, 2.0)  # the run of tied maxima and its outer neighbours
 
 
 def test_the_evaluations_are_bounded_and_an_unconverged_refinement_is_not_located(monkeypatch):
@@ -157,3 +160,44 @@ def test_exact_means_the_located_peak_not_the_grid_point():
     assert not mg.disk_margin(L, omega=coarse, refine=False).exact
     assert mg.disk_margin(L, omega=coarse).exact
     assert not mg.disk_margin(L, omega=coarse, loop="uniform", refine=False).exact
+
+
+def test_uniform_disk_margin_curve_and_gain_margin_per_frequency():
+    # L = diag(L1, L2): M = S + (sigma - 1)/2 I is diagonal, its spectral radius the larger |S_k + c|, so the
+    # uniform curve is the smaller of the two channels' SISO curves at each frequency (S_k = 1 / (1 + L_k),
+    # evaluated here); its minimum over a fine grid is disk_margin(loop="uniform") from above
+    s = control.tf("s")
+    L1, L2 = 25 / (s**3 + 10 * s**2 + 10 * s + 10), 2 / (s + 1) ** 3
+    L = control.append(control.ss(L1), control.ss(L2))
+    w = np.logspace(-2, 2, 4001)
+    c = mg.disk_margin_curve(L, w, loop="uniform")
+    S1 = 1 / (1 + L1(1j * w))
+    S2 = 1 / (1 + L2(1j * w))
+    expected = 1 / np.maximum(np.abs(S1 - 0.5), np.abs(S2 - 0.5))
+    assert c.loop == "uniform"
+    np.testing.assert_allclose(c.alpha, expected, rtol=1e-10)
+    d = mg.disk_margin(L, loop="uniform")
+    assert c.alpha.min() >= d.alpha * (1 - 1e-12) and c.alpha.min() == pytest.approx(d.alpha, rel=1e-4)
+    # the gain margin per frequency: the balanced disk (sigma = 0) is f = (1 + delta/2) / (1 - delta/2), |delta|
+    # <= a; its real-axis ends, delta = -a and +a, are the gains (2 - a)/(2 + a) and (2 + a)/(2 - a) (a < 2),
+    # the same distance from 0 dB either way
+    a = c.alpha
+    inside = a < 2
+    np.testing.assert_allclose(c.gain_margin_db[inside], 20 * np.log10((2 + a[inside]) / (2 - a[inside])), rtol=1e-9)
+    with pytest.raises(mg.ParameterError, match="loop"):
+        mg.disk_margin_curve(L, w, loop="both")
+
+
+def test_a_peak_narrower_than_the_refinement_tolerance_is_still_located():
+    # a needle of half-width 1e-7 in log10 w (a pole pair of damping ~2e-7, as the STDO's at eps_s = 1e-5)
+    # centred 3e-8 from a grid point: Brent's REFINE_XATOL = 1e-6 steps over it and ends below the grid value;
+    # the second search near the grid point reaches the top (1 at 10^(0.3 + 3e-8))
+    x0 = 0.3 + 3e-8
+    f = lambda w: 1.0 / (1.0 + ((np.log10(w) - x0) / 1e-7) ** 2)  # noqa: E731
+    w = np.r_[10**np.linspace(-1.0, 0.2, 7), 10**0.3, 10**np.linspace(0.4, 1.0, 4)]
+    best, w_best, grid_best, _, located = disk._worst_frequency(f, w, f(w), True)
+    assert grid_best == pytest.approx(1 / (1 + 0.3**2), rel=1e-9)  # the grid point, 3e-8 = 0.3 half-widths off
+    # the second search stops at REFINE_FINE_HALF_WIDTH * REFINE_FINE_XATOL = 1e-9 in log10 w: within 1e-9 of
+    # x0, the needle is within (1e-9 / 1e-7)^2 = 1e-4 of its top
+    assert best == pytest.approx(1.0, rel=1e-4) and best > grid_best
+    assert math.log10(w_best) == pytest.approx(x0, abs=1e-9) and located

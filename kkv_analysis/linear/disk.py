@@ -108,12 +108,18 @@ CANDIDATE_TIE_RTOL = 1e-9
 #: ``REFINE_MAX_EVALS`` evaluations (a bracket two grid steps wide needs about 20 golden-section steps).
 REFINE_XATOL = 1e-6
 REFINE_MAX_EVALS = 40
+#: A candidate whose Brent run ends below its own grid value has a peak narrower than ``REFINE_XATOL`` (a
+#: pole pair of damping ~1e-6); it is searched again within ``REFINE_FINE_HALF_WIDTH`` (in ``log10 w``) of
+#: its grid point, to ``REFINE_FINE_HALF_WIDTH * REFINE_FINE_XATOL`` (the same budget).
+REFINE_FINE_HALF_WIDTH = 10.0 * REFINE_XATOL
+REFINE_FINE_XATOL = 1e-4
 
 
 def _grid_candidates(w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int):
-    """The grid's largest value (NaN counted as +inf) and its frequency, and the brackets ``(lo, hi)`` of
-    the ``n_candidates`` largest local maxima to refine (largest first; none when ``refine`` is false or the
-    largest value is not finite). Shared by :func:`_worst_frequency` and :func:`_worst_frequency_steps`.
+    """The grid's largest value (NaN counted as +inf) and its frequency, and the brackets ``(lo, hi, w_top,
+    v_top)`` of the ``n_candidates`` largest local maxima to refine (largest first, with the grid point and
+    value of each; none when ``refine`` is false or the largest value is not finite). Shared by
+    :func:`_worst_frequency` and :func:`_worst_frequency_steps`.
 
     Twins closer than :data:`CANDIDATE_MERGE_RTOL` are one point (its largest value, its bracket reaching
     past all of them), and values tying within :data:`CANDIDATE_TIE_RTOL` are equal: a run of tied local
@@ -146,9 +152,10 @@ def _grid_candidates(w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates
             lo = hi * 1e-3 if hi > 0 else 0.0
         if hi <= lo or lo <= 0.0:
             continue
-        found.append((-float(cv[a:b + 1].max()), float(lo), float(hi)))
+        k = starts[a] + int(np.argmax(vals[starts[a]:ends[b] + 1]))
+        found.append((-float(vals[k]), float(lo), float(hi), float(w[k])))
     found.sort(key=lambda t: t[0])  # largest first; stable, so ties keep the grid's order
-    return mu_grid, w_grid, [(lo, hi) for _, lo, hi in found[:n_candidates]]
+    return mu_grid, w_grid, [(lo, hi, w_top, -v) for v, lo, hi, w_top in found[:n_candidates]]
 
 
 def _value_steps(f):
@@ -265,13 +272,38 @@ def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bo
     peak itself, not the grid point nearest to it; False without refinement.
     """
     mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
-    runs = []  # [Brent generator, its next point, evaluations, (x_min, f_min) once done]
-    for lo, hi in brackets:
-        brent = _bounded_brent(math.log10(lo), math.log10(hi), REFINE_XATOL, maxiter=REFINE_MAX_EVALS)
+    # each run: (log10 w of its t = 0, scale of t in log10 w, t bounds, xatol in t)
+    runs = yield from _brent_runs(mu_steps, [(0.0, 1.0, (math.log10(lo), math.log10(hi)), REFINE_XATOL)
+                                             for lo, hi, _, _ in brackets])
+    # a run ending below its own grid value (by more than a tie): a peak narrower than REFINE_XATOL, searched
+    # again near its grid point
+    h = REFINE_FINE_HALF_WIDTH
+    again = [(math.log10(w_top), h, (max(-1.0, (math.log10(lo) - math.log10(w_top)) / h),
+                                     min(1.0, (math.log10(hi) - math.log10(w_top)) / h)), REFINE_FINE_XATOL)
+             for (lo, hi, w_top, v_top), (_, f_min, _) in zip(brackets, runs)
+             if -f_min < v_top * (1.0 - CANDIDATE_TIE_RTOL)]
+    runs += yield from _brent_runs(mu_steps, again)
+    best_mu, best_w = mu_grid, w_grid
+    for x_min, f_min, _ in runs:
+        if -f_min > best_mu:
+            best_mu, best_w = float(-f_min), float(10.0**x_min)
+    tol = CANDIDATE_TIE_RTOL * abs(best_mu) if math.isfinite(best_mu) else 0.0
+    located = any(evals < REFINE_MAX_EVALS and -f_min >= best_mu - tol for _, f_min, evals in runs)
+    return best_mu, best_w, mu_grid, w_grid, located
+
+
+def _brent_runs(mu_steps, specs: list):
+    """Bounded Brent maximisations of ``mu_steps`` side by side, one per ``(x0, scale, (t_lo, t_hi), xatol)``:
+    in ``t`` with ``log10 w = x0 + scale t`` (a local coordinate keeps Brent's own relative tolerance,
+    ``sqrt(eps) |t|``, below a fine ``xatol``), at most :data:`REFINE_MAX_EVALS` evaluations each; every
+    round's evaluations yielded together. Returns ``[(log10 w_min, -mu there, evaluations)]``."""
+    runs = []  # [Brent generator, its next point, evaluations, (t_min, f_min) once done]
+    for _, _, (t_lo, t_hi), xatol in specs:
+        brent = _bounded_brent(t_lo, t_hi, xatol, maxiter=REFINE_MAX_EVALS)
         runs.append([brent, next(brent), 1, None])
     active = list(range(len(runs)))
     while active:
-        values = yield from _all_steps([mu_steps(10.0 ** runs[i][1]) for i in active])
+        values = yield from _all_steps([mu_steps(10.0 ** (specs[i][0] + specs[i][1] * runs[i][1])) for i in active])
         still = []
         for i, v in zip(active, values):
             try:
@@ -281,13 +313,7 @@ def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bo
             except StopIteration as stop:
                 runs[i][3] = stop.value
         active = still
-    best_mu, best_w = mu_grid, w_grid
-    for _, _, _, (x_min, f_min) in runs:
-        if -f_min > best_mu:
-            best_mu, best_w = float(-f_min), float(10.0**x_min)
-    tol = CANDIDATE_TIE_RTOL * abs(best_mu) if math.isfinite(best_mu) else 0.0
-    located = any(evals < REFINE_MAX_EVALS and -f_min >= best_mu - tol for _, _, evals, (_, f_min) in runs)
-    return best_mu, best_w, mu_grid, w_grid, located
+    return [(spec[0] + spec[1] * float(r[3][0]), float(r[3][1]), r[2]) for spec, r in zip(specs, runs)]
 
 
 def _mu_upper_steps(M: np.ndarray, start: np.ndarray | None = None):
@@ -816,7 +842,7 @@ def disk_margin_curve(
     omega: Any,
     *,
     sigma: float = 0.0,
-    loop: Literal["siso", "mimo"] | None = None,
+    loop: Literal["siso", "mimo", "uniform"] | None = None,
     channel: int | None = None,
     K: Any = None,
 ) -> DiskMarginCurve:
@@ -837,9 +863,11 @@ def disk_margin_curve(
         time).
     sigma : float
         Skew.
-    loop : {None, "siso", "mimo"}
+    loop : {None, "siso", "mimo", "uniform"}
         For a MIMO ``L``: ``"siso"`` with ``channel`` (that channel, the
-        others closed) or ``"mimo"`` (default: multi-loop).
+        others closed), ``"mimo"`` (default: multi-loop) or ``"uniform"``
+        (one disk factor shared by every channel, as :func:`disk_margin`
+        has it: ``alpha(w) = 1 / rho(M(jw))``, exact).
     channel : int, optional
         Channel of a loop-at-a-time curve.
     K : control.StateSpace, optional
@@ -862,14 +890,14 @@ def disk_margin_curve(
     else:
         L = _as_ss(L)
         m = _check_square(L)
-        if loop not in (None, "siso", "mimo"):
-            raise ParameterError(f"loop: must be None, 'siso' or 'mimo', got {loop!r}")
+        if loop not in (None, "siso", "mimo", "uniform"):
+            raise ParameterError(f"loop: must be None, 'siso', 'mimo' or 'uniform', got {loop!r}")
         if m > 1 and loop == "siso":
             if channel is None:
                 raise ParameterError("channel: needed for a loop-at-a-time curve (loop='siso') of a MIMO loop")
             L = loop_at_a_time(L, channel)
         status, _, _ = stability(L)
-        lp = "siso" if L.ninputs == 1 else "mimo"
+        lp = "uniform" if loop == "uniform" else "siso" if L.ninputs == 1 else "mimo"
         if status in DEFINED_STATUSES:
             _, M_of_w, _ = _sensitivity_M(L, sigma)
         nyq = _nyquist(L)
@@ -879,12 +907,15 @@ def disk_margin_curve(
     nanv = np.full(w.shape, _NAN)
     if status not in DEFINED_STATUSES:
         return DiskMarginCurve(status=status, loop=lp, sigma=sigma, omega=w, alpha=nanv, gain_margin_min=nanv,
-                               gain_margin_max=nanv, phase_margin_deg=nanv)
+                               gain_margin_max=nanv, phase_margin_deg=nanv, gain_margin_db=nanv)
     Mg = M_of_w(w)
-    mus = _mu_upper_batch(Mg)
+    # uniform: Delta = delta I, a repeated complex scalar, whose mu is the spectral radius exactly
+    mus = np.max(np.abs(np.linalg.eigvals(Mg)), axis=1) if lp == "uniform" else _mu_upper_batch(Mg)
     with np.errstate(divide="ignore"):
         alpha = np.where(mus > 0, 1.0 / mus, math.inf)
     gp = np.array([disk_gain_phase(a, sigma) for a in alpha]).reshape(-1, 3)
+    db = np.array([min(-_db(lo), _db(hi)) for lo, hi in gp[:, :2]])
     return DiskMarginCurve(status=status, loop=lp, sigma=sigma, omega=w, alpha=alpha,
-                           gain_margin_min=gp[:, 0], gain_margin_max=gp[:, 1], phase_margin_deg=gp[:, 2])
+                           gain_margin_min=gp[:, 0], gain_margin_max=gp[:, 1], phase_margin_deg=gp[:, 2],
+                           gain_margin_db=db)
 

@@ -201,6 +201,9 @@ class DiskMarginCurve(_Result):
     gain_margin_min, gain_margin_max, phase_margin_deg : ndarray
         The disk's gain interval (factors) and phase margin [deg] at each
         frequency.
+    gain_margin_db : ndarray
+        The disk gain margin at each frequency, ``min(-dB(gmin), dB(gmax))``
+        [dB] (the smaller change either way, as :attr:`DiskMargin.gain_margin_db`).
     """
 
     status: str
@@ -211,6 +214,7 @@ class DiskMarginCurve(_Result):
     gain_margin_min: np.ndarray
     gain_margin_max: np.ndarray
     phase_margin_deg: np.ndarray
+    gain_margin_db: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
