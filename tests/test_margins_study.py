@@ -331,6 +331,27 @@ def test_nominal_models_rebuild_the_loops_of_the_analysis(serial_result):
     assert np.max(models.poles().real) == serial_result.nominal.max_real_pole
 
 
+def test_nominal_gang_of_four_norms_bound_the_grids_peaks(serial_result, run_pdf_pages):
+    # the computed H-infinity norms are sups: never below the grid's peaks of sigma_max(S) and sigma_max(T)
+    # (the record's SigmaData, which a coarse grid can put far below the resonance), and met by an independent
+    # dense evaluation of sigma_max((I + L(jw))^-1) from the saved loops around each peak; the report shows them
+    import numpy as np
+
+    g = serial_result.nominal_models.norms
+    nom = serial_result.nominal
+    L_i, L_o = serial_result.nominal_models.loops()
+    for name, rec, L in (("S_i", nom.input, L_i), ("S_o", nom.output, L_o)):
+        n = g.norm(name)
+        assert n.norm >= rec.peak_sigma_S * (1 - 1e-12)
+        w = np.linspace(0.995 * n.peak_frequency, 1.005 * n.peak_frequency, 20_001)
+        Lj = np.moveaxis(np.asarray(L(1j * w)), -1, 0)
+        S = np.linalg.inv(np.eye(L.ninputs)[None] + Lj)
+        dense = np.linalg.svd(S, compute_uv=False)[:, 0].max()
+        assert dense <= n.norm * (1 + 1e-9) and dense == pytest.approx(n.norm, rel=1e-5)
+    assert g.norm("T_o").norm >= nom.output.peak_sigma_T * (1 - 1e-12)
+    assert any("The gang of four at the nominal point" in page for page in run_pdf_pages)
+
+
 
 
 @pytest.mark.slow

@@ -33,6 +33,7 @@ __all__ = [
     "disk_margin_curves",
     "disk_region",
     "envelope_map",
+    "gang_of_four",
     "nyquist",
     "plot_grid",
     "pole_map",
@@ -199,6 +200,44 @@ def sigma_plots(L_i, L_o, omega: np.ndarray) -> Figure:
                 ax.set_ylabel("[dB]")
             if row == 1:
                 ax.set_xlabel(r"frequency $\omega$ [rad/s]")
+    return _style(fig)
+
+
+#: The gang of four's maps in mathtext, in the order of :data:`~kkv_analysis.linear.gang_of_four.GANG_NAMES`.
+GANG_TEX = {"S_i": r"$S_i$", "T_i": r"$T_i$", "S_o": r"$S_o$", "T_o": r"$T_o$", "PS": r"$P S_i$", "KS": r"$K S_o$"}
+
+
+def gang_of_four(P, K, norms, omega: np.ndarray) -> Figure:
+    """``sigma_max`` of the gang of four (``u = -K y``) over frequency, each H-infinity norm marked at its peak.
+
+    ``norms`` is the :class:`~kkv_analysis.linear.gang_of_four.GangOfFour` of the same loop: the marks are the
+    computed norms (not the curves' maxima), so a curve touching its mark shows the two agree.
+    """
+    from ...linear.gang_of_four import sigma_max_curves
+
+    fig = Figure(figsize=(7.0, 3.4), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    w = plot_grid(omega, P, K)
+    w = np.unique(np.concatenate([w, [n.peak_frequency for n in norms.norms
+                                      if math.isfinite(n.peak_frequency) and n.peak_frequency > 0]]))
+    curves = sigma_max_curves(P, K, w)
+    groups = (("sensitivities", ("S_i", "T_i", "S_o", "T_o")), ("disturbance and noise maps", ("PS", "KS")))
+    for ax, (title, names) in zip(axes, groups):
+        for name in names:
+            with np.errstate(divide="ignore"):
+                line, = ax.semilogx(w, 20.0 * np.log10(curves[name]), lw=0.9, label=GANG_TEX[name])
+            n = norms.norm(name)
+            if math.isfinite(n.peak_frequency) and n.peak_frequency > 0:
+                ax.plot([n.peak_frequency], [n.norm_db], "o", ms=4, color=line.get_color())
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_title(title, fontsize=TITLE_PT)
+        ax.grid(alpha=0.3, which="both")
+        ax.set_xlabel(r"frequency $\omega$ [rad/s]")
+        ax.legend(fontsize=LEGEND_PT, loc="lower left")
+    axes[0].set_ylabel(r"$\sigma_{\max}$ [dB]")
+    with np.errstate(divide="ignore"):
+        lo = min(float(np.min(20.0 * np.log10(c))) for c in curves.values())
+    axes[0].set_ylim(max(lo, -80.0), None)
     return _style(fig)
 
 

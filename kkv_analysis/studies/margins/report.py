@@ -700,11 +700,45 @@ def _render_nominal(doc: Document, result: MarginsResult, models: NominalModels)
                     "the peaks of ", Math("sigma_max (S)"), ": ", *_peak(nom.input, "plant input"), "; ",
                     *_peak(nom.output, "plant output"), " (a large ", Math("M_S"), " is a loop close to ",
                     Math("-1"), ")."))
+    if models.norms is not None and models.norms.norms:
+        _render_gang_of_four(doc, models, omega)
     doc.figure(figure_svg(figs.disk_margin_curves(models, nom, omega, alpha_th)),
                rich("Balanced disk margin at each frequency (", Math("1 slash mu"), " of the perturbed channels' "
                     "matrix). Look at the dip: the frequency where it is deepest is where the loop is weakest, and the "
                     "dots are the refined margins of the tables above; below the dashed threshold line the loop fails "
                     "the disk criterion."))
+
+
+#: The gang of four's maps in typst math (name, definition, what it carries): the table's rows.
+_GANG_ROWS = (
+    ("S_i", "S_i = (I + K P)^(-1)", "disturbance at the plant input to the plant input"),
+    ("T_i", "T_i = K P S_i", "the loop broken at the plant input, closed"),
+    ("S_o", "S_o = (I + P K)^(-1)", "output disturbance to the output"),
+    ("T_o", "T_o = P K S_o", "reference and sensor noise to the output"),
+    ("PS", "P S_i = S_o P", "load disturbance at the plant input to the output"),
+    ("KS", "K S_o = S_i K", "sensor noise to the control"),
+)
+
+
+def _render_gang_of_four(doc: Document, models: NominalModels, omega: np.ndarray) -> None:
+    """The gang of four's H-infinity norms (computed as norms) and their singular-value curves."""
+    g = models.norms
+    rows = []
+    for name, tex, meaning in _GANG_ROWS:
+        n = g.norm(name)
+        rows.append([Math(tex), meaning, Math(mnum(n.norm, 4)), Math(mnum(n.norm_db, 4)),
+                     Math(mnum(n.peak_frequency, 5))])
+    doc.table(["map", "carries", Math("||dot||_oo"), "[dB]", "peak at [rad/s]"], rows,
+              caption=rich("The gang of four at the nominal point (", Math("u = -K y"), "): the ", Math("H_oo"),
+                           " norms ", Math("sup_omega sigma_max"), " (gain factors and dB) computed as norms (SLICOT "
+                           "AB13DD, relative accuracy ", Math(mnum(g.tol, 2)), "), not read off the grid"))
+    worst = max(g.norms, key=lambda n: n.norm)
+    name = next(tex.split(" = ")[0] for nm, tex, _ in _GANG_ROWS if nm == worst.name)
+    doc.figure(figure_svg(figs.gang_of_four(models.plant(), -models.controller(), g, omega)),
+               rich("Largest singular value of each map of the gang of four; the dots are the norms of the table "
+                    "at their peak frequencies (a curve touching its dot: the norm and the curve agree). Look at "
+                    "the largest, ", Math(f"||{name}||_oo = {mnum(worst.norm_db, 3)} \"dB\""),
+                    " at ", Math(f"omega = {mnum(worst.peak_frequency, 3)} \"rad/s\""), "."))
 
 
 def _sweep_caption(sw: SweepResult, slope_axis: bool) -> list[Any]:

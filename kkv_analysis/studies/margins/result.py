@@ -43,6 +43,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ...linear.criteria import THRESHOLD_OF, criteria_of  # re-exported: public names of the margins study
+from ...linear.gang_of_four import GangOfFour, gang_of_four_norms
 from ...linear.margin_results import ClassicalMargins, DiskMargin, UniformGainMargin
 from ...linear.operating_point import WORST_KEYS, OperatingPoint, sigma_key
 from ...report.typed import (
@@ -489,12 +490,15 @@ class StateSpaceRecord:
 @dataclass(frozen=True)
 class NominalModels:
     """The nominal point's linearisation: plant ``P`` (u -> [xi, omega]), controller side ``K``
-    ([xi, omega] -> u, frozen states removed, sign ``u = +K y``) and the closed-loop poles."""
+    ([xi, omega] -> u, frozen states removed, sign ``u = +K y``), the closed-loop poles, and the
+    H-infinity norms of the gang of four at plant input and output (:func:`~kkv_analysis.linear.gang_of_four.
+    gang_of_four_norms` of ``(P, -K)``; None in a result written before they were)."""
 
     P: StateSpaceRecord
     K: StateSpaceRecord
     poles_real: tuple[float, ...]
     poles_imag: tuple[float, ...]
+    norms: GangOfFour | None = None
 
     @classmethod
     def of(cls, point: OperatingPoint) -> NominalModels | None:
@@ -502,7 +506,8 @@ class NominalModels:
             return None
         poles = np.asarray(point.poles, dtype=complex)
         return cls(P=StateSpaceRecord.of(point.P), K=StateSpaceRecord.of(point.K),
-                   poles_real=tuple(float(v) for v in poles.real), poles_imag=tuple(float(v) for v in poles.imag))
+                   poles_real=tuple(float(v) for v in poles.real), poles_imag=tuple(float(v) for v in poles.imag),
+                   norms=gang_of_four_norms(point.P, -point.K))
 
     def poles(self) -> np.ndarray:
         return np.array(self.poles_real, dtype=float) + 1j * np.array(self.poles_imag, dtype=float)
