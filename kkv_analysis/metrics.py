@@ -8,7 +8,8 @@ on synthetic signals. Integrals use the trapezoidal rule
 Metrics of the method-comparison study: :func:`settling_times` (settling
 after each reference step), :func:`band_violations` (excursions out of the
 band: count, time outside, worst excess) and :func:`control_effort` (peak and
-integral of ``||u||_2``). The peak ``|v|`` of a signal is :func:`max_abs`.
+integral of ``||u||_2``). The peak ``|v|`` of a signal is :func:`max_abs`; rise time, settling, overshoot
+and peak of one step response: :func:`step_info`.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ __all__ = [
     "ise",
     "max_abs",
     "settling_times",
+    "step_info",
     "tracking_metrics",
 ]
 
@@ -188,6 +190,65 @@ def settling_times(t, y, y_ref, step_times, *, tol: float, t_end: float | None =
             outside = np.flatnonzero(~w)
             out[k, c] = 0.0 if outside.size == 0 else t[lo + outside[-1] + 1] - s
     return out[:, 0] if y.ndim == 1 else out
+
+
+# --------------------------------------------------------------------------
+# step-response specifications
+# --------------------------------------------------------------------------
+
+
+def step_info(t, y, y_final: float, *, y_initial: float = 0.0, settling_threshold: float = 0.02,
+              rise_limits: tuple[float, float] = (0.1, 0.9)) -> dict[str, float]:
+    """Time-domain specifications of one sampled step response, as python-control's ``step_info`` defines them.
+
+    With the step ``D = y_final - y_initial`` and ``x = (y - y_initial) / D`` (the response as a fraction of
+    the step, rising from 0 to 1), on the samples (no interpolation), times from ``t[0]``:
+
+    * ``rise_time``: from the first sample with ``x >= rise_limits[0]`` to the first with
+      ``x >= rise_limits[1]`` [s];
+    * ``settling_time``: the first sample after the last one with ``|x - 1| >= settling_threshold``
+      (``t[0]`` when there is none; NaN when the last sample is outside: not settled) [s];
+    * ``overshoot``: ``100 max(0, max x - 1)`` [%]; ``undershoot``: ``100 max(0, -min x)`` [%];
+    * ``peak``, ``peak_time``: the largest ``|y - y_initial|`` and when [unit of y, s].
+
+    With ``y_initial = 0`` these are python-control's ``RiseTime``, ``SettlingTime``, ``Overshoot``,
+    ``Undershoot``, ``Peak`` and ``PeakTime`` for a response starting at ``t[0] = 0`` (the test compares
+    them on a linear system). ``y_final`` is the steady value the response is measured against -- for a run,
+    the filtered reference's final value, so the reference filter's own lag is not counted as the loop's.
+
+    Raises
+    ------
+    ValueError
+        A ``t`` that is not finite and strictly increasing, a ``y`` of another length, a zero or non-finite
+        step, a threshold outside (0, 1), rise limits not ``0 <= lo < hi <= 1``.
+    """
+    t = _time(t)
+    y = np.asarray(y, dtype=float)
+    if y.shape != t.shape:
+        raise ValueError(f"y must have the shape of t {t.shape}; got shape {y.shape}")
+    step = float(y_final) - float(y_initial)
+    if not np.isfinite(step) or step == 0.0:
+        raise ValueError(f"y_final - y_initial must be a finite, non-zero step; got {y_final!r} - {y_initial!r}")
+    if not (0.0 < float(settling_threshold) < 1.0):
+        raise ValueError(f"settling_threshold must be in (0, 1) (a fraction of the step); got {settling_threshold!r}")
+    lo, hi = (float(v) for v in rise_limits)
+    if not (0.0 <= lo < hi <= 1.0):
+        raise ValueError(f"rise_limits must be (lo, hi) with 0 <= lo < hi <= 1; got {rise_limits!r}")
+    x = (y - float(y_initial)) / step
+    first = [np.flatnonzero(x >= lim) for lim in (lo, hi)]
+    rise = float(t[first[1][0]] - t[first[0][0]]) if first[0].size and first[1].size else np.nan
+    outside = np.flatnonzero(np.abs(x - 1.0) >= settling_threshold)
+    settled = 0 if outside.size == 0 else int(outside[-1]) + 1
+    settling = float(t[settled] - t[0]) if settled < t.size else np.nan
+    k = int(np.argmax(np.abs(y - float(y_initial))))
+    return {
+        "rise_time": rise,
+        "settling_time": settling,
+        "overshoot": float(100.0 * max(0.0, float(x.max()) - 1.0)),
+        "undershoot": float(100.0 * max(0.0, -float(x.min()))),
+        "peak": float(abs(y[k] - float(y_initial))),
+        "peak_time": float(t[k] - t[0]),
+    }
 
 
 # --------------------------------------------------------------------------

@@ -10,6 +10,8 @@ tolerances below only cover floating-point rounding.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -496,3 +498,53 @@ def test_control_effort_bad_input():
         control_effort(T10, np.zeros((3, 11)))
     with pytest.raises(ValueError, match=r"t must be strictly increasing"):
         control_effort([0.0, 0.0], [1.0, 1.0])
+
+
+# --------------------------------------------------------------------------
+# step_info: python-control's definitions, and the second-order closed forms
+# --------------------------------------------------------------------------
+
+
+def test_step_info_is_python_controls_on_a_linear_system():
+    import control
+
+    from kkv_analysis.metrics import step_info
+
+    zeta, wn = 0.3, 2.0
+    G = control.tf([wn**2], [1.0, 2 * zeta * wn, wn**2])
+    T = np.linspace(0.0, 20.0, 20_001)
+    y = control.step_response(G, T).outputs
+    ref = control.step_info(G, T=T)
+    got = step_info(T, y, 1.0)  # DC gain 1: the steady value python-control uses
+    for ours, theirs in (("rise_time", "RiseTime"), ("settling_time", "SettlingTime"), ("overshoot", "Overshoot"),
+                         ("undershoot", "Undershoot"), ("peak", "Peak"), ("peak_time", "PeakTime")):
+        assert got[ours] == pytest.approx(ref[theirs], rel=1e-9, abs=1e-12), ours
+    # closed forms of the underdamped second-order step (Ogata, Modern Control Engineering, Sec. 5-3):
+    # overshoot 100 exp(-pi zeta / sqrt(1 - zeta^2)) = 37.23 %, at t_p = pi / (wn sqrt(1 - zeta^2)), to the
+    # sample spacing 1 ms
+    wd = wn * math.sqrt(1 - zeta**2)
+    assert got["overshoot"] == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-5)
+    assert abs(got["peak_time"] - math.pi / wd) <= 1e-3
+
+
+def test_step_info_measures_from_the_initial_value_and_its_thresholds():
+    from kkv_analysis.metrics import step_info
+
+    # a step from 2 to 4 is the step from 0 to 1 scaled by 2 and shifted: the same times and percentages
+    t = np.linspace(0.0, 1.0, 6)
+    x = np.array([0.0, 0.5, 1.1, 0.99, 1.0, 1.0])
+    a, b = step_info(t, x, 1.0), step_info(t, 2.0 + 2.0 * x, 4.0, y_initial=2.0)
+    assert b.pop("peak") == pytest.approx(2.0 * a.pop("peak"))  # the peak is in the unit of y
+    assert a == pytest.approx(b) and a["overshoot"] == pytest.approx(10.0)
+    assert a["rise_time"] == pytest.approx(0.2)  # 0.1 reached at t = 0.2 (x = 0.5), 0.9 at t = 0.4 (x = 1.1)
+    # settling threshold 2 %: just inside (|x - 1| = 0.0199) the sample counts as settled, just outside not
+    for dev, settled_at in ((0.0199, 0.4), (0.0201, 0.6)):
+        y = np.array([0.0, 0.5, 1.0 + dev, 1.0, 1.0, 1.0])
+        assert step_info(t, y, 1.0)["settling_time"] == pytest.approx(settled_at)
+    assert math.isnan(step_info(t, np.array([0.0, 0.5, 1.0, 1.0, 1.0, 1.5]), 1.0)["settling_time"])  # not settled
+    with pytest.raises(ValueError, match="step"):
+        step_info(t, x, 0.0)
+    with pytest.raises(ValueError, match="settling_threshold"):
+        step_info(t, x, 1.0, settling_threshold=1.0)
+    with pytest.raises(ValueError, match="rise_limits"):
+        step_info(t, x, 1.0, rise_limits=(0.9, 0.1))
