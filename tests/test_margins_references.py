@@ -614,3 +614,26 @@ def test_disk_margin_curve_names_the_loop_it_is_of():
     L2 = control.append(g, g)
     assert mg.disk_margin_curve(L2, [1.0]).loop == "mimo"
     assert mg.disk_margin_curve(L2, [1.0], loop="siso", channel=0).loop == "siso"
+
+
+def test_stability_margin_and_delay_margin_in_samples():
+    # min_w |1 + L(jw)| against python-control's stability_margins (its own computation from the polynomials:
+    # the stationary points of |1 + L|^2), here L = 25/(s^3 + 10 s^2 + 10 s + 10)
+    s = control.tf("s")
+    L = 25 / (s**3 + 10 * s**2 + 10 * s + 10)
+    _, _, sm, _, _, wsm = control.stability_margins(L)
+    r = mg.classical_margins(L)
+    assert r.stability_margin == pytest.approx(sm, rel=1e-9)
+    assert r.stability_margin_frequency == pytest.approx(wsm, rel=1e-6)
+    assert math.isnan(r.delay_margin_samples)  # continuous time
+    # 0.5/(z - 1), Ts 0.2: |1 + L|^2 = |z - 0.5|^2 / |z - 1|^2 = (1.25 - c)/(2 - 2c), c = cos(w Ts), increasing in c,
+    # least at c = -1 (the Nyquist frequency pi/Ts): 1.5/2 = 0.75. Delay margin in samples: as in the test above
+    Ts = 0.2
+    r = mg.classical_margins(control.tf([0.5], [1, -1], Ts))
+    assert r.stability_margin == pytest.approx(0.75, rel=1e-9)
+    assert r.stability_margin_frequency == pytest.approx(math.pi / Ts, rel=1e-9)
+    w = 2 * math.asin(0.25) / Ts
+    assert r.delay_margin_samples == pytest.approx((math.pi / 2 - w * Ts / 2) / (w * Ts), rel=1e-8)
+    # 1.5/(z - 0.5): closed-loop pole at z = -1 on the unit circle (marginal): L touches -1, margin 0
+    r = mg.classical_margins(control.tf([1.5], [1, -0.5], 1.0))
+    assert r.status == "marginal" and r.stability_margin == 0.0

@@ -15,6 +15,7 @@ from scipy import optimize
 
 from kkv_analysis.errors import ParameterError
 
+from .hinf import hinf_norm
 from .lti import (
     _NAN, DEFINED_STATUSES, _as_ss, _check_siso, _check_square, _closed_loop_matrix, _db, _derived, _dt, _growth,
     _max_real,
@@ -107,6 +108,12 @@ def _polynomial_crossovers(L: control.StateSpace) -> tuple[np.ndarray, np.ndarra
 def _resolvable(h: complex) -> bool:
     """Is ``|L|`` within ``1 / CRITICAL_GAIN_LIMIT .. CRITICAL_GAIN_LIMIT`` (a critical gain that is a margin)?"""
     return 1.0 / CRITICAL_GAIN_LIMIT < abs(h) < CRITICAL_GAIN_LIMIT
+
+
+def _sensitivity(L: control.StateSpace) -> control.StateSpace:
+    """``S = feedback(I, L) = (I + L)^-1`` (memoised by the content of ``L``: the same ``S`` for every skew)."""
+    m = L.ninputs
+    return _derived("sensitivity", lambda: control.feedback(_static(np.eye(m), L), L, sign=-1), L)
 
 
 def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
@@ -243,10 +250,15 @@ def classical_margins(L: Any, *, omega: Any = None) -> ClassicalMargins:
     elif dt > 0 and wg:
         note = f"discrete time: {tau / dt:.6g} sampling periods of {dt:g} s"
 
+    # min_w |1 + L| = 1 / ||S||_inf, as a norm
+    s_norm, s_w = hinf_norm(_sensitivity(L))
     return ClassicalMargins(
         status=status,
         max_real_pole=_max_real(poles, dt),
         stability_tolerance=tol,
+        delay_margin_samples=tau / dt if dt > 0 else _NAN,
+        stability_margin=1.0 / s_norm if s_norm > 0 else math.inf,
+        stability_margin_frequency=s_w if math.isfinite(s_norm) else _NAN,
         gain_margin=gm,
         gain_margin_db=gm_db,
         gain_margin_frequency=gm_w,

@@ -15,7 +15,7 @@ from scipy import optimize
 
 from kkv_analysis.errors import ParameterError
 
-from .classical import loop_at_a_time
+from .classical import _sensitivity, loop_at_a_time
 from .lti import (
     _NAN, DEFINED_STATUSES, _as_ss, _check_grid, _check_sigma, _check_square, _db, _derived, _dt, _freqresp, _nyquist,
     _static, frequency_grid, stability,
@@ -530,12 +530,6 @@ def _disk_numbers(alpha: float, sigma: float) -> dict[str, float]:
     gmin, gmax, pm = disk_gain_phase(alpha, sigma)
     return {"gain_margin_min": gmin, "gain_margin_max": gmax, "gain_margin_min_db": _db(gmin),
             "gain_margin_max_db": _db(gmax), "gain_margin_db": min(-_db(gmin), _db(gmax)), "phase_margin_deg": pm}
-
-
-def _sensitivity(L: control.StateSpace) -> control.StateSpace:
-    """``S = feedback(I, L) = (I + L)^-1`` (memoised by the content of ``L``: the same ``S`` for every skew)."""
-    m = L.ninputs
-    return _derived("sensitivity", lambda: control.feedback(_static(np.eye(m), L), L, sign=-1), L)
 
 
 def _mimo_method(prefix: str, n: int) -> str:

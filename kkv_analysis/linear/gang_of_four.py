@@ -31,14 +31,12 @@ import numpy as np
 from kkv_analysis.errors import ParameterError
 
 from .disk import _check_pk, _sensitivity
-from .lti import _as_ss, _derived, _dt, _freqresp, _static, stability
+from .hinf import HINF_RTOL, hinf_norm
+from .lti import _derived, _dt, _freqresp, _static, stability
 from .margin_results import _Result
 
 __all__ = ["GANG_NAMES", "HINF_RTOL", "ClosedLoopNorm", "GangOfFour", "gang_of_four", "gang_of_four_norms",
            "hinf_norm", "sigma_max_curves"]
-
-#: Relative accuracy of the H-infinity norms (AB13DD's ``tol``).
-HINF_RTOL = 1e-10
 
 #: The six closed-loop maps, in the order they are reported, with what each transmits.
 GANG_NAMES = {
@@ -121,25 +119,6 @@ def gang_of_four(P: Any, K: Any) -> dict[str, control.StateSpace]:
     PS = _derived("feedback", lambda: control.feedback(P, K, sign=-1), P, K)
     KS = _derived("feedback", lambda: control.feedback(K, P, sign=-1), K, P)
     return {"S_i": S_i, "T_i": T_i, "S_o": S_o, "T_o": T_o, "PS": PS, "KS": KS}
-
-
-def hinf_norm(G: Any, tol: float = HINF_RTOL) -> tuple[float, float]:
-    """``(||G||_inf, peak frequency [rad/s])`` of a stable system (``(inf, NaN)`` when it is not stable).
-
-    SLICOT AB13DD through :func:`control.linfnorm` (module docstring). A static system's norm is
-    ``sigma_max(D)`` at every frequency, reported at 0.
-    """
-    G = _as_ss(G, "G")
-    if not (isinstance(tol, (int, float)) and 0.0 < tol < 1e-2):
-        raise ParameterError(f"tol: must be a relative accuracy in (0, 0.01); got {tol!r}")
-    if G.nstates == 0:
-        return float(np.linalg.norm(np.asarray(G.D, dtype=float), 2)), 0.0
-    poles = np.linalg.eigvals(np.asarray(G.A, dtype=float))
-    unstable = np.any(np.abs(poles) >= 1.0) if _dt(G) > 0 else np.any(poles.real >= 0.0)
-    if unstable:
-        return math.inf, math.nan
-    gpeak, fpeak = control.linfnorm(G, tol)
-    return float(gpeak), float(fpeak)
 
 
 def gang_of_four_norms(P: Any, K: Any, tol: float = HINF_RTOL) -> GangOfFour:

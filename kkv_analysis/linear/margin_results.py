@@ -58,8 +58,17 @@ class ClassicalMargins(_Result):
     delay_margin_s, delay_margin_frequency : float
         ``min_k PM_k^+ / w_k`` [s] and the crossover attaining it; 0 at
         ``w = inf`` when ``|L(j inf)| >= 1`` (``delay_margin_note``).
+    delay_margin_samples : float
+        The delay margin in sampling periods, ``delay_margin_s / dt``, for a
+        discrete loop (NaN in continuous time).
     delay_margin_note : str
         Why the delay margin is what it is when not by the formula.
+    stability_margin, stability_margin_frequency : float
+        ``min_w |1 + L(jw)|``, the distance of the Nyquist curve to -1 (the
+        S-based disk margin of a SISO loop), and where it is reached
+        [rad/s]: ``1 / ||S||_inf`` computed as a norm
+        (:func:`~.gang_of_four.hinf_norm`), not read off the grid; 0 for a
+        marginal loop.
     high_frequency_gain : float
         ``|L(j inf)| = |D|`` (continuous time; NaN in discrete time).
     dt : float
@@ -85,6 +94,9 @@ class ClassicalMargins(_Result):
     delay_margin_s: float = _NAN
     delay_margin_frequency: float = _NAN
     delay_margin_note: str = ""
+    delay_margin_samples: float = _NAN
+    stability_margin: float = _NAN
+    stability_margin_frequency: float = _NAN
     high_frequency_gain: float = _NAN
     dt: float = 0.0
     gain_crossovers: tuple[float, ...] = ()
