@@ -15,6 +15,8 @@
   unstable), :mod:`.classical`, :mod:`.disk` and :mod:`.margin_results` (the result
   dataclasses); :mod:`.mu`: the bounds on mu the multi-loop disk margins need (and mu for
   full and repeated scalar blocks).
+* :mod:`.gang_of_four`: S, T, PS and KS at plant input and output with their H-infinity
+  norms and peak frequencies, computed as norms (:mod:`.hinf`, SLICOT AB13DD).
 * :mod:`.operating_point`: the whole margin set at one trim, as the margins
   study and the Monte Carlo study use it; :mod:`.criteria`: the thresholds
   each reduced margin is tested against, and the pass/fail rule both use.
