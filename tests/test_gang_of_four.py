@@ -87,7 +87,9 @@ def test_gang_of_a_second_order_loop_in_closed_form():
         assert r.norm(name).norm == pytest.approx(t_peak, rel=1e-9)
         assert r.norm(name).peak_frequency == pytest.approx(2 * math.sqrt(1 - 2 * zeta**2), rel=1e-4)
     assert r.norm("PS").norm == pytest.approx(t_peak / k, rel=1e-9)
-    w = np.linspace(0.0, 50.0, 2_000_001)
+    # |S| rises from 0 at w = 0, peaks near 2.1 rad/s and falls to 1 as w -> inf (|S(j50)| = 1.0016): the
+    # peak is in [1, 4], sampled every 1e-5 rad/s (the value within ~1e-10 of the top)
+    w = np.linspace(1.0, 4.0, 300_001)
     S = np.abs((1j * w) * (1j * w + 1) / ((1j * w) ** 2 + 1j * w + k))
     for name in ("S_i", "S_o"):
         assert r.norm(name).norm == pytest.approx(S.max(), rel=1e-9)
