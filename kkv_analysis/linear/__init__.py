@@ -16,7 +16,8 @@
   dataclasses); :mod:`.mu`: the bounds on mu the multi-loop disk margins need (and mu for
   full and repeated scalar blocks).
 * :mod:`.gang_of_four`: S, T, PS and KS at plant input and output with their H-infinity
-  norms and peak frequencies, computed as norms (:mod:`.hinf`, SLICOT AB13DD).
+  norms and peak frequencies, computed as norms (:mod:`.hinf`, SLICOT AB13DD); :mod:`.nu_gap`:
+  the Vinnicombe nu-gap between two plants.
 * :mod:`.operating_point`: the whole margin set at one trim, as the margins
   study and the Monte Carlo study use it; :mod:`.criteria`: the thresholds
   each reduced margin is tested against, and the pass/fail rule both use.
