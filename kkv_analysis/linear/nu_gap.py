@@ -79,8 +79,9 @@ def _poles_outside(P, name: str) -> int:
     scale = max(1.0, float(np.max(np.abs(poles)))) if poles.size else 1.0
     if np.any(np.abs(r) <= 1e-10 * scale):
         where = "unit circle" if dt > 0 else "imaginary axis"
-        raise ParameterError(f"{name}: a pole on the {where} (largest |margin| {float(np.min(np.abs(r))):.3g}); "
-                             "the nu-gap is computed for plants without such poles")
+        k = int(np.argmin(np.abs(r)))
+        raise ParameterError(f"{name}: a pole on the {where} ({complex(poles[k]):.6g}); the nu-gap is computed "
+                             "here for plants without such poles (the indented contour they need is not implemented)")
     return int(np.sum(r > 0))
 
 
