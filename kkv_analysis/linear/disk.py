@@ -15,7 +15,7 @@ from scipy import optimize
 
 from kkv_analysis.errors import ParameterError
 
-from .classical import loop_at_a_time
+from .classical import _sensitivity, loop_at_a_time
 from .lti import (
     _NAN, DEFINED_STATUSES, _as_ss, _check_grid, _check_sigma, _check_square, _db, _derived, _dt, _freqresp, _nyquist,
     _static, frequency_grid, stability,
@@ -23,7 +23,7 @@ from .lti import (
 from .margin_results import DiskMargin, DiskMarginCurve
 from .mu import mu_lower as _mu_lower
 from .mu import mu_upper as _mu_upper
-from .mu import _dscale_search, _grid_bounds, _grid_bounds_many, irreducible_blocks, mu_upper_steps
+from .mu import _dscale_search, _grid_bounds_many, irreducible_blocks, mu_upper_steps
 from .mu import all_steps as _all_steps
 
 #: ``exact`` is True when the disk margin's bounds meet: ``alpha_upper <= alpha (1 + EXACT_RTOL)``.
@@ -95,48 +95,89 @@ def disk_gain_phase(alpha: float, sigma: float = 0.0) -> tuple[float, float, flo
     return gmin, gmax, pm
 
 
+#: Grid frequencies within this relative distance of their neighbour form one point for the refinement's
+#: candidates: a grid built from several systems that share poles holds each resonance's neighbours once per
+#: system, a few ulps to ~1e-9 apart (each system's eigenvalues carry their own round-off), and the values
+#: at such twins differ by round-off alone.
+CANDIDATE_MERGE_RTOL = 1e-8
+#: Grid values within ``CANDIDATE_TIE_RTOL`` times the grid's largest finite value of each other tie when the
+#: local maxima are found (round-off on a slope otherwise makes spurious maxima of near-equal values); a run
+#: of tied maxima is one candidate, bracketed by the points on either side of the run.
+CANDIDATE_TIE_RTOL = 1e-9
+#: The refinement of each candidate: bounded Brent in ``log10 w`` to ``REFINE_XATOL``, at most
+#: ``REFINE_MAX_EVALS`` evaluations (a bracket two grid steps wide needs about 20 golden-section steps).
+REFINE_XATOL = 1e-6
+REFINE_MAX_EVALS = 40
+#: A candidate whose Brent run ends below its own grid value has a peak narrower than ``REFINE_XATOL`` (a
+#: pole pair of damping ~1e-6); it is searched again within ``REFINE_FINE_HALF_WIDTH`` (in ``log10 w``) of
+#: its grid point, to ``REFINE_FINE_HALF_WIDTH * REFINE_FINE_XATOL`` (the same budget).
+REFINE_FINE_HALF_WIDTH = 10.0 * REFINE_XATOL
+REFINE_FINE_XATOL = 1e-4
+
+
 def _grid_candidates(w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int):
-    """The grid's largest value (NaN counted as +inf) and its frequency, and the brackets ``(lo, hi)`` of
-    the ``n_candidates`` largest local maxima to refine (largest first; none when ``refine`` is false or the
-    largest value is not finite). Shared by :func:`_worst_frequency` and :func:`_worst_frequency_steps`."""
-    vals = np.where(np.isnan(vals), math.inf, vals)
+    """The grid's largest value (NaN counted as +inf) and its frequency, and the brackets ``(lo, hi, w_top,
+    v_top)`` of the ``n_candidates`` largest local maxima to refine (largest first, with the grid point and
+    value of each; none when ``refine`` is false or the largest value is not finite). Shared by
+    :func:`_worst_frequency` and :func:`_worst_frequency_steps`.
+
+    Twins closer than :data:`CANDIDATE_MERGE_RTOL` are one point (its largest value, its bracket reaching
+    past all of them), and values tying within :data:`CANDIDATE_TIE_RTOL` are equal: a run of tied local
+    maxima (brackets that would overlap) is one candidate whose bracket spans the run and its two outer
+    neighbours. So round-off cannot make several candidates of one peak, crowding out another, nor a
+    bracket between two twins that excludes the peak beside them.
+    """
+    vals = np.where(np.isnan(vals), math.inf, np.asarray(vals, dtype=float))
+    w = np.asarray(w, dtype=float)
     k0 = int(np.argmax(vals))
     mu_grid, w_grid = float(vals[k0]), float(w[k0])
     if not refine or not math.isfinite(mu_grid):
         return mu_grid, w_grid, []
-    # local maxima of the grid values, largest first
-    interior = [k for k in range(len(w)) if (k == 0 or vals[k] >= vals[k - 1]) and (k == len(w) - 1 or vals[k] >= vals[k + 1])]
-    interior.sort(key=lambda k: -vals[k])
-    brackets = []
-    for k in interior[:n_candidates]:
-        lo = w[max(k - 1, 0)]
-        hi = w[min(k + 1, len(w) - 1)]
+    # clusters of twins: a new one wherever a point is more than CANDIDATE_MERGE_RTOL above the previous one
+    starts = np.flatnonzero(np.r_[True, w[1:] > w[:-1] * (1.0 + CANDIDATE_MERGE_RTOL)])
+    ends = np.r_[starts[1:], w.size] - 1
+    cv = np.maximum.reduceat(vals, starts)
+    tol = CANDIDATE_TIE_RTOL * mu_grid
+    left = np.r_[-math.inf, cv[:-1]]
+    right = np.r_[cv[1:], -math.inf]
+    is_max = (cv >= left - tol) & (cv >= right - tol)
+    # runs of consecutive tied maxima
+    edges = np.diff(np.r_[0, is_max.astype(int), 0])
+    run_a, run_b = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    found = []
+    for a, b in zip(run_a, run_b):
+        lo = w[ends[a - 1]] if a > 0 else w[starts[a]]
+        hi = w[starts[b + 1]] if b + 1 < cv.size else w[ends[b]]
         if lo <= 0.0:
             lo = hi * 1e-3 if hi > 0 else 0.0
         if hi <= lo or lo <= 0.0:
             continue
-        brackets.append((lo, hi))
-    return mu_grid, w_grid, brackets
+        k = starts[a] + int(np.argmax(vals[starts[a]:ends[b] + 1]))
+        found.append((-float(vals[k]), float(lo), float(hi), float(w[k])))
+    found.sort(key=lambda t: t[0])  # largest first; stable, so ties keep the grid's order
+    return mu_grid, w_grid, [(lo, hi, w_top, -v) for v, lo, hi, w_top in found[:n_candidates]]
+
+
+def _value_steps(f):
+    """A plain function of ``w`` as the step generator :func:`_worst_frequency_steps` takes (no searches)."""
+    def steps(x: float):
+        return f(x)
+        yield  # pragma: no cover - makes this a generator that asks for nothing
+
+    return steps
 
 
 def _worst_frequency(
     mu_of_w, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3
-) -> tuple[float, float, float, float]:
-    """Maximise ``mu_of_w`` over ``w`` (grid values ``vals``, then refine in
-    log10 w). Returns (mu_best, w_best, mu_grid, w_grid).
-    """
-    mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
-    best_mu, best_w = mu_grid, w_grid
-    for lo, hi in brackets:
-        res = optimize.minimize_scalar(
-            lambda t: -mu_of_w(10.0**t),
-            bounds=(math.log10(lo), math.log10(hi)),
-            method="bounded",
-            options={"xatol": 1e-6},
-        )
-        if -res.fun > best_mu:
-            best_mu, best_w = float(-res.fun), float(10.0**res.x)
-    return best_mu, best_w, mu_grid, w_grid
+) -> tuple[float, float, float, float, bool]:
+    """Maximise ``mu_of_w`` over ``w`` (grid values ``vals``, then refine in log10 w, :func:`_worst_frequency_steps`).
+    Returns (mu_best, w_best, mu_grid, w_grid, located)."""
+    steps = _worst_frequency_steps(_value_steps(mu_of_w), w, vals, refine, n_candidates)
+    try:
+        next(steps)
+    except StopIteration as stop:
+        return stop.value
+    raise RuntimeError("_worst_frequency: a plain function asked for a D-scaling search")  # pragma: no cover
 
 
 def _bounded_brent(x1: float, x2: float, xatol: float, maxiter: int = 500):
@@ -217,29 +258,68 @@ def _bounded_brent(x1: float, x2: float, xatol: float, maxiter: int = 500):
 
 
 def _worst_frequency_steps(mu_steps, w: np.ndarray, vals: np.ndarray, refine: bool, n_candidates: int = 3):
-    """:func:`_worst_frequency` with ``mu_steps(x)`` a generator (it may yield mu searches to batch, see
-    :func:`_run_lockstep`; its return value is mu at ``x``): the same grid candidates, the same bounded Brent
-    refinement (:func:`_bounded_brent`), the same numbers."""
+    """Maximise mu over ``w``: the grid's candidates (:func:`_grid_candidates`), each refined by bounded
+    Brent in ``log10 w`` (:func:`_bounded_brent`, to :data:`REFINE_XATOL`, at most :data:`REFINE_MAX_EVALS`
+    evaluations), all candidates side by side.
+
+    ``mu_steps(x)`` is a generator (it may yield mu searches to batch, see :func:`_run_lockstep`; its return
+    value is mu at ``x``). Each round evaluates every running candidate's next point, their searches yielded
+    together (:func:`~.mu.all_steps`), so a process takes as many rounds as its longest candidate, not their
+    sum, and never more than :data:`REFINE_MAX_EVALS`.
+
+    Returns ``(mu_best, w_best, mu_grid, w_grid, located)``: ``located`` is True when the largest value is
+    reached, within :data:`CANDIDATE_TIE_RTOL`, by a refinement that converged inside its budget -- the
+    peak itself, not the grid point nearest to it; False without refinement.
+    """
     mu_grid, w_grid, brackets = _grid_candidates(w, vals, refine, n_candidates)
+    # each run: (log10 w of its t = 0, scale of t in log10 w, t bounds, xatol in t)
+    runs = yield from _brent_runs(mu_steps, [(0.0, 1.0, (math.log10(lo), math.log10(hi)), REFINE_XATOL)
+                                             for lo, hi, _, _ in brackets])
+    # a run ending below its own grid value (by more than a tie): a peak narrower than REFINE_XATOL, searched
+    # again near its grid point
+    h = REFINE_FINE_HALF_WIDTH
+    again = [(math.log10(w_top), h, (max(-1.0, (math.log10(lo) - math.log10(w_top)) / h),
+                                     min(1.0, (math.log10(hi) - math.log10(w_top)) / h)), REFINE_FINE_XATOL)
+             for (lo, hi, w_top, v_top), (_, f_min, _) in zip(brackets, runs)
+             if -f_min < v_top * (1.0 - CANDIDATE_TIE_RTOL)]
+    runs += yield from _brent_runs(mu_steps, again)
     best_mu, best_w = mu_grid, w_grid
-    for lo, hi in brackets:
-        brent = _bounded_brent(math.log10(lo), math.log10(hi), 1e-6)
-        t = next(brent)
-        try:
-            while True:
-                f = -(yield from mu_steps(10.0**t))
-                t = brent.send(f)
-        except StopIteration as stop:
-            x_min, f_min = stop.value
+    for x_min, f_min, _ in runs:
         if -f_min > best_mu:
             best_mu, best_w = float(-f_min), float(10.0**x_min)
-    return best_mu, best_w, mu_grid, w_grid
+    tol = CANDIDATE_TIE_RTOL * abs(best_mu) if math.isfinite(best_mu) else 0.0
+    located = any(evals < REFINE_MAX_EVALS and -f_min >= best_mu - tol for _, f_min, evals in runs)
+    return best_mu, best_w, mu_grid, w_grid, located
 
 
-def _mu_upper_steps(M: np.ndarray):
+def _brent_runs(mu_steps, specs: list):
+    """Bounded Brent maximisations of ``mu_steps`` side by side, one per ``(x0, scale, (t_lo, t_hi), xatol)``:
+    in ``t`` with ``log10 w = x0 + scale t`` (a local coordinate keeps Brent's own relative tolerance,
+    ``sqrt(eps) |t|``, below a fine ``xatol``), at most :data:`REFINE_MAX_EVALS` evaluations each; every
+    round's evaluations yielded together. Returns ``[(log10 w_min, -mu there, evaluations)]``."""
+    runs = []  # [Brent generator, its next point, evaluations, (t_min, f_min) once done]
+    for _, _, (t_lo, t_hi), xatol in specs:
+        brent = _bounded_brent(t_lo, t_hi, xatol, maxiter=REFINE_MAX_EVALS)
+        runs.append([brent, next(brent), 1, None])
+    active = list(range(len(runs)))
+    while active:
+        values = yield from _all_steps([mu_steps(10.0 ** (specs[i][0] + specs[i][1] * runs[i][1])) for i in active])
+        still = []
+        for i, v in zip(active, values):
+            try:
+                runs[i][1] = runs[i][0].send(-v)
+                runs[i][2] += 1
+                still.append(i)
+            except StopIteration as stop:
+                runs[i][3] = stop.value
+        active = still
+    return [(spec[0] + spec[1] * float(r[3][0]), float(r[3][1]), r[2]) for spec, r in zip(specs, runs)]
+
+
+def _mu_upper_steps(M: np.ndarray, start: np.ndarray | None = None):
     """:func:`~.mu.mu_upper` of one matrix as steps (:func:`~.mu.mu_upper_steps`, its one decision path): the
     bound alone, its D-scaling searches yielded to be batched with others."""
-    value, _ = yield from mu_upper_steps(M)
+    value, _ = yield from mu_upper_steps(M, start)
     return value
 
 
@@ -308,8 +388,8 @@ def _disk_from_M(
     bounds: tuple | None = None,
 ) -> DiskMargin:
     """``alpha = 1 / sup_w mu(M(jw))`` over the grid ``w`` (with 0), refined, and ``w = inf`` via ``M_inf``
-    (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's
-    :func:`~.mu._grid_bounds`, when the caller computed them (:func:`_grid_bounds_for`)."""
+    (None for a discrete loop, whose grid ends at its Nyquist frequency). ``bounds``: the grid's irreducible
+    blocks and their bounds (:func:`_split_grid_bounds`), when the caller computed them (:func:`_grid_bounds_for`)."""
     return _run_lockstep([_disk_steps(
         M_of_w, M_inf, w, sigma=sigma, refine=refine, loop=loop, channel=channel, n_blocks=n_blocks, method=method,
         status=status, tol=tol, dt=dt, bounds=bounds)])[0]
@@ -334,12 +414,75 @@ def _disk_steps(
     """:func:`_disk_from_M` as a generator for :func:`_run_lockstep`: it yields the refinement's D-scaling
     searches and returns the :class:`DiskMargin`."""
     grid = np.unique(np.concatenate([[0.0], w]))
-    grid_vals, grid_logd, grid_hess = bounds if bounds is not None else _grid_bounds(M_of_w(grid))
-    log_grid = np.log(np.maximum(grid, 1e-300))
+    split, parts = bounds if bounds is not None else _split_grid_bounds([M_of_w], grid)[0]
+    # the sup over w of mu(M) is the largest of its irreducible blocks' sups (mu of a block-triangular M is
+    # its largest block's): each block refined on its own, so no block's peak is hidden in the kink of a max
+    finite = [bnd[0][np.isfinite(bnd[0])] for bnd in parts]
+    best = [max((float(f.max()) for f in finite if f.size), default=-math.inf)]  # shared: prunes weak blocks
+    sups = yield from _all_steps([_sup_steps(_restricted(M_of_w, idx, n_blocks), grid, bnd, refine, best)
+                                  for idx, bnd in zip(split, parts)])
+    i = max(range(len(sups)), key=lambda j: sups[j][0])
+    mu_best, w_best, _, _, located, scaling = sups[i]
+    j = max(range(len(sups)), key=lambda j: sups[j][2])
+    mu_grid, w_grid = sups[j][2], sups[j][3]
+    block = split[i]
+    if M_inf is not None:
+        mu_inf = _mu_upper(M_inf)
+        if mu_inf > mu_best:
+            mu_best, w_best, located = mu_inf, math.inf, True  # the value at w = inf is the peak itself
+            if mu_inf > mu_grid:
+                mu_grid, w_grid = mu_inf, math.inf
+    alpha = 1.0 / mu_best if mu_best > 0 else math.inf
+    grid_alpha = 1.0 / mu_grid if mu_grid > 0 else math.inf
+    if n_blocks == 1 or not math.isfinite(mu_best):
+        alpha_upper = alpha
+    else:
+        if math.isinf(w_best):
+            mlow = _mu_lower(M_inf, target=mu_best)
+        else:  # the winning block's lower bound, from the scaling of its upper bound there
+            mlow = _mu_lower(M_of_w(np.array([w_best]))[0][np.ix_(block, block)], target=mu_best, scaling=scaling)
+        alpha_upper = 1.0 / mlow if mlow > 0 else math.inf
+        alpha_upper = max(alpha_upper, alpha)
+    met = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
+    exact = met and located  # the bounds met at the peak the refinement located, not at a grid point
+    return DiskMargin(
+        status=status, loop=loop, channel=channel, sigma=sigma, alpha=alpha, alpha_upper=alpha_upper, exact=exact,
+        frequency=w_best, grid_alpha=grid_alpha, grid_frequency=w_grid, **_disk_numbers(alpha, sigma),
+        stability_tolerance=tol, dt=dt, method=method,
+    )
 
-    finite_vals = grid_vals[np.isfinite(grid_vals)]
-    best = [float(finite_vals.max()) if finite_vals.size else -math.inf]  # largest bound evaluated so far
-    warm: list = []  # the last search of the refinement: (log d, inverse-Hessian estimate)
+
+def _restricted(M_of_w, idx: np.ndarray, n: int):
+    """``M_of_w`` restricted to the rows and columns ``idx`` (itself when they are all ``n``)."""
+    if idx.size == n:
+        return M_of_w
+    return lambda x: M_of_w(x)[:, idx][:, :, idx]
+
+
+def _split_grid_bounds(Ms_of_w: list, grid: np.ndarray) -> list:
+    """For each ``M(w)`` on ``grid``: its irreducible blocks over the grid (:func:`~.mu.irreducible_blocks`
+    of the finite points, the union pattern) and each block's grid bounds (:func:`~.mu._grid_bounds`), all
+    the blocks' searches batched together (:func:`~.mu._grid_bounds_many`; each as computed alone)."""
+    splits, grids = [], []
+    for M_of_w in Ms_of_w:
+        Mg = M_of_w(grid)
+        finite = np.all(np.isfinite(Mg.reshape(grid.size, -1)), axis=1)
+        blocks = irreducible_blocks(Mg[finite]) if Mg.shape[1] > 1 and np.any(finite) else [np.arange(Mg.shape[1])]
+        splits.append(blocks)
+        grids += [Mg if b.size == Mg.shape[1] else Mg[:, b][:, :, b] for b in blocks]
+    bounds = iter(_grid_bounds_many(grids))
+    return [(blocks, [next(bounds) for _ in blocks]) for blocks in splits]
+
+
+def _sup_steps(M_of_w, grid: np.ndarray, bounds: tuple, refine: bool, best: list):
+    """``sup_w mu(M(jw))`` of one irreducible ``M`` (or a SISO one): the grid's bounds ``bounds``
+    (:func:`~.mu._grid_bounds`) refined by :func:`_worst_frequency_steps`, the refinement's D-scaling searches
+    yielded (:func:`_run_lockstep`). ``best`` (a one-item list, shared by the blocks of one matrix) is the
+    largest bound evaluated so far. Returns ``(mu_best, w_best, mu_grid, w_grid, located, log d at w_best)``
+    (the last None when no search was made there)."""
+    grid_vals, grid_logd, grid_hess = bounds
+    log_grid = np.log(np.maximum(grid, 1e-300))
+    warm: list = []  # the refinement's searches so far: (log w, log d, inverse-Hessian estimate)
     scalings: dict = {}  # frequency -> the log d of a tightened bound there (the mu lower bound starts from it)
     if grid_hess is not None:
         for k in np.flatnonzero(np.all(np.isfinite(grid_hess.reshape(grid.size, -1)), axis=1)):
@@ -347,16 +490,14 @@ def _disk_steps(
 
     def mu(x: float):
         Mx = M_of_w(np.array([x]))[0]
-        if Mx.shape[0] == 1 or grid_logd is None:
-            # SISO (|M|), or a reducible grid (split into its blocks, as on the grid)
+        if Mx.shape[0] == 1 or grid_logd is None or not np.all(np.isfinite(Mx)):
             return (yield from _mu_upper_steps(Mx))
         k = int(np.argmin(np.abs(log_grid - math.log(max(x, 1e-300)))))
-        if not np.all(np.isfinite(Mx)):
-            return (yield from _mu_upper_steps(Mx))
         # as on the grid (mu.mu_upper_grid), a cheap bound that cannot raise the sup is returned as it is --
         # at the scaling of the nearest grid point (its Osborne scaling, or its tightened one) -- and the
-        # tight bound (BFGS in log d, warm-started from the refinement's last search or from the nearest grid
-        # point's) is computed only where the cheap bound exceeds the best value so far
+        # tight bound (BFGS in log d, warm-started from the refinement's search nearest in frequency -- the
+        # candidates run side by side -- or from the nearest grid point's) is computed only where the cheap
+        # bound exceeds the best value so far
         d = np.exp(grid_logd[k])
         # sigma_max of D M D^-1 and of M (= np.linalg.norm(M, 2)) in one batched SVD
         cheap = float(np.min(np.linalg.svd(np.stack([(d[:, None] * Mx) / d[None, :], Mx]), compute_uv=False)[:, 0]))
@@ -365,41 +506,23 @@ def _disk_steps(
         if len(irreducible_blocks(Mx)) > 1:
             val = yield from _mu_upper_steps(Mx)  # a reducible matrix: split into its irreducible blocks
         else:
-            if warm:
-                start, H0 = warm[0]
+            lx = math.log(max(x, 1e-300))
+            near = min(warm, key=lambda r: abs(r[0] - lx)) if warm else None
+            if near is not None and abs(near[0] - lx) <= abs(log_grid[k] - lx):
+                start, H0 = near[1], near[2]
             elif np.all(np.isfinite(grid_hess[k])):
                 start, H0 = grid_logd[k], grid_hess[k]
             else:
                 start, H0 = grid_logd[k], None
             (v, ld, H), = yield [(Mx, start, H0)]  # _dscale_search(Mx[None], start[None], H0[None]), batched
-            warm[:] = [(ld[0], H[0])]
+            warm.append((lx, ld[0], H[0]))
             val = float(min(cheap, v[0]))
             scalings[float(x)] = ld[0]
         best[0] = max(best[0], val)
         return val
 
-    mu_best, w_best, mu_grid, w_grid = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
-    if M_inf is not None:
-        mu_inf = _mu_upper(M_inf)
-        if mu_inf > mu_best:
-            mu_best, w_best = mu_inf, math.inf
-            if mu_inf > mu_grid:
-                mu_grid, w_grid = mu_inf, math.inf
-    alpha = 1.0 / mu_best if mu_best > 0 else math.inf
-    grid_alpha = 1.0 / mu_grid if mu_grid > 0 else math.inf
-    if n_blocks == 1 or not math.isfinite(mu_best):
-        alpha_upper = alpha
-    else:
-        Mw = M_inf if math.isinf(w_best) else M_of_w(np.array([w_best]))[0]
-        mlow = _mu_lower(Mw, target=mu_best, scaling=None if math.isinf(w_best) else scalings.get(float(w_best)))
-        alpha_upper = 1.0 / mlow if mlow > 0 else math.inf
-        alpha_upper = max(alpha_upper, alpha)
-    exact = bool(alpha_upper <= alpha * (1.0 + EXACT_RTOL)) if math.isfinite(alpha) else bool(alpha_upper == alpha)
-    return DiskMargin(
-        status=status, loop=loop, channel=channel, sigma=sigma, alpha=alpha, alpha_upper=alpha_upper, exact=exact,
-        frequency=w_best, grid_alpha=grid_alpha, grid_frequency=w_grid, **_disk_numbers(alpha, sigma),
-        stability_tolerance=tol, dt=dt, method=method,
-    )
+    mu_best, w_best, mu_grid, w_grid, located = yield from _worst_frequency_steps(mu, grid, grid_vals, refine)
+    return mu_best, w_best, mu_grid, w_grid, located, scalings.get(float(w_best))
 
 
 def _disk_numbers(alpha: float, sigma: float) -> dict[str, float]:
@@ -407,12 +530,6 @@ def _disk_numbers(alpha: float, sigma: float) -> dict[str, float]:
     gmin, gmax, pm = disk_gain_phase(alpha, sigma)
     return {"gain_margin_min": gmin, "gain_margin_max": gmax, "gain_margin_min_db": _db(gmin),
             "gain_margin_max_db": _db(gmax), "gain_margin_db": min(-_db(gmin), _db(gmax)), "phase_margin_deg": pm}
-
-
-def _sensitivity(L: control.StateSpace) -> control.StateSpace:
-    """``S = feedback(I, L) = (I + L)^-1`` (memoised by the content of ``L``: the same ``S`` for every skew)."""
-    m = L.ninputs
-    return _derived("sensitivity", lambda: control.feedback(_static(np.eye(m), L), L, sign=-1), L)
 
 
 def _mimo_method(prefix: str, n: int) -> str:
@@ -460,9 +577,12 @@ def disk_margin(
         ``w = 0`` and ``w = inf`` (the Nyquist frequency in discrete time)
         are always checked.
     refine : bool
-        Refine the worst frequency between grid points (bounded
-        :func:`scipy.optimize.minimize_scalar` in ``log10 w`` around the
-        three largest local maxima of the grid).
+        Refine the worst frequency between grid points (bounded Brent
+        minimisation in ``log10 w``, :func:`_bounded_brent`, around the three
+        largest local maxima of the grid: twins closer than
+        :data:`CANDIDATE_MERGE_RTOL` and values tying within
+        :data:`CANDIDATE_TIE_RTOL` merged, at most :data:`REFINE_MAX_EVALS`
+        evaluations each, :func:`_worst_frequency_steps`).
     loop : {None, "siso", "mimo"}
         ``None`` (default): a SISO loop gets its exact margin; a MIMO loop
         gets **both** answers, as MATLAB's ``diskmargin`` does -- the
@@ -534,10 +654,9 @@ def disk_margin(
 
 
 def _grid_bounds_for(Ms_of_w: list, w: np.ndarray) -> list:
-    """The grid bounds of several ``M(w)`` on one grid (``w`` with 0, as :func:`_disk_from_M` takes it), their
-    searches batched together (:func:`~.mu._grid_bounds_many`; each result as computed alone)."""
-    grid = np.unique(np.concatenate([[0.0], w]))
-    return _grid_bounds_many([M_of_w(grid) for M_of_w in Ms_of_w])
+    """The irreducible blocks and their grid bounds of several ``M(w)`` on one grid (``w`` with 0, as
+    :func:`_disk_from_M` takes it), their searches batched together (:func:`_split_grid_bounds`)."""
+    return _split_grid_bounds(Ms_of_w, np.unique(np.concatenate([[0.0], w])))
 
 
 def disk_margins_mimo(L: Any, sigmas, *, omega: Any = None, refine: bool = True) -> list[DiskMargin]:
@@ -591,16 +710,16 @@ def _uniform_disk(M_of_w, M_inf, w, *, sigma, refine, status, tol, dt) -> DiskMa
 
     grid = np.unique(np.concatenate([[0.0], w]))
     vals = np.max(np.abs(np.linalg.eigvals(M_of_w(grid))), axis=1)
-    r_best, w_best, r_grid, w_grid = _worst_frequency(rho, grid, vals, refine)
+    r_best, w_best, r_grid, w_grid, located = _worst_frequency(rho, grid, vals, refine)
     if M_inf is not None:
         r_inf = float(np.max(np.abs(np.linalg.eigvals(M_inf))))
         if r_inf > r_best:
-            r_best, w_best = r_inf, math.inf
+            r_best, w_best, located = r_inf, math.inf, True
             if r_inf > r_grid:
                 r_grid, w_grid = r_inf, math.inf
     alpha = 1.0 / r_best if r_best > 0 else math.inf
     return DiskMargin(
-        status=status, loop="uniform", channel=None, sigma=sigma, alpha=alpha, alpha_upper=alpha, exact=True,
+        status=status, loop="uniform", channel=None, sigma=sigma, alpha=alpha, alpha_upper=alpha, exact=located,
         frequency=w_best, grid_alpha=1.0 / r_grid if r_grid > 0 else math.inf, grid_frequency=w_grid,
         **_disk_numbers(alpha, sigma), stability_tolerance=tol, dt=dt,
         method="uniform: 1 / sup_w rho(S + (sigma-1)/2 I), one repeated complex scalar (exact)",
@@ -717,7 +836,7 @@ def disk_margin_curve(
     omega: Any,
     *,
     sigma: float = 0.0,
-    loop: Literal["siso", "mimo"] | None = None,
+    loop: Literal["siso", "mimo", "uniform"] | None = None,
     channel: int | None = None,
     K: Any = None,
 ) -> DiskMarginCurve:
@@ -738,9 +857,11 @@ def disk_margin_curve(
         time).
     sigma : float
         Skew.
-    loop : {None, "siso", "mimo"}
+    loop : {None, "siso", "mimo", "uniform"}
         For a MIMO ``L``: ``"siso"`` with ``channel`` (that channel, the
-        others closed) or ``"mimo"`` (default: multi-loop).
+        others closed), ``"mimo"`` (default: multi-loop) or ``"uniform"``
+        (one disk factor shared by every channel, as :func:`disk_margin`
+        has it: ``alpha(w) = 1 / rho(M(jw))``, exact).
     channel : int, optional
         Channel of a loop-at-a-time curve.
     K : control.StateSpace, optional
@@ -763,14 +884,14 @@ def disk_margin_curve(
     else:
         L = _as_ss(L)
         m = _check_square(L)
-        if loop not in (None, "siso", "mimo"):
-            raise ParameterError(f"loop: must be None, 'siso' or 'mimo', got {loop!r}")
+        if loop not in (None, "siso", "mimo", "uniform"):
+            raise ParameterError(f"loop: must be None, 'siso', 'mimo' or 'uniform', got {loop!r}")
         if m > 1 and loop == "siso":
             if channel is None:
                 raise ParameterError("channel: needed for a loop-at-a-time curve (loop='siso') of a MIMO loop")
             L = loop_at_a_time(L, channel)
         status, _, _ = stability(L)
-        lp = "siso" if L.ninputs == 1 else "mimo"
+        lp = "uniform" if loop == "uniform" else "siso" if L.ninputs == 1 else "mimo"
         if status in DEFINED_STATUSES:
             _, M_of_w, _ = _sensitivity_M(L, sigma)
         nyq = _nyquist(L)
@@ -780,12 +901,15 @@ def disk_margin_curve(
     nanv = np.full(w.shape, _NAN)
     if status not in DEFINED_STATUSES:
         return DiskMarginCurve(status=status, loop=lp, sigma=sigma, omega=w, alpha=nanv, gain_margin_min=nanv,
-                               gain_margin_max=nanv, phase_margin_deg=nanv)
+                               gain_margin_max=nanv, phase_margin_deg=nanv, gain_margin_db=nanv)
     Mg = M_of_w(w)
-    mus = _mu_upper_batch(Mg)
+    # uniform: Delta = delta I, a repeated complex scalar, whose mu is the spectral radius exactly
+    mus = np.max(np.abs(np.linalg.eigvals(Mg)), axis=1) if lp == "uniform" else _mu_upper_batch(Mg)
     with np.errstate(divide="ignore"):
         alpha = np.where(mus > 0, 1.0 / mus, math.inf)
     gp = np.array([disk_gain_phase(a, sigma) for a in alpha]).reshape(-1, 3)
+    db = np.array([min(-_db(lo), _db(hi)) for lo, hi in gp[:, :2]])
     return DiskMarginCurve(status=status, loop=lp, sigma=sigma, omega=w, alpha=alpha,
-                           gain_margin_min=gp[:, 0], gain_margin_max=gp[:, 1], phase_margin_deg=gp[:, 2])
+                           gain_margin_min=gp[:, 0], gain_margin_max=gp[:, 1], phase_margin_deg=gp[:, 2],
+                           gain_margin_db=db)
 

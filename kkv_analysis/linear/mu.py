@@ -495,7 +495,15 @@ def mu_lower(M: np.ndarray, n_starts: int = 2, seed: int = 0, target: float = ma
         return math.inf
     blocks = irreducible_blocks(M)
     if len(blocks) > 1:
-        return max(mu_lower(M[np.ix_(b, b)], n_starts=n_starts, seed=seed, target=target) for b in blocks)
+        # mu is the largest block's: blocks by decreasing sigma_max (an upper bound on theirs), each searched
+        # only while it can raise the bound, and none once the bound reaches the target
+        subs = sorted((M[np.ix_(b, b)] for b in blocks), key=lambda S: -np.linalg.norm(S, 2))
+        best = 0.0
+        for S in subs:
+            if best >= target * (1.0 - 1e-9) or np.linalg.norm(S, 2) <= best:
+                break
+            best = max(best, mu_lower(S, n_starts=n_starts, seed=seed, target=target))
+        return best
 
     def negrho(theta: np.ndarray) -> float:
         q = np.exp(1j * np.concatenate([[0.0], theta]))
