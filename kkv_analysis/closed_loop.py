@@ -52,6 +52,7 @@ import numpy as np
 from .blocks.actuator import actuator_inverse
 from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
 from .blocks.external import ExternalInputs, no_external_params
+from .blocks.input_delay import HISTORY_KEY
 from .blocks.layout import Field, Layout
 from .blocks.observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant, plant_state
@@ -132,7 +133,7 @@ _ROLES = {
                  PLANT_OUTPUT_LAYOUT + CONTROLLER_OUTPUT_LAYOUT + REFERENCE_OUTPUT_LAYOUT),
 }
 #: run-time parameter keys of the loop (a user block's own params must use other keys)
-LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", *no_external_params()})
+LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", HISTORY_KEY, *no_external_params()})
 
 
 def _groups(labels) -> str:
@@ -356,6 +357,7 @@ class ClosedLoop:
         if external is not None:
             external.check(scenario.reference)
         prm.update(no_external_params() if external is None else external.params())
+        prm[HISTORY_KEY] = None  # no delayed input (the driver of a delayed run sets its history): never an earlier run's
         return prm
 
     @cached_property

@@ -19,6 +19,7 @@ import numpy as np
 from .blocks.actuator import ActuatorParams
 from .blocks.controller import ControllerParams
 from .blocks.dobc import DOBCParams
+from .blocks.hardware import HardwareParams
 from .blocks.ndo import NDOParams
 from .blocks.observer import ObserverParams
 from .blocks.plant import PlantParams
@@ -104,6 +105,7 @@ class Scenario(Validated):
     reference: ReferenceParams = param(ReferenceParams(), doc="commands and band")
     initial: InitialCondition = param(InitialCondition(), doc="initial condition")
     solver: SolverParams = param(SolverParams(), doc="integrator")
+    hardware: HardwareParams = param(HardwareParams(), doc="what the hardware adds: input delay (off by default)")
 
     @property
     def active_controller(self) -> ControllerParams | DOBCParams:
@@ -134,7 +136,19 @@ class Scenario(Validated):
                 self._fail("solver.max_steps", f"(method 'RK4') must be >= the {needed:,} steps of "
                            f"t_final / fixed_step = {self.t_final:g} s / {self.solver.fixed_step:g} s, or the run can "
                            f"never reach its horizon; got {self.solver.max_steps:,}")
+        delay = self.hardware.input_delay_s
+        if delay > 0.0 and self.solver.method == "RK4" and self.solver.fixed_step > delay:
+            self._fail("solver.fixed_step", f"(method 'RK4') must be <= hardware.input_delay_s = {delay:g} s, so that "
+                       f"every stage reads u(t - tau) from accepted steps (blocks.input_delay); got "
+                       f"{self.solver.fixed_step:g} s")
         self.check_sizes()
+
+    @property
+    def step_limit(self) -> float:
+        """The largest step the adaptive integrators may take [s]: ``solver.max_step``, and at most the input
+        delay when there is one (the method of steps, :mod:`kkv_analysis.blocks.input_delay`)."""
+        delay = self.hardware.input_delay_s
+        return min(self.solver.max_step, delay) if delay > 0.0 else self.solver.max_step
 
     def check_sizes(self) -> None:
         """The sizes this run implies are within :mod:`kkv_analysis.limits` (no array is allocated to find out).

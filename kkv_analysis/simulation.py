@@ -52,7 +52,8 @@ import numpy as np
 import scipy.integrate as si
 
 from .blocks.external import ExternalInputs
-from .closed_loop import ClosedLoop, build_closed_loop, initial_state
+from .blocks.input_delay import HISTORY_KEY, InputHistory
+from .closed_loop import CONTROLLER_REQUIRED_OUTPUTS, ClosedLoop, build_closed_loop, initial_state
 from .errors import ParameterError, SimulationTypeError
 from .integrators import FixedStepRK4
 from .parameters import shown
@@ -229,7 +230,8 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
     if degenerate is not None:
         return degenerate
     sysm = loop.system
-    sysm._update_params(loop.params_for(scenario, external))
+    history = input_history(scenario, loop)
+    sysm._update_params({**loop.params_for(scenario, external), HISTORY_KEY: history})
     sv = scenario.solver
     mon = Monitor(loop, scenario, external)
     x0 = initial_state(loop, scenario) if external is None else initial_state(loop, scenario, external)
@@ -263,6 +265,7 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
         return raw_rhs(t, x)
 
     diagnosis: Diagnosis | None = None
+    u_lo = loop.layout.slice("controller", "u").start if history is not None else 0
     x = x0.copy()
     prev_slope = mon.slope(x)
     first = mon.check(0.0, x, None)
@@ -274,13 +277,15 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
     if sv.method == "RK4":
         solver_options = {"step": sv.fixed_step}
     else:
-        solver_options = {"rtol": sv.rtol, "atol": sv.atol, "max_step": sv.max_step}
+        solver_options = {"rtol": sv.rtol, "atol": sv.atol, "max_step": scenario.step_limit}
     next_report = 0.0
     try:
         for t_a, t_end, t_b in segments(scenario, external.breakpoints(t_final) if external is not None else ()):
             if diagnosis is not None:
                 break
             solver = _SOLVERS[sv.method](rhs, t_a, x, t_end, **solver_options)
+            if history is not None:  # the segment's first entry: u and its one-sided derivative at t_a
+                history.record(t_a, x, u_lo, _derivative(solver, raw_rhs))
             while solver.status == "running":
                 msg = solver.step()
                 n_steps += 1
@@ -289,6 +294,8 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
                     diagnosis = post_mortem(mon, solver.t, solver.y, msg, prev_slope)
                     break
                 t_new, x_new = solver.t, solver.y
+                if history is not None:
+                    history.record(t_new, x_new, u_lo, _derivative(solver, raw_rhs))
                 found = mon.check(t_new, x_new, prev_slope)
                 dense = solver.dense_output()
                 t_lo = solver.t_old if solver.t_old is not None else t_a
@@ -331,6 +338,35 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
     xs = np.asarray(samples_x).reshape(len(samples_t), sysm.nstates)
     ys = np.array([loop.outputs(tk, xk) for tk, xk in zip(ts, xs)]).reshape(len(ts), sysm.noutputs)
     return SimulationResult.of_run(scenario, loop, ts, xs, ys, diagnosis, n_rhs, n_steps, wall0)
+
+
+def input_history(scenario: Scenario, loop: ClosedLoop) -> InputHistory | None:
+    """The history a run with ``hardware.input_delay_s > 0`` reads ``u(t - tau)`` from (None without a delay).
+
+    Raises
+    ------
+    ParameterError
+        A delay on a loop with the user's own controller that has no states
+        ``u[0..2]`` (the delay interpolates the history of the state ``u``
+        and its derivative; a user controller whose output ``u`` is its state
+        ``u`` is delayed like the method's).
+    """
+    if not scenario.hardware.delayed:
+        return None
+    block = loop.layout.block("controller")
+    if "u" not in block.names or block.field("u").size != len(CONTROLLER_REQUIRED_OUTPUTS):
+        raise ParameterError(
+            f"hardware.input_delay_s = {scenario.hardware.input_delay_s:g} s needs a controller whose output u is its "
+            f"state u[0..2] (the delay interpolates that state's history); this loop's controller has the states "
+            f"{loop.layout.block('controller').labels()}: give it states u[0..2] or set hardware.input_delay_s = 0"
+        )
+    return InputHistory(scenario.hardware.input_delay_s, block.field("u").size)
+
+
+def _derivative(solver, raw_rhs) -> np.ndarray:
+    """The derivative at the solver's current point: its own (RK45, RK4 keep ``f``) or one evaluation."""
+    f = getattr(solver, "f", None)
+    return f if f is not None else raw_rhs(solver.t, solver.y)
 
 
 def _degenerate_start(

@@ -41,6 +41,7 @@ from ..errors import ParameterError
 from ..parameters import Validated, param
 from .actuator import ActuatorParams, actuator_into
 from .external import DISTURBANCE_KEY
+from .input_delay import HISTORY_KEY
 from .kernel import compiled, inline_kernel, kernel
 from .kinematics import gyroscopic_euler_axis, kinematics_into
 from .layout import Field, Layout
@@ -293,12 +294,18 @@ def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.N
     run time, so one built loop serves a sweep. An external disturbance
     torque series ``params[DISTURBANCE_KEY]`` (a
     :class:`~.external.TimeSeries` [N m], see :mod:`.external`) is added to
-    ``d0(t)``: ``omega'`` gains ``J_true^-1 d(t)``.
+    ``d0(t)``: ``omega'`` gains ``J_true^-1 d(t)``. A run with a transport
+    delay on the control input puts its :class:`~.input_delay.InputHistory`
+    under ``params[HISTORY_KEY]``: the plant then reads ``u(t - tau)`` from it
+    instead of its input ``u(t)``.
     """
     i_omega = PLANT_STATE_LAYOUT.slice("omega")
 
     def update(t, x, u, params):
         pp = params.get("plant", p)
+        history = params.get(HISTORY_KEY)
+        if history is not None:  # a transport delay: the plant is actuated by u(t - tau) (.input_delay)
+            u = history.value(t, u)
         dx = plant_update(t, x, u, pp, params.get("plant_actuator", act))
         ext = params.get(DISTURBANCE_KEY)
         if ext is not None:

@@ -29,6 +29,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 import scipy.integrate as si
 
+from ..blocks.input_delay import InputHistory
 from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, initial_state, loop_layout, structure_of
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
@@ -50,7 +51,7 @@ from ..stops import (
 from . import stepper as sp
 from .notice import install as _compile_notice
 from .fused import actuator_slopes, closed_loop_outputs, closed_loop_rhs, monitor_code
-from .packing import pack_scenario
+from .packing import delay_fields, pack_scenario
 
 __all__ = ["simulate_compiled", "integrate", "Trajectory", "check_compiled", "COMPILED_METHODS", "CHUNK_STEPS",
            "loop_for"]
@@ -139,6 +140,13 @@ def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_
     extra_t.extend(tail_t[1:])
     extra_x.extend(tail_x[1:])
     return diagnosis
+
+
+def _input_history(scenario: Scenario, P) -> InputHistory | None:
+    """The history of ``u`` a run with ``hardware.input_delay_s > 0`` reads ``u(t - tau)`` from (None without)."""
+    if not scenario.hardware.delayed:
+        return None
+    return InputHistory(scenario.hardware.input_delay_s, P.u_hi - P.u_lo)
 
 
 def check_compiled(scenario: Scenario, loop: ClosedLoop | None) -> None:
@@ -244,19 +252,29 @@ def integrate(
     f_old = np.empty(n)
     theta_max = mon.theta_max
     next_report = 0.0
+    max_step = scenario.step_limit  # at most the input delay (the method of steps, blocks.input_delay)
+    history = _input_history(scenario, P)
+    if history is not None:
+        P = P._replace(**delay_fields(scenario, history))
 
     for t_a, t_end, t_b in segments(scenario):
         if diagnosis is not None:
             break
         if adaptive:
-            sp.rk45_start(t_a, y, f, t_end, sv.max_step, sv.rtol, sv.atol, P, st)
+            sp.rk45_start(t_a, y, f, t_end, max_step, sv.rtol, sv.atol, P, st)
         else:
             sp.rk4_start(t_a, y, f, P, st)
+        if history is not None:  # the segment's first entry: u and its one-sided derivative at t_a
+            history.record(t_a, y, P.u_lo, f)
         while diagnosis is None:
             budget = int(min(CHUNK_STEPS, sv.max_steps - st[sp.N_STEPS]))
+            if history is not None:  # room for the chunk's entries; the entries no look-up can reach are dropped
+                history.forget(float(st[sp.T]))
+                if history.reserve(budget + 1) or P.hist_t is not history.t:
+                    P = P._replace(**delay_fields(scenario, history))
             if adaptive:
                 status = sp.rk45_segment(
-                    y, f, y_old, K, t_end, sv.max_step, sv.rtol, sv.atol, A, B, C, E, Pd, P, st, budget,
+                    y, f, y_old, K, t_end, max_step, sv.rtol, sv.atol, A, B, C, E, Pd, P, st, budget,
                     t_out, out_t, out_x, prev_slope, theta_max, sv.actuator_slope_min,
                 )
             else:

@@ -13,7 +13,11 @@ raw command), and the observer's ``d_hat`` depends only on its state and
 ``omega``. The result is the same function of ``(t, x)`` as the
 python-control interconnect's ``_rhs``, without its per-call overhead; each
 ``_into`` kernel is held to its block's array kernel by
-``tests/test_into_kernels.py``.
+``tests/test_into_kernels.py``. With a transport delay on the control input
+(``P.in_delay > 0``, :mod:`kkv_analysis.blocks.input_delay`) the plant is
+actuated by g(u(t - tau)), read from the pack's history, while the observer
+and the law read g(u(t)); without one the branch is not taken and the history
+arrays are never read.
 
 The signals between the blocks live in one scratch array, the workspace
 (:data:`WORKSPACE_LAYOUT`, :data:`WS_SIZE`), which the integrator allocates
@@ -58,6 +62,7 @@ from ..blocks.controller import (
     controller_rhs_into,
 )
 from ..blocks.dobc import DOBC_WORKSPACE_LAYOUT, dobc_rhs_into
+from ..blocks.input_delay import delayed_input_into
 from ..blocks.kinematics import kinematics_into
 from ..blocks.layout import Field, Layout
 from ..blocks.ndo import ndo_into
@@ -91,6 +96,9 @@ WORKSPACE_LAYOUT = Layout.of(
     Field("d_hat", (OBSERVER_OUTPUT_LAYOUT.size,), "rad/s^2", "the observer's output"),
     Field("controller", (CONTROLLER_OUTPUT_LAYOUT.size,), "", "the controller block's outputs"),
     Field("law", (CONTROLLER_WORKSPACE_LAYOUT.size,), "", "the proposed law's scratch"),
+    Field("u_plant", (PLANT_INPUT_LAYOUT.size,), "", "the delayed command u(t - tau) the plant is actuated by"),
+    Field("g_plant", (PLANT_INPUT_LAYOUT.size,), "rad/s^2", "its g(u(t - tau)), the plant's input (with a delay)"),
+    Field("dg_plant", (PLANT_INPUT_LAYOUT.size,), "", "its slope (unused: g_pair gives both)"),
 )
 WS_SIZE = WORKSPACE_LAYOUT.size
 assert DOBC_WORKSPACE_LAYOUT.size <= CONTROLLER_WORKSPACE_LAYOUT.size, "the DOBC law's scratch is the law field"
@@ -106,6 +114,7 @@ _W_REF, _W_DHAT = WORKSPACE_LAYOUT.bounds("reference"), WORKSPACE_LAYOUT.bounds(
 _W_CTRL, _W_LAW = WORKSPACE_LAYOUT.bounds("controller"), WORKSPACE_LAYOUT.bounds("law")
 _W_G, _W_DG = WORKSPACE_LAYOUT.bounds("g"), WORKSPACE_LAYOUT.bounds("dg")
 _W_K, _W_KI = WORKSPACE_LAYOUT.bounds("G"), WORKSPACE_LAYOUT.bounds("G_inv")
+_W_UP, _W_GP, _W_DGP = (WORKSPACE_LAYOUT.bounds(n) for n in ("u_plant", "g_plant", "dg_plant"))
 assert LOOP_OUTPUT_LAYOUT.size == (PLANT_OUTPUT_LAYOUT.size + OBSERVER_OUTPUT_LAYOUT.size
                                    + CONTROLLER_OUTPUT_LAYOUT.size + REFERENCE_OUTPUT_LAYOUT.size)
 
@@ -120,6 +129,18 @@ def _shared_into(x, P, ws):
     """What several blocks read, once per evaluation: g(u), dg/du and G(xi), G(xi)^-1 into ``ws``."""
     actuator_into(x, P.u_lo, P.u_hi - P.u_lo, P.act_code, P.act_a, P.act_b, ws, _W_G[0], _W_DG[0])
     kinematics_into(x, P.plant_lo + _XI[0], ws, _W_K[0], _W_KI[0])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _plant_input_into(t, x, P, ws):
+    """The offset in ``ws`` of the g(u) the plant is actuated by: g(u(t)) of the shared values, or with a
+    transport delay g(u(t - tau)) from the history (:mod:`kkv_analysis.blocks.input_delay`)."""
+    if P.in_delay > 0.0:
+        n = P.u_hi - P.u_lo
+        delayed_input_into(t - P.in_delay, x, P.u_lo, n, P.hist_t, P.hist_y, P.hist_n[0], ws, _W_UP[0])
+        actuator_into(ws, _W_UP[0], n, P.act_code, P.act_a, P.act_b, ws, _W_GP[0], _W_DGP[0])
+        return _W_GP[0]
+    return _W_G[0]
 
 
 # --- the proposed law's kernels (ProposedPack)
@@ -262,7 +283,7 @@ def closed_loop_rhs_into(t, x, P, ws, dx):
     """
     _signals_into(t, x, P, ws, dx)
     plant_rhs_into(
-        t, x, P.plant_lo, ws, _W_G[0], _W_K[0], P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp, P.d_phase,
+        t, x, P.plant_lo, ws, _plant_input_into(t, x, P, ws), _W_K[0], P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp, P.d_phase,
         P.plant_coeffs, dx, P.plant_lo,
     )
     if P.prefiltered:

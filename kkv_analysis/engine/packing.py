@@ -20,12 +20,15 @@ state ``u``.
 
 from __future__ import annotations
 
+import numpy as np
+
+from ..blocks.plant import PLANT_INPUT_LAYOUT
 from ..closed_loop import BLOCK_ORDER, loop_layout
 from ..methods import method_of
 from ..methods.packs import LAYOUT_FIELDS, SHARED_FIELDS, float_tuple
 from ..scenario import Scenario
 
-__all__ = ["pack_scenario", "shared_fields", "plant_fields", "layout_fields", "state_size"]
+__all__ = ["pack_scenario", "shared_fields", "plant_fields", "delay_fields", "layout_fields", "state_size"]
 
 
 def plant_fields(scenario: Scenario) -> dict:
@@ -41,7 +44,18 @@ def plant_fields(scenario: Scenario) -> dict:
         offset=float_tuple(ref.offset), amplitude=float_tuple(ref.amplitude), period=float_tuple(ref.period),
         band=float_tuple(ref.band),
         prefiltered=ref.prefilter != "none", wn=float(ref.natural_frequency), zeta=float(ref.damping),
+        **delay_fields(scenario),
     )
+
+
+def delay_fields(scenario: Scenario, history=None) -> dict:
+    """The input delay [s] and its history's arrays (:class:`~kkv_analysis.blocks.input_delay.InputHistory`;
+    None: placeholders of one entry, which the kernels never read without a delay)."""
+    if history is None:
+        n = PLANT_INPUT_LAYOUT.size
+        return dict(in_delay=float(scenario.hardware.input_delay_s), hist_t=np.zeros(1), hist_y=np.zeros((1, 2 * n)),
+                    hist_n=np.zeros(1, dtype=np.int64))
+    return dict(in_delay=float(history.delay), hist_t=history.t, hist_y=history.y, hist_n=history.n_entries)
 
 
 def layout_fields(scenario: Scenario) -> dict:

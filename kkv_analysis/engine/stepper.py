@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..blocks.input_delay import history_append
 from ..integrators import fixed_step_end, hermite_eval_into, rk_dense_eval
 from .fused import WS_SIZE, closed_loop_rhs, closed_loop_rhs_into, monitor_code_into, monitored_slopes
 
@@ -157,7 +158,8 @@ def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_m
               t_out, out_t, out_x, dense_kind, y_old, K, Pd, f_old, f_new, w):
     """Bookkeeping after an accepted step from t to t_new (y already holds the new state).
 
-    Records the step, evaluates the stop conditions (EVENT, without sampling
+    Records the step (and, with an input delay, appends the new point to the pack's history: the driver
+    reserved room for a chunk of steps), evaluates the stop conditions (EVENT, without sampling
     the step: the driver locates the event on its dense output), else samples
     the output grid, updates the reference slope signs and returns FINISHED
     at the bound or RUNNING.
@@ -165,6 +167,8 @@ def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_m
     st[T_OLD] = t
     st[T] = t_new
     st[H_PREV] = h
+    if P.in_delay > 0.0:  # the input delay's history: u and u' at the accepted point (blocks.input_delay)
+        history_append(P.hist_t, P.hist_y, P.hist_n, t_new, y, P.u_lo, f_new, P.u_hi - P.u_lo)
     code = monitor_code_into(t_new, y, P, ws, prev_slope, theta_max, slope_min)
     if code != 0:
         st[CODE] = code

@@ -17,7 +17,9 @@ in the right-hand side (an array field costs an increment and a decrement per
 evaluation, since its live range spans the kernels' branches and loops, where
 numba's reference count pruning cannot reach it). Only arrays whose length is
 not fixed by the loop's structure (the RBF centres, m rows) stay arrays
-(:func:`float_array`). The kernels read a pack by field name, so its field
+(:func:`float_array`), and the input delay's history (``hist_t``, ``hist_y``,
+``hist_n``: arrays the integrator appends to, read only when ``in_delay > 0``,
+so a run without a delay never touches them). The kernels read a pack by field name, so its field
 order matters to no formula.
 """
 
@@ -31,6 +33,9 @@ __all__ = ["SHARED_FIELDS", "LAYOUT_FIELDS", "float_tuple", "float_array"]
 SHARED_FIELDS = (
     "J", "J_true", "dG", "A_h", "B_h", "d_bias", "d_amp", "d_phase", "plant_coeffs", "act_code", "act_a", "act_b",
     "offset", "amplitude", "period", "band", "prefiltered", "wn", "zeta",
+    # the transport delay on the control input [s] (0: none) and the history u(t - tau) is read from
+    # (kkv_analysis.blocks.input_delay; placeholders of one entry without a delay, which no kernel reads)
+    "in_delay", "hist_t", "hist_y", "hist_n",
 )
 #: the blocks' bounds in the closed-loop state, the bounds of the controller's u, and the record's checks
 LAYOUT_FIELDS = (
