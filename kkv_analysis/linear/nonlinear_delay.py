@@ -1,0 +1,223 @@
+"""The nonlinear loop's delay margin: the smallest input delay at which the simulated loop fails, by bisection.
+
+The linear delay margin (:mod:`.classical`) is a property of the loop
+linearised at a trim, broken one channel at a time. The nonlinear delay
+margin is measured on the loop itself: the scenario is run with a true
+transport delay ``tau`` on the control input of every axis at once
+(``hardware.input_delay_s``, :mod:`kkv_analysis.blocks.input_delay`), and
+``tau`` is bisected between a delay at which the loop holds and one at which
+it fails. The loop *fails* at ``tau`` when the run stops (the band left, a
+kinematic singularity, a non-finite state: any :class:`~kkv_analysis.stops.Diagnosis`),
+when an output leaves the band (a method whose law is defined outside it
+runs on and is measured), or when it loses stability: the attitude error's
+peak over the last ``window`` of the horizon is not below its peak over the
+window before it (a growing or undamped mode; :func:`loop_holds`).
+
+:func:`bisect_threshold` is the bisection itself, on any ``holds(value)``
+predicate: it checks the bracket's ends, halves it until it is no wider than
+the tolerance, and needs a number of evaluations known in advance
+(:func:`evaluations_needed`), so a search cannot run on. It is the same
+search for the largest sample period or any other threshold a run decides.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..parameters import shown
+from ..runs import SimulationResult
+from ..scenario import Scenario
+from ..simulation import simulate
+
+__all__ = ["Threshold", "bisect_threshold", "evaluations_needed", "loop_holds", "nonlinear_delay_margin",
+           "ERROR_FLOOR_RAD"]
+
+#: an attitude error whose peak over the last window is below this [rad] has decayed (the ratio of two peaks at
+#: round-off level says nothing about stability)
+ERROR_FLOOR_RAD = 1e-9
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """A threshold found by :func:`bisect_threshold`: the loop holds at ``holds_at`` and fails at ``fails_at``.
+
+    Attributes
+    ----------
+    name, unit : str
+        What was searched (``"input delay"``) and its unit (``"s"``).
+    holds_at, fails_at : float
+        The bracket's ends after the search: the largest value at which the
+        loop was seen to hold and the smallest at which it was seen to fail.
+        ``fails_at`` is ``math.inf`` when the loop held at the search's upper
+        end (no failure up to ``upper``).
+    tolerance : float
+        The bracket width the search stopped at (``fails_at - holds_at <= tolerance``).
+    upper : float
+        The upper end of the search.
+    evaluations : int
+        Runs made.
+    failure : str
+        Why the loop failed at ``fails_at`` (the diagnosis or the criterion), "" when it never failed.
+    """
+
+    name: str
+    unit: str
+    holds_at: float
+    fails_at: float
+    tolerance: float
+    upper: float
+    evaluations: int
+    failure: str
+
+    @property
+    def found(self) -> bool:
+        """Whether the loop failed within the search (``fails_at`` finite)."""
+        return math.isfinite(self.fails_at)
+
+    @property
+    def value(self) -> float:
+        """The threshold's estimate, the bracket's midpoint (within ``tolerance / 2`` of the true one); inf when not
+        found."""
+        return 0.5 * (self.holds_at + self.fails_at) if self.found else math.inf
+
+
+def evaluations_needed(lower: float, upper: float, tolerance: float) -> int:
+    """Runs :func:`bisect_threshold` makes at most: both ends, then ``ceil(log2((upper - lower) / tolerance))`` halvings."""
+    return 2 + max(0, math.ceil(math.log2((upper - lower) / tolerance)))
+
+
+def bisect_threshold(holds: Callable[[float], tuple[bool, str]], lower: float, upper: float, tolerance: float, *,
+                     name: str = "threshold", unit: str = "", max_evaluations: int = 64) -> Threshold:
+    """The value at which ``holds`` turns from True to False, bracketed to ``tolerance``.
+
+    Parameters
+    ----------
+    holds : callable
+        ``holds(value) -> (ok, reason)``: whether the loop holds at ``value`` and, when not, why.
+    lower, upper : float
+        The bracket: ``holds(lower)`` must be True; when ``holds(upper)`` is
+        True as well, the result says so (``fails_at = inf``).
+    tolerance : float
+        The bracket width to stop at (> 0).
+    name, unit : str
+        For the result and the messages.
+    max_evaluations : int
+        The most runs allowed; the search needs :func:`evaluations_needed`, and
+        asking for more than allowed is refused before any run.
+
+    Raises
+    ------
+    ParameterError
+        ``lower >= upper``, a tolerance not > 0, too few evaluations allowed, or a loop that fails at ``lower``
+        (the bracket holds no threshold).
+    """
+    for label, v in (("lower", lower), ("upper", upper), ("tolerance", tolerance)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v)):
+            raise ParameterError(f"bisect_threshold: {label} must be a finite number [{unit}]; got {shown(v)}")
+    if not lower < upper:
+        raise ParameterError(f"bisect_threshold: lower must be < upper; got lower = {lower:g}, upper = {upper:g} {unit}")
+    if not tolerance > 0.0:
+        raise ParameterError(f"bisect_threshold: tolerance must be > 0 {unit}; got {tolerance:g}")
+    need = evaluations_needed(lower, upper, tolerance)
+    if need > max_evaluations:
+        raise ParameterError(
+            f"bisect_threshold: max_evaluations must be >= {need} (both ends and log2((upper - lower) / tolerance) "
+            f"halvings of [{lower:g}, {upper:g}] {unit} to {tolerance:g} {unit}); got {max_evaluations}")
+    ok, why = holds(lower)
+    if not ok:
+        raise ParameterError(
+            f"bisect_threshold: the loop must hold at the lower end {name} = {lower:g} {unit}; it fails there: {why}")
+    ok, why = holds(upper)
+    n = 2
+    if ok:
+        return Threshold(name, unit, float(upper), math.inf, float(tolerance), float(upper), n, "")
+    lo, hi, failure = float(lower), float(upper), why
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        ok, why = holds(mid)
+        n += 1
+        if ok:
+            lo = mid
+        else:
+            hi, failure = mid, why
+    return Threshold(name, unit, lo, hi, float(tolerance), float(upper), n, failure)
+
+
+def _series(res: SimulationResult, name: str) -> np.ndarray:
+    cols = [i for i, n in enumerate(res.output_names) if n.startswith(name + "[")]
+    return res.outputs[:, cols]
+
+
+def loop_holds(res: SimulationResult, window_s: float) -> tuple[bool, str]:
+    """Whether a run kept the loop: no stop, every attitude inside its band, and the attitude error not growing.
+
+    The error ``xi - xi_d`` must have a smaller peak over the last ``window_s``
+    of the run than over the ``window_s`` before it, or have decayed below
+    :data:`ERROR_FLOOR_RAD` (module docstring).
+    """
+    if res.diagnosis is not None:
+        return False, f"{res.diagnosis.code} at t = {res.diagnosis.time:.6g} s"
+    xi, up, low = _series(res, "xi"), _series(res, "y_up"), _series(res, "y_low")
+    outside = (xi >= up) | (xi <= low)
+    if np.any(outside):
+        k, axis = np.argwhere(outside)[0]
+        return False, f"xi[{axis}] outside its band at t = {res.t[k]:.6g} s"
+    err = np.max(np.abs(xi - _series(res, "xi_d")), axis=1)
+    t_end = res.t[-1]
+    last = err[res.t > t_end - window_s]
+    before = err[(res.t > t_end - 2 * window_s) & (res.t <= t_end - window_s)]
+    if last.size == 0 or before.size == 0:
+        raise ParameterError(f"loop_holds: window_s = {window_s:g} s leaves no samples in the last two windows of a "
+                             f"{t_end:g} s run sampled every {res.scenario.solver.output_dt:g} s")
+    peak_last, peak_before = float(np.max(last)), float(np.max(before))
+    if peak_last < ERROR_FLOOR_RAD or peak_last < peak_before:
+        return True, ""
+    return False, (f"not stable: the attitude error's peak {peak_last:.3g} rad over the last {window_s:g} s is not "
+                   f"below its {peak_before:.3g} rad over the {window_s:g} s before")
+
+
+def with_delay(scenario: Scenario, delay_s: float) -> Scenario:
+    """``scenario`` with the input delay ``delay_s`` [s] (an RK4 step longer than the delay is shortened to it)."""
+    s = dataclasses.replace(scenario, hardware=dataclasses.replace(scenario.hardware, input_delay_s=float(delay_s)))
+    if s.solver.method == "RK4" and delay_s > 0.0 and s.solver.fixed_step > delay_s:
+        s = dataclasses.replace(s, solver=dataclasses.replace(s.solver, fixed_step=float(delay_s)))
+    return s
+
+
+def nonlinear_delay_margin(scenario: Scenario, *, upper_s: float, tolerance_s: float, window_s: float,
+                           max_evaluations: int = 40, engine: str = "auto", loop=None) -> Threshold:
+    """The smallest transport delay on the control input at which ``scenario``'s loop fails (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run (its own ``hardware.input_delay_s`` is replaced by the delays tried).
+    upper_s : float
+        The largest delay tried [s].
+    tolerance_s : float
+        The bracket width to stop at [s]: the margin is ``Threshold.value`` to within ``tolerance_s / 2``.
+    window_s : float
+        The stability criterion's window [s] (:func:`loop_holds`).
+    max_evaluations : int
+        The most runs (refused before any run when the search needs more).
+    engine : str
+        ``simulate``'s engine.
+    loop : ClosedLoop, optional
+        A loop with the user's own blocks (the interconnect engine).
+    """
+    if not (isinstance(window_s, (int, float)) and 0.0 < window_s <= scenario.t_final / 2):
+        raise ParameterError(f"nonlinear_delay_margin: window_s must be in (0, t_final / 2 = {scenario.t_final / 2:g}] "
+                             f"s; got {shown(window_s)}")
+
+    def holds(tau: float) -> tuple[bool, str]:
+        return loop_holds(simulate(with_delay(scenario, tau), engine=engine, loop=loop), window_s)
+
+    return bisect_threshold(holds, 0.0, upper_s, tolerance_s, name="input delay", unit="s",
+                            max_evaluations=max_evaluations)
+

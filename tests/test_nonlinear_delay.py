@@ -1,0 +1,123 @@
+"""The nonlinear delay margin (``kkv_analysis.linear.nonlinear_delay``) against a loop whose linear one is known.
+
+The loop: the toolkit's own plant made a double integrator on each axis -- no inertia error (J_true = J),
+no chi, no eta coupling, no d0, the linear actuator g(u) = u, small angles (G(xi) = I + O(xi), gyroscopic
+terms O(omega^2)), so xi'' = u to first order -- under a user controller that is PD through a first-order
+filter of time constant eps, whose state is the command u (so that the input delay applies to it):
+
+    eps u' = -kp xi - kd omega - u,       L(s) = (kp + kd s) / (s^2 (1 + eps s)).
+
+Its delay margin, derived here: the crossover |L(j w)| = 1 is |kp + j kd w|^2 = w^4 |1 + j eps w|^2, i.e.
+with x = w^2 the cubic eps^2 x^3 + x^2 - kd^2 x - kp^2 = 0 (one positive root); the phase of L(j w) is
+-pi + atan(kd w / kp) - atan(eps w), so the phase margin is PM = atan(kd w_c / kp) - atan(eps w_c) and the
+delay margin tau_m = PM / w_c (Skogestad and Postlethwaite, Multivariable Feedback Control, 2nd ed., sec. 2.4.3:
+a delay tau adds the phase -w tau). With kp = kd = 4, eps = 0.02: w_c = 4.1033 rad/s, tau_m = 0.30460 s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+from kkv_analysis.closed_loop import build_closed_loop
+from kkv_analysis.errors import ParameterError
+from kkv_analysis.linear.nonlinear_delay import (
+    bisect_threshold, evaluations_needed, loop_holds, nonlinear_delay_margin, with_delay,
+)
+from kkv_analysis.scenario import scenario_from_mapping
+from kkv_analysis.simulation import simulate
+
+KP, KD, EPS = 4.0, 4.0, 0.02
+
+
+def _analytic_margin() -> tuple[float, float]:
+    """(w_c [rad/s], tau_m [s]) of the module docstring."""
+    roots = np.roots([EPS**2, 1.0, -KD**2, -KP**2])
+    x = max(r.real for r in roots if abs(r.imag) < 1e-12 and r.real > 0)
+    w = math.sqrt(x)
+    return w, (math.atan(KD * w / KP) - math.atan(EPS * w)) / w
+
+
+def _pd_controller():
+    def update(t, x, u, params):
+        return (-KP * u[0:3] - KD * u[3:6] - x) / EPS
+
+    return ct.nlsys(update, lambda t, x, u, params: x,
+                    inputs=[f"xi[{i}]" for i in range(3)] + [f"omega[{i}]" for i in range(3)],
+                    outputs=[f"u[{i}]" for i in range(3)], states=[f"u[{i}]" for i in range(3)], name="controller")
+
+
+def _double_integrator(t_final: float, rtol: float):
+    s = scenario_from_mapping({
+        "t_final": t_final,
+        "plant": {"inertia_scale": [1.0, 1.0, 1.0], "chi_xi_gain": 0.0, "chi_eta_gain": 0.0, "eta_xi_gain": 0.0,
+                  "eta_omega_gain": 0.0, "disturbance_scale": 0.0},
+        "actuator": {"kind": "linear", "b": 1.0},
+        "reference": {"amplitude_deg": [0.0, 0.0, 0.0], "offset_deg": [0.0, 0.0, 0.0], "band_deg": [45.0, 45.0, 45.0]},
+        "initial": {"xi_deg": [0.05, 0.05, 0.05], "omega": [0.0, 0.0, 0.0]},
+        "solver": {"rtol": rtol, "atol": 1e-12, "output_dt": 0.01},
+    })
+    return s, build_closed_loop(s, controller=_pd_controller())
+
+
+def test_analytic_margin_is_the_crossover_phase():
+    w, tau = _analytic_margin()
+    L = (KP + KD * 1j * w) / ((1j * w) ** 2 * (1 + EPS * 1j * w))
+    assert abs(abs(L) - 1.0) < 1e-12  # w is the crossover
+    # the delay tau_m turns L(j w_c) into -1 (the Nyquist point): the margin's definition
+    assert abs(L * np.exp(-1j * w * tau) + 1.0) < 1e-12
+    assert round(w, 4) == 4.1033 and round(tau, 5) == 0.30460
+
+
+def test_delay_just_inside_and_just_outside_the_analytic_margin():
+    """The smoke version of the bisection: 3 % below the margin the loop holds, 3 % above it does not."""
+    _, tau = _analytic_margin()
+    s, loop = _double_integrator(15.0, 1e-7)
+    inside = loop_holds(simulate(with_delay(s, 0.97 * tau), loop=loop, engine="interconnect"), 4.0)
+    outside = loop_holds(simulate(with_delay(s, 1.03 * tau), loop=loop, engine="interconnect"), 4.0)
+    assert inside == (True, "")
+    assert outside[0] is False and outside[1].startswith("not stable: the attitude error's peak")
+
+
+@pytest.mark.slow
+def test_bisection_finds_the_analytic_delay_margin():
+    _, tau = _analytic_margin()
+    s, loop = _double_integrator(30.0, 1e-9)
+    tol = 2e-3
+    found = nonlinear_delay_margin(s, upper_s=0.6, tolerance_s=tol, window_s=5.0, engine="interconnect", loop=loop)
+    assert found.found and found.fails_at - found.holds_at <= tol
+    assert found.holds_at <= tau <= found.fails_at  # the analytic margin is inside the bracket
+    assert abs(found.value - tau) <= tol / 2
+    assert found.evaluations == evaluations_needed(0.0, 0.6, tol)
+
+
+def test_bisect_threshold_brackets_a_step_to_its_tolerance():
+    calls: list[float] = []
+
+    def holds(v):
+        calls.append(v)
+        return (v < 0.3137, "" if v < 0.3137 else f"fails at {v}")
+
+    th = bisect_threshold(holds, 0.0, 1.0, 1e-3, name="x", unit="s", max_evaluations=12)
+    assert th.holds_at < 0.3137 <= th.fails_at and th.fails_at - th.holds_at <= 1e-3
+    assert th.evaluations == len(calls) == evaluations_needed(0.0, 1.0, 1e-3) == 12  # 2 + ceil(log2(1000))
+    assert th.failure == f"fails at {th.fails_at}" and abs(th.value - 0.3137) <= 5e-4
+    # a loop that holds at the upper end: not found, said so
+    never = bisect_threshold(lambda v: (True, ""), 0.0, 1.0, 0.1)
+    assert not never.found and never.value == math.inf and never.evaluations == 2
+
+
+def test_bisect_threshold_refuses_what_cannot_succeed():
+    with pytest.raises(ParameterError, match=r"max_evaluations must be >= 12 .*got 11"):
+        bisect_threshold(lambda v: (True, ""), 0.0, 1.0, 1e-3, max_evaluations=11)
+    with pytest.raises(ParameterError, match=r"must hold at the lower end x = 0 s; it fails there: broken"):
+        bisect_threshold(lambda v: (False, "broken"), 0.0, 1.0, 0.1, name="x", unit="s")
+    with pytest.raises(ParameterError, match=r"lower must be < upper; got lower = 1, upper = 1"):
+        bisect_threshold(lambda v: (True, ""), 1.0, 1.0, 0.1)
+    with pytest.raises(ParameterError, match=r"tolerance must be > 0 s; got 0"):
+        bisect_threshold(lambda v: (True, ""), 0.0, 1.0, 0.0, unit="s")
+    with pytest.raises(ParameterError, match=r"upper must be a finite number \[s\]; got nan"):
+        bisect_threshold(lambda v: (True, ""), 0.0, float("nan"), 0.1, unit="s")
