@@ -121,3 +121,38 @@ def test_bisect_threshold_refuses_what_cannot_succeed():
         bisect_threshold(lambda v: (True, ""), 0.0, 1.0, 0.0, unit="s")
     with pytest.raises(ParameterError, match=r"upper must be a finite number \[s\]; got nan"):
         bisect_threshold(lambda v: (True, ""), 0.0, float("nan"), 0.1, unit="s")
+
+
+def _th(lo, hi):
+    from kkv_analysis.linear.nonlinear_delay import Threshold
+
+    return Threshold("input delay", "s", lo, hi, hi - lo, 0.05, 9, "band_left")
+
+
+def test_verdict_threshold_just_inside_and_just_outside():
+    from kkv_analysis.linear.nonlinear_delay import DESCRIBES_WITHIN, delay_margin_verdict
+
+    lin = 0.01
+    inside = delay_margin_verdict(lin, _th(0.0079, 0.00801))  # fails_at 19.9 % below the linear margin
+    outside = delay_margin_verdict(lin, _th(0.0079, 0.00799))  # 20.1 % below
+    assert DESCRIBES_WITHIN == 0.2
+    assert inside[0] is True and "describes the loop" in inside[1]
+    assert outside[0] is False and "20 % from the linear delay margin of 10 ms" in outside[1]
+    assert "overstates" in outside[1]
+    assert delay_margin_verdict(lin, _th(0.0121, 0.013))[0] is False  # holds 21 % beyond it: understates
+    assert "understates" in delay_margin_verdict(lin, _th(0.0121, 0.013))[1]
+    assert delay_margin_verdict(lin, _th(0.0095, 0.0105))[0] is True  # the bracket holds the linear margin
+
+
+def test_kkv_nominal_trim_bracket_holds_on_both_engines():
+    """At the margins study's nominal trim ([10, 10, 0] deg, d0 frozen at its bias) the bisection's bracket is
+    what both engines see: the interconnect holds at the lower end and fails at the upper."""
+    from kkv_analysis.linear.nonlinear_delay import perturbed_trim_scenario
+    from kkv_analysis.scenario import Scenario
+
+    s = perturbed_trim_scenario(Scenario(), [10.0, 10.0, 0.0], disturbance="constant", offset_deg=0.5, t_final=6.0)
+    found = nonlinear_delay_margin(s, upper_s=0.05, tolerance_s=5e-4, window_s=1.5, engine="compiled")
+    assert found.found and found.fails_at - found.holds_at <= 5e-4
+    assert found.evaluations == evaluations_needed(0.0, 0.05, 5e-4)
+    assert loop_holds(simulate(with_delay(s, found.holds_at), engine="interconnect"), 1.5) == (True, "")
+    assert loop_holds(simulate(with_delay(s, found.fails_at), engine="interconnect"), 1.5)[0] is False

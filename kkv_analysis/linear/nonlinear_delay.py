@@ -221,3 +221,42 @@ def nonlinear_delay_margin(scenario: Scenario, *, upper_s: float, tolerance_s: f
     return bisect_threshold(holds, 0.0, upper_s, tolerance_s, name="input delay", unit="s",
                             max_evaluations=max_evaluations)
 
+
+
+def perturbed_trim_scenario(scenario: Scenario, reference_deg, *, disturbance: str, offset_deg: float,
+                            t_final: float) -> Scenario:
+    """The loop at the trim of ``reference_deg`` (:func:`~.trim.trim_scenario`), started ``offset_deg`` off it on
+    every axis, over ``t_final`` [s]: the small-signal run whose delay margin the linear one predicts."""
+    from .trim import trim_scenario
+
+    s = trim_scenario(scenario, reference_deg=reference_deg, disturbance=disturbance)
+    xi = tuple(float(v) + float(offset_deg) for v in s.initial.xi_deg)
+    return dataclasses.replace(s, t_final=float(t_final), initial=dataclasses.replace(s.initial, xi_deg=xi))
+
+
+#: the linear delay margin *describes* the nonlinear loop when the two differ by at most this fraction of the linear
+DESCRIBES_WITHIN = 0.2
+
+
+def delay_margin_verdict(linear_s: float, nonlinear: Threshold) -> tuple[bool, str]:
+    """Whether the linear delay margin ``linear_s`` [s] describes the nonlinear loop's, and a sentence saying so.
+
+    It does when the nonlinear margin's bracket comes within :data:`DESCRIBES_WITHIN` of ``linear_s`` (relative):
+    ``|tau_nl - tau_lin| <= DESCRIBES_WITHIN tau_lin`` for some ``tau_nl`` in ``[holds_at, fails_at]``.
+    """
+    if not (math.isfinite(linear_s) and linear_s > 0.0):
+        return False, (f"the linear delay margin is {linear_s:g} s, so it predicts nothing the nonlinear loop "
+                       f"can be held to")
+    ms = 1e3
+    if not nonlinear.found:
+        return False, (f"the nonlinear loop held with every delay up to {nonlinear.upper * ms:.4g} ms, beyond the "
+                       f"linear delay margin of {linear_s * ms:.4g} ms: the linear margin understates it")
+    gap = max(nonlinear.holds_at - linear_s, linear_s - nonlinear.fails_at, 0.0)
+    rel = gap / linear_s
+    bracket = f"between {nonlinear.holds_at * ms:.4g} and {nonlinear.fails_at * ms:.4g} ms"
+    if rel <= DESCRIBES_WITHIN:
+        return True, (f"the nonlinear loop fails at an input delay {bracket}, within {100 * DESCRIBES_WITHIN:.0f} % of "
+                      f"the linear delay margin of {linear_s * ms:.4g} ms: the linear margin describes the loop")
+    side = "overstates" if nonlinear.fails_at < linear_s else "understates"
+    return False, (f"the nonlinear loop fails at an input delay {bracket}, {100 * rel:.0f} % from the linear delay "
+                   f"margin of {linear_s * ms:.4g} ms: the linear margin {side} what the loop tolerates")
