@@ -133,7 +133,7 @@ _ROLES = {
                  PLANT_OUTPUT_LAYOUT + CONTROLLER_OUTPUT_LAYOUT + REFERENCE_OUTPUT_LAYOUT),
 }
 #: run-time parameter keys of the loop (a user block's own params must use other keys)
-LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", HISTORY_KEY, *no_external_params()})
+LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", "hardware", HISTORY_KEY, *no_external_params()})
 
 
 def _groups(labels) -> str:
@@ -349,7 +349,8 @@ class ClosedLoop:
                 f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
                 f"(method, reference.prefilter, controller.rbf.n_nodes) but this loop was built for {self.structure}"
             )
-        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator}
+        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator,
+               "hardware": scenario.hardware}
         for m in METHODS.values():  # every registered method's sections, keyed as its blocks read them
             prm[m.observer_section] = m.observer_params(scenario)
             prm[m.controller_section] = m.controller_params(scenario)

@@ -408,7 +408,10 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run, run
     for key, (text, _, _) in CRITERIA_TEXT.items():
         assert text in page1
     n_fail = page1.count("fails")
-    assert n_fail == len(res["nominal"]["failing"]) + page1.count('"fails"')  # the caption quotes the word once
+    nl = res.get("nonlinear_delay")  # the nonlinear delay margin's row fails when the loop is lost below the threshold
+    th_delay = res["thresholds"].get("delay_margin_s")
+    nl_fails = int(nl is not None and th_delay is not None and nl["holds_at_s"] < th_delay)
+    assert n_fail == len(res["nominal"]["failing"]) + page1.count('"fails"') + nl_fails  # the caption quotes it once
 
 
 def test_report_has_no_raw_values_or_timings(small_run, run_pdf_pages):

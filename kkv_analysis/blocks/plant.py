@@ -39,8 +39,9 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..parameters import Validated, param
-from .actuator import ActuatorParams, actuator_into
+from .actuator import ActuatorParams, actuator_into, actuator_map
 from .external import DISTURBANCE_KEY
+from .hardware import saturated_accelerations_into
 from .input_delay import HISTORY_KEY
 from .kernel import compiled, inline_kernel, kernel
 from .kinematics import gyroscopic_euler_axis, kinematics_into
@@ -297,7 +298,8 @@ def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.N
     ``d0(t)``: ``omega'`` gains ``J_true^-1 d(t)``. A run with a transport
     delay on the control input puts its :class:`~.input_delay.InputHistory`
     under ``params[HISTORY_KEY]``: the plant then reads ``u(t - tau)`` from it
-    instead of its input ``u(t)``.
+    instead of its input ``u(t)``; ``params['hardware']`` (the scenario's
+    :class:`~.hardware.HardwareParams`) saturates the control torque ``J g``.
     """
     i_omega = PLANT_STATE_LAYOUT.slice("omega")
 
@@ -306,7 +308,14 @@ def make_plant(p: PlantParams, act: ActuatorParams, name: str = "plant") -> ct.N
         history = params.get(HISTORY_KEY)
         if history is not None:  # a transport delay: the plant is actuated by u(t - tau) (.input_delay)
             u = history.value(t, u)
-        dx = plant_update(t, x, u, pp, params.get("plant_actuator", act))
+        pa = params.get("plant_actuator", act)
+        dx = plant_update(t, x, u, pp, pa)
+        hw = params.get("hardware")
+        if hw is not None and hw.torque_limited:  # the torque J g(u) saturated (blocks.hardware)
+            g = actuator_map(u, pa)
+            g_sat = g.copy()
+            saturated_accelerations_into(g_sat, 0, g.size, pp.arrays.J, np.asarray(hw.torque_limit_nm, dtype=float))
+            dx[i_omega] += pp.arrays.J * (g_sat - g) / pp.arrays.J_true
         ext = params.get(DISTURBANCE_KEY)
         if ext is not None:
             dx[i_omega] += ext.value(t) / pp.arrays.J_true

@@ -62,6 +62,7 @@ from ..blocks.controller import (
     controller_rhs_into,
 )
 from ..blocks.dobc import DOBC_WORKSPACE_LAYOUT, dobc_rhs_into
+from ..blocks.hardware import saturated_accelerations_into
 from ..blocks.input_delay import delayed_input_into
 from ..blocks.kinematics import kinematics_into
 from ..blocks.layout import Field, Layout
@@ -134,13 +135,20 @@ def _shared_into(x, P, ws):
 @njit(cache=True, error_model="numpy", inline="always")
 def _plant_input_into(t, x, P, ws):
     """The offset in ``ws`` of the g(u) the plant is actuated by: g(u(t)) of the shared values, or with a
-    transport delay g(u(t - tau)) from the history (:mod:`kkv_analysis.blocks.input_delay`)."""
+    transport delay g(u(t - tau)) from the history (:mod:`kkv_analysis.blocks.input_delay`), clipped to the
+    torque limit when there is one (:func:`~kkv_analysis.blocks.hardware.saturated_accelerations_into`)."""
+    if P.in_delay <= 0.0 and not P.torque_limited:
+        return _W_G[0]
+    n = P.u_hi - P.u_lo
     if P.in_delay > 0.0:
-        n = P.u_hi - P.u_lo
         delayed_input_into(t - P.in_delay, x, P.u_lo, n, P.hist_t, P.hist_y, P.hist_n[0], ws, _W_UP[0])
         actuator_into(ws, _W_UP[0], n, P.act_code, P.act_a, P.act_b, ws, _W_GP[0], _W_DGP[0])
-        return _W_GP[0]
-    return _W_G[0]
+    else:
+        for i in range(n):
+            ws[_W_GP[0] + i] = ws[_W_G[0] + i]
+    if P.torque_limited:
+        saturated_accelerations_into(ws, _W_GP[0], n, P.J, P.torque_limit)
+    return _W_GP[0]
 
 
 # --- the proposed law's kernels (ProposedPack)

@@ -253,10 +253,11 @@ def delay_margin_verdict(linear_s: float, nonlinear: Threshold) -> tuple[bool, s
                        f"linear delay margin of {linear_s * ms:.4g} ms: the linear margin understates it")
     gap = max(nonlinear.holds_at - linear_s, linear_s - nonlinear.fails_at, 0.0)
     rel = gap / linear_s
-    bracket = f"between {nonlinear.holds_at * ms:.4g} and {nonlinear.fails_at * ms:.4g} ms"
+    bracket = (f"holds with an input delay of {nonlinear.holds_at * ms:.4g} ms and is lost at "
+               f"{nonlinear.fails_at * ms:.4g} ms")
     if rel <= DESCRIBES_WITHIN:
-        return True, (f"the nonlinear loop fails at an input delay {bracket}, within {100 * DESCRIBES_WITHIN:.0f} % of "
-                      f"the linear delay margin of {linear_s * ms:.4g} ms: the linear margin describes the loop")
+        return True, (f"the nonlinear loop {bracket}, within {100 * DESCRIBES_WITHIN:.0f} % of the linear delay margin "
+                      f"of {linear_s * ms:.4g} ms: the linear margin describes the loop")
     side = "overstates" if nonlinear.fails_at < linear_s else "understates"
-    return False, (f"the nonlinear loop fails at an input delay {bracket}, {100 * rel:.0f} % from the linear delay "
-                   f"margin of {linear_s * ms:.4g} ms: the linear margin {side} what the loop tolerates")
+    return False, (f"the nonlinear loop {bracket}, {100 * rel:.0f} % from the linear delay margin of "
+                   f"{linear_s * ms:.4g} ms: the linear margin {side} what the loop tolerates")

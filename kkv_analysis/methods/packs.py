@@ -36,6 +36,8 @@ SHARED_FIELDS = (
     # the transport delay on the control input [s] (0: none) and the history u(t - tau) is read from
     # (kkv_analysis.blocks.input_delay; placeholders of one entry without a delay, which no kernel reads)
     "in_delay", "hist_t", "hist_y", "hist_n",
+    # the control torque's saturation per axis [N m] (0: none) and whether any axis has one
+    "torque_limit", "torque_limited",
 )
 #: the blocks' bounds in the closed-loop state, the bounds of the controller's u, and the record's checks
 LAYOUT_FIELDS = (

@@ -363,7 +363,9 @@ def _headline(result: MarginsResult) -> list[Any]:
     if alts:
         out += rich("; the other controllers at the nominal point meet: " + ", ".join(
             f"{a.name} {a.record.n_met} of {len(a.record.criteria)} criteria" for a in alts))
-    return out + ["."] + _slowest(result) + _qualification(result)
+    out = out + ["."] + _slowest(result) + _qualification(result)
+    nl = _nonlinear_delay_text(result)
+    return out + ([" "] + nl if nl else [])
 
 
 def _slowest(result: MarginsResult) -> list[Any]:
@@ -408,7 +410,37 @@ def _verdict_rows(result: MarginsResult) -> list[list[Any]]:
         value = nom.worst[key]
         verdict = "no margins" if value is None else ("meets" if crit.get(key) else "fails") if key in crit else "—"
         rows.append([text, "—" if value is None else _quantity(key, value), _threshold(key, th), verdict])
+    nl = result.nonlinear_delay
+    if nl is not None:
+        t = th.of("delay_margin_s_input")
+        verdict = "—" if t is None else "meets" if nl.holds_at_s >= t else "fails"
+        rows.append(["delay margin of the nonlinear loop, every input delayed at once (simulated)",
+                     _nonlinear_delay_bracket(nl), _threshold("delay_margin_s_input", th), verdict])
     return rows
+
+
+def _nonlinear_delay_bracket(nl) -> Math:
+    """``DM_nl in [a, b] ms`` (or ``> a ms`` when the loop held up to the search's end)."""
+    if nl.fails_at_s is None:
+        return Math(f"\"DM\"_\"nl\" > {mnum(1e3 * nl.holds_at_s, 3)} \"ms\"")
+    return Math(f"\"DM\"_\"nl\" in [{mnum(1e3 * nl.holds_at_s, 3)}, {mnum(1e3 * nl.fails_at_s, 3)}] \"ms\"")
+
+
+def _nonlinear_delay_text(result: MarginsResult) -> list[Any]:
+    """The nonlinear delay margin against the linear one, with how it was measured (rich text)."""
+    nl = result.nonlinear_delay
+    if nl is None:
+        return []
+    return rich(
+        "With a true transport delay on all three control inputs at once, started ", Math(f"{mnum(nl.offset_deg, 2)} degree"),
+        f" off the nominal trim on every axis and run for {fmt(nl.horizon_s, 3)} s, {nl.sentence} (bisection of ",
+        Math(f"[0, {mnum(1e3 * nl.upper_s, 3)}] \"ms\""), " to ", Math(f"{mnum(1e3 * nl.tolerance_s, 2)} \"ms\""),
+        f" in {nl.evaluations} runs; at the bracket's upper end {_lower_first(nl.failure) or 'nothing failed'}; the "
+        "linear margin is the worst single channel broken at the plant input). ")
+
+
+def _lower_first(text: str) -> str:
+    return text[:1].lower() + text[1:] if text else text
 
 
 def _envelope_count(result: MarginsResult) -> str:

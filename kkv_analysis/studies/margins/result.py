@@ -531,6 +531,32 @@ class Timings:
 
 
 @dataclass(frozen=True)
+class NonlinearDelayRecord:
+    """The nonlinear loop's delay margin at the nominal trim beside the linear one
+    (:func:`kkv_analysis.linear.nonlinear_delay.nonlinear_delay_margin` on
+    :func:`~kkv_analysis.linear.nonlinear_delay.perturbed_trim_scenario`).
+
+    The loop runs from ``offset_deg`` off the trim on every axis for ``horizon_s`` with a true transport delay on
+    all three control inputs at once; the delay is bisected on ``[0, upper_s]`` to ``tolerance_s``: the loop holds
+    at ``holds_at_s`` and fails at ``fails_at_s`` (None: it held up to ``upper_s``) for the reason ``failure``.
+    ``linear_s`` is the linear delay margin at the plant input (the worst loop-at-a-time channel);
+    ``describes`` and ``sentence`` are :func:`~kkv_analysis.linear.nonlinear_delay.delay_margin_verdict`'s.
+    """
+
+    holds_at_s: float
+    fails_at_s: float | None
+    tolerance_s: float
+    upper_s: float
+    evaluations: int
+    failure: str
+    offset_deg: float
+    horizon_s: float
+    linear_s: float | None
+    describes: bool
+    sentence: str
+
+
+@dataclass(frozen=True)
 class MarginsResult(StudyResult):
     """The margins study's result (:func:`kkv_analysis.studies.margins.study.run`)."""
 
@@ -546,6 +572,8 @@ class MarginsResult(StudyResult):
     alternatives: tuple[AlternativeResult, ...]
     provenance: Provenance
     nominal_models: NominalModels | None = None
+    #: the nonlinear loop's delay margin at the nominal trim (None: the nominal point has no linear margins)
+    nonlinear_delay: NonlinearDelayRecord | None = None
     #: the study file's base scenario as run (:meth:`~kkv_analysis.scenario.Scenario.to_dict`), for the
     #: report's configuration section
     base_scenario: dict[str, Any] = field(default_factory=dict)

@@ -98,6 +98,7 @@ from ...closed_loop import build_closed_loop, structure_of
 from ...errors import ConfigError, ParameterError
 from ...limits import MAX_MAP_POINTS, MAX_STUDY_POINTS, check_size
 from ...linear.describing import stdo_equivalent
+from ...linear.nonlinear_delay import delay_margin_verdict, nonlinear_delay_margin, perturbed_trim_scenario
 from ...linear.operating_point import (
     MarginSettings,
     OperatingPoint,
@@ -119,6 +120,7 @@ from .result import (
     MapResult,
     MarginsResult,
     NominalModels,
+    NonlinearDelayRecord,
     PointRecord,
     Provenance,
     Settings,
@@ -620,6 +622,31 @@ def _analyse_stored(store: SampleStore, keys: list[str], created: bool, config: 
         decode=lambda r: StoredPoint(record=json.loads(r["point"]), elapsed_s=float(r["elapsed_s"])))
 
 
+#: the nonlinear delay margin's run at the nominal trim: the start off the trim on every axis [deg], the horizon
+#: and the stability window [s] (:func:`~kkv_analysis.linear.nonlinear_delay.loop_holds`), the bisection's tolerance
+#: [s] and its upper end as a multiple of the linear delay margin
+NL_DELAY_OFFSET_DEG, NL_DELAY_HORIZON_S, NL_DELAY_WINDOW_S = 0.5, 6.0, 1.5
+NL_DELAY_TOLERANCE_S, NL_DELAY_UPPER_FACTOR = 1e-4, 4.0
+
+
+def nonlinear_delay_at_nominal(base, nominal_deg, disturbance: str, nominal: PointRecord) -> NonlinearDelayRecord | None:
+    """The nonlinear loop's delay margin at the nominal trim beside the linear one (None when the nominal point
+    has no linear delay margin: not stable, or no finite margin to bracket against)."""
+    linear = nominal.worst.delay_margin_s_input if nominal.stable else None
+    if linear is None or not (math.isfinite(linear) and linear > 0.0):
+        return None
+    s = perturbed_trim_scenario(base, nominal_deg, disturbance=disturbance, offset_deg=NL_DELAY_OFFSET_DEG,
+                                t_final=NL_DELAY_HORIZON_S)
+    upper = NL_DELAY_UPPER_FACTOR * float(linear)
+    found = nonlinear_delay_margin(s, upper_s=upper, tolerance_s=NL_DELAY_TOLERANCE_S, window_s=NL_DELAY_WINDOW_S)
+    describes, sentence = delay_margin_verdict(float(linear), found)
+    return NonlinearDelayRecord(
+        holds_at_s=found.holds_at, fails_at_s=found.fails_at if found.found else None,
+        tolerance_s=found.tolerance, upper_s=found.upper, evaluations=found.evaluations, failure=found.failure,
+        offset_deg=NL_DELAY_OFFSET_DEG, horizon_s=NL_DELAY_HORIZON_S, linear_s=float(linear), describes=describes,
+        sentence=sentence)
+
+
 def run(config: MarginsConfig, *, quick: bool = False,
         progress: Callable[[str, int, int, float, float], None] | None = None,
         scheduler: str | None = None, output_dir: str | Path | None = None) -> MarginsResult:
@@ -735,6 +762,8 @@ def run(config: MarginsConfig, *, quick: bool = False,
         # the linearisation is of the python-control interconnect, and a trim's fallback simulation steps it too
         provenance=Provenance.of(provenance(config.raw), engine=TRIM_ENGINE),
         nominal_models=NominalModels.of(nominal),
+        nonlinear_delay=nonlinear_delay_at_nominal(config.base, config.nominal_deg, settings.disturbance,
+                                                   PointRecord.from_point(nominal, th)),
         base_scenario=config.base.to_dict(),
         # timings go to the console (summary_lines), not into the report or its JSON: the same inputs give the
         # same bytes
