@@ -676,6 +676,10 @@ def stability_robustness_finding(result: MarginsResult) -> Finding:
                            f"{nom.n_met} of {n_crit} margin criteria met"))
         ev += [Evidence("margins", f"nominal point: {_PLAIN[k][0]}", _measure(k, nom.worst[k], th.of(k)))
                for k in DECIDING]
+        if result.nonlinear_delay is not None:  # the linear margin against the simulated loop with a true delay
+            nl = result.nonlinear_delay.sentence
+            ev.append(Evidence("margins", "nominal trim: nonlinear delay margin (every input delayed, simulated)",
+                               nl[:1].upper() + nl[1:]))
     ev.append(Evidence("margins", "envelope",
                        f"{inside} of {len(pts)} operating points of the base controller meet every threshold{quick}"))
     compared = []
