@@ -120,3 +120,17 @@ def test_adaptive_steps_never_exceed_the_delay():
     r = simulate(_short(tau), engine="compiled")
     plain = simulate(_short(0.0), engine="compiled")
     assert r.n_steps >= np.ceil(0.3 / tau) > plain.n_steps
+
+
+def test_dobc_baseline_and_the_batch_run_the_delay_too():
+    from kkv_analysis.engine import simulate_batch
+
+    dobc = dataclasses.replace(_short(0.005), method="dobc")
+    a = simulate(dobc, engine="interconnect")
+    b = simulate(dobc, engine="compiled")
+    assert np.array_equal(a.t, b.t) and a.n_steps == b.n_steps
+    np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-9)
+    delayed = _short(0.005)
+    (batch,) = simulate_batch([delayed])
+    single = simulate(delayed, engine="compiled")
+    np.testing.assert_array_equal(batch.states, single.states)  # a batch runs each scenario as simulate does
