@@ -134,3 +134,18 @@ def test_dobc_baseline_and_the_batch_run_the_delay_too():
     (batch,) = simulate_batch([delayed])
     single = simulate(delayed, engine="compiled")
     np.testing.assert_array_equal(batch.states, single.states)  # a batch runs each scenario as simulate does
+
+
+def test_a_user_controller_without_a_state_u_is_refused_a_delay():
+    import control as ct
+
+    from kkv_analysis.closed_loop import build_closed_loop
+
+    other = ct.nlsys(lambda t, x, u, params: -x, lambda t, x, u, params: x, inputs=["xi[0]"],
+                     outputs=[f"u[{i}]" for i in range(3)], states=[f"z[{i}]" for i in range(3)], name="controller")
+    s = _short(0.005)
+    loop = build_closed_loop(s, controller=other)
+    with pytest.raises(ParameterError, match=r"hardware.input_delay_s = 0.005 s needs a controller whose output u is "
+                                             r"its state u\[0..2\].*'z\[0\]'"):
+        simulate(s, loop=loop, engine="interconnect")
+    assert simulate(_short(0.0), loop=loop, engine="interconnect").diagnosis is None  # without a delay it runs

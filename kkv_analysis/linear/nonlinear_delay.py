@@ -17,7 +17,7 @@ window before it (a growing or undamped mode; :func:`loop_holds`).
 predicate: it checks the bracket's ends, halves it until it is no wider than
 the tolerance, and needs a number of evaluations known in advance
 (:func:`evaluations_needed`), so a search cannot run on. It is the same
-search for the largest sample period or any other threshold a run decides.
+search for any other threshold a run decides.
 """
 
 from __future__ import annotations
