@@ -98,8 +98,7 @@ WORKSPACE_LAYOUT = Layout.of(
     Field("controller", (CONTROLLER_OUTPUT_LAYOUT.size,), "", "the controller block's outputs"),
     Field("law", (CONTROLLER_WORKSPACE_LAYOUT.size,), "", "the proposed law's scratch"),
     Field("u_plant", (PLANT_INPUT_LAYOUT.size,), "", "the delayed command u(t - tau) the plant is actuated by"),
-    Field("g_plant", (PLANT_INPUT_LAYOUT.size,), "rad/s^2", "its g(u(t - tau)), the plant's input (with a delay)"),
-    Field("dg_plant", (PLANT_INPUT_LAYOUT.size,), "", "its slope (unused: g_pair gives both)"),
+    Field("dg_plant", (PLANT_INPUT_LAYOUT.size,), "", "the slope at u(t - tau) (unused: g_pair gives both)"),
 )
 WS_SIZE = WORKSPACE_LAYOUT.size
 assert DOBC_WORKSPACE_LAYOUT.size <= CONTROLLER_WORKSPACE_LAYOUT.size, "the DOBC law's scratch is the law field"
@@ -115,7 +114,7 @@ _W_REF, _W_DHAT = WORKSPACE_LAYOUT.bounds("reference"), WORKSPACE_LAYOUT.bounds(
 _W_CTRL, _W_LAW = WORKSPACE_LAYOUT.bounds("controller"), WORKSPACE_LAYOUT.bounds("law")
 _W_G, _W_DG = WORKSPACE_LAYOUT.bounds("g"), WORKSPACE_LAYOUT.bounds("dg")
 _W_K, _W_KI = WORKSPACE_LAYOUT.bounds("G"), WORKSPACE_LAYOUT.bounds("G_inv")
-_W_UP, _W_GP, _W_DGP = (WORKSPACE_LAYOUT.bounds(n) for n in ("u_plant", "g_plant", "dg_plant"))
+_W_UP, _W_DGP = (WORKSPACE_LAYOUT.bounds(n) for n in ("u_plant", "dg_plant"))
 assert LOOP_OUTPUT_LAYOUT.size == (PLANT_OUTPUT_LAYOUT.size + OBSERVER_OUTPUT_LAYOUT.size
                                    + CONTROLLER_OUTPUT_LAYOUT.size + REFERENCE_OUTPUT_LAYOUT.size)
 
@@ -134,21 +133,16 @@ def _shared_into(x, P, ws):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _plant_input_into(t, x, P, ws):
-    """The offset in ``ws`` of the g(u) the plant is actuated by: g(u(t)) of the shared values, or with a
-    transport delay g(u(t - tau)) from the history (:mod:`kkv_analysis.blocks.input_delay`), clipped to the
-    torque limit when there is one (:func:`~kkv_analysis.blocks.hardware.saturated_accelerations_into`)."""
-    if P.in_delay <= 0.0 and not P.torque_limited:
-        return _W_G[0]
+    """Overwrite g(u(t)) in ``ws`` with the g the plant is actuated by (called once the observer and the law have
+    read g(u(t))): with a transport delay g(u(t - tau)) from the history (:mod:`kkv_analysis.blocks.input_delay`),
+    clipped to the torque limit when there is one (:func:`~kkv_analysis.blocks.hardware.saturated_accelerations_into`).
+    """
     n = P.u_hi - P.u_lo
     if P.in_delay > 0.0:
         delayed_input_into(t - P.in_delay, x, P.u_lo, n, P.hist_t, P.hist_y, P.hist_n[0], ws, _W_UP[0])
-        actuator_into(ws, _W_UP[0], n, P.act_code, P.act_a, P.act_b, ws, _W_GP[0], _W_DGP[0])
-    else:
-        for i in range(n):
-            ws[_W_GP[0] + i] = ws[_W_G[0] + i]
+        actuator_into(ws, _W_UP[0], n, P.act_code, P.act_a, P.act_b, ws, _W_G[0], _W_DGP[0])
     if P.torque_limited:
-        saturated_accelerations_into(ws, _W_GP[0], n, P.J, P.torque_limit)
-    return _W_GP[0]
+        saturated_accelerations_into(ws, _W_G[0], n, P.J, P.torque_limit)
 
 
 # --- the proposed law's kernels (ProposedPack)
@@ -287,11 +281,14 @@ def closed_loop_rhs_into(t, x, P, ws, dx):
     """dx/dt of the closed loop at (t, x) into ``dx``: plant (8), the method's observer and law, prefilter.
 
     ``ws`` is scratch of :data:`WS_SIZE` (after the call it holds the
-    signals between the blocks at (t, x)). No array is allocated.
+    signals between the blocks at (t, x); with a hardware option its ``g`` is the plant's, :func:`_plant_input_into`).
+    No array is allocated.
     """
     _signals_into(t, x, P, ws, dx)
+    if P.in_delay > 0.0 or P.torque_limited:  # the hardware's g for the plant (the observer and law have read theirs)
+        _plant_input_into(t, x, P, ws)
     plant_rhs_into(
-        t, x, P.plant_lo, ws, _plant_input_into(t, x, P, ws), _W_K[0], P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp, P.d_phase,
+        t, x, P.plant_lo, ws, _W_G[0], _W_K[0], P.J, P.J_true, P.dG, P.A_h, P.B_h, P.d_bias, P.d_amp, P.d_phase,
         P.plant_coeffs, dx, P.plant_lo,
     )
     if P.prefiltered:
