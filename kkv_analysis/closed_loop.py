@@ -52,6 +52,7 @@ import numpy as np
 from .blocks.actuator import actuator_inverse
 from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
 from .blocks.external import ExternalInputs, no_external_params
+from .blocks.input_delay import HISTORY_KEY
 from .blocks.layout import Field, Layout
 from .blocks.observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant, plant_state
@@ -132,7 +133,7 @@ _ROLES = {
                  PLANT_OUTPUT_LAYOUT + CONTROLLER_OUTPUT_LAYOUT + REFERENCE_OUTPUT_LAYOUT),
 }
 #: run-time parameter keys of the loop (a user block's own params must use other keys)
-LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", *no_external_params()})
+LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", "hardware", HISTORY_KEY, *no_external_params()})
 
 
 def _groups(labels) -> str:
@@ -348,7 +349,8 @@ class ClosedLoop:
                 f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
                 f"(method, reference.prefilter, controller.rbf.n_nodes) but this loop was built for {self.structure}"
             )
-        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator}
+        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator,
+               "hardware": scenario.hardware}
         for m in METHODS.values():  # every registered method's sections, keyed as its blocks read them
             prm[m.observer_section] = m.observer_params(scenario)
             prm[m.controller_section] = m.controller_params(scenario)
@@ -356,6 +358,7 @@ class ClosedLoop:
         if external is not None:
             external.check(scenario.reference)
         prm.update(no_external_params() if external is None else external.params())
+        prm[HISTORY_KEY] = None  # no delayed input (the driver of a delayed run sets its history): never an earlier run's
         return prm
 
     @cached_property
