@@ -14,6 +14,7 @@ from typing import Callable
 import control as ct
 import numpy as np
 
+from .blocks.hardware import SampleClock
 from .closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop
 from .scenario import Scenario
 from .stops import Diagnosis
@@ -231,16 +232,78 @@ def output_grid(scenario: Scenario) -> np.ndarray:
     return t_out
 
 
+def sample_clock(scenario: Scenario) -> SampleClock | None:
+    """The sample instants of ``scenario``'s controller (None: a continuous controller, ``sample_period_s = 0``)."""
+    hw = scenario.hardware
+    return SampleClock(hw.sample_period_s) if hw.sampled else None
+
+
+class SampledStates:
+    """The sampled controller's states in a run: held between the instants, advanced by forward Euler at them.
+
+    Both engines use it the same way (:mod:`kkv_analysis.blocks.hardware`):
+    at the start of every segment that is a sample instant :meth:`sample`
+    stores ``T f_c(t_k, x)`` from the loop's unheld right-hand side; at the
+    end of every segment whose boundary is one, :meth:`jump` adds it to the
+    states (before the stop conditions are checked there). The held states
+    are the observer's and the controller's, contiguous in the loop's state
+    (``BLOCK_ORDER``): ``x[lo:hi]``.
+    """
+
+    def __init__(self, clock: SampleClock, lo: int, hi: int, jumps=()):
+        self.clock, self.lo, self.hi = clock, int(lo), int(hi)
+        self.jumps = frozenset(float(b) for b in jumps)
+        self.increment: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, scenario: Scenario, bounds, extra=()) -> SampledStates | None:
+        """For ``scenario``'s run (None with a continuous controller); ``bounds(block)`` gives a block's state
+        bounds in the loop, ``extra`` the run's other breakpoints (as :func:`segments`)."""
+        clock = sample_clock(scenario)
+        if clock is None:
+            return None
+        jumps = [*scenario.reference.breakpoints(scenario.t_final), *extra]
+        return cls(clock, bounds("observer")[0], bounds("controller")[1], jumps)
+
+    def cause(self, t_b: float) -> str:
+        """What changed at the boundary ``t_b``, for a stop found just after it (:func:`~kkv_analysis.stops.jump_check`)."""
+        if t_b in self.jumps:
+            return "the band jumped with the reference"
+        return f"the sampled controller's states jumped at its sample instant t = {t_b:.9g} s"
+
+    def sample(self, t: float, x: np.ndarray, loop_rhs: Callable[[float, np.ndarray], np.ndarray]) -> None:
+        """At a segment start ``t``: when it is a sample instant, the Euler increment of the held states."""
+        if self.clock.is_instant(t):
+            self.increment = self.clock.period * np.array(loop_rhs(t, x)[self.lo:self.hi], dtype=float)
+
+    def jump(self, t_b: float, x: np.ndarray, t_final: float) -> None:
+        """At a segment's end ``t_b`` (< ``t_final``): when it is a sample instant, the held states jump (in place)."""
+        if t_b < t_final and self.increment is not None and self.clock.is_instant(t_b):
+            x[self.lo:self.hi] += self.increment
+
+    def hold(self, dx: np.ndarray) -> np.ndarray:
+        """``dx`` with the held states' derivatives zero (a copy): their flow between the instants."""
+        dx = np.array(dx, dtype=float)
+        dx[self.lo:self.hi] = 0.0
+        return dx
+
+
 def segments(scenario: Scenario, extra=()) -> list[tuple[float, float, float]]:
     """Integration segments ``(t_a, t_end, t_b)`` between the reference breakpoints (and ``extra`` ones in (0, t_final)).
 
     Each segment but the last ends one ulp before its breakpoint ``t_b``
     (``t_end``): the raw reference takes its new value at exactly ``t_b``,
     which belongs to the next segment. ``extra``: e.g. the jumps of a run's
-    external input series.
+    external input series. With a sampled controller
+    (``hardware.sample_period_s > 0``) every sample instant is a boundary as
+    well, where the observer's and the law's states jump (:func:`sample_clock`).
     """
     t_final = scenario.t_final
-    inner = sorted({*scenario.reference.breakpoints(t_final), *(float(b) for b in extra if 0.0 < b < t_final)})
+    jumps = {*scenario.reference.breakpoints(t_final), *(float(b) for b in extra if 0.0 < b < t_final)}
+    clock = sample_clock(scenario)
+    if clock is not None:  # the sampled controller's instants are boundaries too (blocks.hardware)
+        jumps.update(clock.instants(t_final, jumps))
+    inner = sorted(jumps)
     bounds = [0.0, *inner, t_final]
     out = []
     for seg in range(len(bounds) - 1):

@@ -157,8 +157,9 @@ class Scenario(Validated):
         ------
         ParameterError
             Samples on the output grid above ``MAX_OUTPUT_SAMPLES`` (the
-            message gives the estimate and the memory it would take), or
-            reference breakpoints above ``MAX_BREAKPOINTS``.
+            message gives the estimate and the memory it would take),
+            reference breakpoints above ``MAX_BREAKPOINTS``, or as many
+            sample instants of a sampled controller.
         """
         n_out = self.t_final / self.solver.output_dt + 1.0
         per_sample = self.controller.nstates + 40  # states and outputs of the loop (a lower bound for the estimate)
@@ -174,6 +175,13 @@ class Scenario(Validated):
             got=f"reference.period_s = {list(self.reference.period_s)} s, t_final = {self.t_final:g} s",
             cost="each jump restarts the integrator",
         )
+        if self.hardware.sampled:
+            T = self.hardware.sample_period_s
+            check_size(
+                "hardware.sample_period_s", "the sample instants t_final / sample_period_s", self.t_final / T,
+                MAX_BREAKPOINTS, got=f"hardware.sample_period_s = {T:g} s, t_final = {self.t_final:g} s",
+                cost="each instant restarts the integrator",
+            )
 
 
 def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:

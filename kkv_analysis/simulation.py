@@ -58,7 +58,7 @@ from .errors import ParameterError, SimulationTypeError
 from .integrators import FixedStepRK4
 from .parameters import shown
 from .preflight import first_step_check
-from .runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
+from .runs import SampledStates, SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from .scenario import Scenario
 
 # the stop conditions and diagnoses live in .stops (shared with the compiled engine); the names are
@@ -246,7 +246,10 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
     no_input = np.zeros(0)
     current_t = [0.0]
 
-    def raw_rhs(t, x):
+    sampled = SampledStates.of(scenario, loop.layout.blocks.bounds,
+                               external.breakpoints(t_final) if external is not None else ())
+
+    def loop_rhs(t, x):
         try:
             return sysm._rhs(t, x, no_input)
         except RuntimeError as exc:
@@ -256,6 +259,10 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
             if "algebraic loop" in str(exc):
                 return np.full(sysm.nstates, np.nan)
             raise
+
+    def raw_rhs(t, x):
+        """The loop's flow: with a sampled controller its states held between the instants (SampledStates)."""
+        return loop_rhs(t, x) if sampled is None else sampled.hold(loop_rhs(t, x))
 
     def rhs(t, x):
         nonlocal n_rhs
@@ -283,6 +290,8 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
         for t_a, t_end, t_b in segments(scenario, external.breakpoints(t_final) if external is not None else ()):
             if diagnosis is not None:
                 break
+            if sampled is not None:  # at a sample instant the flight computer reads the loop and computes its step
+                sampled.sample(t_a, x, loop_rhs)
             solver = _SOLVERS[sv.method](rhs, t_a, x, t_end, **solver_options)
             if history is not None:  # the segment's first entry: u and its one-sided derivative at t_a
                 history.record(t_a, x, u_lo, _derivative(solver, raw_rhs))
@@ -329,7 +338,11 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
             if diagnosis is not None:
                 break
             x = solver.y.copy()
-            diagnosis = jump_check(mon, t_b, x, prev_slope, t_final)
+            if sampled is None:
+                diagnosis = jump_check(mon, t_b, x, prev_slope, t_final)
+            else:
+                sampled.jump(t_b, x, t_final)
+                diagnosis = jump_check(mon, t_b, x, prev_slope, t_final, sampled.cause(t_b))
     except _Stop as stop:
         diagnosis = stop.diagnosis
     if progress is not None:

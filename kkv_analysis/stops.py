@@ -431,11 +431,13 @@ def locate_band_exit(
     return Diagnosis("band_left", b, message), dense, (a, x_a)
 
 
-def jump_check(mon: Monitor, t_b: float, x: np.ndarray, prev_slope: np.ndarray, t_final: float) -> Diagnosis | None:
-    """At a breakpoint a raw reference jumps: check the band as it is just after the jump."""
+def jump_check(mon: Monitor, t_b: float, x: np.ndarray, prev_slope: np.ndarray, t_final: float,
+               cause: str = "the band jumped with the reference") -> Diagnosis | None:
+    """At a breakpoint a raw reference jumps (or a sampled controller's states do, ``cause``): check the stop
+    conditions as they are just after the jump."""
     found = mon.check(t_b, x, prev_slope)
     if found is not None and t_b < t_final:
-        return Diagnosis(found[0], t_b, found[1] + " (the band jumped with the reference)")
+        return Diagnosis(found[0], t_b, f"{found[1]} ({cause})")
     return None
 
 

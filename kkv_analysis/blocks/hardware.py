@@ -7,6 +7,41 @@ delay between the two (:mod:`.input_delay`). With every option at its
 default the loop is the paper's, and a run is bit-identical to one without
 the section. :attr:`HardwareParams.torque_limit_nm` saturates the control
 torque ``J g(u)`` the plant receives (:func:`saturated_accelerations_into`).
+:attr:`HardwareParams.sample_period_s` runs the observer and the law on a
+flight computer's clock (:class:`SampleClock`).
+
+The sampled controller
+----------------------
+A flight computer runs the STDO (46) and the law (62) as difference
+equations: at every sample instant ``t_k = k T`` it reads the plant's
+outputs, evaluates the observer's and the law's right-hand sides once and
+advances their states by forward Euler,
+
+    x_c[k + 1] = x_c[k] + T f_c(t_k, x_c[k], xi(t_k), omega(t_k)),
+
+and holds its outputs (``u[k]``, hence the plant's input ``g(u[k])``: a
+zero-order hold) until ``t_{k+1}``. This is what the paper's law implies on
+hardware: the law is an ODE in ``u`` (``u' = v``, (62)) and the observer an
+ODE (46), so an embedded implementation integrates them with one evaluation
+per sample, and forward Euler is the discretisation that uses the measurement
+of the instant only (the alternative, integrating the continuous ODE over the
+period with the measurement held, needs an ODE solver on board and still
+holds ``u``). Both converge to the continuous loop at first order in ``T``
+(the ZOH alone is an ``O(T)`` error: an effective delay of ``T / 2``).
+
+The reference generator (the square wave and its prefilter) stays
+continuous: it is the exogenous command, and keeping it exact makes the band
+the stop conditions check the same as the continuous loop's, so a sampled
+run differs from the continuous one only by the controller's sampling (the
+law reads the reference at ``t_k``).
+
+In the integrators the observer's and the law's states have zero derivative
+between sample instants (the engines zero them), every sample instant is a
+segment boundary (like a square-wave breakpoint of the reference:
+:func:`kkv_analysis.runs.segments`), and at each boundary the states jump by
+the Euler increment computed at the previous instant, before the stop
+conditions are checked on the state after the jump. The plant stays
+continuous and its event location exact within each step.
 """
 
 from __future__ import annotations
@@ -18,7 +53,7 @@ import numpy as np
 from ..parameters import Validated, param
 from .kernel import kernel
 
-__all__ = ["HardwareParams", "saturated_accelerations_into"]
+__all__ = ["HardwareParams", "SampleClock", "saturated_accelerations_into"]
 
 
 @kernel
@@ -50,6 +85,18 @@ class HardwareParams(Validated):
         doc="saturation of the control torque J g(u) of (8) per axis [z, y, x]: |J_i g_i| <= limit_i (0: none)",
     )
 
+    sample_period_s: float = param(
+        0.0, domain="nonneg", unit="s",
+        doc="sample period T of the flight computer: the observer (46) and the law (62) are advanced by forward "
+            "Euler at t_k = k T and their outputs held (zero-order hold) in between; the plant stays continuous "
+            "(0: continuous controller)",
+    )
+
+    @property
+    def sampled(self) -> bool:
+        """Whether the observer and the law run at a sample period (``sample_period_s > 0``)."""
+        return self.sample_period_s > 0.0
+
     @property
     def torque_limited(self) -> bool:
         """Whether any axis' control torque is saturated."""
@@ -59,3 +106,49 @@ class HardwareParams(Validated):
     def delayed(self) -> bool:
         """Whether the plant's input is delayed (``input_delay_s > 0``)."""
         return self.input_delay_s > 0.0
+
+
+@dataclass(frozen=True)
+class SampleClock:
+    """The sample instants ``t_k = k T`` of a sampled controller over a run's horizon (module docstring).
+
+    Parameters
+    ----------
+    period : float
+        The sample period ``T`` [s], > 0 (``hardware.sample_period_s``).
+    """
+
+    period: float
+
+    def __post_init__(self):
+        if not (np.isfinite(self.period) and self.period > 0.0):
+            raise ValueError(f"SampleClock: period must be a finite number > 0 s; got {self.period!r}")
+
+    #: relative distance (in periods) under which a time is taken for a sample instant: k T in floating point
+    #: and a reference breakpoint at the same instant differ by a few ulps
+    TOLERANCE = 1e-9
+
+    def count(self, t_final: float) -> float:
+        """How many instants :meth:`instants` gives in (0, t_final) (an upper bound, not enumerated)."""
+        return float(t_final / self.period)
+
+    def instants(self, t_final: float, breakpoints=()) -> list[float]:
+        """The sample instants in (0, t_final), those within :attr:`TOLERANCE` periods of one of ``breakpoints``
+        (or of ``t_final``) left out, so that no segment is a sliver of a few ulps: that breakpoint is the instant."""
+        T = self.period
+        near = np.sort(np.asarray([*breakpoints, t_final], dtype=float))
+        out = []
+        k = 1
+        while k * T < t_final:
+            t = k * T
+            j = int(np.searchsorted(near, t))
+            close = any(abs(near[i] - t) <= self.TOLERANCE * T for i in (j - 1, j) if 0 <= i < near.size)
+            if not close:
+                out.append(t)
+            k += 1
+        return out
+
+    def is_instant(self, t: float) -> bool:
+        """Whether ``t`` is a sample instant (to :attr:`TOLERANCE` periods), ``t = 0`` included."""
+        k = round(t / self.period)
+        return abs(t - k * self.period) <= self.TOLERANCE * self.period

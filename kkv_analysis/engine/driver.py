@@ -34,7 +34,7 @@ from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, ini
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
 from ..methods import METHODS, method_of
-from ..runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
+from ..runs import SampledStates, SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from ..scenario import Scenario
 from ..stops import (
     STOP_BY_NUMBER,
@@ -257,9 +257,13 @@ def integrate(
     if history is not None:
         P = P._replace(**delay_fields(scenario, history))
 
+    sampled = SampledStates.of(scenario, loop.layout.blocks.bounds)
+
     for t_a, t_end, t_b in segments(scenario):
         if diagnosis is not None:
             break
+        if sampled is not None:  # at a sample instant the flight computer reads the loop and computes its step
+            sampled.sample(t_a, y, lambda t, x: closed_loop_rhs(t, x, P._replace(sample_period=0.0)))  # unheld flow
         if adaptive:
             sp.rk45_start(t_a, y, f, t_end, max_step, sv.rtol, sv.atol, P, st)
         else:
@@ -316,8 +320,11 @@ def integrate(
         # at a breakpoint a raw reference jumps: the compiled monitor checks the state against the band after
         # the jump; only a flagged condition goes to the reference path's helper, which words it (and has the
         # last word: it returns None when it finds no stop)
+        if sampled is not None:
+            sampled.jump(t_b, y, t_final)
         if t_b < t_final and monitor_code(t_b, y, P, prev_slope, theta_max, sv.actuator_slope_min) != 0:
-            diagnosis = jump_check(mon, t_b, y, prev_slope, t_final)
+            diagnosis = jump_check(mon, t_b, y, prev_slope, t_final,
+                                   *(() if sampled is None else (sampled.cause(t_b),)))
 
     ns = int(st[sp.N_SAMPLES])
     ts = out_t[:ns]

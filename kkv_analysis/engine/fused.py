@@ -293,6 +293,9 @@ def closed_loop_rhs_into(t, x, P, ws, dx):
     )
     if P.prefiltered:
         reference_rhs_into(t, x, P.ref_lo, P.offset, P.amplitude, P.period, P.wn, P.zeta, dx, P.ref_lo)
+    if P.sample_period > 0.0:  # a sampled controller: the observer's and the law's states held between the
+        for i in range(P.obs_lo, P.ctrl_hi):  # instants (blocks.hardware; the driver advances them at each one)
+            dx[i] = 0.0
 
 
 @njit(cache=True, error_model="numpy")

@@ -46,6 +46,7 @@ def plant_fields(scenario: Scenario) -> dict:
         prefiltered=ref.prefilter != "none", wn=float(ref.natural_frequency), zeta=float(ref.damping),
         **delay_fields(scenario),
         torque_limit=float_tuple(scenario.hardware.torque_limit_nm), torque_limited=scenario.hardware.torque_limited,
+        sample_period=float(scenario.hardware.sample_period_s),
     )
 
 

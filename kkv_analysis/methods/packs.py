@@ -38,6 +38,8 @@ SHARED_FIELDS = (
     "in_delay", "hist_t", "hist_y", "hist_n",
     # the control torque's saturation per axis [N m] (0: none) and whether any axis has one
     "torque_limit", "torque_limited",
+    # the sampled controller's period [s] (0: continuous; kkv_analysis.blocks.hardware)
+    "sample_period",
 )
 #: the blocks' bounds in the closed-loop state, the bounds of the controller's u, and the record's checks
 LAYOUT_FIELDS = (
