@@ -137,7 +137,7 @@ _INTERCONNECT_RHS = ("InterconnectedSystem._rhs: the closed loop's vector field 
 PRIVATE_CONTROL_USES: dict[tuple[str, str, str], str] = {
     # the interconnect engine's run: parameters once, then the vector field at every stage of our own integrator
     ("kkv_analysis/simulation.py", "_simulate", "_update_params"): _INTERCONNECT_PARAMS,
-    ("kkv_analysis/simulation.py", "_simulate.raw_rhs", "_rhs"): _INTERCONNECT_RHS,
+    ("kkv_analysis/simulation.py", "_simulate.loop_rhs", "_rhs"): _INTERCONNECT_RHS,
     # the start-of-run check: the derivative at t = 0 must be finite before any step
     ("kkv_analysis/preflight.py", "first_step_check", "_update_params"): _INTERCONNECT_PARAMS,
     ("kkv_analysis/preflight.py", "first_step_check", "_rhs"): "the loop's derivative at t = 0, checked finite "

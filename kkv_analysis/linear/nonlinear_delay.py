@@ -17,7 +17,14 @@ window before it (a growing or undamped mode; :func:`loop_holds`).
 predicate: it checks the bracket's ends, halves it until it is no wider than
 the tolerance, and needs a number of evaluations known in advance
 (:func:`evaluations_needed`), so a search cannot run on. It is the same
-search for any other threshold a run decides.
+search for any other threshold a run decides: :func:`largest_sample_period`
+bisects the sample period of a sampled controller
+(``hardware.sample_period_s``, :mod:`kkv_analysis.blocks.hardware`) with the
+same criterion, and :func:`sample_period_verdict` sets it beside the linear
+estimate ``T_max ~ 2 tau_m`` (a zero-order hold delays the command by half a
+period on average, so the loop keeps its phase until ``T / 2`` reaches the
+linear delay margin ``tau_m``: an approximation, which leaves out the hold's
+gain roll-off and the forward-Euler step's own phase lag).
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from ..scenario import Scenario
 from ..simulation import simulate
 
 __all__ = ["Threshold", "bisect_threshold", "evaluations_needed", "loop_holds", "nonlinear_delay_margin",
+           "largest_sample_period", "with_sample_period", "sample_period_estimate", "sample_period_verdict",
            "ERROR_FLOOR_RAD"]
 
 #: an attitude error whose peak over the last window is below this [rad] has decayed (the ratio of two peaks at
@@ -222,6 +230,46 @@ def nonlinear_delay_margin(scenario: Scenario, *, upper_s: float, tolerance_s: f
                             max_evaluations=max_evaluations)
 
 
+def with_sample_period(scenario: Scenario, period_s: float) -> Scenario:
+    """``scenario`` with the controller sampled at ``period_s`` [s] (0: continuous)."""
+    return dataclasses.replace(scenario, hardware=dataclasses.replace(scenario.hardware,
+                                                                       sample_period_s=float(period_s)))
+
+
+def largest_sample_period(scenario: Scenario, *, upper_s: float, tolerance_s: float, window_s: float,
+                          max_evaluations: int = 40, engine: str = "auto", loop=None) -> Threshold:
+    """The shortest sample period of the observer and the law at which ``scenario``'s loop fails: the largest
+    period it tolerates is ``Threshold.holds_at`` (module docstring; :func:`nonlinear_delay_margin`'s search and
+    criterion, on ``hardware.sample_period_s`` instead of the delay).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run (its own ``hardware.sample_period_s`` is replaced by the periods tried; the lower end, 0, is the
+        continuous controller).
+    upper_s, tolerance_s : float
+        The longest period tried and the bracket width to stop at [s].
+    window_s : float
+        The stability criterion's window [s] (:func:`loop_holds`).
+    max_evaluations, engine, loop
+        As :func:`nonlinear_delay_margin`.
+    """
+    if not (isinstance(window_s, (int, float)) and 0.0 < window_s <= scenario.t_final / 2):
+        raise ParameterError(f"largest_sample_period: window_s must be in (0, t_final / 2 = {scenario.t_final / 2:g}] "
+                             f"s; got {shown(window_s)}")
+
+    def holds(period: float) -> tuple[bool, str]:
+        return loop_holds(simulate(with_sample_period(scenario, period), engine=engine, loop=loop), window_s)
+
+    return bisect_threshold(holds, 0.0, upper_s, tolerance_s, name="sample period", unit="s",
+                            max_evaluations=max_evaluations)
+
+
+def sample_period_estimate(linear_delay_s: float) -> float:
+    """The linear estimate of the largest sample period [s]: ``2 tau_m``, the period whose zero-order hold's mean
+    delay ``T / 2`` equals the linear delay margin ``tau_m`` (an approximation: module docstring)."""
+    return 2.0 * float(linear_delay_s)
+
 
 def perturbed_trim_scenario(scenario: Scenario, reference_deg, *, disturbance: str, offset_deg: float,
                             t_final: float) -> Scenario:
@@ -244,20 +292,40 @@ def delay_margin_verdict(linear_s: float, nonlinear: Threshold) -> tuple[bool, s
     It does when the nonlinear margin's bracket comes within :data:`DESCRIBES_WITHIN` of ``linear_s`` (relative):
     ``|tau_nl - tau_lin| <= DESCRIBES_WITHIN tau_lin`` for some ``tau_nl`` in ``[holds_at, fails_at]``.
     """
+    return _verdict(linear_s, nonlinear, "linear delay margin", "margin", "delay", "an input delay")
+
+
+def sample_period_verdict(linear_delay_s: float, nonlinear: Threshold) -> tuple[bool, str]:
+    """Whether the linear estimate ``2 tau_m`` (:func:`sample_period_estimate`) of the largest sample period
+    describes the nonlinear loop's, and a sentence saying so (:func:`delay_margin_verdict`'s rule, on the
+    estimate)."""
+    if not (math.isfinite(linear_delay_s) and linear_delay_s > 0.0):
+        return False, (f"the linear delay margin is {linear_delay_s:g} s, so it predicts no largest sample period "
+                       f"the nonlinear loop can be held to")
+    return _verdict(sample_period_estimate(linear_delay_s), nonlinear,
+                    "linear estimate 2 tau_m (a ZOH's mean delay T / 2 at the delay margin)", "estimate",
+                    "sample period", "a sample period")
+
+
+def _verdict(linear_s: float, nonlinear: Threshold, name: str, short: str, what: str,
+             with_one: str) -> tuple[bool, str]:
+    """:func:`delay_margin_verdict`'s rule and sentence for the prediction ``linear_s`` (called ``name``, and
+    ``linear {short}`` in the conclusion) of a threshold on ``what``."""
     if not (math.isfinite(linear_s) and linear_s > 0.0):
-        return False, (f"the linear delay margin is {linear_s:g} s, so it predicts nothing the nonlinear loop "
+        return False, (f"the {name} is {linear_s:g} s, so it predicts nothing the nonlinear loop "
                        f"can be held to")
     ms = 1e3
     if not nonlinear.found:
-        return False, (f"the nonlinear loop held with every delay up to {nonlinear.upper * ms:.4g} ms, beyond the "
-                       f"linear delay margin of {linear_s * ms:.4g} ms: the linear margin understates it")
+        return False, (f"the nonlinear loop held with every {what} up to {nonlinear.upper * ms:.4g} ms, beyond the "
+                       f"{name} of {linear_s * ms:.4g} ms: the linear {short} understates it")
     gap = max(nonlinear.holds_at - linear_s, linear_s - nonlinear.fails_at, 0.0)
     rel = gap / linear_s
-    bracket = (f"holds with an input delay of {nonlinear.holds_at * ms:.4g} ms and is lost at "
+    bracket = (f"holds with {with_one} of {nonlinear.holds_at * ms:.4g} ms and is lost at "
                f"{nonlinear.fails_at * ms:.4g} ms")
     if rel <= DESCRIBES_WITHIN:
-        return True, (f"the nonlinear loop {bracket}, within {100 * DESCRIBES_WITHIN:.0f} % of the linear delay margin "
-                      f"of {linear_s * ms:.4g} ms: the linear margin describes the loop")
+        return True, (f"the nonlinear loop {bracket}, within {100 * DESCRIBES_WITHIN:.0f} % of the {name} "
+                      f"of {linear_s * ms:.4g} ms: the linear {short} describes the loop")
     side = "overstates" if nonlinear.fails_at < linear_s else "understates"
-    return False, (f"the nonlinear loop {bracket}, {100 * rel:.0f} % from the linear delay margin of "
-                   f"{linear_s * ms:.4g} ms: the linear margin {side} what the loop tolerates")
+    return False, (f"the nonlinear loop {bracket}, {100 * rel:.0f} % from the {name} of "
+                   f"{linear_s * ms:.4g} ms: the linear {short} {side} what the loop tolerates")
+
