@@ -246,6 +246,10 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
     no_input = np.zeros(0)
     current_t = [0.0]
 
+    if scenario.hardware.sampled:
+        require_state_u(loop, "hardware.sample_period_s", scenario.hardware.sample_period_s,
+                        "the hold keeps the states constant between the instants, so an output fed through from the "
+                        "plant would not be held")
     sampled = SampledStates.of(scenario, loop.layout.blocks.bounds,
                                external.breakpoints(t_final) if external is not None else ())
 
@@ -366,14 +370,20 @@ def input_history(scenario: Scenario, loop: ClosedLoop) -> InputHistory | None:
     """
     if not scenario.hardware.delayed:
         return None
+    require_state_u(loop, "hardware.input_delay_s", scenario.hardware.input_delay_s,
+                    "the delay interpolates that state's history")
+    return InputHistory(scenario.hardware.input_delay_s, loop.layout.block("controller").field("u").size)
+
+
+def require_state_u(loop: ClosedLoop, key: str, value: float, why: str) -> None:
+    """A ``ParameterError`` naming ``key`` when ``loop``'s controller has no states ``u[0..2]`` (a hardware option
+    that acts on the command as a state: the input delay's history, the sampled controller's hold)."""
     block = loop.layout.block("controller")
     if "u" not in block.names or block.field("u").size != len(CONTROLLER_REQUIRED_OUTPUTS):
         raise ParameterError(
-            f"hardware.input_delay_s = {scenario.hardware.input_delay_s:g} s needs a controller whose output u is its "
-            f"state u[0..2] (the delay interpolates that state's history); this loop's controller has the states "
-            f"{loop.layout.block('controller').labels()}: give it states u[0..2] or set hardware.input_delay_s = 0"
+            f"{key} = {value:g} s needs a controller whose output u is its state u[0..2] ({why}); this loop's "
+            f"controller has the states {block.labels()}: give it states u[0..2] or set {key} = 0"
         )
-    return InputHistory(scenario.hardware.input_delay_s, block.field("u").size)
 
 
 def _derivative(solver, raw_rhs) -> np.ndarray:

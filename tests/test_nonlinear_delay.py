@@ -156,3 +156,79 @@ def test_kkv_nominal_trim_bracket_holds_on_both_engines():
     assert found.evaluations == evaluations_needed(0.0, 0.05, 5e-4)
     assert loop_holds(simulate(with_delay(s, found.holds_at), engine="interconnect"), 1.5) == (True, "")
     assert loop_holds(simulate(with_delay(s, found.fails_at), engine="interconnect"), 1.5)[0] is False
+
+
+# --- the largest sample period (hardware.sample_period_s) of the same loop, sampled
+#
+# Sampled with period T, the flight computer advances the filter by forward Euler, u_{k+1} = u_k + (T / eps)
+# (-kp xi_k - kd omega_k - u_k), and holds u_k over [t_k, t_{k+1}); the double integrator under a held input is
+# exactly xi_{k+1} = xi_k + T omega_k + T^2 / 2 u_k, omega_{k+1} = omega_k + T u_k. Per axis the sampled loop is
+# z_{k+1} = A(T) z_k with z = (xi, omega, u) and A(T) below; it is stable while the spectral radius of A(T) is
+# below 1, and the largest sample period T* is where it reaches 1 (found here by brentq on the eigenvalues,
+# independently of the simulation).
+
+
+def _sampled_matrix(T: float) -> np.ndarray:
+    return np.array([[1.0, T, T * T / 2], [0.0, 1.0, T], [-T / EPS * KP, -T / EPS * KD, 1.0 - T / EPS]])
+
+
+def _analytic_sample_period() -> float:
+    from scipy.optimize import brentq
+
+    return brentq(lambda T: max(abs(np.linalg.eigvals(_sampled_matrix(T)))) - 1.0, 0.04, 0.05, xtol=1e-12)
+
+
+def test_sample_period_just_inside_and_just_outside_the_analytic_limit():
+    """The smoke version of the sample period's bisection: 3 % below T* the sampled loop holds, 3 % above not."""
+    from kkv_analysis.linear.nonlinear_delay import with_sample_period
+
+    T = _analytic_sample_period()
+    assert 0.04 < T < 0.05 and abs(max(abs(np.linalg.eigvals(_sampled_matrix(T)))) - 1.0) < 1e-9
+    s, loop = _double_integrator(6.0, 1e-7)
+    inside = loop_holds(simulate(with_sample_period(s, 0.97 * T), loop=loop, engine="interconnect"), 2.0)
+    outside = loop_holds(simulate(with_sample_period(s, 1.03 * T), loop=loop, engine="interconnect"), 2.0)
+    assert inside == (True, "")
+    assert outside[0] is False
+
+
+@pytest.mark.slow
+def test_bisection_finds_the_analytic_sample_period():
+    from kkv_analysis.linear.nonlinear_delay import largest_sample_period
+
+    T = _analytic_sample_period()
+    s, loop = _double_integrator(30.0, 1e-9)
+    tol = 2e-4
+    found = largest_sample_period(s, upper_s=0.1, tolerance_s=tol, window_s=10.0, engine="interconnect", loop=loop)
+    assert found.found and found.holds_at <= T <= found.fails_at and found.fails_at - found.holds_at <= tol
+
+
+def test_sample_period_verdict_against_twice_the_delay_margin():
+    from kkv_analysis.linear.nonlinear_delay import (
+        DESCRIBES_WITHIN, Threshold, sample_period_estimate, sample_period_verdict,
+    )
+
+    def th(lo, hi):
+        return Threshold("sample period", "s", lo, hi, 1e-4, 0.1, 12, "x")
+
+    tau = 0.01
+    assert sample_period_estimate(tau) == 0.02  # a ZOH's mean delay T / 2 equal to tau_m
+    assert DESCRIBES_WITHIN == 0.2
+    inside = sample_period_verdict(tau, th(0.0159, 0.01602))  # fails_at 19.9 % below 2 tau_m = 20 ms
+    outside = sample_period_verdict(tau, th(0.0159, 0.01598))  # 20.1 % below
+    assert inside[0] is True and "the linear estimate describes the loop" in inside[1]
+    assert outside[0] is False and "the linear estimate overstates what the loop tolerates" in outside[1]
+    assert "twice the linear delay margin, of 20 ms" in inside[1]
+    assert sample_period_verdict(float("nan"), th(0.01, 0.02))[0] is False
+
+
+def test_a_user_controller_with_feedthrough_is_refused_a_sample_period():
+    from kkv_analysis.linear.nonlinear_delay import with_sample_period
+
+    other = ct.nlsys(lambda t, x, u, params: -x, lambda t, x, u, params: -KP * u[0:3],
+                     inputs=[f"xi[{i}]" for i in range(3)], outputs=[f"u[{i}]" for i in range(3)],
+                     states=[f"z[{i}]" for i in range(3)], name="controller")
+    s, _ = _double_integrator(1.0, 1e-7)
+    loop = build_closed_loop(s, controller=other)
+    with pytest.raises(ParameterError, match=r"hardware.sample_period_s = 0.01 s needs a controller whose output u is "
+                                             r"its state u\[0..2\].*'z\[0\]'"):
+        simulate(with_sample_period(s, 0.01), loop=loop, engine="interconnect")

@@ -303,7 +303,7 @@ def sample_period_verdict(linear_delay_s: float, nonlinear: Threshold) -> tuple[
         return False, (f"the linear delay margin is {linear_delay_s:g} s, so it predicts no largest sample period "
                        f"the nonlinear loop can be held to")
     return _verdict(sample_period_estimate(linear_delay_s), nonlinear,
-                    "linear estimate 2 tau_m (a ZOH's mean delay T / 2 at the delay margin)", "estimate",
+                    "linear estimate, twice the linear delay margin,", "estimate",
                     "sample period", "a sample period")
 
 

@@ -416,14 +416,21 @@ def _verdict_rows(result: MarginsResult) -> list[list[Any]]:
         verdict = "—" if t is None else "meets" if nl.holds_at_s >= t else "fails"
         rows.append(["delay margin of the nonlinear loop, every input delayed at once (simulated)",
                      _nonlinear_delay_bracket(nl), _threshold("delay_margin_s_input", th), verdict])
+    sp = result.largest_sample_period
+    if sp is not None:  # no threshold of its own: set beside the linear estimate 2 tau_m
+        rows.append(["largest sample period of the observer and the law (forward Euler, ZOH; simulated)",
+                     _nonlinear_delay_bracket(sp, "T_max"),
+                     rich("linear estimate ", Math(f"2 tau_m = {mnum(1e3 * sp.linear_s, 3)} \"ms\"")),
+                     "estimate within 20 %" if sp.describes else "estimate off by > 20 %"])
     return rows
 
 
-def _nonlinear_delay_bracket(nl) -> Math:
-    """``DM_nl in [a, b] ms`` (or ``> a ms`` when the loop held up to the search's end)."""
+def _nonlinear_delay_bracket(nl, symbol: str = "DM_nl") -> Math:
+    """``DM_nl in [a, b] ms`` (or ``> a ms`` when the loop held up to the search's end); ``symbol``: the name."""
+    name = "_".join(f"\"{part}\"" for part in symbol.split("_"))
     if nl.fails_at_s is None:
-        return Math(f"\"DM\"_\"nl\" > {mnum(1e3 * nl.holds_at_s, 3)} \"ms\"")
-    return Math(f"\"DM\"_\"nl\" in [{mnum(1e3 * nl.holds_at_s, 3)}, {mnum(1e3 * nl.fails_at_s, 3)}] \"ms\"")
+        return Math(f"{name} > {mnum(1e3 * nl.holds_at_s, 3)} \"ms\"")
+    return Math(f"{name} in [{mnum(1e3 * nl.holds_at_s, 3)}, {mnum(1e3 * nl.fails_at_s, 3)}] \"ms\"")
 
 
 def _nonlinear_delay_text(result: MarginsResult) -> list[Any]:
@@ -436,7 +443,21 @@ def _nonlinear_delay_text(result: MarginsResult) -> list[Any]:
         f" off the nominal trim on every axis and run for {fmt(nl.horizon_s, 3)} s, {nl.sentence} (bisection of ",
         Math(f"[0, {mnum(1e3 * nl.upper_s, 3)}] \"ms\""), " to ", Math(f"{mnum(1e3 * nl.tolerance_s, 2)} \"ms\""),
         f" in {nl.evaluations} runs; at the bracket's upper end {_lower_first(nl.failure) or 'nothing failed'}; the "
-        "linear margin is the worst single channel broken at the plant input). ")
+        "linear margin is the worst single channel broken at the plant input). ") + _sample_period_text(result)
+
+
+def _sample_period_text(result: MarginsResult) -> list[Any]:
+    """The largest sample period of the observer and the law against its linear estimate ``2 tau_m`` (rich text)."""
+    sp = result.largest_sample_period
+    if sp is None:
+        return []
+    return rich(
+        "With the observer and the law run on a flight computer's clock instead (advanced by forward Euler at every "
+        "sample instant, the command held in between, the plant continuous) on the same run, ", sp.sentence,
+        " (bisection of ", Math(f"[0, {mnum(1e3 * sp.upper_s, 3)}] \"ms\""), " to ",
+        Math(f"{mnum(1e3 * sp.tolerance_s, 2)} \"ms\""), f" in {sp.evaluations} runs; at the bracket's upper end "
+        f"{_lower_first(sp.failure) or 'nothing failed'}; ", Math("2 tau_m"), " is an approximation: a hold delays "
+        "the command by half a period on average, and the Euler step lags as well). ")
 
 
 def _lower_first(text: str) -> str:

@@ -539,7 +539,11 @@ class Timings:
 class NonlinearDelayRecord:
     """The nonlinear loop's delay margin at the nominal trim beside the linear one
     (:func:`kkv_analysis.linear.nonlinear_delay.nonlinear_delay_margin` on
-    :func:`~kkv_analysis.linear.nonlinear_delay.perturbed_trim_scenario`).
+    :func:`~kkv_analysis.linear.nonlinear_delay.perturbed_trim_scenario`), or, the same record for another
+    threshold bisected on the same run, its largest sample period
+    (:func:`~kkv_analysis.linear.nonlinear_delay.largest_sample_period`: the threshold is the observer's and the
+    law's sample period, ``linear_s`` its linear estimate ``2 tau_m`` and ``describes``, ``sentence``
+    :func:`~kkv_analysis.linear.nonlinear_delay.sample_period_verdict`'s).
 
     The loop runs from ``offset_deg`` off the trim on every axis for ``horizon_s`` with a true transport delay on
     all three control inputs at once; the delay is bisected on ``[0, upper_s]`` to ``tolerance_s``: the loop holds
@@ -579,6 +583,9 @@ class MarginsResult(StudyResult):
     nominal_models: NominalModels | None = None
     #: the nonlinear loop's delay margin at the nominal trim (None: the nominal point has no linear margins)
     nonlinear_delay: NonlinearDelayRecord | None = None
+    #: the nonlinear loop's largest sample period of the observer and the law at the nominal trim, beside the
+    #: linear estimate 2 tau_m (None: the nominal point has no linear margins)
+    largest_sample_period: NonlinearDelayRecord | None = None
     #: the study file's base scenario as run (:meth:`~kkv_analysis.scenario.Scenario.to_dict`), for the
     #: report's configuration section
     base_scenario: dict[str, Any] = field(default_factory=dict)
@@ -685,6 +692,10 @@ def stability_robustness_finding(result: MarginsResult) -> Finding:
             nl = result.nonlinear_delay.sentence
             ev.append(Evidence("margins", "nominal trim: nonlinear delay margin (every input delayed, simulated)",
                                nl[:1].upper() + nl[1:]))
+        if result.largest_sample_period is not None:  # the sampled observer and law (ZOH) against 2 tau_m
+            sp = result.largest_sample_period.sentence
+            ev.append(Evidence("margins", "nominal trim: largest sample period (observer and law sampled, ZOH, "
+                               "simulated)", sp[:1].upper() + sp[1:]))
     ev.append(Evidence("margins", "envelope",
                        f"{inside} of {len(pts)} operating points of the base controller meet every threshold{quick}"))
     compared = []

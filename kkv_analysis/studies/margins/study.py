@@ -98,7 +98,14 @@ from ...closed_loop import build_closed_loop, structure_of
 from ...errors import ConfigError, ParameterError
 from ...limits import MAX_MAP_POINTS, MAX_STUDY_POINTS, check_size
 from ...linear.describing import stdo_equivalent
-from ...linear.nonlinear_delay import delay_margin_verdict, nonlinear_delay_margin, perturbed_trim_scenario
+from ...linear.nonlinear_delay import (
+    delay_margin_verdict,
+    largest_sample_period,
+    nonlinear_delay_margin,
+    perturbed_trim_scenario,
+    sample_period_estimate,
+    sample_period_verdict,
+)
 from ...linear.operating_point import (
     MarginSettings,
     OperatingPoint,
@@ -629,21 +636,33 @@ NL_DELAY_OFFSET_DEG, NL_DELAY_HORIZON_S, NL_DELAY_WINDOW_S = 0.5, 6.0, 1.5
 NL_DELAY_TOLERANCE_S, NL_DELAY_UPPER_FACTOR = 1e-4, 4.0
 
 
-def nonlinear_delay_at_nominal(base, nominal_deg, disturbance: str, nominal: PointRecord) -> NonlinearDelayRecord | None:
+def nonlinear_delay_at_nominal(base, nominal_deg, disturbance: str, nominal: PointRecord,
+                               search: str = "delay") -> NonlinearDelayRecord | None:
     """The nonlinear loop's delay margin at the nominal trim beside the linear one (None when the nominal point
-    has no linear delay margin: not stable, or no finite margin to bracket against)."""
+    has no linear delay margin: not stable, or no finite margin to bracket against).
+
+    ``search = "sample_period"``: on the same run, the largest sample period of the observer and the law beside
+    its linear estimate ``2 tau_m`` (:func:`~kkv_analysis.linear.nonlinear_delay.largest_sample_period`),
+    searched up to :data:`NL_DELAY_UPPER_FACTOR` times the estimate to the same tolerance.
+    """
     linear = nominal.worst.delay_margin_s_input if nominal.stable else None
     if linear is None or not (math.isfinite(linear) and linear > 0.0):
         return None
     s = perturbed_trim_scenario(base, nominal_deg, disturbance=disturbance, offset_deg=NL_DELAY_OFFSET_DEG,
                                 t_final=NL_DELAY_HORIZON_S)
-    upper = NL_DELAY_UPPER_FACTOR * float(linear)
-    found = nonlinear_delay_margin(s, upper_s=upper, tolerance_s=NL_DELAY_TOLERANCE_S, window_s=NL_DELAY_WINDOW_S)
-    describes, sentence = delay_margin_verdict(float(linear), found)
+    if search == "delay":
+        predicted, bisect, verdict = float(linear), nonlinear_delay_margin, delay_margin_verdict
+    elif search == "sample_period":
+        predicted, bisect, verdict = sample_period_estimate(linear), largest_sample_period, sample_period_verdict
+    else:
+        raise ValueError(f"nonlinear_delay_at_nominal: search must be 'delay' or 'sample_period'; got {search!r}")
+    found = bisect(s, upper_s=NL_DELAY_UPPER_FACTOR * predicted, tolerance_s=NL_DELAY_TOLERANCE_S,
+                   window_s=NL_DELAY_WINDOW_S)
+    describes, sentence = verdict(float(linear), found)
     return NonlinearDelayRecord(
         holds_at_s=found.holds_at, fails_at_s=found.fails_at if found.found else None,
         tolerance_s=found.tolerance, upper_s=found.upper, evaluations=found.evaluations, failure=found.failure,
-        offset_deg=NL_DELAY_OFFSET_DEG, horizon_s=NL_DELAY_HORIZON_S, linear_s=float(linear), describes=describes,
+        offset_deg=NL_DELAY_OFFSET_DEG, horizon_s=NL_DELAY_HORIZON_S, linear_s=predicted, describes=describes,
         sentence=sentence)
 
 
@@ -764,6 +783,8 @@ def run(config: MarginsConfig, *, quick: bool = False,
         nominal_models=NominalModels.of(nominal),
         nonlinear_delay=nonlinear_delay_at_nominal(config.base, config.nominal_deg, settings.disturbance,
                                                    PointRecord.from_point(nominal, th)),
+        largest_sample_period=nonlinear_delay_at_nominal(config.base, config.nominal_deg, settings.disturbance,
+                                                         PointRecord.from_point(nominal, th), "sample_period"),
         base_scenario=config.base.to_dict(),
         # timings go to the console (summary_lines), not into the report or its JSON: the same inputs give the
         # same bytes
