@@ -105,7 +105,7 @@ class Scenario(Validated):
     reference: ReferenceParams = param(ReferenceParams(), doc="commands and band")
     initial: InitialCondition = param(InitialCondition(), doc="initial condition")
     solver: SolverParams = param(SolverParams(), doc="integrator")
-    hardware: HardwareParams = param(HardwareParams(), doc="what the hardware adds: input delay (off by default)")
+    hardware: HardwareParams = param(HardwareParams(), doc="what the hardware adds: input delay, torque limit, sampled controller (each off by default)")
 
     @property
     def active_controller(self) -> ControllerParams | DOBCParams:

@@ -435,6 +435,20 @@ def test_report_page_one_is_the_bottom_line_and_the_verdict_table(small_run, run
     assert n_fail == len(res["nominal"]["failing"]) + page1.count('"fails"') + nl_fails  # the caption quotes it once
 
 
+def test_largest_sample_period_beside_twice_the_delay_margin(small_run, run_pdf_pages, serial_result):
+    # the sampled observer and law (hardware.sample_period_s) bisected on the nonlinear delay margin's run; its
+    # linear estimate is twice the linear delay margin (a ZOH's mean delay T / 2), searched up to 4 times that
+    res = json.loads((small_run / "small-quick.json").read_text())
+    nl, sp = res["nonlinear_delay"], res["largest_sample_period"]
+    assert sp["linear_s"] == 2.0 * nl["linear_s"] and sp["upper_s"] == 4.0 * sp["linear_s"]
+    assert sp["fails_at_s"] is not None and 0.0 < sp["fails_at_s"] - sp["holds_at_s"] <= sp["tolerance_s"] == 1e-4
+    page1 = " ".join(run_pdf_pages[0].split())
+    assert "largest sample period of the observer and the law" in page1
+    assert serial_result.largest_sample_period is not None  # and the round trip test compares the typed records
+    ev = [e for f in serial_result.findings() for e in f.evidence if "largest sample period" in e.item]
+    assert len(ev) == 1 and "sample period of" in ev[0].text
+
+
 def test_report_has_no_raw_values_or_timings(small_run, run_pdf_pages):
     # no Python literals, raw non-finite numbers, plain-text operators or "see the JSON" in the PDF; no wall times
     # in the PDF or the JSON (that the saved JSON renders to the run's bytes: the kkv render test above)

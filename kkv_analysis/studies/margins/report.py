@@ -418,7 +418,7 @@ def _verdict_rows(result: MarginsResult) -> list[list[Any]]:
                      _nonlinear_delay_bracket(nl), _threshold("delay_margin_s_input", th), verdict])
     sp = result.largest_sample_period
     if sp is not None:  # no threshold of its own: set beside the linear estimate 2 tau_m
-        rows.append(["largest sample period of the observer and the law (forward Euler, ZOH; simulated)",
+        rows.append(["largest sample period of the observer and the law (simulated)",
                      _nonlinear_delay_bracket(sp, "T_max"),
                      rich("linear estimate ", Math(f"2 tau_m = {mnum(1e3 * sp.linear_s, 3)} \"ms\"")),
                      "estimate within 20 %" if sp.describes else "estimate off by > 20 %"])
@@ -443,7 +443,7 @@ def _nonlinear_delay_text(result: MarginsResult) -> list[Any]:
         f" off the nominal trim on every axis and run for {fmt(nl.horizon_s, 3)} s, {nl.sentence} (bisection of ",
         Math(f"[0, {mnum(1e3 * nl.upper_s, 3)}] \"ms\""), " to ", Math(f"{mnum(1e3 * nl.tolerance_s, 2)} \"ms\""),
         f" in {nl.evaluations} runs; at the bracket's upper end {_lower_first(nl.failure) or 'nothing failed'}; the "
-        "linear margin is the worst single channel broken at the plant input). ") + _sample_period_text(result)
+        "linear margin is the worst single channel broken at the plant input). ")
 
 
 def _sample_period_text(result: MarginsResult) -> list[Any]:
@@ -452,12 +452,14 @@ def _sample_period_text(result: MarginsResult) -> list[Any]:
     if sp is None:
         return []
     return rich(
-        "With the observer and the law run on a flight computer's clock instead (advanced by forward Euler at every "
-        "sample instant, the command held in between, the plant continuous) on the same run, ", sp.sentence,
-        " (bisection of ", Math(f"[0, {mnum(1e3 * sp.upper_s, 3)}] \"ms\""), " to ",
+        "With the observer and the law run on a flight computer's clock instead of the delay (advanced by forward "
+        "Euler at every sample instant, the command held in between, the plant continuous), from the same start ",
+        Math(f"{mnum(sp.offset_deg, 2)} degree"), f" off the nominal trim over {fmt(sp.horizon_s, 3)} s, ",
+        sp.sentence, " (bisection of ", Math(f"[0, {mnum(1e3 * sp.upper_s, 3)}] \"ms\""), " to ",
         Math(f"{mnum(1e3 * sp.tolerance_s, 2)} \"ms\""), f" in {sp.evaluations} runs; at the bracket's upper end "
-        f"{_lower_first(sp.failure) or 'nothing failed'}; ", Math("2 tau_m"), " is an approximation: a hold delays "
-        "the command by half a period on average, and the Euler step lags as well). ")
+        f"{_lower_first(sp.failure) or 'nothing failed'}). The estimate ", Math("T_max approx 2 tau_m"),
+        " is an approximation: a hold delays the command by half a period on average, and the forward-Euler step "
+        "adds a lag of its own.")
 
 
 def _lower_first(text: str) -> str:
@@ -555,6 +557,8 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     doc.paragraph(f"The paper's claim \u201c{claim.words}\u201d ({claim.source}): "
                   f"{finding.verdict}{(' ' + finding.scope) if finding.scope else ''} (the rule is in the Method "
                   f"section). {finding.summary}")
+    if result.largest_sample_period is not None:
+        doc.paragraph(_sample_period_text(result))
     doc.page_break()
     doc.outline()
     doc.page_break()
