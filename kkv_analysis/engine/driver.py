@@ -258,12 +258,18 @@ def integrate(
         P = P._replace(**delay_fields(scenario, history))
 
     sampled = SampledStates.of(scenario, loop.layout.blocks.bounds)
+    free = [None, None]  # (the pack, the pack with sample_period = 0: the unheld flow for the Euler step)
+
+    def unheld_rhs(t, x):
+        if free[0] is not P:  # built once (again only when a delay's history replaced the pack)
+            free[0], free[1] = P, P._replace(sample_period=0.0)
+        return closed_loop_rhs(t, x, free[1])
 
     for t_a, t_end, t_b in segments(scenario):
         if diagnosis is not None:
             break
         if sampled is not None:  # at a sample instant the flight computer reads the loop and computes its step
-            sampled.sample(t_a, y, lambda t, x: closed_loop_rhs(t, x, P._replace(sample_period=0.0)))  # unheld flow
+            sampled.sample(t_a, y, unheld_rhs)
         if adaptive:
             sp.rk45_start(t_a, y, f, t_end, max_step, sv.rtol, sv.atol, P, st)
         else:
