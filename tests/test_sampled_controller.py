@@ -137,3 +137,24 @@ def test_the_sampled_loop_converges_to_the_continuous_one_at_first_order():
     orders = [math.log2(err[i] / err[i + 1]) for i in range(2)]
     assert all(abs(p - 1.0) < 0.15 for p in orders), (err, orders)
     assert err[-1] < 1e-3  # at T = 0.5 ms the attitude is within a milliradian of the continuous loop's
+
+
+def test_sampled_states_step_jump_and_cause():
+    from kkv_analysis.runs import SampledStates
+
+    held = SampledStates(SampleClock(0.1), 2, 4, jumps=[0.25])
+    rhs = lambda t, x: np.array([1.0, 2.0, 3.0 + t, 4.0, 5.0])  # noqa: E731
+    x = np.zeros(5)
+    held.sample(0.0, x, rhs)  # an instant: the Euler increment T f of the held states x[2:4]
+    np.testing.assert_array_equal(held.increment, [0.1 * 3.0, 0.1 * 4.0])
+    held.sample(0.25, x, rhs)  # a reference breakpoint, not an instant: the increment is kept
+    np.testing.assert_array_equal(held.increment, [0.1 * 3.0, 0.1 * 4.0])
+    held.jump(0.25, x, 1.0)  # not an instant: no jump
+    np.testing.assert_array_equal(x, 0.0)
+    held.jump(0.1, x, 1.0)
+    np.testing.assert_array_equal(x, [0.0, 0.0, 0.1 * 3.0, 0.1 * 4.0, 0.0])  # only the held states move
+    held.jump(1.0, x, 1.0)  # the horizon: the run ends, nothing jumps
+    np.testing.assert_array_equal(x, [0.0, 0.0, 0.1 * 3.0, 0.1 * 4.0, 0.0])
+    np.testing.assert_array_equal(held.hold(np.arange(5.0)), [0.0, 1.0, 0.0, 0.0, 4.0])
+    assert held.cause(0.25) == "the band jumped with the reference"
+    assert held.cause(0.3) == "the sampled controller's states jumped at its sample instant t = 0.3 s"
