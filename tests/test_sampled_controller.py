@@ -158,3 +158,18 @@ def test_sampled_states_step_jump_and_cause():
     np.testing.assert_array_equal(held.hold(np.arange(5.0)), [0.0, 1.0, 0.0, 0.0, 4.0])
     assert held.cause(0.25) == "the band jumped with the reference"
     assert held.cause(0.3) == "the sampled controller's states jumped at its sample instant t = 0.3 s"
+
+
+@pytest.mark.parametrize("solver", [{}, {"method": "RK4", "fixed_step": 0.001}], ids=["RK45", "RK4"])
+def test_a_sampled_controller_behind_an_input_delay_on_both_engines(solver):
+    # the delay's history records the held command and its zero derivative between the instants, and both
+    # one-sided values at each jump (a segment boundary), so the plant reads the held command tau later
+    s0 = _short(0.0, t_final=0.2, **solver)
+    s = dataclasses.replace(s0, hardware=HardwareParams(sample_period_s=0.004, input_delay_s=0.003))
+    a = simulate(s, engine="interconnect")
+    b = simulate(s, engine="compiled")
+    assert a.diagnosis is None and b.diagnosis is None and a.n_steps == b.n_steps
+    np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-9)
+    only_sampled = simulate(dataclasses.replace(s0, hardware=HardwareParams(sample_period_s=0.004)), engine="compiled")
+    xi = _cols(b, "xi")
+    assert np.max(np.abs(only_sampled.outputs[:, xi] - b.outputs[:, xi])) > 1e-6  # the delay acts on top
