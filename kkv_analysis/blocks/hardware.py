@@ -41,7 +41,11 @@ segment boundary (like a square-wave breakpoint of the reference:
 :func:`kkv_analysis.runs.segments`), and at each boundary the states jump by
 the Euler increment computed at the previous instant, before the stop
 conditions are checked on the state after the jump. The plant stays
-continuous and its event location exact within each step.
+continuous and its event location exact within each step. The law's
+recorded diagnostics other than the command (``e1``, ``e2``, ``e3``, ``v``,
+...) are what the law computes from the loop's signals at the output time,
+so between the instants they are not held: at an instant they are the values
+the flight computer used.
 """
 
 from __future__ import annotations
