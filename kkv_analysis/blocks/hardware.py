@@ -132,25 +132,18 @@ class SampleClock:
     #: and a reference breakpoint at the same instant differ by a few ulps
     TOLERANCE = 1e-9
 
-    def count(self, t_final: float) -> float:
-        """How many instants :meth:`instants` gives in (0, t_final) (an upper bound, not enumerated)."""
-        return float(t_final / self.period)
-
     def instants(self, t_final: float, breakpoints=()) -> list[float]:
-        """The sample instants in (0, t_final), those within :attr:`TOLERANCE` periods of one of ``breakpoints``
-        (or of ``t_final``) left out, so that no segment is a sliver of a few ulps: that breakpoint is the instant."""
+        """The sample instants ``k T`` in (0, t_final), those within :attr:`TOLERANCE` periods of one of
+        ``breakpoints`` (or of ``t_final``) left out, so that no segment is a sliver of a few ulps: that breakpoint
+        is the instant."""
         T = self.period
+        t = T * np.arange(1, int(np.ceil(t_final / T)) + 1, dtype=float)
+        t = t[t < t_final]
         near = np.sort(np.asarray([*breakpoints, t_final], dtype=float))
-        out = []
-        k = 1
-        while k * T < t_final:
-            t = k * T
-            j = int(np.searchsorted(near, t))
-            close = any(abs(near[i] - t) <= self.TOLERANCE * T for i in (j - 1, j) if 0 <= i < near.size)
-            if not close:
-                out.append(t)
-            k += 1
-        return out
+        j = np.searchsorted(near, t)
+        below, above = near[np.maximum(j - 1, 0)], near[np.minimum(j, near.size - 1)]
+        close = (np.abs(below - t) <= self.TOLERANCE * T) | (np.abs(above - t) <= self.TOLERANCE * T)
+        return t[~close].tolist()
 
     def is_instant(self, t: float) -> bool:
         """Whether ``t`` is a sample instant (to :attr:`TOLERANCE` periods), ``t = 0`` included."""
