@@ -52,6 +52,7 @@ import numpy as np
 from .blocks.actuator import actuator_inverse
 from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
 from .blocks.external import ExternalInputs, no_external_params
+from .blocks.kernel import interpreted
 from .blocks.layout import Field, Layout
 from .blocks.observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant, plant_state
@@ -501,12 +502,21 @@ def initial_state(loop: ClosedLoop, scenario: Scenario, external: ExternalInputs
       instead of a spurious ``beta(0)/tau`` spike); ``u(0) = g^-1(beta2(0))``
       (e3(0) = 0) when ``initial.u_mode = 'consistent'``, else the given value.
 
+    The blocks' kernels run interpreted here (:func:`~.blocks.kernel.interpreted`): four evaluations do not
+    justify compiling the law on a cold cache, which was most of a first run's wait.
+
     Raises
     ------
     ParameterError
         ``u_mode = 'consistent'`` with an actuator map that cannot produce
         beta2(0) (e.g. ``u tanh u`` and a negative demand).
     """
+    with interpreted():
+        return _initial_state(loop, scenario, external)
+
+
+def _initial_state(loop: ClosedLoop, scenario: Scenario, external: ExternalInputs | None) -> np.ndarray:
+    """:func:`initial_state`'s computation."""
     ic = scenario.initial
     x = np.zeros(loop.system.nstates)
     sl = loop.block_slices

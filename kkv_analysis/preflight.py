@@ -23,10 +23,23 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MIN_STEP_FRACTION", "first_step_check"]
+__all__ = ["MIN_STEP_FRACTION", "first_step_check", "first_step_estimate"]
 
 #: A first step below this fraction of t_final makes the run degenerate (diagnosed at t = 0).
 MIN_STEP_FRACTION = 1e-15
+
+
+def first_step_estimate(scenario, x0: np.ndarray, f0: np.ndarray) -> tuple[float, np.ndarray]:
+    """The first step [s] that ``select_initial_step``'s first estimate gives at (``x0``, ``f0`` = dx/dt there):
+    0.01 |x0|/|f0| in the solver's error norm (``scale = atol + rtol |x0|``), and that scale.
+
+    Finite ``x0`` and ``f0`` expected (:func:`first_step_check` checks them first).
+    """
+    sv = scenario.solver
+    scale = sv.atol + np.abs(x0) * sv.rtol
+    d0 = float(np.sqrt(np.mean((x0 / scale) ** 2)))
+    d1 = float(np.sqrt(np.mean((f0 / scale) ** 2)))
+    return (0.01 * max(d0, 1e-5) / d1 if d1 > 0 else np.inf), scale
 
 
 def first_step_check(scenario, loop, x0: np.ndarray) -> tuple[str, str] | None:
@@ -50,11 +63,7 @@ def first_step_check(scenario, loop, x0: np.ndarray) -> tuple[str, str] | None:
         names = loop.state_names
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(f0))):
             return None  # a non-finite state or derivative: the run's own checks name it (non_finite_state, ...)
-        sv = scenario.solver
-        scale = sv.atol + np.abs(x0) * sv.rtol
-        d0 = float(np.sqrt(np.mean((x0 / scale) ** 2)))
-        d1 = float(np.sqrt(np.mean((f0 / scale) ** 2)))
-        h0 = 0.01 * max(d0, 1e-5) / d1 if d1 > 0 else np.inf
+        h0, scale = first_step_estimate(scenario, x0, f0)
     bound = MIN_STEP_FRACTION * scenario.t_final
     if not h0 >= bound:
         k = int(np.argmax(np.abs(f0 / scale)))

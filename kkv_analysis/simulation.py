@@ -55,6 +55,7 @@ from .blocks.external import ExternalInputs
 from .closed_loop import ClosedLoop, build_closed_loop, initial_state
 from .errors import ParameterError, SimulationTypeError
 from .integrators import FixedStepRK4
+from .methods import method_of
 from .parameters import shown
 from .preflight import first_step_check
 from .runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
@@ -217,12 +218,17 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
                 "kernels generate d0(t) and the square wave themselves: use engine='interconnect' (or the default, 'auto')"
             )
         from .engine import COMPILE_NOTICE, simulate_compiled
-        from .engine.driver import loop_for
+        from .engine.driver import loop_for, preflight_verdict
+        from .engine.packing import pack_scenario
 
-        degenerate = _degenerate_start(scenario, loop or loop_for(scenario), wall0)
-        if degenerate is not None:
-            return degenerate
+        def verdict(scenario, loop, x0):  # on the compiled right-hand side first: no block compiled for it
+            kernels = method_of(scenario).kernel is not None
+            return preflight_verdict(scenario, loop, x0, pack_scenario(scenario) if kernels else None)
+
         with COMPILE_NOTICE.collect():  # a first-use compilation is one notice on stderr, with its time
+            degenerate = _degenerate_start(scenario, loop or loop_for(scenario), wall0, verdict=verdict)
+            if degenerate is not None:
+                return degenerate
             return simulate_compiled(scenario, loop=loop, progress=progress)
     loop = loop or build_closed_loop(scenario)
     degenerate = _degenerate_start(scenario, loop, wall0, external)
@@ -334,12 +340,15 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
 
 
 def _degenerate_start(
-    scenario: Scenario, loop: ClosedLoop, wall0: float, external: ExternalInputs | None = None
+    scenario: Scenario, loop: ClosedLoop, wall0: float, external: ExternalInputs | None = None,
+    verdict=first_step_check,
 ) -> SimulationResult | None:
-    """The run ended at t = 0 with ``integrator_failure`` when :func:`~.preflight.first_step_check` finds it degenerate."""
+    """The run ended at t = 0 with ``integrator_failure`` when ``verdict`` (default
+    :func:`~.preflight.first_step_check`; the compiled engine's :func:`~.engine.driver.preflight_verdict`, which
+    agrees with it) finds it degenerate."""
     loop.params_for(scenario, external)  # a loop of another structure is a ParameterError first
     x0 = initial_state(loop, scenario) if external is None else initial_state(loop, scenario, external)
-    found = first_step_check(scenario, loop, x0)
+    found = verdict(scenario, loop, x0)
     if found is None:
         return None
     xs = x0[None, :].copy()

@@ -148,5 +148,12 @@ def test_the_notice_names_what_is_compiled_in_a_users_words():
     assert notice.what_is_compiled(stepper._rms) == "the integrator"
     assert notice.what_is_compiled(samples._terms) == "the proof audit's per-sample plant terms"
     assert notice.what_is_compiled(fused.actuator_slopes).startswith("the closed loop's equations")
+    # the python-control blocks' kernels, by their block (kkv_analysis.blocks.kernel.compiled)
+    from kkv_analysis.blocks import actuator, controller, reference
+
+    assert notice.what_is_compiled(controller._controller_kernel_compiled.dispatcher) == (
+        "the proposed control law, as a block of the python-control interconnect")
+    assert notice.what_is_compiled(reference._reference_signals_compiled.dispatcher).startswith("the reference,")
+    assert notice.what_is_compiled(actuator._g_slope_compiled.dispatcher).startswith("the actuator map,")
     inner, outer, other = _fresh_functions()
     assert notice.what_is_compiled(outer) == "outer"

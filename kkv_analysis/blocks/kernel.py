@@ -21,15 +21,18 @@ sums in the same order as BLAS for these sizes up to round-off.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 from numba.extending import overload, register_jitable
 
-__all__ = ["kernel", "inline_kernel", "compiled", "files_digest", "STAMP_SUFFIX", "drop_stale_cache", "dot", "matvec", "matvec_t",
+__all__ = ["kernel", "inline_kernel", "compiled", "interpreted", "files_digest", "STAMP_SUFFIX", "drop_stale_cache", "dot", "matvec", "matvec_t",
            "outer_flat", "row_sq_dist"]
 
 kernel = register_jitable(error_model="numpy")
@@ -87,6 +90,30 @@ def drop_stale_cache(dispatcher, digest: str) -> list[Path]:
 
 
 _blocks_digest: list[str] = []
+_MODE = threading.local()  # .interpreted: within interpreted() in this thread
+
+
+@contextlib.contextmanager
+def interpreted():
+    """Within this context (in this thread), the kernels of :func:`compiled` run as Python, uncompiled.
+
+    For the one-off evaluations before a run -- the consistent initial state
+    evaluates the law three times and the reference once -- whose compile on a
+    cold cache (about 10 s of CPU for the proposed law) would be most of a first
+    run's wait, while the interpreted kernels take a fraction of a millisecond.
+    The result does not depend on the state of the cache. The kernels' error
+    model is kept: numpy's floating-point warnings are silenced (a division by
+    zero gives inf or NaN, as compiled), and a kernel that raises an
+    ``ArithmeticError`` as Python (a division of Python floats by zero) is run
+    compiled instead.
+    """
+    before = getattr(_MODE, "interpreted", False)
+    _MODE.interpreted = True
+    try:
+        with np.errstate(all="ignore"):
+            yield
+    finally:
+        _MODE.interpreted = before
 
 
 def compiled(fn):
@@ -94,16 +121,29 @@ def compiled(fn):
 
     The python-control blocks call their block's kernels through this, so
     the interconnect runs the very machine code of the formulas the compiled
-    engine inlines (one source, compiled on both paths). The on-disk cache of
+    engine inlines (one source, compiled on both paths); inside
+    :func:`interpreted` the same source runs as Python. The on-disk cache of
     the module is dropped whenever any file of ``kkv_analysis/blocks`` changed
     (:func:`drop_stale_cache`), since the kernels inline one another across
-    modules. The undecorated function stays ``.py_func``.
+    modules. Returns a function with the dispatcher as ``.dispatcher``; it is
+    compiled at its first call outside :func:`interpreted`.
     """
     if not _blocks_digest:
         _blocks_digest.append(files_digest(sorted(_BLOCKS.glob("*.py")), _BLOCKS))
     dispatcher = njit(cache=True, error_model="numpy")(fn)
     drop_stale_cache(dispatcher, _blocks_digest[0])
-    return dispatcher
+
+    @functools.wraps(fn)
+    def call(*args):
+        if getattr(_MODE, "interpreted", False):
+            try:
+                return fn(*args)
+            except ArithmeticError:
+                pass
+        return call.dispatcher(*args)
+
+    call.dispatcher = dispatcher
+    return call
 
 
 def inline_kernel(fn):

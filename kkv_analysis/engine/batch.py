@@ -11,13 +11,8 @@ the integrator that one run at a time repeats:
   layouts, once per batch;
 * the initial state is computed once per run (``simulate`` computes it for
   the pre-flight check and again for the run);
-* the pre-flight check (:func:`~kkv_analysis.preflight.first_step_check`,
-  one evaluation of the python-control interconnect) is first made on the
-  compiled right-hand side: a run whose first step is at least
-  :data:`PREFLIGHT_FACTOR` times the degenerate bound is not degenerate on
-  either path (they agree to round-off), and only a run nearer the bound, or
-  with a non-finite derivative, is decided by the interconnect, as
-  ``simulate`` decides it;
+* the pre-flight check is made as ``simulate`` makes it, on the compiled
+  right-hand side first (:func:`~.driver.preflight_verdict`);
 * with ``signals``, only the named outputs are evaluated and kept: a caller
   that reads the attitude, the command and the band (the Monte Carlo
   metrics) gets them from the states and the reference block alone
@@ -40,20 +35,15 @@ from ..closed_loop import ClosedLoop, initial_state, structure_of
 from ..errors import SimulationTypeError
 from ..methods import method_of
 from ..parameters import shown
-from ..preflight import MIN_STEP_FRACTION, first_step_check
 from ..runs import SimulationResult
 from ..scenario import Scenario
 from ..stops import Diagnosis
-from .driver import _check_layout, check_compiled, integrate, loop_for
-from .fused import STATE_REFERENCE_OUTPUTS, closed_loop_outputs, closed_loop_rhs, state_reference_outputs
+from .driver import PREFLIGHT_FACTOR, _check_layout, check_compiled, integrate, loop_for, preflight_verdict
+from .fused import STATE_REFERENCE_OUTPUTS, closed_loop_outputs, state_reference_outputs
 from .notice import install
 from .packing import pack_scenario
 
 __all__ = ["simulate_batch", "PREFLIGHT_FACTOR", "output_columns"]
-
-#: a first step at least this many times the degenerate bound (MIN_STEP_FRACTION t_final) on the compiled
-#: right-hand side is far from the bound on the interconnect's too (the two agree to round-off)
-PREFLIGHT_FACTOR = 1e3
 
 
 def output_columns(loop: ClosedLoop, signals: Sequence[str]) -> list[int]:
@@ -72,24 +62,6 @@ def output_columns(loop: ClosedLoop, signals: Sequence[str]) -> list[int]:
             raise KeyError(f"no signal named {name!r}; signals: {sorted({n.split('[')[0] for n in names})}")
         cols.update(found)
     return sorted(cols)
-
-
-def _degenerate(scenario: Scenario, loop: ClosedLoop, x0: np.ndarray, P) -> tuple[str, str] | None:
-    """``first_step_check``'s verdict, made on the compiled right-hand side when it is far from the bound
-    (``P``: the scenario's pack; None, a method without kernels: the interconnect decides)."""
-    if P is None:
-        return first_step_check(scenario, loop, x0)
-    with np.errstate(all="ignore"):
-        f0 = closed_loop_rhs(0.0, x0, P)
-        if np.all(np.isfinite(x0)) and np.all(np.isfinite(f0)):
-            sv = scenario.solver
-            scale = sv.atol + np.abs(x0) * sv.rtol
-            d0 = float(np.sqrt(np.mean((x0 / scale) ** 2)))
-            d1 = float(np.sqrt(np.mean((f0 / scale) ** 2)))
-            h0 = 0.01 * max(d0, 1e-5) / d1 if d1 > 0 else np.inf
-            if h0 >= PREFLIGHT_FACTOR * MIN_STEP_FRACTION * scenario.t_final:
-                return None
-    return first_step_check(scenario, loop, x0)
 
 
 def simulate_batch(scenarios: Sequence[Scenario], *, signals: Sequence[str] | None = None
@@ -145,7 +117,7 @@ def _one(scenario: Scenario, signals: Sequence[str] | None, checked: dict) -> Si
     loop.params_for(scenario)
     x0 = initial_state(loop, scenario)
     P = pack_scenario(scenario) if method_of(scenario).kernel is not None else None
-    found = _degenerate(scenario, loop, x0, P)
+    found = preflight_verdict(scenario, loop, x0, P)
     key = structure_of(scenario)
     if key not in checked:
         checked[key] = None if signals is None else output_columns(loop, signals)

@@ -33,6 +33,7 @@ from ..closed_loop import LOOP_OUTPUT_LAYOUT, ClosedLoop, build_closed_loop, ini
 from ..errors import ParameterError
 from ..integrators import hermite_eval, rk_dense_eval
 from ..methods import METHODS, method_of
+from ..preflight import MIN_STEP_FRACTION, first_step_check, first_step_estimate
 from ..runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from ..scenario import Scenario
 from ..stops import (
@@ -53,10 +54,14 @@ from .fused import actuator_slopes, closed_loop_outputs, closed_loop_rhs, monito
 from .packing import pack_scenario
 
 __all__ = ["simulate_compiled", "integrate", "Trajectory", "check_compiled", "COMPILED_METHODS", "CHUNK_STEPS",
-           "loop_for"]
+           "loop_for", "preflight_verdict", "PREFLIGHT_FACTOR"]
 
 COMPILED_METHODS = ("RK45", "RK4")
 CHUNK_STEPS = 256
+
+#: a first step at least this many times the degenerate bound (MIN_STEP_FRACTION t_final) on the compiled
+#: right-hand side is far from the bound on the interconnect's too (the two agree to round-off)
+PREFLIGHT_FACTOR = 1e3
 
 _TOO_SMALL = "Required step size is less than spacing between numbers."
 _LOOPS: dict[tuple, ClosedLoop] = {}
@@ -139,6 +144,36 @@ def _event(mon, st, y, y_old, K, Pd, f_old, f, adaptive, prev_slope, t_out, out_
     extra_t.extend(tail_t[1:])
     extra_x.extend(tail_x[1:])
     return diagnosis
+
+
+def preflight_verdict(scenario: Scenario, loop: ClosedLoop, x0: np.ndarray, P) -> tuple[str, str] | None:
+    """:func:`~kkv_analysis.preflight.first_step_check`'s verdict, made on the compiled right-hand side when it is
+    far from the bound.
+
+    A run whose first step on the compiled right-hand side is at least :data:`PREFLIGHT_FACTOR` times the
+    degenerate bound is not degenerate on either path (they agree to round-off); only a run nearer the bound,
+    or with a non-finite derivative, is decided by one evaluation of the python-control interconnect. So a
+    compiled run neither evaluates nor compiles the interconnect's blocks before it starts.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    loop : ClosedLoop
+        Built for ``scenario``'s structure.
+    x0 : ndarray
+        The initial closed-loop state.
+    P : pack or None
+        The scenario's pack (:func:`~.packing.pack_scenario`); None, a method without kernels: the interconnect
+        decides.
+    """
+    if P is None:
+        return first_step_check(scenario, loop, x0)
+    with np.errstate(all="ignore"):
+        f0 = closed_loop_rhs(0.0, x0, P)
+        if np.all(np.isfinite(x0)) and np.all(np.isfinite(f0)):
+            if first_step_estimate(scenario, x0, f0)[0] >= PREFLIGHT_FACTOR * MIN_STEP_FRACTION * scenario.t_final:
+                return None
+    return first_step_check(scenario, loop, x0)
 
 
 def check_compiled(scenario: Scenario, loop: ClosedLoop | None) -> None:

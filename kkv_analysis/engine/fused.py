@@ -28,7 +28,13 @@ by the pack's type at compile time (``loop_law_into``, ``loop_observer_into``,
 ``loop_outputs_into``, overloaded on it), so every function here and in
 :mod:`.stepper` has one compiled specialisation per method, each kept in
 numba's on-disk cache (a jitted function passed as an argument, or a
-closure, would not be cached);
+closure, would not be cached). The method's law and observer are compiled
+as functions of their own that the right-hand side calls (their overloads
+are ``inline="never"``): numba inlines an overload only after compiling it
+standalone to type it (``numba.core.typing.templates``), then types the
+inlined copy again, which made the cold compile of the right-hand side
+about 1.7 times as long, and the inlined right-hand side was not faster
+(its time per evaluation: ``benchmarks/bench_engine.py``);
 every function here is compiled with the kernels' error model
 (``error_model="numpy"``: a division by zero gives inf or NaN, as in numpy,
 which the stop conditions then diagnose), since the ``_into`` kernels are
@@ -213,7 +219,7 @@ def loop_outputs_into(x, P, ws):
     return kernels_of(type(P))[2](x, P, ws)
 
 
-@overload(loop_law_into, inline="always")
+@overload(loop_law_into, inline="never", jit_options={"error_model": "numpy"})
 def _loop_law_into(x, P, ws, dx):
     k = _kernel(P, 0)
 
@@ -223,7 +229,7 @@ def _loop_law_into(x, P, ws, dx):
     return impl
 
 
-@overload(loop_observer_into, inline="always")
+@overload(loop_observer_into, inline="never", jit_options={"error_model": "numpy"})
 def _loop_observer_into(x, P, ws, dx):
     k = _kernel(P, 1)
 
@@ -280,8 +286,14 @@ def closed_loop_rhs(t, x, P):
 @njit(cache=True, error_model="numpy")
 def outputs_at_into(t, x, P, ws, dx, out):
     """Closed-loop outputs at (t, x) into ``out``, in the interconnect's output order (N_OUTPUTS values);
-    ``ws`` and ``dx`` (the state's size) are scratch."""
-    _signals_into(t, x, P, ws, dx)
+    ``ws`` and ``dx`` (the state's size) are scratch.
+
+    The signals come from a call of :func:`closed_loop_rhs_into` (which leaves them in ``ws``), not from a
+    second inlined copy of the observer and the law: the outputs are evaluated once per output sample, so the
+    plant's derivative it also computes costs little, while a second inlined copy doubled the engine's
+    compile time on a cold cache.
+    """
+    closed_loop_rhs_into(t, x, P, ws, dx)
     loop_outputs_into(x, P, ws)
     for i in range(_P_OUT[1] - _P_OUT[0]):
         out[_O_PLANT[0] + i] = x[P.plant_lo + _P_OUT[0] + i]

@@ -51,15 +51,31 @@ _NAME_WORDS = {
 }
 
 
+#: The python-control blocks' kernels (``kkv_analysis.blocks.<key>``, compiled for the interconnect and the
+#: run's stop checks, :func:`kkv_analysis.blocks.kernel.compiled`), by the block they belong to.
+_BLOCK_WORDS = {
+    "actuator": "the actuator map",
+    "controller": "the proposed control law",
+    "dobc": "the DOBC baseline's law",
+    "ndo": "the DOBC baseline's observer",
+    "observer": "the disturbance observer",
+    "plant": "the plant",
+    "reference": "the reference",
+}
+
+
 def what_is_compiled(dispatcher) -> str:
     """The words the notice uses for what ``dispatcher`` compiles (see :data:`_MODULE_WORDS`).
 
-    A function outside the engine's table (e.g. a user's own block kernel) is named by its own name.
+    A function outside the engine's and the blocks' tables (e.g. a user's own block kernel) is named by its
+    own name.
     """
     func = getattr(dispatcher, "py_func", None)
     module = getattr(func, "__module__", "") or ""
     name = getattr(func, "__name__", "?")
     package, _, short = module.rpartition(".")
+    if package == _PACKAGE + "blocks" and short in _BLOCK_WORDS:
+        return f"{_BLOCK_WORDS[short]}, as a block of the python-control interconnect"
     if package != __name__.rpartition(".")[0]:  # not a module of kkv_analysis.engine
         return name
     return _NAME_WORDS.get((short, name.split("_")[0])) or _MODULE_WORDS.get(short) or name

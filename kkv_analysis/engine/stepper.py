@@ -23,6 +23,11 @@ sample the dense output on the output grid and evaluate the stop
 conditions; on a stop they return without sampling that step, leaving the
 step's data (``y_old``, ``K`` or ``f``) for the driver to locate the event.
 
+Arrays are copied element by element, never by slice assignment
+(``a[:] = b``): numba compiles the shape-mismatch error of a slice
+assignment (the formatting of its message) into each function that has one,
+seconds of a cold compile for a copy that cannot mismatch here.
+
 State array ``st`` (float64): ``[t, h_abs, t_old, n_rhs, n_steps, k_out,
 n_samples, monitor_code, h_prev, k_fixed]``.
 """
@@ -33,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from ..integrators import fixed_step_end, hermite_eval_into, rk_dense_eval
-from .fused import WS_SIZE, closed_loop_rhs, closed_loop_rhs_into, monitor_code_into, monitored_slopes
+from .fused import WS_SIZE, closed_loop_rhs_into, monitor_code_into, monitored_slopes
 
 __all__ = [
     "rk45_segment",
@@ -83,7 +88,8 @@ def rk45_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, P, st):
         # each a named diagnosis (simulation.preflight stops such runs at t = 0 before they start)
         return 0.0
     y1 = y0 + h0 * f0
-    f1 = closed_loop_rhs(t0 + h0, y1, P)
+    f1 = np.empty(y0.size)
+    closed_loop_rhs_into(t0 + h0, y1, P, np.empty(WS_SIZE), f1)
     st[N_RHS] += 1
     d2 = _rms((f1 - f0) / scale) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
@@ -96,7 +102,7 @@ def rk45_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, P, st):
 @njit(cache=True)
 def rk45_start(t0, y, f, t_bound, max_step, rtol, atol, P, st):
     """Start a segment as scipy's RK45 constructor does: f = fun(t0, y), initial step."""
-    f[:] = closed_loop_rhs(t0, y, P)
+    closed_loop_rhs_into(t0, y, P, np.empty(WS_SIZE), f)
     st[N_RHS] += 1
     st[T] = t0
     st[H_ABS] = rk45_initial_step(t0, y, f, t_bound, max_step, rtol, atol, P, st)
@@ -105,7 +111,7 @@ def rk45_start(t0, y, f, t_bound, max_step, rtol, atol, P, st):
 @njit(cache=True)
 def rk4_start(t0, y, f, P, st):
     """Start a fixed-step segment as FixedStepRK4 does: f = fun(t0, y), step counter 0."""
-    f[:] = closed_loop_rhs(t0, y, P)
+    closed_loop_rhs_into(t0, y, P, np.empty(WS_SIZE), f)
     st[N_RHS] += 1
     st[T] = t0
     st[K_FIXED] = 0
@@ -129,7 +135,8 @@ def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, 
         if tk >= t_old:
             out_t[ns] = tk
             if tk >= t_new:
-                out_x[ns] = y_new
+                for i in range(y_new.size):
+                    out_x[ns, i] = y_new[i]
             elif dense_kind == 0:
                 # rk_dense_eval without temporaries: y_old + h K^T (P [x, x^2, ...])
                 x = (tk - t_old) / h
@@ -216,7 +223,8 @@ def rk45_segment(
                 t_new = t_bound
             h = t_new - t
             h_abs = abs(h)
-            K[0] = f
+            for i in range(n):  # K[0] = f
+                K[0, i] = f[i]
             for s in range(1, n_stages):
                 for i in range(n):
                     acc = 0.0
@@ -257,9 +265,10 @@ def rk45_segment(
                     factor = MIN_FACTOR
                 h_abs *= factor
                 rejected = True
-        y_old[:] = y
-        y[:] = y_new
-        f[:] = K[n_stages]
+        for i in range(n):
+            y_old[i] = y[i]
+            y[i] = y_new[i]
+            f[i] = K[n_stages, i]
         st[H_ABS] = h_abs
         status = _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
                            t_out, out_t, out_x, 0, y_old, K, Pd, f, f, w)
