@@ -16,7 +16,7 @@ thread) beside the wall time and the machine's load average, since the machine i
 * with ``--profile``, the compilations of the first run, the slowest first: numba's ``numba:compile``
   events (one per function and signature; a nested one is part of its caller's time).
 
-Usage: ``python benchmarks/bench_first_compile.py [--profile]``
+Usage: ``python benchmarks/bench_first_compile.py [--profile] [--first-run-only]``
 """
 
 from __future__ import annotations
@@ -89,6 +89,7 @@ def _run(code: str, cache: Path) -> tuple[float, float, list[dict]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", action="store_true", help="print the first run's compilations, slowest first")
+    ap.add_argument("--first-run-only", action="store_true", help="measure the first run alone")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="kkv-bench-compile-") as tmp:
         root = Path(tmp)
@@ -103,6 +104,8 @@ def main() -> None:
         if args.profile:
             for r in sorted(records, key=lambda r: -r["cpu"])[:40]:
                 print(f"  {r['cpu']:6.2f} s CPU {r['wall']:6.2f} s wall  depth {r['depth']}  {r['name']}")
+        if args.first_run_only:
+            return
         wall2, cpu2, again = _run(code, root / "cache-first")
         print(f"FIGURE the same run again on the cache it wrote: {len(again)} functions compiled, {cpu2:.1f} s CPU, "
               f"{wall2:.1f} s wall (target 0 compiled)")
