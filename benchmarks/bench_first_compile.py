@@ -37,6 +37,7 @@ from _common import REPO  # benchmarks/_common.py (the script's own directory)
 _CHILD = r"""
 import json, sys, time
 from numba.core import event
+code, out = sys.argv[1], sys.argv[2]  # before the code runs: it may set sys.argv (the kkv command does)
 records, stack = [], []
 class Listener(event.Listener):
     def on_start(self, ev):
@@ -48,9 +49,10 @@ class Listener(event.Listener):
                         "depth": len(stack), "wall": time.perf_counter() - w0, "cpu": time.process_time() - c0})
 event.register("numba:compile", Listener())
 try:
-    exec(sys.argv[1])
+    exec(code)
 finally:
-    json.dump(records, open(sys.argv[2], "w"))
+    with open(out, "w") as f:
+        json.dump(records, f)
 """
 
 _FIRST_RUN = ("import sys; from kkv_analysis.cli import main; "
