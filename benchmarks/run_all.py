@@ -41,6 +41,8 @@ ARGS = {
     "bench_proof_audit.py": ([], []),
     "bench_paper_study.py": ([], ["--quick", "--repeat", "1"]),
     "fused_yardstick.py": (["--repeat", "5"], ["--repeat", "2"]),
+    # --quick: the first run alone (every specialisation on an empty cache takes minutes on a loaded machine)
+    "bench_first_compile.py": ([], ["--first-run-only"]),
 }
 
 
