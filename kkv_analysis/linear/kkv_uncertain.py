@@ -104,6 +104,16 @@ __all__ = [
     "scaled_value",
     "kept_states",
     "closed_loop_family",
+    "whole_box_family",
+    "whole_box_coverage",
+    "WHOLE_BOX_MIN_SCALE",
+    "physical_values",
+    "input_scaled",
+    "input_scaled_remainder",
+    "coordinate",
+    "coordinate_ureal",
+    "RECIPROCAL",
+    "TERM_RTOL",
     "loop_families",
     "SUPPORT_RTOL",
     "block_tolerance",
@@ -363,6 +373,21 @@ class ParametricModel:
         samples did not raise the bound anywhere).
     nominal_max_real_pole : float
         Largest real part of the nominal closed loop's poles [1/s].
+    nominal_u : tuple of float
+        The nominal trim's command ``u0*``.
+    input_states : tuple of int
+        Indices of the law's command states ``controller_u[k]`` (empty for a loop without them: then the
+        input-scaled family, :func:`whole_box_family`, is not available).
+    S_terms : dict
+        Trim-coupled name -> its secant term of the input-scaled matrix ``A~(p) = T(p) A(p) T(p)^-1``
+        (:func:`input_scaled`), in the parameter's coordinate (:func:`coordinate`: the physical value, or its
+        reciprocal for :data:`RECIPROCAL` entries).
+    S_remainder : ndarray or None
+        Entrywise bound on ``|A~(p) - A0 - sum_i (c_i(p) - c_i0) S_i|`` over the whole box (every parameter
+        moved, the exact ones by their terms, which ``T`` leaves unchanged), measured on the same members as
+        the remainder; None without trim-coupled parameters or input states.
+    S_remainder_growth : float
+        As ``remainder_growth``, for ``S_remainder``.
     """
 
     reference_deg: tuple[float, float, float]
@@ -390,6 +415,11 @@ class ParametricModel:
     nominal_max_real_pole: float
     evaluations: int = 0
     elapsed_s: float = field(default=0.0, compare=False)
+    input_states: tuple[int, ...] = ()
+    nominal_u: tuple[float, ...] = ()
+    S_terms: dict[str, np.ndarray] = field(default_factory=dict)
+    S_remainder: np.ndarray | None = None
+    S_remainder_growth: float = math.nan
 
     @property
     def names(self) -> list[str]:
@@ -552,6 +582,8 @@ def parametric_model(
     A_terms, P_terms, K_terms = {}, {}, {}
     defect = 0.0 if check_affinity or plant_rows_missing(nominal) else math.nan  # NaN: not measured
     plant_rows = _plant_embedding(nominal)
+    scaler = _input_scaler(nominal)
+    S_terms: dict[str, np.ndarray] = {}
     for p in kept:
         w = p.hi - p.lo
         if kinds[p.name] == "exact" and plant_rows is not None and not check_affinity:
@@ -566,6 +598,9 @@ def parametric_model(
         hi = member_linearisation(base, {p.name: p.hi}, **kw)
         n_eval += 2
         A_terms[p.name] = (hi.A - lo.A) / w
+        if kinds[p.name] == "trim_coupled" and scaler is not None:
+            S_terms[p.name] = ((scaler(hi.A, hi.trim.u) - scaler(lo.A, lo.trim.u))
+                               / (coordinate(p, p.hi) - coordinate(p, p.lo)))
         P_terms[p.name] = tuple((a - b) / w for a, b in zip(_mats(hi.P), _mats(lo.P)))
         K_terms[p.name] = tuple((a - b) / w for a, b in zip(_mats(hi.K), _mats(lo.K)))
         if kinds[p.name] == "exact":
@@ -575,6 +610,8 @@ def parametric_model(
                     defect = max(defect, float(np.max(np.abs(m0 - (a + t * (b - a))))))
     coupled = [p for p in kept if kinds[p.name] == "trim_coupled"]
     R_A = np.zeros_like(A0)
+    R_S = np.zeros_like(A0) if coupled and scaler is not None else None
+    S_half, S_growth = None, math.nan
     R_P = {k: np.zeros_like(m) for k, m in zip(_MATS, P0m)}
     R_K = {k: np.zeros_like(m) for k, m in zip(_MATS, K0m)}
     C_A = np.zeros_like(A0)
@@ -596,6 +633,10 @@ def parametric_model(
             aff = A0 + sum(dv[n] * A_terms[n] for n in dv)
             R_A = np.maximum(R_A, np.abs(mem.A - aff))
             C_A = np.maximum(C_A, np.abs(mem.A - A0))
+            if R_S is not None:
+                aff_S = A0 + sum((coordinate(p, values[p.name]) - coordinate(p, p.nominal)) * S_terms[p.name]
+                                 for p in coupled)
+                R_S = np.maximum(R_S, np.abs(scaler(mem.A, mem.trim.u) - aff_S))
             for R, Cd, mats0, terms, sysm in ((R_P, C_P, P0m, P_terms, mem.P), (R_K, C_K, K0m, K_terms, mem.K)):
                 for i, key in enumerate(_MATS):
                     affm = mats0[i] + sum(dv[n] * terms[n][i] for n in dv)
@@ -603,11 +644,15 @@ def parametric_model(
                     Cd[key] = np.maximum(Cd[key], np.abs(_mats(sysm)[i] - mats0[i]))
             if k == len(design) // 2 - 1:
                 half_max = R_A.copy()
+                S_half = None if R_S is None else R_S.copy()
         samples = len(design)
         if half_max is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
                 top = float(np.max(half_max))
                 growth = float(np.max(R_A) / top - 1.0) if top > 0 else 0.0
+                if S_half is not None:
+                    top = float(np.max(S_half))
+                    S_growth = float(np.max(R_S) / top - 1.0) if top > 0 else 0.0
     return ParametricModel(
         reference_deg=ref, disturbance=disturbance, parameters=tuple(kept), kinds=kinds, left_out=left_out,
         state_names=list(nominal.trim.state_names), A0=A0, A_terms=A_terms, A_remainder=R_A,
@@ -616,6 +661,9 @@ def parametric_model(
         affinity_defect=defect, remainder_samples=samples, remainder_vertices=n_vert, remainder_growth=growth,
         nominal_max_real_pole=float(np.max(np.linalg.eigvals(A0).real)), evaluations=n_eval,
         elapsed_s=time.perf_counter() - t0,
+        input_states=tuple(int(i) for i in scaler.states) if scaler is not None else (),
+        nominal_u=tuple(float(v) for v in nominal.trim.u),
+        S_terms=S_terms, S_remainder=R_S, S_remainder_growth=S_growth,
     )
 
 
@@ -663,6 +711,98 @@ def _element(scenario: Scenario, p: ParameterRange) -> float:
         obj = getattr(obj, part)
     arr = np.asarray(obj, dtype=float)
     return float(arr[p.index]) if p.index else float(arr)
+
+
+# --------------------------------------------------------------------------- the input-scaled coordinates
+
+#: Box entries (path prefixes) the Jacobian depends on through their reciprocal: the inertia scale divides
+#: the actuator's acceleration ``g(u) / inertia_scale`` in the plant (module docstring, "The whole box"), so
+#: the input-scaled matrix is affine in ``1 / inertia_scale``, not in the scale itself.
+RECIPROCAL = ("plant.inertia_scale",)
+
+#: A trim-coupled parameter's input-scaled term is factored by the SVD at singular values above this fraction
+#: of ``||A0||_2``; the part below (the linearisation's differencing noise: the disturbance scale's whole term
+#: is of that size) is added to the remainder, times the parameter's largest excursion (:func:`whole_box_family`).
+TERM_RTOL = 1e-9
+
+
+def coordinate(p: ParameterRange, value: float) -> float:
+    """The coordinate the input-scaled family is affine in: ``1 / value`` for :data:`RECIPROCAL` entries, else
+    ``value`` itself."""
+    return 1.0 / float(value) if p.name.startswith(RECIPROCAL) else float(value)
+
+
+def coordinate_ureal(p: ParameterRange) -> UReal:
+    """The LFT parameter of :func:`coordinate`: ``p.ureal`` itself, or for a reciprocal entry the UReal
+    ``1/name`` on ``[1/hi, 1/lo]``, whose normalised ``delta`` is minus that of ``p``: the bilinear map of an
+    asymmetric range (:meth:`~kkv_analysis.linear.uncertain.UReal.value`) gives ``1 / p(delta) = q(-delta)``
+    exactly for a symmetric range of ``p`` (``p = p0 (1 + c delta)``), so a scale ``k`` is the same box in
+    either coordinate (``tests/test_kkv_uncertain.py`` checks it)."""
+    if not p.name.startswith(RECIPROCAL):
+        return p.ureal
+    if not p.lo > 0:
+        raise ParameterError(f"{p.name}: a reciprocal coordinate needs a positive range; got [{p.lo:g}, {p.hi:g}]")
+    return UReal(f"1/{p.name}", 1.0 / p.nominal, 1.0 / p.hi, 1.0 / p.lo)
+
+
+class _InputScaler:
+    """``A -> T A T^-1`` with ``T = diag(1, ..., s_k, ...)``, ``s_k = g'(u_k*) / g'(u0_k*)`` on the law's command
+    states ``controller_u[k]`` (:func:`input_scaled`)."""
+
+    def __init__(self, states: np.ndarray, slope0: np.ndarray, actuator) -> None:
+        self.states, self.slope0, self.actuator = states, slope0, actuator
+
+    def slope_ratio(self, u: np.ndarray) -> np.ndarray:
+        from ..blocks.actuator import g_slope
+
+        a = self.actuator
+        return g_slope(np.asarray(u, dtype=float), a.code, a.a, a.b) / self.slope0
+
+    def __call__(self, A: np.ndarray, u: np.ndarray) -> np.ndarray:
+        t = np.ones(A.shape[0])
+        t[self.states] = self.slope_ratio(u)
+        return A * t[:, None] / t[None, :]
+
+
+def _input_scaler(nominal: MemberLinearisation) -> _InputScaler | None:
+    """The input scaling of the loop of ``nominal`` (its command states and ``g'`` at its trim), or None when
+    the loop has no ``controller_u[k]`` states or ``g'(u0*)`` is not positive (no such coordinates)."""
+    names = nominal.trim.state_names
+    try:
+        states = np.array([names.index(f"controller_u[{k}]") for k in range(len(nominal.trim.u))])
+    except ValueError:
+        return None
+    from ..blocks.actuator import g_slope
+
+    a = nominal.scenario.actuator
+    slope0 = g_slope(np.asarray(nominal.trim.u, dtype=float), a.code, a.a, a.b)
+    if not np.all(np.isfinite(slope0)) or not np.all(slope0 > 0):
+        return None
+    return _InputScaler(states, slope0, a)
+
+
+def input_scaled(model: ParametricModel, member: MemberLinearisation) -> np.ndarray:
+    """A re-trimmed member's closed-loop matrix in the input-scaled coordinates of ``model``'s nominal point.
+
+    ``T A T^-1`` with ``T = diag(1, ..., s_k, ...)``, ``s_k = g'(u_k*) / g'(u0_k*)`` on the command states
+    ``controller_u[k]`` (``u*`` the member's trim command, ``u0*`` the nominal's): the state ``s_k u_k`` is the
+    command's acceleration-level increment. A similarity, so the member's eigenvalues are unchanged; in these
+    coordinates the law's division by ``g'(u*)`` (61) and the plant's ``g'(u*) / inertia_scale`` (8) cancel,
+    which removes the trim's dependence on the disturbance scale and ``B_h`` from the loop (module docstring).
+
+    Raises
+    ------
+    ParameterError
+        ``model`` has no input states (:attr:`ParametricModel.input_states`).
+    """
+    if not model.input_states:
+        raise ParameterError("input_scaled: the model has no controller_u[k] states (or g'(u0*) <= 0): no input-"
+                             "scaled coordinates")
+    a = member.scenario.actuator
+    from ..blocks.actuator import g_slope
+
+    slope0 = g_slope(np.asarray(model.nominal_u, dtype=float), a.code, a.a, a.b)
+    return _InputScaler(np.array(model.input_states), slope0, a)(np.asarray(member.A, dtype=float), member.trim.u)
 
 
 # --------------------------------------------------------------------------- the LFTs
@@ -762,6 +902,156 @@ def closed_loop_family(model: ParametricModel, *, coupled: bool = True):
     return _lft_family(nominal, terms, params, dev, "trim_coupled")
 
 
+def _whole_box_terms(model: ParametricModel, scale: float = 1.0):
+    """The pieces of :func:`whole_box_family`: ``(mats, params, ranks, R, dropped)`` with ``R`` the entrywise
+    remainder bound, the dropped parts of the terms counted at their largest excursion on the box scaled by
+    ``scale`` (``dropped``: name -> that part times that excursion)."""
+    if model.S_remainder is None:
+        raise ParameterError("whole_box_family: the model has no input-scaled family (no trim-coupled parameters, "
+                             "or no controller_u[k] states with g'(u0*) > 0)")
+    A0 = model.A0
+    iu = np.array(model.input_states, dtype=int)
+    tol = TERM_RTOL * float(np.linalg.norm(A0, 2))
+    R = np.array(model.S_remainder, dtype=float)
+    mats: dict[str, np.ndarray] = {}
+    params: dict[str, UReal] = {}
+    ranks: dict[str, int] = {}
+    dropped: dict[str, np.ndarray] = {}
+    for p in model.parameters:
+        if model.kinds[p.name] == "exact":
+            M = model.A_terms[p.name]
+            if np.any(M[iu, :] != 0) or np.any(M[:, iu] != 0):
+                raise ParameterError(f"whole_box_family: the exact term of {p.name} has an entry in a command "
+                                     "state's row or column: the input scaling would make it a product")
+            q = p.ureal
+        else:
+            U_, sv, Vt = np.linalg.svd(model.S_terms[p.name])
+            r = int(np.sum(sv > tol))
+            M = (U_[:, :r] * sv[:r]) @ Vt[:r]
+            q = coordinate_ureal(p)
+            reach = max(abs(q.value(scale) - q.nominal), abs(q.value(-scale) - q.nominal))
+            dropped[q.name] = np.abs(model.S_terms[p.name] - M) * reach
+            R = R + dropped[q.name]
+        ranks[q.name] = int(np.linalg.matrix_rank(M, tol=tol)) if np.any(M) else 0
+        if ranks[q.name]:
+            mats[q.name], params[q.name] = M, q
+    return mats, params, ranks, R, dropped
+
+
+#: :func:`whole_box_family`'s remainder block is the measured remainder divided by this: the remainder is the
+#: linearisation's differencing noise, which does not shrink with the box, so the block scaled by any proven
+#: scale ``k >= WHOLE_BOX_MIN_SCALE`` still covers what was measured on the whole box (at scale 1).
+WHOLE_BOX_MIN_SCALE = 0.25
+
+
+def whole_box_family(model: ParametricModel, *, min_scale: float = WHOLE_BOX_MIN_SCALE):
+    """The linearised closed loop over the WHOLE box, every kept parameter a real scalar of the LFT.
+
+    In the input-scaled coordinates (:func:`input_scaled`; a similarity per member, so the same eigenvalues)
+    the family is ``A~(p) = A0 + sum_i (c_i(p) - c_i0) S_i + E(p)``: the exact parameters with their terms
+    (``T`` leaves them unchanged: they have no entry in a command state's row or column, checked), the
+    trim-coupled ones with their input-scaled secants :attr:`ParametricModel.S_terms` in the coordinate
+    :func:`coordinate` (the inertia scale's reciprocal: :func:`coordinate_ureal`), each factored at its
+    numerical rank (:data:`TERM_RTOL`; the dropped part ``D_i`` is added to the remainder as
+    ``|D_i| max|c_i - c_i0|``), and ``E`` enclosed by one complex block on its support bounded by the
+    entrywise remainder (:attr:`ParametricModel.S_remainder` plus the dropped parts; :func:`_lft_family`).
+    The remainder is measured on re-trimmed members (grade ``sampled``) and is, for the KKV loop, of the size
+    of the linearisation's differencing noise, which does not shrink with the scale: the block's bound is the
+    measured one divided by ``min_scale`` (:data:`WHOLE_BOX_MIN_SCALE`), and a bound below 1 is checked to
+    cover the remainder measured on its own scaled box (:func:`whole_box_coverage`; the study records it as
+    ``kkv_coverage_at_lower``).
+
+    Returns
+    -------
+    (UncertainSystem, dict)
+        The family (dummy input and output as :func:`closed_loop_family`), and ``{"rows", "cols", "bound",
+        "entries_dropped", "remainder_max", "ranks", "states", "lft_states"}`` (``ranks``: each parameter's
+        channels; ``bound`` NaN and ``rows = cols = 0`` without a block).
+
+    Raises
+    ------
+    ParameterError
+        The model has no input-scaled family (:attr:`ParametricModel.S_remainder` is None), or an exact term
+        has an entry in a command state's row or column.
+    """
+    mats, params, ranks, R, _ = _whole_box_terms(model)
+    A0 = model.A0
+    n = A0.shape[0]
+    entered = np.zeros((n, n), dtype=bool)
+    for M in mats.values():
+        entered |= M != 0
+    entered |= R > SUPPORT_RTOL * np.maximum(np.abs(A0), 1.0)
+    keep = _kept(A0, entered)
+    ix = np.ix_(keep, keep)
+    k = keep.size
+    nominal = ct.ss(A0[ix], np.zeros((k, 1)), np.zeros((1, k)), np.zeros((1, 1)), inputs=["v"], outputs=["s"],
+                    states=[model.state_names[i] for i in keep])
+    terms = {nm: (M[ix], np.zeros((k, 1)), np.zeros((1, k)), np.zeros((1, 1))) for nm, M in mats.items()}
+    if isinstance(min_scale, bool) or not isinstance(min_scale, (int, float)) or not 0 < min_scale <= 1:
+        raise ParameterError(f"whole_box_family: min_scale must be a number in (0, 1]; got {shown(min_scale)}")
+    fam, support = _lft_family(nominal, terms, params, {"A": R[ix] / float(min_scale)}, "remainder")
+    info = dict(support or {"rows": 0, "cols": 0, "bound": math.nan, "entries_dropped": 0})
+    info.update(remainder=R / float(min_scale), remainder_max=float(np.max(R)), min_scale=float(min_scale), ranks=ranks, states=int(n), lft_states=int(k),
+                keep=[int(i) for i in keep])
+    return fam, info
+
+
+def whole_box_coverage(model: ParametricModel, base: Scenario, scale: float, info: Mapping[str, Any], *,
+                       samples: int, seed: int) -> dict[str, Any]:
+    """Whether the remainder block of :func:`whole_box_family`, scaled by ``scale``, covers the remainder measured
+    on the box scaled by ``scale`` (a bound below 1 needs it: the block's bound was measured at scale 1).
+
+    The deviation of a member from the LFT's affine part is its measured remainder
+    (:func:`input_scaled_remainder`, ``samples`` vertices and interior points) plus the terms' dropped parts at
+    the scaled excursion; it must lie on the block's support and have ``||.||_2 <= scale * bound`` there.
+    Returns ``{"scale", "deviation_norm", "block_bound_at_scale", "holds", "samples"}``.
+    """
+    keep = np.array(info["keep"], dtype=int)
+    *_, R1, _ = _whole_box_terms(model)
+    _, _, _, _, dropped = _whole_box_terms(model, scale)
+    Rk = input_scaled_remainder(model, base, scale, samples=samples, seed=seed) + sum(dropped.values())
+    A0 = model.A0[np.ix_(keep, keep)]
+    R1, Rk = R1[np.ix_(keep, keep)], Rk[np.ix_(keep, keep)]
+    on = R1 > SUPPORT_RTOL * np.maximum(np.abs(A0), 1.0)
+    rows, cols = np.flatnonzero(on.any(axis=1)), np.flatnonzero(on.any(axis=0))
+    outside = Rk.copy()
+    outside[np.ix_(rows, cols)] = 0.0
+    dev = (math.inf if np.any(outside > SUPPORT_RTOL * np.maximum(np.abs(A0), 1.0))
+           else float(np.linalg.norm(Rk[np.ix_(rows, cols)], 2)))
+    at = float(scale) * float(info["bound"])
+    return {"scale": float(scale), "deviation_norm": dev, "block_bound_at_scale": at, "holds": bool(dev <= at),
+            "samples": 2 * int(samples)}
+
+
+def physical_values(model: ParametricModel, lft_values: Mapping[str, float]) -> dict[str, float]:
+    """A member of :func:`whole_box_family` (LFT parameter name -> value) as box entries (name -> physical
+    value): a reciprocal coordinate ``1/name`` back to ``name``."""
+    out = {}
+    for k, v in lft_values.items():
+        out[k[2:] if k.startswith("1/") else k] = 1.0 / float(v) if k.startswith("1/") else float(v)
+    return out
+
+
+def input_scaled_remainder(model: ParametricModel, base: Scenario, scale: float, *, samples: int,
+                           seed: int) -> np.ndarray:
+    """The entrywise remainder ``|A~(p) - affine|`` of :func:`whole_box_family` measured on the box scaled by
+    ``scale``: ``samples`` seeded vertices and as many interior points of the trim-coupled sub-box, re-trimmed
+    and re-linearised (the coverage check of a bound below 1)."""
+    coupled = [p for p in model.parameters if model.kinds[p.name] == "trim_coupled"]
+    rng = np.random.default_rng(seed)
+    design = np.vstack([rng.choice([-1.0, 1.0], size=(samples, len(coupled))),
+                        rng.uniform(-1.0, 1.0, size=(samples, len(coupled)))]) * float(scale)
+    R = np.zeros_like(model.A0)
+    for row in design:
+        values = {p.name: scaled_value(p, float(d)) for p, d in zip(coupled, row)}
+        mem = member_linearisation(base, values, reference_deg=model.reference_deg, disturbance=model.disturbance,
+                                   loops=False)
+        aff = model.A0 + sum((coordinate(p, values[p.name]) - coordinate(p, p.nominal)) * model.S_terms[p.name]
+                             for p in coupled)
+        R = np.maximum(R, np.abs(input_scaled(model, mem) - aff))
+    return R
+
+
 def kept_states(model: ParametricModel, coupled: bool = True) -> np.ndarray:
     """Indices of the closed loop's states the LFT keeps: those the uncertainty can reach and see.
 
@@ -785,7 +1075,13 @@ def kept_states(model: ParametricModel, coupled: bool = True) -> np.ndarray:
         entered |= model.A_terms[name] != 0
     if coupled and model.trim_coupled:
         entered |= model.A_coupled > SUPPORT_RTOL * np.maximum(np.abs(model.A0), 1.0)
-    pattern = (model.A0 != 0) | entered
+    return _kept(model.A0, entered)
+
+
+def _kept(A0: np.ndarray, entered: np.ndarray) -> np.ndarray:
+    """:func:`kept_states` for the entries ``entered`` of ``A0`` that the uncertainty moves."""
+    n = A0.shape[0]
+    pattern = (A0 != 0) | entered
     reach, seen = entered.any(axis=1), entered.any(axis=0)
     while True:
         grown = reach | pattern[:, reach].any(axis=1)
@@ -801,7 +1097,7 @@ def kept_states(model: ParametricModel, coupled: bool = True) -> np.ndarray:
     if keep.all() or not keep.any():
         return np.arange(n)
     drop = np.flatnonzero(~keep)
-    lam = np.linalg.eigvals(model.A0[np.ix_(drop, drop)])
+    lam = np.linalg.eigvals(A0[np.ix_(drop, drop)])
     if not np.all(lam.real < -1e-6 * np.maximum(np.abs(lam), 1.0)):
         return np.arange(n)
     return np.flatnonzero(keep)
@@ -825,7 +1121,8 @@ def loop_families(model: ParametricModel, *, coupled: bool = True) -> dict[str, 
     return {"P": P, "K": K, "input": -(K * P), "output": -(P * K), "support": {"P": sp, "K": sk}}
 
 
-def block_tolerance(model: ParametricModel, omega: np.ndarray | None = None) -> dict[str, float]:
+def block_tolerance(model: ParametricModel, omega: np.ndarray | None = None, *, deviation: np.ndarray | None = None,
+                    keep: Sequence[int] | None = None) -> dict[str, float]:
     """How large a complex perturbation on the trim-coupled block's support the nominal loop tolerates.
 
     For one full complex block ``Delta`` closing ``x' = A0 x + S_r Delta S_c^T x``, the loop is stable for
@@ -833,11 +1130,13 @@ def block_tolerance(model: ParametricModel, omega: np.ndarray | None = None) -> 
     for a full block. Evaluated on ``omega`` (default 400 log points from 1e-3 to 1e4 rad/s and the nominal
     poles' frequencies): a grid, so the supremum is sampled. Against the measured deviation bound
     ``||R_sub||_2`` it says the largest scale the complex enclosure can ever prove: ``tolerance / bound``.
-    Returns ``{"tolerance", "frequency", "bound", "scale"}`` (all NaN without a block).
+    Returns ``{"tolerance", "frequency", "bound", "scale"}`` (all NaN without a block). ``deviation`` and
+    ``keep``: another block's entrywise bound (full size) and the LFT's states (default the trim-coupled
+    deviation :attr:`ParametricModel.A_coupled` on :func:`kept_states`; :func:`whole_box_family`'s remainder).
     """
-    keep = kept_states(model)
+    keep = kept_states(model) if keep is None else np.asarray(keep, dtype=int)
     A0 = model.A0[np.ix_(keep, keep)]
-    R = model.A_coupled[np.ix_(keep, keep)]
+    R = (model.A_coupled if deviation is None else np.asarray(deviation, dtype=float))[np.ix_(keep, keep)]
     sel = R > SUPPORT_RTOL * np.maximum(np.abs(A0), 1.0)
     rows, cols = np.flatnonzero(sel.any(axis=1)), np.flatnonzero(sel.any(axis=0))
     nan = {"tolerance": math.nan, "frequency": math.nan, "bound": math.nan, "scale": math.nan}

@@ -80,7 +80,7 @@ from kkv_analysis.report.typed import from_jsonable
 from .exact import hurwitz_exact
 from .robust_lmi import Interval, IntervalLMI
 from .robust_quadratic import quadratic_bound
-from .uncertain import LFT_MAX_CHANNELS, LFT_MAX_STATES, UncertainSystem, UReal
+from .uncertain import LFT_MAX_CHANNELS, LFT_MAX_STATES, QUADRATIC_MAX_CHANNELS, UncertainSystem, UReal
 
 __all__ = [
     "ROBUST_STATUSES",
@@ -542,10 +542,15 @@ def _round_down_reciprocal(beta: float) -> float:
     return x
 
 
-def _check_size(usys: UncertainSystem) -> None:
-    """The documented size limit (:data:`.uncertain.LFT_MAX_STATES`, :data:`.uncertain.LFT_MAX_CHANNELS`)."""
+def _check_size(usys: UncertainSystem, quadratic_only: bool = False) -> None:
+    """The documented size limit (:data:`.uncertain.LFT_MAX_STATES`, :data:`.uncertain.LFT_MAX_CHANNELS`; with
+    ``quadratic_only``, no frequency route to be tried, :data:`.uncertain.QUADRATIC_MAX_CHANNELS`)."""
     nw, nz = usys.nchannels
-    if usys.nstates > LFT_MAX_STATES or max(nw, nz) > LFT_MAX_CHANNELS:
+    if quadratic_only and usys.nstates <= LFT_MAX_STATES and max(nw, nz) > QUADRATIC_MAX_CHANNELS:
+        raise ParameterError(f"usys: {usys.nstates} states and {max(nw, nz)} uncertainty channels; the documented "
+                             f"limit of the quadratic route is QUADRATIC_MAX_CHANNELS = {QUADRATIC_MAX_CHANNELS} "
+                             f"channels")
+    if usys.nstates > LFT_MAX_STATES or (max(nw, nz) > LFT_MAX_CHANNELS and not quadratic_only):
         raise ParameterError(f"usys: {usys.nstates} states and {max(nw, nz)} uncertainty channels; the documented "
                              f"limit is LFT_MAX_STATES = {LFT_MAX_STATES} states and LFT_MAX_CHANNELS = "
                              f"{LFT_MAX_CHANNELS} channels")
@@ -588,7 +593,8 @@ def robust_stability(usys: UncertainSystem, *, gap: float = 0.02, t_max: float =
             raise ParameterError(f"robust_stability: {name} must be a finite number > 0; got {shown(v)}")
     if method not in ROBUST_METHODS:
         raise ParameterError(f"robust_stability: method must be one of {ROBUST_METHODS}; got {shown(method)}")
-    _check_size(usys)
+    _check_size(usys, quadratic_only=method == "quadratic" or (method == "auto"
+                                                                and usys.nstates > FREQUENCY_ROUTE_MAX_STATES))
     A = usys.parts.A
     nominal_values = {name: b.nominal for name, b in usys.parameters.items()}
     nominal_proof = hurwitz_exact(A)

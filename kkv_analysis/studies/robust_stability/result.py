@@ -72,6 +72,13 @@ class FamilyRecord:
     ``block_scale_limit = block_tolerance / block_bound``: the most that enclosure can prove
     (:func:`kkv_analysis.linear.kkv_uncertain.block_tolerance`); ``remainder_*``: the deviation from the affine
     part (the chords), for the record.
+
+    ``box_route``: how the whole box's family was built. ``"input_scaled"``
+    (:func:`kkv_analysis.linear.kkv_uncertain.whole_box_family`): every parameter a real scalar, the
+    trim-coupled ones by their secants in the input-scaled coordinates (``reciprocal``: the entries taken as
+    their reciprocal), and the ``block_*`` fields and ``remainder_max``/``remainder_growth`` are then the
+    remainder block's; ``"complex_block"``: the trim-coupled deviation as one complex block (the loop has no
+    input-scaled coordinates). ``box_channels``: the whole box's LFT's ``(w, z)`` channel counts.
     """
 
     states: int
@@ -93,6 +100,9 @@ class FamilyRecord:
     coverage_grade: str
     nominal_max_real_pole: float
     evaluations: int
+    box_route: str = "complex_block"
+    box_channels: tuple[int, int] = (0, 0)
+    reciprocal: tuple[str, ...] = ()
 
     @property
     def exact(self) -> list[str]:

@@ -46,7 +46,8 @@ from ...evidence import weakest
 from ...linear.kkv_members import MemberCheck, destabilising_member, eigenvalue_sensitivity, verify_member
 from ...linear.kkv_uncertain import (
     ParameterRange, ParametricModel, block_tolerance, closed_loop_family, kept_states, loop_families,
-    member_linearisation, member_scenario, parametric_model, scaled_value,
+    RECIPROCAL, member_linearisation, member_scenario, parametric_model, physical_values, scaled_value,
+    whole_box_coverage, whole_box_family,
 )
 from ...linear.trim import TrimError
 from ...montecarlo.search import Box
@@ -195,22 +196,33 @@ def _member_record(m: MemberCheck | None, sensitivity: Mapping[str, float] | Non
                         m.diagnosis, sens)
 
 
-def _family_record(model: ParametricModel, support: dict | None) -> FamilyRecord:
+def _family_record(model: ParametricModel, support: dict | None, route: str = "complex_block",
+                   channels: tuple[int, int] = (0, 0)) -> FamilyRecord:
     ev = model.evidence()
-    bt = block_tolerance(model) if support else {"tolerance": math.nan, "frequency": math.nan, "scale": math.nan}
+    scaled = route == "input_scaled"
+    if support and scaled:
+        bt = block_tolerance(model, deviation=support["remainder"], keep=support["keep"])
+    else:
+        bt = block_tolerance(model) if support else {"tolerance": math.nan, "frequency": math.nan, "scale": math.nan}
+    rem_max = float(support["remainder_max"]) if scaled else float(ev["remainder_max"])
+    growth = float(model.S_remainder_growth) if scaled else float(model.remainder_growth)
     return FamilyRecord(
-        states=int(model.A0.shape[0]), lft_states=int(kept_states(model, bool(support)).size),
+        states=int(model.A0.shape[0]),
+        lft_states=int(support["lft_states"]) if scaled else int(kept_states(model, bool(support)).size),
         parameters=tuple(ParameterRecord(p.name, p.unit, p.nominal, p.lo, p.hi, model.kinds[p.name])
                          for p in model.parameters),
         left_out=dict(model.left_out), affinity_defect=float(model.affinity_defect),
         remainder_samples=int(model.remainder_samples), remainder_vertices=int(model.remainder_vertices),
-        remainder_growth=float(model.remainder_growth), remainder_max=float(ev["remainder_max"]),
+        remainder_growth=growth, remainder_max=rem_max,
         coupled_max=float(np.max(model.A_coupled)) if model.A_coupled.size else 0.0,
         block_rows=int(support["rows"]) if support else 0, block_cols=int(support["cols"]) if support else 0,
         block_bound=float(support["bound"]) if support else 0.0, block_tolerance=float(bt["tolerance"]),
         block_tolerance_frequency=float(bt["frequency"]), block_scale_limit=float(bt["scale"]),
         coverage_grade=model.coverage_grade,
         nominal_max_real_pole=float(model.nominal_max_real_pole), evaluations=int(model.evaluations),
+        box_route=route, box_channels=(int(channels[0]), int(channels[1])),
+        reciprocal=tuple(p.name for p in model.parameters if scaled and model.kinds[p.name] == "trim_coupled"
+                         and p.name.startswith(RECIPROCAL)),
     )
 
 
@@ -351,17 +363,25 @@ def _analyse_point(job: tuple) -> PointResult:
         return PointResult(label, tuple(ref), "nominal_unstable",
                            f"the nominal linearised loop has a pole with real part {model.nominal_max_real_pole:.4g} "
                            "1/s >= 0: no stability margin", **{**empty, "family": fam})
-    usys_box, support = closed_loop_family(model, coupled=True)
+    try:
+        usys_box, support = whole_box_family(model)
+        route = "input_scaled"
+    except ParameterError:
+        usys_box, support = closed_loop_family(model, coupled=True)
+        route = "complex_block"
     usys_exact, _ = closed_loop_family(model, coupled=False)
-    fam = _family_record(model, support)
+    fam = _family_record(model, support, route, usys_box.nchannels)
     grade_box = weakest(["proven", model.coverage_grade])
     grade_exact = weakest(["proven", model.restricted(model.exact).coverage_grade])
     box = bounded_robust_stability(usys_box, "box", grade_box, opts.lmi_time_limit_s, label)
     if support and math.isfinite(box.lower) and 0 < box.lower < 1:
-        dev = coupled_deviation_norm(model, base, box.lower, support, samples=max(opts.vertices // 2, 2),
-                                     seed=opts.seed + 1)
-        check = {"scale": box.lower, "deviation_norm": dev, "block_bound_at_scale": box.lower * support["bound"],
-                 "holds": bool(dev <= box.lower * support["bound"])}
+        samples = max(opts.vertices // 2, 2)
+        if route == "input_scaled":
+            check = whole_box_coverage(model, base, box.lower, support, samples=samples, seed=opts.seed + 1)
+        else:
+            dev = coupled_deviation_norm(model, base, box.lower, support, samples=samples, seed=opts.seed + 1)
+            check = {"scale": box.lower, "deviation_norm": dev, "block_bound_at_scale": box.lower * support["bound"],
+                     "holds": bool(dev <= box.lower * support["bound"])}
         ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
         ver["kkv_coverage_at_lower"] = check
         box = dataclasses.replace(box, verification=to_jsonable(ver))
@@ -384,6 +404,17 @@ def _analyse_point(job: tuple) -> PointResult:
         exact = dataclasses.replace(exact, verification=to_jsonable(ver))
         if lft_member.unstable and (member is None or lft_member.scale < member.scale):
             member = lft_member
+    if route == "input_scaled" and box.destabilising and math.isfinite(box.upper):
+        by = {p.name: p for p in model.parameters}
+        phys = physical_values(model, box.destabilising)
+        box_member = verify_member(model, base, {k: by[k].ureal.delta(v) for k, v in phys.items() if k in by})
+        ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
+        ver["kkv_member"] = {"scale": box_member.scale, "max_real_pole": box_member.max_real_pole,
+                             "frequency": box_member.frequency, "unstable": box_member.unstable,
+                             "diagnosis": box_member.diagnosis}
+        box = dataclasses.replace(box, verification=to_jsonable(ver))
+        if box_member.unstable and (member is None or box_member.scale < member.scale):
+            member = box_member
     disk = _disk(model, base, opts, label) if opts.disk else ()
     upper = float(member.scale) if member is not None else math.inf
     grades = {"lower": box.grade, "lower_exact": exact.grade,
