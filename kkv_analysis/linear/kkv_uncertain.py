@@ -384,8 +384,10 @@ class ParametricModel:
         reciprocal for :data:`RECIPROCAL` entries).
     S_remainder : ndarray or None
         Entrywise bound on ``|A~(p) - A0 - sum_i (c_i(p) - c_i0) S_i|`` over the whole box (every parameter
-        moved, the exact ones by their terms, which ``T`` leaves unchanged), measured on the same members as
-        the remainder; None without trim-coupled parameters or input states.
+        moved, the exact ones by their terms, which ``T`` leaves unchanged), measured on a design of its own:
+        ``vertices`` seeded random vertices and ``interior`` interior points of the box of every kept
+        parameter, re-trimmed and re-linearised (:func:`parametric_model`); None without trim-coupled
+        parameters or input states.
     S_remainder_growth : float
         As ``remainder_growth``, for ``S_remainder``.
     """
@@ -449,7 +451,9 @@ class ParametricModel:
 
     def restricted(self, names: Sequence[str]) -> ParametricModel:
         """The sub-family of the parameters ``names`` only (the others held at nominal); its remainder is the
-        measured one when any of them is trim-coupled, else zero (exact parameters)."""
+        measured one when any of them is trim-coupled, else zero (exact parameters). The input-scaled remainder
+        was measured with every parameter of the box: a strict sub-family keeps none (no
+        :func:`whole_box_family`)."""
         keep = [p for p in self.parameters if p.name in set(names)]
         coupled = any(self.kinds[p.name] == "trim_coupled" for p in keep)
 
@@ -467,6 +471,9 @@ class ParametricModel:
             remainder_samples=self.remainder_samples if coupled else 0,
             remainder_vertices=self.remainder_vertices if coupled else 0,
             remainder_growth=self.remainder_growth if coupled else 0.0,
+            S_terms={k: v for k, v in self.S_terms.items() if k in {p.name for p in keep}},
+            S_remainder=self.S_remainder if coupled and len(keep) == len(self.parameters) else None,
+            S_remainder_growth=self.S_remainder_growth if coupled else math.nan,
         )
 
     def evidence(self) -> dict[str, Any]:
@@ -611,7 +618,7 @@ def parametric_model(
     coupled = [p for p in kept if kinds[p.name] == "trim_coupled"]
     R_A = np.zeros_like(A0)
     R_S = np.zeros_like(A0) if coupled and scaler is not None else None
-    S_half, S_growth = None, math.nan
+    S_growth = math.nan
     R_P = {k: np.zeros_like(m) for k, m in zip(_MATS, P0m)}
     R_K = {k: np.zeros_like(m) for k, m in zip(_MATS, K0m)}
     C_A = np.zeros_like(A0)
@@ -633,10 +640,6 @@ def parametric_model(
             aff = A0 + sum(dv[n] * A_terms[n] for n in dv)
             R_A = np.maximum(R_A, np.abs(mem.A - aff))
             C_A = np.maximum(C_A, np.abs(mem.A - A0))
-            if R_S is not None:
-                aff_S = A0 + sum((coordinate(p, values[p.name]) - coordinate(p, p.nominal)) * S_terms[p.name]
-                                 for p in coupled)
-                R_S = np.maximum(R_S, np.abs(scaler(mem.A, mem.trim.u) - aff_S))
             for R, Cd, mats0, terms, sysm in ((R_P, C_P, P0m, P_terms, mem.P), (R_K, C_K, K0m, K_terms, mem.K)):
                 for i, key in enumerate(_MATS):
                     affm = mats0[i] + sum(dv[n] * terms[n][i] for n in dv)
@@ -644,15 +647,17 @@ def parametric_model(
                     Cd[key] = np.maximum(Cd[key], np.abs(_mats(sysm)[i] - mats0[i]))
             if k == len(design) // 2 - 1:
                 half_max = R_A.copy()
-                S_half = None if R_S is None else R_S.copy()
         samples = len(design)
         if half_max is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
                 top = float(np.max(half_max))
                 growth = float(np.max(R_A) / top - 1.0) if top > 0 else 0.0
-                if S_half is not None:
-                    top = float(np.max(S_half))
-                    S_growth = float(np.max(R_S) / top - 1.0) if top > 0 else 0.0
+    if R_S is not None:
+        # the whole box's remainder: a design of its own over EVERY kept parameter (the exact ones too: their
+        # products with the trim-coupled ones are small but not zero), in the input-scaled coordinates
+        R_S, S_growth, n_more = _whole_box_remainder(base, kept, kinds, A0, A_terms, S_terms, scaler, kw,
+                                                     vertices, interior, seed)
+        n_eval += n_more
     return ParametricModel(
         reference_deg=ref, disturbance=disturbance, parameters=tuple(kept), kinds=kinds, left_out=left_out,
         state_names=list(nominal.trim.state_names), A0=A0, A_terms=A_terms, A_remainder=R_A,
@@ -665,6 +670,43 @@ def parametric_model(
         nominal_u=tuple(float(v) for v in nominal.trim.u),
         S_terms=S_terms, S_remainder=R_S, S_remainder_growth=S_growth,
     )
+
+
+def _whole_box_affine(params: Sequence[ParameterRange], kinds: Mapping[str, str], A0: np.ndarray,
+                      A_terms: Mapping[str, np.ndarray], S_terms: Mapping[str, np.ndarray],
+                      values: Mapping[str, float]) -> np.ndarray:
+    """The affine part of :func:`whole_box_family` (untruncated terms) at ``values`` (names not given: nominal)."""
+    A = A0.copy()
+    for p in params:
+        if p.name in values:
+            if kinds[p.name] == "exact":
+                A = A + (float(values[p.name]) - p.nominal) * A_terms[p.name]
+            else:
+                A = A + (coordinate(p, values[p.name]) - coordinate(p, p.nominal)) * S_terms[p.name]
+    return A
+
+
+def _whole_box_remainder(base, kept, kinds, A0, A_terms, S_terms, scaler, kw, vertices, interior, seed,
+                         scale: float = 1.0):
+    """``(R, growth, members)``: the entrywise ``|A~(p) - affine|`` over ``vertices`` seeded random vertices and
+    ``interior`` interior points of the box of every kept parameter scaled by ``scale``, re-trimmed and
+    re-linearised without ``P``, ``K``; ``growth`` as :attr:`ParametricModel.remainder_growth`."""
+    rng = np.random.default_rng([int(seed), 7])
+    design = np.vstack([rng.choice([-1.0, 1.0], size=(vertices, len(kept))),
+                        rng.uniform(-1.0, 1.0, size=(interior, len(kept)))]) * float(scale)
+    R = np.zeros_like(A0)
+    half = None
+    for k, row in enumerate(design):
+        values = {p.name: scaled_value(p, float(d)) for p, d in zip(kept, row)}
+        mem = member_linearisation(base, values, **{**kw, "loops": False})
+        R = np.maximum(R, np.abs(scaler(mem.A, mem.trim.u) - _whole_box_affine(kept, kinds, A0, A_terms, S_terms,
+                                                                                values)))
+        if k == len(design) // 2 - 1:
+            half = R.copy()
+    growth = 0.0
+    if half is not None and float(np.max(half)) > 0:
+        growth = float(np.max(R) / float(np.max(half)) - 1.0)
+    return R, growth, len(design)
 
 
 def plant_rows_missing(nominal: MemberLinearisation) -> bool:
@@ -1035,20 +1077,16 @@ def physical_values(model: ParametricModel, lft_values: Mapping[str, float]) -> 
 def input_scaled_remainder(model: ParametricModel, base: Scenario, scale: float, *, samples: int,
                            seed: int) -> np.ndarray:
     """The entrywise remainder ``|A~(p) - affine|`` of :func:`whole_box_family` measured on the box scaled by
-    ``scale``: ``samples`` seeded vertices and as many interior points of the trim-coupled sub-box, re-trimmed
-    and re-linearised (the coverage check of a bound below 1)."""
-    coupled = [p for p in model.parameters if model.kinds[p.name] == "trim_coupled"]
-    rng = np.random.default_rng(seed)
-    design = np.vstack([rng.choice([-1.0, 1.0], size=(samples, len(coupled))),
-                        rng.uniform(-1.0, 1.0, size=(samples, len(coupled)))]) * float(scale)
-    R = np.zeros_like(model.A0)
-    for row in design:
-        values = {p.name: scaled_value(p, float(d)) for p, d in zip(coupled, row)}
-        mem = member_linearisation(base, values, reference_deg=model.reference_deg, disturbance=model.disturbance,
-                                   loops=False)
-        aff = model.A0 + sum((coordinate(p, values[p.name]) - coordinate(p, p.nominal)) * model.S_terms[p.name]
-                             for p in coupled)
-        R = np.maximum(R, np.abs(input_scaled(model, mem) - aff))
+    ``scale``: ``samples`` seeded vertices and as many interior points of the box of every kept parameter,
+    re-trimmed and re-linearised (the coverage check of a bound below 1)."""
+    scaler = _InputScaler(np.array(model.input_states), None, base.actuator)
+    from ..blocks.actuator import g_slope
+
+    a = base.actuator
+    scaler.slope0 = g_slope(np.asarray(model.nominal_u, dtype=float), a.code, a.a, a.b)
+    kw = dict(reference_deg=model.reference_deg, disturbance=model.disturbance)
+    R, _, _ = _whole_box_remainder(base, list(model.parameters), model.kinds, model.A0, model.A_terms, model.S_terms,
+                                   scaler, kw, samples, samples, seed, scale)
     return R
 
 
