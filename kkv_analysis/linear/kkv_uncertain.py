@@ -390,6 +390,8 @@ class ParametricModel:
         parameters or input states.
     S_remainder_growth : float
         As ``remainder_growth``, for ``S_remainder``.
+    S_samples : tuple of 2 int
+        The members ``S_remainder`` was measured on: ``(all, vertices)``.
     """
 
     reference_deg: tuple[float, float, float]
@@ -422,6 +424,7 @@ class ParametricModel:
     S_terms: dict[str, np.ndarray] = field(default_factory=dict)
     S_remainder: np.ndarray | None = None
     S_remainder_growth: float = math.nan
+    S_samples: tuple[int, int] = (0, 0)
 
     @property
     def names(self) -> list[str]:
@@ -669,6 +672,7 @@ def parametric_model(
         input_states=tuple(int(i) for i in scaler.states) if scaler is not None else (),
         nominal_u=tuple(float(v) for v in nominal.trim.u),
         S_terms=S_terms, S_remainder=R_S, S_remainder_growth=S_growth,
+        S_samples=(vertices + interior, vertices) if R_S is not None else (0, 0),
     )
 
 

@@ -167,8 +167,11 @@ def bottom_line(result: RobustStabilityResult) -> list[Any]:
     if math.isfinite(low):
         out += rich(f"Every member of {_pct(low)} of the box (the Monte Carlo study's box scaled about its nominal, "
                     f"all {len(nom.family.parameters) if nom.family else 0} parameters the linearisation depends on) "
-                    f"is proven stable at every analysed point (grade: {_grade(pts[0].grades.get('lower', ''))}: the "
-                    "trim-coupled parameters' deviation is bounded on sampled members). ")
+                    f"is proven stable at every analysed point (grade: {_grade(pts[0].grades.get('lower', ''))}: "
+                    + ("every parameter is a real scalar of the family, in input-scaled coordinates; its "
+                       "remainder, of the size of the linearisation's own differencing error, is bounded on "
+                       "sampled members). " if _scaled(nom) else
+                       "the trim-coupled parameters' deviation is bounded on sampled members). "))
     else:
         whys = [f"for the {'whole box' if b.family == 'box' else 'exact sub-box'}, {error_words(b.error)}"
                 for p in pts[:1] for b in (p.box, p.exact) if b is not None and b.error]
@@ -176,7 +179,12 @@ def bottom_line(result: RobustStabilityResult) -> list[Any]:
                                                                                    if whys else "")
                    + ": the statement that every member up to a scale is stable is not established by this run. ")
     f = nom.family
-    if f is not None and f.block_rows and math.isfinite(f.block_scale_limit):
+    if f is not None and f.block_rows and math.isfinite(f.block_scale_limit) and _scaled(nom):
+        out += rich("The remainder block (norm ", Math(mnum(f.block_bound, 3)), f" on {f.block_rows} × "
+                    f"{f.block_cols} entries) is ", Math(mnum(f.block_scale_limit, 3)), " times smaller than what "
+                    "the nominal loop tolerates on its support, so the bound is set by the quadratic certificate's "
+                    "constant scalings, not by the enclosure. ")
+    elif f is not None and f.block_rows and math.isfinite(f.block_scale_limit):
         out += rich("The complex block that encloses the trim-coupled parameters' deviation (norm ",
                     Math(mnum(f.block_bound, 3)), f" on {f.block_rows} × {f.block_cols} entries of the law's and "
                     "the plant's rows) can prove at most ", Math(mnum(100 * f.block_scale_limit, 2)), " %",
@@ -312,6 +320,53 @@ def response_figure(result: RobustStabilityResult) -> Figure:
     return fig
 
 
+def _scaled(p: PointResult) -> bool:
+    """Whether the point's whole-box family is the input-scaled one (every parameter real)."""
+    return p.family is not None and p.family.box_route == "input_scaled"
+
+
+def _trim_coupled_words(f) -> list[Any]:
+    """How the whole box's family covers the trim-coupled parameters, in words (the route it was built by)."""
+    if f.box_route == "input_scaled":
+        return rich(
+            f"), and {len(f.trim_coupled)} act through the trim (the actuator's operating point ", Math("u^*"),
+            ", hence the law's ", Math("(partial g \\/ partial u)^(-1)"), " and the plant's ",
+            Math("(partial g \\/ partial u) \\/ s_J"), "). In the coordinates ", Math("tilde(x) = T x"), ", ",
+            Math("T = \"diag\"(1, ..., g'(u_k^*) \\/ g'(u_(0,k)^*), ...)"), " on the law's command states ",
+            Math("u_k"), " (a similarity for each member: the same eigenvalues), the law's division by ",
+            Math("g'(u^*)"), " and the plant's multiplication by it cancel, and the trim-coupled parameters "
+            "enter affinely: ", Math("B_h"), " as themselves, the inertia scales as their reciprocals ",
+            Math("1 \\/ s_J"), " (the disturbance scale drops out). So every one of the "
+            f"{len(f.parameters)} parameters is a real scalar of the LFT ({f.box_channels[0]} × "
+            f"{f.box_channels[1]} channels), each term the secant of two re-trimmed members. What is left, ",
+            Math("tilde(A)(p) - \"affine\""), f", was measured on {f.remainder_samples} re-trimmed members of the "
+            f"whole box ({f.remainder_vertices} random vertices, the rest interior, every parameter moved; "
+            "largest entry ", Math(mnum(f.remainder_max, 3)), ", the size of the finite-difference Jacobian's own "
+            f"error) and enclosed by one complex block on its support ({f.block_rows} rows, {f.block_cols} "
+            "columns, ", Math(f"norm(Delta)_2 <= {mnum(f.block_bound, 3)}"), ": four times the measured bound, "
+            "since that error does not shrink with the box; a bound below 1 is checked against the remainder "
+            "measured on its own scaled box). That bound is measured, not proven: a member between the samples "
+            f"could exceed it; hence the grade '{_grade(f.coverage_grade)}' of every statement about the whole "
+            "box. The nominal loop tolerates a complex perturbation on that support of norm up to ",
+            Math(mnum(f.block_tolerance, 3)), " (small gain, on a frequency grid, at ",
+            Math(f"{mnum(f.block_tolerance_frequency, 3)} \"rad/s\""), "): ", Math(mnum(f.block_scale_limit, 3)),
+            " times the block. ")
+    return rich(
+        f"), and {len(f.trim_coupled)} act through the trim (the "
+        "actuator's operating point ", Math("u^*"), ", hence the law's ", Math("(d g / d u)^(-1)"), "). Their whole "
+        f"deviation from the nominal Jacobian was measured on {f.remainder_samples} re-trimmed members "
+        f"({f.remainder_vertices} vertices of their sub-box, the rest interior; largest entry ",
+        Math(mnum(f.coupled_max, 3)), f") and enclosed by one complex block on its support ({f.block_rows} rows, "
+        f"{f.block_cols} columns, ", Math(f"norm(Delta)_2 <= {mnum(f.block_bound, 4)}"),
+        "). That bound is measured, not proven: a member between the samples could exceed it; hence the grade "
+        f"'{_grade(f.coverage_grade)}' of every statement about the whole box. And it limits what can be proven: the "
+        "nominal loop tolerates a complex perturbation on that support of norm up to only ",
+        Math(mnum(f.block_tolerance, 3)), " (small gain, supremum over a frequency grid, reached at ",
+        Math(f"{mnum(f.block_tolerance_frequency, 3)} \"rad/s\""), "), so this enclosure can prove at most ",
+        Math(mnum(100 * f.block_scale_limit, 2)), " %", " of the box, whatever the LMI: the law's rows that divide "
+        "by ", Math("partial g \\/ partial u"), " are far more sensitive than the deviation is small. ")
+
+
 def _family(doc: Document, p: PointResult) -> None:
     f = p.family
     doc.heading("The family and its coverage")
@@ -327,20 +382,8 @@ def _family(doc: Document, p: PointResult) -> None:
         + ("each term checked here against the secant of two re-trimmed members, largest defect "
            f"{fmt(f.affinity_defect, 2)}" if math.isfinite(f.affinity_defect) else
            "each term the plant block's own secant at the nominal trim, which the test suite checks against the "
-           "whole loop's re-trimmed members and against the equations")
-        + f"), and {len(f.trim_coupled)} act through the trim (the "
-        "actuator's operating point ", Math("u^*"), ", hence the law's ", Math("(d g / d u)^(-1)"), "). Their whole "
-        f"deviation from the nominal Jacobian was measured on {f.remainder_samples} re-trimmed members "
-        f"({f.remainder_vertices} vertices of their sub-box, the rest interior; largest entry ",
-        Math(mnum(f.coupled_max, 3)), f") and enclosed by one complex block on its support ({f.block_rows} rows, "
-        f"{f.block_cols} columns, ", Math(f"norm(Delta)_2 <= {mnum(f.block_bound, 4)}"),
-        "). That bound is measured, not proven: a member between the samples could exceed it; hence the grade "
-        f"'{_grade(f.coverage_grade)}' of every statement about the whole box. And it limits what can be proven: the "
-        "nominal loop tolerates a complex perturbation on that support of norm up to only ",
-        Math(mnum(f.block_tolerance, 3)), " (small gain, supremum over a frequency grid, reached at ",
-        Math(f"{mnum(f.block_tolerance_frequency, 3)} \"rad/s\""), "), so this enclosure can prove at most ",
-        Math(mnum(100 * f.block_scale_limit, 2)), " %", " of the box, whatever the LMI: the law's rows that divide "
-        "by ", Math("partial g \\/ partial u"), " are far more sensitive than the deviation is small. "
+           "whole loop's re-trimmed members and against the equations"),
+        *_trim_coupled_words(f),
         f"The LFT of the whole box keeps {f.lft_states} of the {f.states} states: those the uncertainty neither "
         "reaches nor sees (the reference prefilter, the adaptive ", Math("hat(Delta G)"), " and ", Math("r"),
         " at this trim) form a fixed, Hurwitz block triangular to the rest, whose eigenvalues every member shares."))
@@ -352,7 +395,8 @@ def _family(doc: Document, p: PointResult) -> None:
     doc.table(["symbol", "meaning", "unit", "nominal", "lower", "upper", "how the Jacobian depends on it"], rows,
               caption="The parameters of the family (physical values; indices count from 1, axes z, y, x as in the "
                       "paper). Look at the last column: 'exact' ones are real scalars of the LFT; 'trim-coupled' "
-                      "ones are covered by the sampled complex block.",
+                      "ones are real scalars too in the input-scaled coordinates (the whole box), or covered by a "
+                      "sampled complex block where the loop has none.",
               keep_together=False)
     doc.markup("#show figure.where(kind: table): set block(breakable: false)")
     groups: dict[str, list[str]] = {}
@@ -365,9 +409,15 @@ def _family(doc: Document, p: PointResult) -> None:
 
 def _method_words(route: str) -> str:
     """How :func:`kkv_analysis.linear.robust.robust_stability` obtained its bounds, in words (its own method
-    text, which names its code, stays in the JSON); ``route`` is its verification's ``"kyp"`` or ``"sweep"``."""
+    text, which names its code, stays in the JSON); ``route`` is its verification's ``"kyp"`` or ``"sweep"``, or
+    ``"quadratic"`` when the quadratic certificate alone gave the bound."""
     how = {"kyp": "one generalised-KYP LMI on each frequency interval",
            "sweep": "pointwise LMIs on a frequency grid joined by a rigorous Lipschitz bound"}.get(route, "")
+    if route == "quadratic":
+        return ("Lower bound: one certificate of quadratic stability with constant D scalings (frequency-free: "
+                "every frequency covered), checked in exact rational arithmetic. Upper bound: a search over the "
+                "real parameters' directions (vertices, then Nelder-Mead), the member found proven unstable by an "
+                "exact Routh array.")
     return ("Lower bound: a mixed-μ upper bound with D-G scalings covering every frequency"
             + (f" ({how})" if how else "") + ", each certificate re-checked in exact rational arithmetic. Upper "
             "bound: a search over the real parameters' directions (vertices, then Nelder-Mead), the member found "
@@ -391,10 +441,11 @@ def _lower(doc: Document, p: PointResult) -> None:
         cov = ver.get("kkv_coverage_at_lower")
         extra = ""
         if cov:
-            extra = (f" Coverage at that scale: the trim-coupled deviation measured on the box scaled by "
+            extra = (f" Coverage at that scale: the {'remainder' if _scaled(p) else 'trim-coupled deviation'} "
+                     f"measured on the box scaled by "
                      f"{fmt(cov['scale'], 4)} has norm {fmt(cov['deviation_norm'], 4)} against the block's "
                      f"{fmt(cov['block_bound_at_scale'], 4)} there: {'covered' if cov['holds'] else 'not covered'}.")
-        route = ver.get("method", "")
+        route = "quadratic" if ver.get("lower_route") == "quadratic" else ver.get("method", "")
         doc.paragraph(f"The {_family_words(b.family)}: lower bound {_pct(b.lower)}, upper bound (an LFT member) "
                       f"{_pct(b.upper)}, status {b.status.replace('_', ' ')}. {_method_words(route)}{extra}")
     if not any(b is not None and (b.mu_intervals or b.mu_lower_points) for b in (p.box, p.exact)):
@@ -471,12 +522,19 @@ def _evidence(doc: Document, result: RobustStabilityResult) -> None:
              "Conservative (constant scalings), never unsound. Smaller families: besides it, a mixed-μ upper "
              "bound with D-G scalings on frequency intervals that cover ", Math("[0, infinity]"),
              " (generalised KYP lemma), each certificate re-checked in exact rationals; the larger bound counts."),
-        "Lower bound, for the KKV loop: the family holds every member's linearisation exactly for the exact "
-        "parameters (the plant's equations; checked against re-trimmed members) and, for the trim-coupled ones, "
-        "only as far as the sampled deviation bound reaches: grade 'sampled' for the whole box, 'bounded' for the "
-        "exact sub-box (a proof resting on the finite-difference Jacobian of the linearisation). The complex "
-        "block enclosing the trim-coupled deviation is far larger than what the nominal loop tolerates on its "
-        "support, so the whole box has no proven bound.",
+        ("Lower bound, for the KKV loop: the family holds every member's linearisation exactly for the exact "
+         "parameters (the plant's equations; checked against re-trimmed members) and, for the trim-coupled ones, "
+         "affinely in the input-scaled coordinates up to a remainder bounded on sampled members (of the size of "
+         "the finite-difference Jacobian's own error): grade 'sampled' for the whole box, 'bounded' for the exact "
+         "sub-box (a proof resting on the finite-difference Jacobian of the linearisation). Not done: an "
+         "enclosure of that remainder (interval arithmetic through the trim), which would make the whole box's "
+         "bound 'bounded'." if _scaled(result.nominal) else
+         "Lower bound, for the KKV loop: the family holds every member's linearisation exactly for the exact "
+         "parameters (the plant's equations; checked against re-trimmed members) and, for the trim-coupled ones, "
+         "only as far as the sampled deviation bound reaches: grade 'sampled' for the whole box, 'bounded' for the "
+         "exact sub-box (a proof resting on the finite-difference Jacobian of the linearisation). The complex "
+         "block enclosing the trim-coupled deviation is far larger than what the nominal loop tolerates on its "
+         "support, so the whole box has no proven bound."),
         "Upper bound: a member whose own nonlinear loop was re-trimmed and re-linearised, its pole in the right "
         "half plane: grade 'counterexample' (to stability of the linearised member; its nonlinear response is "
         "shown above).",

@@ -212,7 +212,8 @@ def _family_record(model: ParametricModel, support: dict | None, route: str = "c
         parameters=tuple(ParameterRecord(p.name, p.unit, p.nominal, p.lo, p.hi, model.kinds[p.name])
                          for p in model.parameters),
         left_out=dict(model.left_out), affinity_defect=float(model.affinity_defect),
-        remainder_samples=int(model.remainder_samples), remainder_vertices=int(model.remainder_vertices),
+        remainder_samples=int(model.S_samples[0] if scaled else model.remainder_samples),
+        remainder_vertices=int(model.S_samples[1] if scaled else model.remainder_vertices),
         remainder_growth=growth, remainder_max=rem_max,
         coupled_max=float(np.max(model.A_coupled)) if model.A_coupled.size else 0.0,
         block_rows=int(support["rows"]) if support else 0, block_cols=int(support["cols"]) if support else 0,
