@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import resource
 import tempfile
 import time
 
 from _common import REPO
 from kkv_analysis.linear.kkv_members import destabilising_member
-from kkv_analysis.linear.kkv_uncertain import closed_loop_family, parametric_model
+from kkv_analysis.linear.kkv_uncertain import closed_loop_family, parametric_model, whole_box_family
 from kkv_analysis.linear.operating_point import analyse_operating_point
 from kkv_analysis.studies import load_study
 from kkv_analysis.studies.robust_stability.study import PointOptions, analyse_point, bounded_robust_stability
@@ -58,8 +59,8 @@ def nominal_stages(cfg) -> dict[str, float]:
     model = parametric_model(cfg.base, cfg.parameters, reference_deg=ref, disturbance=opts.disturbance,
                              vertices=opts.vertices, interior=opts.interior, seed=opts.seed)
     out["family (members trimmed and linearised)"] = time.perf_counter() - t0
-    for coupled, name in ((True, "lower bound, whole box"), (False, "lower bound, exact sub-box")):
-        usys, _ = closed_loop_family(model, coupled=coupled)
+    for coupled, name in ((True, "lower bound, whole box (input-scaled family)"), (False, "lower bound, exact sub-box")):
+        usys, _ = whole_box_family(model) if coupled else closed_loop_family(model, coupled=False)
         t0 = time.perf_counter()
         b = bounded_robust_stability(usys, "box" if coupled else "exact", "", opts.lmi_time_limit_s, "nominal")
         out[name] = time.perf_counter() - t0
@@ -69,6 +70,12 @@ def nominal_stages(cfg) -> dict[str, float]:
                          bisections=opts.bisections)
     out["destabilising-member search"] = time.perf_counter() - t0
     return out
+
+
+def _children_cpu() -> float:
+    """User + system CPU seconds of this process's finished children (the time-limited analyses run in one)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def main() -> None:
@@ -83,12 +90,12 @@ def main() -> None:
         print(f"  {k}: {v:.2f} s ({v / y:.1f}x the yardstick)")
     opts = PointOptions.of(cfg.settings, quick=False)
     job = (cfg.base, cfg.parameters, "nominal", cfg.points[0][1], opts)
-    c0, t0 = time.process_time(), time.perf_counter()
+    c0, k0, t0 = time.process_time(), _children_cpu(), time.perf_counter()
     point = analyse_point(job)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    wall, cpu, kids = time.perf_counter() - t0, time.process_time() - c0, _children_cpu() - k0
     print(f"FIGURE nominal point (analyse_point, every stage and the disk margins): {wall:.2f} s wall, {cpu:.2f} s "
-          f"CPU of this process = {wall / y:.1f}x the yardstick; target {NOMINAL_TARGET_S:g} s: "
-          f"{wall / NOMINAL_TARGET_S:.2f}x the target")
+          f"CPU of this process + {kids:.2f} s CPU of its time-limited children (the LMI routes) = "
+          f"{wall / y:.1f}x the yardstick; target {NOMINAL_TARGET_S:g} s: {wall / NOMINAL_TARGET_S:.2f}x the target")
     print(f"FIGURE gap at the nominal point: lower {point.lower:.4g}, upper {point.upper:.4g}, gap "
           f"{100 * point.gap:.3g} % (target {100 * GAP_TARGET:g} %)")
     ex = point.exact
@@ -100,12 +107,16 @@ def main() -> None:
         return
     module, cfg2, _ = load_study(REPO / "studies" / "robust_stability.toml")
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        c0, k0, t0 = time.process_time(), _children_cpu(), time.perf_counter()
         res = module.run(cfg2, quick=False, output_dir=tmp)
-        wall = time.perf_counter() - t0
+        wall, cpu, kids = time.perf_counter() - t0, time.process_time() - c0, _children_cpu() - k0
     print(f"FIGURE study ({1 + len(res.points)} points, local cluster of {cfg2.settings.workers} workers, start "
           f"included): {wall:.1f} s = {wall / y:.0f}x the yardstick; target {STUDY_TARGET_S:g} s: "
-          f"{wall / STUDY_TARGET_S:.2f}x the target")
+          f"{wall / STUDY_TARGET_S:.2f}x the target ({cpu:.1f} s CPU of this process, {kids:.1f} s of finished "
+          "children; the dask workers' own CPU is not counted)")
+    for p in res.all_points():
+        print(f"  {p.label}: lower {p.lower:.4g} ({p.grades.get('lower', '')}), upper {p.upper:.4g}, "
+              f"exact sub-box lower {p.exact.lower if p.exact else math.nan:.4g}")
 
 
 if __name__ == "__main__":

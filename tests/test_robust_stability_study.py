@@ -103,6 +103,33 @@ def test_quick_run_bounds_the_nominal_point_from_both_sides(quick):
     assert getattr(f, "grade", res.verdict.grade) == res.verdict.grade  # carried once Finding has the field
 
 
+def test_quick_whole_box_bound_is_checked_from_the_other_side(quick):
+    """The whole box's lower bound (every parameter real, in input-scaled coordinates): its remainder covered at
+    that scale, the LFT's own destabilising member unstable as a re-trimmed KKV loop, and (the smoke version of
+    tests/test_kkv_whole_box.py's dense slow test) three vertices of the box scaled by the bound, re-trimmed and
+    re-linearised, stable."""
+    import numpy as np
+
+    from kkv_analysis.linear.kkv_uncertain import member_linearisation, scaled_value
+
+    module, res, _ = quick
+    p = res.nominal
+    assert p.family.box_route == "input_scaled" and p.family.box_channels[0] > 0
+    assert p.grades["lower"] == "sampled" and 0.0 < p.box.lower == p.lower <= p.upper
+    cov = p.box.verification["kkv_coverage_at_lower"]
+    assert cov["scale"] == p.box.lower and cov["holds"] and cov["deviation_norm"] <= cov["block_bound_at_scale"]
+    km = p.box.verification["kkv_member"]
+    assert km["unstable"] and km["max_real_pole"] > 0 and km["scale"] >= p.box.lower
+    _, cfg, _ = load_study(REPO / "studies" / "robust_stability.toml")
+    kept = [q for q in cfg.parameters if q.name in {r.name for r in p.family.parameters}]
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        d = rng.choice([-1.0, 1.0], size=len(kept)) * p.box.lower
+        mem = member_linearisation(cfg.base, {q.name: scaled_value(q, float(x)) for q, x in zip(kept, d)},
+                                   reference_deg=p.reference_deg, loops=False)
+        assert np.max(np.linalg.eigvals(mem.A).real) < 0
+
+
 def test_quick_result_round_trips_through_json_and_renders(quick, tmp_path):
     module, res, _ = quick
     data = json.loads(json.dumps(result_to_json(res), allow_nan=False))

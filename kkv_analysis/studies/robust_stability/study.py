@@ -349,6 +349,30 @@ def analyse_point(job: tuple) -> PointResult:
         return _analyse_point(job)
 
 
+def _box_family(model: ParametricModel) -> tuple[Any, dict | None, str]:
+    """The whole box's LFT: the input-scaled one (:func:`~kkv_analysis.linear.kkv_uncertain.whole_box_family`)
+    when its remainder block can allow a bound at all, else the trim-coupled deviation as one complex block.
+
+    The remainder block covers the remainder only from the scale ``min_scale`` up (its bound is the measured
+    one over ``min_scale``), and the nominal loop tolerates the block only up to the scale ``tolerance /
+    bound`` (small gain on a frequency grid, which over-estimates the supremum's reciprocal: the true limit is
+    at most this). When that limit is below ``min_scale`` no bound can be proven from it, and the certificate
+    (tens of CPU seconds for a family of 56 states) is not attempted: at the envelope's rolled points the
+    unmodelled state's trim ``eta* = b theta psi gamma / a_eta`` couples ``a_eta`` and ``c_eta`` as a product,
+    which the input scaling does not remove. Returns ``(family, support, route)``."""
+    try:
+        usys, support = whole_box_family(model)
+    except ParameterError:
+        usys, support = closed_loop_family(model, coupled=True)
+        return usys, support, "complex_block"
+    if support["rows"]:
+        limit = block_tolerance(model, deviation=support["remainder"], keep=support["keep"])["scale"]
+        if not limit >= support["min_scale"]:
+            usys, support = closed_loop_family(model, coupled=True)
+            return usys, support, "complex_block"
+    return usys, support, "input_scaled"
+
+
 def _analyse_point(job: tuple) -> PointResult:
     base, params, label, ref, opts = job
     t0 = time.perf_counter()
@@ -364,12 +388,7 @@ def _analyse_point(job: tuple) -> PointResult:
         return PointResult(label, tuple(ref), "nominal_unstable",
                            f"the nominal linearised loop has a pole with real part {model.nominal_max_real_pole:.4g} "
                            "1/s >= 0: no stability margin", **{**empty, "family": fam})
-    try:
-        usys_box, support = whole_box_family(model)
-        route = "input_scaled"
-    except ParameterError:
-        usys_box, support = closed_loop_family(model, coupled=True)
-        route = "complex_block"
+    usys_box, support, route = _box_family(model)
     usys_exact, _ = closed_loop_family(model, coupled=False)
     fam = _family_record(model, support, route, usys_box.nchannels)
     grade_box = weakest(["proven", model.coverage_grade])
