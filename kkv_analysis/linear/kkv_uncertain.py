@@ -58,14 +58,43 @@ checks it). :attr:`ParametricModel.remainder_growth` says how much the bound
 grew over the second half of the samples: a bound still growing is not yet
 the supremum.
 
+The whole box (:func:`whole_box_family`)
+----------------------------------------
+The trim-coupled parameters act on the loop through ``u*`` and the inertia
+scale, and they do so in a structured way that a change of state coordinates
+removes. The law (61) divides by ``g'(u*)`` (its command states' rows scale
+by ``1 / g'(u_k*)``), and the plant's ``d omega_k'/d u_k = g'(u_k*) /
+inertia_scale_k`` (8). So in the coordinates ``x~ = T x``, ``T = diag(1, ...,
+s_k, ...)``, ``s_k = g'(u_k*) / g'(u0_k*)`` on the command states
+``controller_u[k]`` (:func:`input_scaled`; a similarity per member, so the
+same eigenvalues, and for each member its own ``u*``), the two cancel: what is
+left depends on the disturbance scale not at all and on ``B_h`` and
+``1 / inertia_scale`` affinely (measured at the nominal point: the remainder
+after the secant terms fell from 5.2e3 in the original coordinates to 2.5e-5,
+the size of the finite-difference Jacobian's own error). Every parameter is
+then a real scalar of the LFT: the exact ones as before (``T`` leaves their
+terms alone), the trim-coupled ones with their input-scaled secants in the
+coordinate :func:`coordinate` (the inertia scales as their reciprocals,
+:func:`coordinate_ureal`), and the remainder is one complex block, measured on
+a design of its own over every parameter (:attr:`ParametricModel.S_remainder`).
+It is this, not the chain rule ``dA/dp = dJ/dp + dJ/dx dx*/dp`` of the trim,
+that gives the trim-coupled parameters as real parameters: a tangent at the
+nominal leaves the curvature in ``g'(u*)`` (about 4 % of the law's gain over
+the disturbance scale's range) in the remainder, which the nominal loop
+tolerates only up to a norm of 7e-3 on that support; the input scaling removes
+the curvature. Where ``eta* != 0`` (a rolled reference) ``a_eta`` and
+``c_eta`` enter through ``c_eta eta* = c_eta b theta psi gamma / a_eta``, a
+product the scaling does not remove: there the remainder stays large.
+
 Evidence grades (:mod:`kkv_analysis.evidence`): the family contains the
 linearised KKV loop of every member of the box *exactly* for the exact
 parameters (grade ``bounded``: the proof rests on the finite-difference
 Jacobian of :func:`~.trim.linearize`), and only on the sampled remainder for
 the trim-coupled ones (grade ``sampled``). :attr:`ParametricModel.coverage_grade`
-is the weakest of the two that apply. A sound enclosure of the trim-coupled
-dependence (interval arithmetic on the law's Jacobian over sub-boxes of
-``u*``) is not built here.
+is the weakest of the two that apply; the whole box's family
+(:func:`whole_box_family`) too rests on a sampled remainder (grade
+``sampled``). A sound enclosure of that remainder (interval arithmetic through
+the trim and the blocks' Jacobians) is not built here.
 """
 
 from __future__ import annotations

@@ -3,13 +3,15 @@
 At each operating point (the margins study's nominal attitude and points of its envelope map) the loop of
 Ning, Liu, Wang and Luo (2023) is trimmed and linearised, and its dependence on the Monte Carlo study's
 box is built as an LFT family (:mod:`kkv_analysis.linear.kkv_uncertain`): the parameters the Jacobian
-depends on affinely and exactly are real scalars; the deviation the trim-coupled parameters cause is one
-complex block bounded on sampled members. Then
+depends on affinely and exactly are real scalars; so are the trim-coupled ones in the input-scaled coordinates
+(:func:`~kkv_analysis.linear.kkv_uncertain.whole_box_family`), with the remainder one complex block bounded on
+sampled members (where that block allows no bound, the trim-coupled deviation as one complex block instead:
+:func:`_box_family`). Then
 
 * ``lower``: :func:`kkv_analysis.linear.robust_stability` of that family (a mixed-mu upper bound over every
   frequency, verified independently): every member of the LFT family with ``|delta_i| <= lower`` is stable.
-  It is checked to cover the KKV loop at that scale (the trim-coupled deviation measured on the box scaled
-  by ``lower`` must lie inside the block scaled by it). The exact sub-box (the trim-coupled parameters
+  It is checked to cover the KKV loop at that scale (the remainder, or the trim-coupled deviation, measured on
+  the box scaled by ``lower`` must lie inside the block scaled by it). The exact sub-box (the trim-coupled parameters
   nominal) is analysed too: its bound rests on the linearisation only;
 * ``upper``: the smallest scale of a member whose own nonlinear loop, re-trimmed and re-linearised, has a
   pole in the right half plane (:func:`kkv_analysis.linear.kkv_members.destabilising_member`); the LFT's
