@@ -27,9 +27,14 @@ each parameter's range that interval (symmetric, so its normalisation is linear)
 the same remainder block (which covers every member of the box, hence of the piece). The piece is
 proven when its certificate holds at scale 1 (``quadratic_bound(..., k_max=1)`` returns 1).
 
-Splitting: the unproven piece is halved (in ``delta``) along the parameter with the largest
-``||M_i||_2 * (c_i(b_i) - c_i(a_i)) / 2``, the widest excursion of the family in that piece; ties go to
-the first in order. Pieces are proven depth first; the run stops, unproven, at ``max_pieces``
+Splitting: the unproven piece is halved (in ``delta``) along the parameter that moves its first-crossing
+eigenvalue most. At the piece's nominal ``A`` each eigenvalue ``lambda_j`` (right and left eigenvectors
+``v_j``, ``w_j``) moves by ``d lambda_j = w_j^* M_i v_j / (w_j^* v_j) d c_i`` to first order (Wilkinson,
+*The Algebraic Eigenvalue Problem*, 1965, section 2.8); with the piece's half-widths ``h_i`` of ``c_i``
+the eigenvalue that a first-order extrapolation brings to the axis first is the one with the least
+``-Re(lambda_j) / sum_i |Re(d lambda_j / d c_i)| h_i``, and the parameter split is the largest term of
+that sum (ties to the first in order). The heuristic only orders the work; soundness rests on each
+piece's certificate. Pieces are proven depth first; the run stops, unproven, at ``max_pieces``
 certificates or ``time_limit_s``.
 """
 
@@ -43,6 +48,7 @@ from typing import Any
 
 import control as ct
 import numpy as np
+from scipy import linalg
 
 from ..errors import ParameterError
 from ..parameters import shown
@@ -106,8 +112,26 @@ def _piece_family(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mappi
     return fam
 
 
-def _excursion(q: UReal, M_norm: float, interval: tuple[float, float]) -> float:
-    return M_norm * abs(q.value(interval[1]) - q.value(interval[0])) / 2.0
+def _split_parameter(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mapping[str, UReal],
+                     box: Mapping[str, tuple[float, float]]) -> str:
+    """The parameter to halve the piece ``box`` along (module docstring, "Splitting")."""
+    names = list(terms)
+    A = np.array(A0, dtype=float)
+    half = {}
+    for k in names:
+        q = params[k]
+        lo, hi = sorted((q.value(box[k][0]), q.value(box[k][1])))
+        A = A + (0.5 * (lo + hi) - q.nominal) * terms[k]
+        half[k] = 0.5 * (hi - lo)
+    lam, W, V = linalg.eig(A, left=True, right=True)
+    den = np.einsum("ij,ij->j", W.conj(), V)
+    sens = np.array([np.abs(np.real(np.einsum("ij,ik,kj->j", W.conj(), terms[k], V) / den)) * half[k]
+                     for k in names])  # (parameters, eigenvalues)
+    total = sens.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.where(total > 0, -lam.real / total, np.inf)
+    j = int(np.argmin(reach))
+    return names[int(np.argmax(sens[:, j]))] if np.isfinite(reach[j]) else names[0]
 
 
 def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mapping[str, UReal], target: float, *,
@@ -151,7 +175,6 @@ def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mappin
         extra = sorted(set(terms) ^ set(params))
         raise ParameterError(f"pieces_bound: terms and params must name the same parameters; {extra[0]!r} is in "
                              "only one of them")
-    norms = {k: float(np.linalg.norm(M, 2)) for k, M in terms.items()}
     stack = [{k: (-float(target), float(target)) for k in terms}]
     certified, tried, least = 0, 0, 1.0
     splits: dict[str, int] = {}
@@ -170,7 +193,7 @@ def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mappin
         if qb.lower >= 1.0:
             certified += 1
         else:
-            name = max(terms, key=lambda k: _excursion(params[k], norms[k], box[k]))
+            name = _split_parameter(A0, terms, params, box)
             a, b = box[name]
             m = 0.5 * (a + b)
             stack += [{**box, name: (m, b)}, {**box, name: (a, m)}]

@@ -527,7 +527,9 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
            "quadratic-stability certificate checked in exact rationals, on the finite-difference linearisation)"
            if exact_lows and len(exact_lows) == len(analysed) else "")
     if worst.upper <= 1.0:
-        proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family"
+        low_grade = weakest([p.grades["lower"] for p in analysed if "lower" in p.grades] or ["not_checkable"])
+        proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family "
+                  f"(grade {low_grade})"
                   if math.isfinite(low) else "no proven lower bound was obtained for the whole box" + sub)
         return RobustnessVerdict(
             "not supported", "", "counterexample",
