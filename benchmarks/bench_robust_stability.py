@@ -11,7 +11,9 @@ settings), a workload of the same kind (trim, linearise, mu bounds on a frequenc
    the exact sub-box's, the destabilising-member search on the nonlinear loop, the worst-case disk margins;
    against issue 29's target of 10 s on one core. And the gap upper / lower - 1 there (target 5 %), for the
    whole box and for the exact sub-box (the trim-coupled parameters at nominal).
-2. The whole study (``run``, not --quick) on its local dask cluster of ``[study].workers`` = 2 processes,
+2. With ``--pieces K``: the whole box at the nominal point scaled by ``K``, proven piece by piece
+   (:mod:`kkv_analysis.linear.robust_pieces`), or not within ``--max-pieces`` certificates.
+3. The whole study (``run``, not --quick) on its local dask cluster of ``[study].workers`` = 2 processes,
    cluster start included, against the target of 2 min.
 """
 
@@ -72,6 +74,30 @@ def nominal_stages(cfg) -> dict[str, float]:
     return out
 
 
+def pieces_stage(cfg, target: float, max_pieces: int) -> None:
+    """The whole box at the nominal point scaled by ``target``, proven piece by piece (or not within
+    ``max_pieces`` certificates), with its CPU time."""
+    import numpy as np
+
+    from kkv_analysis.linear.kkv_uncertain import _whole_box_terms
+    from kkv_analysis.linear.robust_pieces import pieces_bound
+
+    opts = PointOptions.of(cfg.settings, quick=False)
+    model = parametric_model(cfg.base, cfg.parameters, reference_deg=cfg.points[0][1], disturbance=opts.disturbance,
+                             vertices=opts.vertices, interior=opts.interior, seed=opts.seed)
+    mats, params, *_ = _whole_box_terms(model)
+    _, info = whole_box_family(model)
+    ix = np.ix_(info["keep"], info["keep"])
+    c0, t0 = time.process_time(), time.perf_counter()
+    r = pieces_bound(model.A0[ix], {k: M[ix] for k, M in mats.items()}, params, target,
+                     remainder=info["remainder"][ix] * target, max_pieces=max_pieces, time_limit_s=3600.0,
+                     split=[k for k in mats if k.startswith("1/plant.inertia_scale")])
+    print(f"FIGURE whole box scaled by {target:g} at the nominal point, piece by piece: "
+          f"{'proven' if r.proven else 'not proven'} ({r.certified} pieces proven of {r.certificates} certificates; "
+          f"splits {r.splits}; {r.reason or 'every piece proven'}): {time.perf_counter() - t0:.1f} s wall, "
+          f"{time.process_time() - c0:.1f} s CPU")
+
+
 def _children_cpu() -> float:
     """User + system CPU seconds of this process's finished children (the time-limited analyses run in one)."""
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -81,6 +107,10 @@ def _children_cpu() -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-study", action="store_true", help="time the nominal point only")
+    ap.add_argument("--pieces", type=float, default=None, metavar="K",
+                    help="also try to prove the whole box scaled by K at the nominal point piece by piece "
+                         "(kkv_analysis.linear.robust_pieces, at most --max-pieces certificates)")
+    ap.add_argument("--max-pieces", type=int, default=24)
     args = ap.parse_args()
     _, cfg, _ = load_study(REPO / "studies" / "robust_stability.toml")
     y = yardstick()
@@ -103,6 +133,8 @@ def main() -> None:
         print(f"FIGURE gap of the exact sub-box at the nominal point: lower {ex.lower:.4g} (quadratic certificate), "
               f"upper {ex.upper:.4g} (its LFT member), gap {100 * (ex.upper / ex.lower - 1):.3g} % "
               f"(target {100 * GAP_TARGET:g} %)")
+    if args.pieces is not None:
+        pieces_stage(cfg, args.pieces, args.max_pieces)
     if args.skip_study:
         return
     module, cfg2, _ = load_study(REPO / "studies" / "robust_stability.toml")

@@ -55,3 +55,16 @@ def test_pieces_bound_names_its_bad_input():
     with pytest.raises(ParameterError, match=r"'q' is in only one of them"):
         pieces_bound(A0, {"p": M, "q": M}, {"p": P}, 0.5)
     assert pieces_bound(A0, {"p": M}, {"p": P}, 0.1, max_pieces=1).proven  # the smallest budget, a provable box
+
+
+def test_a_given_split_order_is_followed_and_named_when_wrong():
+    """With ``split``, pieces are halved only along the named parameters: a second parameter that does not
+    move the boundary (its term 0.01 M) is never split, and the inside target is still proven."""
+    terms = {"p": M, "q": 0.01 * M}
+    params = {"p": P, "q": UReal("q", 0.0, -1.0, 1.0)}
+    r = pieces_bound(A0, terms, params, 0.9, max_pieces=40, split=["p"])
+    assert r.proven and set(r.splits) == {"p"}
+    with pytest.raises(ParameterError, match=r"split must name parameters of terms; got \['z'\]"):
+        pieces_bound(A0, terms, params, 0.9, split=["z"])
+    with pytest.raises(ParameterError, match=r"split must name parameters of terms; got \[\]"):
+        pieces_bound(A0, terms, params, 0.9, split=[])

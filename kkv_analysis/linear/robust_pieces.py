@@ -33,8 +33,11 @@ eigenvalue most. At the piece's nominal ``A`` each eigenvalue ``lambda_j`` (righ
 *The Algebraic Eigenvalue Problem*, 1965, section 2.8); with the piece's half-widths ``h_i`` of ``c_i``
 the eigenvalue that a first-order extrapolation brings to the axis first is the one with the least
 ``-Re(lambda_j) / sum_i |Re(d lambda_j / d c_i)| h_i``, and the parameter split is the largest term of
-that sum (ties to the first in order). The heuristic only orders the work; soundness rests on each
-piece's certificate. Pieces are proven depth first; the run stops, unproven, at ``max_pieces``
+that sum (ties to the first in order). Or, given ``split`` (names), the piece is halved along the one of
+those whose normalised interval is widest (ties to the first given): for the KKV loop the parameters that
+move the verified destabilising member's pole most (the inertia scales), which the first-order rule at
+the nominal does not find (it digs into parameters whose halving does not help the certificate). Either
+rule only orders the work; soundness rests on each piece's certificate. Pieces are proven depth first; the run stops, unproven, at ``max_pieces``
 certificates or ``time_limit_s``.
 """
 
@@ -42,7 +45,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -136,7 +139,7 @@ def _split_parameter(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Ma
 
 def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mapping[str, UReal], target: float, *,
                  remainder: np.ndarray | None = None, max_pieces: int = 16, time_limit_s: float = 120.0,
-                 progress=None) -> PiecesBound:
+                 split: Sequence[str] | None = None, progress=None) -> PiecesBound:
     """Prove the box scaled by ``target`` stable piece by piece (module docstring).
 
     Parameters
@@ -154,6 +157,9 @@ def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mappin
         At most this many certificates (``>= 1``).
     time_limit_s : float
         Stop, unproven, past this many seconds of wall time.
+    split : sequence of str, optional
+        Split only along these parameters, the widest first (module docstring, "Splitting"); default: the
+        first-order eigenvalue rule over every parameter.
     progress : callable, optional
         Called as ``progress(certificates, certified, pending)`` after each certificate.
 
@@ -175,6 +181,11 @@ def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mappin
         extra = sorted(set(terms) ^ set(params))
         raise ParameterError(f"pieces_bound: terms and params must name the same parameters; {extra[0]!r} is in "
                              "only one of them")
+    if split is not None:
+        split = list(split)
+        unknown = sorted(set(split) - set(terms))
+        if not split or unknown:
+            raise ParameterError(f"pieces_bound: split must name parameters of terms; got {shown(split)}")
     stack = [{k: (-float(target), float(target)) for k in terms}]
     certified, tried, least = 0, 0, 1.0
     splits: dict[str, int] = {}
@@ -193,7 +204,8 @@ def pieces_bound(A0: np.ndarray, terms: Mapping[str, np.ndarray], params: Mappin
         if qb.lower >= 1.0:
             certified += 1
         else:
-            name = _split_parameter(A0, terms, params, box)
+            name = (_split_parameter(A0, terms, params, box) if split is None else
+                    max(split, key=lambda k: box[k][1] - box[k][0]))
             a, b = box[name]
             m = 0.5 * (a + b)
             stack += [{**box, name: (m, b)}, {**box, name: (a, m)}]
