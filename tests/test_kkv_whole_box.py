@@ -185,3 +185,20 @@ def test_dense_sampling_of_the_proven_whole_box_finds_no_unstable_member(mc, mod
     assert 0.2 < proven.lower < 0.6
     worst = max(_members_stable(mc, model, proven.lower, 200, seed=7))
     assert worst < 0.0
+
+
+@pytest.mark.slow
+def test_the_whole_box_proven_piece_by_piece_at_40_percent_has_no_unstable_vertex(mc, model):
+    """Branch and bound over the inertia scales (kkv_analysis.linear.robust_pieces) proves the box scaled by
+    0.4, beyond the single certificate; 200 vertices of that box, re-trimmed and re-linearised, are stable."""
+    from kkv_analysis.linear.kkv_uncertain import _whole_box_terms
+    from kkv_analysis.linear.robust_pieces import pieces_bound
+
+    mats, params, *_ = _whole_box_terms(model)
+    _, info = whole_box_family(model)
+    ix = np.ix_(info["keep"], info["keep"])
+    r = pieces_bound(model.A0[ix], {k: M[ix] for k, M in mats.items()}, params, 0.4,
+                     remainder=info["remainder"][ix] * 0.4, max_pieces=40, time_limit_s=1200.0,
+                     split=[k for k in mats if k.startswith("1/plant.inertia_scale")])
+    assert r.proven and r.certified >= 2
+    assert max(_members_stable(mc, model, 0.4, 200, seed=11)) < 0.0
