@@ -157,6 +157,21 @@ def test_the_quadratic_route_alone_allows_128_channels_just_inside_and_outside(m
             _check_size(stub, quadratic_only)
 
 
+@pytest.mark.parametrize(("limit_over_min", "route"), [(1.0, "input_scaled"), (1.0 - 1e-9, "complex_block")])
+def test_the_study_takes_the_input_scaled_family_only_where_its_block_allows_a_bound(model, monkeypatch,
+                                                                                  limit_over_min, route):
+    """The remainder block covers the remainder from ``min_scale`` up and allows at most the small-gain limit:
+    at a limit equal to ``min_scale`` the input-scaled family is analysed, just below it the complex block."""
+    import kkv_analysis.studies.robust_stability.study as rs
+
+    _, info = whole_box_family(model)
+    monkeypatch.setattr(rs, "block_tolerance",
+                        lambda *a, **k: {"tolerance": 1.0, "frequency": 1.0, "bound": 1.0,
+                                         "scale": info["min_scale"] * limit_over_min})
+    _, support, got = rs._box_family(model)
+    assert got == route and ("min_scale" in support) == (route == "input_scaled")
+
+
 def _members_stable(mc, model, scale, directions, seed):
     """Re-trimmed, re-linearised members on the box scaled by ``scale``: ``directions`` random vertices of it
     (every parameter at +-scale), each one's largest pole real part [1/s]."""
