@@ -82,7 +82,8 @@ __all__ = [
 LFT_MAX_CHANNELS = 64
 #: The quadratic route alone (:mod:`.robust_quadratic`: one Riccati equation of the states' size and one exact
 #: rational check of size ``states + w channels``, no LMI solver) affords more channels: the KKV loop's whole box
-#: (46 states; 44 w and 75 z channels: 33 real parameters and a 12 x 43 remainder block) took 24 CPU seconds.
+#: (46 states; 44 w and 76 z channels: 32 real parameters' channels and a 12 x 44 remainder block) took about
+#: 2 CPU seconds on one BLAS thread.
 #: :func:`kkv_analysis.linear.robust_stability` allows up to this many when no frequency route is tried.
 QUADRATIC_MAX_CHANNELS = 128
 #: ... and at most this many states. The robust-stability LMIs (:mod:`.robust`) are of size ``states +
