@@ -3,13 +3,15 @@
 At each operating point (the margins study's nominal attitude and points of its envelope map) the loop of
 Ning, Liu, Wang and Luo (2023) is trimmed and linearised, and its dependence on the Monte Carlo study's
 box is built as an LFT family (:mod:`kkv_analysis.linear.kkv_uncertain`): the parameters the Jacobian
-depends on affinely and exactly are real scalars; the deviation the trim-coupled parameters cause is one
-complex block bounded on sampled members. Then
+depends on affinely and exactly are real scalars; so are the trim-coupled ones in the input-scaled coordinates
+(:func:`~kkv_analysis.linear.kkv_uncertain.whole_box_family`), with the remainder one complex block bounded on
+sampled members (where that block allows no bound, the trim-coupled deviation as one complex block instead:
+:func:`_box_family`). Then
 
 * ``lower``: :func:`kkv_analysis.linear.robust_stability` of that family (a mixed-mu upper bound over every
   frequency, verified independently): every member of the LFT family with ``|delta_i| <= lower`` is stable.
-  It is checked to cover the KKV loop at that scale (the trim-coupled deviation measured on the box scaled
-  by ``lower`` must lie inside the block scaled by it). The exact sub-box (the trim-coupled parameters
+  It is checked to cover the KKV loop at that scale (the remainder, or the trim-coupled deviation, measured on
+  the box scaled by ``lower`` must lie inside the block scaled by it). The exact sub-box (the trim-coupled parameters
   nominal) is analysed too: its bound rests on the linearisation only;
 * ``upper``: the smallest scale of a member whose own nonlinear loop, re-trimmed and re-linearised, has a
   pole in the right half plane (:func:`kkv_analysis.linear.kkv_members.destabilising_member`); the LFT's
@@ -46,7 +48,8 @@ from ...evidence import weakest
 from ...linear.kkv_members import MemberCheck, destabilising_member, eigenvalue_sensitivity, verify_member
 from ...linear.kkv_uncertain import (
     ParameterRange, ParametricModel, block_tolerance, closed_loop_family, kept_states, loop_families,
-    member_linearisation, member_scenario, parametric_model, scaled_value,
+    RECIPROCAL, member_linearisation, member_scenario, parametric_model, physical_values, scaled_value,
+    whole_box_coverage, whole_box_family,
 )
 from ...linear.trim import TrimError
 from ...montecarlo.search import Box
@@ -195,22 +198,34 @@ def _member_record(m: MemberCheck | None, sensitivity: Mapping[str, float] | Non
                         m.diagnosis, sens)
 
 
-def _family_record(model: ParametricModel, support: dict | None) -> FamilyRecord:
+def _family_record(model: ParametricModel, support: dict | None, route: str = "complex_block",
+                   channels: tuple[int, int] = (0, 0)) -> FamilyRecord:
     ev = model.evidence()
-    bt = block_tolerance(model) if support else {"tolerance": math.nan, "frequency": math.nan, "scale": math.nan}
+    scaled = route == "input_scaled"
+    if support and scaled:
+        bt = block_tolerance(model, deviation=support["remainder"], keep=support["keep"])
+    else:
+        bt = block_tolerance(model) if support else {"tolerance": math.nan, "frequency": math.nan, "scale": math.nan}
+    rem_max = float(support["remainder_max"]) if scaled else float(ev["remainder_max"])
+    growth = float(model.S_remainder_growth) if scaled else float(model.remainder_growth)
     return FamilyRecord(
-        states=int(model.A0.shape[0]), lft_states=int(kept_states(model, bool(support)).size),
+        states=int(model.A0.shape[0]),
+        lft_states=int(support["lft_states"]) if scaled else int(kept_states(model, bool(support)).size),
         parameters=tuple(ParameterRecord(p.name, p.unit, p.nominal, p.lo, p.hi, model.kinds[p.name])
                          for p in model.parameters),
         left_out=dict(model.left_out), affinity_defect=float(model.affinity_defect),
-        remainder_samples=int(model.remainder_samples), remainder_vertices=int(model.remainder_vertices),
-        remainder_growth=float(model.remainder_growth), remainder_max=float(ev["remainder_max"]),
+        remainder_samples=int(model.S_samples[0] if scaled else model.remainder_samples),
+        remainder_vertices=int(model.S_samples[1] if scaled else model.remainder_vertices),
+        remainder_growth=growth, remainder_max=rem_max,
         coupled_max=float(np.max(model.A_coupled)) if model.A_coupled.size else 0.0,
         block_rows=int(support["rows"]) if support else 0, block_cols=int(support["cols"]) if support else 0,
         block_bound=float(support["bound"]) if support else 0.0, block_tolerance=float(bt["tolerance"]),
         block_tolerance_frequency=float(bt["frequency"]), block_scale_limit=float(bt["scale"]),
         coverage_grade=model.coverage_grade,
         nominal_max_real_pole=float(model.nominal_max_real_pole), evaluations=int(model.evaluations),
+        box_route=route, box_channels=(int(channels[0]), int(channels[1])),
+        reciprocal=tuple(p.name for p in model.parameters if scaled and model.kinds[p.name] == "trim_coupled"
+                         and p.name.startswith(RECIPROCAL)),
     )
 
 
@@ -336,6 +351,30 @@ def analyse_point(job: tuple) -> PointResult:
         return _analyse_point(job)
 
 
+def _box_family(model: ParametricModel) -> tuple[Any, dict | None, str]:
+    """The whole box's LFT: the input-scaled one (:func:`~kkv_analysis.linear.kkv_uncertain.whole_box_family`)
+    when its remainder block can allow a bound at all, else the trim-coupled deviation as one complex block.
+
+    The remainder block covers the remainder only from the scale ``min_scale`` up (its bound is the measured
+    one over ``min_scale``), and the nominal loop tolerates the block only up to the scale ``tolerance /
+    bound`` (small gain on a frequency grid, which over-estimates the supremum's reciprocal: the true limit is
+    at most this). When that limit is below ``min_scale`` no bound can be proven from it, and the certificate
+    (tens of CPU seconds for a family of 56 states) is not attempted: at the envelope's rolled points the
+    unmodelled state's trim ``eta* = b theta psi gamma / a_eta`` couples ``a_eta`` and ``c_eta`` as a product,
+    which the input scaling does not remove. Returns ``(family, support, route)``."""
+    try:
+        usys, support = whole_box_family(model)
+    except ParameterError:
+        usys, support = closed_loop_family(model, coupled=True)
+        return usys, support, "complex_block"
+    if support["rows"]:
+        limit = block_tolerance(model, deviation=support["remainder"], keep=support["keep"])["scale"]
+        if not limit >= support["min_scale"]:
+            usys, support = closed_loop_family(model, coupled=True)
+            return usys, support, "complex_block"
+    return usys, support, "input_scaled"
+
+
 def _analyse_point(job: tuple) -> PointResult:
     base, params, label, ref, opts = job
     t0 = time.perf_counter()
@@ -351,17 +390,20 @@ def _analyse_point(job: tuple) -> PointResult:
         return PointResult(label, tuple(ref), "nominal_unstable",
                            f"the nominal linearised loop has a pole with real part {model.nominal_max_real_pole:.4g} "
                            "1/s >= 0: no stability margin", **{**empty, "family": fam})
-    usys_box, support = closed_loop_family(model, coupled=True)
+    usys_box, support, route = _box_family(model)
     usys_exact, _ = closed_loop_family(model, coupled=False)
-    fam = _family_record(model, support)
+    fam = _family_record(model, support, route, usys_box.nchannels)
     grade_box = weakest(["proven", model.coverage_grade])
     grade_exact = weakest(["proven", model.restricted(model.exact).coverage_grade])
     box = bounded_robust_stability(usys_box, "box", grade_box, opts.lmi_time_limit_s, label)
     if support and math.isfinite(box.lower) and 0 < box.lower < 1:
-        dev = coupled_deviation_norm(model, base, box.lower, support, samples=max(opts.vertices // 2, 2),
-                                     seed=opts.seed + 1)
-        check = {"scale": box.lower, "deviation_norm": dev, "block_bound_at_scale": box.lower * support["bound"],
-                 "holds": bool(dev <= box.lower * support["bound"])}
+        samples = max(opts.vertices // 2, 2)
+        if route == "input_scaled":
+            check = whole_box_coverage(model, base, box.lower, support, samples=samples, seed=opts.seed + 1)
+        else:
+            dev = coupled_deviation_norm(model, base, box.lower, support, samples=samples, seed=opts.seed + 1)
+            check = {"scale": box.lower, "deviation_norm": dev, "block_bound_at_scale": box.lower * support["bound"],
+                     "holds": bool(dev <= box.lower * support["bound"])}
         ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
         ver["kkv_coverage_at_lower"] = check
         box = dataclasses.replace(box, verification=to_jsonable(ver))
@@ -384,6 +426,17 @@ def _analyse_point(job: tuple) -> PointResult:
         exact = dataclasses.replace(exact, verification=to_jsonable(ver))
         if lft_member.unstable and (member is None or lft_member.scale < member.scale):
             member = lft_member
+    if route == "input_scaled" and box.destabilising and math.isfinite(box.upper):
+        by = {p.name: p for p in model.parameters}
+        phys = physical_values(model, box.destabilising)
+        box_member = verify_member(model, base, {k: by[k].ureal.delta(v) for k, v in phys.items() if k in by})
+        ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
+        ver["kkv_member"] = {"scale": box_member.scale, "max_real_pole": box_member.max_real_pole,
+                             "frequency": box_member.frequency, "unstable": box_member.unstable,
+                             "diagnosis": box_member.diagnosis}
+        box = dataclasses.replace(box, verification=to_jsonable(ver))
+        if box_member.unstable and (member is None or box_member.scale < member.scale):
+            member = box_member
     disk = _disk(model, base, opts, label) if opts.disk else ()
     upper = float(member.scale) if member is not None else math.inf
     grades = {"lower": box.grade, "lower_exact": exact.grade,
@@ -474,7 +527,9 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
            "quadratic-stability certificate checked in exact rationals, on the finite-difference linearisation)"
            if exact_lows and len(exact_lows) == len(analysed) else "")
     if worst.upper <= 1.0:
-        proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family"
+        low_grade = weakest([p.grades["lower"] for p in analysed if "lower" in p.grades] or ["not_checkable"])
+        proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family "
+                  f"(grade {low_grade})"
                   if math.isfinite(low) else "no proven lower bound was obtained for the whole box" + sub)
         return RobustnessVerdict(
             "not supported", "", "counterexample",
