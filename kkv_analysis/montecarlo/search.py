@@ -86,6 +86,8 @@ import numpy as np
 from ..errors import ConfigError, StoreIntegrityError
 from .store_faults import connect, damaged_message, refuse_outside_link, store_fault
 from ..report.jsonio import dumps
+from .code_identity import analysis_code_digest
+from .store import code_changed_message
 from .sampling import ParameterDistribution, element_names, value_domain
 from .task import SIMULATED_OUTCOMES, SampleTask, run_values
 
@@ -426,10 +428,12 @@ def _digest(key: str, text: str) -> str:
 
 
 def store_fingerprint(identity: Mapping[str, Any]) -> str:
-    """SHA-256 of the canonical JSON of what fixes an evaluation's record (and the package version)."""
+    """SHA-256 of the canonical JSON of what fixes an evaluation's record, the package version and the analysis
+    code's digest (:func:`~.code_identity.analysis_code_digest`)."""
     import kkv_analysis
 
-    content = {"format": STORE_FORMAT, "kkv_analysis": kkv_analysis.__version__, **identity}
+    content = {"format": STORE_FORMAT, "kkv_analysis": kkv_analysis.__version__, "code": analysis_code_digest(),
+               **identity}
     return hashlib.sha256(dumps(content).encode("utf-8")).hexdigest()
 
 
@@ -466,8 +470,10 @@ class EvaluationStore:
                 self._db.execute("CREATE TABLE IF NOT EXISTS evaluations (key TEXT NOT NULL, kind TEXT NOT NULL, "
                                  "record TEXT NOT NULL, digest TEXT NOT NULL, PRIMARY KEY (key, kind))")
                 row = self._db.execute("SELECT value FROM meta WHERE key = 'fingerprint'").fetchone()
+                code = self._db.execute("SELECT value FROM meta WHERE key = 'code'").fetchone()
                 if row is None:
-                    self._db.execute("INSERT INTO meta (key, value) VALUES ('fingerprint', ?)", (fingerprint,))
+                    self._db.executemany("INSERT INTO meta (key, value) VALUES (?, ?)",
+                                         [("fingerprint", fingerprint), ("code", analysis_code_digest())])
         except sqlite3.DatabaseError as exc:
             if self._db is not None:
                 self._db.close()
@@ -478,9 +484,9 @@ class EvaluationStore:
                               "delete it or choose another --output directory") from None
         if row is not None and row[0] != fingerprint:
             self._db.close()
-            raise ConfigError(f"{self.path} holds evaluations of a different configuration (store {row[0][:12]}..., "
-                              f"this study {fingerprint[:12]}...): delete it to start afresh, or choose another "
-                              "--output directory")
+            raise ConfigError(code_changed_message(self.path, "evaluations", code) or (
+                f"{self.path} holds evaluations of a different configuration (store {row[0][:12]}..., "
+                f"this study {fingerprint[:12]}...): delete it to start afresh, or choose another --output directory"))
 
     def __enter__(self) -> Self:
         return self

@@ -8,15 +8,17 @@ cannot be stored twice by construction. Only the client process writes
 
 Layout::
 
-    meta(key TEXT PRIMARY KEY, value TEXT)          -- 'fingerprint', 'format', 'study'
+    meta(key TEXT PRIMARY KEY, value TEXT)          -- 'fingerprint', 'format', 'study', 'code'
     samples(idx INTEGER PRIMARY KEY, outcome TEXT, record TEXT, digest TEXT)   -- record: JSON
 
 The fingerprint is the SHA-256 of the canonical JSON of everything that
 fixes a sample's record (base scenario, distributions, seed, engine,
-metric settings, package version; not the sample count, the chunk size or
-the number of workers). Opening a store with another fingerprint is an
-error that tells the user what to do: a resumed study never mixes samples
-of two configurations.
+metric settings, package version, and the digest of the analysis code,
+:func:`~.code_identity.analysis_code_digest`; not the sample count, the chunk
+size or the number of workers). Opening a store with another fingerprint is
+an error that tells the user what to do: a resumed study never mixes samples
+of two configurations, nor samples computed by other code (the ``code`` meta
+entry lets the message say which of the two changed).
 
 Integrity
 ---------
@@ -48,20 +50,33 @@ from typing import Any, Self
 
 from ..errors import ConfigError, StoreIntegrityError
 from ..report.jsonio import dumps
+from .code_identity import analysis_code_digest
 from .store_faults import connect, damaged_message, refuse_outside_link, store_fault
 
-__all__ = ["STORE_FORMAT", "SampleStore", "fingerprint", "record_digest"]
+__all__ = ["STORE_FORMAT", "SampleStore", "fingerprint", "record_digest", "code_changed_message"]
 
 #: Version of the store layout (part of the fingerprint). 2: the per-record digest.
 STORE_FORMAT = "kkv-monte-carlo-store/2"
 
 
 def fingerprint(identity: Mapping[str, Any]) -> str:
-    """SHA-256 hex digest of the canonical (sorted-key) JSON of ``identity``."""
+    """SHA-256 hex digest of the canonical (sorted-key) JSON of ``identity``, the package version and the
+    analysis code's digest (:func:`~.code_identity.analysis_code_digest`)."""
     import kkv_analysis
 
-    content = {"format": STORE_FORMAT, "kkv_analysis": kkv_analysis.__version__, **identity}
+    content = {"format": STORE_FORMAT, "kkv_analysis": kkv_analysis.__version__, "code": analysis_code_digest(),
+               **identity}
     return hashlib.sha256(dumps(content).encode("utf-8")).hexdigest()
+
+
+def code_changed_message(path: Path, records: str, code_row) -> str | None:
+    """The refusal of a store whose ``code`` meta entry is not this code's digest (None: the code is the same,
+    or the store predates the entry)."""
+    if code_row is None or code_row[0] == analysis_code_digest():
+        return None
+    return (f"{path} holds {records} computed by other analysis code (kkv_analysis's sources changed since it was "
+            f"written: code {code_row[0][:12]}..., now {analysis_code_digest()[:12]}...), so its records may differ "
+            "from what this code computes: delete it to start afresh, or choose another --output directory")
 
 
 def record_digest(idx: int, text: str) -> str:
@@ -128,10 +143,12 @@ class SampleStore:
                     "record TEXT NOT NULL, digest TEXT NOT NULL)"
                 )
                 row = self._db.execute("SELECT value FROM meta WHERE key = 'fingerprint'").fetchone()
+                code = self._db.execute("SELECT value FROM meta WHERE key = 'code'").fetchone()
                 if row is None:
                     self._db.executemany(
                         "INSERT INTO meta (key, value) VALUES (?, ?)",
-                        [("fingerprint", fingerprint), ("format", STORE_FORMAT), ("study", study)],
+                        [("fingerprint", fingerprint), ("format", STORE_FORMAT), ("study", study),
+                         ("code", analysis_code_digest())],
                     )
                 columns = [r[1] for r in self._db.execute("PRAGMA table_info(samples)")]
         except StoreIntegrityError:
@@ -150,10 +167,10 @@ class SampleStore:
             ) from None
         if row is not None and row[0] != fingerprint:
             self._db.close()
-            raise ConfigError(
+            raise ConfigError(code_changed_message(self.path, records, code) or (
                 f"{self.path} holds {records} of a different study configuration (store {row[0][:12]}..., "
                 f"this study {fingerprint[:12]}...): delete it to start afresh, or choose another --output directory"
-            )
+            ))
         if "digest" not in columns:
             self._db.close()
             raise ConfigError(
