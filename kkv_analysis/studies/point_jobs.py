@@ -6,7 +6,9 @@ or on a dask cluster (:func:`kkv_analysis.montecarlo.runner.dask_client`: a runn
 ``scheduler`` or ``DASK_SCHEDULER_ADDRESS`` names one, else a local cluster of ``workers`` processes), each
 result handed to a ``sink`` as it arrives (a store's writer), and with a
 :class:`~kkv_analysis.montecarlo.store.SampleStore` the points already stored read back instead of run
-again. :func:`run_points` and :func:`run_stored` are that skeleton, written once.
+again. :func:`run_points` and :func:`run_stored` are that part of the skeleton; the rest of it (the
+session that owns the stores and the cluster, the nominal point in this process) is
+:mod:`.cluster_study`.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["point_progress", "remove_store", "run_points", "run_stored"]
+__all__ = ["discard_damaged", "point_progress", "remove_store", "run_points", "run_stored"]
 
 
 def remove_store(path: Path) -> None:
@@ -94,48 +96,53 @@ def run_points(analyse: Callable[[Any], Any], jobs: Sequence[Any], labels: Seque
     return results
 
 
-def run_stored(store: Any, keys: Sequence[str], created: bool, jobs: Sequence[Any], labels: Sequence[str], *,
-               run: Callable[..., list[Any]], encode: Callable[[int, str, Any], dict[str, Any]],
-               decode: Callable[[dict[str, Any]], Any], progress: Any = None, first: int = 1) -> list[Any]:
-    """The results of ``jobs[first:]`` through the resumable ``store``: the stored ones (same index, same key)
-    read back with ``decode(record)``, the others run by ``run(jobs, labels, progress, sink)`` and stored as
-    they arrive (``encode(index, key, result)``: the record, with ``index``, ``outcome`` and ``key``).
+def discard_damaged(store: Any, noun: str = "point") -> list[dict]:
+    """Delete the records of ``store`` that failed its checks, each reported on stderr (a damaged record is
+    never used: its ``noun`` runs again); returns them (``index`` and ``reason`` each)."""
+    damaged = list(store.damaged)
+    if damaged:
+        store.discard(d["index"] for d in damaged)
+        for d in damaged:
+            print(f"kkv: {store.path.name}: {noun} {d['index']} is damaged ({d['reason']}); it runs again",
+                  file=sys.stderr)
+    return damaged
 
-    A damaged record is never used: it is reported, deleted, and its point runs again; so does a record that
-    passes the store's checks but cannot be decoded (a crafted one). When the run fails
-    before anything was stored in a store it created, the store file is removed.
+
+def run_stored(store: Any, keys: Sequence[str], jobs: Sequence[Any], labels: Sequence[str], *,
+               run: Callable[..., list[Any]], encode: Callable[[int, str, Any], dict[str, Any]],
+               decode: Callable[[dict[str, Any]], Any], progress: Any = None, first: int = 1) -> tuple[list[Any], int]:
+    """The results of ``jobs[first:]`` through the resumable ``store`` (open; its owner closes it), and how many
+    of them were read back: the stored ones (same index, same key) read back with ``decode(record)``, the
+    others run by ``run(jobs, labels, progress, sink)`` and stored as they arrive (``encode(index, key,
+    result)``: the record, with ``index``, ``outcome`` and ``key``).
+
+    A damaged record is never used: it is reported, deleted, and its point runs again
+    (:func:`discard_damaged`); so does a record that passes the store's checks but cannot be decoded (a
+    crafted one). Removing a store the run created and left empty is its owner's part
+    (:class:`~.cluster_study.ClusterStudy`).
     """
     path = store.path
-    with store:
-        stored = store.records()
-        if store.damaged:
-            store.discard(d["index"] for d in store.damaged)
-            for d in store.damaged:
-                print(f"kkv: {path.name}: point {d['index']} is damaged ({d['reason']}); it runs again", file=sys.stderr)
-        out: dict[int, Any] = {}
-        for r in stored:
-            k = r["index"]
-            if first <= k < len(jobs) and r["key"] == keys[k]:
-                try:
-                    out[k] = decode(r)
-                except (ValueError, TypeError, RecursionError):  # a crafted record: its point runs again
-                    print(f"kkv: {path.name}: point {k} cannot be read back; it runs again", file=sys.stderr)
-        if out:
-            print(f"kkv: {path.name}: {len(out)} of {len(jobs) - first} points resumed from the store", file=sys.stderr)
-        for n_done, k in enumerate(sorted(out)):
-            if progress is not None:
-                progress(labels[k], n_done, len(jobs) - first, 1.0, 1.0)
-        pending = [k for k in range(first, len(jobs)) if k not in out]
+    stored = store.records()
+    discard_damaged(store, "point")
+    out: dict[int, Any] = {}
+    for r in stored:
+        k = r["index"]
+        if first <= k < len(jobs) and r["key"] == keys[k]:
+            try:
+                out[k] = decode(r)
+            except (ValueError, TypeError, RecursionError):  # a crafted record: its point runs again
+                print(f"kkv: {path.name}: point {k} cannot be read back; it runs again", file=sys.stderr)
+    if out:
+        print(f"kkv: {path.name}: {len(out)} of {len(jobs) - first} points resumed from the store", file=sys.stderr)
+    for n_done, k in enumerate(sorted(out)):
+        if progress is not None:
+            progress(labels[k], n_done, len(jobs) - first, 1.0, 1.0)
+    pending = [k for k in range(first, len(jobs)) if k not in out]
+    resumed = len(out)
 
-        def sink(i: int, result: Any) -> None:
-            store.write([encode(pending[i], keys[pending[i]], result)])
+    def sink(i: int, result: Any) -> None:
+        store.write([encode(pending[i], keys[pending[i]], result)])
 
-        try:
-            fresh = run([jobs[k] for k in pending], [labels[k] for k in pending], progress, sink)
-        except BaseException:
-            if created and len(store) == 0:  # nothing stored yet: leave no store behind
-                store.close()
-                remove_store(path)
-            raise
-        out.update(zip(pending, fresh))
-    return [out[k] for k in range(first, len(jobs))]
+    fresh = run([jobs[k] for k in pending], [labels[k] for k in pending], progress, sink)
+    out.update(zip(pending, fresh))
+    return [out[k] for k in range(first, len(jobs))], resumed

@@ -105,7 +105,6 @@ from ...linear.operating_point import (
 )
 from ...linear.trim import DISTURBANCE_MODES, trim_scenario
 from ...linear.trim import FALLBACK_ENGINE as TRIM_ENGINE
-from ...montecarlo.store import SampleStore, fingerprint
 from ...parameters import shown
 from ...report import fmt, provenance
 from ...report.jsonio import dumps, to_jsonable
@@ -132,7 +131,8 @@ from .result import (
     point_table,
 )
 from ..method_comparison.study import GAIN_RULES, apply_gain_rule
-from ..point_jobs import point_progress, remove_store, run_points, run_stored
+from ..cluster_study import PointStore, run_nominal_and_points, store_file, store_files
+from ..point_jobs import run_points
 from ..protocol import StudyHooks
 
 __all__ = [
@@ -526,12 +526,12 @@ STORE_RECORD_KEYS = ("key", "point", "elapsed_s")
 
 def store_path(config: MarginsConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
     """``<output_dir>/<study>.sqlite`` (``<study>-quick.sqlite`` for ``--quick``): the resumable store."""
-    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+    return store_file(config.source, output_dir, quick=quick)
 
 
 def store_names(config: MarginsConfig) -> list[str]:
     """The store files this study keeps in the output directory (full and --quick)."""
-    return [store_path(config, ".", quick=q).name for q in (False, True)]
+    return store_files(config.source)
 
 
 def point_key(scenario: Scenario, reference_deg) -> str:
@@ -597,27 +597,14 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress,
                       remote=_analyse_remote)
 
 
-def _open_store(config: MarginsConfig, quick: bool, settings: MarginSettings, jobs: list,
-                output_dir: str | Path) -> tuple[SampleStore, list[str], bool]:
-    """The run's store in ``output_dir`` (refused for another configuration, before any work), the points'
-    keys, and whether the file is new."""
+def _point_store(config: MarginsConfig, quick: bool, settings: MarginSettings, jobs: list,
+                 output_dir: str | Path) -> PointStore:
+    """How the run keeps its points in ``output_dir`` (module docstring): keyed by each point's scenario and
+    attitude, the store's fingerprint taken of the settings and every key."""
     keys = [point_key(scenario, ref) for scenario, ref, _ in jobs]
-    path = store_path(config, output_dir, quick=quick)
-    created = not path.exists()
-    store = SampleStore(path, fingerprint(store_identity(settings, keys)), study=config.source,
-                        required=STORE_RECORD_KEYS, records="points")
-    return store, keys, created
-
-
-def _analyse_stored(store: SampleStore, keys: list[str], created: bool, config: MarginsConfig, jobs: list,
-                    labels: list[str], progress, scheduler: str | None) -> list:
-    """``_analyse_all(jobs[1:], ...)`` through the resumable store (module docstring, :func:`~..point_jobs.run_stored`):
-    the stored points are read back, the others run and are stored as they arrive."""
-    return run_stored(
-        store, keys, created, jobs, labels, first=1, progress=progress,
-        run=lambda js, ls, prog, sink: _analyse_all(js, ls, config.workers, prog, scheduler, sink=sink),
-        encode=_stored_record,
-        decode=lambda r: StoredPoint(record=json.loads(r["point"]), elapsed_s=float(r["elapsed_s"])))
+    return PointStore(path=store_path(config, output_dir, quick=quick), identity=store_identity(settings, keys),
+                      source=config.source, required=STORE_RECORD_KEYS, keys=keys, encode=_stored_record,
+                      decode=lambda r: StoredPoint(record=json.loads(r["point"]), elapsed_s=float(r["elapsed_s"])))
 
 
 def run(config: MarginsConfig, *, quick: bool = False,
@@ -639,9 +626,6 @@ def run(config: MarginsConfig, *, quick: bool = False,
     ConfigError
         The store in ``output_dir`` belongs to another configuration.
     """
-    from ...montecarlo.runner import scheduler_address
-
-    scheduler_address(scheduler)  # a malformed address is a named error before any point is analysed
     t0 = time.perf_counter()
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
@@ -659,26 +643,11 @@ def run(config: MarginsConfig, *, quick: bool = False,
     for name, _, scenario in config.alternatives:
         jobs.append((scenario, config.nominal_deg, settings))
         labels.append(name)
-    progress = point_progress(progress, len(jobs))
-    opened = None if output_dir is None else _open_store(config, quick, settings, jobs, output_dir)
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 0.0, 1.0)
-    try:
-        nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
-    except BaseException:
-        if opened is not None:
-            empty = len(opened[0]) == 0
-            opened[0].close()
-            if opened[2] and empty:  # nothing stored yet: leave no store behind
-                remove_store(opened[0].path)
-        raise
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 1.0, 1.0)
-    shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
-    if opened is None:
-        done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift, scheduler)
-    else:
-        done = [nominal] + _analyse_stored(*opened, config, jobs, labels, shift, scheduler)
+    store = None if output_dir is None else _point_store(config, quick, settings, jobs, output_dir)
+    points = run_nominal_and_points(_analyse, jobs, labels, workers=config.workers, progress=progress,
+                                    scheduler=scheduler, store=store, remote=_analyse_remote)
+    nominal = points.nominal  # analysed in this process: its LTI models are drawn
+    done = [nominal, *points.rest]
     th = Thresholds.from_mapping(config.thresholds)
     sweeps_out, pos = [], 1
     for sweep in config.sweeps:

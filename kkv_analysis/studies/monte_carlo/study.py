@@ -39,12 +39,9 @@ interrupted.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import io
-import sys
-import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +53,7 @@ from ...errors import ConfigError, SimulationTypeError
 from ...linear.operating_point import WORST_KEYS
 from ...montecarlo import analysis
 from ...montecarlo.margins import FREQUENCY_RANGE
-from ...montecarlo.runner import dask_client, run_pending, scheduler_address
+from ...montecarlo.runner import run_pending
 from ...montecarlo.sampling import ParameterDistribution, parse_distributions
 from ...montecarlo.store import SampleStore, fingerprint
 from ...montecarlo.task import (
@@ -68,6 +65,7 @@ from ...parameters import from_mapping, shown
 from ...report import atomic_write_text, fmt, provenance
 from ...report.jsonio import to_jsonable
 from ...scenario import Scenario, scenario_from_mapping
+from ..cluster_study import ClusterStudy, discard_damaged, store_file, store_files
 from ..common import check_run_settings, csv_cell, shortened
 from .config import MARGINS_NOTE, MonteCarloSettings
 from .result import (
@@ -141,7 +139,7 @@ def sample_task(config: MonteCarloConfig, *, quick: bool = False) -> SampleTask:
 
 def store_path(config: MonteCarloConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
     """``<output_dir>/<study>.sqlite`` (``<study>-quick.sqlite`` for ``--quick``)."""
-    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+    return store_file(config.source, output_dir, quick=quick)
 
 
 def pending_indices(n: int, done: set[int] | frozenset[int]) -> list[int]:
@@ -214,50 +212,26 @@ def run(
     chunk = s.quick_chunk_size if quick else s.chunk_size
     task = sample_task(config, quick=quick)
     fp = fingerprint(task.identity())
-    with contextlib.ExitStack() as stack:
-        if output_dir is None:
-            directory = stack.enter_context(tempfile.TemporaryDirectory(prefix="kkv-mc-"))
-        else:
-            directory = output_dir
-        path = store_path(config, directory, quick=quick)
-        scheduler_address(scheduler)  # a malformed address is an error before the store is created
-        created = not path.exists()
-        store = stack.enter_context(SampleStore(path, fp, study=config.source, required=RECORD_KEYS))
+    with ClusterStudy(output_dir=output_dir, temp_prefix="kkv-mc-", scheduler=scheduler, client=client,
+                      workers=s.workers, processes=processes, host=s.local_host) as session:
+        path = session.path(config.source, quick=quick)
+        store = session.open(path, lambda p: SampleStore(p, fp, study=config.source, required=RECORD_KEYS))
         stored = store.records(limit=n)
-        damaged = list(store.damaged)
-        if damaged:
-            # a damaged record is never used: reported by index, deleted, and recomputed below
-            store.discard(d["index"] for d in damaged)
-            for d in damaged:
-                print(f"kkv: {path.name}: sample {d['index']} is damaged ({d['reason']}); it is recomputed",
-                      file=sys.stderr)
+        damaged = discard_damaged(store, "sample")
         done = {r["index"] for r in stored}
         pending = pending_indices(n, done)
         info: dict[str, Any] = {"resumed": len(done), "new": 0, "elapsed_s": 0.0, "rate": None, "lost": [],
                                 "stopped_early": False, "scheduler": None, "store": str(path), "damaged": damaged}
         if pending:
-            if task.engine == "compiled" and client is None and not scheduler_address(scheduler):
-                _prepare_engine(task.base)
-            if client is not None:
-                info["scheduler"] = f"given client ({client.scheduler.address})"
-            else:
-                info["scheduler"] = scheduler_address(scheduler) or (
-                    f"LocalCluster({s.workers} workers x 1 thread, {'processes' if processes else 'threads'})")
-            cm = contextlib.nullcontext(client) if client is not None else dask_client(
-                scheduler, workers=s.workers, processes=processes, host=s.local_host)
-            try:
-                with cm as c:
-                    stats = run_pending(
-                        c, task, pending, store, chunk_size=chunk, retries=s.retries,
-                        progress=_call_progress(progress), total=n, done_before=len(done),
-                        failed_before=sum(r["outcome"] != "completed" for r in stored),
-                        stop_after_chunks=stop_after_chunks, worker_wait_s=s.worker_wait_s,
-                    )
-            except BaseException:
-                if created and len(store) == 0:  # no scheduler, no worker, Ctrl-C before any sample: leave no store
-                    store.close()
-                    _remove_store(path)
-                raise
+            session.warm_up(task.engine, task.base)
+            info["scheduler"] = session.where
+            with session.client() as c:
+                stats = run_pending(
+                    c, task, pending, store, chunk_size=chunk, retries=s.retries,
+                    progress=_call_progress(progress), total=n, done_before=len(done),
+                    failed_before=sum(r["outcome"] != "completed" for r in stored),
+                    stop_after_chunks=stop_after_chunks, worker_wait_s=s.worker_wait_s,
+                )
             info.update(new=stats.written, elapsed_s=stats.elapsed_s, lost=stats.lost, stopped_early=stats.stopped_early,
                         rate=stats.written / stats.elapsed_s if stats.elapsed_s > 0 else None)
         records = store.records(limit=n)
@@ -267,25 +241,6 @@ def run(
         info["mean_margin_s"] = float(np.mean(margin_walls)) if margin_walls else None
     result = summarise(config, records, n=n, quick=quick, fingerprint_hex=fp, store_name=path.name, lost=info["lost"])
     return dataclasses.replace(result, run_info=RunInfo(**info))
-
-
-def _remove_store(path: Path) -> None:
-    """Delete a store file this run created and left empty (with SQLite's WAL and shared-memory files)."""
-    for p in (path, path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")):
-        with contextlib.suppress(FileNotFoundError):
-            p.unlink()
-
-
-def _prepare_engine(base: Scenario) -> None:
-    """Compile the engine here once so that the local workers load it from the cache.
-
-    Without this, each worker process of a fresh checkout would compile for
-    about a minute on its own. A compilation is announced on stderr by the engine
-    (:mod:`kkv_analysis.engine.notice`).
-    """
-    from ... import engine
-
-    engine.warm_up(base)
 
 
 def summarise(
@@ -435,7 +390,7 @@ def table_names(stem: str) -> list[str]:
 
 def store_names(config: MonteCarloConfig) -> list[str]:
     """The sample store files this study keeps in the output directory (full and --quick)."""
-    return [store_path(config, ".", quick=q).name for q in (False, True)]
+    return store_files(config.source)
 
 
 def write_tables(result: MonteCarloResult, out_dir: str | Path, stem: str) -> list[Path]:

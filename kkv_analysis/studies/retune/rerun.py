@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from ...scenario import apply_overrides
+from ..cluster_study import note
 from ..common import read_toml
 from .result import RerunRow
 
@@ -44,11 +45,6 @@ def with_gains(mapping: Mapping[str, Any], gains: Mapping[str, float]) -> dict[s
     out = copy.deepcopy(dict(mapping))
     out["base"] = apply_overrides(dict(out.get("base", {})), nested)
     return out
-
-
-def _note(progress: Any, text: str) -> None:
-    if progress is not None and hasattr(progress, "note"):
-        progress.note(text)
 
 
 def _max(values: Any) -> float | None:
@@ -70,7 +66,7 @@ def _paper_rows(config, gains, quick: bool, progress: Any) -> list[RerunRow]:
                 continue
             rows.setdefault(r.name, {})[label] = (_max(r.metrics.max_error_after_transient_deg),
                                                   min(r.metrics.band_distance_deg), r.outcome)
-    _note(progress, "kkv: re-run: the paper study's conditions")
+    note(progress, "kkv: re-run: the paper study's conditions")
     out = []
     for cond, v in rows.items():
         (pe, pb, po), (re_, rb, ro) = v["paper"], v["retuned"]
@@ -92,7 +88,7 @@ def _comparison_rows(config, gains, quick: bool, progress: Any) -> list[RerunRow
         res = mcmp.run(mcmp.load(m, name), quick=quick)
         for r in res.runs:
             vals.setdefault((r.scenario_name, r.method_name), {})[label] = _max(r.metrics.max_error_after_transient_deg)
-    _note(progress, "kkv: re-run: the comparison against the DOBC baseline")
+    note(progress, "kkv: re-run: the comparison against the DOBC baseline")
     return [RerunRow("method comparison", f"{scen}, {meth}: largest error after the transient", "deg",
                      v.get("paper"), v.get("retuned"), "lower", "") for (scen, meth), v in vals.items()]
 
@@ -120,7 +116,7 @@ def _monte_carlo_rows(config, gains, quick: bool, progress: Any, scheduler, clie
             res = mc.run(mc.load(m, name), quick=quick, scheduler=scheduler, output_dir=tmp, client=client,
                          processes=processes)
         got[label] = (_mc_numbers(res), res.study.samples)
-    _note(progress, "kkv: re-run: the Monte Carlo study")
+    note(progress, "kkv: re-run: the Monte Carlo study")
     (p, n), (r, _) = got["paper"], got["retuned"]
     note = f"{n} samples"
     return [RerunRow("Monte Carlo", "band-violation rate", "", p["rate"], r["rate"], "lower", note),
@@ -149,7 +145,7 @@ def _worst_case_rows(config, gains, quick: bool, progress: Any, scheduler, clien
         with tempfile.TemporaryDirectory(prefix="kkv-retune-wc-") as tmp:
             res = wc.run(cfg, quick=quick, scheduler=scheduler, output_dir=tmp, client=client, processes=processes)
         got[label] = res
-    _note(progress, "kkv: re-run: the worst-case study")
+    note(progress, "kkv: re-run: the worst-case study")
     rows = []
     for o in got["paper"].objectives:
         r = got["retuned"].objective(o.name)
@@ -178,7 +174,7 @@ def _audit_rows(config, gains, progress: Any) -> list[RerunRow]:
         alpha = lmi.get("value") if isinstance(lmi, Mapping) else None
         got[label] = (rec.evidence.get("gamma_recomputed"), None if alpha is None else 2.0 * float(alpha),
                       rec.verdict, items["eq68"].evidence.get("gamma_with_sym_Q"))
-    _note(progress, "kkv: re-run: the proof audit's recomputed certificate of (68)")
+    note(progress, "kkv: re-run: the proof audit's recomputed certificate of (68)")
     (pg, pa2, pv, pp), (rg, ra2, rv, rp) = got["paper"], got["retuned"]
     return [RerunRow("proof audit", "recomputed gamma of (68) on the operating grid", "1/s", pg, rg, "higher",
                      f"verdict {pv} / {rv}"),

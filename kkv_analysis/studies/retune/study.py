@@ -60,10 +60,8 @@ Study file keys (``studies/retune.toml``): ``[study]`` (the fields of
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -77,12 +75,12 @@ from ...linear.criteria import THRESHOLD_OF, criteria_of
 from ...linear.operating_point import WORST_KEYS
 from ...montecarlo.design import DesignEvaluator, DesignSpace, Gain, UnitSpec, dask_unit_submitter, gain_meta, nsga2
 from ...montecarlo.margins import FREQUENCY_RANGE, MarginPlan
-from ...montecarlo.runner import dask_client, scheduler_address
 from ...montecarlo.sampling import domain_of
 from ...montecarlo.search import EvaluationStore, store_fingerprint
 from ...parameters import from_mapping, shown
 from ...report import fmt, provenance
 from ...report.jsonio import to_jsonable
+from ..cluster_study import ClusterStudy, note, store_file, store_files
 from ..common import read_toml, shortened
 from ..margins.study import ATTITUDE_PARAMETERS, MarginsConfig
 from ..margins.study import load as load_margins
@@ -443,17 +441,12 @@ def bindings(config: RetuneConfig, designs: list[Design], paper: Design, best: D
 
 def store_path(config: RetuneConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
     """``<output_dir>/<study>[-quick].sqlite``: the evaluation store."""
-    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+    return store_file(config.source, output_dir, quick=quick)
 
 
 def store_names(config: RetuneConfig) -> list[str]:
     """The store files this study keeps in the output directory (full and --quick)."""
-    return [store_path(config, ".", quick=q).name for q in (False, True)]
-
-
-def _note(progress: Any, text: str) -> None:
-    if progress is not None and hasattr(progress, "note"):
-        progress.note(text)
+    return store_files(config.source)
 
 
 def _unit_cpu(rec: Mapping[str, Any]) -> float:
@@ -500,33 +493,21 @@ def run(
     space = config.space()
     unit_specs = units(config, quick=quick)
     population, generations = s.search.budget(quick)
-    scheduler_address(scheduler)  # a malformed address is an error before any store is created
     paper_q = space.unit_point(config.paper_gains)
     assert paper_q is not None  # checked by load
     designs: list[Design] = []
     points_of: dict[int, list[PointMargins]] = {}
     cpu: list[float] = []
     unit_cpu: dict[str, list[float]] = {"sim": [], "margins": []}
-    with contextlib.ExitStack() as stack:
-        directory = output_dir if output_dir is not None else stack.enter_context(
-            tempfile.TemporaryDirectory(prefix="kkv-retune-"))
-        spath = store_path(config, directory, quick=quick)
-        store = stack.enter_context(EvaluationStore(spath, store_fingerprint(
+    with ClusterStudy(output_dir=output_dir, temp_prefix="kkv-retune-", scheduler=scheduler, client=client,
+                      workers=s.workers, processes=processes, host=s.local_host) as session:
+        spath = session.path(config.source, quick=quick)
+        store = session.open(spath, lambda p: EvaluationStore(p, store_fingerprint(
             {"study": "retune", "units": [u.identity() for u in unit_specs]})))
         stored_before = len(store)
-        if s.engine == "compiled" and client is None and not scheduler_address(scheduler):
-            from ... import engine
-
-            if not engine.is_cached():
-                _note(progress, "kkv: compiling the simulation engine (first use only; cached afterwards)")
-            engine.warm_up(unit_specs[0].base)
-        if client is not None:
-            where = f"given client ({client.scheduler.address})"
-        else:
-            where = scheduler_address(scheduler) or f"LocalCluster({s.workers} workers x 1 thread)"
-        cm = contextlib.nullcontext(client) if client is not None else dask_client(
-            scheduler, workers=s.workers, processes=processes, host=s.local_host)
-        with cm as c:
+        session.warm_up(s.engine, unit_specs[0].base)
+        where = session.where
+        with session.client() as c:
             evaluator = DesignEvaluator(unit_specs, store, dask_unit_submitter(c, retries=s.retries),
                                         chunk_size=s.chunk_size)
             paper_records = evaluator.evaluate([config.paper_gains])[0]
@@ -552,7 +533,7 @@ def run(
                     G.append(g)
                 feasible = sum(d.feasible for d in designs)
                 best_alpha = max(d.disk_alpha_io_worst for d in designs)
-                _note(progress, f"kkv: generation {generation[0]}: {len(designs)} designs scored, {feasible} meet "
+                note(progress, f"kkv: generation {generation[0]}: {len(designs)} designs scored, {feasible} meet "
                                 f"every constraint; best worst-case alpha {fmt(best_alpha, 3)}")
                 generation[0] += 1
                 return np.asarray(F), np.asarray(G)

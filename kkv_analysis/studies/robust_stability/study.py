@@ -50,14 +50,13 @@ from ...linear.kkv_uncertain import (
 )
 from ...linear.trim import TrimError
 from ...montecarlo.search import Box
-from ...montecarlo.store import SampleStore, fingerprint
 from ...parameters import from_mapping, shown
 from ...report import provenance
 from ...report.jsonio import dumps, to_jsonable
 from ...report.typed import Evidence, from_jsonable
 from ...scenario import Scenario
 from ..common import read_toml
-from ..point_jobs import point_progress, remove_store, run_points, run_stored
+from ..cluster_study import PointStore, run_nominal_and_points, store_file, store_files
 from ..protocol import StudyHooks
 from .config import RobustStabilitySettings
 from ..time_limit import call_with_time_limit
@@ -497,12 +496,12 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
 
 def store_path(config: RobustStabilityConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
     """``<output_dir>/<study>.sqlite`` (``-quick`` for ``--quick``): the resumable store."""
-    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+    return store_file(config.source, output_dir, quick=quick)
 
 
 def store_names(config: RobustStabilityConfig) -> list[str]:
     """The store files this study keeps in the output directory (full and --quick)."""
-    return [store_path(config, ".", quick=q).name for q in (False, True)]
+    return store_files(config.source)
 
 
 def point_key(config: RobustStabilityConfig, ref, opts: PointOptions) -> str:
@@ -523,53 +522,22 @@ def _decode(record: Mapping[str, Any]) -> PointResult:
 def run(config: RobustStabilityConfig, *, quick: bool = False, progress: Any = None, scheduler: str | None = None,
         output_dir: str | Path | None = None) -> RobustStabilityResult:
     """Every point (module docstring), the nominal one in this process with its time responses."""
-    from ...montecarlo.runner import scheduler_address
-
     if not isinstance(config, RobustStabilityConfig):
         raise SimulationTypeError(f"robust_stability.run: config must be a RobustStabilityConfig (from load); "
                                   f"got {type(config).__name__}")
-    scheduler_address(scheduler)  # a malformed address is a named error before any work
     t0 = time.perf_counter()
     s = config.settings
     opts = PointOptions.of(s, quick)
     points = config.points[:1] if quick else config.points
     jobs = [(config.base, config.parameters, label, ref, opts) for label, ref in points]
     labels = [label for label, _ in points]
-    progress = point_progress(progress, len(jobs))
     keys = [point_key(config, ref, opts) for _, ref in points]
-    store = None
-    if output_dir is not None:
-        path = store_path(config, output_dir, quick=quick)
-        created = not path.exists()
-        store = SampleStore(path, fingerprint({"study": "robust_stability", "points": keys}), study=config.source,
-                            required=("key", "point"), records="points")
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 0.0, 1.0)
-    try:
-        nominal = analyse_point(jobs[0])
-    except BaseException:
-        if store is not None:
-            empty = len(store) == 0
-            store.close()
-            if created and empty:
-                remove_store(store.path)
-        raise
-    t_nominal = time.perf_counter() - t0
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 1.0, 1.0)
-    shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
-
-    def run_jobs(js, ls, prog, sink=None):
-        return run_points(analyse_point, js, ls, workers=s.workers, progress=prog, scheduler=scheduler, sink=sink)
-
-    resumed = 0
-    if store is None:
-        rest = run_jobs(jobs[1:], labels[1:], shift)
-    else:
-        before = len(store)
-        rest = run_stored(store, keys, created, jobs, labels, run=run_jobs, encode=_encode, decode=_decode,
-                          progress=shift, first=1)
-        resumed = min(before, len(rest))
+    store = None if output_dir is None else PointStore(
+        path=store_path(config, output_dir, quick=quick), identity={"study": "robust_stability", "points": keys},
+        source=config.source, required=("key", "point"), keys=keys, encode=_encode, decode=_decode)
+    done = run_nominal_and_points(analyse_point, jobs, labels, workers=s.workers, progress=progress,
+                                  scheduler=scheduler, store=store)  # the scheduler address is checked first
+    nominal, rest, resumed, t_nominal = done.nominal, done.rest, done.resumed, done.nominal_s
     responses = _responses(config, nominal, quick)
     all_points = [nominal, *rest]
     info = StudyInfo(title=s.title, source=config.source, monte_carlo_source=config.monte_carlo_source,

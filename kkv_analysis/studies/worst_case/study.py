@@ -52,10 +52,8 @@ and ``[study.scale]`` set the budgets).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -66,7 +64,7 @@ import numpy as np
 
 from ...errors import ConfigError, ParameterError, SimulationTypeError
 from ...montecarlo.margins import MarginPlan
-from ...montecarlo.runner import dask_client, run_pending, scheduler_address
+from ...montecarlo.runner import run_pending
 from ...montecarlo.sampling import flatten_values
 from ...montecarlo.search import (
     NOT_A_MEMBER,
@@ -84,8 +82,9 @@ from ...montecarlo.task import RECORD_KEYS, SampleTask, run_values
 from ...parameters import from_mapping, shown
 from ...report import fmt, provenance
 from ...report.jsonio import to_jsonable
+from ..cluster_study import ClusterStudy, discard_damaged, note, store_file, store_files
 from ..common import read_toml, shortened
-from ..monte_carlo.study import MonteCarloConfig
+from ..monte_carlo.study import MonteCarloConfig, pending_indices
 from ..monte_carlo.study import load as load_monte_carlo
 from ..protocol import StudyHooks
 from .config import WorstCaseSettings
@@ -204,18 +203,12 @@ def _identity(task: SampleTask) -> dict[str, Any]:
 def store_path(config: WorstCaseConfig, output_dir: str | Path, *, quick: bool = False, comparison: bool = False
                ) -> Path:
     """``<output_dir>/<study>[-quick][-mc].sqlite``: the evaluation store, or the comparison sample's store."""
-    stem = Path(config.source).stem + ("-quick" if quick else "") + ("-mc" if comparison else "")
-    return Path(output_dir) / f"{stem}.sqlite"
+    return store_file(config.source, output_dir, quick=quick, suffix="-mc" if comparison else "")
 
 
 def store_names(config: WorstCaseConfig) -> list[str]:
     """The store files this study keeps in the output directory (full and --quick; evaluations and comparison)."""
-    return [store_path(config, ".", quick=q, comparison=c).name for q in (False, True) for c in (False, True)]
-
-
-def _note(progress: Any, text: str) -> None:
-    if progress is not None and hasattr(progress, "note"):
-        progress.note(text)
+    return store_files(config.source, ("", "-mc"))
 
 
 def _reporter(progress: Any, label: str, total: int):
@@ -317,7 +310,7 @@ def _scale_search(config: WorstCaseConfig, box: Box, task: SampleTask, store: Ev
         steps.append(ScaleStep(scale=float(scale), failed=failed, evaluations=len(ev.history),
                                least_band_distance_deg=objective.value(rec), outcome=rec["outcome"],
                                parameters=dict(rec["params"])))
-        _note(progress, f"kkv: scale {scale:g}: {'a member fails' if failed else 'no failing member found'} "
+        note(progress, f"kkv: scale {scale:g}: {'a member fails' if failed else 'no failing member found'} "
                         f"({len(ev.history)} evaluations)")
         return failed
 
@@ -389,36 +382,23 @@ def run(
     ctask = comparison_task(config, quick=quick)
     box = Box(mc.distributions, s.normal_k)
     n_cmp = s.quick_comparison_samples if quick else s.comparison_samples
-    scheduler_address(scheduler)  # a malformed address is an error before any store is created
-    with contextlib.ExitStack() as stack:
-        directory = output_dir if output_dir is not None else stack.enter_context(
-            tempfile.TemporaryDirectory(prefix="kkv-wc-"))
-        spath = store_path(config, directory, quick=quick)
-        cpath = store_path(config, directory, quick=quick, comparison=True)
-        store = stack.enter_context(EvaluationStore(spath, store_fingerprint(_identity(task))))
+    with ClusterStudy(output_dir=output_dir, temp_prefix="kkv-wc-", scheduler=scheduler, client=client,
+                      workers=s.workers, processes=processes, host=s.local_host) as session:
+        spath = session.path(config.source, quick=quick)
+        cpath = session.path(config.source, quick=quick, suffix="-mc")
+        store = session.open(spath, lambda p: EvaluationStore(p, store_fingerprint(_identity(task))))
         stored_before = len(store)
-        cstore = stack.enter_context(SampleStore(cpath, fingerprint(ctask.identity()), study=config.source,
-                                                 required=RECORD_KEYS))
-        if s.engine == "compiled" and client is None and not scheduler_address(scheduler):
-            from ... import engine
-
-            if not engine.is_cached():
-                _note(progress, "kkv: compiling the simulation engine (first use only, about a minute; cached afterwards)")
-            engine.warm_up(task.base)
-        if client is not None:
-            where = f"given client ({client.scheduler.address})"
-        else:
-            where = scheduler_address(scheduler) or f"LocalCluster({s.workers} workers x 1 thread)"
-        cm = contextlib.nullcontext(client) if client is not None else dask_client(
-            scheduler, workers=s.workers, processes=processes, host=s.local_host)
-        with cm as c:
+        cstore = session.open(cpath, lambda p: SampleStore(p, fingerprint(ctask.identity()), study=config.source,
+                                                           required=RECORD_KEYS))
+        session.warm_up(s.engine, task.base)
+        where = session.where
+        with session.client() as c:
             submit = dask_submitter(c, retries=s.retries)
             # the comparison sample: the Monte Carlo study's samples 0..n-1, resumable
             stored = cstore.records(limit=n_cmp)
-            if cstore.damaged:
-                cstore.discard(d["index"] for d in cstore.damaged)
+            discard_damaged(cstore, "comparison sample")
             done = {r["index"] for r in stored}
-            pending = [i for i in range(n_cmp) if i not in done]
+            pending = pending_indices(n_cmp, done)
             cmp_new = 0
             if pending:
                 samples = getattr(progress, "samples", None) if progress is not None else None
@@ -427,7 +407,7 @@ def run(
                                     total=n_cmp, done_before=len(done))
                 cmp_new = stats.written
             records = cstore.records(limit=n_cmp)
-            _note(progress, f"kkv: comparison sample: {len(records)} Monte Carlo samples ({cmp_new} new)")
+            note(progress, f"kkv: comparison sample: {len(records)} Monte Carlo samples ({cmp_new} new)")
             new = 0
             objectives = []
             for objective in OBJECTIVES.values():
@@ -447,7 +427,7 @@ def run(
                 new += ev.new
                 result = _objective_result(objective, box, task, out, records)
                 objectives.append(result)
-                _note(progress, f"kkv: {objective.name}: worst {fmt(result.worst_value, 4)} {objective.unit} after "
+                note(progress, f"kkv: {objective.name}: worst {fmt(result.worst_value, 4)} {objective.unit} after "
                                 f"{out.evaluations} evaluations ({ev.new} new); Monte Carlo worst "
                                 f"{fmt(result.monte_carlo_worst_value, 4)}")
             scale = None
