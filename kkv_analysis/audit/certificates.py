@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 from flint import arb, ctx, fmpq
 
-from .certifiers import check_positive_definite, iv, to_fmpq
+from ..linear.exact import to_fmpq
+from .certifiers import check_positive_definite, iv
 from .exact import record
 
 __all__ = ["sym_q_records", "rate_records", "region_records", "RATE_BACKOFF"]

@@ -40,6 +40,7 @@ from typing import Any
 from flint import arb, ctx, fmpq
 
 from ..errors import ParameterError
+from ..linear.exact import ldl_exact, to_fmpq
 from ..parameters import shown
 
 __all__ = [
@@ -54,7 +55,6 @@ __all__ = [
     "check_positive_definite",
     "enclose_root",
     "iv",
-    "to_fmpq",
 ]
 
 #: What :func:`certify` can answer.
@@ -818,26 +818,6 @@ def check_identity(lhs: Any, rhs: Any, *, statement: str = "lhs = rhs", seed: in
 # ------------------------------------------------------------------------------------------------ exact PD
 
 
-def to_fmpq(x: Any) -> fmpq:
-    """A float (its exact binary value), an int, a Fraction or a decimal string as an exact ``fmpq``."""
-    if isinstance(x, fmpq):
-        return x
-    if isinstance(x, bool):
-        raise ParameterError(f"to_fmpq: a truth value is not a number; got {x!r}")
-    if isinstance(x, int):
-        return fmpq(x)
-    if isinstance(x, str):
-        f = Fraction(x)
-        return fmpq(f.numerator, f.denominator)
-    if isinstance(x, Fraction):
-        return fmpq(x.numerator, x.denominator)
-    v = float(x)
-    if not math.isfinite(v):
-        raise ParameterError(f"to_fmpq: expected a finite number; got {x!r}")
-    n, d = v.as_integer_ratio()
-    return fmpq(n, d)
-
-
 @dataclass(frozen=True)
 class PositiveDefiniteResult:
     """Exact (rational) decision of ``M > 0`` for a symmetric matrix.
@@ -898,32 +878,13 @@ def check_positive_definite(M: Any, *, name: str = "M", exact: bool = False) -> 
             if A[i][j] != A[j][i]:
                 raise ParameterError(f"check_positive_definite: {name} must be exactly symmetric; entry "
                                      f"({i}, {j}) = {A[i][j]} differs from ({j}, {i}) = {A[j][i]}")
-    L = [[fmpq(0)] * n for _ in range(n)]
-    D: list[fmpq] = []
-    for k in range(n):
-        d = A[k][k] - sum((L[k][j] * L[k][j] * D[j] for j in range(k)), fmpq(0))
-        D.append(d)
-        if d <= 0:
-            # v = L^{-T} e_k on the first k+1 coordinates: v^T M v = d_k <= 0
-            v = [fmpq(0)] * n
-            v[k] = fmpq(1)
-            for i in range(k - 1, -1, -1):
-                v[i] = -sum((L[j][i] * v[j] for j in range(i + 1, k + 1)), fmpq(0))
-            if d == 0:  # v^T M v = 0: if M v != 0, a step along e_j with (M v)_j != 0 makes it negative
-                w = [sum((A[i][j] * v[j] for j in range(n)), fmpq(0)) for i in range(n)]
-                j = next((i for i in range(n) if w[i] != 0), None)
-                if j is not None:
-                    t = -w[j] / A[j][j] if A[j][j] > 0 else (fmpq(-1) if w[j] > 0 else fmpq(1))
-                    v[j] += t
-            quad = sum((v[i] * A[i][j] * v[j] for i in range(n) for j in range(n)), fmpq(0))
-            least = min(D)
-            return PositiveDefiniteResult(name, n, False, _qfloat(least), _fraction_text(least),
-                                          failing_index=k, witness=tuple(_fraction_text(x) for x in v),
-                                          witness_value=_fraction_text(quad),
-                                          witness_rayleigh=_fraction_text(quad / sum((x * x for x in v), fmpq(0))))
-        L[k][k] = fmpq(1)
-        for i in range(k + 1, n):
-            L[i][k] = (A[i][k] - sum((L[i][j] * L[k][j] * D[j] for j in range(k)), fmpq(0))) / d
-    least = min(D)
+    decision = ldl_exact(A)  # the exact LDL^T (kkv_analysis.linear.exact)
+    least = min(decision.pivots)
+    if not decision.positive_definite:
+        v, quad = decision.witness, decision.quad
+        return PositiveDefiniteResult(name, n, False, _qfloat(least), _fraction_text(least),
+                                      failing_index=decision.failing_index,
+                                      witness=tuple(_fraction_text(x) for x in v), witness_value=_fraction_text(quad),
+                                      witness_rayleigh=_fraction_text(quad / sum((x * x for x in v), fmpq(0))))
     return PositiveDefiniteResult(name, n, True, _qfloat(least), _fraction_text(least))
 

@@ -45,7 +45,8 @@ from flint import arb, ctx, fmpq
 from ..errors import ParameterError
 from ..parameters import shown
 from . import sos
-from .certifiers import check_positive_definite, to_fmpq
+from ..linear.exact import to_fmpq
+from .certifiers import check_positive_definite
 from .exact import exact_row, item_grade, record
 from .items import REGION, AuditItem, Curve, Panel, Plot, Row, num
 

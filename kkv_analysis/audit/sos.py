@@ -41,7 +41,8 @@ from flint import fmpq
 
 from ..errors import ParameterError
 from ..parameters import shown
-from .certifiers import check_positive_definite, to_fmpq
+from ..linear.exact import to_fmpq
+from .certifiers import check_positive_definite
 from .lmi import solve
 
 __all__ = ["gram_basis", "decrease_polynomial", "find_decrease", "verify_decrease", "DecreaseAnswer",
@@ -235,10 +236,6 @@ class DecreaseCheck:
                 "identity_residual_max": self.identity_residual_max, **self.details}
 
 
-def _fq(x: sp.Rational) -> fmpq:
-    return fmpq(int(x.p), int(x.q))
-
-
 def verify_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol], inputs: Sequence[sp.Symbol],
                     P: np.ndarray, gamma: Any, mu: Any, grams: Sequence[np.ndarray],
                     basis: Sequence[Monomial]) -> DecreaseCheck:
@@ -257,7 +254,7 @@ def verify_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol]
     P = np.asarray(P, dtype=float)
     half = sp.Rational(1, 2)
     Pq = [[(_rational(P[i, j]) + _rational(P[j, i])) * half for j in range(n)] for i in range(n)]
-    p_res = check_positive_definite([[_fq(v) for v in row] for row in Pq], name="P")
+    p_res = check_positive_definite([[to_fmpq(v) for v in row] for row in Pq], name="P")
     details: dict[str, Any] = {"P_pd": p_res.to_dict(), "fields": len(polys), "basis_size": len(basis)}
     if not p_res.positive_definite:
         return DecreaseCheck(False, "P > 0", p_res.least_pivot, (), None, details)
@@ -287,7 +284,7 @@ def verify_decrease(fields: Sequence[Sequence[Any]], states: Sequence[sp.Symbol]
                    sp.Poly(0, *gens))
         if form != target:
             return DecreaseCheck(False, "identity", p_res.least_pivot, tuple(pivots), worst, details)
-        q_res = check_positive_definite([[_fq(v) for v in row] for row in Q], name=f"Q_{k}")
+        q_res = check_positive_definite([[to_fmpq(v) for v in row] for row in Q], name=f"Q_{k}")
         pivots.append(q_res.least_pivot)
         if not q_res.positive_definite:
             details[f"Q_{k}_pd"] = q_res.to_dict()

@@ -22,21 +22,59 @@ the answer does not depend on rounding.
   when ``||R||_2 < tau``, which ``||R||_F^2 < tau^2`` (exact) implies.
   One exact matrix product instead of an exact factorisation (a
   fraction-free LU's entries grow with the matrix size; a product's do not).
+  A sufficient test: fast on the large LMI certificates, it proves the
+  positive side only.
+* :func:`ldl_exact`: the complete decision, for the audit's smaller matrices: the LDL^T factorisation
+  without pivoting in rationals (Sylvester's criterion: positive definite iff every pivot is > 0), with a
+  rational witness ``v`` of ``v^T M v <= 0`` when it is not
+  (:func:`kkv_analysis.audit.certifiers.check_positive_definite` reports it).
+* :func:`to_fmpq`: a number (a float at its exact binary value, an int, a Fraction, a sympy Rational, a
+  decimal string) as an exact rational: the one converter of the package.
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
 from flint import fmpq, fmpq_mat, fmpq_poly
 
-__all__ = ["hurwitz_exact", "positive_definite_exact", "to_fmpq_mat", "fmpq_to_float"]
+from ..errors import ParameterError
+
+__all__ = ["LdlDecision", "hurwitz_exact", "ldl_exact", "positive_definite_exact", "to_fmpq", "to_fmpq_mat",
+           "fmpq_to_float"]
 
 
-def _q(x: float) -> fmpq:
-    return fmpq(*float(x).as_integer_ratio())
+def to_fmpq(x: Any) -> fmpq:
+    """A float (its exact binary value), an int, a Fraction, a sympy Rational or a decimal string as an exact
+    ``fmpq``.
+
+    Raises
+    ------
+    ParameterError
+        A truth value, or a float that is not finite.
+    """
+    if isinstance(x, fmpq):
+        return x
+    if isinstance(x, bool):
+        raise ParameterError(f"to_fmpq: a truth value is not a number; got {x!r}")
+    if isinstance(x, int):
+        return fmpq(x)
+    if isinstance(x, str):
+        f = Fraction(x)
+        return fmpq(f.numerator, f.denominator)
+    if isinstance(x, numbers.Rational):  # Fraction, and sympy's Rational and Integer (registered as Rational)
+        return fmpq(int(x.numerator), int(x.denominator))
+    v = float(x)
+    if not math.isfinite(v):
+        raise ParameterError(f"to_fmpq: expected a finite number; got {x!r}")
+    n, d = v.as_integer_ratio()
+    return fmpq(n, d)
 
 
 def to_fmpq_mat(X: np.ndarray) -> fmpq_mat:
@@ -45,7 +83,7 @@ def to_fmpq_mat(X: np.ndarray) -> fmpq_mat:
     if not np.all(np.isfinite(X)):
         raise ValueError("to_fmpq_mat: the matrix has a non-finite entry")
     r, c = X.shape
-    return fmpq_mat(r, c, [_q(v) for v in X.ravel()])
+    return fmpq_mat(r, c, [to_fmpq(v) for v in X.ravel()])
 
 
 def fmpq_to_float(X: fmpq_mat) -> np.ndarray:
@@ -133,7 +171,7 @@ def positive_definite_exact(S: fmpq_mat, S_float: np.ndarray | None = None) -> d
         out.update(positive_definite=False, tau=tau, residual_frobenius=float("nan"))
         return out
     Lq = to_fmpq_mat(L)
-    tq = _q(tau)
+    tq = to_fmpq(tau)
     R = S - Lq * Lq.transpose()
     for i in range(n):
         R[i, i] = R[i, i] - tq
@@ -142,6 +180,54 @@ def positive_definite_exact(S: fmpq_mat, S_float: np.ndarray | None = None) -> d
     out.update(positive_definite=bool(ok), tau=tau, residual_frobenius=float(fro2) ** 0.5 if fro2 < 10 ** 300 else
                float("inf"))
     return out
+
+
+@dataclass(frozen=True)
+class LdlDecision:
+    """:func:`ldl_exact`'s answer: the pivots computed (all ``n`` when positive definite), the index where
+    the factorisation stopped (``None``: positive definite), and there a witness ``v`` with
+    ``v^T M v = quad <= 0`` exactly."""
+
+    positive_definite: bool
+    pivots: tuple[fmpq, ...]
+    failing_index: int | None = None
+    witness: tuple[fmpq, ...] | None = None
+    quad: fmpq | None = None
+
+
+def ldl_exact(A: Sequence[Sequence[fmpq]]) -> LdlDecision:
+    """Decide exactly whether the symmetric rational matrix ``A`` (rows of ``fmpq``) is positive definite.
+
+    The LDL^T factorisation without pivoting: ``A`` is positive definite iff every pivot ``d_k`` is > 0 (the
+    leading principal minors are the products of the pivots: Sylvester's criterion). At the first pivot
+    ``d_k <= 0``, ``v = L^{-T} e_k`` on the first ``k + 1`` coordinates gives ``v^T A v = d_k``; when
+    ``d_k = 0`` and ``A v != 0``, a step along a coordinate ``j`` with ``(A v)_j != 0`` makes the value
+    negative. Written here (not a library's) because the witness is part of the answer; the caller checks
+    the symmetry.
+    """
+    n = len(A)
+    L = [[fmpq(0)] * n for _ in range(n)]
+    D: list[fmpq] = []
+    for k in range(n):
+        d = A[k][k] - sum((L[k][j] * L[k][j] * D[j] for j in range(k)), fmpq(0))
+        D.append(d)
+        if d <= 0:
+            v = [fmpq(0)] * n
+            v[k] = fmpq(1)
+            for i in range(k - 1, -1, -1):
+                v[i] = -sum((L[j][i] * v[j] for j in range(i + 1, k + 1)), fmpq(0))
+            if d == 0:
+                w = [sum((A[i][j] * v[j] for j in range(n)), fmpq(0)) for i in range(n)]
+                j = next((i for i in range(n) if w[i] != 0), None)
+                if j is not None:
+                    t = -w[j] / A[j][j] if A[j][j] > 0 else (fmpq(-1) if w[j] > 0 else fmpq(1))
+                    v[j] += t
+            quad = sum((v[i] * A[i][j] * v[j] for i in range(n) for j in range(n)), fmpq(0))
+            return LdlDecision(False, tuple(D), k, tuple(v), quad)
+        L[k][k] = fmpq(1)
+        for i in range(k + 1, n):
+            L[i][k] = (A[i][k] - sum((L[i][j] * L[k][j] * D[j] for j in range(k)), fmpq(0))) / d
+    return LdlDecision(True, tuple(D))
 
 
 def hermitian_embedding(re: fmpq_mat, im: fmpq_mat) -> fmpq_mat:

@@ -118,9 +118,9 @@ def _monte_carlo_rows(config, gains, quick: bool, progress: Any, scheduler, clie
         got[label] = (_mc_numbers(res), res.study.samples)
     note(progress, "kkv: re-run: the Monte Carlo study")
     (p, n), (r, _) = got["paper"], got["retuned"]
-    note = f"{n} samples"
-    return [RerunRow("Monte Carlo", "band-violation rate", "", p["rate"], r["rate"], "lower", note),
-            RerunRow("Monte Carlo", "least distance to the band edge", "deg", p["least"], r["least"], "higher", note),
+    sampled = f"{n} samples"
+    return [RerunRow("Monte Carlo", "band-violation rate", "", p["rate"], r["rate"], "lower", sampled),
+            RerunRow("Monte Carlo", "least distance to the band edge", "deg", p["least"], r["least"], "higher", sampled),
             RerunRow("Monte Carlo", "median input-output disk margin α", "", p["alpha"], r["alpha"], "higher",
                      "samples with margins"),
             RerunRow("Monte Carlo", "fraction of analysed samples meeting every threshold", "", p["all"], r["all"],
