@@ -61,7 +61,8 @@ def param(
     domain : str
         ``"finite"``, ``"positive"`` (> 0), ``"nonneg"`` (>= 0), ``"range"``
         (``lo <= x <= hi``, either bound may be None), ``"open_range"``
-        (``lo < x < hi``), ``"int"`` (integer in ``[lo, hi]``, ``hi``
+        (``lo < x < hi``), ``"left_open"`` (``lo < x <= hi``), ``"right_open"``
+        (``lo <= x < hi``), ``"int"`` (integer in ``[lo, hi]``, ``hi``
         defaulting to :data:`~kkv_analysis.limits.MAX_INT`), ``"choice"`` (one of
         ``choices``), ``"text"`` (non-empty string) or ``"bool"``.
     unit : str
@@ -121,6 +122,10 @@ def _domain_text(meta: Mapping[str, Any]) -> str:
         if hi is not None:
             parts.append(f"< {hi:g}")
         return "finite and " + " and ".join(parts)
+    if d == "left_open":
+        return f"in ({lo:g}, {hi:g}]"
+    if d == "right_open":
+        return f"in [{lo:g}, {hi:g})"
     if d == "int":
         upper = "2^63 - 1" if hi is None or hi == MAX_INT else f"{hi:,}"
         return f"an integer in [{lo:,}, {upper}]" if lo is not None else f"an integer <= {upper}"
@@ -142,17 +147,7 @@ def _check_scalar(path: str, x: Any, meta: Mapping[str, Any]) -> float:
         v = float(x)
     except OverflowError:  # an integer beyond the float range (~1.8e308)
         raise ParameterError(f"{path} must be {expected}{unit}; got {shown(x)}") from None
-    d, lo, hi = meta["domain"], meta["lo"], meta["hi"]
-    ok = math.isfinite(v)
-    if ok and d == "positive":
-        ok = v > 0
-    elif ok and d == "nonneg":
-        ok = v >= 0
-    elif ok and d == "range":
-        ok = (lo is None or v >= lo) and (hi is None or v <= hi)
-    elif ok and d == "open_range":
-        ok = (lo is None or v > lo) and (hi is None or v < hi)
-    if not ok:
+    if not _in_domain(v, meta):
         raise ParameterError(f"{path} must be {expected}{unit}; got {shown(x)}")
     return v
 
@@ -218,6 +213,10 @@ def _in_domain(v: float, meta: Mapping[str, Any]) -> bool:
         return (lo is None or v >= lo) and (hi is None or v <= hi)
     if d == "open_range":
         return (lo is None or v > lo) and (hi is None or v < hi)
+    if d == "left_open":
+        return lo < v <= hi
+    if d == "right_open":
+        return lo <= v < hi
     return True
 
 

@@ -20,6 +20,7 @@ from scipy import stats
 
 from kkv_analysis.errors import ConfigError, StoreIntegrityError
 from kkv_analysis.montecarlo.runner import dask_client
+from kkv_analysis.studies import cluster_study
 from kkv_analysis.montecarlo.sampling import flatten_values, sample_values
 from kkv_analysis.montecarlo.store import SampleStore, record_digest
 from kkv_analysis.report.jsonio import to_jsonable
@@ -275,7 +276,7 @@ def test_damaged_store_through_the_cli_is_exit_1_with_the_file_named(copy_of_sto
     def no_cluster(*a, **k):
         raise AssertionError("a cluster was started for a damaged store")
 
-    monkeypatch.setattr(mc, "dask_client", no_cluster)
+    monkeypatch.setattr(cluster_study, "dask_client", no_cluster)  # the skeleton every dask study starts its cluster by
     rc = main(["run", str(study), "--output", str(out)])
     err = capsys.readouterr().err
     assert rc == 1 and "kkv: store error:" in err and str(path) in err and "Traceback" not in err

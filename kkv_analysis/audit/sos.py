@@ -37,7 +37,6 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 import sympy as sp
-from flint import fmpq
 
 from ..errors import ParameterError
 from ..parameters import shown

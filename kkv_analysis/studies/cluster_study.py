@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..montecarlo.runner import dask_client, scheduler_address
 from .point_jobs import discard_damaged, point_progress, remove_store, run_points, run_stored
 
 __all__ = ["ClusterStudy", "PointStore", "PointsRun", "discard_damaged", "note", "run_nominal_and_points", "store_file",
@@ -96,8 +97,6 @@ class ClusterStudy:
         self.directory: Path = Path(".")
 
     def __enter__(self) -> ClusterStudy:
-        from ..montecarlo.runner import scheduler_address
-
         self.address = scheduler_address(self._scheduler)  # a malformed address: a named error, nothing created
         if self._output_dir is None and self._temp_prefix is not None:
             self.directory = Path(self._stack.enter_context(tempfile.TemporaryDirectory(prefix=self._temp_prefix)))
@@ -145,8 +144,6 @@ class ClusterStudy:
 
     def client(self) -> contextlib.AbstractContextManager:
         """The dask client: the given one (left open), or a new one closed with its local cluster on exit."""
-        from ..montecarlo.runner import dask_client
-
         if self._given is not None:
             return contextlib.nullcontext(self._given)
         return dask_client(self._scheduler, workers=self._workers, processes=self._processes, host=self._host)

@@ -2,12 +2,13 @@
 
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
-Monte Carlo study's and the worst-case study's ``[study]`` keys
-(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`, and every kind of
-:data:`SETTINGS_OF`, such as :class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The
-other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
-checks this catalogue against each study's own set of accepted keys and against the defaults its
-``load`` applies (so the two cannot drift apart).
+``[study]`` keys of every kind that declares its settings: the Monte Carlo and retune studies'
+(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
+:class:`~kkv_analysis.studies.retune.config.RetuneSettings`) and every kind of :data:`SETTINGS_OF`, such as
+:class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`. The tables outside ``[study]`` (a
+scenario's runs, the margins study's sweeps) and the margins study's ``[study]`` table, still parsed by hand,
+are declared here once, and a test checks this catalogue against each study's own set of accepted keys and
+against the defaults its ``load`` applies (so the two cannot drift apart).
 
 Used by ``kkv keys KIND`` / ``kkv describe STUDY.toml``, by the generated reference page
 ``docs/study-keys.md`` (:func:`markdown`) and by the JSON Schema for editors (:func:`json_schema`).
@@ -129,6 +130,9 @@ def validated_keys(cls: type, prefix: str) -> list[KeyDoc]:
 
 #: Fields validated by hand (no :func:`~kkv_analysis.parameters.param` metadata), documented here.
 _PLAIN_FIELDS = {
+    "study.trajectories": KeyDoc(
+        "study.trajectories", "string", "", "(none)", "path of a paper_reproduction study file, relative to this one",
+        "the runs whose trajectories the along-trajectory checks use"),
     "study.margins.thresholds.delay_margin_s": KeyDoc(
         "study.margins.thresholds.delay_margin_s", "number", "s", "(none)", "finite and > 0 (optional)",
         "least delay margin per loop; without it the delay margins are tabulated but not tested"),
@@ -162,49 +166,20 @@ def _entries(table: str, what: str) -> list[KeyDoc]:
     ]
 
 
+#: The keys outside ``[study]`` of the kinds whose ``[study]`` table is declared (:data:`SETTINGS_OF`), and every
+#: key of the kinds still parsed by hand (the margins study).
 _STUDY = {
     "paper_reproduction": [
-        *_COMMON,
-        _k("study.title", "string", '"Paper reproduction"', "any text", "report title"),
-        _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
-           "simulation engine ('compiled' runs the same block functions fused and compiled, equal to round-off; "
-           "'interconnect' steps the python-control interconnect itself, several times slower)"),
-        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
-        _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
-        _k("study.steady_error_fraction", "number", "0.1", "in (0, 1]",
-           "'disturbances well suppressed' holds when the error after the transient stays below this fraction "
-           "of the band half-width (our threshold)"),
         _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
         *_entries("conditions", "working conditions (at least one)"),
         *_entries("variants", "the configuration as printed and each departure on its own"),
     ],
     "method_comparison": [
-        *_COMMON,
-        _k("study.title", "string", '"Method comparison"', "any text", "report title"),
-        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
-        _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
-        _k("study.settling_tolerance_deg", "number", "0.2", "finite and > 0",
-           "settling: the error stays within this after each reference jump", "deg"),
-        _k("study.precision_margin", "number", "0.05", "in [0, 1)",
-           "the proposed law 'wins' on precision when its error is below (1 - margin) x the comparator's"),
-        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "'matched': a method with a matching rule (the DOBC baseline) takes its gains from the proposed law's; "
-           "'explicit': its sections' values as given"),
-        _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
-           "simulation engine for every method ('compiled' runs each registered method's block functions fused "
-           "and compiled, equal to round-off; 'interconnect' steps the python-control interconnect itself)"),
         _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
         *_entries("scenarios", "scenarios (each run with every method)"),
         *_entries("methods", "control methods (each run in every scenario)"),
     ],
     "proof_audit": [
-        *_COMMON,
-        _k("study.title", "string", '"Proof audit"', "any text", "report title"),
-        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick trajectory runs", "s"),
-        _k("study.grid", "integer", "3", "an integer in [2, 20]", "points per axis of the state grids of the "
-           "pointwise checks"),
-        _k("study.trajectories", "string", "(none)", "path of a paper_reproduction study file, relative to this "
-           "one", "the runs whose trajectories the along-trajectory checks use"),
         _k("base", "table", "{}", "a scenario", "the scenario the audit checks"),
     ],
     "margins": [
@@ -255,10 +230,6 @@ _STUDY = {
         _k("alternatives[].overrides", "table", "{}", "a partial scenario", "merged into [base]"),
     ],
     "overview": [
-        *_COMMON,
-        _k("study.title", "string", '"Overview"', "any text", "report title"),
-        _k("study.reuse", "boolean", "true", "true or false", "reuse a study's saved result written from the same "
-           "study file by the same committed code"),
         *[_k(f"studies.{k}", "string", "required", f"path of a {k} study file, relative to this one",
              f"the {k.replace('_', ' ')} study") for k in STUDIES],
     ],
@@ -268,6 +239,10 @@ _STUDY = {
 #: class (the one validation style: the keys and the schema are generated from its fields): kind ->
 #: ``"module:Class"``, imported on use. :func:`kkv_analysis.studies.register_kind` adds to it.
 SETTINGS_OF: dict[str, str] = {
+    "paper_reproduction": "kkv_analysis.studies.paper_reproduction.config:PaperSettings",
+    "method_comparison": "kkv_analysis.studies.method_comparison.config:ComparisonSettings",
+    "proof_audit": "kkv_analysis.studies.proof_audit.config:AuditSettings",
+    "overview": "kkv_analysis.studies.overview.config:OverviewSettings",
     "worst_case": "kkv_analysis.studies.worst_case.config:WorstCaseSettings",
     "robust_stability": "kkv_analysis.studies.robust_stability.config:RobustStabilitySettings",
 }
@@ -321,7 +296,7 @@ def keys_of(kind: str) -> list[KeyDoc]:
                "one draw for every element of a vector or matrix"),
         ]
     elif kind in SETTINGS_OF:
-        own = validated_keys(settings_class(kind), "study")
+        own = validated_keys(settings_class(kind), "study") + list(_STUDY.get(kind, ()))
     elif kind == "retune":
         from .retune.config import GainEntry, RetuneSettings
 

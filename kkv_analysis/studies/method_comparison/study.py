@@ -48,13 +48,13 @@ from ...parameters import shown
 from ...report import provenance
 from ...report.jsonio import to_jsonable
 from ...scenario import Scenario, apply_overrides, scenario_from_mapping
-from ...simulation import ENGINES, SimulationResult
+from ...parameters import from_mapping
+from ...simulation import SimulationResult
+from .config import DEFAULT_ENGINE, GAIN_RULES, ComparisonSettings  # noqa: F401 (DEFAULT_ENGINE, GAIN_RULES re-exported)
 from ..common import (
     check_file_names,
     check_run_settings,
     check_keys,
-    choice,
-    positive,
     read_csv_signals,
     save_csv,
     simulate_runs,
@@ -82,14 +82,8 @@ __all__ = [
 ]
 
 _TOP_KEYS = {"study", "base", "scenarios", "methods"}
-_STUDY_KEYS = {
-    "kind", "title", "quick_t_final", "transient_s", "settling_tolerance_deg", "precision_margin", "gain_rule",
-    "engine",
-}
-#: The default engine: the compiled one (every registered method has a kernel; same runs to round-off).
-DEFAULT_ENGINE = "compiled"
+_STUDY_KEYS = {f.name for f in dataclasses.fields(ComparisonSettings)}
 _ENTRY_KEYS = {"name", "description", "overrides"}
-GAIN_RULES = ("matched", "explicit")
 
 
 @dataclass(frozen=True)
@@ -160,16 +154,12 @@ def apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> ComparisonConfig:
     """Validate a parsed study file (strict keys; errors name the file, the key, the value and the domain)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
-    study = mapping["study"]
-    check_keys(study, _STUDY_KEYS, "study", source)
+    st = from_mapping(ComparisonSettings, mapping["study"], source=source, prefix="study")
     base_map = mapping.get("base")
     if not isinstance(base_map, Mapping):
         raise ConfigError(f"{source}: missing required table 'base'")
     scenario_from_mapping(base_map, source=source, prefix="base")
-    rule = choice(study.get("gain_rule", "matched"), "study.gain_rule", source, GAIN_RULES)
-    margin = study.get("precision_margin", 0.05)
-    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < 1:
-        raise ParameterError(f"{source}: study.precision_margin must be a number in [0, 1); got {margin!r}")
+    rule = st.gain_rule
     scen = _entries(mapping, "scenarios", source)
     meth = _entries(mapping, "methods", source)
     runs = []
@@ -186,20 +176,18 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> Compariso
             runs.append(Run(sc["name"], me["name"], s, {"scenario": ov_s, "method": ov_m}))
     check_file_names([r.name for r in runs], "run (scenario / method)", source)
     config = ComparisonConfig(
-        title=str(study.get("title", "Method comparison")),
-        quick_t_final=positive(study.get("quick_t_final", 2.0), "study.quick_t_final", source),
-        transient_s=positive(study.get("transient_s", 1.0), "study.transient_s", source),
-        settling_tolerance_deg=positive(
-            study.get("settling_tolerance_deg", 0.2), "study.settling_tolerance_deg", source, unit="deg"
-        ),
-        precision_margin=float(margin),
+        title=st.title,
+        quick_t_final=st.quick_t_final,
+        transient_s=st.transient_s,
+        settling_tolerance_deg=st.settling_tolerance_deg,
+        precision_margin=st.precision_margin,
         gain_rule=rule,
         scenarios=tuple((e["name"], str(e.get("description", ""))) for e in scen),
         methods=tuple((e["name"], str(e.get("description", ""))) for e in meth),
         runs=tuple(runs),
         source=source,
         raw=raw,
-        engine=choice(study.get("engine", DEFAULT_ENGINE), "study.engine", source, ENGINES),
+        engine=st.engine,
     )
     check_run_settings([(r.scenario_name + " / " + r.method_name, r.scenario) for r in runs], source=source,
                        quick_t_final=config.quick_t_final, transient_s=config.transient_s, engine=config.engine)

@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
+from ...parameters import from_mapping
 from ...report import provenance
 from ...report.provenance import UNKNOWN
 from ...evidence import GRADES, weakest
@@ -55,6 +56,7 @@ from ..claims import CLAIMS, Claim
 from ..common import check_keys, read_toml
 from .result import STUDY_NAMES, ClaimRow, OverviewResult, StudyUsed, VerdictWord
 from ..protocol import StudyHooks
+from .config import OverviewSettings
 
 __all__ = ["OverviewConfig", "OverviewResult", "ClaimRow", "StudyUsed", "RESULT_TYPE", "load", "run", "render",
            "combine", "verdict_words", "STUDY_ORDER", "STUDY_NAMES", "VerdictWord"]
@@ -63,7 +65,7 @@ __all__ = ["OverviewConfig", "OverviewResult", "ClaimRow", "StudyUsed", "RESULT_
 STUDY_ORDER = ("paper_reproduction", "method_comparison", "proof_audit", "margins", "monte_carlo", "robust_stability")
 
 _TOP_KEYS = {"study", "studies"}
-_STUDY_KEYS = {"kind", "title", "reuse"}
+_STUDY_KEYS = {f.name for f in dataclasses.fields(OverviewSettings)}
 
 
 @dataclass(frozen=True)
@@ -80,11 +82,7 @@ class OverviewConfig:
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: Path | None = None) -> OverviewConfig:
     """Validate a parsed overview file (strict keys; every study file must exist and be of its kind)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
-    study = mapping["study"]
-    check_keys(study, _STUDY_KEYS, "study", source)
-    reuse = study.get("reuse", True)
-    if not isinstance(reuse, bool):
-        raise ConfigError(f"{source}: study.reuse must be true or false; got {reuse!r}")
+    st = from_mapping(OverviewSettings, mapping["study"], source=source, prefix="study")
     table = mapping.get("studies")
     if not isinstance(table, Mapping):
         raise ConfigError(f"{source}: missing required table 'studies' (one study file per kind: "
@@ -110,7 +108,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: P
             raise ConfigError(f"{source}: studies.{kind} = {value!r} is a study of kind {got!r}, not {kind!r}")
         studies.append((kind, path))
     check_output_names(studies, source)
-    return OverviewConfig(title=str(study.get("title", "Overview")), reuse=reuse, studies=tuple(studies),
+    return OverviewConfig(title=st.title, reuse=st.reuse, studies=tuple(studies),
                           source=source, raw=raw)
 
 

@@ -21,18 +21,21 @@ Study file keys (``studies/paper_reproduction.toml``):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from ...errors import ConfigError, ParameterError
+from ...errors import ConfigError
 from ...metrics import tracking_metrics
 from ...report import provenance
 from ...report.typed import Provenance
 from ...scenario import Scenario, apply_overrides, scenario_from_mapping
-from ...simulation import ENGINES, SimulationResult
+from ...parameters import from_mapping
+from ...simulation import SimulationResult
+from .config import PaperSettings
 from .result import (  # noqa: F401 (re-exported: the result types, verdicts and findings are in paper_result)
     AXIS_SYMBOLS,
     ClaimVerdict,
@@ -47,20 +50,15 @@ from .result import (  # noqa: F401 (re-exported: the result types, verdicts and
     verdicts,
 )
 from ..reconstructions import RECONSTRUCTIONS  # noqa: F401 (re-exported: the comparison report lists them too)
-from ..common import (as_saved, check_file_names, check_run_settings, check_keys, choice, positive, read_csv_signals, simulate_runs, slug,
+from ..common import (as_saved, check_file_names, check_run_settings, check_keys, read_csv_signals, simulate_runs, slug,
                      tracking_signals, write_signals)  # noqa: F401 (write_signals: study API)
 from ..protocol import StudyHooks
 
 __all__ = ["RunSpec", "PaperStudyConfig", "PaperResult", "RESULT_TYPE", "load", "run", "render", "build_scenarios",
            "verdicts", "read_signals", "write_signals"]
 
-#: The default engine: the compiled one, the fastest that gives the same answer (the study's runs agree with
-#: the interconnect engine to round-off in every metric, with the same diagnoses at the same times;
-#: ``tests/test_engine.py`` keeps the two in agreement).
-DEFAULT_ENGINE = "compiled"
-
 _TOP_KEYS = {"study", "base", "conditions", "variants"}
-_STUDY_KEYS = {"kind", "title", "quick_t_final", "transient_s", "steady_error_fraction", "engine"}
+_STUDY_KEYS = {f.name for f in dataclasses.fields(PaperSettings)}
 _RUN_KEYS = {"name", "description", "overrides"}
 
 
@@ -124,22 +122,11 @@ def build_scenarios(mapping: Mapping[str, Any], source: str) -> tuple[Scenario, 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> PaperStudyConfig:
     """Validate a parsed study file (strict keys; errors name file and key)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
-    study = mapping["study"]
-    check_keys(study, _STUDY_KEYS, "study", source)
+    s = from_mapping(PaperSettings, mapping["study"], source=source, prefix="study")
     base, runs = build_scenarios(mapping, source)
-    frac = study.get("steady_error_fraction", 0.1)
-    if isinstance(frac, bool) or not isinstance(frac, (int, float)) or not 0 < frac <= 1:
-        raise ParameterError(f"{source}: study.steady_error_fraction must be in (0, 1]; got {frac!r}")
     config = PaperStudyConfig(
-        title=str(study.get("title", "Paper reproduction")),
-        quick_t_final=positive(study.get("quick_t_final", 2.0), "study.quick_t_final", source),
-        transient_s=positive(study.get("transient_s", 1.0), "study.transient_s", source),
-        steady_error_fraction=float(frac),
-        runs=runs,
-        base=base,
-        source=source,
-        raw=raw,
-        engine=choice(study.get("engine", DEFAULT_ENGINE), "study.engine", source, ENGINES),
+        title=s.title, quick_t_final=s.quick_t_final, transient_s=s.transient_s,
+        steady_error_fraction=s.steady_error_fraction, runs=runs, base=base, source=source, raw=raw, engine=s.engine,
     )
     check_run_settings([(r.name, r.scenario) for r in runs], source=source, quick_t_final=config.quick_t_final,
                        transient_s=config.transient_s, engine=config.engine)

@@ -47,13 +47,14 @@ from ...audit.items import (
 )
 from ...errors import ConfigError, ParameterError
 from ...evidence import GRADE_MEANINGS, GRADES, check_grade, weakest
-from ...parameters import shown
+from ...parameters import from_mapping, shown
 from ...report import Document, figure_svg, fmt, provenance
 from ...report.typed import Evidence, Finding, Provenance, StudyResult
 from ...report.typst_doc import Math, escape, mnum, rich
 from ...scenario import Scenario, scenario_from_mapping
-from ..common import check_keys, engine_row, positive, read_toml, shortened
+from ..common import check_keys, engine_row, read_toml, shortened
 from ..protocol import StudyHooks
+from .config import AuditSettings
 
 __all__ = [
     "RESULT_TYPE",
@@ -74,7 +75,7 @@ __all__ = [
 ]
 
 _TOP_KEYS = {"study", "base"}
-_STUDY_KEYS = {"kind", "title", "trajectories", "quick_t_final", "grid"}
+_STUDY_KEYS = {f.name for f in dataclasses.fields(AuditSettings)}
 
 
 @dataclass(frozen=True)
@@ -91,14 +92,10 @@ class AuditConfig:
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", *, directory: Path | None = None) -> AuditConfig:
     """Validate a parsed study file; the trajectory study is read relative to ``directory``."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
-    study = mapping["study"]
-    check_keys(study, _STUDY_KEYS, "study", source)
+    st = from_mapping(AuditSettings, mapping["study"], source=source, prefix="study")
     base = scenario_from_mapping(mapping.get("base", {}), source=source, prefix="base")
-    grid = study.get("grid", 3)
-    if isinstance(grid, bool) or not isinstance(grid, int) or not 2 <= grid <= 20:
-        raise ParameterError(f"{source}: study.grid must be an integer in [2, 20]; got {grid!r}")
     runs: list[tuple[str, Scenario]] = []
-    ref = study.get("trajectories")
+    ref = st.trajectories
     if ref is not None:
         from ..paper_reproduction import study as paper_reproduction
 
@@ -114,8 +111,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", *, directory
         cfg = paper_reproduction.load(mapping_t, path.name)
         runs = [(r.name, r.scenario) for r in cfg.runs if r.group == "condition"]
     return AuditConfig(
-        title=str(study.get("title", "Proof audit")), base=base, trajectory_runs=tuple(runs),
-        quick_t_final=positive(study.get("quick_t_final", 2.0), "study.quick_t_final", source), grid=grid,
+        title=st.title, base=base, trajectory_runs=tuple(runs), quick_t_final=st.quick_t_final, grid=st.grid,
         source=source, raw=raw,
     )
 
