@@ -123,9 +123,9 @@ def _domain_text(meta: Mapping[str, Any]) -> str:
             parts.append(f"< {hi:g}")
         return "finite and " + " and ".join(parts)
     if d == "left_open":
-        return f"in ({lo:g}, {hi:g}]"
+        return f"a number in ({lo:g}, {hi:g}]"
     if d == "right_open":
-        return f"in [{lo:g}, {hi:g})"
+        return f"a number in [{lo:g}, {hi:g})"
     if d == "int":
         upper = "2^63 - 1" if hi is None or hi == MAX_INT else f"{hi:,}"
         return f"an integer in [{lo:,}, {upper}]" if lo is not None else f"an integer <= {upper}"
@@ -142,7 +142,8 @@ def _check_scalar(path: str, x: Any, meta: Mapping[str, Any]) -> float:
     unit = f" [{meta['unit']}]" if meta["unit"] else ""
     expected = _domain_text(meta)
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{path} must be a number, {expected}{unit}; got {shown(x)}")
+        what = expected if expected.startswith("a number") else f"a number, {expected}"
+        raise ParameterError(f"{path} must be {what}{unit}; got {shown(x)}")
     try:
         v = float(x)
     except OverflowError:  # an integer beyond the float range (~1.8e308)

@@ -8,7 +8,7 @@ import re
 import pypdf
 import pytest
 
-from kkv_analysis.errors import ConfigError
+from kkv_analysis.errors import ConfigError, ParameterError
 from kkv_analysis.report.typed import VERDICTS, Evidence, Finding
 from kkv_analysis.studies import load_study
 from kkv_analysis.studies.overview import study as ov
@@ -246,7 +246,9 @@ def test_bad_overview_files_are_named(repo, tmp_path, edit, message):
         shutil.copy(p, tmp_path / p.name)
     path = tmp_path / "overview.toml"
     path.write_text(edit((repo / "studies" / "overview.toml").read_text()))
-    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    # a value outside its domain (study.reuse = "yes") is a ParameterError, as in every kind that declares its
+    # settings; a malformed file is a ConfigError; the message is the same
+    with pytest.raises((ConfigError, ParameterError), match=message.replace("(", r"\(").replace(")", r"\)")):
         load_study(path)
 
 

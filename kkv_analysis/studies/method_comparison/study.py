@@ -154,6 +154,7 @@ def apply_gain_rule(s: Scenario, rule: str, where: str, overrides: Mapping[str, 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> ComparisonConfig:
     """Validate a parsed study file (strict keys; errors name the file, the key, the value and the domain)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
+    check_keys(mapping["study"], _STUDY_KEYS, "study", source)  # a renamed key is named with its new name
     st = from_mapping(ComparisonSettings, mapping["study"], source=source, prefix="study")
     base_map = mapping.get("base")
     if not isinstance(base_map, Mapping):

@@ -82,6 +82,7 @@ class OverviewConfig:
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", directory: Path | None = None) -> OverviewConfig:
     """Validate a parsed overview file (strict keys; every study file must exist and be of its kind)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
+    check_keys(mapping["study"], _STUDY_KEYS, "study", source)  # a renamed key is named with its new name
     st = from_mapping(OverviewSettings, mapping["study"], source=source, prefix="study")
     table = mapping.get("studies")
     if not isinstance(table, Mapping):

@@ -122,6 +122,7 @@ def build_scenarios(mapping: Mapping[str, Any], source: str) -> tuple[Scenario, 
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> PaperStudyConfig:
     """Validate a parsed study file (strict keys; errors name file and key)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
+    check_keys(mapping["study"], _STUDY_KEYS, "study", source)  # a renamed key is named with its new name
     s = from_mapping(PaperSettings, mapping["study"], source=source, prefix="study")
     base, runs = build_scenarios(mapping, source)
     config = PaperStudyConfig(

@@ -92,6 +92,7 @@ class AuditConfig:
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"", *, directory: Path | None = None) -> AuditConfig:
     """Validate a parsed study file; the trajectory study is read relative to ``directory``."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
+    check_keys(mapping["study"], _STUDY_KEYS, "study", source)  # a renamed key is named with its new name
     st = from_mapping(AuditSettings, mapping["study"], source=source, prefix="study")
     base = scenario_from_mapping(mapping.get("base", {}), source=source, prefix="base")
     runs: list[tuple[str, Scenario]] = []
