@@ -2,11 +2,11 @@
 
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
-``[study]`` keys of every kind that declares its settings: the Monte Carlo and retune studies'
+``[study]`` keys of every kind, each of which declares its settings: the Monte Carlo and retune studies'
 (:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
 :class:`~kkv_analysis.studies.retune.config.RetuneSettings`) and every kind of :data:`SETTINGS_OF`, such as
 :class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`. The tables outside ``[study]`` (a
-scenario's runs, the margins study's sweeps) and the margins study's ``[study]`` table, still parsed by hand,
+scenario's runs, the margins study's sweeps) and the few plain fields of those settings (:data:`_PLAIN_FIELDS`)
 are declared here once, and a test checks this catalogue against each study's own set of accepted keys and
 against the defaults its ``load`` applies (so the two cannot drift apart).
 
@@ -130,6 +130,11 @@ def validated_keys(cls: type, prefix: str) -> list[KeyDoc]:
 
 #: Fields validated by hand (no :func:`~kkv_analysis.parameters.param` metadata), documented here.
 _PLAIN_FIELDS = {
+    "study.sigmas": KeyDoc("study.sigmas", "array of numbers", "", "[0]", "each in [-2, 2]", "disk-margin skews σ"),
+    **{f"study.thresholds.{name}": KeyDoc(f"study.thresholds.{name}", "number", unit, "(none)", "finite and > 0",
+                                          f"{what} threshold; a threshold not given is not tested")
+       for name, unit, what in (("gain_margin_db", "dB", "gain-margin"), ("phase_margin_deg", "deg", "phase-margin"),
+                                ("delay_margin_s", "s", "delay-margin"), ("disk_alpha", "", "disk-margin α"))},
     "study.trajectories": KeyDoc(
         "study.trajectories", "string", "", "(none)", "path of a paper_reproduction study file, relative to this one",
         "the runs whose trajectories the along-trajectory checks use"),
@@ -150,11 +155,6 @@ def _k(key, type_, default, domain, doc, unit=""):
     return KeyDoc(key, type_, unit, default, domain, doc)
 
 
-_COMMON = [
-    _k("study.kind", "string", "required", "the study kind", "which study this file runs"),
-]
-_RUNS = ("name", "description", "overrides")
-
 
 def _entries(table: str, what: str) -> list[KeyDoc]:
     return [
@@ -166,8 +166,7 @@ def _entries(table: str, what: str) -> list[KeyDoc]:
     ]
 
 
-#: The keys outside ``[study]`` of the kinds whose ``[study]`` table is declared (:data:`SETTINGS_OF`), and every
-#: key of the kinds still parsed by hand (the margins study).
+#: The keys outside ``[study]`` of the kinds whose ``[study]`` table is declared (:data:`SETTINGS_OF`).
 _STUDY = {
     "paper_reproduction": [
         _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
@@ -183,30 +182,6 @@ _STUDY = {
         _k("base", "table", "{}", "a scenario", "the scenario the audit checks"),
     ],
     "margins": [
-        *_COMMON,
-        _k("study.title", "string", '"Stability margins"', "any text", "report title"),
-        _k("study.nominal_deg", "array of 3 numbers", "[10, 10, 0]", "|pitch| < 90", "nominal trim attitude "
-           "[pitch, yaw, roll]", "deg"),
-        _k("study.disturbance", "string", '"constant"', "one of 'none', 'constant'",
-           "disturbance at trim: none, or frozen at its bias"),
-        _k("study.trim_tol", "number", "1e-09", "finite and > 0", "largest accepted trim residual"),
-        _k("study.sigmas", "array of numbers", "[0]", "each in [-2, 2]", "disk-margin skews σ"),
-        _k("study.refine", "boolean", "true", "true or false", "refine the worst disk-margin frequency beyond "
-           "the grid"),
-        _k("study.workers", "integer", "2", "an integer in [1, 256]",
-           "worker processes of the local dask cluster for the points (1: in this process; --scheduler: a running "
-           "cluster)"),
-        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "gains of an alternative method with a matching rule, e.g. the DOBC (as in the comparison study)"),
-        _k("study.frequency.min", "number", "0.001", "finite and > 0", "lowest frequency of the grid", "rad/s"),
-        _k("study.frequency.max", "number", "1000", "finite, > min", "highest frequency of the grid", "rad/s"),
-        _k("study.frequency.points", "integer", "241", "an integer in [3, 100,000]", "log-spaced grid points"),
-        _k("study.frequency.quick_points", "integer", "61", "an integer in [3, 100,000]", "grid points of --quick"),
-        _k("study.thresholds.gain_margin_db", "number", "(none)", "finite and > 0", "gain-margin threshold", "dB"),
-        _k("study.thresholds.phase_margin_deg", "number", "(none)", "finite and > 0", "phase-margin threshold",
-           "deg"),
-        _k("study.thresholds.delay_margin_s", "number", "(none)", "finite and > 0", "delay-margin threshold", "s"),
-        _k("study.thresholds.disk_alpha", "number", "(none)", "finite and > 0", "disk-margin threshold α"),
         _k("base", "table", "{}", "a scenario", "the scenario at the operating points"),
         _k("sweeps", "array of tables", "[]", "[[sweeps]] entries", "one-parameter sweeps"),
         _k("sweeps[].name", "string", "required", "unique", "sweep name"),
@@ -242,6 +217,7 @@ SETTINGS_OF: dict[str, str] = {
     "paper_reproduction": "kkv_analysis.studies.paper_reproduction.config:PaperSettings",
     "method_comparison": "kkv_analysis.studies.method_comparison.config:ComparisonSettings",
     "proof_audit": "kkv_analysis.studies.proof_audit.config:AuditSettings",
+    "margins": "kkv_analysis.studies.margins.config:MarginsSettings",
     "overview": "kkv_analysis.studies.overview.config:OverviewSettings",
     "worst_case": "kkv_analysis.studies.worst_case.config:WorstCaseSettings",
     "robust_stability": "kkv_analysis.studies.robust_stability.config:RobustStabilitySettings",

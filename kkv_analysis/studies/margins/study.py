@@ -103,13 +103,14 @@ from ...linear.operating_point import (
     OperatingPoint,
     analyse_operating_point,
 )
-from ...linear.trim import DISTURBANCE_MODES, trim_scenario
+from ...linear.trim import trim_scenario
 from ...linear.trim import FALLBACK_ENGINE as TRIM_ENGINE
-from ...parameters import shown
+from ...parameters import from_mapping, shown
 from ...report import fmt, provenance
 from ...report.jsonio import dumps, to_jsonable
 from ...scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
-from ..common import check_keys, choice, csv_cell, positive
+from ..common import check_keys, choice, csv_cell
+from .config import MarginsFrequency, MarginsSettings, MarginsThresholds
 from .result import (
     AMPLITUDE_PARAMETER,
     THRESHOLD_OF,
@@ -130,7 +131,7 @@ from .result import (
     point_entries,
     point_table,
 )
-from ..method_comparison.study import GAIN_RULES, apply_gain_rule
+from ..method_comparison.study import apply_gain_rule
 from ..cluster_study import PointStore, run_nominal_and_points, store_file, store_files
 from ..point_jobs import run_points
 from ..protocol import StudyHooks
@@ -161,12 +162,9 @@ RESULT_TYPE = MarginsResult
 
 _TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
 _ALTERNATIVE_KEYS = {"name", "description", "overrides"}
-_STUDY_KEYS = {
-    "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
-    "gain_rule",
-}
-_FREQ_KEYS = {"min", "max", "points", "quick_points"}
-_THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
+_STUDY_KEYS = {f.name for f in dataclasses.fields(MarginsSettings)}
+_FREQ_KEYS = {f.name for f in dataclasses.fields(MarginsFrequency)}
+_THRESHOLD_KEYS = {f.name for f in dataclasses.fields(MarginsThresholds)}
 _SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
 _MAP_KEYS = {"name", "description", "x", "y", "quick_values"}
 ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "reference.roll_deg": 2}
@@ -424,36 +422,17 @@ def _check_point_count(sweeps: Any, maps: Any, source: str) -> None:
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsConfig:
     """Validate a parsed margins study file (every swept scenario is built and checked here)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
-    study = mapping["study"]
-    check_keys(study, _STUDY_KEYS, "study", source)
+    check_keys(mapping["study"], _STUDY_KEYS, "study", source)  # a renamed key is named with its new name
+    st = from_mapping(MarginsSettings, mapping["study"], source=source, prefix="study")
     base_map = copy.deepcopy(dict(mapping.get("base", {})))
     base = scenario_from_mapping(base_map, source=source, prefix="base")
-    nominal = _angles(study.get("nominal_deg", [10.0, 10.0, 0.0]), "study.nominal_deg", source)
-    disturbance = choice(study.get("disturbance", "constant"), "study.disturbance", source, DISTURBANCE_MODES)
-    trim_tol = positive(study.get("trim_tol", 1e-9), "study.trim_tol", source, unit="")
-    sig = study.get("sigmas", [0.0])
-    if not isinstance(sig, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in sig):
-        raise ParameterError(f"{source}: study.sigmas must be a list of numbers (skews in [-2, 2]); got {sig!r}")
-    refine = study.get("refine", True)
-    if not isinstance(refine, bool):
-        raise ParameterError(f"{source}: study.refine must be true or false; got {refine!r}")
-    freq = study.get("frequency", {})
-    check_keys(freq, _FREQ_KEYS, "study.frequency", source)
-    lo = positive(freq.get("min", 1e-3), "study.frequency.min", source, unit="rad/s")
-    hi = positive(freq.get("max", 1e3), "study.frequency.max", source, unit="rad/s")
-    if not hi > lo:
-        raise ParameterError(f"{source}: study.frequency.max must exceed study.frequency.min; got {hi!r} <= {lo!r}")
-    n = _integer(freq.get("points", 241), "study.frequency.points", source, 3, 100_000)
-    nq = _integer(freq.get("quick_points", 61), "study.frequency.quick_points", source, 3, 100_000)
-    th = study.get("thresholds", {})
-    check_keys(th, _THRESHOLD_KEYS, "study.thresholds", source)
-    thresholds = {}
-    for key in sorted(_THRESHOLD_KEYS):
-        if key in th:
-            thresholds[key] = positive(th[key], f"study.thresholds.{key}", source, unit="")
+    nominal = st.nominal_deg
+    f = st.frequency
+    lo, hi, n, nq = f.min, f.max, f.points, f.quick_points
+    thresholds = st.thresholds.given()
     try:
-        MarginSettings(omega=np.logspace(math.log10(lo), math.log10(hi), n), sigmas=tuple(sig),
-                       disturbance=disturbance, trim_tol=trim_tol, refine=refine)
+        MarginSettings(omega=np.logspace(math.log10(lo), math.log10(hi), n), sigmas=st.sigmas,
+                       disturbance=st.disturbance, trim_tol=st.trim_tol, refine=st.refine)
     except ParameterError as exc:
         raise ParameterError(f"{source}: study: {exc}") from None
     entries = mapping.get("sweeps", [])
@@ -464,7 +443,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     alt_entries = mapping.get("alternatives", [])
     if not isinstance(alt_entries, list):
         raise ConfigError(f"{source}: 'alternatives' must be an array of tables ([[alternatives]]); got {alt_entries!r}")
-    rule = choice(study.get("gain_rule", "matched"), "study.gain_rule", source, GAIN_RULES)
+    rule = st.gain_rule
     alternatives = []
     for k, e in enumerate(alt_entries):
         where = f"alternatives[{k}]"
@@ -486,10 +465,9 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     if len(set(names)) != len(names):
         raise ConfigError(f"{source}: sweep, map and alternative names must be unique; got {names}")
     return MarginsConfig(
-        title=str(study.get("title", "Stability margins")), base=base, nominal_deg=nominal, disturbance=disturbance,
-        trim_tol=trim_tol, sigmas=tuple(float(x) for x in sig), refine=refine, frequency=(lo, hi, n, nq),
-        thresholds=thresholds, sweeps=sweeps, maps=maps, alternatives=tuple(alternatives), source=source, raw=raw,
-        workers=_integer(study.get("workers", 2), "study.workers", source, 1, 256),
+        title=st.title, base=base, nominal_deg=nominal, disturbance=st.disturbance, trim_tol=st.trim_tol,
+        sigmas=st.sigmas, refine=st.refine, frequency=(lo, hi, n, nq), thresholds=thresholds, sweeps=sweeps,
+        maps=maps, alternatives=tuple(alternatives), source=source, raw=raw, workers=st.workers,
     )
 
 
