@@ -17,7 +17,7 @@ complex block bounded on sampled members. Then
 * the worst-case disk margins at the plant input and output (:func:`kkv_analysis.linear.worst_case_disk_margin`);
 * at the nominal point, the destabilising member's nonlinear time response (compiled engine).
 
-Points run on dask as the margins study's do (:mod:`..point_jobs`: a local cluster of ``[study].workers``
+Points run on dask as the margins study's do (:mod:`..cluster_study`: a local cluster of ``[study].workers``
 processes by default, ``kkv run ... --scheduler ADDR``), the nominal point in this process; with an output
 directory each point's result is committed to ``<study>.sqlite`` (``<study>-quick.sqlite``) as it arrives,
 keyed by its reference attitude and settings, so an interrupted run resumes. ``--quick``: the nominal
