@@ -170,3 +170,63 @@ def test_points_without_a_store_all_run_and_a_failed_nominal_point_leaves_no_sto
 def test_a_nominal_analysis_of_its_own_is_used_for_the_first_job_only(tmp_path):
     out = run_nominal_and_points(_square, [2, 3], ["n", "x"], workers=1, nominal=lambda j: {"nominal": j})
     assert out.nominal == {"nominal": 2} and out.rest == [_square(3)]
+
+
+# ------------------------------------------------------------------ the per-point jobs (studies/point_jobs.py)
+
+def test_the_cli_progress_object_hears_once_per_finished_point():
+    from kkv_analysis.studies.point_jobs import point_progress
+
+    heard = []
+
+    class Cli:
+        def points(self, label, done, total, rate):
+            heard.append((label, done, total, rate > 0))
+
+    cb = point_progress(Cli(), 3)
+    cb("a", 0, 3, 0.0, 1.0)  # before the point: nothing
+    assert heard == []
+    cb("a", 0, 3, 1.0, 1.0)  # after it: one line, the count of points done so far
+    cb("b", 1, 3, 0.0, 1.0)
+    cb("b", 1, 3, 1.0, 1.0)
+    assert heard == [("a", 1, 3, True), ("b", 2, 3, True)]
+    assert point_progress(None, 3) is None
+    plain = lambda *a: None  # noqa: E731 -- a plain callback is handed through as it is
+    assert point_progress(plain, 3) is plain
+
+
+def test_a_damaged_record_is_reported_deleted_and_its_point_runs_again(tmp_path, capsys):
+    import sqlite3
+
+    from kkv_analysis.studies.point_jobs import discard_damaged
+
+    jobs, labels = [1, 2, 3], ["n", "a", "b"]
+    spec = _store(tmp_path, jobs)
+    run_nominal_and_points(_square, jobs, labels, workers=1, store=spec)
+    with sqlite3.connect(spec.path) as db:  # point 2's digest no longer matches its record
+        db.execute("UPDATE samples SET digest = '0' WHERE idx = 2")
+    with SampleStore(spec.path, fingerprint(dict(spec.identity)), required=spec.required, records="points") as store:
+        assert [r["index"] for r in store.records()] == [1]
+        assert [d["index"] for d in discard_damaged(store, "point")] == [2]
+        assert len(store) == 1  # deleted, so that its point is written again
+    assert "toy.sqlite: point 2 is damaged" in capsys.readouterr().err
+    seen = []
+    again = run_nominal_and_points(lambda j: seen.append(j) or _square(j), jobs, labels, workers=1, store=spec)
+    assert again.rest == [_square(2), _square(3)] and again.resumed == 1 and seen == [1, 3]
+    with SampleStore(spec.path, fingerprint(dict(spec.identity)), required=spec.required, records="points") as store:
+        assert len(store.records()) == 2 and not store.damaged
+
+
+def test_a_stored_record_of_another_key_is_not_used(tmp_path):
+    from kkv_analysis.studies.point_jobs import run_stored
+
+    jobs, labels = [1, 2], ["n", "a"]
+    spec = _store(tmp_path, jobs)
+    with _opener(tmp_path / "other.sqlite") as store:
+        # index 1 stored under a key sorting after this run's key ("key-2"): another point's record, run again
+        store.write([{"index": 1, "outcome": "completed", "key": "zzz", "point": json.dumps({"value": -1})}])
+        ran = []
+        out, resumed = run_stored(store, spec.keys, jobs, labels, encode=spec.encode, decode=spec.decode,
+                                  run=lambda js, ls, prog, sink: [ran.extend(js) or _square(j) for j in js])
+    assert out == [_square(2)] and resumed == 0 and ran == [2]
+
