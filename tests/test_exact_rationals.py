@@ -65,3 +65,37 @@ def test_the_certifier_reports_the_linear_decision():
     r = check_positive_definite([[1.0, 2.0], [2.0, 1.0]], name="M")
     assert not r.positive_definite and r.failing_index == 1 and r.witness_value == "-3"
     assert check_positive_definite([[2, 1], [1, 2]]).least_pivot == 1.5
+
+
+# ------------------------------------------------------------------ Routh's array and the residual bound
+
+def test_routh_sign_changes_count_the_right_half_plane_roots():
+    import numpy as np
+
+    from kkv_analysis.linear.exact import hurwitz_exact
+
+    # det(sI - A) for A = diag(1, 2, -4): (s - 1)(s - 2)(s + 4) = s^3 + s^2 - 10 s + 8; Routh's first column
+    # 1, 1, (1 * -10 - 1 * 8) / 1 = -18, 8: signs +, +, -, +, two changes = the two roots 1 and 2
+    two = hurwitz_exact(np.diag([1.0, 2.0, -4.0]))
+    assert two["first_column_signs"] == [1, 1, -1, 1] and two["sign_changes"] == 2 and not two["hurwitz"]
+    # A = diag(1, -2, -4): s^3 + 5 s^2 + 2 s - 8; column 1, 5, (5 * 2 + 8) / 5 = 18/5, -8: one change
+    one = hurwitz_exact(np.diag([1.0, -2.0, -4.0]))
+    assert one["first_column_signs"] == [1, 1, 1, -1] and one["sign_changes"] == 1
+    stable = hurwitz_exact(np.diag([-1.0, -2.0, -4.0]))
+    assert stable["hurwitz"] and stable["sign_changes"] == 0
+
+
+def test_the_residual_bound_decides_not_the_float_image():
+    from flint import fmpq_mat
+
+    from kkv_analysis.linear.exact import positive_definite_exact
+
+    # S = diag(1/2, y) exactly, with the float image 0.5 I: tau = 1/4, L L^T = I/4, R = S - L L^T - tau I =
+    # diag(0, y - 1/2), so the proof holds iff (y - 1/2)^2 < tau^2 = 1/16, i.e. |y - 1/2| < 1/4
+    def proven(y):
+        S = fmpq_mat(2, 2, [fmpq(1, 2), 0, 0, y])
+        return positive_definite_exact(S, S_float=[[0.5, 0.0], [0.0, 0.5]])["positive_definite"]
+
+    assert proven(fmpq(26, 100)) and proven(fmpq(74, 100))  # just inside
+    assert not proven(fmpq(1, 4)) and not proven(fmpq(3, 4))  # on the bound: not proven
+    assert not proven(fmpq(0))  # singular S: a misleading float image proves nothing (residual 1/4 < 1)
