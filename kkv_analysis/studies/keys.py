@@ -2,10 +2,9 @@
 
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
-``[study]`` keys of every kind, each of which declares its settings: the Monte Carlo and retune studies'
-(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
-:class:`~kkv_analysis.studies.retune.config.RetuneSettings`) and every kind of :data:`SETTINGS_OF`, such as
-:class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`. The tables outside ``[study]`` (a
+``[study]`` keys of every kind, each of which declares its settings in :data:`SETTINGS_OF` (for example
+:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
+:class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The tables outside ``[study]`` (a
 scenario's runs, the margins study's sweeps) and the few plain fields of those settings (:data:`_PLAIN_FIELDS`)
 are declared here once, and a test checks this catalogue against each study's own set of accepted keys and
 against the defaults its ``load`` applies (so the two cannot drift apart).
@@ -204,6 +203,25 @@ _STUDY = {
         _k("alternatives[].description", "string", '""', "any text", "what it is"),
         _k("alternatives[].overrides", "table", "{}", "a partial scenario", "merged into [base]"),
     ],
+    "monte_carlo": [
+        _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
+        _k("distributions", "table", "required", "one table per uncertain scenario key",
+           "the uncertainty set: distributions.<scenario key> = {dist, lo, hi | mean, std, mode, shared}"),
+        _k("distributions.<key>.dist", "string", "required", "one of 'uniform', 'normal'", "distribution"),
+        _k("distributions.<key>.lo", "number or array", "required for uniform", "<= hi", "lower bound"),
+        _k("distributions.<key>.hi", "number or array", "required for uniform", ">= lo", "upper bound"),
+        _k("distributions.<key>.mean", "number or array", "required for normal", "finite", "mean"),
+        _k("distributions.<key>.std", "number or array", "required for normal", "finite and > 0",
+           "standard deviation"),
+        _k("distributions.<key>.mode", "string", '"set"', "one of 'set', 'add', 'scale'",
+           "the draw replaces the nominal value, is added to it, or multiplies it"),
+        _k("distributions.<key>.shared", "boolean", "false", "true or false",
+           "one draw for every element of a vector or matrix"),
+    ],
+    "retune": [
+        _k("gains", "array of tables", "required", "one table per decision variable",
+           "the gains searched: [[gains]] parameter, lo, hi, scale"),
+    ],
     "overview": [
         *[_k(f"studies.{k}", "string", "required", f"path of a {k} study file, relative to this one",
              f"the {k.replace('_', ' ')} study") for k in STUDIES],
@@ -214,6 +232,8 @@ _STUDY = {
 #: class (the one validation style: the keys and the schema are generated from its fields): kind ->
 #: ``"module:Class"``, imported on use. :func:`kkv_analysis.studies.register_kind` adds to it.
 SETTINGS_OF: dict[str, str] = {
+    "monte_carlo": "kkv_analysis.studies.monte_carlo.config:MonteCarloSettings",
+    "retune": "kkv_analysis.studies.retune.config:RetuneSettings",
     "paper_reproduction": "kkv_analysis.studies.paper_reproduction.config:PaperSettings",
     "method_comparison": "kkv_analysis.studies.method_comparison.config:ComparisonSettings",
     "proof_audit": "kkv_analysis.studies.proof_audit.config:AuditSettings",
@@ -221,6 +241,13 @@ SETTINGS_OF: dict[str, str] = {
     "overview": "kkv_analysis.studies.overview.config:OverviewSettings",
     "worst_case": "kkv_analysis.studies.worst_case.config:WorstCaseSettings",
     "robust_stability": "kkv_analysis.studies.robust_stability.config:RobustStabilitySettings",
+}
+
+
+#: The arrays of tables whose entries are declared as a dataclass of :func:`~kkv_analysis.parameters.param`
+#: fields: kind -> (table, ``"module:Class"``), imported on use.
+ENTRIES_OF: dict[str, tuple[str, str]] = {
+    "retune": ("gains", "kkv_analysis.studies.retune.config:GainEntry"),
 }
 
 
@@ -253,37 +280,15 @@ def keys_of(kind: str) -> list[KeyDoc]:
     """
     if kind not in KINDS_TEXT:
         raise ValueError(f"study kind must be one of {sorted(KINDS_TEXT)}; got {kind!r}")
-    if kind == "monte_carlo":
-        from .monte_carlo.config import MonteCarloSettings
-
-        own = validated_keys(MonteCarloSettings, "study") + [
-            _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
-            _k("distributions", "table", "required", "one table per uncertain scenario key",
-               "the uncertainty set: distributions.<scenario key> = {dist, lo, hi | mean, std, mode, shared}"),
-            _k("distributions.<key>.dist", "string", "required", "one of 'uniform', 'normal'", "distribution"),
-            _k("distributions.<key>.lo", "number or array", "required for uniform", "<= hi", "lower bound"),
-            _k("distributions.<key>.hi", "number or array", "required for uniform", ">= lo", "upper bound"),
-            _k("distributions.<key>.mean", "number or array", "required for normal", "finite", "mean"),
-            _k("distributions.<key>.std", "number or array", "required for normal", "finite and > 0",
-               "standard deviation"),
-            _k("distributions.<key>.mode", "string", '"set"', "one of 'set', 'add', 'scale'",
-               "the draw replaces the nominal value, is added to it, or multiplies it"),
-            _k("distributions.<key>.shared", "boolean", "false", "true or false",
-               "one draw for every element of a vector or matrix"),
-        ]
-    elif kind in SETTINGS_OF:
-        own = validated_keys(settings_class(kind), "study") + list(_STUDY.get(kind, ()))
-    elif kind == "retune":
-        from .retune.config import GainEntry, RetuneSettings
-
-        own = validated_keys(RetuneSettings, "study") + [
-            _k("gains", "array of tables", "required", "one table per decision variable",
-               "the gains searched: [[gains]] parameter, lo, hi, scale")] + [
-            KeyDoc(f"gains[].{f.name}", _type_of(dict(f.metadata)), f.metadata.get("unit", ""),
-                   _toml(f.default) if f.default is not dataclasses.MISSING else "required",
-                   _domain_text(dict(f.metadata)), f.metadata.get("doc", "")) for f in dataclasses.fields(GainEntry)]
-    else:
-        own = list(_STUDY[kind])
+    own = validated_keys(settings_class(kind), "study") if kind in SETTINGS_OF else []
+    own += list(_STUDY.get(kind, ()))
+    if kind in ENTRIES_OF:  # the entries of an array of tables, declared as a dataclass of param fields
+        table, where = ENTRIES_OF[kind]
+        module, _, name = where.partition(":")
+        entry = getattr(importlib.import_module(module), name)
+        own += [KeyDoc(f"{table}[].{f.name}", _type_of(dict(f.metadata)), f.metadata.get("unit", ""),
+                       _toml(f.default) if f.default is not dataclasses.MISSING else "required",
+                       _domain_text(dict(f.metadata)), f.metadata.get("doc", "")) for f in dataclasses.fields(entry)]
     at = _SCENARIO_AT.get(kind)
     return own + (scenario_keys(at) if at else [])
 
