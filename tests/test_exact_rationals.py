@@ -11,7 +11,7 @@ import pytest
 import sympy as sp
 from flint import fmpq
 
-from kkv_analysis.audit.certifiers import check_positive_definite
+from kkv_analysis.audit import check_positive_definite  # the public path (as tests/test_audit_certify.py)
 from kkv_analysis.errors import ParameterError
 from kkv_analysis.linear.exact import ldl_exact, to_fmpq
 
