@@ -276,3 +276,11 @@ def test_the_readme_example_runs_and_says_what_its_comments_say(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("proven ") and lines[1].startswith("counterexample (0.64453125,)")
     assert lines[2] == "identical" and lines[3].startswith("different 2/cos(theta)")
+
+
+def test_enclose_root_bisects_towards_the_sign_change_when_the_slope_contains_zero():
+    # f(x) = 2 - x^2 on [-0.5, 3]: f' = -2x contains 0, so the start is bisected first: f(-0.5) = 1.75 > 0 and
+    # f(1.25) = 0.4375 > 0, so the root is in the upper half [1.25, 3] (Bolzano), where Newton then encloses
+    # the one root sqrt(2) = 1.41421356237...
+    r = enclose_root(lambda x: 2 - x * x, (-0.5, 3.0))
+    assert r.unique and r.lo <= math.sqrt(2.0) <= r.hi and r.hi - r.lo < 1e-12
