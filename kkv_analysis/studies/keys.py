@@ -2,12 +2,12 @@
 
 Scenario keys (``[base]`` and every ``overrides`` table) come straight from the parameter metadata the
 reports use (:func:`kkv_analysis.parameters.param` on :class:`~kkv_analysis.scenario.Scenario`); so do the
-Monte Carlo study's and the worst-case study's ``[study]`` keys
-(:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`, and every kind of
-:data:`SETTINGS_OF`, such as :class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The
-other studies parse their ``[study]`` tables by hand, so their keys are declared here once, and a test
-checks this catalogue against each study's own set of accepted keys and against the defaults its
-``load`` applies (so the two cannot drift apart).
+``[study]`` keys of every kind, each of which declares its settings in :data:`SETTINGS_OF` (for example
+:class:`~kkv_analysis.studies.monte_carlo.config.MonteCarloSettings`,
+:class:`~kkv_analysis.studies.worst_case.config.WorstCaseSettings`). The tables outside ``[study]`` (a
+scenario's runs, the margins study's sweeps) and the few plain fields of those settings (:data:`_PLAIN_FIELDS`)
+are declared here once, and a test checks this catalogue against each study's own set of accepted keys and
+against the defaults its ``load`` applies (so the two cannot drift apart).
 
 Used by ``kkv keys KIND`` / ``kkv describe STUDY.toml``, by the generated reference page
 ``docs/study-keys.md`` (:func:`markdown`) and by the JSON Schema for editors (:func:`json_schema`).
@@ -129,6 +129,14 @@ def validated_keys(cls: type, prefix: str) -> list[KeyDoc]:
 
 #: Fields validated by hand (no :func:`~kkv_analysis.parameters.param` metadata), documented here.
 _PLAIN_FIELDS = {
+    "study.sigmas": KeyDoc("study.sigmas", "array of numbers", "", "[0]", "each in [-2, 2]", "disk-margin skews σ"),
+    **{f"study.thresholds.{name}": KeyDoc(f"study.thresholds.{name}", "number", unit, "(none)", "finite and > 0",
+                                          f"{what} threshold; a threshold not given is not tested")
+       for name, unit, what in (("gain_margin_db", "dB", "gain-margin"), ("phase_margin_deg", "deg", "phase-margin"),
+                                ("delay_margin_s", "s", "delay-margin"), ("disk_alpha", "", "disk-margin α"))},
+    "study.trajectories": KeyDoc(
+        "study.trajectories", "string", "", "(none)", "path of a paper_reproduction study file, relative to this one",
+        "the runs whose trajectories the along-trajectory checks use"),
     "study.margins.thresholds.delay_margin_s": KeyDoc(
         "study.margins.thresholds.delay_margin_s", "number", "s", "(none)", "finite and > 0 (optional)",
         "least delay margin per loop; without it the delay margins are tabulated but not tested"),
@@ -146,11 +154,6 @@ def _k(key, type_, default, domain, doc, unit=""):
     return KeyDoc(key, type_, unit, default, domain, doc)
 
 
-_COMMON = [
-    _k("study.kind", "string", "required", "the study kind", "which study this file runs"),
-]
-_RUNS = ("name", "description", "overrides")
-
 
 def _entries(table: str, what: str) -> list[KeyDoc]:
     return [
@@ -162,76 +165,22 @@ def _entries(table: str, what: str) -> list[KeyDoc]:
     ]
 
 
+#: The keys outside ``[study]`` of the kinds whose ``[study]`` table is declared (:data:`SETTINGS_OF`).
 _STUDY = {
     "paper_reproduction": [
-        *_COMMON,
-        _k("study.title", "string", '"Paper reproduction"', "any text", "report title"),
-        _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
-           "simulation engine ('compiled' runs the same block functions fused and compiled, equal to round-off; "
-           "'interconnect' steps the python-control interconnect itself, several times slower)"),
-        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
-        _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
-        _k("study.steady_error_fraction", "number", "0.1", "in (0, 1]",
-           "'disturbances well suppressed' holds when the error after the transient stays below this fraction "
-           "of the band half-width (our threshold)"),
         _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
         *_entries("conditions", "working conditions (at least one)"),
         *_entries("variants", "the configuration as printed and each departure on its own"),
     ],
     "method_comparison": [
-        *_COMMON,
-        _k("study.title", "string", '"Method comparison"', "any text", "report title"),
-        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick runs", "s"),
-        _k("study.transient_s", "number", "1", "finite and > 0", "metrics 'after the transient' start here", "s"),
-        _k("study.settling_tolerance_deg", "number", "0.2", "finite and > 0",
-           "settling: the error stays within this after each reference jump", "deg"),
-        _k("study.precision_margin", "number", "0.05", "in [0, 1)",
-           "the proposed law 'wins' on precision when its error is below (1 - margin) x the comparator's"),
-        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "'matched': a method with a matching rule (the DOBC baseline) takes its gains from the proposed law's; "
-           "'explicit': its sections' values as given"),
-        _k("study.engine", "string", '"compiled"', "one of 'interconnect', 'compiled'",
-           "simulation engine for every method ('compiled' runs each registered method's block functions fused "
-           "and compiled, equal to round-off; 'interconnect' steps the python-control interconnect itself)"),
         _k("base", "table", "required", "a scenario", "the scenario every run starts from"),
         *_entries("scenarios", "scenarios (each run with every method)"),
         *_entries("methods", "control methods (each run in every scenario)"),
     ],
     "proof_audit": [
-        *_COMMON,
-        _k("study.title", "string", '"Proof audit"', "any text", "report title"),
-        _k("study.quick_t_final", "number", "2", "finite and > 0", "horizon of --quick trajectory runs", "s"),
-        _k("study.grid", "integer", "3", "an integer in [2, 20]", "points per axis of the state grids of the "
-           "pointwise checks"),
-        _k("study.trajectories", "string", "(none)", "path of a paper_reproduction study file, relative to this "
-           "one", "the runs whose trajectories the along-trajectory checks use"),
         _k("base", "table", "{}", "a scenario", "the scenario the audit checks"),
     ],
     "margins": [
-        *_COMMON,
-        _k("study.title", "string", '"Stability margins"', "any text", "report title"),
-        _k("study.nominal_deg", "array of 3 numbers", "[10, 10, 0]", "|pitch| < 90", "nominal trim attitude "
-           "[pitch, yaw, roll]", "deg"),
-        _k("study.disturbance", "string", '"constant"', "one of 'none', 'constant'",
-           "disturbance at trim: none, or frozen at its bias"),
-        _k("study.trim_tol", "number", "1e-09", "finite and > 0", "largest accepted trim residual"),
-        _k("study.sigmas", "array of numbers", "[0]", "each in [-2, 2]", "disk-margin skews σ"),
-        _k("study.refine", "boolean", "true", "true or false", "refine the worst disk-margin frequency beyond "
-           "the grid"),
-        _k("study.workers", "integer", "2", "an integer in [1, 256]",
-           "worker processes of the local dask cluster for the points (1: in this process; --scheduler: a running "
-           "cluster)"),
-        _k("study.gain_rule", "string", '"matched"', "one of 'matched', 'explicit'",
-           "gains of an alternative method with a matching rule, e.g. the DOBC (as in the comparison study)"),
-        _k("study.frequency.min", "number", "0.001", "finite and > 0", "lowest frequency of the grid", "rad/s"),
-        _k("study.frequency.max", "number", "1000", "finite, > min", "highest frequency of the grid", "rad/s"),
-        _k("study.frequency.points", "integer", "241", "an integer in [3, 100,000]", "log-spaced grid points"),
-        _k("study.frequency.quick_points", "integer", "61", "an integer in [3, 100,000]", "grid points of --quick"),
-        _k("study.thresholds.gain_margin_db", "number", "(none)", "finite and > 0", "gain-margin threshold", "dB"),
-        _k("study.thresholds.phase_margin_deg", "number", "(none)", "finite and > 0", "phase-margin threshold",
-           "deg"),
-        _k("study.thresholds.delay_margin_s", "number", "(none)", "finite and > 0", "delay-margin threshold", "s"),
-        _k("study.thresholds.disk_alpha", "number", "(none)", "finite and > 0", "disk-margin threshold α"),
         _k("base", "table", "{}", "a scenario", "the scenario at the operating points"),
         _k("sweeps", "array of tables", "[]", "[[sweeps]] entries", "one-parameter sweeps"),
         _k("sweeps[].name", "string", "required", "unique", "sweep name"),
@@ -254,11 +203,26 @@ _STUDY = {
         _k("alternatives[].description", "string", '""', "any text", "what it is"),
         _k("alternatives[].overrides", "table", "{}", "a partial scenario", "merged into [base]"),
     ],
+    "monte_carlo": [
+        _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
+        _k("distributions", "table", "required", "one table per uncertain scenario key",
+           "the uncertainty set: distributions.<scenario key> = {dist, lo, hi | mean, std, mode, shared}"),
+        _k("distributions.<key>.dist", "string", "required", "one of 'uniform', 'normal'", "distribution"),
+        _k("distributions.<key>.lo", "number or array", "required for uniform", "<= hi", "lower bound"),
+        _k("distributions.<key>.hi", "number or array", "required for uniform", ">= lo", "upper bound"),
+        _k("distributions.<key>.mean", "number or array", "required for normal", "finite", "mean"),
+        _k("distributions.<key>.std", "number or array", "required for normal", "finite and > 0",
+           "standard deviation"),
+        _k("distributions.<key>.mode", "string", '"set"', "one of 'set', 'add', 'scale'",
+           "the draw replaces the nominal value, is added to it, or multiplies it"),
+        _k("distributions.<key>.shared", "boolean", "false", "true or false",
+           "one draw for every element of a vector or matrix"),
+    ],
+    "retune": [
+        _k("gains", "array of tables", "required", "one table per decision variable",
+           "the gains searched: [[gains]] parameter, lo, hi, scale"),
+    ],
     "overview": [
-        *_COMMON,
-        _k("study.title", "string", '"Overview"', "any text", "report title"),
-        _k("study.reuse", "boolean", "true", "true or false", "reuse a study's saved result written from the same "
-           "study file by the same committed code"),
         *[_k(f"studies.{k}", "string", "required", f"path of a {k} study file, relative to this one",
              f"the {k.replace('_', ' ')} study") for k in STUDIES],
     ],
@@ -268,8 +232,22 @@ _STUDY = {
 #: class (the one validation style: the keys and the schema are generated from its fields): kind ->
 #: ``"module:Class"``, imported on use. :func:`kkv_analysis.studies.register_kind` adds to it.
 SETTINGS_OF: dict[str, str] = {
+    "monte_carlo": "kkv_analysis.studies.monte_carlo.config:MonteCarloSettings",
+    "retune": "kkv_analysis.studies.retune.config:RetuneSettings",
+    "paper_reproduction": "kkv_analysis.studies.paper_reproduction.config:PaperSettings",
+    "method_comparison": "kkv_analysis.studies.method_comparison.config:ComparisonSettings",
+    "proof_audit": "kkv_analysis.studies.proof_audit.config:AuditSettings",
+    "margins": "kkv_analysis.studies.margins.config:MarginsSettings",
+    "overview": "kkv_analysis.studies.overview.config:OverviewSettings",
     "worst_case": "kkv_analysis.studies.worst_case.config:WorstCaseSettings",
     "robust_stability": "kkv_analysis.studies.robust_stability.config:RobustStabilitySettings",
+}
+
+
+#: The arrays of tables whose entries are declared as a dataclass of :func:`~kkv_analysis.parameters.param`
+#: fields: kind -> (table, ``"module:Class"``), imported on use.
+ENTRIES_OF: dict[str, tuple[str, str]] = {
+    "retune": ("gains", "kkv_analysis.studies.retune.config:GainEntry"),
 }
 
 
@@ -302,37 +280,15 @@ def keys_of(kind: str) -> list[KeyDoc]:
     """
     if kind not in KINDS_TEXT:
         raise ValueError(f"study kind must be one of {sorted(KINDS_TEXT)}; got {kind!r}")
-    if kind == "monte_carlo":
-        from .monte_carlo.config import MonteCarloSettings
-
-        own = validated_keys(MonteCarloSettings, "study") + [
-            _k("base", "table", "{}", "a scenario", "the nominal scenario every sample perturbs"),
-            _k("distributions", "table", "required", "one table per uncertain scenario key",
-               "the uncertainty set: distributions.<scenario key> = {dist, lo, hi | mean, std, mode, shared}"),
-            _k("distributions.<key>.dist", "string", "required", "one of 'uniform', 'normal'", "distribution"),
-            _k("distributions.<key>.lo", "number or array", "required for uniform", "<= hi", "lower bound"),
-            _k("distributions.<key>.hi", "number or array", "required for uniform", ">= lo", "upper bound"),
-            _k("distributions.<key>.mean", "number or array", "required for normal", "finite", "mean"),
-            _k("distributions.<key>.std", "number or array", "required for normal", "finite and > 0",
-               "standard deviation"),
-            _k("distributions.<key>.mode", "string", '"set"', "one of 'set', 'add', 'scale'",
-               "the draw replaces the nominal value, is added to it, or multiplies it"),
-            _k("distributions.<key>.shared", "boolean", "false", "true or false",
-               "one draw for every element of a vector or matrix"),
-        ]
-    elif kind in SETTINGS_OF:
-        own = validated_keys(settings_class(kind), "study")
-    elif kind == "retune":
-        from .retune.config import GainEntry, RetuneSettings
-
-        own = validated_keys(RetuneSettings, "study") + [
-            _k("gains", "array of tables", "required", "one table per decision variable",
-               "the gains searched: [[gains]] parameter, lo, hi, scale")] + [
-            KeyDoc(f"gains[].{f.name}", _type_of(dict(f.metadata)), f.metadata.get("unit", ""),
-                   _toml(f.default) if f.default is not dataclasses.MISSING else "required",
-                   _domain_text(dict(f.metadata)), f.metadata.get("doc", "")) for f in dataclasses.fields(GainEntry)]
-    else:
-        own = list(_STUDY[kind])
+    own = validated_keys(settings_class(kind), "study") if kind in SETTINGS_OF else []
+    own += list(_STUDY.get(kind, ()))
+    if kind in ENTRIES_OF:  # the entries of an array of tables, declared as a dataclass of param fields
+        table, where = ENTRIES_OF[kind]
+        module, _, name = where.partition(":")
+        entry = getattr(importlib.import_module(module), name)
+        own += [KeyDoc(f"{table}[].{f.name}", _type_of(dict(f.metadata)), f.metadata.get("unit", ""),
+                       _toml(f.default) if f.default is not dataclasses.MISSING else "required",
+                       _domain_text(dict(f.metadata)), f.metadata.get("doc", "")) for f in dataclasses.fields(entry)]
     at = _SCENARIO_AT.get(kind)
     return own + (scenario_keys(at) if at else [])
 

@@ -104,14 +104,14 @@ from ...linear.operating_point import (
     OperatingPoint,
     analyse_operating_point,
 )
-from ...linear.trim import DISTURBANCE_MODES, trim_scenario
+from ...linear.trim import trim_scenario
 from ...linear.trim import FALLBACK_ENGINE as TRIM_ENGINE
-from ...montecarlo.store import SampleStore, fingerprint
-from ...parameters import shown
+from ...parameters import from_mapping, shown
 from ...report import fmt, provenance
 from ...report.jsonio import dumps, to_jsonable
 from ...scenario import Scenario, apply_overrides, deep_merge, scenario_from_mapping
-from ..common import check_keys, choice, csv_cell, positive
+from ..common import check_keys, choice, csv_cell
+from .config import MarginsFrequency, MarginsSettings, MarginsThresholds
 from .result import (
     AMPLITUDE_PARAMETER,
     THRESHOLD_OF,
@@ -133,8 +133,9 @@ from .result import (
     point_entries,
     point_table,
 )
-from ..method_comparison.study import GAIN_RULES, apply_gain_rule
-from ..point_jobs import point_progress, remove_store, run_points, run_stored
+from ..method_comparison.study import apply_gain_rule
+from ..cluster_study import PointStore, run_nominal_and_points, store_file, store_files
+from ..point_jobs import run_points
 from ..protocol import StudyHooks
 
 __all__ = [
@@ -163,12 +164,9 @@ RESULT_TYPE = MarginsResult
 
 _TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
 _ALTERNATIVE_KEYS = {"name", "description", "overrides"}
-_STUDY_KEYS = {
-    "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
-    "gain_rule",
-}
-_FREQ_KEYS = {"min", "max", "points", "quick_points"}
-_THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
+_STUDY_KEYS = {f.name for f in dataclasses.fields(MarginsSettings)}
+_FREQ_KEYS = {f.name for f in dataclasses.fields(MarginsFrequency)}
+_THRESHOLD_KEYS = {f.name for f in dataclasses.fields(MarginsThresholds)}
 _SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
 _MAP_KEYS = {"name", "description", "x", "y", "quick_values"}
 ATTITUDE_PARAMETERS = {"reference.pitch_deg": 0, "reference.yaw_deg": 1, "reference.roll_deg": 2}
@@ -426,36 +424,17 @@ def _check_point_count(sweeps: Any, maps: Any, source: str) -> None:
 def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsConfig:
     """Validate a parsed margins study file (every swept scenario is built and checked here)."""
     check_keys(mapping, _TOP_KEYS, "<top level>", source)
-    study = mapping["study"]
-    check_keys(study, _STUDY_KEYS, "study", source)
+    check_keys(mapping["study"], _STUDY_KEYS, "study", source)  # a renamed key is named with its new name
+    st = from_mapping(MarginsSettings, mapping["study"], source=source, prefix="study")
     base_map = copy.deepcopy(dict(mapping.get("base", {})))
     base = scenario_from_mapping(base_map, source=source, prefix="base")
-    nominal = _angles(study.get("nominal_deg", [10.0, 10.0, 0.0]), "study.nominal_deg", source)
-    disturbance = choice(study.get("disturbance", "constant"), "study.disturbance", source, DISTURBANCE_MODES)
-    trim_tol = positive(study.get("trim_tol", 1e-9), "study.trim_tol", source, unit="")
-    sig = study.get("sigmas", [0.0])
-    if not isinstance(sig, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in sig):
-        raise ParameterError(f"{source}: study.sigmas must be a list of numbers (skews in [-2, 2]); got {sig!r}")
-    refine = study.get("refine", True)
-    if not isinstance(refine, bool):
-        raise ParameterError(f"{source}: study.refine must be true or false; got {refine!r}")
-    freq = study.get("frequency", {})
-    check_keys(freq, _FREQ_KEYS, "study.frequency", source)
-    lo = positive(freq.get("min", 1e-3), "study.frequency.min", source, unit="rad/s")
-    hi = positive(freq.get("max", 1e3), "study.frequency.max", source, unit="rad/s")
-    if not hi > lo:
-        raise ParameterError(f"{source}: study.frequency.max must exceed study.frequency.min; got {hi!r} <= {lo!r}")
-    n = _integer(freq.get("points", 241), "study.frequency.points", source, 3, 100_000)
-    nq = _integer(freq.get("quick_points", 61), "study.frequency.quick_points", source, 3, 100_000)
-    th = study.get("thresholds", {})
-    check_keys(th, _THRESHOLD_KEYS, "study.thresholds", source)
-    thresholds = {}
-    for key in sorted(_THRESHOLD_KEYS):
-        if key in th:
-            thresholds[key] = positive(th[key], f"study.thresholds.{key}", source, unit="")
+    nominal = st.nominal_deg
+    f = st.frequency
+    lo, hi, n, nq = f.min, f.max, f.points, f.quick_points
+    thresholds = st.thresholds.given()
     try:
-        MarginSettings(omega=np.logspace(math.log10(lo), math.log10(hi), n), sigmas=tuple(sig),
-                       disturbance=disturbance, trim_tol=trim_tol, refine=refine)
+        MarginSettings(omega=np.logspace(math.log10(lo), math.log10(hi), n), sigmas=st.sigmas,
+                       disturbance=st.disturbance, trim_tol=st.trim_tol, refine=st.refine)
     except ParameterError as exc:
         raise ParameterError(f"{source}: study: {exc}") from None
     entries = mapping.get("sweeps", [])
@@ -466,7 +445,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     alt_entries = mapping.get("alternatives", [])
     if not isinstance(alt_entries, list):
         raise ConfigError(f"{source}: 'alternatives' must be an array of tables ([[alternatives]]); got {alt_entries!r}")
-    rule = choice(study.get("gain_rule", "matched"), "study.gain_rule", source, GAIN_RULES)
+    rule = st.gain_rule
     alternatives = []
     for k, e in enumerate(alt_entries):
         where = f"alternatives[{k}]"
@@ -488,10 +467,9 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
     if len(set(names)) != len(names):
         raise ConfigError(f"{source}: sweep, map and alternative names must be unique; got {names}")
     return MarginsConfig(
-        title=str(study.get("title", "Stability margins")), base=base, nominal_deg=nominal, disturbance=disturbance,
-        trim_tol=trim_tol, sigmas=tuple(float(x) for x in sig), refine=refine, frequency=(lo, hi, n, nq),
-        thresholds=thresholds, sweeps=sweeps, maps=maps, alternatives=tuple(alternatives), source=source, raw=raw,
-        workers=_integer(study.get("workers", 2), "study.workers", source, 1, 256),
+        title=st.title, base=base, nominal_deg=nominal, disturbance=st.disturbance, trim_tol=st.trim_tol,
+        sigmas=st.sigmas, refine=st.refine, frequency=(lo, hi, n, nq), thresholds=thresholds, sweeps=sweeps,
+        maps=maps, alternatives=tuple(alternatives), source=source, raw=raw, workers=st.workers,
     )
 
 
@@ -528,12 +506,12 @@ STORE_RECORD_KEYS = ("key", "point", "elapsed_s")
 
 def store_path(config: MarginsConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
     """``<output_dir>/<study>.sqlite`` (``<study>-quick.sqlite`` for ``--quick``): the resumable store."""
-    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+    return store_file(config.source, output_dir, quick=quick)
 
 
 def store_names(config: MarginsConfig) -> list[str]:
     """The store files this study keeps in the output directory (full and --quick)."""
-    return [store_path(config, ".", quick=q).name for q in (False, True)]
+    return store_files(config.source)
 
 
 def point_key(scenario: Scenario, reference_deg) -> str:
@@ -599,27 +577,14 @@ def _analyse_all(jobs: list, labels: list[str], workers: int, progress,
                       remote=_analyse_remote)
 
 
-def _open_store(config: MarginsConfig, quick: bool, settings: MarginSettings, jobs: list,
-                output_dir: str | Path) -> tuple[SampleStore, list[str], bool]:
-    """The run's store in ``output_dir`` (refused for another configuration, before any work), the points'
-    keys, and whether the file is new."""
+def _point_store(config: MarginsConfig, quick: bool, settings: MarginSettings, jobs: list,
+                 output_dir: str | Path) -> PointStore:
+    """How the run keeps its points in ``output_dir`` (module docstring): keyed by each point's scenario and
+    attitude, the store's fingerprint taken of the settings and every key."""
     keys = [point_key(scenario, ref) for scenario, ref, _ in jobs]
-    path = store_path(config, output_dir, quick=quick)
-    created = not path.exists()
-    store = SampleStore(path, fingerprint(store_identity(settings, keys)), study=config.source,
-                        required=STORE_RECORD_KEYS, records="points")
-    return store, keys, created
-
-
-def _analyse_stored(store: SampleStore, keys: list[str], created: bool, config: MarginsConfig, jobs: list,
-                    labels: list[str], progress, scheduler: str | None) -> list:
-    """``_analyse_all(jobs[1:], ...)`` through the resumable store (module docstring, :func:`~..point_jobs.run_stored`):
-    the stored points are read back, the others run and are stored as they arrive."""
-    return run_stored(
-        store, keys, created, jobs, labels, first=1, progress=progress,
-        run=lambda js, ls, prog, sink: _analyse_all(js, ls, config.workers, prog, scheduler, sink=sink),
-        encode=_stored_record,
-        decode=lambda r: StoredPoint(record=json.loads(r["point"]), elapsed_s=float(r["elapsed_s"])))
+    return PointStore(path=store_path(config, output_dir, quick=quick), identity=store_identity(settings, keys),
+                      source=config.source, required=STORE_RECORD_KEYS, keys=keys, encode=_stored_record,
+                      decode=lambda r: StoredPoint(record=json.loads(r["point"]), elapsed_s=float(r["elapsed_s"])))
 
 
 #: the nonlinear delay margin's run at the nominal trim: the start off the trim on every axis [deg], the horizon
@@ -666,9 +631,6 @@ def run(config: MarginsConfig, *, quick: bool = False,
     ConfigError
         The store in ``output_dir`` belongs to another configuration.
     """
-    from ...montecarlo.runner import scheduler_address
-
-    scheduler_address(scheduler)  # a malformed address is a named error before any point is analysed
     t0 = time.perf_counter()
     settings = config.settings(quick)
     jobs = [(config.base, config.nominal_deg, settings)]
@@ -686,26 +648,11 @@ def run(config: MarginsConfig, *, quick: bool = False,
     for name, _, scenario in config.alternatives:
         jobs.append((scenario, config.nominal_deg, settings))
         labels.append(name)
-    progress = point_progress(progress, len(jobs))
-    opened = None if output_dir is None else _open_store(config, quick, settings, jobs, output_dir)
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 0.0, 1.0)
-    try:
-        nominal = _analyse(jobs[0])  # in this process: its LTI models are drawn
-    except BaseException:
-        if opened is not None:
-            empty = len(opened[0]) == 0
-            opened[0].close()
-            if opened[2] and empty:  # nothing stored yet: leave no store behind
-                remove_store(opened[0].path)
-        raise
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 1.0, 1.0)
-    shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
-    if opened is None:
-        done = [nominal] + _analyse_all(jobs[1:], labels[1:], config.workers, shift, scheduler)
-    else:
-        done = [nominal] + _analyse_stored(*opened, config, jobs, labels, shift, scheduler)
+    store = None if output_dir is None else _point_store(config, quick, settings, jobs, output_dir)
+    points = run_nominal_and_points(_analyse, jobs, labels, workers=config.workers, progress=progress,
+                                    scheduler=scheduler, store=store, remote=_analyse_remote)
+    nominal = points.nominal  # analysed in this process: its LTI models are drawn
+    done = [nominal, *points.rest]
     th = Thresholds.from_mapping(config.thresholds)
     sweeps_out, pos = [], 1
     for sweep in config.sweeps:
