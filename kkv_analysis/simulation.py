@@ -59,7 +59,7 @@ from .integrators import FixedStepRK4
 from .methods import method_of
 from .parameters import shown
 from .preflight import first_step_check
-from .runs import SimulationResult, append_stop_sample, output_grid, sample_grid, segments
+from .runs import SampledStates, SimulationResult, append_stop_sample, output_grid, sample_grid, segments
 from .scenario import Scenario
 
 # the stop conditions and diagnoses live in .stops (shared with the compiled engine); the names are
@@ -252,7 +252,14 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
     no_input = np.zeros(0)
     current_t = [0.0]
 
-    def raw_rhs(t, x):
+    if scenario.hardware.sampled:
+        require_state_u(loop, "hardware.sample_period_s", scenario.hardware.sample_period_s,
+                        "the hold keeps the states constant between the instants, so an output fed through from the "
+                        "plant would not be held")
+    sampled = SampledStates.of(scenario, loop.layout.blocks.bounds,
+                               external.breakpoints(t_final) if external is not None else ())
+
+    def loop_rhs(t, x):
         try:
             return sysm._rhs(t, x, no_input)
         except RuntimeError as exc:
@@ -262,6 +269,10 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
             if "algebraic loop" in str(exc):
                 return np.full(sysm.nstates, np.nan)
             raise
+
+    def raw_rhs(t, x):
+        """The loop's flow: with a sampled controller its states held between the instants (SampledStates)."""
+        return loop_rhs(t, x) if sampled is None else sampled.hold(loop_rhs(t, x))
 
     def rhs(t, x):
         nonlocal n_rhs
@@ -289,6 +300,8 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
         for t_a, t_end, t_b in segments(scenario, external.breakpoints(t_final) if external is not None else ()):
             if diagnosis is not None:
                 break
+            if sampled is not None:  # at a sample instant the flight computer reads the loop and computes its step
+                sampled.sample(t_a, x, loop_rhs)
             solver = _SOLVERS[sv.method](rhs, t_a, x, t_end, **solver_options)
             if history is not None:  # the segment's first entry: u and its one-sided derivative at t_a
                 history.record(t_a, x, u_lo, _derivative(solver, raw_rhs))
@@ -335,7 +348,11 @@ def _simulate(scenario: Scenario, loop: ClosedLoop | None, progress, engine: str
             if diagnosis is not None:
                 break
             x = solver.y.copy()
-            diagnosis = jump_check(mon, t_b, x, prev_slope, t_final)
+            if sampled is None:
+                diagnosis = jump_check(mon, t_b, x, prev_slope, t_final)
+            else:
+                sampled.jump(t_b, x, t_final)
+                diagnosis = jump_check(mon, t_b, x, prev_slope, t_final, sampled.cause(t_b))
     except _Stop as stop:
         diagnosis = stop.diagnosis
     if progress is not None:
@@ -359,14 +376,20 @@ def input_history(scenario: Scenario, loop: ClosedLoop) -> InputHistory | None:
     """
     if not scenario.hardware.delayed:
         return None
+    require_state_u(loop, "hardware.input_delay_s", scenario.hardware.input_delay_s,
+                    "the delay interpolates that state's history")
+    return InputHistory(scenario.hardware.input_delay_s, loop.layout.block("controller").field("u").size)
+
+
+def require_state_u(loop: ClosedLoop, key: str, value: float, why: str) -> None:
+    """A ``ParameterError`` naming ``key`` when ``loop``'s controller has no states ``u[0..2]`` (a hardware option
+    that acts on the command as a state: the input delay's history, the sampled controller's hold)."""
     block = loop.layout.block("controller")
     if "u" not in block.names or block.field("u").size != len(CONTROLLER_REQUIRED_OUTPUTS):
         raise ParameterError(
-            f"hardware.input_delay_s = {scenario.hardware.input_delay_s:g} s needs a controller whose output u is its "
-            f"state u[0..2] (the delay interpolates that state's history); this loop's controller has the states "
-            f"{loop.layout.block('controller').labels()}: give it states u[0..2] or set hardware.input_delay_s = 0"
+            f"{key} = {value:g} s needs a controller whose output u is its state u[0..2] ({why}); this loop's "
+            f"controller has the states {block.labels()}: give it states u[0..2] or set {key} = 0"
         )
-    return InputHistory(scenario.hardware.input_delay_s, block.field("u").size)
 
 
 def _derivative(solver, raw_rhs) -> np.ndarray:
