@@ -97,6 +97,54 @@ def _one_worker_at_a_time(config: pytest.Config):
     return FileLock(str(Path(tempfile.gettempdir()) / f"kkv-engine-warm-up-{run_id}.lock"))
 
 
+# the modules whose own work (not a wait on the quick overview) took longest in a measured run of the default
+# suite (``--durations=0`` summed per module), longest first: started early, so that short modules fill the end of
+# the run on both workers (see :func:`pytest_collection_modifyitems`); a module missing here is only started later
+LONG_MODULES = ("test_margins_study", "test_examples", "test_worst_case", "test_monte_carlo_report",
+                "test_reader_text", "test_audit_lemmas", "test_study_cli", "test_audit_study",
+                "test_robust_stability_study", "test_comparison_report")
+
+
+def _module_name(item) -> str:
+    module = getattr(item, "module", None)
+    return module.__name__.rpartition(".")[2] if module is not None else ""
+
+
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list) -> None:
+    """Order the test modules for two workers, each module kept whole and in its own order.
+
+    First the modules that ask for :func:`overview_quick_run` themselves, then :data:`LONG_MODULES`, then the
+    modules that read the overview's folder through :func:`quick_study_run`, then every other module, most tests
+    first (pytest-xdist's own order, which ``--no-loadscope-reorder`` in pyproject's addopts turns off so that
+    this one holds).
+
+    Why: the quick overview (every repository quick study, once per test run) is the longest single piece of
+    the run. Under ``--dist loadfile`` xdist hands out whole modules in this order; started first, the overview
+    runs in one worker while the other works through the long modules, and the modules that read its folder find
+    it done instead of waiting idle on its lock (86 s of one worker in a run where a module reading the overview
+    was handed out before the overview was done); the short modules last fill both workers to the end. The order
+    changes no outcome: the modules are independent of one another.
+    """
+    overview = {_module_name(i) for i in items if "overview_quick_run" in getattr(i, "fixturenames", ())
+                and "quick_study_run" not in getattr(i, "fixturenames", ())}
+    readers = {_module_name(i) for i in items if "quick_study_run" in getattr(i, "fixturenames", ())} - overview
+    counts: dict[str, int] = {}
+    for item in items:
+        counts[_module_name(item)] = counts.get(_module_name(item), 0) + 1
+
+    def rank(item) -> tuple:
+        name = _module_name(item)
+        if name in overview:
+            return (0, 0)
+        if name in LONG_MODULES:
+            return (1, LONG_MODULES.index(name))
+        if name in readers:
+            return (2, 0)
+        return (3, -counts[name])
+
+    items.sort(key=rank)  # stable: a module's own order is kept, and modules of equal rank stay in collection order
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Warm the compiled engine once, before the first test, if a collected module can run it.
 
