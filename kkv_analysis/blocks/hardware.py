@@ -86,13 +86,14 @@ class HardwareParams(Validated):
 
     torque_limit_nm: tuple[float, float, float] = param(
         (0.0, 0.0, 0.0), shape=(3,), domain="nonneg", unit="N m",
-        doc="saturation of the control torque J g(u) of (8) per axis [z, y, x]: |J_i g_i| <= limit_i (0: none)",
+        doc="saturation of the control torque J g(u) of (8) per axis [z, y, x]: the magnitude of each axis "
+            "torque at most the limit (0: no limit)",
     )
 
     sample_period_s: float = param(
         0.0, domain="nonneg", unit="s",
         doc="sample period T of the flight computer: the observer (46) and the law (62) are advanced by forward "
-            "Euler at t_k = k T and their outputs held (zero-order hold) in between; the plant stays continuous "
+            "Euler at the instants k T and their outputs held (zero-order hold) in between; the plant stays continuous "
             "(0: continuous controller)",
     )
 
