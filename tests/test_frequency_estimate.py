@@ -209,3 +209,22 @@ def test_kkv_run_that_leaves_the_band_is_a_named_error(kkv):
     with pytest.raises(fe.FrequencyEstimateError, match="left its band"):
         fe.loop_response_check(kkv["s"], kkv["trim"], kkv["Lo"], kkv["loop"], [1.0], point="output", channels=(0,),
                                amplitude=0.06, system=kkv["sys"])
+
+
+def test_describes_threshold_just_inside_and_just_outside():
+    # FrequencyCheck.describes: max |l_est - l_lin| / |l_lin| <= DESCRIBES_WITHIN (0.1)
+    from kkv_analysis.studies.margins.result import FrequencyCheck
+
+    def check(rel):
+        lin = np.array([[2.0 + 0.0j, -1.0 + 1.0j]])
+        est = lin * np.array([[1.0 + rel, 1.0 + 0.5 * rel]])  # relative errors rel and rel / 2
+        return fe.LoopResponseCheck(point="input", channels=(1,), omega=np.array([5.0, 9.0]), amplitude=1e-4,
+                                    estimate=est, linear=lin)
+
+    d = fe.DESCRIBES_WITHIN
+    inside = FrequencyCheck.of([check(d * (1 - 1e-6))], settle_periods=3, fit_periods=2, describes_within=d)
+    outside = FrequencyCheck.of([check(d * (1 + 1e-6))], settle_periods=3, fit_periods=2, describes_within=d)
+    assert inside.describes and not outside.describes
+    assert outside.max_relative_error == pytest.approx(d * (1 + 1e-6), rel=1e-12)
+    assert (outside.worst_point, outside.worst_channel, outside.worst_omega) == ("input", 1, 5.0)
+    assert outside.worst_at("output") is None and outside.worst_at("input")[2] == 5.0

@@ -31,6 +31,11 @@ min = 1e-3
 max = 1e3
 points = 81
 quick_points = 41
+[study.frequency_check]
+omega = [10.0, 40.0]
+quick_omega = [40.0]
+input_amplitude = 1e-4
+output_amplitude_deg = 0.005
 [study.thresholds]
 disk_alpha = 0.2
 gain_margin_db = 2.0
@@ -96,6 +101,14 @@ def test_repository_study_file_loads():
     (lambda t: t.replace("sigmas = [0.0, 1.0]", "sigmas = [0.0, 7.0]"), ParameterError, r"sigmas.*\[-2, 2\]"),
     (lambda t: t.replace("workers = 1", "workers = 0"), ParameterError, "study.workers"),
     (lambda t: t.replace("points = 81", "points = 2"), ParameterError, "study.frequency.points"),
+    (lambda t: t.replace("quick_omega = [40.0]", "quick_omega = [-40.0]"), ParameterError,
+     r"study.frequency_check.quick_omega\[0\]"),
+    (lambda t: t.replace("quick_omega = [40.0]", "channels = [0, 3]"), ParameterError,
+     "study.frequency_check.channels.*0, 1, 2"),
+    (lambda t: t.replace("input_amplitude = 1e-4", ""), ConfigError, "study.frequency_check.input_amplitude"),
+    (lambda t: t.replace("quick_omega = [40.0]", "colour = 1"), ConfigError, "study.frequency_check.colour"),
+    (lambda t: t.replace("output_amplitude_deg = 0.005", "output_amplitude_deg = 0"), ParameterError,
+     "study.frequency_check.output_amplitude_deg"),
     (lambda t: t.replace('abscissa = "dg_du"', 'abscissa = "slope"'), ParameterError, "abscissa"),
     (lambda t: t.replace('overrides = { method = "dobc" }', 'overrides = { method = "dobc", dobc = { k_3 = 3.0 } }'),
      ConfigError, "gain_rule = 'matched'"),
@@ -297,6 +310,12 @@ def test_json_round_trip_gives_the_same_result_and_the_same_pdf_bytes(serial_res
     assert loaded.timings is None and serial_result.timings is not None  # wall times stay out of the JSON
     assert rendered_again.read_bytes() == (small_run / "small-quick.pdf").read_bytes()
     assert "Bode plots" in "".join(run_pdf_pages)  # the text of those bytes
+    # the frequency-response check at the nominal trim: in the result, through the JSON, and in the report
+    fc = serial_result.frequency_check
+    assert fc is not None and loaded.frequency_check == fc
+    assert fc.omega == (40.0,) and [(lp.point, lp.channel) for lp in fc.loops] == [("input", 0), ("output", 0)]
+    assert 0.0 < fc.max_relative_error < 0.1 and fc.describes  # at 40 rad/s the loop is linear to 0.3 %
+    assert "Frequency response of the nonlinear loop" in "".join(run_pdf_pages)
 
 
 @pytest.fixture(scope="module")

@@ -79,7 +79,13 @@ __all__ = [
     "LoopResponseCheck",
     "loop_response_check",
     "INJECTION_POINTS",
+    "DESCRIBES_WITHIN",
 ]
+
+#: the linear loop *describes* the nonlinear one at a frequency when ``|l_est - l_lin| <= DESCRIBES_WITHIN |l_lin|``:
+#: a relative error of 0.1 in ``l`` moves ``|l|`` by at most 20 log10(1.1) = 0.83 dB and its phase by at most
+#: asin(0.1) = 5.7 deg, small beside the study's thresholds (6 dB, 45 deg)
+DESCRIBES_WITHIN = 0.1
 
 #: the loop-breaking points a sine can be injected at: (name, injected input, signal after, signal before)
 INJECTION_POINTS = {

@@ -33,6 +33,7 @@ __all__ = [
     "disk_margin_curves",
     "disk_region",
     "envelope_map",
+    "frequency_check",
     "gang_of_four",
     "nyquist",
     "plot_grid",
@@ -422,4 +423,43 @@ def envelope_map(emap: MapResult, thresholds: Thresholds) -> Figure:
         ax.set_xlabel(axis_label(emap.x_parameter))
     for ax in axes[::2]:
         ax.set_ylabel(axis_label(emap.y_parameter))
+    return _style(fig)
+
+
+def frequency_check(check, L_i, L_o) -> Figure:
+    """The nonlinear loop's estimated loop-at-a-time responses (dots) on the linearised loop's (curves).
+
+    One column per injection point (plant input, measured attitude), magnitude above phase; ``check`` is the
+    study's :class:`~.result.FrequencyCheck`, ``L_i`` and ``L_o`` the nominal loops the curves are drawn from
+    (the same :func:`~kkv_analysis.linear.margins.loop_at_a_time` the margins use).
+    """
+    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True)
+    from matplotlib.ticker import NullFormatter
+
+    w_check = np.asarray(check.omega, dtype=float)
+    span = np.array([w_check.min() / 2.0, w_check.max() * 2.0])
+    for col, (point, L, tex, title) in enumerate((("input", L_i, INPUT_TEX, "sine at the plant input $u$"),
+                                                  ("output", L_o, OUTPUT_TEX, r"sine on the measured $\xi$"))):
+        ax_m, ax_p = axes[0, col], axes[1, col]
+        for lp in (x for x in check.loops if x.point == point):
+            l_lin = mg.loop_at_a_time(L, lp.channel)
+            r = mg.loop_response(l_lin, np.unique(np.concatenate([plot_grid(span, l_lin), w_check])))
+            line, = ax_m.semilogx(r.omega, r.magnitude_db, lw=0.9, label=tex[lp.channel])
+            est = lp.estimate()
+            ax_m.plot(w_check, 20.0 * np.log10(np.abs(est)), "o", ms=4, mfc="none", color=line.get_color())
+            # the estimate's phase drawn on the branch of the curve's unwrapped phase at the same frequency
+            lin_phase = np.interp(w_check, r.omega, r.phase_deg)
+            d = np.degrees(np.angle(est / lp.linear()))
+            ax_p.semilogx(r.omega, r.phase_deg, lw=0.9, color=line.get_color())
+            ax_p.plot(w_check, lin_phase + d, "o", ms=4, mfc="none", color=line.get_color())
+        ax_m.axhline(0.0, color="k", lw=0.6)
+        ax_m.set_title(title, fontsize=TITLE_PT)
+        ax_m.legend(fontsize=LEGEND_PT, loc="lower left")
+        ax_p.set_xlabel(r"frequency $\omega$ [rad/s]")
+        for ax in (ax_m, ax_p):
+            ax.grid(alpha=0.3, which="both")
+            ax.xaxis.set_minor_formatter(NullFormatter())  # a span under two decades: no crowded minor labels
+    axes[0, 0].set_ylabel(r"$|l_j(j\omega)|$ [dB]")
+    axes[1, 0].set_ylabel(r"$\angle l_j(j\omega)$ [deg]")
     return _style(fig)

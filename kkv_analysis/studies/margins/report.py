@@ -27,6 +27,7 @@ from ..claims import CLAIMS
 from ..reconstructions import RECONSTRUCTIONS
 from .result import (
     AMPLITUDE_PARAMETER,
+    FrequencyCheck,
     LoopMargins,
     MarginsResult,
     NominalModels,
@@ -502,6 +503,8 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     doc.paragraph(f"The paper's claim \u201c{claim.words}\u201d ({claim.source}): "
                   f"{finding.verdict}{(' ' + finding.scope) if finding.scope else ''} (the rule is in the Method "
                   f"section). {finding.summary}")
+    if result.frequency_check is not None:
+        doc.paragraph(_frequency_check_text(result.frequency_check))
     doc.page_break()
     doc.outline()
     doc.page_break()
@@ -509,6 +512,8 @@ def render(result: MarginsResult, path: str | Path) -> Path:
     doc.bullets(_findings(result))
     if result.nominal.stable and result.nominal_models is not None:
         _render_nominal(doc, result, result.nominal_models)
+        if result.frequency_check is not None:
+            _render_frequency_check(doc, result.frequency_check, result.nominal_models)
     else:
         doc.heading("Nominal operating point")
         doc.paragraph(f"{_status(result.nominal.status)}: {result.nominal.diagnosis}")
@@ -859,3 +864,87 @@ def _render_alternatives(doc: Document, result: MarginsResult) -> None:
     rows.append(["frozen states removed"] + [len(r.frozen_states) for _, r in recs])
     doc.table(["reduced margin"] + [n for n, _ in recs], rows,
               caption="Each controller at the nominal attitude (base: the study's [base] scenario)")
+
+
+# --------------------------------------------------------------------------- the frequency-response check
+
+_POINT_WORDS = {"input": "the plant input", "output": "the measured attitude"}
+_AXES = ("pitch", "yaw", "roll")
+
+
+def _percent(v: float) -> Math:
+    return Math(f"{mnum(100.0 * v, 3)} %")
+
+
+def _frequency_check_text(fc: FrequencyCheck) -> list[Any]:
+    """Page 1: the largest discrepancy of the simulated loop from the linear one, and whether the margins hold."""
+    out = rich(
+        "Frequency-response check at the nominal trim (the nonlinear loop simulated with a small sine, read at the "
+        "sine's frequency after the transient): with ", Math(f"{mnum(fc.input_amplitude, 2)}"), " on the plant "
+        "input ", Math("u"), " and ", Math(f"{mnum(math.degrees(fc.output_amplitude_rad), 2)} degree"), " on the "
+        "measured attitude, the loops at a time differ from the linearisation's by at most ",
+        _percent(fc.max_relative_error), f" (at {_POINT_WORDS[fc.worst_point]}, {_AXES[fc.worst_channel]} axis, ",
+        Math(f"omega = {mnum(fc.worst_omega, 3)} \"rad/s\""), "). ")
+    if fc.describes:
+        return out + rich("Within ", _percent(fc.describes_within), " everywhere: the linear margins describe the "
+                          "loop at these frequencies.")
+    parts = []
+    for point in ("input", "output"):
+        w = fc.worst_at(point)
+        if w is None:
+            continue
+        ok = w[0] <= fc.describes_within
+        parts += rich(f"at {_POINT_WORDS[point]} the largest is ", _percent(w[0]),
+                      " (" + ("within" if ok else "beyond") + " ", _percent(fc.describes_within), "); ")
+    return out + rich("The linear margins do not describe the loop everywhere: ", *parts,
+                      "where they do not, the nonlinear loop's response depends on the sine's amplitude, so a margin "
+                      "read off the linearisation holds only for smaller signals than these (section Frequency "
+                      "response of the nonlinear loop).")
+
+
+def _render_frequency_check(doc: Document, fc: FrequencyCheck, models: NominalModels) -> None:
+    """The frequency-response check: how it is measured, the figure, and the largest discrepancy per loop."""
+    doc.heading("Frequency response of the nonlinear loop", level=2)
+    doc.paragraph(rich(
+        "The margins above are those of the loop linearised at the trim. To see whether they describe the loop "
+        "itself, the nonlinear closed loop is simulated from the trim with a sine ", Math("w = a sin(omega t)"),
+        " added on one channel at a time, either to the command on its way to the plant (", Math("u_p = u + w"),
+        "; the observer still reads ", Math("u"), ") or to the attitude the controller measures (",
+        Math("xi_m = xi + w"), "), one run per frequency (not a multisine, whose lines would mix in a nonlinear "
+        "loop). After ", Math(f"{fc.settle_periods}"), " periods of transient the two signals on either side of "
+        "the injection are fitted at the sine's frequency over ", Math(f"{fc.fit_periods}"), " whole periods, "
+        "and the loop of that channel with the others closed is their ratio, ", Math("l_j = -U_j slash U_(p,j)"),
+        " (or ", Math("-Xi_j slash Xi_(m,j)"), "). Each run starts on the linearised loop's periodic orbit, so "
+        "only the nonlinear loop's difference from it has to settle. On linear plants this estimate equals the Bode "
+        "data to ", Math("10^(-6)"), " (the project's tests)."))
+    L_i, L_o = models.loops()
+    doc.figure(figure_svg(figs.frequency_check(fc, L_i, L_o)),
+               rich("Loops at a time of the nonlinear loop at the nominal trim, estimated from the sine runs (circles), "
+                    "on the linearised loop's curves. Look at the circles that leave their curve: there the linear "
+                    "loop, and the margins read off it, do not describe the loop at this amplitude (",
+                    Math(f"a = {mnum(fc.input_amplitude, 2)}"), " at the plant input, ",
+                    Math(f"{mnum(math.degrees(fc.output_amplitude_rad), 2)} degree"), " on the attitude)."))
+    rows = []
+    for lp in fc.loops:
+        err = lp.relative_error()
+        k = int(np.argmax(err))
+        ratio = lp.estimate() / lp.linear()
+        rows.append([_POINT_WORDS[lp.point], _AXES[lp.channel], _percent(float(err[k])),
+                     Math(mnum(fc.omega[k], 3)),
+                     Math(mnum(float(np.max(np.abs(20.0 * np.log10(np.abs(ratio))))), 2)),
+                     Math(mnum(float(np.max(np.abs(np.degrees(np.angle(ratio))))), 2))])
+    doc.table(["sine at", "axis", Math("max |l_\"est\" - l| slash |l|"), "at [rad/s]", "max gain error [dB]",
+               "max phase error [deg]"], rows,
+              caption=rich("The largest discrepancy of each estimated loop from the linearised one over the checked "
+                           "frequencies (", Math(", ".join(mnum(w, 3) for w in fc.omega) + " \"rad/s\""), "); within ",
+                           _percent(fc.describes_within), " (", Math("0.83 \"dB\""), ", ", Math("5.7 degree"),
+                           ") the linear loop describes the nonlinear one"),
+              align=["left", "left", "right", "right", "right", "right"])
+    doc.paragraph(rich(
+        "Why the plant input and the attitude differ: a sine at the plant input is a disturbance torque the "
+        "observer must estimate, so it excites the observer's error ", Math("e"), ", and the observer's term ",
+        Math("k_(p 1) |e|^(1 slash 2) tanh(e slash epsilon_s)"), " of (46) has slope 0 at ", Math("e = 0"),
+        " (the linearisation's gain) but a describing-function gain that grows like ", Math("a^(1 slash 2)"),
+        " with the amplitude; the project's tests measure the discrepancy shrinking by ", Math("sqrt(10)"),
+        " per decade of amplitude at the plant input and by 100 per decade (a smooth nonlinearity) at the attitude, "
+        "which the observer does not read."))

@@ -61,6 +61,8 @@ __all__ = [
     "AlternativeResult",
     "Criterion",
     "DiskSet",
+    "FrequencyCheck",
+    "FrequencyCheckLoop",
     "FrequencyGrid",
     "LoopMargins",
     "MapResult",
@@ -527,6 +529,90 @@ class NominalModels:
 
 
 @dataclass(frozen=True)
+class FrequencyCheckLoop:
+    """One loop-at-a-time response of the nonlinear loop, estimated from sine runs, beside the linearisation's.
+
+    ``point`` is where the sine was injected (``"input"``: the plant input u, ``"output"``: the measured
+    attitude xi) and ``channel`` the axis (0, 1, 2: pitch, yaw, roll); ``estimate_*`` and ``linear_*`` are the
+    real and imaginary parts of ``l(j omega)`` at :attr:`FrequencyCheck.omega`
+    (:func:`kkv_analysis.linear.frequency_estimate.loop_response_check`).
+    """
+
+    point: Literal["input", "output"]
+    channel: int
+    estimate_re: tuple[float, ...]
+    estimate_im: tuple[float, ...]
+    linear_re: tuple[float, ...]
+    linear_im: tuple[float, ...]
+
+    def estimate(self) -> np.ndarray:
+        return np.array(self.estimate_re, dtype=float) + 1j * np.array(self.estimate_im, dtype=float)
+
+    def linear(self) -> np.ndarray:
+        return np.array(self.linear_re, dtype=float) + 1j * np.array(self.linear_im, dtype=float)
+
+    def relative_error(self) -> np.ndarray:
+        """``|l_est - l_lin| / |l_lin|`` at each frequency."""
+        return np.abs(self.estimate() - self.linear()) / np.abs(self.linear())
+
+
+@dataclass(frozen=True)
+class FrequencyCheck:
+    """The frequency-response check at the nominal trim: the nonlinear loop's responses against the linear ones.
+
+    ``omega`` [rad/s] are the frequencies; ``input_amplitude`` (``u`` units) and ``output_amplitude_rad`` [rad]
+    the sines' amplitudes at the plant input and at the measured attitude; ``settle_periods`` and
+    ``fit_periods`` how each run was read. ``max_relative_error`` is the largest ``|l_est - l_lin| / |l_lin|``
+    over every loop and frequency, at ``worst_point``, ``worst_channel``, ``worst_omega``; the linear loop
+    describes the nonlinear one where that stays within ``describes_within``
+    (:data:`kkv_analysis.linear.frequency_estimate.DESCRIBES_WITHIN`).
+    """
+
+    omega: tuple[float, ...]
+    input_amplitude: float
+    output_amplitude_rad: float
+    settle_periods: int
+    fit_periods: int
+    loops: tuple[FrequencyCheckLoop, ...]
+    max_relative_error: float = math.nan
+    worst_point: str = ""
+    worst_channel: int = -1
+    worst_omega: float = math.nan
+    describes_within: float = 0.1
+
+    @classmethod
+    def of(cls, checks, *, settle_periods: int, fit_periods: int, describes_within: float) -> FrequencyCheck:
+        """From :class:`~kkv_analysis.linear.frequency_estimate.LoopResponseCheck` s on the same frequencies."""
+        loops, amp = [], {"input": math.nan, "output": math.nan}
+        for c in checks:
+            amp[c.point] = float(c.amplitude)
+            for r, ch in enumerate(c.channels):
+                e, lin = np.asarray(c.estimate[r]), np.asarray(c.linear[r])
+                loops.append(FrequencyCheckLoop(
+                    point=c.point, channel=int(ch), estimate_re=tuple(map(float, e.real)),
+                    estimate_im=tuple(map(float, e.imag)), linear_re=tuple(map(float, lin.real)),
+                    linear_im=tuple(map(float, lin.imag))))
+        omega = tuple(float(w) for w in checks[0].omega)
+        worst = max(((float(err), lp, k) for lp in loops for k, err in enumerate(lp.relative_error())),
+                    key=lambda t: t[0])
+        return cls(omega=omega, input_amplitude=amp["input"], output_amplitude_rad=amp["output"],
+                   settle_periods=int(settle_periods), fit_periods=int(fit_periods), loops=tuple(loops),
+                   max_relative_error=worst[0], worst_point=worst[1].point, worst_channel=worst[1].channel,
+                   worst_omega=omega[worst[2]], describes_within=float(describes_within))
+
+    @property
+    def describes(self) -> bool:
+        """Whether the linear loop describes the nonlinear one at every frequency checked."""
+        return self.max_relative_error <= self.describes_within
+
+    def worst_at(self, point: str) -> tuple[float, int, float] | None:
+        """(largest relative error, channel, frequency [rad/s]) at one injection point; None when not run there."""
+        cands = [(float(err), lp.channel, self.omega[k]) for lp in self.loops if lp.point == point
+                 for k, err in enumerate(lp.relative_error())]
+        return max(cands, key=lambda t: t[0]) if cands else None
+
+
+@dataclass(frozen=True)
 class Timings:
     """Wall times of a run, for the console only (never in the report or its JSON: same inputs, same bytes)."""
 
@@ -554,6 +640,9 @@ class MarginsResult(StudyResult):
     #: the study file's base scenario as run (:meth:`~kkv_analysis.scenario.Scenario.to_dict`), for the
     #: report's configuration section
     base_scenario: dict[str, Any] = field(default_factory=dict)
+    #: the nonlinear loop's responses estimated from sine runs at the nominal trim against the linear ones
+    #: (``[study.frequency_check]``; None when the study file has none, or the nominal point has no margins)
+    frequency_check: FrequencyCheck | None = None
     timings: Timings | None = no_json()  # noqa: RUF009 (the contract's field helper: kept out of the JSON)
 
     def to_pandas(self):

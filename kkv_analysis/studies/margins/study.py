@@ -115,6 +115,7 @@ from .result import (
     AMPLITUDE_PARAMETER,
     THRESHOLD_OF,
     AlternativeResult,
+    FrequencyCheck,
     FrequencyGrid,
     MapResult,
     MarginsResult,
@@ -163,8 +164,10 @@ _TOP_KEYS = {"study", "base", "sweeps", "maps", "alternatives"}
 _ALTERNATIVE_KEYS = {"name", "description", "overrides"}
 _STUDY_KEYS = {
     "kind", "title", "disturbance", "trim_tol", "sigmas", "refine", "nominal_deg", "frequency", "thresholds", "workers",
-    "gain_rule",
+    "gain_rule", "frequency_check",
 }
+_FREQ_CHECK_KEYS = {"omega", "quick_omega", "input_amplitude", "output_amplitude_deg", "channels", "quick_channels",
+                    "settle_periods", "fit_periods"}
 _FREQ_KEYS = {"min", "max", "points", "quick_points"}
 _THRESHOLD_KEYS = {"gain_margin_db", "phase_margin_deg", "disk_alpha", "delay_margin_s"}
 _SWEEP_KEYS = {"name", "description", "parameter", "values", "abscissa", "quick_values"}
@@ -229,6 +232,70 @@ class EnvelopeMap:
 
 
 @dataclass(frozen=True)
+class FrequencyCheckConfig:
+    """``[study.frequency_check]``: the nonlinear loop's frequency response at the nominal trim (validated).
+
+    ``omega`` / ``quick_omega`` [rad/s]: the frequencies (one sine run each per channel) of a full and a
+    ``--quick`` run; ``input_amplitude``: the sine on the
+    plant input (``u`` units); ``output_amplitude_deg``: the sine on the measured attitude [deg];
+    ``channels`` / ``quick_channels``: the axes injected on at both points (0, 1, 2: pitch, yaw, roll) in a
+    full and a ``--quick`` run; ``settle_periods``, ``fit_periods``: how each run is read
+    (:class:`~kkv_analysis.linear.frequency_estimate.SineExperiment`).
+    """
+
+    omega: tuple[float, ...]
+    quick_omega: tuple[float, ...]
+    input_amplitude: float
+    output_amplitude_deg: float
+    channels: tuple[int, ...] = (0, 1, 2)
+    quick_channels: tuple[int, ...] = (0,)
+    settle_periods: int = 3
+    fit_periods: int = 2
+
+    def selected(self, quick: bool) -> tuple[tuple[float, ...], tuple[int, ...]]:
+        """(frequencies, channels) of a full or a ``--quick`` run."""
+        return (self.quick_omega, self.quick_channels) if quick else (self.omega, self.channels)
+
+
+def _frequencies(value: Any, path: str, source: str) -> tuple[float, ...]:
+    if not isinstance(value, list) or not 1 <= len(value) <= 64:
+        raise ParameterError(f"{source}: {path} must be a list of 1 to 64 frequencies [rad/s]; got {shown(value)}")
+    return tuple(positive(v, f"{path}[{k}]", source, unit="rad/s") for k, v in enumerate(value))
+
+
+def _channels(value: Any, path: str, source: str) -> tuple[int, ...]:
+    if (not isinstance(value, list) or not value or len(set(map(repr, value))) != len(value)
+            or not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 2 for v in value)):
+        raise ParameterError(f"{source}: {path} must be a non-empty list of distinct axes 0, 1, 2 (pitch, yaw, roll); "
+                             f"got {shown(value)}")
+    return tuple(int(v) for v in value)
+
+
+def _frequency_check(table: Any, source: str) -> FrequencyCheckConfig | None:
+    """``[study.frequency_check]`` validated (None when absent)."""
+    if table is None:
+        return None
+    where = "study.frequency_check"
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{source}: {where} must be a table; got {shown(table)}")
+    check_keys(table, _FREQ_CHECK_KEYS, where, source)
+    for key in ("omega", "input_amplitude", "output_amplitude_deg"):
+        if key not in table:
+            raise ConfigError(f"{source}: missing key '{where}.{key}'")
+    omega = _frequencies(table["omega"], f"{where}.omega", source)
+    return FrequencyCheckConfig(
+        omega=omega, quick_omega=_frequencies(table.get("quick_omega", list(omega)), f"{where}.quick_omega", source),
+        input_amplitude=positive(table["input_amplitude"], f"{where}.input_amplitude", source, unit="u units"),
+        output_amplitude_deg=positive(table["output_amplitude_deg"], f"{where}.output_amplitude_deg", source,
+                                      unit="deg"),
+        channels=_channels(table.get("channels", [0, 1, 2]), f"{where}.channels", source),
+        quick_channels=_channels(table.get("quick_channels", [0]), f"{where}.quick_channels", source),
+        settle_periods=_integer(table.get("settle_periods", 3), f"{where}.settle_periods", source, 0, 1000),
+        fit_periods=_integer(table.get("fit_periods", 2), f"{where}.fit_periods", source, 1, 1000),
+    )
+
+
+@dataclass(frozen=True)
 class MarginsConfig:
     """Validated content of a margins study file."""
 
@@ -247,6 +314,7 @@ class MarginsConfig:
     workers: int
     source: str
     raw: bytes = b""
+    frequency_check: FrequencyCheckConfig | None = None
 
     def settings(self, quick: bool) -> MarginSettings:
         """The analysis settings; ``--quick`` keeps the balanced skew only and ``quick_points`` frequencies."""
@@ -490,6 +558,7 @@ def load(mapping: Mapping[str, Any], source: str, raw: bytes = b"") -> MarginsCo
         trim_tol=trim_tol, sigmas=tuple(float(x) for x in sig), refine=refine, frequency=(lo, hi, n, nq),
         thresholds=thresholds, sweeps=sweeps, maps=maps, alternatives=tuple(alternatives), source=source, raw=raw,
         workers=_integer(study.get("workers", 2), "study.workers", source, 1, 256),
+        frequency_check=_frequency_check(study.get("frequency_check"), source),
     )
 
 
@@ -522,6 +591,34 @@ def _dg_du_min(point: OperatingPoint) -> float | None:
 #: Keys every stored point record holds (besides ``index`` and ``outcome``): the point's key, its record
 #: (:meth:`OperatingPoint.to_dict` as JSON text, key order kept) and its wall time [s] (console only).
 STORE_RECORD_KEYS = ("key", "point", "elapsed_s")
+
+
+def frequency_check_at_nominal(config: MarginsConfig, nominal: OperatingPoint, quick: bool) -> FrequencyCheck | None:
+    """The nonlinear loop's loop-at-a-time responses at the nominal trim against the linearisation's
+    (:func:`kkv_analysis.linear.frequency_estimate.loop_response_check`, at the plant input and at the measured
+    attitude, on ``[study.frequency_check]``'s channels); None without that table or when the nominal point has no
+    margins (not stable). The trim is found again as :func:`~kkv_analysis.linear.operating_point.analyse_operating_point`
+    found it (same scenario, same solver: the same state); the linear loops are the nominal point's own."""
+    fc = config.frequency_check
+    if fc is None or not nominal.stable or nominal.L_i is None:
+        return None
+    from ...linear.frequency_estimate import DESCRIBES_WITHIN, SineExperiment, injected_loop, loop_response_check
+    from ...linear.trim import trim_closed_loop
+
+    s = trim_scenario(config.base, reference_deg=config.nominal_deg, disturbance=config.disturbance)
+    loop = build_closed_loop(s)
+    trim = trim_closed_loop(s, tol=config.trim_tol, loop=loop)
+    system = injected_loop(loop)
+    exp = SineExperiment(settle_periods=fc.settle_periods, fit_periods=fc.fit_periods)
+    omega, chans = fc.selected(quick)
+    checks = [
+        loop_response_check(s, trim, nominal.L_i, loop, omega, point="input", channels=chans,
+                            amplitude=fc.input_amplitude, experiment=exp, system=system),
+        loop_response_check(s, trim, nominal.L_o, loop, omega, point="output", channels=chans,
+                            amplitude=math.radians(fc.output_amplitude_deg), experiment=exp, system=system),
+    ]
+    return FrequencyCheck.of(checks, settle_periods=fc.settle_periods, fit_periods=fc.fit_periods,
+                             describes_within=DESCRIBES_WITHIN)
 
 
 def store_path(config: MarginsConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
@@ -738,6 +835,7 @@ def run(config: MarginsConfig, *, quick: bool = False,
         base_scenario=config.base.to_dict(),
         # timings go to the console (summary_lines), not into the report or its JSON: the same inputs give the
         # same bytes
+        frequency_check=frequency_check_at_nominal(config, nominal, quick),
         timings=Timings(wall_s=time.perf_counter() - t0, point_s_mean=float(np.mean(point_times)),
                         point_s_max=float(np.max(point_times))),
     )
