@@ -28,6 +28,9 @@
   :mod:`.exact`); :mod:`.robust_disk`: the worst-case disk margin.
 * :mod:`.describing`: describing functions of the super-twisting observer, for
   margins at a finite observer error amplitude.
+* :mod:`.frequency_estimate`: the nonlinear loop's loop-at-a-time responses estimated
+  from simulated sine runs at the plant input and the measured attitude (MATLAB's
+  ``frestimate``), against the linearisation's.
 """
 
 from .robust import RobustStability, robust_stability
