@@ -41,6 +41,7 @@ ARGS = {
     "bench_proof_audit.py": ([], []),
     "bench_paper_study.py": ([], ["--quick", "--repeat", "1"]),
     "fused_yardstick.py": (["--repeat", "5"], ["--repeat", "2"]),
+    "bench_frequency_estimate.py": ([], ["--quick"]),
 }
 
 
