@@ -66,7 +66,7 @@ from ..parameters import shown
 from ..scenario import Scenario
 from .classical import loop_at_a_time
 from .loops import U_NAMES
-from .trim import Trim
+from .trim import LINEARIZE_EPS, Trim, linearize
 
 __all__ = [
     "FrequencyEstimateError",
@@ -404,12 +404,11 @@ def loop_response_check(scenario: Scenario, trim: Trim, L, loop: ClosedLoop, ome
     FrequencyEstimateError
         A run left the band or failed (the message says which and when).
     """
-    from .trim import LINEARIZE_EPS, linearize
-
     if point not in INJECTION_POINTS:
         raise ParameterError(f"point must be one of {tuple(INJECTION_POINTS)}; got {shown(point)}")
-    chans = tuple(int(c) for c in channels)
-    if not chans or any(c not in (0, 1, 2) for c in chans):
+    chans = tuple(channels) if isinstance(channels, (tuple, list)) else ()
+    if not chans or any(isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c not in (0, 1, 2)
+                        for c in chans):
         raise ParameterError(f"channels must be a non-empty sequence of 0, 1, 2 (pitch, yaw, roll); got {shown(channels)}")
     w = np.asarray(omega, dtype=float).ravel()
     if w.size < 1 or not np.all(np.isfinite(w)) or np.any(w <= 0):
@@ -427,7 +426,8 @@ def loop_response_check(scenario: Scenario, trim: Trim, L, loop: ClosedLoop, ome
     i_xi, i_up, i_low = (np.array([outs.index(f"{n}[{i}]") for i in range(3)]) for n in ("xi", "y_up", "y_low"))
 
     def band(t, x):
-        y = settled(sys.output, t, x, np.zeros(n_in), prm, where="the band check")  # the band check on the true attitude (the sine on xi_m is small)
+        # on the true attitude (its outputs do not depend on the sine)
+        y = settled(sys.output, t, x, np.zeros(n_in), prm, where="the band check")
         if np.any(y[i_xi] >= y[i_up]) or np.any(y[i_xi] <= y[i_low]):
             return "the attitude left its band"
         return None
@@ -435,6 +435,7 @@ def loop_response_check(scenario: Scenario, trim: Trim, L, loop: ClosedLoop, ome
     cpu0 = time.process_time()
     est = np.empty((len(chans), w.size), dtype=complex)
     linear = np.empty_like(est)
+    chans = tuple(int(c) for c in chans)
     for r, j in enumerate(chans):
         col = list(sys.input_labels).index(f"{name_in}[{j}]")
         ia, ib = outs.index(f"{after}[{j}]"), outs.index(f"{before}[{j}]")
