@@ -33,6 +33,7 @@ SKIP = {"mutation.py", "run_all.py", "_common.py"}
 #: per-sample margin analyses alone (two figures: issue 17 sets the simulations' target).
 ARGS = {
     "bench_margins.py": (["--points", "50"], ["--points", "4"]),
+    "bench_frequency_estimate.py": ([], ["--quick"]),
     "bench_monte_carlo.py": ([], ["--quick"]),
     # --quick: a 5 s horizon (the interconnect's RK4 reference alone takes minutes at 30 s on a loaded machine)
     "bench_engine.py": (["--repeat", "5"], ["--repeat", "2", "--t-final", "5"]),
@@ -41,7 +42,6 @@ ARGS = {
     "bench_proof_audit.py": ([], []),
     "bench_paper_study.py": ([], ["--quick", "--repeat", "1"]),
     "fused_yardstick.py": (["--repeat", "5"], ["--repeat", "2"]),
-    "bench_frequency_estimate.py": ([], ["--quick"]),
 }
 
 
