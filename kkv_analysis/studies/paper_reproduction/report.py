@@ -260,6 +260,17 @@ def _metrics_rows(result: PaperResult) -> list[list[Any]]:
     return rows
 
 
+def _step_rows(result: PaperResult) -> list[list[Any]]:
+    """One row per condition and axis with a reference jump in the run (:class:`~.result.StepSpecs`)."""
+    rows = []
+    for r in result.conditions:
+        for k, st in enumerate(r.steps):
+            rows.append([r.name if k == 0 else "", Math(_TM[st.axis]), st.jump_s, st.step_deg, st.rise_s,
+                         "not settled" if st.settling_s != st.settling_s else st.settling_s, st.overshoot_pct,
+                         st.peak_s])
+    return rows
+
+
 def _outcome(r: RunRecord) -> str:
     return ("completed" if r.diagnosis is None
             else f"{diagnosis_words(r.diagnosis.code)} at t = {stop_time_text(r.diagnosis.time)}")
@@ -311,6 +322,13 @@ def render(result: PaperResult, path: str | Path) -> Path:
          rich(Math("integral norm(u)_2 dif t"), " [rad/s]")],
         _metrics_rows(result), caption="Tracking and effort metrics per condition and axis: the errors stay well "
         "inside the 2° half-width; compare the distance to the edge across conditions.")
+    steps = _step_rows(result)
+    if steps:
+        doc.table(["condition", "axis", "jump at [s]", "step [°]", "rise 10–90 % [s]", "settling 2 % [s]",
+                   "overshoot [%]", "peak at [s]"], steps,
+                  caption="Step-response specifications at each axis's first complete reference jump (python-control's "
+                  "step_info definitions, measured from the attitude at the jump to the filtered reference half a "
+                  "period later; times from the jump): compare the overshoot and settling across conditions.")
     for a, fig_no in ((0, 2), (1, 3), (2, 4)):
         doc.figure(next(svgs), rich(
             f"{AXES[a].capitalize()} angle ", Math(_TM[a]), " (blue) against the reference ", Math(f"{_TM[a]}_d"),

@@ -69,6 +69,25 @@ class SignalPeaks:
 
 
 @dataclass(frozen=True)
+class StepSpecs:
+    """The step-response specifications of one axis at the reference's first complete jump
+    (:func:`kkv_analysis.studies.paper_reproduction.study.first_jump_specs`, :func:`kkv_analysis.metrics.step_info`).
+
+    ``axis`` 0, 1, 2 (θ, ψ, γ); the jump at ``jump_s`` [s] of ``step_deg`` [deg], measured from the attitude
+    at the jump to the filtered reference at the window's end (half a period later); ``rise_s`` (10 % to 90 %),
+    ``settling_s`` (2 %; NaN: not settled in the window), ``overshoot_pct`` [%] and ``peak_s`` [s] from the jump.
+    """
+
+    axis: int
+    jump_s: float
+    step_deg: float
+    rise_s: float
+    settling_s: float
+    overshoot_pct: float
+    peak_s: float
+
+
+@dataclass(frozen=True)
 class RunRecord:
     """One condition or variant: its outcome, diagnosis, metrics, solver counts and scenario."""
 
@@ -85,6 +104,8 @@ class RunRecord:
     t_final: float
     overrides: dict[str, Any]
     scenario: dict[str, Any]
+    #: step-response specifications at each axis's first complete reference jump (none: no jump in the run)
+    steps: tuple[StepSpecs, ...] = ()
 
     @property
     def band_deg(self) -> tuple[float, ...]:

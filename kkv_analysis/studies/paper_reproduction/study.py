@@ -28,11 +28,12 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ...errors import ConfigError, ParameterError
-from ...metrics import tracking_metrics
+from ...metrics import step_info, tracking_metrics
 from ...report import provenance
 from ...report.typed import Provenance
 from ...scenario import Scenario, apply_overrides, scenario_from_mapping
 from ...simulation import ENGINES, SimulationResult
+from .result import StepSpecs
 from .result import (  # noqa: F401 (re-exported: the result types, verdicts and findings are in paper_result)
     AXIS_SYMBOLS,
     ClaimVerdict,
@@ -209,7 +210,36 @@ def _run_record(spec: RunSpec, scenario: Scenario, res: SimulationResult, config
                           theta_norm=_peak(sig["theta_norm"]), u_norm=_peak(sig["u_norm"])),
         n_rhs=int(res.n_rhs), n_steps=int(res.n_steps), t_final=float(scenario.t_final),
         overrides=dict(spec.overrides), scenario=scenario.to_dict(),
+        steps=first_jump_specs(res.t, np.degrees(res.signal("xi")), np.degrees(res.signal("xi_d")),
+                               scenario.reference.period_s, scenario.reference.amplitude_deg),
     )
+
+
+def first_jump_specs(t, xi_deg, xi_d_deg, periods_s, amplitudes_deg) -> tuple[StepSpecs, ...]:
+    """``step_info`` of each axis at the square wave's first complete jump, ``t = P / 2`` (Sec. 4's references
+    start at ``+A`` and jump to ``-A`` at half a period), over the half period that follows.
+
+    The response is measured from the attitude at the jump to the filtered reference ``xi_d`` at the window's
+    last sample, so the prefilter's own lag is the reference's, not the loop's. An axis with amplitude 0 or a
+    run that ends before the window does has no entry.
+    """
+    t = np.asarray(t, dtype=float)
+    out = []
+    for i, (period, amp) in enumerate(zip(periods_s, amplitudes_deg)):
+        t0, t1 = 0.5 * float(period), float(period)
+        if float(amp) == 0.0 or t.size == 0 or t[-1] < t1:
+            continue
+        k = (t >= t0) & (t <= t1)
+        if np.count_nonzero(k) < 3:
+            continue
+        y, y0, y1 = xi_deg[k, i], float(xi_deg[k, i][0]), float(xi_d_deg[k, i][-1])
+        if y1 == y0:
+            continue
+        info = step_info(t[k], y, y1, y_initial=y0)
+        out.append(StepSpecs(axis=i, jump_s=float(t[k][0]), step_deg=y1 - y0, rise_s=info["rise_time"],
+                             settling_s=info["settling_time"], overshoot_pct=info["overshoot"],
+                             peak_s=info["peak_time"]))
+    return tuple(out)
 
 
 def _signals(res: SimulationResult) -> dict[str, np.ndarray]:
