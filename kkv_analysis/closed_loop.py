@@ -52,6 +52,8 @@ import numpy as np
 from .blocks.actuator import actuator_inverse
 from .blocks.controller import CONTROLLER_INPUT_LAYOUT, CONTROLLER_OUTPUT_LAYOUT
 from .blocks.external import ExternalInputs, no_external_params
+from .blocks.input_delay import HISTORY_KEY
+from .blocks.kernel import interpreted
 from .blocks.layout import Field, Layout
 from .blocks.observer import OBSERVER_INPUT_LAYOUT, OBSERVER_OUTPUT_LAYOUT
 from .blocks.plant import PLANT_OUTPUT_LAYOUT, PLANT_STATE_LAYOUT, make_plant, plant_state
@@ -132,7 +134,7 @@ _ROLES = {
                  PLANT_OUTPUT_LAYOUT + CONTROLLER_OUTPUT_LAYOUT + REFERENCE_OUTPUT_LAYOUT),
 }
 #: run-time parameter keys of the loop (a user block's own params must use other keys)
-LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", *no_external_params()})
+LOOP_PARAM_KEYS = frozenset({"plant", "plant_actuator", "actuator", "reference", "hardware", HISTORY_KEY, *no_external_params()})
 
 
 def _groups(labels) -> str:
@@ -348,7 +350,8 @@ class ClosedLoop:
                 f"scenario {scenario.name!r} needs structure {structure_of(scenario)} "
                 f"(method, reference.prefilter, controller.rbf.n_nodes) but this loop was built for {self.structure}"
             )
-        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator}
+        prm = {"plant": scenario.plant, "plant_actuator": scenario.actuator, "actuator": scenario.actuator,
+               "hardware": scenario.hardware}
         for m in METHODS.values():  # every registered method's sections, keyed as its blocks read them
             prm[m.observer_section] = m.observer_params(scenario)
             prm[m.controller_section] = m.controller_params(scenario)
@@ -356,6 +359,7 @@ class ClosedLoop:
         if external is not None:
             external.check(scenario.reference)
         prm.update(no_external_params() if external is None else external.params())
+        prm[HISTORY_KEY] = None  # no delayed input (the driver of a delayed run sets its history): never an earlier run's
         return prm
 
     @cached_property
@@ -501,12 +505,21 @@ def initial_state(loop: ClosedLoop, scenario: Scenario, external: ExternalInputs
       instead of a spurious ``beta(0)/tau`` spike); ``u(0) = g^-1(beta2(0))``
       (e3(0) = 0) when ``initial.u_mode = 'consistent'``, else the given value.
 
+    The blocks' kernels run interpreted here (:func:`~.blocks.kernel.interpreted`): four evaluations do not
+    justify compiling the law on a cold cache, which was most of a first run's wait.
+
     Raises
     ------
     ParameterError
         ``u_mode = 'consistent'`` with an actuator map that cannot produce
         beta2(0) (e.g. ``u tanh u`` and a negative demand).
     """
+    with interpreted():
+        return _initial_state(loop, scenario, external)
+
+
+def _initial_state(loop: ClosedLoop, scenario: Scenario, external: ExternalInputs | None) -> np.ndarray:
+    """:func:`initial_state`'s computation."""
     ic = scenario.initial
     x = np.zeros(loop.system.nstates)
     sl = loop.block_slices

@@ -23,6 +23,11 @@ sample the dense output on the output grid and evaluate the stop
 conditions; on a stop they return without sampling that step, leaving the
 step's data (``y_old``, ``K`` or ``f``) for the driver to locate the event.
 
+Arrays are copied element by element, never by slice assignment
+(``a[:] = b``): numba compiles the shape-mismatch error of a slice
+assignment (the formatting of its message) into each function that has one,
+seconds of a cold compile for a copy that cannot mismatch here.
+
 State array ``st`` (float64): ``[t, h_abs, t_old, n_rhs, n_steps, k_out,
 n_samples, monitor_code, h_prev, k_fixed]``.
 """
@@ -32,8 +37,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..blocks.input_delay import history_append
 from ..integrators import fixed_step_end, hermite_eval_into, rk_dense_eval
-from .fused import WS_SIZE, closed_loop_rhs, closed_loop_rhs_into, monitor_code_into, monitored_slopes
+from .fused import WS_SIZE, closed_loop_rhs_into, monitor_code_into, monitored_slopes
 
 __all__ = [
     "rk45_segment",
@@ -83,7 +89,8 @@ def rk45_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, P, st):
         # each a named diagnosis (simulation.preflight stops such runs at t = 0 before they start)
         return 0.0
     y1 = y0 + h0 * f0
-    f1 = closed_loop_rhs(t0 + h0, y1, P)
+    f1 = np.empty(y0.size)
+    closed_loop_rhs_into(t0 + h0, y1, P, np.empty(WS_SIZE), f1)
     st[N_RHS] += 1
     d2 = _rms((f1 - f0) / scale) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
@@ -96,7 +103,7 @@ def rk45_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, P, st):
 @njit(cache=True)
 def rk45_start(t0, y, f, t_bound, max_step, rtol, atol, P, st):
     """Start a segment as scipy's RK45 constructor does: f = fun(t0, y), initial step."""
-    f[:] = closed_loop_rhs(t0, y, P)
+    closed_loop_rhs_into(t0, y, P, np.empty(WS_SIZE), f)
     st[N_RHS] += 1
     st[T] = t0
     st[H_ABS] = rk45_initial_step(t0, y, f, t_bound, max_step, rtol, atol, P, st)
@@ -105,7 +112,7 @@ def rk45_start(t0, y, f, t_bound, max_step, rtol, atol, P, st):
 @njit(cache=True)
 def rk4_start(t0, y, f, P, st):
     """Start a fixed-step segment as FixedStepRK4 does: f = fun(t0, y), step counter 0."""
-    f[:] = closed_loop_rhs(t0, y, P)
+    closed_loop_rhs_into(t0, y, P, np.empty(WS_SIZE), f)
     st[N_RHS] += 1
     st[T] = t0
     st[K_FIXED] = 0
@@ -129,7 +136,8 @@ def _sample(t_out, out_t, out_x, st, t_old, t_new, y_new, dense_kind, h, y_old, 
         if tk >= t_old:
             out_t[ns] = tk
             if tk >= t_new:
-                out_x[ns] = y_new
+                for i in range(y_new.size):
+                    out_x[ns, i] = y_new[i]
             elif dense_kind == 0:
                 # rk_dense_eval without temporaries: y_old + h K^T (P [x, x^2, ...])
                 x = (tk - t_old) / h
@@ -157,7 +165,8 @@ def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_m
               t_out, out_t, out_x, dense_kind, y_old, K, Pd, f_old, f_new, w):
     """Bookkeeping after an accepted step from t to t_new (y already holds the new state).
 
-    Records the step, evaluates the stop conditions (EVENT, without sampling
+    Records the step (and, with an input delay, appends the new point to the pack's history: the driver
+    reserved room for a chunk of steps), evaluates the stop conditions (EVENT, without sampling
     the step: the driver locates the event on its dense output), else samples
     the output grid, updates the reference slope signs and returns FINISHED
     at the bound or RUNNING.
@@ -165,6 +174,8 @@ def _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_m
     st[T_OLD] = t
     st[T] = t_new
     st[H_PREV] = h
+    if P.in_delay > 0.0:  # the input delay's history: u and u' at the accepted point (blocks.input_delay)
+        history_append(P.hist_t, P.hist_y, P.hist_n, t_new, y, P.u_lo, f_new, P.u_hi - P.u_lo)
     code = monitor_code_into(t_new, y, P, ws, prev_slope, theta_max, slope_min)
     if code != 0:
         st[CODE] = code
@@ -216,7 +227,8 @@ def rk45_segment(
                 t_new = t_bound
             h = t_new - t
             h_abs = abs(h)
-            K[0] = f
+            for i in range(n):  # K[0] = f
+                K[0, i] = f[i]
             for s in range(1, n_stages):
                 for i in range(n):
                     acc = 0.0
@@ -257,9 +269,10 @@ def rk45_segment(
                     factor = MIN_FACTOR
                 h_abs *= factor
                 rejected = True
-        y_old[:] = y
-        y[:] = y_new
-        f[:] = K[n_stages]
+        for i in range(n):
+            y_old[i] = y[i]
+            y[i] = y_new[i]
+            f[i] = K[n_stages, i]
         st[H_ABS] = h_abs
         status = _accepted(t, t_new, h, t_bound, y, P, ws, st, prev_slope, theta_max, slope_min,
                            t_out, out_t, out_x, 0, y_old, K, Pd, f, f, w)

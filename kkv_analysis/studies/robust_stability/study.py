@@ -3,13 +3,15 @@
 At each operating point (the margins study's nominal attitude and points of its envelope map) the loop of
 Ning, Liu, Wang and Luo (2023) is trimmed and linearised, and its dependence on the Monte Carlo study's
 box is built as an LFT family (:mod:`kkv_analysis.linear.kkv_uncertain`): the parameters the Jacobian
-depends on affinely and exactly are real scalars; the deviation the trim-coupled parameters cause is one
-complex block bounded on sampled members. Then
+depends on affinely and exactly are real scalars; so are the trim-coupled ones in the input-scaled coordinates
+(:func:`~kkv_analysis.linear.kkv_uncertain.whole_box_family`), with the remainder one complex block bounded on
+sampled members (where that block allows no bound, the trim-coupled deviation as one complex block instead:
+:func:`_box_family`). Then
 
 * ``lower``: :func:`kkv_analysis.linear.robust_stability` of that family (a mixed-mu upper bound over every
   frequency, verified independently): every member of the LFT family with ``|delta_i| <= lower`` is stable.
-  It is checked to cover the KKV loop at that scale (the trim-coupled deviation measured on the box scaled
-  by ``lower`` must lie inside the block scaled by it). The exact sub-box (the trim-coupled parameters
+  It is checked to cover the KKV loop at that scale (the remainder, or the trim-coupled deviation, measured on
+  the box scaled by ``lower`` must lie inside the block scaled by it). The exact sub-box (the trim-coupled parameters
   nominal) is analysed too: its bound rests on the linearisation only;
 * ``upper``: the smallest scale of a member whose own nonlinear loop, re-trimmed and re-linearised, has a
   pole in the right half plane (:func:`kkv_analysis.linear.kkv_members.destabilising_member`); the LFT's
@@ -17,7 +19,7 @@ complex block bounded on sampled members. Then
 * the worst-case disk margins at the plant input and output (:func:`kkv_analysis.linear.worst_case_disk_margin`);
 * at the nominal point, the destabilising member's nonlinear time response (compiled engine).
 
-Points run on dask as the margins study's do (:mod:`..point_jobs`: a local cluster of ``[study].workers``
+Points run on dask as the margins study's do (:mod:`..cluster_study`: a local cluster of ``[study].workers``
 processes by default, ``kkv run ... --scheduler ADDR``), the nominal point in this process; with an output
 directory each point's result is committed to ``<study>.sqlite`` (``<study>-quick.sqlite``) as it arrives,
 keyed by its reference attitude and settings, so an interrupted run resumes. ``--quick``: the nominal
@@ -46,18 +48,18 @@ from ...evidence import weakest
 from ...linear.kkv_members import MemberCheck, destabilising_member, eigenvalue_sensitivity, verify_member
 from ...linear.kkv_uncertain import (
     ParameterRange, ParametricModel, block_tolerance, closed_loop_family, kept_states, loop_families,
-    member_linearisation, member_scenario, parametric_model, scaled_value,
+    RECIPROCAL, member_linearisation, member_scenario, parametric_model, physical_values, scaled_value,
+    whole_box_coverage, whole_box_family,
 )
 from ...linear.trim import TrimError
 from ...montecarlo.search import Box
-from ...montecarlo.store import SampleStore, fingerprint
 from ...parameters import from_mapping, shown
 from ...report import provenance
 from ...report.jsonio import dumps, to_jsonable
 from ...report.typed import Evidence, from_jsonable
 from ...scenario import Scenario
 from ..common import read_toml
-from ..point_jobs import point_progress, remove_store, run_points, run_stored
+from ..cluster_study import PointStore, run_nominal_and_points, store_file, store_files
 from ..protocol import StudyHooks
 from .config import RobustStabilitySettings
 from ..time_limit import call_with_time_limit
@@ -195,22 +197,34 @@ def _member_record(m: MemberCheck | None, sensitivity: Mapping[str, float] | Non
                         m.diagnosis, sens)
 
 
-def _family_record(model: ParametricModel, support: dict | None) -> FamilyRecord:
+def _family_record(model: ParametricModel, support: dict | None, route: str = "complex_block",
+                   channels: tuple[int, int] = (0, 0)) -> FamilyRecord:
     ev = model.evidence()
-    bt = block_tolerance(model) if support else {"tolerance": math.nan, "frequency": math.nan, "scale": math.nan}
+    scaled = route == "input_scaled"
+    if support and scaled:
+        bt = block_tolerance(model, deviation=support["remainder"], keep=support["keep"])
+    else:
+        bt = block_tolerance(model) if support else {"tolerance": math.nan, "frequency": math.nan, "scale": math.nan}
+    rem_max = float(support["remainder_max"]) if scaled else float(ev["remainder_max"])
+    growth = float(model.S_remainder_growth) if scaled else float(model.remainder_growth)
     return FamilyRecord(
-        states=int(model.A0.shape[0]), lft_states=int(kept_states(model, bool(support)).size),
+        states=int(model.A0.shape[0]),
+        lft_states=int(support["lft_states"]) if scaled else int(kept_states(model, bool(support)).size),
         parameters=tuple(ParameterRecord(p.name, p.unit, p.nominal, p.lo, p.hi, model.kinds[p.name])
                          for p in model.parameters),
         left_out=dict(model.left_out), affinity_defect=float(model.affinity_defect),
-        remainder_samples=int(model.remainder_samples), remainder_vertices=int(model.remainder_vertices),
-        remainder_growth=float(model.remainder_growth), remainder_max=float(ev["remainder_max"]),
+        remainder_samples=int(model.S_samples[0] if scaled else model.remainder_samples),
+        remainder_vertices=int(model.S_samples[1] if scaled else model.remainder_vertices),
+        remainder_growth=growth, remainder_max=rem_max,
         coupled_max=float(np.max(model.A_coupled)) if model.A_coupled.size else 0.0,
         block_rows=int(support["rows"]) if support else 0, block_cols=int(support["cols"]) if support else 0,
         block_bound=float(support["bound"]) if support else 0.0, block_tolerance=float(bt["tolerance"]),
         block_tolerance_frequency=float(bt["frequency"]), block_scale_limit=float(bt["scale"]),
         coverage_grade=model.coverage_grade,
         nominal_max_real_pole=float(model.nominal_max_real_pole), evaluations=int(model.evaluations),
+        box_route=route, box_channels=(int(channels[0]), int(channels[1])),
+        reciprocal=tuple(p.name for p in model.parameters if scaled and model.kinds[p.name] == "trim_coupled"
+                         and p.name.startswith(RECIPROCAL)),
     )
 
 
@@ -336,6 +350,30 @@ def analyse_point(job: tuple) -> PointResult:
         return _analyse_point(job)
 
 
+def _box_family(model: ParametricModel) -> tuple[Any, dict | None, str]:
+    """The whole box's LFT: the input-scaled one (:func:`~kkv_analysis.linear.kkv_uncertain.whole_box_family`)
+    when its remainder block can allow a bound at all, else the trim-coupled deviation as one complex block.
+
+    The remainder block covers the remainder only from the scale ``min_scale`` up (its bound is the measured
+    one over ``min_scale``), and the nominal loop tolerates the block only up to the scale ``tolerance /
+    bound`` (small gain on a frequency grid, which over-estimates the supremum's reciprocal: the true limit is
+    at most this). When that limit is below ``min_scale`` no bound can be proven from it, and the certificate
+    (tens of CPU seconds for a family of 56 states) is not attempted: at the envelope's rolled points the
+    unmodelled state's trim ``eta* = b theta psi gamma / a_eta`` couples ``a_eta`` and ``c_eta`` as a product,
+    which the input scaling does not remove. Returns ``(family, support, route)``."""
+    try:
+        usys, support = whole_box_family(model)
+    except ParameterError:
+        usys, support = closed_loop_family(model, coupled=True)
+        return usys, support, "complex_block"
+    if support["rows"]:
+        limit = block_tolerance(model, deviation=support["remainder"], keep=support["keep"])["scale"]
+        if not limit >= support["min_scale"]:
+            usys, support = closed_loop_family(model, coupled=True)
+            return usys, support, "complex_block"
+    return usys, support, "input_scaled"
+
+
 def _analyse_point(job: tuple) -> PointResult:
     base, params, label, ref, opts = job
     t0 = time.perf_counter()
@@ -351,17 +389,20 @@ def _analyse_point(job: tuple) -> PointResult:
         return PointResult(label, tuple(ref), "nominal_unstable",
                            f"the nominal linearised loop has a pole with real part {model.nominal_max_real_pole:.4g} "
                            "1/s >= 0: no stability margin", **{**empty, "family": fam})
-    usys_box, support = closed_loop_family(model, coupled=True)
+    usys_box, support, route = _box_family(model)
     usys_exact, _ = closed_loop_family(model, coupled=False)
-    fam = _family_record(model, support)
+    fam = _family_record(model, support, route, usys_box.nchannels)
     grade_box = weakest(["proven", model.coverage_grade])
     grade_exact = weakest(["proven", model.restricted(model.exact).coverage_grade])
     box = bounded_robust_stability(usys_box, "box", grade_box, opts.lmi_time_limit_s, label)
     if support and math.isfinite(box.lower) and 0 < box.lower < 1:
-        dev = coupled_deviation_norm(model, base, box.lower, support, samples=max(opts.vertices // 2, 2),
-                                     seed=opts.seed + 1)
-        check = {"scale": box.lower, "deviation_norm": dev, "block_bound_at_scale": box.lower * support["bound"],
-                 "holds": bool(dev <= box.lower * support["bound"])}
+        samples = max(opts.vertices // 2, 2)
+        if route == "input_scaled":
+            check = whole_box_coverage(model, base, box.lower, support, samples=samples, seed=opts.seed + 1)
+        else:
+            dev = coupled_deviation_norm(model, base, box.lower, support, samples=samples, seed=opts.seed + 1)
+            check = {"scale": box.lower, "deviation_norm": dev, "block_bound_at_scale": box.lower * support["bound"],
+                     "holds": bool(dev <= box.lower * support["bound"])}
         ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
         ver["kkv_coverage_at_lower"] = check
         box = dataclasses.replace(box, verification=to_jsonable(ver))
@@ -384,6 +425,17 @@ def _analyse_point(job: tuple) -> PointResult:
         exact = dataclasses.replace(exact, verification=to_jsonable(ver))
         if lft_member.unstable and (member is None or lft_member.scale < member.scale):
             member = lft_member
+    if route == "input_scaled" and box.destabilising and math.isfinite(box.upper):
+        by = {p.name: p for p in model.parameters}
+        phys = physical_values(model, box.destabilising)
+        box_member = verify_member(model, base, {k: by[k].ureal.delta(v) for k, v in phys.items() if k in by})
+        ver = dict(box.verification) if isinstance(box.verification, dict) else {"lft": box.verification}
+        ver["kkv_member"] = {"scale": box_member.scale, "max_real_pole": box_member.max_real_pole,
+                             "frequency": box_member.frequency, "unstable": box_member.unstable,
+                             "diagnosis": box_member.diagnosis}
+        box = dataclasses.replace(box, verification=to_jsonable(ver))
+        if box_member.unstable and (member is None or box_member.scale < member.scale):
+            member = box_member
     disk = _disk(model, base, opts, label) if opts.disk else ()
     upper = float(member.scale) if member is not None else math.inf
     grades = {"lower": box.grade, "lower_exact": exact.grade,
@@ -474,7 +526,9 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
            "quadratic-stability certificate checked in exact rationals, on the finite-difference linearisation)"
            if exact_lows and len(exact_lows) == len(analysed) else "")
     if worst.upper <= 1.0:
-        proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family"
+        low_grade = weakest([p.grades["lower"] for p in analysed if "lower" in p.grades] or ["not_checkable"])
+        proven = (f"every member within {fmt(100 * low, 3)} % is proven stable for the linearised family "
+                  f"(grade {low_grade})"
                   if math.isfinite(low) else "no proven lower bound was obtained for the whole box" + sub)
         return RobustnessVerdict(
             "not supported", "", "counterexample",
@@ -497,12 +551,12 @@ def verdict_of(points: list[PointResult]) -> RobustnessVerdict:
 
 def store_path(config: RobustStabilityConfig, output_dir: str | Path, *, quick: bool = False) -> Path:
     """``<output_dir>/<study>.sqlite`` (``-quick`` for ``--quick``): the resumable store."""
-    return Path(output_dir) / f"{Path(config.source).stem}{'-quick' if quick else ''}.sqlite"
+    return store_file(config.source, output_dir, quick=quick)
 
 
 def store_names(config: RobustStabilityConfig) -> list[str]:
     """The store files this study keeps in the output directory (full and --quick)."""
-    return [store_path(config, ".", quick=q).name for q in (False, True)]
+    return store_files(config.source)
 
 
 def point_key(config: RobustStabilityConfig, ref, opts: PointOptions) -> str:
@@ -523,53 +577,22 @@ def _decode(record: Mapping[str, Any]) -> PointResult:
 def run(config: RobustStabilityConfig, *, quick: bool = False, progress: Any = None, scheduler: str | None = None,
         output_dir: str | Path | None = None) -> RobustStabilityResult:
     """Every point (module docstring), the nominal one in this process with its time responses."""
-    from ...montecarlo.runner import scheduler_address
-
     if not isinstance(config, RobustStabilityConfig):
         raise SimulationTypeError(f"robust_stability.run: config must be a RobustStabilityConfig (from load); "
                                   f"got {type(config).__name__}")
-    scheduler_address(scheduler)  # a malformed address is a named error before any work
     t0 = time.perf_counter()
     s = config.settings
     opts = PointOptions.of(s, quick)
     points = config.points[:1] if quick else config.points
     jobs = [(config.base, config.parameters, label, ref, opts) for label, ref in points]
     labels = [label for label, _ in points]
-    progress = point_progress(progress, len(jobs))
     keys = [point_key(config, ref, opts) for _, ref in points]
-    store = None
-    if output_dir is not None:
-        path = store_path(config, output_dir, quick=quick)
-        created = not path.exists()
-        store = SampleStore(path, fingerprint({"study": "robust_stability", "points": keys}), study=config.source,
-                            required=("key", "point"), records="points")
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 0.0, 1.0)
-    try:
-        nominal = analyse_point(jobs[0])
-    except BaseException:
-        if store is not None:
-            empty = len(store) == 0
-            store.close()
-            if created and empty:
-                remove_store(store.path)
-        raise
-    t_nominal = time.perf_counter() - t0
-    if progress is not None:
-        progress(labels[0], 0, len(jobs), 1.0, 1.0)
-    shift = (lambda name, k, n, t, tf: progress(name, k + 1, len(jobs), t, tf)) if progress is not None else None
-
-    def run_jobs(js, ls, prog, sink=None):
-        return run_points(analyse_point, js, ls, workers=s.workers, progress=prog, scheduler=scheduler, sink=sink)
-
-    resumed = 0
-    if store is None:
-        rest = run_jobs(jobs[1:], labels[1:], shift)
-    else:
-        before = len(store)
-        rest = run_stored(store, keys, created, jobs, labels, run=run_jobs, encode=_encode, decode=_decode,
-                          progress=shift, first=1)
-        resumed = min(before, len(rest))
+    store = None if output_dir is None else PointStore(
+        path=store_path(config, output_dir, quick=quick), identity={"study": "robust_stability", "points": keys},
+        source=config.source, required=("key", "point"), keys=keys, encode=_encode, decode=_decode)
+    done = run_nominal_and_points(analyse_point, jobs, labels, workers=s.workers, progress=progress,
+                                  scheduler=scheduler, store=store)  # the scheduler address is checked first
+    nominal, rest, resumed, t_nominal = done.nominal, done.rest, done.resumed, done.nominal_s
     responses = _responses(config, nominal, quick)
     all_points = [nominal, *rest]
     info = StudyInfo(title=s.title, source=config.source, monte_carlo_source=config.monte_carlo_source,
