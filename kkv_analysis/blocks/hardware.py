@@ -47,7 +47,7 @@ class HardwareParams(Validated):
 
     torque_limit_nm: tuple[float, float, float] = param(
         (0.0, 0.0, 0.0), shape=(3,), domain="nonneg", unit="N m",
-        doc="saturation of the control torque J g(u) of (8) per axis [z, y, x]: |J_i g_i| <= limit_i (0: none)",
+        doc="saturation of the control torque J g(u) of (8) per axis [z, y, x]: |J_i g_i| within the limit of axis i (0: none)",
     )
 
     @property
