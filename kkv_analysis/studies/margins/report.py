@@ -911,10 +911,10 @@ def _percent(v: float) -> Math:
 def _frequency_check_text(fc: FrequencyCheck) -> list[Any]:
     """Page 1: the largest discrepancy of the simulated loop from the linear one, and whether the margins hold."""
     out = rich(
-        "Frequency-response check at the nominal trim (the nonlinear loop simulated with a small sine, read at the "
-        "sine's frequency after the transient): with ", Math(f"{mnum(fc.input_amplitude, 2)}"), " on the plant "
-        "input ", Math("u"), " and ", Math(f"{mnum(math.degrees(fc.output_amplitude_rad), 2)} degree"), " on the "
-        "measured attitude, the loops at a time differ from the linearisation's by at most ",
+        "Frequency-response check at the nominal trim (sine runs of the nonlinear loop): with ",
+        Math(f"{mnum(fc.input_amplitude, 2)}"), " on ", Math("u"), " and ",
+        Math(f"{mnum(math.degrees(fc.output_amplitude_rad), 2)} degree"), " on the measured attitude, the loops at a "
+        "time differ from the linearisation's by up to ",
         _percent(fc.max_relative_error), f" (at {_POINT_WORDS[fc.worst_point]}, {_AXES[fc.worst_channel]} axis, ",
         Math(f"omega = {mnum(fc.worst_omega, 3)} \"rad/s\""), "). ")
     if fc.describes:
@@ -929,9 +929,8 @@ def _frequency_check_text(fc: FrequencyCheck) -> list[Any]:
         parts += rich(f"at {_POINT_WORDS[point]} the largest is ", _percent(w[0]),
                       " (" + ("within" if ok else "beyond") + " ", _percent(fc.describes_within), "); ")
     return out + rich("The linear margins do not describe the loop everywhere: ", *parts,
-                      "where they do not, the nonlinear loop's response depends on the sine's amplitude, so a margin "
-                      "read off the linearisation holds only for smaller signals than these (section Frequency "
-                      "response of the nonlinear loop).")
+                      "beyond it the response depends on the amplitude, so the linear margins hold there only for "
+                      "smaller signals (section Frequency response of the nonlinear loop).")
 
 
 def _render_frequency_check(doc: Document, fc: FrequencyCheck, models: NominalModels) -> None:
