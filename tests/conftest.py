@@ -278,3 +278,15 @@ def quick_study_run(request, tmp_path_factory):
         return made[name]
 
     return files
+
+
+@pytest.fixture(scope="module")
+def mc():
+    """The shipped Monte Carlo study (``studies/monte_carlo.toml``) loaded: its base scenario and its box, which
+    the uncertain-model tests build their families from."""
+    import tomllib
+
+    from kkv_analysis.studies.monte_carlo.study import load
+
+    raw = (REPO / "studies" / "monte_carlo.toml").read_bytes()
+    return load(tomllib.loads(raw.decode()), "monte_carlo.toml", raw)

@@ -10,7 +10,6 @@ the code under test for them.
 from __future__ import annotations
 
 import math
-import tomllib
 
 import numpy as np
 import pytest
@@ -22,18 +21,10 @@ from kkv_analysis.linear.kkv_uncertain import (
     NO_EFFECT, ParameterRange, apply_values, classify, closed_loop_family, kept_states, member_linearisation,
     parametric_model, scaled_value,
 )
-from kkv_analysis.studies.monte_carlo.study import load as load_mc
 from kkv_analysis.studies.robust_stability.study import box_parameters
 
-from conftest import REPO
 
 REF = (10.0, 10.0, 0.0)
-
-
-@pytest.fixture(scope="module")
-def mc():
-    raw = (REPO / "studies" / "monte_carlo.toml").read_bytes()
-    return load_mc(tomllib.loads(raw.decode()), "monte_carlo.toml", raw)
 
 
 @pytest.fixture(scope="module")

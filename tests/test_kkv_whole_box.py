@@ -12,7 +12,6 @@ under test for them.
 from __future__ import annotations
 
 import math
-import tomllib
 from types import SimpleNamespace
 
 import numpy as np
@@ -23,18 +22,10 @@ from kkv_analysis.linear.kkv_uncertain import (
     SUPPORT_RTOL, coordinate_ureal, input_scaled, member_linearisation, parametric_model, physical_values,
     scaled_value, whole_box_family,
 )
-from kkv_analysis.studies.monte_carlo.study import load as load_mc
 from kkv_analysis.studies.robust_stability.study import box_parameters
 
-from conftest import REPO
 
 REF = (10.0, 10.0, 0.0)
-
-
-@pytest.fixture(scope="module")
-def mc():
-    raw = (REPO / "studies" / "monte_carlo.toml").read_bytes()
-    return load_mc(tomllib.loads(raw.decode()), "monte_carlo.toml", raw)
 
 
 @pytest.fixture(scope="module")

@@ -219,15 +219,23 @@ def nonlinear_delay_margin(scenario: Scenario, *, upper_s: float, tolerance_s: f
     loop : ClosedLoop, optional
         A loop with the user's own blocks (the interconnect engine).
     """
+    return _bisect_option("nonlinear_delay_margin", "input delay", with_delay, scenario, upper_s, tolerance_s,
+                          window_s, max_evaluations, engine, loop)
+
+
+def _bisect_option(caller: str, name: str, with_value, scenario: Scenario, upper_s: float, tolerance_s: float,
+                   window_s: float, max_evaluations: int, engine: str, loop) -> Threshold:
+    """:func:`bisect_threshold` on one hardware option of ``scenario`` (``with_value(scenario, value)`` sets it),
+    each value judged by :func:`loop_holds` on its simulated run; ``caller`` names the public function in the
+    error for a bad ``window_s``."""
     if not (isinstance(window_s, (int, float)) and 0.0 < window_s <= scenario.t_final / 2):
-        raise ParameterError(f"nonlinear_delay_margin: window_s must be in (0, t_final / 2 = {scenario.t_final / 2:g}] "
+        raise ParameterError(f"{caller}: window_s must be in (0, t_final / 2 = {scenario.t_final / 2:g}] "
                              f"s; got {shown(window_s)}")
 
-    def holds(tau: float) -> tuple[bool, str]:
-        return loop_holds(simulate(with_delay(scenario, tau), engine=engine, loop=loop), window_s)
+    def holds(value: float) -> tuple[bool, str]:
+        return loop_holds(simulate(with_value(scenario, value), engine=engine, loop=loop), window_s)
 
-    return bisect_threshold(holds, 0.0, upper_s, tolerance_s, name="input delay", unit="s",
-                            max_evaluations=max_evaluations)
+    return bisect_threshold(holds, 0.0, upper_s, tolerance_s, name=name, unit="s", max_evaluations=max_evaluations)
 
 
 def with_sample_period(scenario: Scenario, period_s: float) -> Scenario:
@@ -254,15 +262,8 @@ def largest_sample_period(scenario: Scenario, *, upper_s: float, tolerance_s: fl
     max_evaluations, engine, loop
         As :func:`nonlinear_delay_margin`.
     """
-    if not (isinstance(window_s, (int, float)) and 0.0 < window_s <= scenario.t_final / 2):
-        raise ParameterError(f"largest_sample_period: window_s must be in (0, t_final / 2 = {scenario.t_final / 2:g}] "
-                             f"s; got {shown(window_s)}")
-
-    def holds(period: float) -> tuple[bool, str]:
-        return loop_holds(simulate(with_sample_period(scenario, period), engine=engine, loop=loop), window_s)
-
-    return bisect_threshold(holds, 0.0, upper_s, tolerance_s, name="sample period", unit="s",
-                            max_evaluations=max_evaluations)
+    return _bisect_option("largest_sample_period", "sample period", with_sample_period, scenario, upper_s,
+                          tolerance_s, window_s, max_evaluations, engine, loop)
 
 
 def sample_period_estimate(linear_delay_s: float) -> float:
