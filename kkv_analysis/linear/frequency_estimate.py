@@ -62,7 +62,7 @@ import scipy.integrate as si
 
 from ..closed_loop import ClosedLoop
 from ..errors import ParameterError, SimulationError
-from ..parameters import shown
+from ..parameters import Validated, param, shown
 from ..scenario import Scenario
 from .classical import loop_at_a_time
 from .loops import U_NAMES
@@ -98,12 +98,6 @@ class FrequencyEstimateError(SimulationError):
     """A sine run that could not give an estimate (budget, non-finite state, band left), with the reason."""
 
 
-def _positive_int(name: str, value, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
-        raise ParameterError(f"{name} must be an integer >= {lo}; got {shown(value)}")
-    return int(value)
-
-
 def _positive(name: str, value, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
         raise ParameterError(f"{name} must be a finite number > 0 [{unit}]; got {shown(value)}")
@@ -111,7 +105,7 @@ def _positive(name: str, value, unit: str) -> float:
 
 
 @dataclass(frozen=True)
-class SineExperiment:
+class SineExperiment(Validated):
     """How one sine run is made and read (validated).
 
     Attributes
@@ -132,24 +126,13 @@ class SineExperiment:
         Wall-clock budget of one run [s].
     """
 
-    settle_periods: int = 3
-    fit_periods: int = 2
-    samples_per_period: int = 64
-    rtol: float = 1e-9
-    atol: float = 1e-12
-    max_steps: int = 200_000
-    wall_clock_s: float = 120.0
-
-    def __post_init__(self) -> None:
-        _positive_int("settle_periods", self.settle_periods, 0)
-        _positive_int("fit_periods", self.fit_periods, 1)
-        _positive_int("samples_per_period", self.samples_per_period, 8)
-        _positive_int("max_steps", self.max_steps, 1)
-        _positive("wall_clock_s", self.wall_clock_s, "s")
-        for name in ("rtol", "atol"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 < v < 1e-2):
-                raise ParameterError(f"{name} must be in (0, 1e-2); got {shown(v)}")
+    settle_periods: int = param(3, domain="int", lo=0, doc="periods simulated before the fit window")
+    fit_periods: int = param(2, domain="int", lo=1, doc="whole periods the Fourier fit spans")
+    samples_per_period: int = param(64, domain="int", lo=8, doc="samples a period in the fit window")
+    rtol: float = param(1e-9, domain="open_range", lo=0.0, hi=1e-2, doc="DOP853's relative tolerance")
+    atol: float = param(1e-12, domain="open_range", lo=0.0, hi=1e-2, doc="DOP853's absolute tolerance")
+    max_steps: int = param(200_000, domain="int", lo=1, doc="step budget of one run")
+    wall_clock_s: float = param(120.0, domain="positive", unit="s", doc="wall-clock budget of one run")
 
     def fit_times(self, omega: float) -> np.ndarray:
         """The fit window's sample times [s]: ``fit_periods`` whole periods after ``settle_periods``, endpoint
