@@ -265,12 +265,19 @@ def _bounds_table(doc: Document, result: RobustStabilityResult) -> None:
 
 
 def mu_figure(bound: BoundRecord, other: BoundRecord | None = None) -> Figure:
-    """The proven mu upper bound over each frequency interval (steps) and the mu lower bound's points."""
+    """The mu upper bound over each frequency interval (steps), or the frequency-free one of a quadratic certificate
+    (a horizontal line at ``1 / lower``: a family stable over the box scaled by any k < ``lower`` has mu < 1/k at
+    every frequency), and the mu lower bound's points."""
     fig = Figure(figsize=(6.4, 2.8))
     ax = fig.add_subplot(1, 1, 1)
     for b, color in ((bound, "C0"), (other, "C2")):
-        if b is None or not b.mu_intervals:
+        if b is None:
             continue
+        ver = b.verification if isinstance(b.verification, dict) else {}
+        if not b.mu_intervals and ver.get("lower_route") == "quadratic" and math.isfinite(b.lower) and b.lower > 0:
+            ax.axhline(1.0 / b.lower, color=color, lw=1.6, ls=":",
+                       label=f"{_family_words(b.family)}: $\\mu \\leq 1/k_{{lo}}$ at every $\\omega$ "
+                             f"(quadratic certificate, {_grade(b.grade)})")
         first = True
         for lo, hi, beta in b.mu_intervals:
             lo_p = max(lo, 1e-3)
@@ -452,9 +459,11 @@ def _lower(doc: Document, p: PointResult) -> None:
         doc.paragraph("No bound on μ against frequency to draw: neither analysis finished.")
         return
     doc.figure(figure_svg(mu_figure(p.box, p.exact)),
-               caption="Proven upper bounds on μ over frequency intervals (steps) and the μ lower bound's points, "
-                       "for the whole box's and the exact sub-box's families. Look at the highest step: its "
-                       "reciprocal is the proven lower bound on the scale; the dashed line is the box itself.")
+               caption="Upper bounds on μ — over frequency intervals (steps), or at every frequency at once from a "
+                       "quadratic certificate (dotted) — and the μ lower bound's points, for the whole box's and the "
+                       "exact sub-box's families. Look at the highest upper bound: its reciprocal is the lower bound on "
+                       "the scale; a point above the dashed line (the box itself) is a member inside the box that "
+                       "makes the linearised loop unstable.")
 
 
 def _member(doc: Document, p: PointResult, result: RobustStabilityResult) -> None:
